@@ -1,0 +1,72 @@
+"""The `lpmtool` command.
+
+Each area registers its commands from `lpmtool/commands/<area>.py` (a `register(app)` function), so this file
+stays small and areas do not edit each other's code. Command modules import their heavy dependencies inside the
+command functions: `lpmtool --help` stays fast and `lpmtool eval` never loads Textual.
+
+Errors: `lpmtool.errors.BadInput` -> exit 2, `WorkFailed` -> exit 1, each as one line on stderr.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import click
+import typer
+
+from lpmtool.errors import LpmError
+
+COMMAND_MODULES = ("grammar", "scenes", "perception", "corpus", "models", "annotate", "experiments")
+
+app = typer.Typer(
+    name="lpmtool",
+    help="Language-guided adaptive perception: parse an instruction, let the language-perception model (LPM) "
+    "choose which perception elements run, perceive an RGB-D table scene, and ground the instruction.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+def _register_all() -> None:
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f"lpmtool.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"lpmtool.commands.{name}":
+                continue
+            raise
+        module.register(app)
+
+
+_register_all()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script; returns (and exits with) the exit code."""
+    try:
+        app(args=argv, standalone_mode=False)
+        code = 0
+    except LpmError as exc:
+        print(f"lpmtool: error: {exc}", file=sys.stderr)
+        code = exc.exit_code
+    except click.exceptions.UsageError as exc:
+        exc.show()
+        code = 2
+    except click.exceptions.Exit as exc:
+        code = exc.exit_code
+    except click.exceptions.Abort:
+        print("lpmtool: interrupted", file=sys.stderr)
+        code = 130
+    except KeyboardInterrupt:
+        print("lpmtool: interrupted", file=sys.stderr)
+        code = 130
+    if argv is None:
+        sys.exit(code)
+    return code
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,114 @@
+"""The paper's appendix grammar as an NLTK CFG, loaded from package data.
+
+The grammar file separates phrase rules (right-hand sides of nonterminals only) from the lexicon (preterminal
+rules with one word each). `Grammar` exposes both views and the counts the paper reports (23 rules, 56 words).
+"""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+from functools import cached_property, lru_cache
+from pathlib import Path
+
+import nltk
+
+from lpmtool.paths import DATA_DIR
+
+GRAMMAR_PATH = DATA_DIR / "grammar.cfg"
+
+
+@dataclass(frozen=True)
+class Grammar:
+    """A CFG split into phrase rules and a lexicon (word -> POS tags)."""
+
+    cfg: nltk.CFG
+
+    @classmethod
+    def from_file(cls, path: Path = GRAMMAR_PATH) -> Grammar:
+        return cls(nltk.CFG.fromstring(path.read_text(encoding="utf-8")))
+
+    @cached_property
+    def phrase_rules(self) -> list[nltk.grammar.Production]:
+        return [p for p in self.cfg.productions() if not p.is_lexical()]
+
+    @cached_property
+    def lexical_rules(self) -> list[nltk.grammar.Production]:
+        return [p for p in self.cfg.productions() if p.is_lexical()]
+
+    @cached_property
+    def lexicon(self) -> dict[str, tuple[str, ...]]:
+        """Each word with its POS tags, in grammar order."""
+        out: dict[str, list[str]] = {}
+        for p in self.lexical_rules:
+            out.setdefault(p.rhs()[0], []).append(str(p.lhs()))
+        return {w: tuple(tags) for w, tags in out.items()}
+
+    @cached_property
+    def words(self) -> list[str]:
+        return list(self.lexicon)
+
+    @cached_property
+    def preterminals(self) -> list[str]:
+        return sorted({str(p.lhs()) for p in self.lexical_rules})
+
+    @cached_property
+    def nonterminals(self) -> list[str]:
+        return sorted({str(p.lhs()) for p in self.phrase_rules})
+
+    @cached_property
+    def words_by_tag(self) -> dict[str, list[str]]:
+        out: dict[str, list[str]] = {}
+        for p in self.lexical_rules:
+            out.setdefault(str(p.lhs()), []).append(p.rhs()[0])
+        return out
+
+    def stats(self) -> dict[str, object]:
+        return {
+            "rules": len(self.phrase_rules),
+            "words": len(self.words),
+            "nonterminals": len(self.nonterminals),
+            "preterminals": len(self.preterminals),
+            "start": str(self.cfg.start()),
+        }
+
+    def generate(self, n: int, seed: int = 0, max_depth: int = 12) -> list[str]:
+        """`n` distinct sentences sampled top-down with a seeded RNG.
+
+        The grammar is recursive (NP -> NP PP, VP -> VP CC VP) and has ~10^8 sentences, so exhaustive generation
+        is out; each nonterminal is expanded by a uniformly chosen production, falling back to the shortest
+        non-recursive one beyond `max_depth`. Duplicates are dropped; the result is the same for the same seed.
+        """
+        rng = random.Random(seed)
+        by_lhs: dict[nltk.Nonterminal, list[nltk.grammar.Production]] = {}
+        for p in self.cfg.productions():
+            by_lhs.setdefault(p.lhs(), []).append(p)
+
+        def terminal_only(p: nltk.grammar.Production) -> bool:
+            return all(not isinstance(s, nltk.Nonterminal) or s not in {p.lhs()} for s in p.rhs())
+
+        def expand(sym, depth: int) -> list[str]:
+            if not isinstance(sym, nltk.Nonterminal):
+                return [sym]
+            options = by_lhs[sym]
+            if depth > max_depth:
+                options = [p for p in options if terminal_only(p)] or options
+                options = sorted(options, key=lambda p: len(p.rhs()))[:1]
+            prod = rng.choice(options)
+            out: list[str] = []
+            for s in prod.rhs():
+                out.extend(expand(s, depth + 1))
+            return out
+
+        seen: dict[str, None] = {}
+        attempts = 0
+        while len(seen) < n and attempts < 50 * n + 1000:
+            attempts += 1
+            seen.setdefault(" ".join(expand(self.cfg.start(), 0)), None)
+        return list(seen)
+
+
+@lru_cache(maxsize=1)
+def default_grammar() -> Grammar:
+    """The packaged appendix grammar (cached)."""
+    return Grammar.from_file()

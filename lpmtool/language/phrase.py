@@ -1,0 +1,99 @@
+"""Phrase trees: the structure the DCG runs over.
+
+A phrase is a phrase-level constituent of the parse (S, VP, NP, PP, PRT, SBAR, WHNP). Its `words` are the
+(word, POS) pairs of its direct preterminal children, in order; its `children` are its phrase-level children.
+Each phrase has a stable `address`: its NLTK tree position written as ``/`` + positions joined by ``/``
+(root ``/``, the root's first child ``/0``, that child's third child ``/0/2``). Addresses are what annotations
+refer to.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import nltk
+
+
+def address_of(position: tuple[int, ...]) -> str:
+    return "/" + "/".join(str(i) for i in position)
+
+
+def position_of(address: str) -> tuple[int, ...]:
+    parts = [p for p in address.split("/") if p != ""]
+    return tuple(int(p) for p in parts)
+
+
+@dataclass
+class Phrase:
+    """One phrase node of an instruction."""
+
+    type: str
+    address: str
+    words: list[tuple[str, str]] = field(default_factory=list)  # (word, POS tag)
+    children: list[Phrase] = field(default_factory=list)
+
+    @property
+    def text(self) -> str:
+        """The words this phrase spans, its descendants included, in sentence order."""
+        return " ".join(w for w, _ in self.span())
+
+    def span(self) -> list[tuple[str, str]]:
+        return self._span
+
+    def walk(self) -> Iterator[Phrase]:
+        """Pre-order: this phrase, then each child's subtree."""
+        yield self
+        for c in self.children:
+            yield from c.walk()
+
+    def bottom_up(self) -> list[Phrase]:
+        """Children before parents (the DCG's inference order)."""
+        out: list[Phrase] = []
+        for c in self.children:
+            out.extend(c.bottom_up())
+        out.append(self)
+        return out
+
+    def find(self, address: str) -> Phrase:
+        for p in self.walk():
+            if p.address == address:
+                return p
+        raise KeyError(address)
+
+    def addresses(self) -> list[str]:
+        return [p.address for p in self.walk()]
+
+    def to_dict(self) -> dict:
+        return {
+            "type": self.type,
+            "address": self.address,
+            "words": [list(w) for w in self.words],
+            "text": self.text,
+            "children": [c.to_dict() for c in self.children],
+        }
+
+
+def phrase_tree(tree: nltk.Tree) -> Phrase:
+    """Build the phrase tree of a parse tree (preterminals become words of their parent phrase)."""
+
+    def build(t: nltk.Tree, pos: tuple[int, ...]) -> Phrase:
+        ph = Phrase(type=t.label(), address=address_of(pos))
+        span: list[tuple[str, str]] = []
+        for i, child in enumerate(t):
+            if isinstance(child, nltk.Tree) and _is_preterminal(child):
+                pair = (child[0], child.label())
+                ph.words.append(pair)
+                span.append(pair)
+            elif isinstance(child, nltk.Tree):
+                sub = build(child, pos + (i,))
+                ph.children.append(sub)
+                span.extend(sub._span)
+        ph._span = span  # type: ignore[attr-defined]
+        return ph
+
+    return build(tree, ())
+
+
+def _is_preterminal(t: nltk.Tree) -> bool:
+    return len(t) == 1 and not isinstance(t[0], nltk.Tree)

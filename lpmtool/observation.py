@@ -1,0 +1,48 @@
+"""The observation seam: what the world (PyBullet) hands to perception. Plain, typed data.
+
+Frames (documented in docs/FRAMES.md and tested):
+- World/robot frame: origin at the centre of the table top, ``+x`` away from the robot (far edge), ``+y`` to the
+  robot's left, ``+z`` up. The table top is the plane ``z = 0``.
+- Camera frame (OpenCV): ``+x`` image right, ``+y`` image down, ``+z`` forward. The head-mounted camera looks
+  from the robot's side over the table, so image right is the robot's right (``-y``) and the image bottom is
+  near the robot (small ``x``).
+- `Camera.extrinsics` is the 4×4 world→camera transform; `Camera.intrinsics` the 3×3 pinhole matrix K.
+- `Observation.depth` is metric z-depth along the camera axis in metres (float32); NaN where there is no return.
+
+Perception reads only `Observation`. Ground truth (instance mask, object table) is a separate type in
+`lpmtool.world` that only evaluators and the gold annotator read.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Camera:
+    width: int
+    height: int
+    intrinsics: np.ndarray  # (3, 3) float64, K
+    extrinsics: np.ndarray  # (4, 4) float64, world -> camera (OpenCV axes)
+    near: float = 0.05
+    far: float = 5.0
+
+    @property
+    def camera_to_world(self) -> np.ndarray:
+        return np.linalg.inv(self.extrinsics)
+
+    @property
+    def position(self) -> np.ndarray:
+        return self.camera_to_world[:3, 3]
+
+
+@dataclass(frozen=True)
+class Observation:
+    """One RGB-D frame with its camera."""
+
+    scene_id: str
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth: np.ndarray  # (H, W) float32 metres, NaN = no return
+    camera: Camera

@@ -1,0 +1,41 @@
+"""Where lpmtool finds its data and writes its caches.
+
+The repository layout (``scenes/``, ``corpus/``, ``models/``) is the default; every location can be moved with an
+environment variable so an installed wheel and the tests can point elsewhere.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+DATA_DIR = PACKAGE_DIR / "data"
+
+
+def project_root() -> Path:
+    """The checkout's root (the folder holding ``pyproject.toml``), or the working directory if not in one."""
+    env = os.environ.get("LPMTOOL_ROOT")
+    if env:
+        return Path(env)
+    for parent in [PACKAGE_DIR.parent, *PACKAGE_DIR.parents]:
+        if (parent / "pyproject.toml").exists() and (parent / "lpmtool").is_dir():
+            return parent
+    return Path.cwd()
+
+
+def scenes_dir() -> Path:
+    return Path(os.environ.get("LPMTOOL_SCENES", project_root() / "scenes"))
+
+
+def corpus_dir() -> Path:
+    return Path(os.environ.get("LPMTOOL_CORPUS", project_root() / "corpus"))
+
+
+def models_dir() -> Path:
+    return Path(os.environ.get("LPMTOOL_MODELS", project_root() / "models"))
+
+
+def cache_dir() -> Path:
+    """Renders and other regenerated artefacts (never committed)."""
+    return Path(os.environ.get("LPMTOOL_CACHE", project_root() / ".cache"))

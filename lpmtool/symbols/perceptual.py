@@ -1,0 +1,130 @@
+"""The perceptual symbol space Γ^P (eq. 9–18): 24 independent and 100 conditionally dependent symbols.
+
+Names are fixed by ARCHITECTURE.md: an element is ``<family>:<value>`` (``cd:blue``, ``gd:sphere``,
+``ld:crackers_box``, ``bd:oriented``, ``rd:left``, ``pd:6dof``); a conditional symbol ``A|B`` means "run element
+A only on the candidates that element B classified positive". Exactly five conditional families exist:
+``gd|cd``, ``ld|cd``, ``pd|cd``, ``pd|gd``, ``pd|ld``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+from lpmtool.errors import BadInput, did_you_mean
+from lpmtool.symbols.vocabulary import BBOXES, COLORS, GEOMETRIES, LABELS, POSES, REGIONS
+
+#: family prefix -> (property name in the world model, values)
+FAMILIES: dict[str, tuple[str, tuple[str, ...]]] = {
+    "cd": ("color", COLORS),
+    "gd": ("geometry", GEOMETRIES),
+    "ld": ("label", LABELS),
+    "bd": ("bbox", BBOXES),
+    "rd": ("region", REGIONS),
+    "pd": ("pose", POSES),
+}
+#: (element family, condition family) pairs allowed in ``A|B`` symbols (eq. 16).
+CONDITIONAL_FAMILIES: tuple[tuple[str, str], ...] = (("gd", "cd"), ("ld", "cd"), ("pd", "cd"), ("pd", "gd"), ("pd", "ld"))
+
+
+@dataclass(frozen=True, order=True)
+class Element:
+    """One perception element, e.g. ``cd:blue``."""
+
+    family: str
+    value: str
+
+    @property
+    def name(self) -> str:
+        return f"{self.family}:{self.value}"
+
+    def __str__(self) -> str:
+        return self.name
+
+
+@dataclass(frozen=True, order=True)
+class PerceptualSymbol:
+    """An independent symbol (``condition is None``) or a conditional one ``element|condition``."""
+
+    element: Element
+    condition: Element | None = None
+
+    @property
+    def name(self) -> str:
+        return self.element.name if self.condition is None else f"{self.element.name}|{self.condition.name}"
+
+    @property
+    def family(self) -> str:
+        """``cd`` for independents, ``pd|gd`` for conditionals."""
+        return self.element.family if self.condition is None else f"{self.element.family}|{self.condition.family}"
+
+    def elements(self) -> tuple[Element, ...]:
+        return (self.element,) if self.condition is None else (self.condition, self.element)
+
+    def __str__(self) -> str:
+        return self.name
+
+
+def _elements() -> list[Element]:
+    return [Element(f, v) for f, (_, values) in FAMILIES.items() for v in values]
+
+
+@lru_cache(maxsize=1)
+def independent_symbols() -> tuple[PerceptualSymbol, ...]:
+    return tuple(PerceptualSymbol(e) for e in _elements())
+
+
+@lru_cache(maxsize=1)
+def conditional_symbols() -> tuple[PerceptualSymbol, ...]:
+    out = []
+    for fam, cond in CONDITIONAL_FAMILIES:
+        for a in FAMILIES[fam][1]:
+            for b in FAMILIES[cond][1]:
+                out.append(PerceptualSymbol(Element(fam, a), Element(cond, b)))
+    return tuple(out)
+
+
+@lru_cache(maxsize=1)
+def perceptual_space() -> tuple[PerceptualSymbol, ...]:
+    """All 124 symbols in a fixed order: independents by family, then conditionals by family."""
+    return independent_symbols() + conditional_symbols()
+
+
+@lru_cache(maxsize=1)
+def _by_name() -> dict[str, PerceptualSymbol]:
+    return {s.name: s for s in perceptual_space()}
+
+
+def symbol_names() -> list[str]:
+    return [s.name for s in perceptual_space()]
+
+
+def parse_symbol(name: str) -> PerceptualSymbol:
+    """The symbol called `name`; `BadInput` naming the closest names, or the allowed families for bad pairs."""
+    name = name.strip()
+    sym = _by_name().get(name)
+    if sym is not None:
+        return sym
+    if "|" in name:
+        a, _, b = name.partition("|")
+        fa, fb = a.split(":")[0], b.split(":")[0]
+        if (fa, fb) not in CONDITIONAL_FAMILIES and fa in FAMILIES and fb in FAMILIES:
+            allowed = ", ".join(f"{x}:*|{y}:*" for x, y in CONDITIONAL_FAMILIES)
+            raise BadInput(f"conditional pair {name!r} is outside the five families ({allowed})")
+    raise BadInput(f"unknown perceptual symbol {name!r}{did_you_mean(name, _by_name())}")
+
+
+def parse_symbols(names: str | list[str]) -> list[PerceptualSymbol]:
+    """Parse a comma-separated string or a list of names; duplicates dropped, order kept."""
+    items = names.split(",") if isinstance(names, str) else list(names)
+    out: dict[str, PerceptualSymbol] = {}
+    for n in items:
+        if n.strip():
+            s = parse_symbol(n)
+            out.setdefault(s.name, s)
+    return list(out.values())
+
+
+def complete_configuration() -> list[PerceptualSymbol]:
+    """Every element on every candidate: the 24 independent symbols (the baseline, T4)."""
+    return list(independent_symbols())
