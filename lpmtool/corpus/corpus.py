@@ -1,0 +1,281 @@
+"""Loading and writing a corpus directory: instructions, gold node maps and the annotators' corrections.
+
+Layout (docs/CONTRACTS.md, "corpus")::
+
+    <dir>/instructions.jsonl       {"id", "scene", "text", "tree"}
+    <dir>/gold.jsonl               {"instruction", "space", "nodes"}   one per instruction and space
+    <dir>/annotators/<name>.jsonl  {"instruction", "space", "nodes", "reviewed", "updated"}   append-only log
+    <dir>/schema/*.schema.json     copies of the JSON Schemas (the source is lpmtool/data/schema/)
+    <dir>/scenes/<id>.json         only in generated corpora: the specs of their generated scenes
+
+Merge order: gold first; then the annotator files in alphabetical order of name (or the order given in
+`annotators`), each (instruction, space) record -- the latest line of that file -- replacing the whole node map.
+
+Everything is validated on load (`lpmtool.corpus.validate`); the first problem is a `BadInput` naming
+``file:line``, and nothing is returned. Parses are cached by tree string, and a record's tree is checked
+structurally (its leaves are the text's tokens and every production is in the grammar), which keeps loading a
+10,000-instruction corpus around a second; `load_corpus(..., reparse=True)` (used by ``lpmtool corpus validate``)
+also re-parses each distinct text and requires the parser's deterministic choice to be the stored tree.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import nltk
+
+from lpmtool.corpus.records import SPACES, AnnotatorRecord, GoldRecord, InstructionRecord
+from lpmtool.corpus.store import annotator_path, atomic_write_text, jsonl_text, list_annotators
+from lpmtool.corpus.validate import (
+    SCHEMA_DIR,
+    SCHEMA_FILES,
+    SceneObjects,
+    check_node_map,
+    default_scene_objects,
+    display_path,
+    read_jsonl,
+    schema_check,
+)
+from lpmtool.errors import BadInput
+from lpmtool.language import Phrase, default_grammar, parse, phrase_tree
+from lpmtool.paths import corpus_dir
+
+INSTRUCTIONS_FILE = "instructions.jsonl"
+GOLD_FILE = "gold.jsonl"
+
+
+@dataclass
+class Instruction:
+    """One instruction with its merged annotations. `tree` and `phrases` are shared between instructions with
+    the same text (parse cache): treat them as read-only."""
+
+    id: str
+    scene: str
+    text: str
+    tree: nltk.Tree
+    phrases: Phrase
+    perceptual: dict[str, list[str]]
+    task: dict[str, list[str]]
+    #: per space, the annotators whose (latest) record for it says reviewed, in merge order
+    reviewed_by: dict[str, list[str]] = field(default_factory=lambda: {s: [] for s in SPACES})
+    #: per space, where the node map in use came from: "gold" or an annotator's name
+    source: dict[str, str] = field(default_factory=lambda: {s: "gold" for s in SPACES})
+    template: str | None = None
+
+    @property
+    def root_perceptual(self) -> list[str]:
+        """The perception configuration: the root's Γ^P symbols."""
+        return list(self.perceptual.get("/", []))
+
+    @property
+    def constraints(self) -> list[str]:
+        """The root's planning constraints (what grounding accuracy compares)."""
+        return [s for s in self.task.get("/", []) if s.startswith("constraint:")]
+
+    def nodes(self, space: str) -> dict[str, list[str]]:
+        return self.perceptual if space == "perceptual" else self.task
+
+    @property
+    def tree_string(self) -> str:
+        return flat_tree(self.tree)
+
+
+@dataclass
+class Corpus:
+    """A loaded corpus: instructions in file order, plus where they came from."""
+
+    path: Path
+    instructions: list[Instruction]
+    annotators: list[str]
+
+    def __len__(self) -> int:
+        return len(self.instructions)
+
+    def __iter__(self):
+        return iter(self.instructions)
+
+    def __getitem__(self, instruction_id: str) -> Instruction:
+        try:
+            return self._by_id[instruction_id]
+        except KeyError:
+            raise BadInput(f"no instruction {instruction_id!r} in {display_path(self.path)}") from None
+
+    @property
+    def _by_id(self) -> dict[str, Instruction]:
+        cache = self.__dict__.get("_by_id_cache")
+        if cache is None or len(cache) != len(self.instructions):
+            cache = {i.id: i for i in self.instructions}
+            self.__dict__["_by_id_cache"] = cache
+        return cache
+
+    def by_scene(self) -> dict[str, list[Instruction]]:
+        out: dict[str, list[Instruction]] = {}
+        for ins in self.instructions:
+            out.setdefault(ins.scene, []).append(ins)
+        return out
+
+
+def flat_tree(tree: nltk.Tree) -> str:
+    """A tree as a one-line bracketed string, as stored in ``instructions.jsonl``."""
+    return " ".join(str(tree).split())
+
+
+@lru_cache(maxsize=1)
+def _grammar_productions() -> frozenset[str]:
+    return frozenset(str(p) for p in default_grammar().cfg.productions())
+
+
+@lru_cache(maxsize=65536)
+def _tree_from_string(tree_str: str) -> tuple[nltk.Tree, Phrase] | str:
+    try:
+        tree = nltk.Tree.fromstring(tree_str)
+    except ValueError as exc:
+        return f"tree is not a bracketed tree ({str(exc).splitlines()[0]})"
+    known = _grammar_productions()
+    for prod in tree.productions():
+        if str(prod) not in known:
+            return f"tree uses {str(prod)!r}, which is not a rule of the grammar"
+    return tree, phrase_tree(tree)
+
+
+@lru_cache(maxsize=65536)
+def _reparse(text: str) -> str:
+    return flat_tree(parse(text))
+
+
+def _instruction_tree(rec: InstructionRecord, where: str, reparse: bool) -> tuple[nltk.Tree, Phrase]:
+    got = _tree_from_string(rec.tree)
+    if isinstance(got, str):
+        raise BadInput(f"{where}: {got}")
+    tree, phrases = got
+    tokens = rec.text.split()
+    if tree.leaves() != tokens:
+        raise BadInput(f"{where}: tree's words {' '.join(tree.leaves())!r} are not the text {rec.text!r}")
+    if reparse:
+        try:
+            now = _reparse(rec.text)
+        except BadInput as exc:
+            raise BadInput(f"{where}: text no longer parses: {exc}") from None
+        if now != rec.tree:
+            raise BadInput(f"{where}: tree differs from today's parse of the text {now!r} (grammar or parser "
+                           "changed since the corpus was built: rebuild it)")
+    return tree, phrases
+
+
+def load_corpus(path: str | os.PathLike[str] | None = None, annotators: Sequence[str] | None = None, *,
+                scene_objects: SceneObjects | None = None, reparse: bool = False,
+                schema: bool = False) -> Corpus:
+    """Load and validate a corpus directory (default `lpmtool.paths.corpus_dir()`), merging annotators.
+
+    Parameters
+    ----------
+    path
+        The corpus directory.
+    annotators
+        Annotator names to merge after gold, in this order; None = every ``annotators/*.jsonl`` alphabetically;
+        ``[]`` = gold only.
+    scene_objects
+        Scene id -> its true object ids (default: ``<dir>/scenes/<id>.json``, then `lpmtool.world.load_spec`).
+    reparse
+        Also require each text's parse today to equal its stored tree (slower; ``corpus validate`` does it).
+    schema
+        Also validate every line with the JSON Schema itself (slower; ``corpus validate`` does it).
+    """
+    root = Path(path) if path is not None else corpus_dir()
+    if not root.is_dir():
+        raise BadInput(f"{display_path(root)}: no such corpus directory (build one with lpmtool corpus build)")
+    resolve = scene_objects or default_scene_objects(root)
+
+    instructions: list[Instruction] = []
+    by_id: dict[str, Instruction] = {}
+    origin: dict[str, str] = {}
+    for where, obj in read_jsonl(root / INSTRUCTIONS_FILE):
+        if schema:
+            schema_check("instructions", obj, where)
+        rec = InstructionRecord.from_json(obj, where)
+        if rec.id in by_id:
+            raise BadInput(f"{where}: duplicate instruction id {rec.id!r} (first at {origin[rec.id]})")
+        tree, phrases = _instruction_tree(rec, where, reparse)
+        ins = Instruction(rec.id, rec.scene, rec.text, tree, phrases, {}, {}, template=rec.template)
+        instructions.append(ins)
+        by_id[rec.id] = ins
+        origin[rec.id] = where
+
+    scene_ids: dict[str, frozenset[str]] = {}
+
+    def objects_of(ins: Instruction, where: str) -> frozenset[str]:
+        if ins.scene not in scene_ids:
+            try:
+                scene_ids[ins.scene] = resolve(ins.scene)
+            except BadInput as exc:
+                raise BadInput(f"{origin[ins.id]}: {exc}") from None
+        return scene_ids[ins.scene]
+
+    def check(rec: GoldRecord | AnnotatorRecord, where: str) -> Instruction:
+        ins = by_id.get(rec.instruction)
+        if ins is None:
+            raise BadInput(f"{where}: unknown instruction {rec.instruction!r} (not in {INSTRUCTIONS_FILE})")
+        check_node_map(rec.nodes, rec.space, _addresses(ins.phrases), objects_of(ins, where), where)
+        return ins
+
+    seen: dict[tuple[str, str], str] = {}
+    for where, obj in read_jsonl(root / GOLD_FILE):
+        if schema:
+            schema_check("gold", obj, where)
+        rec = GoldRecord.from_json(obj, where)
+        key = (rec.instruction, rec.space)
+        if key in seen:
+            raise BadInput(f"{where}: second gold record for {rec.instruction} ({rec.space}); first at {seen[key]}")
+        ins = check(rec, where)
+        seen[key] = where
+        ins.nodes(rec.space).update(rec.nodes)
+    for ins in instructions:
+        for space in SPACES:
+            if (ins.id, space) not in seen:
+                raise BadInput(f"{display_path(root / GOLD_FILE)}: no {space} record for instruction {ins.id} "
+                               f"({origin[ins.id]})")
+
+    names = list_annotators(root) if annotators is None else list(annotators)
+    for name in names:
+        apath = annotator_path(root, name)
+        if not apath.exists():
+            raise BadInput(f"{display_path(apath)}: no such annotator file (known: "
+                           f"{', '.join(list_annotators(root)) or 'none'})")
+        latest: dict[tuple[str, str], tuple[str, AnnotatorRecord]] = {}
+        for where, obj in read_jsonl(apath):
+            if schema:
+                schema_check("annotator", obj, where)
+            rec = AnnotatorRecord.from_json(obj, where)
+            latest[(rec.instruction, rec.space)] = (where, rec)
+        for (_iid, space), (where, rec) in latest.items():
+            ins = check(rec, where)
+            target = ins.nodes(space)
+            target.clear()
+            target.update(rec.nodes)
+            ins.source[space] = name
+            if rec.reviewed:
+                ins.reviewed_by[space].append(name)
+    return Corpus(root, instructions, names)
+
+
+def _addresses(phrases: Phrase) -> list[str]:
+    cached = getattr(phrases, "_corpus_addresses", None)
+    if cached is None:
+        cached = phrases.addresses()
+        phrases._corpus_addresses = cached  # type: ignore[attr-defined]
+    return cached
+
+
+def write_corpus(path: str | os.PathLike[str], instructions: Iterable[InstructionRecord],
+                 gold: Iterable[GoldRecord]) -> None:
+    """Write ``instructions.jsonl``, ``gold.jsonl`` and the schema copies atomically (annotators untouched)."""
+    root = Path(path)
+    root.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(root / INSTRUCTIONS_FILE, jsonl_text([r.to_json() for r in instructions]))
+    atomic_write_text(root / GOLD_FILE, jsonl_text([r.to_json() for r in gold]))
+    for name in SCHEMA_FILES.values():
+        atomic_write_text(root / "schema" / name, (SCHEMA_DIR / name).read_text(encoding="utf-8"))

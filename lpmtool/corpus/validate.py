@@ -1,0 +1,182 @@
+"""Reading JSONL with ``file:line`` errors, the JSON Schemas, and the checks that need the grammar and the scene.
+
+Checks, in order, each reported as ``<file>:<line>: <what is wrong>`` (a `BadInput`, never a traceback):
+
+1. the line is complete JSON (a torn last line is "truncated line"; a hand-broken one is "bad JSON");
+2. the record has the shape of its schema (`lpmtool.corpus.records`);
+3. instructions: ids are unique, `text` parses with the grammar and its parse is `tree` (the grammar or the
+   parser's tie-break may have changed since the corpus was built);
+4. node maps: the instruction exists, every phrase address of its parse is present and no other
+   (``nodes['/0/7']: node address not in the parse tree``), every symbol is in its space
+   (``nodes['/0/2']: unknown perceptual symbol 'cd:purple'``), every object id is one of the scene's.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Iterable, Iterator
+from functools import cache, lru_cache
+from pathlib import Path
+from typing import Any
+
+from lpmtool.errors import BadInput, LpmError
+from lpmtool.paths import DATA_DIR
+
+SCHEMA_DIR = DATA_DIR / "schema"
+SCHEMA_FILES = {"instructions": "instructions.schema.json", "gold": "gold.schema.json",
+                "annotator": "annotator.schema.json"}
+
+
+def display_path(path: str | os.PathLike[str]) -> str:
+    """`path` relative to the working directory when it is below it (``corpus/gold.jsonl``), else absolute."""
+    p = Path(path).resolve()
+    try:
+        return str(p.relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(p)
+
+
+def read_jsonl(path: str | os.PathLike[str], kind: str = "") -> Iterator[tuple[str, Any]]:
+    """Yield (``"file:line"``, parsed object) for each non-blank line; `BadInput` on the first broken line."""
+    shown = display_path(path)
+    try:
+        data = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise BadInput(f"{shown}: no such file") from None
+    except UnicodeDecodeError as exc:
+        raise BadInput(f"{shown}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    lines = data.split("\n")
+    for i, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        where = f"{shown}:{i}"
+        try:
+            obj = json.loads(line)
+        except ValueError as exc:
+            last = i == len(lines) and not data.endswith("\n")
+            if last:
+                raise BadInput(f"{where}: truncated line (the file ends in the middle of a record: an "
+                               "interrupted save? opening it with lpmtool annotate drops it)") from None
+            raise BadInput(f"{where}: bad JSON ({exc.args[0].split(':')[0]})") from None
+        yield where, obj
+
+
+@cache
+def load_schema(kind: str) -> dict[str, Any]:
+    """The JSON Schema of ``instructions``, ``gold`` or ``annotator`` records (the one source)."""
+    return json.loads((SCHEMA_DIR / SCHEMA_FILES[kind]).read_text(encoding="utf-8"))
+
+
+@cache
+def _schema_validator(kind: str):
+    import jsonschema
+
+    schema = load_schema(kind)
+    cls = jsonschema.validators.validator_for(schema)
+    cls.check_schema(schema)
+    return cls(schema)
+
+
+def schema_check(kind: str, obj: Any, where: str) -> None:
+    """Validate with the JSON Schema itself (used by ``lpmtool corpus validate`` and the tests)."""
+    err = next(iter(sorted(_schema_validator(kind).iter_errors(obj), key=lambda e: list(e.path))), None)
+    if err is not None:
+        loc = "".join(f"[{p!r}]" for p in err.path)
+        raise BadInput(f"{where}: schema: {loc + ': ' if loc else ''}{err.message}")
+
+
+# -- symbols -----------------------------------------------------------------------------------------------
+
+@lru_cache(maxsize=1)
+def _perceptual_names() -> frozenset[str]:
+    from lpmtool.symbols import symbol_names
+
+    return frozenset(symbol_names())
+
+
+def check_perceptual_symbol(name: str) -> str | None:
+    """None if `name` is in Γ^P, else the reason."""
+    if name in _perceptual_names():
+        return None
+    from lpmtool.symbols import parse_symbol
+
+    try:
+        parse_symbol(name)
+    except BadInput as exc:
+        return str(exc)
+    return None
+
+
+@lru_cache(maxsize=65536)
+def _task_symbol_objects(name: str) -> tuple[str, ...] | str:
+    from lpmtool.symbols import parse_task_symbol
+
+    try:
+        sym = parse_task_symbol(name)
+    except BadInput as exc:
+        return str(exc)
+    return tuple(sym.objects) if sym.kind in ("constraint",) else ((sym.value,) if sym.kind == "object" else ())
+
+
+def check_task_symbol(name: str, object_ids: frozenset[str] | None) -> str | None:
+    """None if `name` is in Γ^S and (given the scene's ids) refers only to objects of the scene."""
+    res = _task_symbol_objects(name)
+    if isinstance(res, str):
+        return res
+    if object_ids is not None:
+        for oid in res:
+            if oid not in object_ids:
+                return f"task symbol {name!r} refers to object {oid!r}, which is not in the scene"
+    return None
+
+
+def check_node_map(nodes: dict[str, list[str]], space: str, addresses: Iterable[str],
+                   object_ids: frozenset[str] | None, where: str) -> None:
+    """A node map against its instruction's parse tree and scene (see the module docstring, check 4)."""
+    expected = list(addresses)
+    exp = set(expected)
+    for addr in nodes:
+        if addr not in exp:
+            raise BadInput(f"{where}: nodes[{addr!r}]: node address not in the parse tree "
+                           f"(its nodes are {', '.join(expected)})")
+    for addr in expected:
+        if addr not in nodes:
+            raise BadInput(f"{where}: nodes: missing node {addr!r} (every phrase node needs a list, [] allowed)")
+    for addr, syms in nodes.items():
+        for s in syms:
+            if space == "perceptual":
+                why = check_perceptual_symbol(s)
+            else:
+                why = check_task_symbol(s, object_ids)
+            if why is not None:
+                raise BadInput(f"{where}: nodes[{addr!r}]: {why}")
+
+
+# -- scenes ------------------------------------------------------------------------------------------------
+
+SceneObjects = Callable[[str], frozenset[str]]
+
+
+def default_scene_objects(corpus_dir: str | os.PathLike[str] | None = None) -> SceneObjects:
+    """Resolve a scene id to its true object ids: ``<corpus>/scenes/<id>.json`` first (generated corpora ship
+    their scene specs), then the project's scenes through `lpmtool.world.load_spec`."""
+    cache: dict[str, frozenset[str]] = {}
+
+    def resolve(scene_id: str) -> frozenset[str]:
+        if scene_id in cache:
+            return cache[scene_id]
+        try:
+            from lpmtool import world
+        except ImportError as exc:  # the world area is not installed in this checkout yet
+            raise BadInput(f"cannot check scene {scene_id!r}: lpmtool.world is unavailable ({exc})") from None
+        local = Path(corpus_dir) / "scenes" / f"{scene_id}.json" if corpus_dir is not None else None
+        try:
+            spec = world.load_spec(local if local is not None and local.exists() else scene_id)
+        except LpmError as exc:
+            raise BadInput(f"unknown scene {scene_id!r}: {exc}") from None
+        ids = frozenset(str(o.id) for o in spec.objects)
+        cache[scene_id] = ids
+        return ids
+
+    return resolve
