@@ -1,0 +1,82 @@
+"""The log-linear factor Ψ(φ, γ, λ, Φ_c [, Υ]) of eq. 5: one scikit-learn `LogisticRegression` over hashed
+phrase × candidate conjunction features, shared by every phrase and candidate (as in h2sl).
+
+Scoring is bilinear and vectorised: with phrase tokens p (P of them) and a candidate token matrix T (n × K), the
+score of candidate j is b + Σ_k Σ_p w[mix(p, T[j, k])]. The features are hashed into `N_BUCKETS` columns (no vocabulary to build). The P × U weight table over the U distinct candidate
+tokens of the phrase is looked up once, then each candidate's score is a gather-and-sum: the cost grows with the
+number of candidates (the symbol space) and not with Python loops.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from sklearn.linear_model import LogisticRegression
+
+from lpmtool.dcg.hashing import PAD, conjoin, mix
+
+#: Hashed feature columns. Distinct features number in the tens of thousands, so collisions are rare.
+N_BUCKETS = 1 << 20
+
+
+class LogLinearFactor:
+    """Binary correspondence factor: P(φ = true | phrase, candidate, children, context).
+
+    Parameters
+    ----------
+    C : inverse L2 regularisation strength, passed to `LogisticRegression` as is.
+    max_iter : solver iteration bound.
+    random_state : seed passed to the solver.
+    """
+
+    def __init__(self, *, C: float = 1.0, max_iter: int = 200, random_state: int = 0) -> None:
+        self.C = C
+        self.max_iter = max_iter
+        self.random_state = random_state
+
+    def fit(self, rows: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> LogLinearFactor:
+        """Train on groups `(phrase_tokens (P,), candidate_tokens (n, K), targets (n,) bool)`."""
+        hashes, indptr, ys = [], [0], []
+        for ptoks, ctoks, y in rows:
+            conj = conjoin(ptoks, ctoks)
+            counts = (conj != PAD).sum(axis=1)
+            hashes.append(conj[conj != PAD])
+            indptr.extend((indptr[-1] + np.cumsum(counts)).tolist())
+            ys.append(np.asarray(y, dtype=bool))
+        flat = np.concatenate(hashes) if hashes else np.zeros(0, dtype=np.uint64)
+        y_all = np.concatenate(ys) if ys else np.zeros(0, dtype=bool)
+        if y_all.size == 0 or y_all.all() or not y_all.any():
+            raise ValueError("training needs both expressed and unexpressed (phrase, candidate) examples")
+        buckets = (flat & np.uint64(N_BUCKETS - 1)).astype(np.int64)
+        # Compress to the buckets training touched (a linear-time remap, no sort): a narrow matrix for the solver
+        # and a small model file. Buckets never seen keep weight 0.
+        present = np.zeros(N_BUCKETS, dtype=bool)
+        present[buckets] = True
+        self.vocabulary_ = np.flatnonzero(present)
+        cols = (np.cumsum(present) - 1)[buckets]
+        X = sp.csr_matrix((np.ones(flat.size, dtype=np.float64), cols, np.asarray(indptr)),
+                          shape=(y_all.size, self.vocabulary_.size))
+        X.sum_duplicates()
+        clf = LogisticRegression(C=self.C, solver="lbfgs", max_iter=self.max_iter, random_state=self.random_state)
+        clf.fit(X, y_all)
+        self.coef_ = clf.coef_.ravel().astype(np.float64)
+        self.intercept_ = float(clf.intercept_[0])
+        self.n_features_ = int(self.vocabulary_.size)
+        self.n_examples_ = int(y_all.size)
+        self.n_positive_ = int(y_all.sum())
+        return self
+
+    def weights(self, hashes: np.ndarray) -> np.ndarray:
+        """Weights of hashed features (0 for features never seen in training)."""
+        buckets = (np.asarray(hashes, dtype=np.uint64) & np.uint64(N_BUCKETS - 1)).astype(np.int64)
+        pos = np.searchsorted(self.vocabulary_, buckets)
+        pos = np.minimum(pos, self.vocabulary_.size - 1)
+        found = self.vocabulary_[pos] == buckets
+        return np.where(found, self.coef_[pos], 0.0)
+
+    def log_odds(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
+        """Log-odds of correspondence for every candidate (rows of `candidate_tokens`) at once."""
+        uniq, inverse = np.unique(candidate_tokens, return_inverse=True)
+        table = self.weights(mix(phrase_tokens[:, None], uniq[None, :])).sum(axis=0)  # (U,)
+        table[uniq == PAD] = 0.0
+        return self.intercept_ + table[inverse.reshape(candidate_tokens.shape)].sum(axis=1)

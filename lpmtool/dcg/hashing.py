@@ -1,0 +1,52 @@
+"""Stable 63-bit feature hashing and the hashed conjunction of two token sets.
+
+Features are never materialised as strings per (phrase, candidate): a phrase contributes a short vector of token
+hashes, a candidate a row of token hashes, and a conjunction feature is `mix(p, c)` computed with numpy for all
+pairs at once. Python's `hash()` is salted per process, so tokens are hashed with blake2b (cached): the same
+feature gets the same id in every process, which is what lets a saved model be loaded and scored elsewhere.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Iterable
+
+import numpy as np
+
+PAD = np.uint64(0)  # "no token" in padded token matrices; real hashes are never 0
+_MASK = np.uint64((1 << 63) - 1)
+_MUL = np.uint64(0x9E3779B97F4A7C15)
+_cache: dict[str, int] = {}
+
+
+def token(s: str) -> int:
+    """The stable hash of one token string (non-zero, < 2**63)."""
+    h = _cache.get(s)
+    if h is None:
+        h = int.from_bytes(hashlib.blake2b(s.encode(), digest_size=8).digest(), "little") & ((1 << 63) - 1)
+        h = h or 1
+        _cache[s] = h
+    return h
+
+
+def tokens(strings: Iterable[str]) -> np.ndarray:
+    """Hashes of several token strings, as a uint64 array."""
+    return np.fromiter((token(s) for s in strings), dtype=np.uint64)
+
+
+def mix(a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
+    """Hash of the conjunction of tokens `a` and `b` (broadcasting; uint64 wrap-around is intended)."""
+    a = np.asarray(a, dtype=np.uint64)
+    b = np.asarray(b, dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        out = ((a * _MUL) ^ (b + np.uint64(0x632BE59BD9B4E019))) * _MUL
+    out = (out ^ (out >> np.uint64(29))) & _MASK
+    return np.where(out == 0, np.uint64(1), out)
+
+
+def conjoin(phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
+    """(n, P*K) conjunction hashes of every phrase token with every candidate token (PAD stays PAD)."""
+    n, k = candidate_tokens.shape
+    pairs = mix(phrase_tokens[None, :, None], candidate_tokens[:, None, :])  # (n, P, K)
+    pairs = np.where(candidate_tokens[:, None, :] == PAD, PAD, pairs)
+    return pairs.reshape(n, -1)

@@ -1,0 +1,168 @@
+"""The generic Distributed Correspondence Graph: training and inference over phrase trees.
+
+A `Domain` (the LPM or the SG model) supplies the symbol space of an instruction in its context (no context for
+the LPM, the world model for the SG) and, optionally, extra candidate tokens computed from the context. The
+engine does everything else: phrase features, match and lexical tokens, the log-linear factor, the beam.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from lpmtool.dcg.factor import LogLinearFactor
+from lpmtool.dcg.features import phrase_tokens
+from lpmtool.dcg.hashing import PAD
+from lpmtool.dcg.lexicon import Lexicon
+from lpmtool.dcg.search import Solution, child_combinations, k_best_assignments
+from lpmtool.dcg.space import SymbolSpace
+from lpmtool.language import Phrase
+
+
+class Domain(Protocol):
+    """What a model tells the engine."""
+
+    phrase_templates: tuple[str, ...]
+    summary_attributes: tuple[str, ...]
+
+    def space(self, context: Any) -> SymbolSpace: ...
+
+    def context_tokens(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
+                       lexical_ok: np.ndarray) -> np.ndarray | None: ...
+
+
+@dataclass
+class Inference:
+    """The result of inference: per-node groundings, the root's, and where the time went."""
+
+    nodes: dict[str, list[str]]
+    root: list[str]
+    score: float
+    per_phrase_s: dict[str, float] = field(default_factory=dict)
+    space_size: dict[str, int] = field(default_factory=dict)
+    total_s: float = 0.0
+
+
+@dataclass
+class Example:
+    """One annotated instruction: its phrase tree, its context and the gold groundings per node address."""
+
+    phrases: Phrase
+    context: Any
+    nodes: Mapping[str, Sequence[str]]
+
+
+class DCG:
+    """The engine. Parameters are stored as given (scikit-learn style); learned state ends in ``_``."""
+
+    def __init__(self, domain: Domain, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0,
+                 max_iter: int = 200) -> None:
+        if beam_width < 1:
+            raise ValueError("beam_width must be at least 1")
+        self.domain = domain
+        self.beam_width = beam_width
+        self.C = C
+        self.random_state = random_state
+        self.max_iter = max_iter
+
+    # ---- features -------------------------------------------------------------------------------------------
+    def _summaries(self, space: SymbolSpace, child: Phrase, idx: np.ndarray) -> list[str]:
+        out = set()
+        for attr in self.domain.summary_attributes:
+            column = space.attributes[attr]
+            out.update(f"{child.type}:{attr}={column[i]}" for i in idx.tolist() if column[i] is not None)
+        return sorted(out)
+
+    def _rows(self, space: SymbolSpace, phrase: Phrase, static: np.ndarray, lexical_ok: np.ndarray,
+              child_idx: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Phrase tokens and the candidate token matrix for one combination of child groundings."""
+        children = list(zip(phrase.children, child_idx, strict=True))
+        summaries = [(c.type, self._summaries(space, c, i)) for c, i in children]
+        ptoks = phrase_tokens(self.domain.phrase_templates, phrase, summaries)
+        union = np.unique(np.concatenate(child_idx)) if child_idx else np.zeros(0, dtype=np.int64)
+        parts = [static, space.match_tokens(union)]
+        extra = self.domain.context_tokens(space, phrase, children, lexical_ok)
+        if extra is not None:
+            parts.append(extra)
+        return ptoks, np.concatenate(parts, axis=1)
+
+    def _static(self, space: SymbolSpace, phrase: Phrase) -> tuple[np.ndarray, np.ndarray]:
+        """Candidate tokens that depend on the phrase's own words only (attribute and lexical tokens)."""
+        lex, ok = space.lexical(self.lexicon_.expected(w for w, _ in phrase.words))
+        return np.concatenate([space.attribute_tokens, lex], axis=1), ok
+
+    # ---- training -------------------------------------------------------------------------------------------
+    def fit(self, examples: Sequence[Example]) -> DCG:
+        """Train the factor on one example per (phrase, candidate), with the gold child groundings."""
+        t0 = time.perf_counter()
+        prepared = []
+        lexicon_obs = []
+        self.unknown_symbols_ = 0
+        for ex in examples:
+            space = self.domain.space(ex.context)
+            gold = {}
+            for p in ex.phrases.walk():
+                names = list(ex.nodes.get(p.address, []))
+                idx = space.indices(names)
+                self.unknown_symbols_ += len(names) - idx.size
+                gold[p.address] = np.unique(idx)
+                slot_values = {s: set(space.values[s][gold[p.address]].tolist()) - {0} for s in space.value_slots}
+                lexicon_obs.append(([w for w, _ in p.words], slot_values))
+            prepared.append((ex, space, gold))
+        self.lexicon_ = Lexicon().fit(lexicon_obs)
+        rows = []
+        for ex, space, gold in prepared:
+            for p in ex.phrases.bottom_up():
+                static, ok = self._static(space, p)
+                ptoks, ctoks = self._rows(space, p, static, ok, [gold[c.address] for c in p.children])
+                y = np.zeros(len(space), dtype=bool)
+                y[gold[p.address]] = True
+                rows.append((ptoks, ctoks, y))
+        self.factor_ = LogLinearFactor(C=self.C, max_iter=self.max_iter, random_state=self.random_state).fit(rows)
+        self.n_instructions_ = len(examples)
+        self.training_time_s_ = time.perf_counter() - t0
+        return self
+
+    # ---- inference ------------------------------------------------------------------------------------------
+    def infer(self, phrases: Phrase, context: Any = None, *, beam_width: int | None = None) -> Inference:
+        """Bottom-up beam search; the root's best solution, traced back to every node."""
+        width = beam_width or self.beam_width
+        t_start = time.perf_counter()
+        space = self.domain.space(context)
+        beams: dict[str, list[Solution]] = {}
+        per_phrase: dict[str, float] = {}
+        for p in phrases.bottom_up():
+            t0 = time.perf_counter()
+            static, ok = self._static(space, p)
+            child_beams = [beams[c.address] for c in p.children]
+            found: list[Solution] = []
+            for combo_score, choice in child_combinations(child_beams, width):
+                child_idx = [np.asarray(b[i].expressed, dtype=np.int64) for b, i in zip(child_beams, choice, strict=True)]
+                ptoks, ctoks = self._rows(space, p, static, ok, child_idx)
+                log_odds = self.factor_.log_odds(ptoks, ctoks)
+                for score, expressed in k_best_assignments(log_odds, width):
+                    found.append(Solution(combo_score + score, expressed, choice))
+            found.sort(key=lambda s: (-s.score, s.expressed, s.children))
+            beams[p.address] = found[:width]
+            per_phrase[p.address] = time.perf_counter() - t0
+        nodes: dict[str, list[str]] = {}
+
+        def trace(p: Phrase, sol: Solution) -> None:
+            nodes[p.address] = [space.names[i] for i in sol.expressed]
+            for c, i in zip(p.children, sol.children, strict=True):
+                trace(c, beams[c.address][i])
+
+        best = beams[phrases.address][0]
+        trace(phrases, best)
+        ordered = {a: nodes[a] for a in phrases.addresses()}
+        return Inference(nodes=ordered, root=ordered[phrases.address], score=best.score,
+                         per_phrase_s=per_phrase, space_size={a: len(space) for a in ordered},
+                         total_s=time.perf_counter() - t_start)
+
+
+def empty_tokens(n: int) -> np.ndarray:
+    return np.full((n, 0), PAD, dtype=np.uint64)

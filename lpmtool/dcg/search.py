@@ -1,0 +1,63 @@
+"""Bottom-up beam inference over a phrase tree (eq. 4 / 8).
+
+At each phrase (children first) the engine takes the k best combinations of its children's solutions (the
+product of the child beams, truncated to the beam width by summed score), scores every candidate of the
+phrase's symbol space in one vectorised call per combination, and derives the phrase's k best assignments of
+the correspondence variables. Given the children the variables are independent, so the best assignment
+expresses each candidate whose log-odds are positive, and the next best ones flip the least confident decisions
+(flipping candidate j costs |log-odds_j|): enumerating the subsets of the k least confident candidates yields the
+exact k best. The k best over all combinations form the phrase's beam; the root's best solution is the answer.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Solution:
+    """One assignment at a phrase: total log-probability (own factor + children), the expressed candidate
+    indices (sorted) and the chosen solution index of each child."""
+
+    score: float
+    expressed: tuple[int, ...]
+    children: tuple[int, ...]
+
+
+def child_combinations(beams: list[list[Solution]], width: int) -> list[tuple[float, tuple[int, ...]]]:
+    """The `width` best combinations of one solution per child, by summed score (ties: lexicographic)."""
+    if not beams:
+        return [(0.0, ())]
+    ranges = [range(len(b)) for b in beams]
+    combos = [(sum(b[i].score for b, i in zip(beams, choice, strict=True)), choice) for choice in itertools.product(*ranges)]
+    combos.sort(key=lambda c: (-c[0], c[1]))
+    return combos[:width]
+
+
+def k_best_assignments(log_odds: np.ndarray, k: int) -> list[tuple[float, tuple[int, ...]]]:
+    """The k most probable assignments of independent binary variables with these log-odds.
+
+    Returns (log-probability, expressed indices) best first.
+    """
+    log_p = -np.logaddexp(0.0, -log_odds)
+    log_q = -np.logaddexp(0.0, log_odds)
+    on = log_odds > 0
+    base = float(np.where(on, log_p, log_q).sum())
+    cost = np.abs(log_odds)
+    m = min(k, cost.size, 8)
+    weakest = np.argsort(cost, kind="stable")[:m] if m else np.zeros(0, dtype=np.int64)
+    options = []
+    for r in range(m + 1):
+        for subset in itertools.combinations(weakest.tolist(), r):
+            options.append((base - float(cost[list(subset)].sum()) if subset else base, subset))
+    best = heapq.nsmallest(k, options, key=lambda o: (-o[0], len(o[1]), o[1]))
+    out = []
+    for score, flips in best:
+        state = on.copy()
+        state[list(flips)] = ~state[list(flips)]
+        out.append((score, tuple(np.flatnonzero(state).tolist())))
+    return out

@@ -1,0 +1,112 @@
+"""A symbol space: the candidate groundings of one phrase, described by categorical attributes.
+
+The DCG knows nothing about perception or scenes. A model describes each candidate by a few named attributes
+(strings, or None): e.g. a perceptual symbol ``ld:chips_can|cd:red`` has ``family=ld|cd``, ``element=ld:chips_can``,
+``condition=cd:red``, ``element_value=chips_can``...; a task symbol ``constraint:pick(c3)`` has ``kind=constraint``,
+``value=pick``. From these the engine derives, vectorised over all candidates:
+
+- attribute tokens (``family=ld|cd``), the candidate side of the phrase × candidate conjunctions;
+- match tokens: whether the candidate's attribute `a` equals attribute `b` of some grounding the child phrases
+  expressed (``name~name`` = "a child already expressed this very symbol", ``condition~element`` = "my condition is
+  an element a child expressed"): this is how groundings flow bottom-up;
+- lexical tokens: whether the candidate's value slots agree with what the phrase's words mean (see `Lexicon`).
+
+All attribute values are stored as token hashes (0 = no value), so every comparison is a numpy operation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from lpmtool.dcg.hashing import PAD, mix, token
+
+
+@dataclass
+class SymbolSpace:
+    """Candidates of a phrase.
+
+    Parameters
+    ----------
+    names : the candidate symbol names, in a fixed order.
+    attributes : attribute name -> per-candidate value (str or None), one list per attribute.
+    token_attributes : attributes emitted as candidate tokens (``attr=value``); identifiers that carry no
+        meaning across contexts (object ids) belong in `match_attributes` only.
+    match_pairs : (a, b) pairs for match tokens (candidate attribute a ∈ children's attribute b values).
+    value_slots : attributes whose values the lexicon speaks about (e.g. colour, geometry).
+    extra : model-specific per-candidate arrays (e.g. argument object indices), opaque to the engine.
+    """
+
+    names: list[str]
+    attributes: Mapping[str, Sequence[str | None]]
+    token_attributes: tuple[str, ...]
+    match_pairs: tuple[tuple[str, str], ...] = ()
+    value_slots: tuple[str, ...] = ()
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = len(self.names)
+        self.index = {name: i for i, name in enumerate(self.names)}
+        self.values: dict[str, np.ndarray] = {}
+        for attr, column in self.attributes.items():
+            if len(column) != n:
+                raise ValueError(f"attribute {attr!r} has {len(column)} values for {n} candidates")
+            self.values[attr] = np.array([token(v) if v is not None else 0 for v in column], dtype=np.uint64)
+        cols = []
+        for attr in self.token_attributes:
+            v = self.values[attr]
+            cols.append(np.where(v == PAD, PAD, mix(token("attr:" + attr), v)))
+        self.attribute_tokens = (np.stack(cols, axis=1) if cols else np.zeros((n, 0), dtype=np.uint64))
+        self._match_tokens = [token(f"match:{a}~{b}") for a, b in self.match_pairs]
+        self._slot_tokens = {s: [token(f"lex:{s}:{k}") for k in ("match", "mismatch", "unknown")]
+                             for s in self.value_slots}
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def indices(self, names: Sequence[str]) -> np.ndarray:
+        """Positions of `names` in this space (names not in it are skipped)."""
+        return np.array([self.index[n] for n in names if n in self.index], dtype=np.int64)
+
+    def match_tokens(self, child_indices: np.ndarray) -> np.ndarray:
+        """(n, len(match_pairs)) tokens: candidate attribute a equals attribute b of some child grounding."""
+        n = len(self.names)
+        out = np.zeros((n, len(self.match_pairs)), dtype=np.uint64)
+        if child_indices.size == 0:
+            return out
+        for j, (a, b) in enumerate(self.match_pairs):
+            child_vals = self.values[b][child_indices]
+            child_vals = child_vals[child_vals != PAD]
+            if child_vals.size == 0:
+                continue
+            hit = np.isin(self.values[a], child_vals) & (self.values[a] != PAD)
+            out[hit, j] = self._match_tokens[j]
+        return out
+
+    def lexical(self, expected: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Lexical tokens (n, len(value_slots)) and a per-candidate "no known mismatch" mask.
+
+        `expected[slot]` holds the value hashes the phrase's words mean for that slot (empty: words say
+        nothing about it). A slot with no value (0) while the words expect one is "unknown": an adaptive world
+        model did not compute that property, which is different from a mismatch.
+        """
+        n = len(self.names)
+        out = np.zeros((n, len(self.value_slots)), dtype=np.uint64)
+        ok = np.ones(n, dtype=bool)
+        for j, slot in enumerate(self.value_slots):
+            exp = expected.get(slot)
+            if exp is None or exp.size == 0:
+                continue
+            vals = self.values[slot]
+            match = np.isin(vals, exp)
+            unknown = vals == PAD
+            mismatch = ~match & ~unknown
+            m, mm, unk = self._slot_tokens[slot]
+            out[match, j] = m
+            out[mismatch, j] = mm
+            out[unknown, j] = unk
+            ok &= ~mismatch
+        return out, ok
