@@ -1,0 +1,150 @@
+"""Label elements ``ld:*``: a 4-layer MLP (256-128-64-32) on a 32×32 RGB crop of each candidate.
+
+The crop is the candidate's pixel bounding box, padded to a square around its centre, with every pixel that is
+not the candidate's set to black (so neighbours and the table do not leak into the label), resized to 32×32.
+The network (scikit-learn ``MLPClassifier``) gives a distribution over the 8 YCB labels plus ``other`` (gears,
+blocks, balls, cups). All candidates of an observation go through one ``predict_proba`` call.
+
+Training data comes from rendered scenes (`lpmtool.evaluation.label_training`); this module only knows crops and
+their labels. The fitted model is saved with joblib together with its metadata.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import cv2
+import joblib
+import numpy as np
+
+from lpmtool import paths
+from lpmtool.errors import BadInput
+from lpmtool.symbols.vocabulary import LABELS, OTHER_LABEL
+
+CLASSES: tuple[str, ...] = (*LABELS, OTHER_LABEL)
+CROP_SIZE = 32
+MODEL_FILE = "label_mlp.joblib"
+
+
+def crop(rgb: np.ndarray, pixels: np.ndarray, size: int = CROP_SIZE) -> np.ndarray:
+    """The masked, square, `size`×`size` RGB crop (uint8) of the candidate made of flat `pixels`."""
+    h, w = rgb.shape[:2]
+    rows, cols = np.divmod(pixels, w)
+    r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+    side = int(max(r1 - r0, c1 - c0))
+    canvas = np.zeros((side, side, 3), dtype=np.uint8)
+    off_r = (side - (r1 - r0)) // 2
+    off_c = (side - (c1 - c0)) // 2
+    canvas[rows - r0 + off_r, cols - c0 + off_c] = rgb[rows, cols, :3]
+    return cv2.resize(canvas, (size, size), interpolation=cv2.INTER_AREA)
+
+
+def crops(rgb: np.ndarray, pixel_sets: Sequence[np.ndarray]) -> np.ndarray:
+    """(N, 32, 32, 3) uint8 crops of the candidates."""
+    if not pixel_sets:
+        return np.zeros((0, CROP_SIZE, CROP_SIZE, 3), dtype=np.uint8)
+    return np.stack([crop(rgb, p) for p in pixel_sets])
+
+
+def features(crop_batch: np.ndarray) -> np.ndarray:
+    return crop_batch.reshape(len(crop_batch), -1).astype(np.float32) / 255.0
+
+
+class LabelClassifier:
+    """The label detector: ``fit(crops, labels)`` learns, calling it labels candidates.
+
+    Parameters
+    ----------
+    hidden_layer_sizes : the paper's 4 layers by default.
+    random_state : seeds the network's initialisation and shuffling (training is deterministic per seed).
+    max_iter : epochs of Adam.
+    """
+
+    def __init__(self, *, hidden_layer_sizes: tuple[int, ...] = (256, 128, 64, 32), random_state: int = 0,
+                 max_iter: int = 200, alpha: float = 1e-4) -> None:
+        self.hidden_layer_sizes = hidden_layer_sizes
+        self.random_state = random_state
+        self.max_iter = max_iter
+        self.alpha = alpha
+        self.metadata: dict[str, Any] = {}
+
+    def fit(self, crop_batch: np.ndarray, labels: Sequence[str], augment: bool = True) -> LabelClassifier:
+        """Learn from (N, 32, 32, 3) uint8 crops and their labels (values of `CLASSES`)."""
+        from sklearn.neural_network import MLPClassifier
+
+        unknown = sorted(set(labels) - set(CLASSES))
+        if unknown:
+            raise BadInput(f"unknown label(s) {unknown}; labels are {', '.join(CLASSES)}")
+        if len(crop_batch) != len(labels) or len(labels) == 0:
+            raise BadInput("fit needs as many crops as labels, and at least one")
+        x, y = np.asarray(crop_batch), np.asarray(labels)
+        if augment:  # a mirrored object is the same object seen from the other side
+            x, y = np.concatenate([x, x[:, :, ::-1]]), np.concatenate([y, y])
+        started = time.perf_counter()
+        self.model_ = MLPClassifier(hidden_layer_sizes=self.hidden_layer_sizes, random_state=self.random_state,
+                                    max_iter=self.max_iter, alpha=self.alpha, early_stopping=len(y) >= 50,
+                                    n_iter_no_change=15)
+        self.model_.fit(features(x), y)
+        self.classes_ = tuple(str(c) for c in self.model_.classes_)
+        self.metadata = {**self.metadata, "train_crops": int(len(labels)), "fit_s": time.perf_counter() - started,
+                         "classes": list(self.classes_), "random_state": self.random_state,
+                         "hidden_layer_sizes": list(self.hidden_layer_sizes), "epochs": int(self.model_.n_iter_)}
+        return self
+
+    def predict_proba(self, crop_batch: np.ndarray) -> np.ndarray:
+        """(N, len(CLASSES)) probabilities in the order of `CLASSES` (classes unseen in training get 0)."""
+        if not hasattr(self, "model_"):
+            raise RuntimeError("LabelClassifier is not fitted")
+        out = np.zeros((len(crop_batch), len(CLASSES)))
+        if len(crop_batch):
+            proba = self.model_.predict_proba(features(np.asarray(crop_batch)))
+            for j, c in enumerate(self.classes_):
+                out[:, CLASSES.index(c)] = proba[:, j]
+        return out
+
+    def __call__(self, rgb: np.ndarray, pixel_sets: Sequence[np.ndarray]) -> list[dict]:
+        """One ``{"label": str, "label_scores": {class: p}}`` per candidate, in one batch."""
+        proba = self.predict_proba(crops(rgb, pixel_sets))
+        return [{"label": CLASSES[int(np.argmax(row))],
+                 "label_scores": {c: round(float(v), 4) for c, v in zip(CLASSES, row, strict=True)}}
+                for row in proba]
+
+    def save(self, path: Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        joblib.dump({"model": self.model_, "classes": self.classes_, "metadata": self.metadata,
+                     "params": {"hidden_layer_sizes": self.hidden_layer_sizes, "random_state": self.random_state,
+                                "max_iter": self.max_iter, "alpha": self.alpha}}, tmp)
+        tmp.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path: Path) -> LabelClassifier:
+        try:
+            blob = joblib.load(path)
+            obj = cls(**blob["params"])
+            obj.model_, obj.classes_, obj.metadata = blob["model"], tuple(blob["classes"]), dict(blob["metadata"])
+        except (OSError, KeyError, TypeError, ValueError, EOFError) as exc:
+            raise BadInput(f"{path}: not a label model ({exc}); retrain with `lpmtool perception train`") from exc
+        return obj
+
+
+def default_model_path() -> Path:
+    return paths.models_dir() / MODEL_FILE
+
+
+def load_or_train(path: Path | None = None) -> LabelClassifier:
+    """The saved label model; trained (and saved) first when the file is missing, saying so on stderr."""
+    path = Path(path) if path is not None else default_model_path()
+    if path.exists():
+        return LabelClassifier.load(path)
+    print(f"lpmtool: no label model at {path}; training it now (`lpmtool perception train`)...", file=sys.stderr)
+    from lpmtool.evaluation.label_training import train_label_model
+
+    model, _ = train_label_model(path=path)
+    return model

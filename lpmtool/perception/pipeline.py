@@ -1,0 +1,228 @@
+"""The perception pipeline: execute a configuration of perceptual symbols on one observation.
+
+Execution (ARCHITECTURE.md, docs/CONTRACTS.md):
+
+- segmentation (point cloud, RANSAC table, clustering) always runs;
+- an independent symbol ``A`` runs its element on every candidate;
+- a conditional ``A|B`` runs ``B`` on every candidate and ``A`` only on ``B``'s positives;
+- shared work is done once: the elements of a family share one computation per candidate (one HSV
+  classification for all ``cd:*``, one model comparison for all ``gd:*``, one MLP batch for all ``ld:*``, one
+  region test for all ``rd:*``), ``bd:oriented`` and ``pd:6dof`` share the oriented box, and no computation runs
+  twice on a candidate;
+- positives: ``cd/gd/ld/rd:v`` when the property equals ``v``; ``bd:*``, ``pd:*`` on every candidate they ran on;
+  ``A|B`` when both are. Υ* keeps the candidates positive for at least one symbol, with every property computed
+  for them; ``"complete"`` runs the 24 independent symbols, so Υ keeps every candidate.
+
+The complete and the adaptive world models come from this one code path (complete is just the configuration
+of all 24 independent symbols), so each element costs the same in both.
+
+``provenance[property]`` names the symbol the property was computed for: among the symbols that asked for the
+computation on that candidate, the first (in configuration order) whose element is positive there, else the
+first one.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from lpmtool.errors import BadInput
+from lpmtool.observation import Observation
+from lpmtool.perception.bbox import AxisAlignedBoxDetector, OrientedBoxDetector, oriented_box
+from lpmtool.perception.color import ColorDetector
+from lpmtool.perception.geometry import GeometryDetector
+from lpmtool.perception.label import LabelClassifier, load_or_train
+from lpmtool.perception.pose import Pose3Detector, Pose6Detector
+from lpmtool.perception.region import RegionDetector
+from lpmtool.perception.segmentation import Candidate, Segmentation, segment
+from lpmtool.symbols import PerceptualSymbol, complete_configuration, parse_symbols
+from lpmtool.symbols.perceptual import Element
+from lpmtool.world_model import PerceivedObject, WorldModel
+
+#: element -> the computation ("unit") that answers it; units are shared by the elements listed here.
+UNIT_OF_FAMILY = {"cd": "color", "gd": "geometry", "ld": "label", "rd": "region"}
+UNIT_OF_ELEMENT = {"bd:non_oriented": "aabb", "bd:oriented": "obb", "pd:3dof": "pose3", "pd:6dof": "pose6"}
+#: unit -> the timing key of its family in WorldModel.timings
+TIMING_KEY = {"color": "color_s", "geometry": "geometry_s", "label": "label_s", "region": "region_s",
+              "aabb": "bbox_s", "obb": "bbox_s", "pose3": "pose_s", "pose6": "pose_s"}
+#: the order units run in (conditions - colour, geometry, label - come first)
+UNIT_ORDER = ("color", "geometry", "label", "region", "aabb", "obb", "pose3", "pose6")
+#: the property whose value decides a discrete element's positives
+DISCRETE_PROPERTY = {"cd": "color", "gd": "geometry", "ld": "label", "rd": "region"}
+
+
+def unit_of(element: Element) -> str:
+    return UNIT_OF_FAMILY.get(element.family) or UNIT_OF_ELEMENT[element.name]
+
+
+@dataclass
+class _Run:
+    """Book-keeping of one `perceive` call."""
+
+    segmentation: Segmentation
+    rgb: object
+    results: dict[str, dict[int, dict]] = field(default_factory=dict)  # unit -> candidate index -> properties
+    askers: dict[tuple[str, int], list[PerceptualSymbol]] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def ask(self, unit: str, indices, symbol: PerceptualSymbol) -> None:
+        for i in indices:
+            lst = self.askers.setdefault((unit, i), [])
+            if symbol not in lst:
+                lst.append(symbol)
+
+
+class Pipeline:
+    """Perceive observations under a configuration of perceptual symbols.
+
+    Parameters
+    ----------
+    label_model : a fitted `LabelClassifier`; when None the saved model is loaded (or trained) the first time
+        a label element runs.
+    """
+
+    def __init__(self, label_model: LabelClassifier | None = None, *,
+                 segmentation_params: dict[str, float] | None = None) -> None:
+        self._label_model = label_model
+        self.segmentation_params = segmentation_params
+        self.color = ColorDetector()
+        self.geometry = GeometryDetector()
+        self.region = RegionDetector()
+        self.aabb = AxisAlignedBoxDetector()
+        self.obb = OrientedBoxDetector()
+        self.pose3 = Pose3Detector()
+        self.pose6 = Pose6Detector()
+
+    @property
+    def label_model(self) -> LabelClassifier:
+        if self._label_model is None:
+            self._label_model = load_or_train()
+        return self._label_model
+
+    # -- units: each runs one computation on a batch of candidates ----------------------------------------
+    def _unit(self, name: str, run: _Run) -> Callable[[list[Candidate]], list[dict]]:
+        seg = run.segmentation
+        units: dict[str, Callable[[list[Candidate]], list[dict]]] = {
+            "color": lambda cs: self.color(run.rgb, [c.pixels for c in cs]),
+            "geometry": lambda cs: self.geometry([c.local for c in cs]),
+            "label": lambda cs: self.label_model(run.rgb, [c.pixels for c in cs]),
+            "region": lambda cs: self.region([c.local for c in cs], seg.table.y_range),
+            "aabb": lambda cs: self.aabb([c.local for c in cs]),
+            "obb": lambda cs: self.obb([_oriented(c) for c in cs]),
+            "pose3": lambda cs: self.pose3([c.local for c in cs]),
+            "pose6": lambda cs: self.pose6([_oriented(c) for c in cs]),
+        }
+        return units[name]
+
+    def _execute(self, run: _Run, wanted: dict[str, set[int]]) -> None:
+        cands = run.segmentation.candidates
+        for unit in UNIT_ORDER:
+            todo = sorted(wanted.get(unit, set()) - set(run.results.get(unit, {})))
+            if unit not in wanted:
+                continue
+            key = TIMING_KEY[unit]
+            started = time.perf_counter()
+            out = self._unit(unit, run)([cands[i] for i in todo]) if todo else []
+            run.timings[key] = run.timings.get(key, 0.0) + time.perf_counter() - started
+            run.results.setdefault(unit, {}).update(zip(todo, out, strict=True))
+
+    # -- positives -------------------------------------------------------------------------------------
+    @staticmethod
+    def _positive(run: _Run, element: Element, i: int) -> bool:
+        props = run.results.get(unit_of(element), {}).get(i)
+        if props is None:
+            return False
+        key = DISCRETE_PROPERTY.get(element.family)
+        return key is None or props.get(key) == element.value
+
+    # -- the public call ---------------------------------------------------------------------------------
+    def perceive(self, observation: Observation,
+                 configuration: str | Sequence[PerceptualSymbol | str]) -> WorldModel:
+        """The world model of `observation` under `configuration` (``"complete"`` or perceptual symbols)."""
+        symbols = _configuration(configuration)
+        started = time.perf_counter()
+        seg = segment(observation, self.segmentation_params)
+        seg_s = time.perf_counter() - started
+        run = _Run(segmentation=seg, rgb=observation.rgb, timings={"segmentation_s": seg_s})
+        every = range(len(seg.candidates))
+        # phase 1: independent elements and the conditions of conditional symbols run on every candidate
+        wanted: dict[str, set[int]] = {}
+        for s in symbols:
+            first = s.element if s.condition is None else s.condition
+            wanted.setdefault(unit_of(first), set()).update(every)
+            run.ask(unit_of(first), every, s)
+        self._execute(run, wanted)
+        # phase 2: the element of A|B on B's positives
+        wanted = {}
+        for s in symbols:
+            if s.condition is None:
+                continue
+            pos = [i for i in every if self._positive(run, s.condition, i)]
+            wanted.setdefault(unit_of(s.element), set()).update(pos)
+            run.ask(unit_of(s.element), pos, s)
+        self._execute(run, wanted)
+        objects = self._world_objects(run, symbols)
+        run.timings["total_s"] = time.perf_counter() - started
+        names = ["complete"] if isinstance(configuration, str) else [s.name for s in symbols]
+        timings = {"total_s": run.timings.pop("total_s"), "segmentation_s": run.timings.pop("segmentation_s"),
+                   **run.timings}
+        return WorldModel(scene_id=observation.scene_id, objects=objects, configuration=names,
+                          timings=timings, candidates=len(seg.candidates))
+
+    def _world_objects(self, run: _Run, symbols: list[PerceptualSymbol]) -> list[PerceivedObject]:
+        objects = []
+        for i, cand in enumerate(run.segmentation.candidates):
+            keep = False
+            for s in symbols:
+                ok = self._positive(run, s.element, i)
+                if s.condition is not None:
+                    ok = ok and self._positive(run, s.condition, i)
+                if ok:
+                    keep = True
+                    break
+            if not keep:
+                continue
+            obj = PerceivedObject(id=cand.id, pixels=cand.pixels, points=cand.points)
+            for unit in UNIT_ORDER:
+                props = run.results.get(unit, {}).get(i)
+                if props is None:
+                    continue
+                askers = run.askers.get((unit, i), [])
+                who = next((a for a in askers if self._asked_positive(run, a, unit, i)), askers[0] if askers else None)
+                for k, v in props.items():
+                    if k in obj.properties:  # position from pd:3dof and pd:6dof: the 6-DOF box centre wins
+                        if unit != "pose6":
+                            continue
+                    obj.properties[k] = v
+                    if who is not None:
+                        obj.provenance[k] = who.name
+            objects.append(obj)
+        return objects
+
+    def _asked_positive(self, run: _Run, symbol: PerceptualSymbol, unit: str, i: int) -> bool:
+        element = symbol.element if unit_of(symbol.element) == unit else symbol.condition
+        return element is not None and self._positive(run, element, i)
+
+
+def _oriented(c: Candidate):
+    box = c.cache.get("obb")
+    if box is None:
+        box = c.cache["obb"] = oriented_box(c.local)
+    return box
+
+
+def _configuration(configuration: str | Sequence[PerceptualSymbol | str]) -> list[PerceptualSymbol]:
+    if isinstance(configuration, str):
+        if configuration == "complete":
+            return complete_configuration()
+        return parse_symbols(configuration)
+    out: dict[str, PerceptualSymbol] = {}
+    for s in configuration:
+        sym = s if isinstance(s, PerceptualSymbol) else parse_symbols([s])[0] if str(s).strip() else None
+        if sym is None:
+            raise BadInput("empty perceptual symbol in the configuration")
+        out.setdefault(sym.name, sym)
+    if not out:
+        raise BadInput("the configuration holds no perceptual symbol")
+    return list(out.values())

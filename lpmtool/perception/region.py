@@ -1,0 +1,26 @@
+"""Region elements ``rd:*``: which third of the table (robot's view) a candidate's centroid lies in.
+
+The table's y extent comes from segmentation (the fitted plane's inliers); +y is the robot's left, so the third
+with the largest y is ``left``, the smallest ``right``, the middle one ``center``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def region_of(y: float, y_range: tuple[float, float]) -> str:
+    lo, hi = y_range
+    third = (hi - lo) / 3.0
+    if y >= hi - third:
+        return "left"
+    if y < lo + third:
+        return "right"
+    return "center"
+
+
+class RegionDetector:
+    """Labels candidates with ``region`` from their centroid's y in the table frame."""
+
+    def __call__(self, local_point_sets, y_range: tuple[float, float]) -> list[dict]:
+        return [{"region": region_of(float(np.mean(p[:, 1])), y_range)} for p in local_point_sets]

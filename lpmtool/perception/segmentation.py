@@ -1,0 +1,224 @@
+"""Table-top segmentation: the table plane by RANSAC, then the points above it clustered into candidates.
+
+Steps (all from the depth image and the camera; nothing else):
+
+1. *Crop.* Horizontal surfaces show as peaks in the histogram of point heights (world +z is gravity-up, known
+   from the camera's extrinsics). The table is the highest well-supported peak: the floor is lower, object tops
+   are small. Only points within a few centimetres of that height go to RANSAC, so the floor cannot win and
+   RANSAC sees a few thousand points instead of the whole image.
+2. *Plane.* Open3D ``segment_plane`` (RANSAC), refined by least squares on its inliers. Everything later is
+   expressed in the *table frame*: z along the fitted normal (up), x the world x projected onto the plane, origin
+   the world origin projected onto the plane. Here the table top is z = 0 in the world frame, so the two frames
+   coincide to sub-millimetre; nothing assumes it.
+3. *Table extent.* Robust percentiles of the table inliers' x and y (table frame).
+4. *Candidates.* Points a few millimetres above the plane and inside the table's extent, grouped by
+   image-space connectivity: two neighbouring pixels (8-neighbourhood) belong together when their 3-D points are
+   closer than a threshold. This is DBSCAN restricted to image neighbours: it separates objects at depth
+   discontinuities (occlusions) and by gaps on the table, runs in a few milliseconds at full resolution and
+   gives each candidate its exact pixels. Tiny components (sensor speckle) are dropped.
+
+Candidate ids are ``c1``..``cK`` in raster order of each candidate's first pixel: deterministic for a given
+observation, with no meaning beyond that.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from lpmtool.errors import WorkFailed
+from lpmtool.observation import Observation
+from lpmtool.perception.cloud import PointCloud, back_project
+
+#: Tunables of segmentation, as data (metres unless said otherwise).
+SEGMENTATION_PARAMS: dict[str, float] = {
+    "height_bin": 0.005,          # histogram bin for the horizontal-surface search
+    "peak_fraction": 0.3,         # a surface must hold this fraction of the biggest peak's points
+    "crop_half_height": 0.02,     # points within ± this of the peak go to RANSAC
+    "ransac_points": 20000,       # at most this many (evenly strided) points go to RANSAC
+    "ransac_threshold": 0.004,
+    "ransac_iterations": 300,
+    "min_normal_z": 0.9,          # the table plane must be near-horizontal (cos of the tilt)
+    "table_tolerance": 0.005,     # |height| below this = table
+    "min_height": 0.004,          # object points are at least this far above the plane
+    "max_height": 0.6,            # and at most this far (ignores things hanging over the table)
+    "extent_percentile": 0.5,     # table extent = [p, 100 - p] percentiles of the table points
+    "extent_margin": 0.01,
+    "link_distance": 0.012,       # neighbouring pixels closer than this in 3-D are linked
+    "min_pixels": 30,             # components smaller than this are speckle
+}
+
+
+@dataclass(frozen=True)
+class TablePlane:
+    """The table found by RANSAC and its frame.
+
+    ``rotation`` (3×3) maps world vectors to table-frame vectors (rows are the table axes in world
+    coordinates), ``origin`` is the table-frame origin in world coordinates; ``x_range``/``y_range`` the table's
+    extent in the table frame.
+    """
+
+    normal: np.ndarray
+    offset: float  # plane: normal · p + offset = 0 (world frame)
+    origin: np.ndarray
+    rotation: np.ndarray
+    x_range: tuple[float, float]
+    y_range: tuple[float, float]
+    inliers: int
+
+    def to_table(self, points: np.ndarray) -> np.ndarray:
+        """World-frame points (N, 3) in the table frame."""
+        return (points - self.origin) @ self.rotation.T
+
+    def to_world(self, points: np.ndarray) -> np.ndarray:
+        return points @ self.rotation + self.origin
+
+
+@dataclass
+class Candidate:
+    """One object candidate: its image pixels (flat indices) and its points (world and table frame)."""
+
+    id: str
+    pixels: np.ndarray
+    points: np.ndarray  # world frame
+    local: np.ndarray  # table frame
+    cache: dict = field(default_factory=dict, repr=False)  # shared per-candidate work (e.g. the oriented box)
+
+    def __len__(self) -> int:
+        return len(self.pixels)
+
+
+@dataclass
+class Segmentation:
+    table: TablePlane
+    candidates: list[Candidate]
+    cloud: PointCloud
+    shape: tuple[int, int]
+
+
+def _horizontal_surface(z: np.ndarray, params: dict[str, float]) -> float:
+    """Height of the highest well-supported horizontal surface (the table), from a histogram of heights."""
+    step = params["height_bin"]
+    lo, hi = float(np.min(z)), float(np.max(z))
+    if hi - lo < step:
+        return 0.5 * (lo + hi)
+    bins = np.arange(lo, hi + step, step)
+    counts, edges = np.histogram(z, bins=bins)
+    # a plane spread over two bins should not lose to a plane that happens to sit in one
+    smooth = counts + np.r_[counts[1:], 0] // 2 + np.r_[0, counts[:-1]] // 2
+    strong = np.flatnonzero(smooth >= params["peak_fraction"] * smooth.max())
+    top = strong.max()
+    return float(0.5 * (edges[top] + edges[top + 1]))
+
+
+def fit_table(cloud: PointCloud, params: dict[str, float] | None = None) -> TablePlane:
+    """The table plane (RANSAC + least squares) and frame; `WorkFailed` when there is no table-like plane."""
+    from lpmtool.o3d import open3d
+
+    p = {**SEGMENTATION_PARAMS, **(params or {})}
+    pts = cloud.points
+    if len(pts) < 100:
+        raise WorkFailed("no table found: fewer than 100 valid depth points")
+    stride = max(1, len(pts) // (4 * int(p["ransac_points"])))
+    sample = pts[::stride]
+    level = _horizontal_surface(sample[:, 2], p)
+    near = sample[np.abs(sample[:, 2] - level) < p["crop_half_height"]]
+    if len(near) > p["ransac_points"]:
+        near = near[:: int(np.ceil(len(near) / p["ransac_points"]))]
+    if len(near) < 50:
+        raise WorkFailed("no table found: no horizontal surface with enough points")
+    o3d = open3d()
+    o3d.utility.random.seed(0)
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(near, dtype=np.float64)))
+    model, inl = pcd.segment_plane(distance_threshold=p["ransac_threshold"], ransac_n=3,
+                                   num_iterations=int(p["ransac_iterations"]))
+    if len(inl) < 50:
+        raise WorkFailed("no table found: RANSAC found no plane")
+    normal = np.asarray(model[:3], dtype=np.float64)
+    offset = float(model[3])
+    # least-squares refinement on the points near the RANSAC plane (deterministic, sub-millimetre)
+    for _ in range(2):
+        scale = np.linalg.norm(normal)
+        normal, offset = normal / scale, offset / scale
+        close = near[np.abs(near @ normal + offset) < p["ransac_threshold"]]
+        centre = close.mean(axis=0)
+        _, _, vt = np.linalg.svd(close - centre, full_matrices=False)
+        normal = vt[2]
+        offset = -float(normal @ centre)
+    if normal[2] < 0:
+        normal, offset = -normal, -offset
+    if normal[2] < p["min_normal_z"]:
+        raise WorkFailed(f"no table found: the dominant plane is tilted {np.degrees(np.arccos(normal[2])):.0f}° "
+                         "from horizontal")
+    x_axis = np.array([1.0, 0.0, 0.0]) - normal[0] * normal
+    x_axis /= np.linalg.norm(x_axis)
+    y_axis = np.cross(normal, x_axis)
+    rotation = np.stack([x_axis, y_axis, normal])
+    origin = -offset * normal  # the world origin projected onto the plane
+    local = (pts - origin) @ rotation.T
+    on_table = np.abs(local[:, 2]) < p["table_tolerance"]
+    if on_table.sum() < 50:
+        raise WorkFailed("no table found: too few points on the fitted plane")
+    q = p["extent_percentile"]
+    xr = tuple(float(v) for v in np.percentile(local[on_table, 0], [q, 100 - q]))
+    yr = tuple(float(v) for v in np.percentile(local[on_table, 1], [q, 100 - q]))
+    return TablePlane(normal=normal, offset=offset, origin=origin, rotation=rotation, x_range=xr, y_range=yr,
+                      inliers=int(on_table.sum()))
+
+
+def _components(shape: tuple[int, int], pixels: np.ndarray, points: np.ndarray, link: float) -> np.ndarray:
+    """Connected-component label of each pixel: 8-neighbours linked when their points are within `link`."""
+    h, w = shape
+    index = np.full(h * w, -1, dtype=np.int64)
+    index[pixels] = np.arange(len(pixels))
+    rows, cols = np.divmod(pixels, w)
+    src, dst = [], []
+    for dr, dc in ((0, 1), (1, -1), (1, 0), (1, 1)):
+        r2, c2 = rows + dr, cols + dc
+        ok = (r2 < h) & (c2 >= 0) & (c2 < w)
+        j = np.full(len(pixels), -1, dtype=np.int64)
+        j[ok] = index[r2[ok] * w + c2[ok]]
+        i = np.flatnonzero(j >= 0)
+        j = j[i]
+        d2 = np.einsum("ij,ij->i", points[i] - points[j], points[i] - points[j])
+        keep = d2 < link * link
+        src.append(i[keep])
+        dst.append(j[keep])
+    src_a, dst_a = np.concatenate(src), np.concatenate(dst)
+    n = len(pixels)
+    graph = coo_matrix((np.ones(len(src_a), dtype=np.int8), (src_a, dst_a)), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    return labels
+
+
+def segment_cloud(cloud: PointCloud, params: dict[str, float] | None = None) -> Segmentation:
+    """Table plane and object candidates of a point cloud (see the module docstring)."""
+    p = {**SEGMENTATION_PARAMS, **(params or {})}
+    table = fit_table(cloud, p)
+    local = table.to_table(cloud.points)
+    m = p["extent_margin"]
+    above = ((local[:, 2] > p["min_height"]) & (local[:, 2] < p["max_height"])
+             & (local[:, 0] > table.x_range[0] - m) & (local[:, 0] < table.x_range[1] + m)
+             & (local[:, 1] > table.y_range[0] - m) & (local[:, 1] < table.y_range[1] + m))
+    idx = np.flatnonzero(above)
+    candidates: list[Candidate] = []
+    if len(idx):
+        labels = _components(cloud.shape, cloud.pixels[idx], cloud.points[idx], p["link_distance"])
+        order = np.argsort(labels, kind="stable")
+        counts = np.bincount(labels)
+        groups = np.split(order, np.cumsum(counts)[:-1])
+        # idx is sorted by pixel, so each group's first element is its first pixel in raster order
+        groups = sorted((g for g in groups if len(g) >= p["min_pixels"]), key=lambda g: int(idx[g[0]]))
+        for k, g in enumerate(groups, start=1):
+            sel = idx[g]
+            candidates.append(Candidate(id=f"c{k}", pixels=cloud.pixels[sel], points=cloud.points[sel],
+                                        local=local[sel]))
+    return Segmentation(table=table, candidates=candidates, cloud=cloud, shape=cloud.shape)
+
+
+def segment(observation: Observation, params: dict[str, float] | None = None) -> Segmentation:
+    """Back-project `observation` and segment it: the table and the object candidates."""
+    return segment_cloud(back_project(observation), params)
