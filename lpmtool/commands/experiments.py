@@ -1,0 +1,82 @@
+"""`lpmtool eval`: experiments 1-3 of the paper (Tables 1-3, Figure 4) and an optional scaling study."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import typer
+
+from lpmtool.commands._output import JSON_HELP, emit_json
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("eval")
+    def eval_command(
+        quick: bool = typer.Option(False, "--quick", help="2 trials per fraction, 5-fold held-out predictions, "
+                                   "1 timed repeat: every experiment in under 3 minutes (for CI)."),
+        jobs: int = typer.Option(-1, "--jobs", "-j", help="Parallel workers for the accuracy sweeps and fits "
+                                 "(-1 = every core). Timings always run sequentially in one process."),
+        out: Path = typer.Option(Path("results"), "--out", "-o", help="Folder for tables, figures, summary.",
+                                 file_okay=False),
+        with_scaling: bool = typer.Option(False, "--scaling", help="Also run complete vs adaptive perception and "
+                                          "SG on generated worlds of 5 to 100 objects (scaling.csv, scaling.png)."),
+        dask: str = typer.Option(None, "--dask", metavar="SCHEDULER_ADDRESS", help="Run the sweeps on a Dask "
+                                 "cluster (joblib's dask backend), e.g. tcp://10.0.0.5:8786."),
+        seed: int = typer.Option(0, "--seed", help="Every random draw derives from it."),
+        as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
+    ) -> None:
+        """Run the paper's three experiments on the shipped corpus and write results/ beside the paper's numbers.
+
+        Writes table1-3 (.csv, .md), exp1_accuracy.csv, figure4.png, summary.md and results.json, each file
+        atomically (an interrupted run leaves the previous files intact). The default is the paper's protocol
+        (15 trials per training fraction 0.2-0.9, leave-one-out, 3 timed repeats).
+        """
+        from lpmtool.errors import BadInput
+        from lpmtool.experiments import EvalSettings, RealToolkit, run_eval, write_results
+        from lpmtool.experiments.progress import Reporter, RichReporter
+
+        if out.exists() and not out.is_dir():
+            raise BadInput(f"--out {out}: exists and is not a folder")
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BadInput(f"--out {out}: cannot create the folder ({exc.strerror})") from exc
+        if not os.access(out, os.W_OK):
+            raise BadInput(f"--out {out}: folder is not writable")
+        settings = EvalSettings.quick_run(seed) if quick else EvalSettings.full(seed)
+        toolkit = RealToolkit()
+        if as_json:
+            results = run_eval(toolkit, settings, jobs=jobs, dask_address=dask, with_scaling=with_scaling,
+                               reporter=Reporter())
+        else:
+            with RichReporter() as reporter:
+                results = run_eval(toolkit, settings, jobs=jobs, dask_address=dask, with_scaling=with_scaling,
+                                   reporter=reporter)
+        paths = write_results(results, out)
+        if as_json:
+            emit_json({"out": str(out), "files": [p.name for p in paths], "headline": results.headline(),
+                       "wall_time_s": results.wall_time_s})
+            return
+        _print_report(results, out)
+
+
+def _print_report(results, out: Path) -> None:  # noqa: ANN001
+    from rich.console import Console
+    from rich.table import Table
+
+    h = results.headline()
+    table = Table(title=f"lpmtool eval ({results.wall_time_s:.0f} s)", show_lines=False)
+    for col in ("headline", "ours", "paper"):
+        table.add_column(col)
+    table.add_row("perception ratio T4/(T1+T2)", f"{h['perception_ratio']:.2f}", "4.19")
+    table.add_row("SG ratio T5/T3 (per phrase)", f"{h['sg_ratio']:.2f}", "9.30")
+    table.add_row(f"LPM {results.settings.held_out_label} accuracy", f"{100 * h['lpm_loo_accuracy']:.0f}%", "84%")
+    table.add_row("SG accuracy on Υ* / Υ", f"{100 * h['sg_accuracy_adaptive']:.0f}% / "
+                  f"{100 * h['sg_accuracy_complete']:.0f}%", "66% / 63%")
+    if "adaptive_growth" in h:
+        table.add_row("growth adaptive / complete (scaling)", f"{h['adaptive_growth']:.2f}× / "
+                      f"{h['complete_growth']:.2f}×", "—")
+    console = Console()
+    console.print(table)
+    console.print(f"results in {out}/ (table1-3.md/.csv, figure4.png, summary.md, results.json)")

@@ -1,0 +1,111 @@
+"""Experiment 2: LPM inference plus adaptive perception (T1 + T2) against complete perception (T4).
+
+For every instruction: T1 is the inference time of the instruction's held-out LPM (leave-one-out, as the paper:
+the model never saw the instruction), T2 the adaptive perception run with the configuration that LPM inferred,
+T4 complete perception of the same observation. Both perception times are the pipeline's own ``total_s``
+(point cloud, segmentation and elements; rendering is not perception). World complexity is the number of
+objects in the scene, the paper's grouping of Table 1.
+
+The world models of the last repeat are kept: experiment 3 grounds the instruction in them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from lpmtool.experiments.exp1_lpm_accuracy import LooResult
+from lpmtool.experiments.progress import Reporter
+from lpmtool.experiments.timing import median, reported_seconds, timed
+from lpmtool.experiments.toolkit import Toolkit
+
+
+@dataclass
+class PerceptionRecord:
+    instruction: str
+    scene: str
+    complexity: int
+    configuration: list[str]
+    t1_s: float
+    t2_s: float
+    t4_s: float
+    adaptive_objects: int
+    complete_objects: int
+
+    @property
+    def t1t2_s(self) -> float:
+        return self.t1_s + self.t2_s
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**asdict(self), "t1t2_s": self.t1t2_s}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> PerceptionRecord:
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__})
+
+
+@dataclass
+class PerceptionRun:
+    """Experiment 2's records plus what experiment 3 needs: the world models and the ground truths."""
+
+    records: list[PerceptionRecord]
+    adaptive: dict[str, Any] = field(default_factory=dict)  # instruction id -> Υ*
+    complete: dict[str, Any] = field(default_factory=dict)  # scene id -> Υ
+    ground_truths: dict[str, Any] = field(default_factory=dict)  # scene id -> GroundTruth
+
+
+def scene_complexities(toolkit: Toolkit, scenes: Sequence[str]) -> dict[str, int]:
+    """Objects per scene (the paper's world complexity), from the scene's ground truth."""
+    return {s: len(toolkit.ground_truth(s).objects) for s in scenes}
+
+
+def run_perception(instructions: Sequence[Any], held_out: Sequence[LooResult], toolkit: Toolkit, *,
+                   repeats: int = 3, reporter: Reporter | None = None) -> PerceptionRun:
+    """Measure T1, T2 and T4 for every instruction, sequentially, after a warm-up.
+
+    Parameters
+    ----------
+    held_out : one result per instruction (same order), each with its fitted held-out `model` and `predicted`
+        root symbols (the adaptive configuration).
+    repeats : timed runs per instruction and measurement; the median is kept.
+    """
+    if repeats < 1:
+        raise ValueError("repeats must be >= 1")
+    reporter = reporter or Reporter()
+    by_id = {r.instruction: r for r in held_out}
+    scenes = sorted({i.scene for i in instructions})
+    observations = {s: toolkit.observation(s) for s in scenes}  # renders are not perception: outside timing
+    truths = {s: toolkit.ground_truth(s) for s in scenes}
+    run = PerceptionRun(records=[], ground_truths=truths)
+
+    first = instructions[0]
+    toolkit.perceive(observations[first.scene], "complete")  # warm-up: imports, caches, lazy models
+    toolkit.perceive(observations[first.scene], list(by_id[first.id].predicted))
+    if by_id[first.id].model is not None:
+        by_id[first.id].model.predict(first.phrases)
+
+    with reporter.task("exp 2: perception timings", len(instructions)) as advance:
+        for inst in instructions:
+            result = by_id[inst.id]
+            if result.model is None:
+                raise ValueError(f"no held-out model for {inst.id}: run leave-one-out with keep_models=True")
+            config = list(result.predicted)
+            obs = observations[inst.scene]
+            t1, t2, t4 = [], [], []
+            adaptive = complete = None
+            for _ in range(repeats):  # interleaved, so a change in machine load hits both sides alike
+                _, s = timed(result.model.predict, inst.phrases)
+                t1.append(s)
+                adaptive, s = timed(toolkit.perceive, obs, config)
+                t2.append(reported_seconds(adaptive.timings, "total_s", s))
+                complete, s = timed(toolkit.perceive, obs, "complete")
+                t4.append(reported_seconds(complete.timings, "total_s", s))
+            run.adaptive[inst.id] = adaptive
+            run.complete.setdefault(inst.scene, complete)
+            run.records.append(PerceptionRecord(
+                instruction=inst.id, scene=inst.scene, complexity=len(truths[inst.scene].objects),
+                configuration=config, t1_s=median(t1), t2_s=median(t2), t4_s=median(t4),
+                adaptive_objects=len(adaptive.objects), complete_objects=len(complete.objects)))
+            advance(1)
+    return run

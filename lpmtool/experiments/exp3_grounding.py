@@ -1,0 +1,219 @@
+"""Experiment 3: symbol grounding on the adaptive world model Υ* (T3) against the complete one Υ (T5).
+
+The SG model is trained leave-one-scene-out: to ground an instruction of scene s, the model was fitted on the
+instructions of the other scenes only, so it has seen neither the instruction nor its world. (Leave-one-out per
+instruction would let it learn the test scene's own objects from its nine sibling instructions; leaving the whole
+scene out is the stricter, honest choice and costs 10 fits instead of 100.)
+
+Training examples are the gold Γ^S annotations of the training instructions, with the scene's TRUE object ids
+rewritten into world-model ids through the evaluator's `match_objects` (the SG model reasons over perceived
+objects). Each training instruction gives one example on its scene's complete Υ and one on the adaptive Υ* made
+with its gold perceptual configuration, so the model learns both kinds of world model it will be asked about.
+An instruction whose referents perception did not find cannot be expressed in world-model ids and is skipped.
+
+Accuracy: the root planning constraints, mapped back to true ids, must equal the gold root constraints as a set.
+Time: the SG model's own ``per_phrase_s`` (Table 2 reports per-phrase ms), median of `repeats` runs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from lpmtool.experiments.parallel import Executor
+from lpmtool.experiments.progress import Reporter
+from lpmtool.experiments.timing import median, reported_seconds, timed
+from lpmtool.experiments.toolkit import Toolkit
+from lpmtool.symbols.task import TaskSymbol, parse_task_symbol
+
+UNMATCHED = "?"  # a world-model object that matches no true object
+
+
+@dataclass
+class GroundingRecord:
+    instruction: str
+    scene: str
+    complexity: int
+    phrases: int
+    t3_phrase_s: float
+    t5_phrase_s: float
+    t3_total_s: float
+    t5_total_s: float
+    gold: list[str]
+    adaptive_constraints: list[str]
+    complete_constraints: list[str]
+    adaptive_objects: int
+    complete_objects: int
+
+    @property
+    def adaptive_correct(self) -> bool:
+        return set(self.adaptive_constraints) == set(self.gold)
+
+    @property
+    def complete_correct(self) -> bool:
+        return set(self.complete_constraints) == set(self.gold)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**asdict(self), "adaptive_correct": self.adaptive_correct,
+                "complete_correct": self.complete_correct}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> GroundingRecord:
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__})
+
+
+def rename_objects(symbol: str, mapping: Mapping[str, str], missing: str | None = None) -> str | None:
+    """`symbol` with its object ids renamed by `mapping`; an id not in it becomes `missing` (None: give up)."""
+    sym = parse_task_symbol(symbol)
+    if not sym.objects:
+        return symbol
+
+    def new(oid: str) -> str | None:
+        return mapping.get(oid, missing)
+
+    if sym.kind == "object":
+        v = new(sym.value)
+        return None if v is None else TaskSymbol("object", v).name
+    args = list(sym.args)
+    positions = (0,) if sym.value == "pick" else (0, 2)
+    for p in positions:
+        v = new(args[p])
+        if v is None:
+            return None
+        args[p] = v
+    return TaskSymbol("constraint", sym.value, tuple(args)).name
+
+
+def gold_constraints(instruction: Any) -> list[str]:
+    """The gold planning constraints at the root (true object ids)."""
+    return sorted(s for s in instruction.task.get("/", []) if s.startswith("constraint:"))
+
+
+def to_world_model_ids(task_nodes: Mapping[str, Sequence[str]], true_to_wm: Mapping[str, str]
+                       ) -> dict[str, list[str]] | None:
+    """Gold Γ^S node map with true ids rewritten to world-model ids; None if a referent was not perceived."""
+    out: dict[str, list[str]] = {}
+    for address, symbols in task_nodes.items():
+        renamed = [rename_objects(s, true_to_wm) for s in symbols]
+        if any(r is None for r in renamed):
+            return None
+        out[address] = [r for r in renamed if r is not None]
+    return out
+
+
+def invert(match: Mapping[str, str]) -> dict[str, str]:
+    """true id -> world-model id (the first candidate in id order when several overlap one object)."""
+    out: dict[str, str] = {}
+    for wm_id in sorted(match, key=_natural):
+        out.setdefault(match[wm_id], wm_id)
+    return out
+
+
+def _natural(oid: str) -> tuple[str, int]:
+    head = oid.rstrip("0123456789")
+    tail = oid[len(head):]
+    return head, int(tail) if tail else -1
+
+
+def training_examples(instructions: Sequence[Any], toolkit: Toolkit, complete: Mapping[str, Any],
+                      ground_truths: Mapping[str, Any], *, with_adaptive: bool = True,
+                      reporter: Reporter | None = None) -> tuple[dict[str, list[tuple]], int]:
+    """SG training examples per instruction id, and how many (instruction, world model) pairs were skipped.
+
+    `complete` maps scene -> Υ (made by experiment 2); the gold-configuration Υ* are perceived here.
+    """
+    reporter = reporter or Reporter()
+    observations: dict[str, Any] = {}
+    matches = {s: invert(toolkit.match(wm, ground_truths[s])) for s, wm in complete.items()}
+    examples: dict[str, list[tuple]] = {}
+    skipped = 0
+    with reporter.task("exp 3: SG training examples", len(instructions)) as advance:
+        for inst in instructions:
+            pairs = [(complete[inst.scene], matches[inst.scene])]
+            if with_adaptive and inst.root_perceptual:
+                obs = observations.setdefault(inst.scene, toolkit.observation(inst.scene))
+                wm = toolkit.perceive(obs, list(inst.root_perceptual))
+                pairs.append((wm, invert(toolkit.match(wm, ground_truths[inst.scene]))))
+            examples[inst.id] = []
+            for wm, true_to_wm in pairs:
+                nodes = to_world_model_ids(inst.task, true_to_wm)
+                if nodes is None:
+                    skipped += 1
+                else:
+                    examples[inst.id].append((inst.phrases, wm, nodes))
+            advance(1)
+    return examples, skipped
+
+
+def _fit_scene_model(factory: Any, seed: int, examples: list[tuple]) -> Any:
+    model = factory(seed)
+    model.fit(examples)
+    return model
+
+
+def train_scene_models(instructions: Sequence[Any], examples: Mapping[str, list[tuple]], factory: Any, *,
+                       seed: int = 0, executor: Executor | None = None,
+                       reporter: Reporter | None = None) -> dict[str, Any]:
+    """scene -> SG model fitted on the examples of every other scene (leave-one-scene-out)."""
+    executor = executor or Executor(1)
+    reporter = reporter or Reporter()
+    scenes = sorted({i.scene for i in instructions})
+    calls = []
+    for s in scenes:
+        train = [e for i in instructions if i.scene != s for e in examples.get(i.id, [])]
+        if not train:
+            raise ValueError(f"no SG training examples outside scene {s}")
+        calls.append((factory, seed, train))
+    with reporter.task("exp 3: SG fits (leave-one-scene-out)", len(calls)) as advance:
+        models = executor.map(_fit_scene_model, calls, advance)
+    return dict(zip(scenes, models, strict=True))
+
+
+def _ground_timed(model: Any, phrases: Any, world_model: Any, repeats: int) -> tuple[Any, float, float]:
+    per_phrase, total = [], []
+    grounding = None
+    for _ in range(repeats):
+        grounding, s = timed(model.ground, phrases, world_model)
+        timings = getattr(grounding, "timings", {}) or {}
+        total.append(reported_seconds(timings, "total_s", s))
+        n_phrases = max(len(list(phrases.walk())), 1)
+        per_phrase.append(reported_seconds(timings, "per_phrase_s", total[-1] / n_phrases))
+    return grounding, median(per_phrase), median(total)
+
+
+def run_grounding(instructions: Sequence[Any], models: Mapping[str, Any], adaptive: Mapping[str, Any],
+                  complete: Mapping[str, Any], ground_truths: Mapping[str, Any], toolkit: Toolkit, *,
+                  repeats: int = 3, reporter: Reporter | None = None) -> list[GroundingRecord]:
+    """T3/T5 per phrase and the grounded root constraints on Υ* and Υ, sequentially, after a warm-up."""
+    reporter = reporter or Reporter()
+    first = instructions[0]
+    models[first.scene].ground(first.phrases, complete[first.scene])  # warm-up
+    models[first.scene].ground(first.phrases, adaptive[first.id])
+    matches_complete = {s: toolkit.match(wm, ground_truths[s]) for s, wm in complete.items()}
+    records = []
+    with reporter.task("exp 3: SG timings", len(instructions)) as advance:
+        for inst in instructions:
+            model = models[inst.scene]
+            y_star, y = adaptive[inst.id], complete[inst.scene]
+            g_star, t3, t3_total = _ground_timed(model, inst.phrases, y_star, repeats)
+            g, t5, t5_total = _ground_timed(model, inst.phrases, y, repeats)
+            match_star = toolkit.match(y_star, ground_truths[inst.scene])
+            records.append(GroundingRecord(
+                instruction=inst.id, scene=inst.scene, complexity=len(ground_truths[inst.scene].objects),
+                phrases=len(list(inst.phrases.walk())), t3_phrase_s=t3, t5_phrase_s=t5, t3_total_s=t3_total,
+                t5_total_s=t5_total, gold=gold_constraints(inst),
+                adaptive_constraints=_true_constraints(g_star, match_star),
+                complete_constraints=_true_constraints(g, matches_complete[inst.scene]),
+                adaptive_objects=len(y_star.objects), complete_objects=len(y.objects)))
+            advance(1)
+    return records
+
+
+def _true_constraints(grounding: Any, match: Mapping[str, str]) -> list[str]:
+    out = []
+    for c in getattr(grounding, "constraints", []) or []:
+        name = str(c)
+        if name.startswith("constraint:"):
+            out.append(rename_objects(name, match, missing=UNMATCHED) or name)
+    return sorted(out)

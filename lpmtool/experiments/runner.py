@@ -1,0 +1,294 @@
+"""Run experiments 1-3 (and optionally the scaling study) and write `results/`.
+
+Order matters for honest timings: first the parallel work whose result does not depend on timing (experiment 1's
+sweeps and the held-out fits), then every timed measurement sequentially in this process (experiment 2), then
+the SG fits (parallel again) and the SG timings (sequential), then the scaling study. Nothing of ours runs in
+parallel while a clock is running; the machine may still be shared, which the summary records.
+
+`EvalResults` holds the raw per-instruction records; tables and figures are rebuilt from them by
+`lpmtool.experiments.tables` / `.figures`, by `lpmtool eval` and by the notebooks alike.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from lpmtool.experiments import exp1_lpm_accuracy as exp1
+from lpmtool.experiments import exp2_perception as exp2
+from lpmtool.experiments import exp3_grounding as exp3
+from lpmtool.experiments import figures, paper, scaling, tables
+from lpmtool.experiments.atomic import atomic_write_bytes
+from lpmtool.experiments.machine import machine_info
+from lpmtool.experiments.parallel import Executor
+from lpmtool.experiments.progress import Reporter
+from lpmtool.experiments.settings import EvalSettings
+from lpmtool.experiments.stats import mean_ci
+from lpmtool.experiments.toolkit import Toolkit
+
+# The issue's targets, checked in the summary.
+TARGETS = {"perception_ratio": 5.0, "sg_ratio": 10.0, "lpm_loo_accuracy": 0.90, "sg_accuracy": 0.90,
+           "adaptive_growth": 1.2}
+
+
+@dataclass
+class EvalResults:
+    """Everything a run measured (raw records) and where/how it ran."""
+
+    settings: EvalSettings
+    trials: list[exp1.TrialResult] = field(default_factory=list)
+    held_out: list[exp1.LooResult] = field(default_factory=list)
+    perception: list[exp2.PerceptionRecord] = field(default_factory=list)
+    grounding: list[exp3.GroundingRecord] = field(default_factory=list)
+    scaling: list[scaling.ScalingRecord] = field(default_factory=list)
+    machine: dict[str, Any] = field(default_factory=machine_info)
+    stage_seconds: dict[str, float] = field(default_factory=dict)
+    wall_time_s: float = 0.0
+    backend: str = "sequential"
+    jobs: int = 1
+    notes: list[str] = field(default_factory=list)
+
+    # -- tables and figures (rebuilt from the records) --------------------------------------------------------
+    def accuracy_table(self) -> pd.DataFrame:
+        return exp1.accuracy_table(self.trials, self.held_out, loo_label=self.settings.held_out_label)
+
+    def table1(self) -> pd.DataFrame:
+        return tables.table1(self.perception)
+
+    def table2(self) -> pd.DataFrame:
+        return tables.table2(self.grounding)
+
+    def table3(self) -> pd.DataFrame:
+        return tables.table3(self.perception, self.grounding)
+
+    def scaling_table(self) -> pd.DataFrame:
+        return scaling.scaling_table(self.scaling)
+
+    def figure4(self) -> Any:
+        return figures.figure4(self.accuracy_table(), self.table1(), self.table2())
+
+    def headline(self) -> dict[str, float]:
+        """The numbers the issue sets targets for (NaN where a part did not run)."""
+        t3 = self.table3().set_index("type")
+        loo = [1.0 if r.correct else 0.0 for r in self.held_out]
+        out = {"perception_ratio": float(t3.loc["ratio", "T_P_s"]) if self.perception else math.nan,
+               "sg_ratio": float(t3.loc["ratio", "T_SG_ms"]) if self.grounding else math.nan,
+               "lpm_loo_accuracy": mean_ci(loo).mean,
+               "sg_accuracy_adaptive": float(t3.loc["adaptive", "sg_accuracy"]),
+               "sg_accuracy_complete": float(t3.loc["complete", "sg_accuracy"])}
+        if self.scaling:
+            st = self.scaling_table()
+            out["adaptive_growth"] = scaling.growth(st, "T1T2_s")
+            out["complete_growth"] = scaling.growth(st, "T4_s")
+        return out
+
+    # -- serialisation ----------------------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "settings": self.settings.to_dict(), "machine": self.machine, "wall_time_s": self.wall_time_s,
+            "stage_seconds": self.stage_seconds, "backend": self.backend, "jobs": self.jobs, "notes": self.notes,
+            "headline": self.headline(),
+            "exp1": {"trials": [vars(t) for t in self.trials],
+                     "held_out": [{"instruction": r.instruction, "predicted": r.predicted, "gold": r.gold,
+                                   "correct": r.correct} for r in self.held_out]},
+            "exp2": [r.to_dict() for r in self.perception],
+            "exp3": [r.to_dict() for r in self.grounding],
+            "scaling": [r.to_dict() for r in self.scaling],
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> EvalResults:
+        return cls(
+            settings=EvalSettings.from_dict(d["settings"]),
+            trials=[exp1.TrialResult(**t) for t in d["exp1"]["trials"]],
+            held_out=[exp1.LooResult(r["instruction"], r["predicted"], r["gold"]) for r in d["exp1"]["held_out"]],
+            perception=[exp2.PerceptionRecord.from_dict(r) for r in d["exp2"]],
+            grounding=[exp3.GroundingRecord.from_dict(r) for r in d["exp3"]],
+            scaling=[scaling.ScalingRecord.from_dict(r) for r in d.get("scaling", [])],
+            machine=d.get("machine", {}), stage_seconds=d.get("stage_seconds", {}),
+            wall_time_s=d.get("wall_time_s", 0.0), backend=d.get("backend", "?"), jobs=d.get("jobs", 1),
+            notes=d.get("notes", []))
+
+    @classmethod
+    def load(cls, path: str | Path) -> EvalResults:
+        """Read a `results.json` written by `lpmtool eval`."""
+        path = Path(path)
+        if path.is_dir():
+            path = path / "results.json"
+        return cls.from_dict(json.loads(path.read_text()))
+
+
+class _Stages:
+    def __init__(self, into: dict[str, float]) -> None:
+        self.into = into
+
+    def __call__(self, name: str) -> Any:
+        stages = self
+
+        class _Clock:
+            def __enter__(self) -> None:
+                self.start = time.perf_counter()
+
+            def __exit__(self, *exc: object) -> None:
+                stages.into[name] = round(time.perf_counter() - self.start, 3)
+
+        return _Clock()
+
+
+def run_eval(toolkit: Toolkit, settings: EvalSettings | None = None, *, jobs: int = 1,
+             dask_address: str | None = None, with_scaling: bool = False,
+             reporter: Reporter | None = None) -> EvalResults:
+    """Run experiments 1-3 (and the scaling study) on `toolkit` and return the raw results."""
+    settings = settings or EvalSettings.full()
+    reporter = reporter or Reporter()
+    start = time.perf_counter()
+    toolkit.check()  # corpus, scenes, models: one clear line before any long work
+    instructions = toolkit.instructions()
+    results = EvalResults(settings=settings, jobs=jobs)
+    stage = _Stages(results.stage_seconds)
+    lpm_factory, sg_factory = toolkit.lpm_factory(), toolkit.sg_factory()
+
+    with Executor(jobs, dask_address) as executor:
+        results.backend = executor.backend
+        with stage("exp1_sweep"):
+            results.trials = exp1.run_fraction_sweep(instructions, lpm_factory, fractions=settings.fractions,
+                                                     trials=settings.trials, seed=settings.seed,
+                                                     executor=executor, reporter=reporter)
+        with stage("exp1_held_out"):
+            held_out = exp1.run_leave_one_out(instructions, lpm_factory, seed=settings.seed, folds=settings.folds,
+                                              executor=executor, reporter=reporter)
+        with stage("exp2_timings"):
+            run = exp2.run_perception(instructions, held_out, toolkit, repeats=settings.repeats, reporter=reporter)
+        results.perception = run.records
+        results.held_out = [exp1.LooResult(r.instruction, r.predicted, r.gold) for r in held_out]
+        del held_out  # the 100 fitted LPMs are no longer needed
+        with stage("exp3_fits"):
+            examples, skipped = exp3.training_examples(instructions, toolkit, run.complete, run.ground_truths,
+                                                       reporter=reporter)
+            if skipped:
+                results.notes.append(f"SG training: {skipped} (instruction, world model) pairs skipped because "
+                                     "perception did not find every referent")
+            models = exp3.train_scene_models(instructions, examples, sg_factory, seed=settings.seed,
+                                             executor=executor, reporter=reporter)
+        with stage("exp3_timings"):
+            results.grounding = exp3.run_grounding(instructions, models, run.adaptive, run.complete,
+                                                   run.ground_truths, toolkit, repeats=settings.repeats,
+                                                   reporter=reporter)
+        if with_scaling:
+            with stage("scaling"):
+                lpm = lpm_factory(settings.seed)
+                lpm.fit(instructions)
+                sg = sg_factory(settings.seed)
+                sg.fit([e for i in instructions for e in examples.get(i.id, [])])
+                results.scaling = scaling.run_scaling(
+                    toolkit, instructions, lpm, sg, sizes=settings.scaling_sizes,
+                    per_world=settings.scaling_instructions, repeats=settings.scaling_repeats,
+                    seed=settings.seed, reporter=reporter)
+    results.wall_time_s = round(time.perf_counter() - start, 2)
+    return results
+
+
+# -- writing results/ -------------------------------------------------------------------------------------------
+def render_files(results: EvalResults) -> dict[str, bytes]:
+    """Every output file's name and content, rendered in memory (so a Ctrl-C never stops a file half-way)."""
+    acc, t1, t2, t3 = results.accuracy_table(), results.table1(), results.table2(), results.table3()
+    files: dict[str, bytes] = {
+        "exp1_accuracy.csv": acc.to_csv(index=False).encode(),
+        "exp1_accuracy.md": tables.accuracy_markdown(acc).encode(),
+        "table1.csv": t1.to_csv(index=False).encode(), "table1.md": tables.table1_markdown(t1).encode(),
+        "table2.csv": t2.to_csv(index=False).encode(), "table2.md": tables.table2_markdown(t2).encode(),
+        "table3.csv": t3.to_csv(index=False).encode(), "table3.md": tables.table3_markdown(t3).encode(),
+        "figure4.png": figures.png_bytes(results.figure4()),
+    }
+    if results.scaling:
+        st = results.scaling_table()
+        files["scaling.csv"] = st.to_csv(index=False).encode()
+        files["scaling.png"] = figures.png_bytes(figures.scaling_figure(st))
+    files["summary.md"] = summary_markdown(results).encode()
+    files["results.json"] = (json.dumps(results.to_dict(), indent=1, default=_json_default) + "\n").encode()
+    return files
+
+
+def write_results(results: EvalResults, out_dir: str | Path) -> list[Path]:
+    """Write every output file into `out_dir`, each atomically; returns the paths written."""
+    out = Path(out_dir)
+    files = render_files(results)
+    return [atomic_write_bytes(out / name, data) for name, data in files.items()]
+
+
+def _json_default(o: Any) -> Any:
+    try:
+        import numpy as np
+
+        if isinstance(o, np.generic):
+            return o.item()
+    except ImportError:  # pragma: no cover
+        pass
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def _status(value: float, target: float, higher_is_better: bool = True) -> str:
+    if math.isnan(value):
+        return "not measured"
+    ok = value >= target if higher_is_better else value <= target
+    return "meets target" if ok else "below target" if higher_is_better else "above target"
+
+
+def summary_markdown(results: EvalResults) -> str:
+    """The headline ratios and accuracies against the paper and the targets, the machine, the run's cost."""
+    h = results.headline()
+    s = results.settings
+    m = results.machine
+    lines = [
+        "# lpmtool eval — summary", "",
+        f"Protocol: {'--quick' if s.quick else 'full (the paper)'}; training fractions "
+        f"{', '.join(f'{k:.1f}' for k in s.fractions)} × {s.trials} trials; held-out predictions: "
+        f"{s.held_out_label}; {s.repeats} timed repeat(s) per measurement (median); seed {s.seed}.", "",
+        "| headline | ours | paper | target | |", "|---|---|---|---|---|",
+        f"| perception ratio T4/(T1+T2) | {h['perception_ratio']:.2f} | 4.19 | ≥ {TARGETS['perception_ratio']:g} | "
+        f"{_status(h['perception_ratio'], TARGETS['perception_ratio'])} |",
+        f"| per-phrase SG ratio T5/T3 | {h['sg_ratio']:.2f} | 9.30 | ≥ {TARGETS['sg_ratio']:g} | "
+        f"{_status(h['sg_ratio'], TARGETS['sg_ratio'])} |",
+        f"| LPM {s.held_out_label} accuracy | {100 * h['lpm_loo_accuracy']:.1f}% | 84% | "
+        f"≥ {100 * TARGETS['lpm_loo_accuracy']:.0f}% | {_status(h['lpm_loo_accuracy'], TARGETS['lpm_loo_accuracy'])} |",
+        f"| SG accuracy on Υ* (adaptive) | {100 * h['sg_accuracy_adaptive']:.1f}% | 66% | "
+        f"≥ {100 * TARGETS['sg_accuracy']:.0f}% | {_status(h['sg_accuracy_adaptive'], TARGETS['sg_accuracy'])} |",
+        f"| SG accuracy on Υ (complete) | {100 * h['sg_accuracy_complete']:.1f}% | 63% | "
+        f"≥ {100 * TARGETS['sg_accuracy']:.0f}% | {_status(h['sg_accuracy_complete'], TARGETS['sg_accuracy'])} |",
+    ]
+    if "adaptive_growth" in h:
+        lines += [f"| adaptive T1+T2 growth, {min(s.scaling_sizes)}→{max(s.scaling_sizes)} objects | "
+                  f"{h['adaptive_growth']:.2f}× | — | ≤ {TARGETS['adaptive_growth']:g}× | "
+                  f"{_status(h['adaptive_growth'], TARGETS['adaptive_growth'], higher_is_better=False)} |",
+                  f"| complete T4 growth, {min(s.scaling_sizes)}→{max(s.scaling_sizes)} objects | "
+                  f"{h['complete_growth']:.2f}× | — | grows | |"]
+    if results.grounding:
+        adaptive_ok = h["sg_accuracy_adaptive"] >= h["sg_accuracy_complete"]
+        lines += ["", f"SG accuracy adaptive {'is not below' if adaptive_ok else 'is BELOW'} complete."]
+    lines += [
+        "", f"Instructions: {len(results.perception)}; scenes: {len({r.scene for r in results.perception})}.",
+        "", "## Machine", "",
+        f"- CPU: {m.get('cpu', '?')}, {m.get('cores', '?')} cores ({m.get('usable_cores', '?')} usable)",
+        f"- Python {m.get('python', '?')} on {m.get('platform', '?')}",
+        f"- Date: {m.get('date', '?')}",
+        f"- Wall time: {results.wall_time_s:.1f} s ({results.wall_time_s / 60:.1f} min); parallel backend "
+        f"{results.backend}, jobs {results.jobs}",
+        "- Stages (s): " + ", ".join(f"{k} {v:.1f}" for k, v in results.stage_seconds.items()),
+        f"- Paper's machine: {paper.MACHINE}",
+        "", "## Method notes", "",
+        "- T1: the instruction's held-out LPM's `predict` wall time; T2/T4: the pipeline's own `total_s` "
+        "(point cloud + segmentation + elements); T3/T5: the SG model's `per_phrase_s`.",
+        "- Timings are medians of repeats, measured sequentially in one process after a warm-up, never while "
+        "the parallel sweeps run. The machine may be shared with other work: treat them as indicative.",
+        "- The SG model is trained leave-one-scene-out (it never saw the test instruction's scene), on gold "
+        "Γ^S annotations mapped to world-model ids, on Υ and on gold-configuration Υ*.",
+        "- Table 1/2 'mean' rows of ours are over all instructions (the paper's are as printed).",
+    ]
+    lines += [f"- {n}" for n in results.notes]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,60 @@
+"""The protocol of a run as data: the paper's full protocol, and the `--quick` cut for CI."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from lpmtool.experiments.exp1_lpm_accuracy import PAPER_FRACTIONS
+
+SCALING_SIZES = (5, 10, 20, 40, 70, 100)
+
+
+@dataclass(frozen=True)
+class EvalSettings:
+    """How much work a run does.
+
+    Attributes
+    ----------
+    fractions, trials : experiment 1's sweep (paper: 0.2..0.9 by 0.1, 15 trials each).
+    folds : held-out predictions for experiment 2: None = leave-one-out (paper); K = K-fold (quick).
+    repeats : timed runs per instruction and measurement (median kept).
+    seed : every random draw derives from it.
+    scaling_sizes, scaling_instructions, scaling_repeats : the `--scaling` study.
+    """
+
+    fractions: tuple[float, ...] = PAPER_FRACTIONS
+    trials: int = 15
+    folds: int | None = None
+    repeats: int = 3
+    seed: int = 0
+    quick: bool = False
+    scaling_sizes: tuple[int, ...] = SCALING_SIZES
+    scaling_instructions: int = 5
+    scaling_repeats: int = 3
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def full(cls, seed: int = 0) -> EvalSettings:
+        return cls(seed=seed)
+
+    @classmethod
+    def quick_run(cls, seed: int = 0) -> EvalSettings:
+        """Every experiment, with 2 trials per fraction, 5-fold held-out predictions and 1 timed repeat."""
+        return cls(trials=2, folds=5, repeats=1, seed=seed, quick=True, scaling_sizes=(5, 20, 50, 100),
+                   scaling_instructions=2, scaling_repeats=1)
+
+    @property
+    def held_out_label(self) -> str:
+        return "leave-one-out" if self.folds is None else f"{self.folds}-fold CV"
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> EvalSettings:
+        d = dict(d)
+        for k in ("fractions", "scaling_sizes"):
+            if k in d:
+                d[k] = tuple(d[k])
+        return cls(**{k: v for k, v in d.items() if k in cls.__dataclass_fields__})

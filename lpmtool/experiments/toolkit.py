@@ -1,0 +1,160 @@
+"""The experiments' one seam to the rest of lpmtool: corpus, scenes, perception, evaluator and model factories.
+
+The experiments call only the methods of `Toolkit`, so the tests drive them with small fakes that implement the
+same methods, and `RealToolkit` binds them to the real areas (imported lazily: `lpmtool eval --help` stays fast).
+Model factories are small picklable objects (not lambdas) because joblib and Dask ship them to workers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+from lpmtool.errors import BadInput
+
+
+@runtime_checkable
+class LPMLike(Protocol):
+    def fit(self, instructions: Sequence[Any]) -> Any: ...
+    def predict(self, phrases: Any) -> list[str]: ...
+
+
+@runtime_checkable
+class SGLike(Protocol):
+    def fit(self, examples: Sequence[Any]) -> Any: ...
+    def ground(self, phrases: Any, world_model: Any) -> Any: ...
+
+
+class Toolkit(Protocol):
+    """What an experiment needs; see `RealToolkit` for the meaning of each method."""
+
+    def instructions(self) -> list[Any]: ...
+    def scenes(self) -> list[str]: ...
+    def observation(self, scene: Any) -> Any: ...
+    def ground_truth(self, scene: Any) -> Any: ...
+    def perceive(self, observation: Any, configuration: Any) -> Any: ...
+    def match(self, world_model: Any, ground_truth: Any) -> dict[str, str]: ...
+    def generate_spec(self, n_objects: int, seed: int) -> Any: ...
+    def lpm_factory(self) -> Any: ...
+    def sg_factory(self) -> Any: ...
+    def check(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class LPMFactory:
+    """Builds an unfitted `LanguagePerceptionModel` for a seed (picklable, for joblib/Dask workers)."""
+
+    beam_width: int = 4
+
+    def __call__(self, seed: int) -> Any:
+        from lpmtool.models import LanguagePerceptionModel
+
+        return LanguagePerceptionModel(beam_width=self.beam_width, random_state=seed)
+
+
+@dataclass(frozen=True)
+class SGFactory:
+    """Builds an unfitted `SymbolGroundingModel` for a seed (picklable)."""
+
+    beam_width: int = 4
+
+    def __call__(self, seed: int) -> Any:
+        from lpmtool.models import SymbolGroundingModel
+
+        return SymbolGroundingModel(beam_width=self.beam_width, random_state=seed)
+
+
+class RealToolkit:
+    """The shipped corpus, scenes, perception pipeline and models.
+
+    Parameters
+    ----------
+    corpus_path : folder of the corpus (default `lpmtool.paths.corpus_dir()`).
+    min_instructions : fewer instructions than this is a bad corpus for the experiments (the sweeps need
+        at least a few to train and a few to test).
+    """
+
+    def __init__(self, corpus_path: str | None = None, *, min_instructions: int = 10) -> None:
+        self.corpus_path = corpus_path
+        self.min_instructions = min_instructions
+        self._instructions: list[Any] | None = None
+        self._pipeline: Any = None
+
+    # -- data -------------------------------------------------------------------------------------------------
+    def instructions(self) -> list[Any]:
+        if self._instructions is None:
+            from lpmtool.corpus import load_corpus
+
+            self._instructions = list(load_corpus(self.corpus_path).instructions)
+        return self._instructions
+
+    def scenes(self) -> list[str]:
+        from lpmtool.world import list_scenes
+
+        return list(list_scenes())
+
+    def observation(self, scene: Any) -> Any:
+        from lpmtool.world import get_observation
+
+        return get_observation(scene)
+
+    def ground_truth(self, scene: Any) -> Any:
+        from lpmtool.world import get_ground_truth
+
+        return get_ground_truth(scene)
+
+    def generate_spec(self, n_objects: int, seed: int) -> Any:
+        from lpmtool.world import generate_spec
+
+        return generate_spec(n_objects, seed)
+
+    # -- perception -------------------------------------------------------------------------------------------
+    @property
+    def pipeline(self) -> Any:
+        if self._pipeline is None:
+            from lpmtool.perception import Pipeline
+
+            self._pipeline = Pipeline()
+        return self._pipeline
+
+    def perceive(self, observation: Any, configuration: Any) -> Any:
+        return self.pipeline.perceive(observation, configuration)
+
+    def match(self, world_model: Any, ground_truth: Any) -> dict[str, str]:
+        from lpmtool.evaluation.matching import match_objects
+
+        return dict(match_objects(world_model, ground_truth))
+
+    # -- models -----------------------------------------------------------------------------------------------
+    def lpm_factory(self) -> Any:
+        return LPMFactory()
+
+    def sg_factory(self) -> Any:
+        return SGFactory()
+
+    # -- up-front checks --------------------------------------------------------------------------------------
+    def check(self) -> None:
+        """Fail fast, with one line, on a missing/invalid corpus, scenes, or model code, before long work."""
+        check_toolkit(self, self.min_instructions)
+        try:
+            import lpmtool.models  # noqa: F401
+        except ImportError as exc:
+            raise BadInput(f"the models are not available ({exc}); install lpmtool with its models") from exc
+        _ = self.pipeline  # loads/trains the label model now, not in the middle of a timed loop
+
+
+def check_toolkit(toolkit: Toolkit, min_instructions: int = 10) -> None:
+    """The checks every toolkit must pass: a corpus big enough, every instruction's scene present."""
+    instructions = toolkit.instructions()  # the corpus loader raises BadInput("file:line: ...") itself
+    if len(instructions) < min_instructions:
+        raise BadInput(f"the corpus has {len(instructions)} instructions; the experiments need at least "
+                       f"{min_instructions} (run `lpmtool corpus build`)")
+    known = set(toolkit.scenes())
+    missing = sorted({i.scene for i in instructions} - known)
+    if missing:
+        raise BadInput(f"the corpus refers to scenes that do not exist: {', '.join(missing)} "
+                       "(run `lpmtool scenes generate`)")
+    empty = [i.id for i in instructions if not i.root_perceptual]
+    if len(empty) == len(instructions):
+        raise BadInput("no instruction of the corpus has root perceptual symbols; is the corpus annotated?")
