@@ -1,0 +1,517 @@
+"""The annotation app: a Textual view over `lpmtool.annotate_core.AnnotationSession`.
+
+Left: the instruction list (progress and list filter above it). Middle: the instruction's parse tree, one node per
+phrase (type, words, address, and how many Γ^P / Γ^S symbols it holds), the suggestion for the selected node and
+any problems. Right: the selected node's Γ^P and Γ^S as two tabs of checkable symbol lists under one
+type-to-filter box. Bottom: the scene's picture with object ids, and its object table. Every edit goes through the
+session, which saves it at once; the status line says so.
+
+`create_app` is the one factory: ``lpmtool annotate`` and the tests both use it.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from rich.text import Text
+from textual import on, work
+from textual.app import App, ComposeResult
+from textual.containers import Horizontal, Vertical
+from textual.widgets import DataTable, Footer, OptionList, Static, TabbedContent, TabPane, Tree
+from textual.widgets.option_list import Option
+
+from lpmtool.annotate.keys import bindings
+from lpmtool.annotate.screens import ErrorScreen, HelpScreen
+from lpmtool.annotate.widgets import SymbolFilter, SymbolList
+from lpmtool.annotate_core.scene import OBJECT_COLUMNS, SceneSource, WorldScenes
+from lpmtool.annotate_core.session import FILTERS, SPACES, AnnotationSession, Edit, Suggester, open_session
+from lpmtool.errors import BadInput
+
+FILTER_ORDER = tuple(FILTERS)
+PICTURE_SIZE = (46, 11)  # cells (width, lines) of the scene picture
+
+
+def _natural(oid: str) -> tuple:
+    return tuple(int(t) if t.isdigit() else t for t in re.split(r"(\d+)", oid))
+
+
+class AnnotateApp(App[int]):
+    """Label Γ^P and Γ^S per parse node, by keyboard; see `lpmtool.annotate.keys` for the keys."""
+
+    CSS_PATH = "app.tcss"
+    TITLE = "lpmtool annotate"
+    ENABLE_COMMAND_PALETTE = False
+    BINDINGS = bindings()
+
+    def __init__(self, corpus_dir: str | Path | None = None, annotator: str | None = None, *, blank: bool = False,
+                 scenes: SceneSource | None = None, scene_objects: Callable[[str], frozenset[str]] | None = None,
+                 suggesters: Sequence[Suggester] | None = None) -> None:
+        super().__init__()
+        self.corpus_dir = corpus_dir
+        self.annotator = annotator
+        self.blank = blank
+        self.scenes: SceneSource = scenes or WorldScenes(corpus_dir)
+        self.scene_objects = scene_objects
+        self.suggesters = suggesters
+        self.session: AnnotationSession | None = None
+        self.error: str | None = None
+        self.filter_id = "all"
+        self.rows: list[int] = []
+        self.current: int | None = None  # index into session.instructions
+        self.address = "/"
+        self.space = "perceptual"
+        self.source = 0
+        self.symbol_query = ""
+        self._task_scene: str | None = None
+        self._shown_scene: str | None = None
+        self.last_message = ""
+
+    # -- layout ------------------------------------------------------------------------------------------------
+    def compose(self) -> ComposeResult:
+        with Horizontal(id="top"):
+            yield Static("", id="title")
+            yield Static("", id="progress")
+        with Horizontal(id="main"):
+            with Vertical(id="left"):
+                yield Static("", id="filter-label")
+                yield OptionList(id="instructions")
+            with Vertical(id="middle"):
+                yield Static("", id="text")
+                yield Tree("", id="tree")
+                yield Static("", id="suggestion")
+                yield Static("", id="problems")
+            with Vertical(id="right"):
+                yield SymbolFilter(placeholder="/ filter symbols (Esc: back)", id="symfilter")
+                with TabbedContent(id="tabs", initial="tab-perceptual"):
+                    with TabPane("Γ^P perceptual", id="tab-perceptual"):
+                        yield SymbolList("perceptual", id="list-perceptual")
+                    with TabPane("Γ^S task", id="tab-task"):
+                        yield SymbolList("task", id="list-task")
+        with Horizontal(id="scene"):
+            yield Static("", id="picture")
+            yield DataTable(id="objects", cursor_type="none", zebra_stripes=True)
+        yield Static("", id="status")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        table = self.query_one("#objects", DataTable)
+        table.can_focus = False
+        table.add_columns(*OBJECT_COLUMNS)
+        self.query_one("#tree", Tree).show_root = True
+        try:
+            self.session, opened = open_session(self.corpus_dir, self.annotator, blank=self.blank,
+                                                scene_objects=self.scene_objects, suggesters=self.suggesters)
+        except BadInput as exc:
+            self.error = str(exc)
+            self.push_screen(ErrorScreen(self.error))
+            return
+        s = self.session
+        self.query_one("#title", Static).update(
+            Text.assemble(("lpmtool annotate ", "bold"), f"{opened.corpus_dir} · annotator ",
+                          (opened.annotator, "bold"), f" · others: {', '.join(opened.others) or 'none'}"))
+        notes = [opened.repaired] if opened.repaired else []
+        notes += opened.warnings + s.orphans[:3]
+        if notes:
+            self.notify("\n".join(notes), title="annotator file", severity="warning", timeout=8)
+        self._build_perceptual_list()
+        self.apply_filter("all")
+        self.query_one("#list-perceptual", SymbolList).focus()
+        self._set_message("ready: F1 or ? shows the keys")
+
+    # -- instruction list -------------------------------------------------------------------------------------
+    def _prompt(self, idx: int) -> Text:
+        s = self.session
+        inst = s.instructions[idx]
+        mark = "✓" if s.is_reviewed(inst.id) else ("✎" if s.touched(inst.id) else "·")
+        style = "green" if mark == "✓" else ("yellow" if mark == "✎" else "")
+        text = Text.assemble((mark, style), f" {inst.id}  ", (inst.text, "dim" if mark == "✓" else ""))
+        text.no_wrap, text.overflow = True, "ellipsis"
+        return text
+
+    def apply_filter(self, filter_id: str) -> None:
+        s = self.session
+        self.filter_id = filter_id
+        self.rows = s.matching(filter_id)
+        olist = self.query_one("#instructions", OptionList)
+        olist.clear_options()
+        olist.add_options([Option(self._prompt(i)) for i in self.rows])
+        label = Text.assemble("list: ", (FILTERS[filter_id], "bold"), f" ({len(self.rows)})  f/F8 changes")
+        if filter_id == "lowconf" and not s.has_confidence():
+            label.append("\nno trained model: no confidences", style="yellow")
+        self.query_one("#filter-label", Static).update(label)
+        if self.rows:
+            pos = self.rows.index(self.current) if self.current in self.rows else 0
+            olist.highlighted = pos
+            self.show_instruction(self.rows[pos])
+        else:
+            self._set_message(f"no instruction matches the filter '{FILTERS[filter_id]}'")
+        self._update_progress()
+
+    @on(OptionList.OptionHighlighted, "#instructions")
+    def _instruction_highlighted(self, event: OptionList.OptionHighlighted) -> None:
+        if 0 <= event.option_index < len(self.rows) and self.rows[event.option_index] != self.current:
+            self.show_instruction(self.rows[event.option_index])
+
+    def _goto(self, idx: int) -> None:
+        if idx not in self.rows:
+            self.apply_filter("all") if self.filter_id != "all" else None
+        pos = self.rows.index(idx)
+        self.query_one("#instructions", OptionList).highlighted = pos
+        self.show_instruction(idx)
+
+    def _refresh_prompt(self, idx: int) -> None:
+        if idx in self.rows:
+            self.query_one("#instructions", OptionList).replace_option_prompt_at_index(
+                self.rows.index(idx), self._prompt(idx))
+
+    def _update_progress(self) -> None:
+        done, total = self.session.progress()
+        self.query_one("#progress", Static).update(Text(f"{done}/{total} reviewed", style="bold"))
+
+    # -- one instruction --------------------------------------------------------------------------------------
+    @property
+    def iid(self) -> str:
+        return self.session.instructions[self.current].id
+
+    def show_instruction(self, idx: int, address: str | None = None) -> None:
+        s = self.session
+        self.current = idx
+        inst = s.instructions[idx]
+        self.address = address if address in inst.phrases.addresses() else "/"
+        state = "reviewed" if s.is_reviewed(inst.id) else "not reviewed"
+        self.query_one("#text", Static).update(Text.assemble(
+            (inst.id, "bold"), f" · scene {inst.scene} · {state}\n", (f"“{inst.text}”", "bold cyan")))
+        tree = self.query_one("#tree", Tree)
+        tree.reset(self._node_label(inst.phrases), data=inst.phrases.address)
+
+        def add(node, phrase) -> None:
+            for child in phrase.children:
+                sub = node.add(self._node_label(child), data=child.address, expand=True)
+                add(sub, child)
+
+        add(tree.root, inst.phrases)
+        tree.root.expand_all()
+        self._move_tree_cursor(self.address)
+        self._ensure_task_list(inst.scene)
+        self._sync_node()
+        self._show_scene(inst.scene)
+
+    def _node_label(self, phrase) -> Text:
+        s = self.session
+        iid = self.iid
+        gp = len(s.symbols(iid, "perceptual", phrase.address))
+        gs = len(s.symbols(iid, "task", phrase.address))
+        words = phrase.text
+        text = Text.assemble((phrase.type, "bold magenta"), " ", (f"“{words}”", ""), " ", (phrase.address, "dim"),
+                             f"  P{gp} S{gs}")
+        return text
+
+    def _relabel_tree(self) -> None:
+        inst = self.session.instructions[self.current]
+
+        def walk(node) -> None:
+            node.set_label(self._node_label(inst.phrases.find(node.data)))
+            for child in node.children:
+                walk(child)
+
+        walk(self.query_one("#tree", Tree).root)
+
+    def _move_tree_cursor(self, address: str) -> None:
+        tree = self.query_one("#tree", Tree)
+        for line in range(tree.last_line + 1):
+            node = tree.get_node_at_line(line)
+            if node is not None and node.data == address:
+                tree.move_cursor(node)
+                return
+
+    @on(Tree.NodeHighlighted, "#tree")
+    def _node_highlighted(self, event: Tree.NodeHighlighted) -> None:
+        if event.node.data is not None and event.node.data != self.address:
+            self.address = event.node.data
+            self._sync_node()
+
+    # -- symbol lists -----------------------------------------------------------------------------------------
+    def _matches(self, name: str) -> bool:
+        return all(term in name for term in self.symbol_query.split())
+
+    def _build_perceptual_list(self) -> None:
+        from lpmtool.symbols import symbol_names
+
+        names = [n for n in symbol_names() if self._matches(n)]
+        self.query_one("#list-perceptual", SymbolList).show_names(names, set(self._checked("perceptual")))
+
+    def _task_names(self, scene: str) -> list[str] | None:
+        from lpmtool.symbols import task_space
+
+        ids = self.session.object_ids(scene)
+        return None if ids is None else task_space(sorted(ids, key=_natural))
+
+    def _ensure_task_list(self, scene: str, force: bool = False) -> None:
+        if scene == self._task_scene and not force:
+            return
+        self._task_scene = scene
+        names = self._task_names(scene)
+        lst = self.query_one("#list-task", SymbolList)
+        lst.show_names([n for n in (names or []) if self._matches(n)], set(self._checked("task")))
+
+    def _checked(self, space: str) -> tuple[str, ...]:
+        if self.current is None:
+            return ()
+        return self.session.symbols(self.iid, space, self.address)
+
+    def _sync_node(self) -> None:
+        """Set both lists' checkmarks, the suggestion line and the problems from the session."""
+        if self.current is None:
+            return
+        s = self.session
+        for space in SPACES:
+            self.query_one(f"#list-{space}", SymbolList).set_checked(set(self._checked(space)))
+        sug_name = s.suggesters[self.source].name
+        sug = s.suggestion(self.iid, self.space, self.source)
+        line = Text.assemble((f"suggestion ({sug_name}, {self.space}) for {self.address}: ", "dim"))
+        if sug is None:
+            line.append("none")
+        else:
+            here = sug.get(self.address, ())
+            line.append(", ".join(here) or "∅", style="bold")
+            same = set(here) == set(self._checked(self.space))
+            line.append("  = current" if same else "  ≠ current (a accepts)", style="green" if same else "yellow")
+        self.query_one("#suggestion", Static).update(line)
+        problems = s.problems(self.iid)
+        self.query_one("#problems", Static).update(
+            Text("⚠ " + "\n⚠ ".join(problems), style="bold red") if problems else "")
+
+    @on(TabbedContent.TabActivated, "#tabs")
+    def _tab_activated(self, event: TabbedContent.TabActivated) -> None:
+        self.space = "task" if event.pane.id == "tab-task" else "perceptual"
+        self._sync_node()
+
+    def _active_list(self) -> SymbolList:
+        return self.query_one(f"#list-{self.space}", SymbolList)
+
+    @on(SymbolList.ToggleRequested)
+    def _toggle_requested(self, event: SymbolList.ToggleRequested) -> None:
+        self._edit(lambda s: s.toggle(self.iid, event.symbol_list.space, self.address, event.symbol))
+
+    @on(SymbolFilter.Changed, "#symfilter")
+    def _filter_changed(self, event: SymbolFilter.Changed) -> None:
+        self.symbol_query = event.value.strip()
+        self._build_perceptual_list()
+        if self._task_scene is not None:
+            self._ensure_task_list(self._task_scene, force=True)
+
+    @on(SymbolFilter.Leave)
+    def _filter_leave(self) -> None:
+        self._active_list().focus()
+
+    @on(SymbolFilter.Move)
+    def _filter_move(self, event: SymbolFilter.Move) -> None:
+        lst = self._active_list()
+        (lst.action_cursor_up if event.delta < 0 else lst.action_cursor_down)()
+
+    @on(SymbolFilter.ToggleHighlighted)
+    def _filter_toggle(self) -> None:
+        self.action_toggle_symbol()
+
+    # -- editing ----------------------------------------------------------------------------------------------
+    def _edit(self, fn: Callable[[AnnotationSession], Edit | None]) -> None:
+        if self.session is None or self.current is None:
+            return
+        try:
+            edit = fn(self.session)
+        except BadInput as exc:
+            self.notify(str(exc), title="refused", severity="error")
+            self._set_message(f"refused: {exc}")
+            self._sync_node()
+            return
+        if edit is None:
+            self._set_message("nothing to undo/redo")
+            return
+        touched = {c.instruction for c in edit.changes}
+        target = edit.changes[0]
+        for iid in touched:
+            self._refresh_prompt(self.session.index[iid])
+        if target.instruction != self.iid:
+            self._goto(self.session.index[target.instruction])
+        if target.address is not None and target.address != self.address:
+            self.address = target.address
+            self._move_tree_cursor(target.address)
+        self._relabel_tree()
+        self._sync_node()
+        self._update_progress()
+        self._update_text_state()
+        self._set_message(edit.description)
+
+    def _update_text_state(self) -> None:
+        inst = self.session.instructions[self.current]
+        state = "reviewed" if self.session.is_reviewed(inst.id) else "not reviewed"
+        self.query_one("#text", Static).update(Text.assemble(
+            (inst.id, "bold"), f" · scene {inst.scene} · {state}\n", (f"“{inst.text}”", "bold cyan")))
+
+    def _set_message(self, message: str) -> None:
+        self.last_message = message
+        st = self.session.status if self.session else None
+        text = Text()
+        if st is not None:
+            if st.saved:
+                text.append("● saved", style="bold green")
+                if st.last_saved:
+                    text.append(f" {st.last_saved}", style="green")
+                text.append(f" → {self.session.log_path} ({st.records_written} this session)", style="dim")
+            else:
+                text.append(f"○ UNSAVED: {st.error}", style="bold red")
+        text.append(f"  │ {message}")
+        self.query_one("#status", Static).update(text)
+
+    # -- actions (see keys.py) ---------------------------------------------------------------------------------
+    def action_next_instruction(self) -> None:
+        self._step_instruction(1)
+
+    def action_prev_instruction(self) -> None:
+        self._step_instruction(-1)
+
+    def _step_instruction(self, delta: int) -> None:
+        if not self.rows or self.current is None:
+            return
+        pos = self.rows.index(self.current) if self.current in self.rows else 0
+        pos = max(0, min(len(self.rows) - 1, pos + delta))
+        self.query_one("#instructions", OptionList).highlighted = pos
+        if self.rows[pos] != self.current:
+            self.show_instruction(self.rows[pos])
+
+    def action_next_node(self) -> None:
+        self._step_node(1)
+
+    def action_prev_node(self) -> None:
+        self._step_node(-1)
+
+    def _step_node(self, delta: int) -> None:
+        if self.current is None:
+            return
+        addrs = self.session.addresses(self.iid)
+        pos = addrs.index(self.address) if self.address in addrs else 0
+        pos = max(0, min(len(addrs) - 1, pos + delta))
+        if addrs[pos] != self.address:
+            self.address = addrs[pos]
+            self._move_tree_cursor(self.address)
+            self._sync_node()
+
+    def action_toggle_symbol(self) -> None:
+        lst = self._active_list()
+        sym = lst.highlighted_symbol()
+        if sym is None:
+            self._set_message("no symbol highlighted (the filter matches nothing?)")
+            return
+        self._edit(lambda s: s.toggle(self.iid, self.space, self.address, sym))
+
+    def action_accept_node(self) -> None:
+        self._edit(lambda s: s.accept_node(self.iid, self.space, self.address, self.source))
+
+    def action_accept_instruction(self) -> None:
+        self._edit(lambda s: s.accept_instruction(self.iid, self.source))
+
+    def action_clear_node(self) -> None:
+        self._edit(lambda s: s.clear_node(self.iid, self.space, self.address))
+
+    def action_mark_reviewed(self) -> None:
+        self._edit(lambda s: s.mark_reviewed(self.iid))
+
+    def action_undo(self) -> None:
+        self._edit(lambda s: s.undo())
+
+    def action_redo(self) -> None:
+        self._edit(lambda s: s.redo())
+
+    def action_next_unreviewed(self) -> None:
+        if self.session is None or self.current is None:
+            return
+        nxt = self.session.next_unreviewed(self.current)
+        if nxt is None:
+            self._set_message("every instruction is reviewed")
+            return
+        self._goto(nxt)
+
+    def action_focus_filter(self) -> None:
+        self.query_one("#symfilter", SymbolFilter).focus()
+
+    def action_switch_tab(self) -> None:
+        tabs = self.query_one("#tabs", TabbedContent)
+        tabs.active = "tab-task" if tabs.active == "tab-perceptual" else "tab-perceptual"
+        self.space = "task" if tabs.active == "tab-task" else "perceptual"
+        if not isinstance(self.focused, SymbolFilter):
+            self._active_list().focus()
+        self._sync_node()
+
+    def action_cycle_filter(self) -> None:
+        if self.session is None:
+            return
+        nxt = FILTER_ORDER[(FILTER_ORDER.index(self.filter_id) + 1) % len(FILTER_ORDER)]
+        self.apply_filter(nxt)
+
+    def action_cycle_source(self) -> None:
+        if self.session is None:
+            return
+        self.source = (self.source + 1) % len(self.session.suggesters)
+        self._sync_node()
+        self._set_message(f"suggestions from: {self.session.suggesters[self.source].name}")
+
+    def action_help(self) -> None:
+        if not isinstance(self.screen, HelpScreen):
+            self.push_screen(HelpScreen())
+
+    async def action_quit(self) -> None:
+        self._close()
+        self.exit(2 if self.error else 0)
+
+    def _close(self) -> None:
+        if self.session is not None:
+            self.session.flush()
+            self.session.log.release()
+
+    def on_unmount(self) -> None:
+        self._close()
+
+    # -- scene ------------------------------------------------------------------------------------------------
+    def _show_scene(self, scene: str) -> None:
+        if scene == self._shown_scene:
+            return
+        self._shown_scene = scene
+        self.query_one("#picture", Static).update(Text(f"rendering scene {scene} …", style="dim"))
+        self.query_one("#objects", DataTable).clear()
+        self._load_scene(scene)
+
+    @work(thread=True, exclusive=True, group="scene")
+    def _load_scene(self, scene: str) -> None:
+        try:
+            objects = self.scenes.objects(scene)
+            picture = self.scenes.picture(scene, *PICTURE_SIZE)
+            error = None
+        except Exception as exc:  # a scene that cannot be rendered must not take the annotation down
+            objects, picture, error = [], None, f"{type(exc).__name__}: {exc}"
+        self.call_from_thread(self._scene_loaded, scene, objects, picture, error)
+
+    def _scene_loaded(self, scene: str, objects: list, picture: list | None, error: str | None) -> None:
+        if scene != self._shown_scene:
+            return
+        pic = self.query_one("#picture", Static)
+        if picture:
+            pic.update(Text("\n").join(picture))
+        else:
+            pic.update(Text(f"scene {scene}: " + (f"no picture ({error})" if error else "no picture"), style="dim"))
+        table = self.query_one("#objects", DataTable)
+        table.clear()
+        for obj in objects:
+            table.add_row(*obj.row())
+        if self._task_names(scene) is None and objects:
+            self._task_scene = None
+        if self.current is not None and self.session.instructions[self.current].scene == scene:
+            self._ensure_task_list(scene)
+            self._sync_node()
+
+
+def create_app(corpus_dir: str | Path | None = None, annotator: str | None = None, **kwargs: Any) -> AnnotateApp:
+    """The app as ``lpmtool annotate`` runs it (tests pass `scenes=` / `scene_objects=` fixtures)."""
+    return AnnotateApp(corpus_dir, annotator, **kwargs)

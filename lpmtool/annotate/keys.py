@@ -1,0 +1,63 @@
+"""The annotation app's keys, as data: one row per action, shown in the Footer and in the help screen.
+
+Each action has a mnemonic letter (shown in the Footer; an ordinary binding, so letters still type into the
+symbol filter) and an alias that is a priority binding (function keys, page keys, ctrl+...): the aliases keep
+working while the filter box has focus, which is where shortcuts stop working in most annotation tools.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from textual.binding import Binding
+
+
+@dataclass(frozen=True)
+class Key:
+    id: str
+    key: str  # mnemonic, shown in the Footer
+    alias: str  # priority binding, works everywhere (also in the filter box)
+    action: str
+    description: str
+    tooltip: str
+
+
+KEYS: tuple[Key, ...] = (
+    Key("next-instruction", "n", "pagedown", "next_instruction", "Next", "Next instruction in the filtered list"),
+    Key("prev-instruction", "p", "pageup", "prev_instruction", "Prev", "Previous instruction in the filtered list"),
+    Key("next-node", "j", "ctrl+down", "next_node", "Node↓", "Next phrase node of the parse tree"),
+    Key("prev-node", "k", "ctrl+up", "prev_node", "Node↑", "Previous phrase node of the parse tree"),
+    Key("toggle-symbol", "space", "ctrl+t", "toggle_symbol", "Toggle",
+        "Toggle the highlighted symbol on the node (Enter in the filter box does the same)"),
+    Key("accept-node", "a", "f2", "accept_node", "Accept node",
+        "Replace the node's symbols in this tab by the suggestion (rule-based annotator, or model)"),
+    Key("accept-instruction", "A", "f3", "accept_instruction", "Accept all",
+        "Replace every node of both spaces by the suggestion"),
+    Key("clear-node", "x", "f4", "clear_node", "Clear", "Remove every symbol of the node in this tab"),
+    Key("mark-reviewed", "r", "f5", "mark_reviewed", "Reviewed", "Mark the instruction reviewed (again: unmark)"),
+    Key("next-unreviewed", "u", "f6", "next_unreviewed", "Unreviewed", "Jump to the next instruction not reviewed"),
+    Key("undo", "z", "ctrl+z", "undo", "Undo", "Undo the last edit (it is saved, like every edit)"),
+    Key("redo", "y", "ctrl+y", "redo", "Redo", "Redo the last undone edit"),
+    Key("focus-filter", "slash", "ctrl+f", "focus_filter", "Filter symbols",
+        "Type to filter the symbol list; Escape goes back to the list"),
+    Key("switch-tab", "t", "f7", "switch_tab", "Γ^P/Γ^S", "Switch between the Γ^P and Γ^S tabs"),
+    Key("cycle-filter", "f", "f8", "cycle_filter", "List filter",
+        "Cycle the instruction filter: all, not reviewed, changed, disagreements, low confidence"),
+    Key("suggestion-source", "s", "f9", "cycle_source", "Source", "Switch the suggestion source (rules / model)"),
+    Key("help", "question_mark", "f1", "help", "Help", "Show every key"),
+    Key("quit", "q", "ctrl+q", "quit", "Quit", "Quit (everything is already saved)"),
+)
+
+
+def bindings() -> list[Binding]:
+    """The app's `Binding`s: the mnemonic (shown) and the priority alias (hidden from the Footer) per action."""
+    out = []
+    for k in KEYS:
+        out.append(Binding(k.key, k.action, k.description, id=k.id, tooltip=k.tooltip))
+        out.append(Binding(k.alias, k.action, k.description, show=False, priority=True, id=f"{k.id}-alias",
+                           tooltip=k.tooltip))
+    return out
+
+
+def key_label(key: str) -> str:
+    return {"question_mark": "?", "slash": "/", "pagedown": "PgDn", "pageup": "PgUp"}.get(key, key)

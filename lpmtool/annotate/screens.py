@@ -1,0 +1,82 @@
+"""The help screen (F1, ?) and the error screen shown instead of a traceback when the corpus cannot be opened."""
+
+from __future__ import annotations
+
+from rich.table import Table
+from rich.text import Text
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import VerticalScroll
+from textual.screen import ModalScreen, Screen
+from textual.widgets import Footer, Static
+
+from lpmtool.annotate.keys import KEYS, key_label
+
+
+def keys_table() -> Table:
+    table = Table(title="lpmtool annotate — keys", expand=True, show_lines=False)
+    table.add_column("key", style="bold cyan", no_wrap=True)
+    table.add_column("also (works in the filter box)", style="cyan", no_wrap=True)
+    table.add_column("action", style="bold")
+    table.add_column("what it does")
+    for k in KEYS:
+        table.add_row(key_label(k.key), key_label(k.alias), k.description, k.tooltip)
+    table.add_row("Esc", "", "Leave filter", "From the symbol filter box back to the symbol list")
+    table.add_row("↑ ↓", "", "Move", "In the filter box: move the symbol highlight; Enter toggles it")
+    return table
+
+
+HELP_NOTES = (
+    "Every edit is written to your annotator file at once (one fsynced line); the status line says saved. "
+    "Undo and redo are saved edits too. The suggestion is the rule-based annotator's pre-annotation (gold), or "
+    "the trained LPM when one exists (s switches). Γ^P: the 124 perceptual symbols; Γ^S: the task symbols of "
+    "the scene's objects (ids as in the picture and the object table)."
+)
+
+
+class HelpScreen(ModalScreen[None]):
+    """Every key, from the same table the bindings are built from."""
+
+    BINDINGS = [
+        Binding("escape,q,f1,question_mark", "dismiss_help", "Close help", id="close-help",
+                tooltip="Back to annotating"),
+    ]
+    DEFAULT_CSS = """
+    HelpScreen { align: center middle; }
+    HelpScreen > VerticalScroll { width: 110; height: 32; border: thick $accent; background: $surface; }
+    """
+
+    def compose(self) -> ComposeResult:
+        with VerticalScroll():
+            yield Static(keys_table(), id="help-keys")
+            yield Static(Text(HELP_NOTES), id="help-notes")
+        yield Footer()
+
+    def action_dismiss_help(self) -> None:
+        self.dismiss(None)
+
+
+class ErrorScreen(Screen[None]):
+    """What is wrong with the corpus, as ``file:line: what is wrong``, and how to leave."""
+
+    BINDINGS = [Binding("q,escape,ctrl+q,enter", "leave", "Quit", id="error-quit", tooltip="Quit lpmtool annotate")]
+    DEFAULT_CSS = """
+    ErrorScreen { align: center middle; }
+    ErrorScreen > Static { width: 100; border: thick $error; padding: 1 2; }
+    """
+
+    def __init__(self, message: str) -> None:
+        super().__init__()
+        self.message = message
+
+    def compose(self) -> ComposeResult:
+        text = Text()
+        text.append("Cannot open the corpus\n\n", style="bold red")
+        text.append(self.message + "\n\n")
+        text.append("Fix the file (or close the other lpmtool annotate) and start again. Press q to quit.",
+                    style="dim")
+        yield Static(text, id="error-message")
+        yield Footer()
+
+    def action_leave(self) -> None:
+        self.app.exit(2)

@@ -1,0 +1,99 @@
+"""`lpmtool annotate` (the Textual TUI) and `lpmtool agree` (agreement between annotators, headless)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from lpmtool.commands._output import JSON_HELP, emit_json
+
+
+def register(app: typer.Typer) -> None:
+    app.command("annotate")(annotate)
+    app.command("agree")(agree)
+
+
+def annotate(
+    corpus_dir: Path | None = typer.Argument(None, help="Corpus directory (default: the project's corpus/)."),
+    annotator: str | None = typer.Option(None, "--annotator", "-a",
+                                         help="Your name: edits go to annotators/NAME.jsonl (default: login name)."),
+    blank: bool = typer.Option(False, "--blank",
+                               help="Start untouched instructions empty instead of from the rule-based "
+                                    "pre-annotation (blind double annotation, for agreement studies)."),
+    objects: Path | None = typer.Option(None, "--objects",
+                                        help="A JSON file scene -> [{id, kind, color, geometry, region, position}] "
+                                             "to use instead of rendering the scenes (no picture then)."),
+) -> None:
+    """Review and correct the Γ^P and Γ^S groundings of every parse node, by keyboard (F1 or ? lists the keys).
+
+    Every edit is saved at once to CORPUS_DIR/annotators/NAME.jsonl; a second annotate on the same file is
+    refused; an invalid corpus shows `file:line: what is wrong`.
+    """
+    from lpmtool.annotate import create_app
+    from lpmtool.errors import BadInput
+
+    kwargs = {}
+    if objects is not None:
+        from lpmtool.annotate_core.scene import StaticScenes
+
+        try:
+            scenes = StaticScenes.from_json(objects)
+        except (OSError, ValueError, KeyError) as exc:
+            raise BadInput(f"{objects}: not a scene objects file ({exc})") from None
+        kwargs = {"scenes": scenes, "scene_objects": scenes.scene_objects}
+    app = create_app(corpus_dir, annotator, blank=blank, **kwargs)
+    code = app.run()
+    if app.error:
+        raise BadInput(app.error)
+    if code:
+        raise typer.Exit(code)
+
+
+def agree(
+    corpus_dir: Path | None = typer.Argument(None, help="Corpus directory (default: the project's corpus/)."),
+    annotators: str | None = typer.Option(None, "--annotators", help="Comma-separated names (default: all files)."),
+    with_gold: bool = typer.Option(False, "--with-gold", help="Count the rule-based annotator (gold) as a coder."),
+    disagreements: int = typer.Option(20, "--disagreements", "-d", min=0,
+                                      help="How many disagreements to list in the text output."),
+    as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
+) -> None:
+    """Agreement between annotators per symbol family: Cohen's kappa per pair and Krippendorff's alpha over the
+    binary decisions (instruction, space, node, symbol), and the disagreements (the TUI's filter shows them)."""
+    from lpmtool.annotate_core.agreement import compute_agreement, corpus_node_maps
+    from lpmtool.errors import BadInput
+    from lpmtool.paths import corpus_dir as default_corpus_dir
+
+    path = corpus_dir or default_corpus_dir()
+    if not path.is_dir():
+        raise BadInput(f"{path}: no such corpus directory")
+    names = [n.strip() for n in annotators.split(",") if n.strip()] if annotators else None
+    maps = corpus_node_maps(path, names, include_gold=with_gold)
+    if len(maps) < 2:
+        raise BadInput(f"{path}: agreement needs at least two coders, found {len(maps)} "
+                       f"({', '.join(maps) or 'no annotator files'}); add --with-gold to compare with the rules")
+    result = compute_agreement(maps)
+    if as_json:
+        emit_json(result.to_dict())
+        return
+    typer.echo(f"coders: {', '.join(result.coders)}; (instruction, space) pairs coded by two or more: "
+               f"{result.shared}")
+    typer.echo(f"{'space':<11}{'family':<12}{'items':>7}{'pos':>6}{'alpha':>8}{'kappa':>8}")
+    for fam in result.spaces + result.families:
+        typer.echo(f"{fam.space:<11}{fam.family:<12}{fam.items:>7}{fam.positives:>6}{_fmt(fam.alpha):>8}"
+                   f"{_fmt(fam.mean_kappa):>8}")
+    if len(result.coders) > 2:
+        for fam in result.spaces:
+            for (a, b), k in fam.kappa.items():
+                typer.echo(f"kappa {fam.space} {a}–{b}: {_fmt(k)}")
+    n = len(result.disagreements)
+    typer.echo(f"{n} disagreement(s) in {len(result.disagreeing_instructions())} instruction(s)")
+    for d in result.disagreements[:disagreements]:
+        typer.echo(f"  {d.instruction} {d.space} {d.node} {d.symbol}: yes {','.join(d.chosen_by)} / "
+                   f"no {','.join(d.not_chosen_by)}")
+    if n > disagreements:
+        typer.echo(f"  ... {n - disagreements} more (--disagreements N, or --json)")
+
+
+def _fmt(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:.3f}"
