@@ -1,0 +1,110 @@
+"""Training data and training of the label MLP (``lpmtool perception train``).
+
+Generated scenes (`lpmtool.world.generate_spec`, seeds from `TRAIN_SEED_BASE` on, far from the corpus scenes'
+seeds; specs identical to a corpus arrangement are skipped) are rendered and segmented by the pipeline's own
+segmentation; each candidate matched to a visible true object (pixel overlap) gives one crop with the object's
+label (``other`` for gears, blocks, balls, cups). Ground truth is used only for these training labels.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from lpmtool.evaluation.matching import MIN_VISIBLE, match_objects
+from lpmtool.perception.label import LabelClassifier, crops, default_model_path
+from lpmtool.perception.segmentation import segment
+from lpmtool.symbols.vocabulary import OTHER_LABEL
+from lpmtool.world_model import PerceivedObject, WorldModel
+
+TRAIN_SEED_BASE = 100_000
+DEFAULT_SCENES = 60
+OBJECTS_RANGE = (8, 24)
+
+
+def _candidates_world_model(observation) -> WorldModel:
+    seg = segment(observation)
+    objs = [PerceivedObject(id=c.id, pixels=c.pixels, points=c.points) for c in seg.candidates]
+    return WorldModel(scene_id=observation.scene_id, objects=objs, configuration=[], candidates=len(objs))
+
+
+def _corpus_arrangements() -> set[tuple]:
+    from lpmtool import world
+
+    out = set()
+    try:
+        for sid in world.list_scenes():
+            spec = world.load_spec(sid)
+            out.add(tuple((o.kind, round(o.x, 3), round(o.y, 3)) for o in spec.objects))
+    except Exception:  # noqa: BLE001 - no corpus scenes yet: nothing to avoid
+        pass
+    return out
+
+
+def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0,
+                   progress: bool = False) -> tuple[np.ndarray, list[str], dict]:
+    """(crops, labels, info) from `n_scenes` generated scenes; deterministic per `seed`."""
+    from lpmtool import world
+
+    rng = np.random.default_rng(seed)
+    avoid = _corpus_arrangements()
+    all_crops, labels = [], []
+    started = time.perf_counter()
+    used = 0
+    k = 0
+    while used < n_scenes:
+        n_obj = int(rng.integers(OBJECTS_RANGE[0], OBJECTS_RANGE[1] + 1))
+        spec = world.generate_spec(n_obj, seed=TRAIN_SEED_BASE + 1000 * seed + k)
+        k += 1
+        if tuple((o.kind, round(o.x, 3), round(o.y, 3)) for o in spec.objects) in avoid:
+            continue
+        obs, gt = world.render(spec)
+        wm = _candidates_world_model(obs)
+        matches = match_objects(wm, gt)
+        truth = {t.id: t for t in gt.objects}
+        keep = [(o, truth[matches[o.id]]) for o in wm.objects if o.id in matches
+                and truth[matches[o.id]].visible_pixels >= MIN_VISIBLE]
+        if keep:
+            all_crops.append(crops(obs.rgb, [o.pixels for o, _ in keep]))
+            labels.extend((t.label or OTHER_LABEL) for _, t in keep)
+        used += 1
+        if progress:
+            print(f"\rrendered {used}/{n_scenes} training scenes, {len(labels)} crops", end="", file=sys.stderr)
+    if progress:
+        print(file=sys.stderr)
+    x = np.concatenate(all_crops) if all_crops else np.zeros((0, 32, 32, 3), np.uint8)
+    info = {"scenes": n_scenes, "seed": seed, "seed_base": TRAIN_SEED_BASE, "crops": len(labels),
+            "render_s": time.perf_counter() - started,
+            "class_counts": {c: labels.count(c) for c in sorted(set(labels))}}
+    return x, labels, info
+
+
+def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = DEFAULT_SCENES,
+                      progress: bool = True) -> tuple[LabelClassifier, dict]:
+    """Render, extract, fit (deterministic per `seed`), hold out 20% to report accuracy, refit on all, save."""
+    x, y, info = training_crops(n_scenes, seed, progress=progress)
+    if len(y) == 0:
+        from lpmtool.errors import WorkFailed
+
+        raise WorkFailed("no training crops: segmentation found no object in the training scenes")
+    order = np.random.default_rng(seed).permutation(len(y))
+    cut = int(0.8 * len(y))
+    tr, te = order[:cut], order[cut:]
+    y_arr = np.asarray(y)
+    held = LabelClassifier(random_state=seed).fit(x[tr], list(y_arr[tr]))
+    from lpmtool.perception.label import CLASSES
+
+    pred = np.array([CLASSES[i] for i in held.predict_proba(x[te]).argmax(1)]) if len(te) else np.array([])
+    info["heldout_accuracy"] = float((pred == y_arr[te]).mean()) if len(te) else None
+    info["heldout_crops"] = int(len(te))
+    model = LabelClassifier(random_state=seed)
+    model.metadata = {"training": info}
+    model.fit(x, y)
+    info["fit_s"] = model.metadata["fit_s"]
+    path = Path(path) if path is not None else default_model_path()
+    model.save(path)
+    info["path"] = str(path)
+    return model, info
