@@ -172,7 +172,12 @@ def default_scene_objects(corpus_dir: str | os.PathLike[str] | None = None) -> S
             raise BadInput(f"cannot check scene {scene_id!r}: lpmtool.world is unavailable ({exc})") from None
         local = Path(corpus_dir) / "scenes" / f"{scene_id}.json" if corpus_dir is not None else None
         try:
-            spec = world.load_spec(local if local is not None and local.exists() else scene_id)
+            if local is not None and local.exists():
+                from lpmtool.world.spec import read_spec
+
+                spec = read_spec(local)
+            else:
+                spec = world.load_spec(scene_id)
         except LpmError as exc:
             raise BadInput(f"unknown scene {scene_id!r}: {exc}") from None
         ids = frozenset(str(o.id) for o in spec.objects)

@@ -1,0 +1,85 @@
+"""The annotation guide's lexicon and thresholds as data (``corpus/GUIDE.md`` explains each entry).
+
+One place for what a word means to the gold annotator, the generator and the guide: nouns to an object class
+(a geometry, a label, or any object), adjectives to colours, superlatives to a measure and a direction,
+prepositions to relations, region words to table regions. The thresholds are in metres (world/robot frame,
+docs/CONTRACTS.md "Frames").
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+#: Nouns (one or more NN/NNS words) -> (class kind, value, plural). Class kinds: "geometry" (a gd value: what
+#: perception's geometry detector can tell), "label" (an ld value: a YCB class), "any" (every object).
+NOUNS: Final[dict[tuple[str, ...], tuple[str, str | None, bool]]] = {
+    ("cube",): ("geometry", "cuboid", False),
+    ("block",): ("geometry", "cuboid", False),
+    ("cubes",): ("geometry", "cuboid", True),
+    ("gear",): ("geometry", "cylinder", False),
+    ("cup",): ("geometry", "cylinder", False),
+    ("cups",): ("geometry", "cylinder", True),
+    ("cylinder",): ("geometry", "cylinder", False),
+    ("ball",): ("geometry", "sphere", False),
+    ("balls",): ("geometry", "sphere", True),
+    ("object",): ("any", None, False),
+    ("objects",): ("any", None, True),
+    ("crackers", "box"): ("label", "crackers_box", False),
+    ("cheezit", "box"): ("label", "crackers_box", False),
+    ("chips", "can"): ("label", "chips_can", False),
+    ("pudding", "box"): ("label", "pudding_box", False),
+    ("master", "chef", "can"): ("label", "master_chef_can", False),
+    ("bleach", "cleanser"): ("label", "bleach_cleanser", False),
+    ("soccer", "ball"): ("label", "soccer_ball", False),
+    ("mustard", "sauce", "bottle"): ("label", "mustard_sauce_bottle", False),
+    ("sugar", "packet"): ("label", "sugar_packet", False),
+}
+
+#: The noun a generator uses for an object of each catalogue kind (first = preferred; label kinds by label).
+KIND_NOUNS: Final[dict[str, tuple[tuple[str, ...], ...]]] = {
+    "cube": (("cube",), ("block",)),
+    "gear": (("gear",), ("cylinder",)),
+    "cup": (("cup",), ("cylinder",)),
+    "ball": (("ball",),),
+    "crackers_box": (("crackers", "box"), ("cheezit", "box")),
+    "chips_can": (("chips", "can"),),
+    "pudding_box": (("pudding", "box"),),
+    "master_chef_can": (("master", "chef", "can"),),
+    "bleach_cleanser": (("bleach", "cleanser"),),
+    "soccer_ball": (("soccer", "ball"), ("ball",)),
+    "mustard_sauce_bottle": (("mustard", "sauce", "bottle"),),
+    "sugar_packet": (("sugar", "packet"),),
+}
+PLURAL_NOUNS: Final[dict[str, tuple[str, ...]]] = {"cuboid": ("cubes",), "cylinder": ("cups",),
+                                                   "sphere": ("balls",), "any": ("objects",)}
+
+#: Region nouns after "your" (PRP NN) or "the" (DT NN) -> rd/region value.
+REGIONS: Final[dict[tuple[str, str], str]] = {
+    ("your", "left"): "left", ("your", "right"): "right",
+    ("the", "left"): "left", ("the", "right"): "right", ("the", "middle"): "center",
+}
+
+#: Superlatives -> (measure, sign): the referent maximises sign * measure. Measures: "y" (robot's left is +y),
+#: "x" (away from the robot is +x), "volume" (box volume). nearest/closest = smallest x.
+SUPERLATIVES: Final[dict[str, tuple[str, int]]] = {
+    "leftmost": ("y", +1), "rightmost": ("y", -1),
+    "nearest": ("x", -1), "closest": ("x", -1), "farthest": ("x", +1),
+    "biggest": ("volume", +1), "largest": ("volume", +1), "smallest": ("volume", -1),
+}
+
+#: Prepositions -> relation (also the `relation:` task symbol and the place constraint's relation).
+RELATIONS: Final[tuple[str, ...]] = ("near", "in", "on")
+
+#: "A near B": the distance between A's and B's centres on the table plane is at most this (centres, not
+#: footprints, so that positions alone decide it: a pose, no box, is what "near" costs perception).
+NEAR_M: Final[float] = 0.16
+#: "A on B": A's bottom is within this of B's top, and A's centre is over B's footprint.
+ON_M: Final[float] = 0.03
+
+#: The generator's safety margins, so that an instruction stays unambiguous under perception's measurement noise
+#: (the annotator itself uses the crisp definitions above).
+MARGIN_POSITION_M: Final[float] = 0.05   # a positional superlative's winner leads the runner-up by this
+MARGIN_VOLUME_RATIO: Final[float] = 1.3  # a size superlative's winner is this many times the runner-up
+MARGIN_NEAR_M: Final[float] = 0.05       # no competitor's gap lies within NEAR_M +- this
+MARGIN_REGION_M: Final[float] = 0.04     # a region referent's centre is this far inside its third
+MIN_VISIBLE_PIXELS: Final[int] = 300     # referents and landmarks show at least this many pixels
