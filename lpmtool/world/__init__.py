@@ -1,0 +1,80 @@
+"""The robot's world: a table of YCB objects, gears, blocks, balls and cups, simulated and rendered by PyBullet.
+
+Public API (docs/CONTRACTS.md):
+
+- `list_scenes()` — ids of the committed arrangements (``scene01``..``scene10``);
+- `load_spec(scene_id_or_path)` — a validated `SceneSpec`; `generate_spec(n_objects, seed)` — a new one;
+- `get_observation(scene)` — RGB-D + camera (cached render): what perception may see;
+- `get_ground_truth(scene)` — instance mask and `TrueObject` table: for evaluators and the gold annotator only;
+- `render(spec)` — both, uncached.
+
+Perception code must take an `Observation` and never import ground truth from here.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from lpmtool.errors import BadInput, did_you_mean
+from lpmtool.observation import Observation
+from lpmtool.paths import scenes_dir
+from lpmtool.world.generate import DEFAULT_SEED, SCENE_COMPLEXITIES, generate_scenes, generate_spec
+from lpmtool.world.ground_truth import MIN_VISIBLE_PIXELS, GroundTruth, TrueObject
+from lpmtool.world.spec import ObjectSpec, SceneSpec, parse_spec, read_spec
+
+__all__ = [
+    "DEFAULT_SEED", "MIN_VISIBLE_PIXELS", "SCENE_COMPLEXITIES", "GroundTruth", "ObjectSpec", "SceneSpec",
+    "TrueObject", "generate_scenes", "generate_spec", "get_ground_truth", "get_observation", "list_scenes",
+    "load_spec", "parse_spec", "render", "write_spec",
+]
+
+
+def list_scenes() -> list[str]:
+    """Ids of the scene specs in `lpmtool.paths.scenes_dir()` (``sceneNN.json``), sorted."""
+    return sorted(p.stem for p in scenes_dir().glob("scene*.json"))
+
+
+def load_spec(scene: str | Path) -> SceneSpec:
+    """A scene by id (``scene03``) or by path to a spec file; unknown ids are `BadInput` naming the known ones."""
+    if isinstance(scene, Path) or str(scene).endswith(".json") or "/" in str(scene):
+        return read_spec(scene)
+    path = scenes_dir() / f"{scene}.json"
+    if not path.exists():
+        known = list_scenes()
+        listing = f"{known[0]}..{known[-1]}" if len(known) > 3 else ", ".join(known) or "none"
+        raise BadInput(f"unknown scene {scene!r}{did_you_mean(str(scene), known)} (known: {listing})")
+    return read_spec(path)
+
+
+def _spec(scene: str | Path | SceneSpec) -> SceneSpec:
+    return scene if isinstance(scene, SceneSpec) else load_spec(scene)
+
+
+def get_observation(scene: str | Path | SceneSpec) -> Observation:
+    """RGB (uint8), metric depth (float32, m) and camera of a scene; rendered once, then read from the cache."""
+    from lpmtool.world.cache import cached_observation
+
+    return cached_observation(_spec(scene))
+
+
+def get_ground_truth(scene: str | Path | SceneSpec) -> GroundTruth:
+    """The scene's instance mask and true object table (same render as `get_observation`)."""
+    from lpmtool.world.cache import cached_ground_truth
+
+    return cached_ground_truth(_spec(scene))
+
+
+def render(spec: SceneSpec) -> tuple[Observation, GroundTruth]:
+    """Settle and render `spec` without the cache."""
+    from lpmtool.world.render import render as _render
+
+    return _render(spec)
+
+
+def write_spec(spec: SceneSpec, directory: Path | None = None) -> Path:
+    """Write `spec` as ``<directory>/<id>.json`` (default `scenes_dir()`) in canonical form."""
+    out = Path(directory) if directory is not None else scenes_dir()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{spec.id}.json"
+    path.write_text(spec.to_json())
+    return path

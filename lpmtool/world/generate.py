@@ -1,0 +1,190 @@
+"""Generate cluttered scene specs: any size from 5 to 100 objects, deterministic per seed.
+
+A scene mixes YCB objects (35–50 %, distinct classes while there are enough) with gears, blocks, balls and
+cups, and always holds distractors that make spatial words necessary: two objects of the same kind and colour
+(e.g. two blue gears) and a third object of that colour but another kind. A gear and a cup never share a colour
+(perception could not tell them apart). Objects are placed by rejection sampling, mostly next to an already
+placed object (clutter) but never closer than `GAP` (so point-cloud clustering can separate them), then the scene
+is rendered and every object that settles badly or shows fewer than `TARGET_VISIBLE_PIXELS` is placed again;
+after `MAX_ROUNDS` an object still hidden is marked ``occluded`` in the spec.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+
+from lpmtool.errors import BadInput, WorkFailed
+from lpmtool.symbols.vocabulary import COLORS
+from lpmtool.world.catalogue import catalogue
+from lpmtool.world.ground_truth import MIN_VISIBLE_PIXELS
+from lpmtool.world.spec import ObjectSpec, SceneSpec, parse_spec, polygons_overlap
+
+DEFAULT_SEED = 2017
+#: World complexities of the 10 committed scenes: Table 1's 15, 16, 17, 18 and 20, twice each.
+SCENE_COMPLEXITIES = (15, 16, 17, 18, 20, 15, 16, 17, 18, 20)
+MIN_OBJECTS, MAX_OBJECTS = 5, 100
+GAP = 0.015  # m between footprints
+EDGE_MARGIN = 0.02  # m between a footprint and the table edge
+AREA_PER_OBJECT = 0.035  # m² of table per object beyond the reference table (0.7 m² holds 20)
+TARGET_VISIBLE_PIXELS = 2 * MIN_VISIBLE_PIXELS
+MAX_ROUNDS = 25
+MAX_SETTLE_SHIFT = 0.01  # m an object may move while settling before it is placed again
+GENERIC_WEIGHTS = {"gear": 0.3, "cube": 0.35, "ball": 0.15, "cup": 0.2}
+_TRIES = 600
+
+
+def table_for(n_objects: int) -> tuple[float, float]:
+    """The table for `n_objects`: 0.7 × 1.0 m up to 20 objects, then growing with the object count."""
+    base_x, base_y = catalogue().table["size"]
+    scale = math.sqrt(max(1.0, n_objects * AREA_PER_OBJECT / (base_x * base_y)))
+    return (round(base_x * scale, 2), round(base_y * scale, 2))
+
+
+def composition(n_objects: int, rng: np.random.Generator) -> list[tuple[str, str]]:
+    """(kind, colour) of each object, in random order."""
+    cat = catalogue()
+    ycb = [k.name for k in cat.kinds.values() if k.is_ycb]
+    n_ycb = int(np.clip(round(n_objects * rng.uniform(0.35, 0.5)), 1, n_objects - 3))
+    picks = list(rng.permutation(len(ycb))[: min(n_ycb, len(ycb))])
+    picks += list(rng.integers(0, len(ycb), n_ycb - len(picks)))
+    objects = [(ycb[i], cat.kind(ycb[i]).default_color) for i in picks]
+
+    generic = list(GENERIC_WEIGHTS)
+    weights = np.array(list(GENERIC_WEIGHTS.values()))
+    pair_kind = str(rng.choice(["gear", "cube"]))
+    pair_color = str(rng.choice(COLORS))
+    other_kind = str(rng.choice([k for k in generic if k != pair_kind]))
+    chosen = [(pair_kind, pair_color), (pair_kind, pair_color), (other_kind, pair_color)]
+    while len(objects) + len(chosen) < n_objects:
+        chosen.append((str(rng.choice(generic, p=weights / weights.sum())), str(rng.choice(COLORS))))
+    objects += _fix_gear_cup_colours(chosen, rng)
+    order = rng.permutation(len(objects))
+    return [objects[i] for i in order]
+
+
+def _fix_gear_cup_colours(objects: list[tuple[str, str]], rng: np.random.Generator) -> list[tuple[str, str]]:
+    gear_colours = {c for k, c in objects if k == "gear"}
+    free = [c for c in COLORS if c not in gear_colours]
+    out = []
+    for kind, color in objects:
+        if kind == "cup" and color in gear_colours:
+            if free:
+                color = str(rng.choice(free))
+            else:
+                kind = "ball"
+        out.append((kind, color))
+    return out
+
+
+def _radius(obj: ObjectSpec) -> float:
+    sx, sy, _ = obj.size
+    return 0.5 * math.hypot(sx, sy) if obj.kind_entry.shape == "box" or abs(sx - sy) > 1e-9 else 0.5 * sx
+
+
+class _Placer:
+    """Rejection sampling of non-overlapping footprints on the table, biased towards clutter."""
+
+    def __init__(self, table: tuple[float, float], rng: np.random.Generator) -> None:
+        self.half = np.array(table) / 2 - EDGE_MARGIN
+        self.rng = rng
+        self.placed: dict[int, ObjectSpec] = {}
+
+    def fits(self, obj: ObjectSpec, ignore: int | None = None) -> bool:
+        fp = obj.footprint()
+        if np.any(np.abs(fp) > self.half):
+            return False
+        grown = obj.footprint(GAP / 2)
+        return not any(polygons_overlap(grown, other.footprint(GAP / 2)) for i, other in self.placed.items()
+                       if i != ignore)
+
+    def place(self, index: int, obj: ObjectSpec) -> ObjectSpec:
+        rng = self.rng
+        for _ in range(_TRIES):
+            yaw = float(rng.uniform(0, 2 * math.pi))
+            if self.placed and rng.random() < 0.65:  # next to a placed object: clutter
+                anchor = list(self.placed.values())[int(rng.integers(len(self.placed)))]
+                probe = ObjectSpec(obj.id, obj.kind, obj.color, 0, 0, yaw, obj.scale)
+                dist = _radius(anchor) + _radius(probe) * 0.8 + GAP + float(rng.uniform(0, 0.04))
+                theta = float(rng.uniform(0, 2 * math.pi))
+                x, y = anchor.x + dist * math.cos(theta), anchor.y + dist * math.sin(theta)
+            else:
+                x, y = (float(v) for v in rng.uniform(-self.half, self.half))
+            candidate = ObjectSpec(obj.id, obj.kind, obj.color, round(x, 4), round(y, 4), round(yaw, 4),
+                                   obj.scale)
+            if self.fits(candidate, ignore=index):
+                self.placed[index] = candidate
+                return candidate
+        raise WorkFailed(f"could not place {obj.kind} on a {self.half * 2 + 2 * EDGE_MARGIN} m table "
+                         f"after {_TRIES} tries (too many objects for the table)")
+
+
+def generate_spec(n_objects: int, seed: int, scene_id: str | None = None, check_visibility: bool = True,
+                  ) -> SceneSpec:
+    """A cluttered scene of `n_objects` (5–100), the same for the same seed.
+
+    With `check_visibility` (default) the scene is rendered and objects that are hidden or settle badly are
+    placed again, so the result depends on the renderer too; it is still bit-for-bit reproducible.
+    """
+    if not MIN_OBJECTS <= n_objects <= MAX_OBJECTS:
+        raise BadInput(f"a scene holds {MIN_OBJECTS} to {MAX_OBJECTS} objects, not {n_objects}")
+    if seed < 0:
+        raise BadInput(f"seed must be non-negative, got {seed}")
+    rng = np.random.default_rng(seed)
+    cat = catalogue()
+    table = table_for(n_objects)
+    kinds = composition(n_objects, rng)
+    protos = []
+    for i, (kind, color) in enumerate(kinds):
+        lo, hi = cat.kind(kind).scale_range
+        scale = round(float(rng.uniform(lo, hi)), 3) if hi > lo else 1.0
+        protos.append(ObjectSpec(f"o{i + 1}", kind, color, 0.0, 0.0, 0.0, scale))
+    placer = _Placer(table, rng)
+    # Big footprints first: they are the hard ones to fit; ids stay in the random order of `kinds`.
+    for i in sorted(range(n_objects), key=lambda i: -float(np.prod(protos[i].size[:2]))):
+        placer.place(i, protos[i])
+    scene_id = scene_id or f"gen{n_objects}-s{seed}"
+    description = _describe(kinds)
+    spec = SceneSpec(id=scene_id, table_size=table, objects=tuple(placer.placed[i] for i in range(n_objects)),
+                     seed=seed, description=description)
+    if check_visibility:
+        spec = _make_visible(spec, placer)
+    return parse_spec(spec.to_dict(), scene_id)  # the generator's output obeys its own schema
+
+
+def _make_visible(spec: SceneSpec, placer: _Placer) -> SceneSpec:
+    from lpmtool.world.render import render
+
+    objects = list(spec.objects)
+    bad: list[int] = []
+    for _ in range(MAX_ROUNDS):
+        _, truth = render(spec.with_objects(objects))
+        bad = [i for i, (o, t) in enumerate(zip(objects, truth.objects, strict=True))
+               if t.visible_pixels < TARGET_VISIBLE_PIXELS or _moved(o, t.position)]
+        if not bad:
+            return spec.with_objects(objects)
+        for i in bad:
+            del placer.placed[i]
+        for i in bad:
+            objects[i] = placer.place(i, objects[i])
+    _, truth = render(spec.with_objects(objects))
+    objects = [ObjectSpec(o.id, o.kind, o.color, o.x, o.y, o.yaw, o.scale, occluded=t.occluded)
+               for o, t in zip(objects, truth.objects, strict=True)]
+    return spec.with_objects(objects)
+
+
+def _moved(obj: ObjectSpec, position: tuple[float, float, float]) -> bool:
+    return math.hypot(position[0] - obj.x, position[1] - obj.y) > MAX_SETTLE_SHIFT
+
+
+def _describe(kinds: list[tuple[str, str]]) -> str:
+    counts = Counter(k if catalogue().kind(k).is_ycb else f"{c} {k}" for k, c in kinds)
+    return ", ".join(f"{n} {name}" if n > 1 else name for name, n in sorted(counts.items()))
+
+
+def generate_scenes(seed: int = DEFAULT_SEED) -> list[SceneSpec]:
+    """The 10 arrangements ``scene01``..``scene10`` (complexities `SCENE_COMPLEXITIES`)."""
+    return [generate_spec(n, seed * 100 + i, scene_id=f"scene{i:02d}")
+            for i, n in enumerate(SCENE_COMPLEXITIES, start=1)]
