@@ -112,12 +112,30 @@ def _rotation(quat: tuple[float, float, float, float]) -> np.ndarray:
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
+def _pybullet():  # noqa: ANN202 - the module
+    """Import pybullet without its "pybullet build time" banner on stderr (it would clutter CLI output)."""
+    import os
+    import sys
+
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            import pybullet
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+    return pybullet
+
+
 class _Scene:
     """One PyBullet client holding the table, the floor and the spec's objects (closed on exit)."""
 
     def __init__(self, spec: SceneSpec) -> None:
-        import pybullet as pb
-
+        pb = _pybullet()
         self.pb = pb
         self.spec = spec
         self.client = pb.connect(pb.DIRECT)

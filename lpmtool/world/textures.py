@@ -21,7 +21,7 @@ from lpmtool.paths import cache_dir
 from lpmtool.world import meshes
 from lpmtool.world.catalogue import Kind, catalogue
 
-TEXTURE_VERSION = "4"
+TEXTURE_VERSION = "5"
 ATLAS = 512  # round shapes: 512×512; boxes: 3 × 2 cells of CELL px
 CELL = 256
 
@@ -187,8 +187,9 @@ def _master_chef_can(kind: Kind, rgb: RGB) -> np.ndarray:
         _text(side[60:110, cx - 60:cx + 60], "COFFEE", (0.5, 0.5), 0.5, white, font=FONT)
         for i in range(3):
             cv2.line(side, (cx - 150, 275 + 25 * i), (cx + 150, 275 + 25 * i), white, 4)
-    lid = _disc((175, 175, 180), ring=(140, 140, 145))
-    return _round_atlas(side, lid, lid)
+    # The YCB can's plastic lid is blue too: seen from the head camera the lid is most of the object.
+    lid = _disc((40, 80, 200), ring=(120, 150, 225))
+    return _round_atlas(side, lid, _disc((175, 175, 180)))
 
 
 def _bottle_side(kind: Kind, body: RGB, cap: RGB) -> np.ndarray:

@@ -1,0 +1,133 @@
+"""`lpmtool scenes generate | list | render | show`: the table-top arrangements."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import typer
+
+from lpmtool.commands._output import JSON_HELP, emit_json
+
+
+def register(app: typer.Typer) -> None:
+    scenes_app = typer.Typer(help="The table-top scenes: generate specs, list them, render and show them.",
+                             no_args_is_help=True)
+
+    @scenes_app.command("generate")
+    def generate(
+        seed: int = typer.Option(None, "--seed", help="Base seed (default 2017); the same seed gives the same "
+                                 "specs bit for bit.", show_default=False),
+        out: Path = typer.Option(None, "--out", help="Directory for the specs (default: the scenes directory).",
+                                 file_okay=False, show_default=False),
+        as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
+    ) -> None:
+        """Generate the 10 arrangements scene01..scene10 (complexities 15, 16, 17, 18, 20, twice each)."""
+        from lpmtool.world import DEFAULT_SEED, generate_scenes, write_spec
+
+        base = DEFAULT_SEED if seed is None else seed
+        if base < 0:
+            from lpmtool.errors import BadInput
+
+            raise BadInput(f"--seed must be non-negative, got {base}")
+        start = time.perf_counter()
+        specs = generate_scenes(base)
+        paths = [write_spec(s, out) for s in specs]
+        elapsed = time.perf_counter() - start
+        if as_json:
+            emit_json({"seed": base, "seconds": round(elapsed, 3),
+                       "scenes": [{"id": s.id, "complexity": s.complexity, "path": str(p)}
+                                  for s, p in zip(specs, paths, strict=True)]})
+            return
+        for s, p in zip(specs, paths, strict=True):
+            typer.echo(f"{s.id}  {s.complexity:3d} objects  {p}")
+        typer.echo(f"generated {len(specs)} scenes (seed {base}) in {elapsed:.1f} s")
+
+    @scenes_app.command("list")
+    def list_(as_json: bool = typer.Option(False, "--json", help=JSON_HELP)) -> None:
+        """List the scenes with their world complexity (number of objects)."""
+        from lpmtool.world import list_scenes, load_spec
+
+        specs = [load_spec(s) for s in list_scenes()]
+        if as_json:
+            emit_json({"scenes": [{"id": s.id, "complexity": s.complexity, "description": s.description}
+                                  for s in specs]})
+            return
+        for s in specs:
+            typer.echo(f"{s.id}  {s.complexity:3d}  {s.description}")
+
+    @scenes_app.command("render")
+    def render_(
+        scene: str = typer.Argument(None, help="Scene id (scene03) or path to a spec file.", show_default=False),
+        all_: bool = typer.Option(False, "--all", help="Render every scene."),
+        force: bool = typer.Option(False, "--force", help="Render again even if the cache is current."),
+        as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
+    ) -> None:
+        """Render scenes into the cache (.cache/renders); prints the time each took."""
+        from lpmtool.errors import BadInput
+        from lpmtool.world import list_scenes, load_spec
+        from lpmtool.world.cache import ensure_rendered, render_path
+
+        if all_ == (scene is not None):
+            raise BadInput("give a SCENE or --all (not both)")
+        ids = list_scenes() if all_ else [scene]
+        rows = []
+        for sid in ids:
+            spec = load_spec(sid)
+            cached = render_path(spec).exists() and not force
+            start = time.perf_counter()
+            path = ensure_rendered(spec, force=force)
+            rows.append({"id": spec.id, "complexity": spec.complexity, "path": str(path), "cached": cached,
+                         "seconds": round(time.perf_counter() - start, 3)})
+            if not as_json:
+                note = "cached" if cached else f"{rows[-1]['seconds']:.2f} s"
+                typer.echo(f"{spec.id}  {spec.complexity:3d} objects  {note}  {path}")
+        if as_json:
+            emit_json({"renders": rows})
+
+    @scenes_app.command("show")
+    def show(
+        scene: str = typer.Argument(..., help="Scene id (scene03) or path to a spec file."),
+        png: Path = typer.Option(None, "--png", help="Write a PNG with the object ids drawn on it.",
+                                 dir_okay=False, show_default=False),
+        width: int = typer.Option(100, "--width", min=20, max=400, help="Preview width in terminal cells."),
+        as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
+    ) -> None:
+        """Show a scene: a half-block preview with object ids and the object table, or a PNG (--png)."""
+        from lpmtool.world import get_ground_truth, get_observation, load_spec
+        from lpmtool.world.preview import annotate_png, half_block_lines
+
+        spec = load_spec(scene)
+        observation = get_observation(spec)
+        truth = get_ground_truth(spec)
+        labels = {}
+        for i, o in enumerate(truth.objects):
+            centre = truth.pixel_centroid(i)
+            if centre is not None:
+                labels[o.id] = centre
+        if png is not None:
+            path = annotate_png(observation.rgb, labels, png, scale=2)
+            if as_json:
+                emit_json({"id": spec.id, "png": str(path)})
+            else:
+                typer.echo(f"wrote {path}")
+            return
+        if as_json:
+            emit_json({"id": spec.id, "complexity": spec.complexity,
+                       "objects": [o.to_dict() for o in truth.objects]})
+            return
+        from rich.console import Console
+        from rich.table import Table
+
+        console = Console()
+        for line in half_block_lines(observation.rgb, width, labels):
+            console.print(line, no_wrap=True, crop=True)
+        table = Table(title=f"{spec.id}: {spec.complexity} objects", show_edge=False)
+        for col in ("id", "kind", "colour", "geometry", "region", "x", "y", "pixels"):
+            table.add_column(col, justify="right" if col in ("x", "y", "pixels") else "left")
+        for o in truth.objects:
+            table.add_row(o.id, o.kind, o.color, o.geometry, o.region, f"{o.position[0]:+.3f}",
+                          f"{o.position[1]:+.3f}", str(o.visible_pixels) + (" occluded" if o.occluded else ""))
+        console.print(table)
+
+    app.add_typer(scenes_app, name="scenes")
