@@ -17,8 +17,7 @@ def register(app: typer.Typer) -> None:
                                    "1 timed repeat: every experiment in under 3 minutes (for CI)."),
         jobs: int = typer.Option(-1, "--jobs", "-j", help="Parallel workers for the accuracy sweeps and fits "
                                  "(-1 = every core). Timings always run sequentially in one process."),
-        out: Path = typer.Option(Path("results"), "--out", "-o", help="Folder for tables, figures, summary.",
-                                 file_okay=False),
+        out: Path = typer.Option(Path("results"), "--out", "-o", help="Folder for tables, figures, summary."),
         with_scaling: bool = typer.Option(False, "--scaling", help="Also run complete vs adaptive perception and "
                                           "SG on generated worlds of 5 to 100 objects (scaling.csv, scaling.png)."),
         dask: str = typer.Option(None, "--dask", metavar="SCHEDULER_ADDRESS", help="Run the sweeps on a Dask "
@@ -33,7 +32,7 @@ def register(app: typer.Typer) -> None:
         (15 trials per training fraction 0.2-0.9, leave-one-out, 3 timed repeats).
         """
         from lpmtool.errors import BadInput
-        from lpmtool.experiments import EvalSettings, RealToolkit, run_eval, write_results
+        from lpmtool.experiments import EvalSettings, load_toolkit, run_eval, write_results
         from lpmtool.experiments.progress import Reporter, RichReporter
 
         if out.exists() and not out.is_dir():
@@ -45,7 +44,7 @@ def register(app: typer.Typer) -> None:
         if not os.access(out, os.W_OK):
             raise BadInput(f"--out {out}: folder is not writable")
         settings = EvalSettings.quick_run(seed) if quick else EvalSettings.full(seed)
-        toolkit = RealToolkit()
+        toolkit = load_toolkit()  # env LPMTOOL_TOOLKIT=module:callable plugs in another stack
         if as_json:
             results = run_eval(toolkit, settings, jobs=jobs, dask_address=dask, with_scaling=with_scaling,
                                reporter=Reporter())

@@ -14,7 +14,7 @@ from __future__ import annotations
 from lpmtool.experiments.runner import EvalResults, render_files, run_eval, summary_markdown, write_results
 from lpmtool.experiments.settings import EvalSettings
 from lpmtool.experiments.stats import MeanCI, mean_ci
-from lpmtool.experiments.toolkit import RealToolkit, Toolkit
+from lpmtool.experiments.toolkit import RealToolkit, Toolkit, load_toolkit
 
 __all__ = ["EvalResults", "EvalSettings", "MeanCI", "RealToolkit", "Toolkit", "mean_ci", "render_files",
-           "run_eval", "summary_markdown", "write_results"]
+           "load_toolkit", "run_eval", "summary_markdown", "write_results"]

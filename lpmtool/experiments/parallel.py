@@ -22,13 +22,15 @@ class Executor:
     ----------
     jobs : joblib ``n_jobs`` (1 = in this process, -1 = every core).
     dask_address : scheduler address (``tcp://host:8786``); when given, calls run on that Dask cluster.
+    connect_timeout : how long to wait for the scheduler before giving up with a one-line error.
     """
 
-    def __init__(self, jobs: int = 1, dask_address: str | None = None) -> None:
+    def __init__(self, jobs: int = 1, dask_address: str | None = None, connect_timeout: str = "10s") -> None:
         if jobs == 0:
             raise BadInput("--jobs must not be 0 (use 1 for one process, -1 for every core)")
         self.jobs = jobs
         self.dask_address = dask_address
+        self.connect_timeout = connect_timeout
         self._client: Any = None
 
     def __enter__(self) -> Executor:
@@ -38,7 +40,7 @@ class Executor:
             except ImportError as exc:
                 raise BadInput("--dask needs the 'distributed' package: pip install 'lpmtool[dask]'") from exc
             try:
-                self._client = Client(self.dask_address, timeout="10s")
+                self._client = Client(self.dask_address, timeout=self.connect_timeout)
             except (OSError, TimeoutError) as exc:
                 raise BadInput(f"cannot reach the Dask scheduler at {self.dask_address}: {exc}") from exc
         return self

@@ -7,6 +7,8 @@ Model factories are small picklable objects (not lambdas) because joblib and Das
 
 from __future__ import annotations
 
+import importlib
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
@@ -158,3 +160,25 @@ def check_toolkit(toolkit: Toolkit, min_instructions: int = 10) -> None:
     empty = [i.id for i in instructions if not i.root_perceptual]
     if len(empty) == len(instructions):
         raise BadInput("no instruction of the corpus has root perceptual symbols; is the corpus annotated?")
+
+
+TOOLKIT_ENV = "LPMTOOL_TOOLKIT"
+
+
+def load_toolkit(spec: str | None = None) -> Toolkit:
+    """The toolkit named by ``module:callable`` (argument, else env ``LPMTOOL_TOOLKIT``), else `RealToolkit()`.
+
+    This is the extension point for running the experiments on another perception stack or corpus without
+    editing lpmtool: any object with the `Toolkit` methods will do (the tests plug in small fakes this way).
+    """
+    spec = spec or os.environ.get(TOOLKIT_ENV)
+    if not spec:
+        return RealToolkit()
+    module_name, _, attr = spec.partition(":")
+    if not attr:
+        raise BadInput(f"{TOOLKIT_ENV}={spec!r}: expected 'module:callable'")
+    try:
+        factory = getattr(importlib.import_module(module_name), attr)
+    except (ImportError, AttributeError) as exc:
+        raise BadInput(f"{TOOLKIT_ENV}={spec!r}: cannot load it ({exc})") from exc
+    return factory()
