@@ -34,10 +34,17 @@ class LogLinearFactor:
         self.max_iter = max_iter
         self.random_state = random_state
 
-    def fit(self, rows: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> LogLinearFactor:
-        """Train on groups `(phrase_tokens (P,), candidate_tokens (n, K), targets (n,) bool)`."""
-        hashes, indptr, ys = [], [0], []
-        for ptoks, ctoks, y in rows:
+    def fit(self, rows: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]]) -> LogLinearFactor:
+        """Train on groups `(phrase_tokens (P,), candidate_tokens (n, K), targets (n,) bool, weights or None)`.
+
+        A weight of 0 drops a row; weights > 1 stand for rows subsampled away (importance weighting).
+        """
+        hashes, indptr, ys, ws = [], [0], [], []
+        for ptoks, ctoks, y, w in rows:
+            if w is not None:
+                keep = w > 0
+                ctoks, y, w = ctoks[keep], np.asarray(y)[keep], w[keep]
+            ws.append(np.ones(len(y)) if w is None else np.asarray(w, dtype=float))
             conj = conjoin(ptoks, ctoks)
             counts = (conj != PAD).sum(axis=1)
             hashes.append(conj[conj != PAD])
@@ -58,7 +65,7 @@ class LogLinearFactor:
                           shape=(y_all.size, self.vocabulary_.size))
         X.sum_duplicates()
         clf = LogisticRegression(C=self.C, solver="lbfgs", max_iter=self.max_iter, random_state=self.random_state)
-        clf.fit(X, y_all)
+        clf.fit(X, y_all, sample_weight=np.concatenate(ws))
         self.coef_ = clf.coef_.ravel().astype(np.float64)
         self.intercept_ = float(clf.intercept_[0])
         self.n_features_ = int(self.vocabulary_.size)

@@ -3,7 +3,8 @@
 h2sl hand-writes one feature class per word/grounding relation; here the relation is learned. A word `w`
 means value `v` of slot `s` when, over the training phrases whose own words include `w` and that express a
 grounding with a value in slot `s`, `v` is among those values in at least `min_fraction` of them (and at least
-`min_count` times). "blue" comes to mean colour ``blue``, "cube" geometry ``cuboid``; "the" means nothing.
+`min_count` times), and `v` is not ubiquitous (a value nearly every grounding has, like the label "other",
+means nothing in particular). "blue" comes to mean colour ``blue``, "cube" geometry ``cuboid``; "the" means nothing.
 The DCG turns it into match / mismatch / unknown tokens per candidate, which generalise to combinations of
 words and symbols never seen together in training (the LPM's "red chips can").
 """
@@ -25,8 +26,15 @@ class Lexicon:
     def fit(self, observations: Iterable[tuple[Iterable[str], dict[str, set[int]]]]) -> Lexicon:
         """`observations`: (the phrase's own words, slot -> set of value hashes its gold groundings have)."""
         seen: dict[tuple[str, str], int] = defaultdict(int)
+        phrases: dict[str, int] = defaultdict(int)
+        base: dict[tuple[str, int], int] = defaultdict(int)
         together: dict[tuple[str, str, int], int] = defaultdict(int)
         for words, slot_values in observations:
+            for slot, values in slot_values.items():
+                if values:
+                    phrases[slot] += 1
+                    for v in values:
+                        base[(slot, v)] += 1
             for w in set(words):
                 for slot, values in slot_values.items():
                     if not values:
@@ -36,7 +44,8 @@ class Lexicon:
                         together[(w, slot, v)] += 1
         meanings: dict[str, dict[str, list[int]]] = defaultdict(lambda: defaultdict(list))
         for (w, slot, v), c in sorted(together.items()):
-            if c >= self.min_count and c >= self.min_fraction * seen[(w, slot)]:
+            ubiquitous = base[(slot, v)] >= self.min_fraction * phrases[slot]
+            if c >= self.min_count and c >= self.min_fraction * seen[(w, slot)] and not ubiquitous:
                 meanings[w][slot].append(v)
         self.meanings_ = {w: {s: np.array(sorted(vs), dtype=np.uint64) for s, vs in d.items()}
                           for w, d in meanings.items()}
@@ -49,3 +58,48 @@ class Lexicon:
             for slot, vs in self.meanings_.get(w, {}).items():
                 out[slot].append(vs)
         return {s: np.unique(np.concatenate(v)) for s, v in out.items()}
+
+
+class TokenLexicon:
+    """Which candidate tokens a word asks for, learned from the gold groundings.
+
+    A word `w` asks for token `t` when the gold groundings of the phrases with `w` all carry `t` in at least
+    `min_fraction` of those phrases (and `min_count` times), clearly more often (by `min_lift`) than gold
+    groundings in general. "leftmost" comes to ask for "the extreme to the left among the objects the words
+    describe", "pick" for "the argument is a child's object". The engine then marks each candidate with
+    whether it carries every token its phrase's words ask for: a feature no single word × token conjunction
+    expresses as sharply.
+    """
+
+    def __init__(self, *, min_count: int = 2, min_fraction: float = 0.9, min_lift: float = 0.3) -> None:
+        self.min_count = min_count
+        self.min_fraction = min_fraction
+        self.min_lift = min_lift
+        self.asks_: dict[str, np.ndarray] = {}
+
+    def fit(self, observations: Iterable[tuple[Iterable[str], np.ndarray]]) -> TokenLexicon:
+        """`observations`: (the phrase's own words, the tokens every gold grounding of the phrase carries)."""
+        n_phrases = 0
+        base: dict[int, int] = defaultdict(int)
+        seen: dict[str, int] = defaultdict(int)
+        together: dict[tuple[str, int], int] = defaultdict(int)
+        for words, common in observations:
+            n_phrases += 1
+            toks = [int(t) for t in np.unique(common) if t != 0]
+            for t in toks:
+                base[t] += 1
+            for w in set(words):
+                seen[w] += 1
+                for t in toks:
+                    together[(w, t)] += 1
+        asks: dict[str, list[int]] = defaultdict(list)
+        for (w, t), c in sorted(together.items()):
+            frac = c / seen[w]
+            if c >= self.min_count and frac >= self.min_fraction and frac - base[t] / n_phrases >= self.min_lift:
+                asks[w].append(t)
+        self.asks_ = {w: np.array(sorted(ts), dtype=np.uint64) for w, ts in asks.items()}
+        return self
+
+    def expected(self, words: Iterable[str]) -> np.ndarray:
+        parts = [self.asks_[w] for w in words if w in self.asks_]
+        return np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.uint64)

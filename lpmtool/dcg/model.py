@@ -16,8 +16,8 @@ import numpy as np
 
 from lpmtool.dcg.factor import LogLinearFactor
 from lpmtool.dcg.features import phrase_tokens
-from lpmtool.dcg.hashing import PAD
-from lpmtool.dcg.lexicon import Lexicon
+from lpmtool.dcg.hashing import PAD, token
+from lpmtool.dcg.lexicon import Lexicon, TokenLexicon
 from lpmtool.dcg.search import Solution, child_combinations, k_best_assignments
 from lpmtool.dcg.space import SymbolSpace
 from lpmtool.language import Phrase
@@ -33,6 +33,8 @@ class Domain(Protocol):
 
     def context_tokens(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
                        lexical_ok: np.ndarray) -> np.ndarray | None: ...
+
+    # optional: training_weights(space, children, targets, rng) -> per-candidate weights (0 drops a row)
 
 
 @dataclass
@@ -90,6 +92,15 @@ class DCG:
             parts.append(extra)
         return ptoks, np.concatenate(parts, axis=1)
 
+    def _asked(self, ctoks: np.ndarray, words: Sequence[str]) -> np.ndarray:
+        """Append the "carries every token the words ask for" column (see `TokenLexicon`)."""
+        asked = self.token_lexicon_.expected(words)
+        col = np.zeros((ctoks.shape[0], 1), dtype=np.uint64)
+        if asked.size:
+            present = np.isin(ctoks, asked).sum(axis=1)
+            col[:, 0] = np.where(present >= asked.size, _ASKED_ALL, _ASKED_MISSING)
+        return np.concatenate([ctoks, col], axis=1)
+
     def _static(self, space: SymbolSpace, phrase: Phrase) -> tuple[np.ndarray, np.ndarray]:
         """Candidate tokens that depend on the phrase's own words only (attribute and lexical tokens)."""
         lex, ok = space.lexical(self.lexicon_.expected(w for w, _ in phrase.words))
@@ -115,13 +126,23 @@ class DCG:
             prepared.append((ex, space, gold))
         self.lexicon_ = Lexicon().fit(lexicon_obs)
         rows = []
+        words_of = []
+        rng = np.random.default_rng(self.random_state)
+        weigh = getattr(self.domain, "training_weights", None)
         for ex, space, gold in prepared:
             for p in ex.phrases.bottom_up():
                 static, ok = self._static(space, p)
                 ptoks, ctoks = self._rows(space, p, static, ok, [gold[c.address] for c in p.children])
                 y = np.zeros(len(space), dtype=bool)
                 y[gold[p.address]] = True
-                rows.append((ptoks, ctoks, y))
+                child_idx = [(c, gold[c.address]) for c in p.children]
+                rows.append((ptoks, ctoks, y, weigh(space, child_idx, y, rng) if weigh else None))
+                words_of.append([w for w, _ in p.words])
+        self.token_lexicon_ = TokenLexicon().fit(
+            (words, _common_tokens(ctoks[y])) for words, (_, ctoks, y, _) in zip(words_of, rows, strict=True)
+            if y.any())
+        rows = [(ptoks, self._asked(ctoks, words), y, w)
+                for words, (ptoks, ctoks, y, w) in zip(words_of, rows, strict=True)]
         self.factor_ = LogLinearFactor(C=self.C, max_iter=self.max_iter, random_state=self.random_state).fit(rows)
         self.n_instructions_ = len(examples)
         self.training_time_s_ = time.perf_counter() - t0
@@ -143,6 +164,7 @@ class DCG:
             for combo_score, choice in child_combinations(child_beams, width):
                 child_idx = [np.asarray(b[i].expressed, dtype=np.int64) for b, i in zip(child_beams, choice, strict=True)]
                 ptoks, ctoks = self._rows(space, p, static, ok, child_idx)
+                ctoks = self._asked(ctoks, [w for w, _ in p.words])
                 log_odds = self.factor_.log_odds(ptoks, ctoks)
                 for score, expressed in k_best_assignments(log_odds, width):
                     found.append(Solution(combo_score + score, expressed, choice))
@@ -164,5 +186,13 @@ class DCG:
                          total_s=time.perf_counter() - t_start)
 
 
-def empty_tokens(n: int) -> np.ndarray:
-    return np.full((n, 0), PAD, dtype=np.uint64)
+_ASKED_ALL = np.uint64(token("asked:all"))
+_ASKED_MISSING = np.uint64(token("asked:missing"))
+
+
+def _common_tokens(rows: np.ndarray) -> np.ndarray:
+    """Tokens present in every row (the gold groundings of a phrase)."""
+    common = np.unique(rows[0])
+    for r in rows[1:]:
+        common = np.intersect1d(common, r)
+    return common[common != PAD]

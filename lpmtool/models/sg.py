@@ -1,0 +1,241 @@
+"""The symbol grounding model (eq. 5 on Υ, eq. 6 on Υ*): a DCG over the task symbols Γ^S of a world model.
+
+The symbol space of every phrase is `lpmtool.symbols.task_space(world_model.ids)`: objects, the constant
+property/region/relation symbols, one pick per object and one place per ordered pair of objects and relation.
+The same code runs on a complete world model Υ and an adaptive one Υ*; only the space's size differs, and that
+is where the time goes (places are quadratic in the number of objects).
+
+Candidate features beyond the engine's generic ones (`sg_features`): the object's perceived property values as
+tokens (conjoined with the words: "blue" × colour=blue), properties the world model did not compute, the
+object's extremeness along left/right, near/far and size among all objects, among those sharing its perceived
+colour/geometry/label, among the objects the phrase's words describe and among the child phrases' objects
+("the leftmost blue gear" is one NP: the leftmost of the blue cylinders), whether it is a child's object; for
+picks and places, whether the arguments are the children's objects, and the current relation between them.
+
+If nothing in the world model matches a referent, the model expresses no object and no constraint, and
+`Grounding.message` says so; it never invents a constraint.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lpmtool.dcg import DCG, Example, SymbolSpace
+from lpmtool.dcg import io as model_io
+from lpmtool.dcg.hashing import PAD, token
+from lpmtool.language import Phrase
+from lpmtool.models.sg_features import (
+    DIRECTIONS,
+    PROPERTIES,
+    extremes,
+    object_arrays,
+    pair_tokens,
+    static_object_tokens,
+)
+from lpmtool.symbols import constant_symbols, task_space
+from lpmtool.symbols.task import PLACE_RELATIONS
+from lpmtool.world_model import WorldModel
+
+
+def _tok(s: str) -> np.uint64:
+    return np.uint64(token(s))
+
+
+def grounding_space(world_model: WorldModel) -> SymbolSpace:
+    """Γ^S of a world model as a DCG symbol space (candidate order = `task_space`)."""
+    ids = world_model.ids
+    n = len(ids)
+    names = task_space(ids)
+    consts = constant_symbols()
+    m = len(names)
+    kind: list[str | None] = ["object"] * n + [c.split(":")[0] for c in consts] + ["constraint"] * (m - n - len(consts))
+    value: list[str | None] = [None] * n + [c.split(":")[1] for c in consts] + ["pick"] * n
+    rel: list[str | None] = [None] * (n + len(consts) + n)
+    a_idx = [-1] * (n + len(consts)) + list(range(n))
+    b_idx = [-1] * (n + len(consts) + n)
+    for a in range(n):
+        for r in PLACE_RELATIONS:
+            for b in range(n):
+                if a != b:
+                    value.append("place")
+                    rel.append(r)
+                    a_idx.append(a)
+                    b_idx.append(b)
+    props: dict[str, list[str | None]] = {}
+    for p in PROPERTIES:
+        col: list[str | None] = [None] * m
+        for i, o in enumerate(world_model.objects):
+            v = o.get(p)
+            col[i] = str(v) if v is not None else None
+        props[p] = col
+    arrays = object_arrays(world_model)
+    a_arr, b_arr = np.array(a_idx), np.array(b_idx)
+    places = np.flatnonzero(b_arr >= 0)
+    extra = {
+        "n_objects": n,
+        "arrays": arrays,
+        "static": static_object_tokens(arrays, n),
+        "picks": np.arange(n + len(consts), 2 * n + len(consts)),
+        "places": places,
+        "a": a_arr,
+        "b": b_arr,
+        "pair": pair_tokens(arrays, a_arr[places], b_arr[places]),
+    }
+    return SymbolSpace(
+        names=names,
+        attributes={"name": names, "kind": kind, "value": value, "rel": rel, **props},
+        token_attributes=("kind", "value", "rel", *PROPERTIES),
+        match_pairs=(("name", "name"), ("kind", "kind"), ("value", "value"), ("rel", "value"),
+                     *((p, "value") for p in PROPERTIES)),
+        value_slots=PROPERTIES,
+        extra=extra,
+    )
+
+
+class _GroundingDomain:
+    phrase_templates = ("type", "words", "pos", "child_types", "child_words", "child_groundings")
+    summary_attributes = ("kind", "value", "rel")
+    place_negative_rate = 0.1
+
+    def space(self, context: WorldModel) -> SymbolSpace:
+        return grounding_space(context)
+
+    @staticmethod
+    def _child_objects(space: SymbolSpace, children: list[tuple[Phrase, np.ndarray]]) -> list[tuple[str, np.ndarray]]:
+        n = space.extra["n_objects"]
+        out = []
+        for c, idx in children:
+            mask = np.zeros(n, dtype=bool)
+            mask[idx[idx < n]] = True
+            out.append((c.type, mask))
+        return out
+
+    def context_tokens(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
+                       lexical_ok: np.ndarray) -> np.ndarray:
+        ex = space.extra
+        n, arrays = ex["n_objects"], ex["arrays"]
+        per_child = self._child_objects(space, children)
+        in_child = np.zeros(n, dtype=bool)
+        for _, mask in per_child:
+            in_child |= mask
+        lex_group = lexical_ok[:n]
+        no_group = np.zeros(n, dtype=np.int64)
+        obj_cols = [ex["static"]]
+        dyn = [np.where(in_child, _tok("o:in_child"), PAD)]
+        dyn += [np.where(mask, _tok(f"o:in@{t}"), PAD) for t, mask in per_child]
+        for dname, key, largest in DIRECTIONS:
+            dyn.append(np.where(extremes(arrays[key], no_group, lex_group, largest), _tok(f"o:ex:{dname}:lex"), PAD))
+            if in_child.any():
+                dyn.append(np.where(extremes(arrays[key], no_group, in_child, largest),
+                                    _tok(f"o:ex:{dname}:child"), PAD))
+        obj_cols.append(np.stack(dyn, axis=1).astype(np.uint64))
+        obj_block = np.concatenate(obj_cols, axis=1)
+
+        picks, places, a, b = ex["picks"], ex["places"], ex["a"], ex["b"]
+        pick_cols = [np.where(in_child, _tok("pick:a_in_child"), _tok("pick:a_not_in_child"))]
+        pick_cols += [np.where(mask, _tok(f"pick:a_in@{t}"), PAD) for t, mask in per_child]
+        pick_block = np.stack(pick_cols, axis=1).astype(np.uint64)
+
+        pa, pb = a[places], b[places]
+        place_cols = [ex["pair"],
+                      np.stack([np.where(in_child[pa], _tok("place:a_in_child"), _tok("place:a_not_in_child")),
+                                np.where(in_child[pb], _tok("place:b_in_child"), _tok("place:b_not_in_child"))],
+                               axis=1)]
+        for t, mask in per_child:
+            place_cols.append(np.stack([np.where(mask[pa], _tok(f"place:a_in@{t}"), PAD),
+                                        np.where(mask[pb], _tok(f"place:b_in@{t}"), PAD)], axis=1))
+        place_block = np.concatenate(place_cols, axis=1).astype(np.uint64)
+
+        width = max(obj_block.shape[1], pick_block.shape[1], place_block.shape[1])
+        out = np.zeros((len(space), width), dtype=np.uint64)
+        out[:n, :obj_block.shape[1]] = obj_block
+        out[picks, :pick_block.shape[1]] = pick_block
+        out[places, :place_block.shape[1]] = place_block
+        return out
+
+    def training_weights(self, space: SymbolSpace, children: list[tuple[Phrase, np.ndarray]], y: np.ndarray,
+                         rng: np.random.Generator) -> np.ndarray:
+        """Keep every example except the easy place negatives (neither argument a child's object), of which a
+        seeded `place_negative_rate` sample stands, importance-weighted, for the rest: places are quadratic in
+        the objects and would otherwise dominate training time and memory without informing the model."""
+        ex = space.extra
+        w = np.ones(len(space))
+        n = ex["n_objects"]
+        in_child = np.zeros(n, dtype=bool)
+        for _, mask in self._child_objects(space, children):
+            in_child |= mask
+        places = ex["places"]
+        easy = ~y[places] & ~in_child[ex["a"][places]] & ~in_child[ex["b"][places]]
+        keep = rng.random(places.size) < self.place_negative_rate
+        w[places[easy]] = np.where(keep[easy], 1.0 / self.place_negative_rate, 0.0)
+        return w
+
+
+@dataclass
+class Grounding:
+    """The SG result: root planning constraints, groundings per node, timings (seconds) and a message when
+    nothing in the world model matched."""
+
+    constraints: list[str]
+    nodes: dict[str, list[str]]
+    timings: dict[str, Any] = field(default_factory=dict)
+    space_size: int = 0
+    message: str | None = None
+
+
+class SymbolGroundingModel:
+    """Grounds an instruction in a world model: planning constraints at the root.
+
+    Parameters
+    ----------
+    beam_width : beam of the DCG search.
+    C : inverse regularisation strength of the log-linear factor (scikit-learn's `C`, passed through).
+    random_state : seed of the solver and of the negative subsampling of place candidates.
+    """
+
+    KIND = "sg"
+
+    def __init__(self, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0) -> None:
+        self.beam_width = beam_width
+        self.C = C
+        self.random_state = random_state
+
+    def fit(self, examples: Sequence[tuple[Phrase, WorldModel, dict[str, list[str]]]]) -> SymbolGroundingModel:
+        """Train on `(phrases, world_model, task_nodes)` whose object ids are the world model's ids."""
+        t0 = time.perf_counter()
+        exs = [Example(p, wm, nodes) for p, wm, nodes in examples]
+        self.dcg_ = DCG(_GroundingDomain(), beam_width=self.beam_width, C=self.C,
+                        random_state=self.random_state).fit(exs)
+        self.training_time_s_ = time.perf_counter() - t0
+        return self
+
+    def ground(self, phrases: Phrase, world_model: WorldModel, *, beam_width: int | None = None) -> Grounding:
+        if not hasattr(self, "dcg_"):
+            raise RuntimeError("SymbolGroundingModel is not fitted; call fit() or load()")
+        inf = self.dcg_.infer(phrases, world_model, beam_width=beam_width)
+        constraints = [s for s in inf.root if s.startswith("constraint:")]
+        message = None
+        if not constraints:
+            empty = [p.text for p in phrases.walk() if p.type == "NP"
+                     and not any(s.startswith("object:") for s in inf.nodes[p.address])
+                     and not any(s.startswith("region:") for s in inf.nodes[p.address])]
+            what = f" {empty[-1]!r}" if empty else " the instruction"
+            message = f"nothing in the world model matches{what}: no planning constraint"
+        order = [p.address for p in phrases.bottom_up()]
+        timings = {"total_s": inf.total_s, "per_phrase_s": [inf.per_phrase_s[a] for a in order],
+                   "phrases": order}
+        return Grounding(constraints=constraints, nodes=inf.nodes, timings=timings,
+                         space_size=next(iter(inf.space_size.values())), message=message)
+
+    def save(self, path: str | Path) -> Path:
+        return model_io.save(path, self.KIND, self)
+
+    @classmethod
+    def load(cls, path: str | Path) -> SymbolGroundingModel:
+        return model_io.load(path, cls.KIND)
