@@ -1,0 +1,104 @@
+"""Rendering: deterministic pixels, visible objects, metric depth on the table plane, robot-frame image axes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lpmtool.observation import Observation
+from lpmtool.world import (
+    MIN_VISIBLE_PIXELS,
+    generate_spec,
+    get_ground_truth,
+    get_observation,
+    parse_spec,
+    render,
+)
+from lpmtool.world.cache import render_path
+
+
+@pytest.fixture(scope="module")
+def small_scene():
+    spec = generate_spec(5, seed=11)
+    return spec, render(spec)
+
+
+def _world_points(obs: Observation) -> np.ndarray:
+    """Back-project every pixel's depth through K and the extrinsics: (H, W, 3) world points."""
+    k = obs.camera.intrinsics
+    rows, cols = np.mgrid[0:obs.camera.height, 0:obs.camera.width]
+    z = obs.depth.astype(np.float64)
+    cam = np.stack([(cols - k[0, 2]) / k[0, 0] * z, (rows - k[1, 2]) / k[1, 1] * z, z], -1)
+    to_world = obs.camera.camera_to_world
+    return cam @ to_world[:3, :3].T + to_world[:3, 3]
+
+
+def test_same_spec_same_pixels(small_scene):
+    spec, (obs, truth) = small_scene
+    obs2, truth2 = render(spec)
+    assert np.array_equal(obs.rgb, obs2.rgb)
+    assert np.array_equal(obs.depth, obs2.depth, equal_nan=True)
+    assert np.array_equal(truth.instance_mask, truth2.instance_mask)
+    assert truth.objects == truth2.objects
+
+
+def test_observation_types(small_scene):
+    _, (obs, truth) = small_scene
+    assert obs.rgb.shape == (480, 640, 3) and obs.rgb.dtype == np.uint8
+    assert obs.depth.shape == (480, 640) and obs.depth.dtype == np.float32
+    assert obs.camera.intrinsics.shape == (3, 3) and obs.camera.extrinsics.shape == (4, 4)
+    assert truth.instance_mask.dtype == np.int32
+    assert not hasattr(obs, "instance_mask")  # perception gets pixels and a camera only
+
+
+def test_every_object_is_visible_in_the_mask(small_scene):
+    spec, (_, truth) = small_scene
+    assert [o.id for o in truth.objects] == [o.id for o in spec.objects]
+    for i, o in enumerate(truth.objects):
+        assert (truth.instance_mask == i).sum() == o.visible_pixels >= MIN_VISIBLE_PIXELS
+        assert not o.occluded
+
+
+def test_depth_back_projects_to_the_table_plane(small_scene):
+    spec, (obs, truth) = small_scene
+    pts = _world_points(obs)
+    hx, hy = np.array(spec.table_size) / 2 - 0.03
+    table = ((truth.instance_mask < 0) & np.isfinite(obs.depth) & (np.abs(pts[..., 0]) < hx)
+             & (np.abs(pts[..., 1]) < hy) & (pts[..., 2] > -0.1))  # below the near edge the floor shows
+    assert table.sum() > 50_000
+    assert np.abs(pts[table][:, 2]).max() < 0.003
+    for i, o in enumerate(truth.objects):  # object pixels lie inside their true box
+        inside = pts[truth.instance_mask == i]
+        lo, hi = np.array(o.aabb[0]) - 0.004, np.array(o.aabb[1]) + 0.004
+        assert np.mean(np.all((inside >= lo) & (inside <= hi), axis=1)) > 0.97
+
+
+def test_robots_left_is_image_left_and_near_is_image_bottom():
+    spec = parse_spec({"id": "axes", "table": {"size": [0.7, 1.0]}, "objects": [
+        {"id": "o1", "kind": "cube", "color": "red", "position": [0.0, 0.3]},   # robot's left
+        {"id": "o2", "kind": "cube", "color": "blue", "position": [0.0, -0.3]},  # robot's right
+        {"id": "o3", "kind": "cube", "color": "green", "position": [-0.25, 0.0]},  # near the robot
+        {"id": "o4", "kind": "cube", "color": "white", "position": [0.25, 0.0]},  # far
+    ]})
+    obs, truth = render(spec)
+    (lx, _), (rx, _), (_, near_row), (_, far_row) = (truth.pixel_centroid(i) for i in range(4))
+    assert lx < obs.camera.width / 2 < rx
+    assert near_row > far_row
+    assert [o.region for o in truth.objects] == ["left", "right", "center", "center"]
+    red = obs.rgb[truth.instance_mask == 0].astype(int).mean(axis=0)
+    assert red[0] > red[1] + 80 and red[0] > red[2] + 80  # the left cube is the red one
+
+
+def test_cache_writes_once_and_reads_back(small_scene, tmp_path, monkeypatch):
+    monkeypatch.setenv("LPMTOOL_CACHE", str(tmp_path))
+    spec, (obs, truth) = small_scene
+    first = get_observation(spec)
+    path = render_path(spec)
+    assert path.is_file() and path.is_relative_to(tmp_path / "renders")
+    stamp = path.stat().st_mtime_ns
+    again = get_observation(spec)
+    assert path.stat().st_mtime_ns == stamp
+    assert np.array_equal(first.rgb, obs.rgb) and np.array_equal(again.rgb, obs.rgb)
+    cached_truth = get_ground_truth(spec)
+    assert cached_truth.objects == truth.objects
+    assert np.array_equal(cached_truth.instance_mask, truth.instance_mask)
