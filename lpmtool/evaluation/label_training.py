@@ -44,6 +44,13 @@ def _corpus_arrangements() -> set[tuple]:
     return out
 
 
+def _render(spec):
+    # the function, not the submodule of the same name (importing it rebinds `lpmtool.world.render`)
+    from lpmtool.world.render import render
+
+    return render(spec)
+
+
 def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0,
                    progress: bool = False) -> tuple[np.ndarray, list[str], dict]:
     """(crops, labels, info) from `n_scenes` generated scenes; deterministic per `seed`."""
@@ -61,7 +68,7 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0,
         k += 1
         if tuple((o.kind, round(o.x, 3), round(o.y, 3)) for o in spec.objects) in avoid:
             continue
-        obs, gt = world.render(spec)
+        obs, gt = _render(spec)
         wm = _candidates_world_model(obs)
         matches = match_objects(wm, gt)
         truth = {t.id: t for t in gt.objects}

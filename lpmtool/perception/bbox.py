@@ -3,13 +3,15 @@
 Boxes are in the table frame (z up from the fitted plane). An object rests on the table and the table hides
 its underside, so every box extends down to the plane (z = 0) instead of stopping at the lowest visible point.
 The oriented box keeps its vertical axis upright (settled objects stand on a face) and takes its yaw from the
-principal axis of the points' footprint (PCA of x, y).
+principal axis of the points' footprint (PCA of x, y); when the footprint is near-square PCA's axes are
+arbitrary, so the minimum-area rectangle (rotating calipers, OpenCV) is taken when it is tighter.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 
@@ -43,6 +45,15 @@ def oriented_box(local_points: np.ndarray) -> OrientedBox:
         major = -major
     minor = np.array([-major[1], major[0]])
     u, v = xy @ major, xy @ minor
+    # PCA's axes are arbitrary for a square footprint (a cube): then the minimum-area rectangle's edges win
+    (_, _), (w, h), ang = cv2.minAreaRect(xy.astype(np.float32))
+    if w * h < 0.97 * np.ptp(u) * np.ptp(v):
+        t = np.radians(ang) + (0.0 if w >= h else np.pi / 2)
+        major = np.array([np.cos(t), np.sin(t)])
+        if major[0] < 0 or (major[0] == 0 and major[1] < 0):
+            major = -major
+        minor = np.array([-major[1], major[0]])
+        u, v = xy @ major, xy @ minor
     zmax = float(local_points[:, 2].max())
     lo = np.array([u.min(), v.min(), 0.0])
     hi = np.array([u.max(), v.max(), zmax])

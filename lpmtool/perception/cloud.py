@@ -57,27 +57,60 @@ def validate_observation(observation: Observation) -> None:
                        "value")
 
 
-def back_project(observation: Observation, max_depth: float | None = None) -> PointCloud:
-    """The world-frame point cloud of `observation`; NaN, non-positive and beyond-far depths are dropped.
+_RAYS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def camera_rays(camera) -> tuple[np.ndarray, np.ndarray]:
+    """(camera centre (3,), rays (H·W, 3)) in the world frame, with ``point = centre + depth · ray``.
+
+    A ray is the world direction of a pixel scaled so that its camera-z component is 1 (depth is z-depth). The
+    rays depend only on the camera's calibration, so they are computed once per camera and reused.
+    """
+    k = np.asarray(camera.intrinsics, dtype=np.float64)
+    ext = np.asarray(camera.extrinsics, dtype=np.float64)
+    key = (camera.width, camera.height, k.tobytes(), ext.tobytes())
+    hit = _RAYS.get(key)
+    if hit is not None:
+        return hit
+    v, u = np.divmod(np.arange(camera.width * camera.height), camera.width)
+    cam = np.stack([(u - k[0, 2]) / k[0, 0], (v - k[1, 2]) / k[1, 1], np.ones(len(u))], axis=1)
+    rot, trans = ext[:3, :3], ext[:3, 3]
+    rays = np.ascontiguousarray(cam @ rot)  # R^T d, row-vector form
+    centre = -rot.T @ trans
+    if len(_RAYS) >= 4:
+        _RAYS.pop(next(iter(_RAYS)))
+    _RAYS[key] = (centre, rays)
+    return centre, rays
+
+
+def valid_pixels(observation: Observation) -> np.ndarray:
+    """Flat indices of the pixels with a usable depth (finite, positive, nearer than the far plane)."""
+    flat = np.asarray(observation.depth).ravel()
+    with np.errstate(invalid="ignore"):
+        ok = (flat > 0) & (flat < observation.camera.far * 0.999)  # NaN compares False
+    return np.flatnonzero(ok)
+
+
+def points_at(observation: Observation, pixels: np.ndarray) -> np.ndarray:
+    """World-frame points (N, 3) of the given flat pixel indices (which must have a valid depth)."""
+    centre, rays = camera_rays(observation.camera)
+    z = np.asarray(observation.depth).ravel()[pixels].astype(np.float64)
+    return centre + z[:, None] * rays[pixels]
+
+
+def back_project(observation: Observation, pixels: np.ndarray | None = None) -> PointCloud:
+    """The world-frame point cloud of `observation` (or of the given pixels); invalid depths are dropped.
 
     Pixel ``(row v, col u)`` with depth ``z`` maps to camera point ``((u - cx) z / fx, (v - cy) z / fy, z)`` and
     then to the world through the inverse of ``extrinsics`` (world→camera).
     """
     validate_observation(observation)
-    cam = observation.camera
-    depth = np.asarray(observation.depth, dtype=np.float64)
-    h, w = depth.shape
-    limit = cam.far if max_depth is None else min(max_depth, cam.far)
-    flat = depth.ravel()
-    valid = np.isfinite(flat) & (flat > 0) & (flat < limit * 0.999)
-    pixels = np.flatnonzero(valid)
-    z = flat[pixels]
-    v, u = np.divmod(pixels, w)
-    k = np.asarray(cam.intrinsics, dtype=np.float64)
-    x = (u - k[0, 2]) * z / k[0, 0]
-    y = (v - k[1, 2]) * z / k[1, 1]
-    cam_points = np.stack([x, y, z], axis=1)
-    ext = np.asarray(cam.extrinsics, dtype=np.float64)
-    rot, trans = ext[:3, :3], ext[:3, 3]
-    world = (cam_points - trans) @ rot  # R^T (p - t), row-vector form
-    return PointCloud(points=world, pixels=pixels.astype(np.int64), shape=(h, w))
+    h, w = np.asarray(observation.depth).shape
+    if pixels is None:
+        pixels = valid_pixels(observation)
+    else:
+        pixels = np.asarray(pixels, dtype=np.int64)
+        d = np.asarray(observation.depth).ravel()[pixels]
+        with np.errstate(invalid="ignore"):
+            pixels = pixels[(d > 0) & (d < observation.camera.far * 0.999)]
+    return PointCloud(points=points_at(observation, pixels), pixels=pixels.astype(np.int64), shape=(h, w))

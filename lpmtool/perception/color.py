@@ -2,7 +2,7 @@
 
 Each pixel is converted to HSV and assigned to the first colour whose hue/saturation/value box contains it
 (or to none: shadows, black print, the table showing through). ``color_scores`` are the fractions of the
-candidate's pixels per colour; ``color`` is the colour with the largest fraction. All candidates' pixels are
+candidate's pixels per colour; ``color`` is the colour with the largest weighted fraction (`COLOR_WEIGHTS`). All candidates' pixels are
 converted in one ``cv2.cvtColor`` call, so running six colour elements costs one conversion.
 """
 
@@ -26,6 +26,9 @@ COLOR_RANGES: dict[str, list[tuple[int, int, int, int, int, int]]] = {
     "blue": [(89, 135, 60, 255, 40, 255)],
 }
 assert set(COLOR_RANGES) == set(COLORS)
+#: Weight of each colour's fraction when choosing ``color``: achromatic pixels are weaker evidence (metal lids,
+#: specular highlights and pale print are white-ish on objects of every colour), so white must clearly dominate.
+COLOR_WEIGHTS: dict[str, float] = {"white": 0.7}
 
 
 def _lut() -> np.ndarray:
@@ -65,8 +68,9 @@ class ColorDetector:
         counts = np.zeros((len(pixel_sets), len(COLORS) + 1), dtype=np.int64)
         np.add.at(counts, (owner, codes), 1)
         fractions = counts[:, : len(COLORS)] / np.maximum(sizes, 1)[:, None]
+        weights = np.array([COLOR_WEIGHTS.get(c, 1.0) for c in COLORS])
         out = []
         for row in fractions:
-            out.append({"color": COLORS[int(np.argmax(row))],
+            out.append({"color": COLORS[int(np.argmax(row * weights))],
                         "color_scores": {c: round(float(f), 4) for c, f in zip(COLORS, row, strict=True)}})
         return out

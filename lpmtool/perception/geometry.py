@@ -12,8 +12,9 @@ uses what a settled object on a table must satisfy (points are in the table fram
   points' footprint (OpenCV) and the top height. Residual: distance to the nearest face.
 
 Support of a model = fraction of points within a tolerance of its surface (the tolerance grows a little with the
-object's size), times, for models with a flat top (cuboid, standing cylinder), how well the top points fill the
-model's top face (a disk fills 79% of its square: this is what tells a flat gear from a flat block). The
+object's size), times, for models with a flat top (cuboid, standing cylinder), how well the convex hull of the
+points' footprint fills the model's top face (a disk fills 79% of its square: this is what tells a flat gear
+from a flat block; an open cup's rim still outlines its whole disk). The
 candidate's ``geometry`` is the best-supported model; ``geometry_scores`` are the supports normalised to sum 1.
 
 Whichever ``gd:*`` element runs, the three models are fitted and compared (once per candidate, shared by all
@@ -36,8 +37,8 @@ GEOMETRY_PARAMS: dict[str, float] = {
     "tolerance_rel": 0.02,    # plus this fraction of the object's largest extent
     "rest_slack": 0.15,       # |centre height - radius| <= this fraction of the radius (resting on the table)
     "width_ratio": (0.38, 0.62),  # radius / visible width of a sphere or cylinder (its silhouette is 2r wide)
-    "cell": 0.005,            # grid cell for top-face coverage
     "min_top_fraction": 0.12,  # coverage counts only when at least this fraction of points is on the top face
+    "inner_ratio": 0.7,       # an open cylinder's inner wall lies between this fraction of the radius and the rim
 }
 
 
@@ -82,23 +83,18 @@ def _best(residuals: np.ndarray, tol: float) -> int:
     return int(np.lexsort((cost, -count))[0])
 
 
-def _coverage(top_xy: np.ndarray, inside, cell: float, bounds: np.ndarray) -> float:
-    """Fraction of the grid cells inside a model's top face that hold at least one top point."""
-    lo, hi = bounds
-    gx = np.arange(lo[0] + cell / 2, hi[0], cell)
-    gy = np.arange(lo[1] + cell / 2, hi[1], cell)
-    if len(gx) == 0 or len(gy) == 0:
-        return 1.0
-    cx, cy = np.meshgrid(gx, gy, indexing="ij")
-    cells = np.column_stack([cx.ravel(), cy.ravel()])
-    in_face = inside(cells)
-    if not in_face.any():
-        return 1.0
-    ij = np.floor((top_xy - lo) / cell).astype(np.int64)
-    ok = (ij[:, 0] >= 0) & (ij[:, 0] < len(gx)) & (ij[:, 1] >= 0) & (ij[:, 1] < len(gy))
-    occupied = np.zeros((len(gx), len(gy)), dtype=bool)
-    occupied[ij[ok, 0], ij[ok, 1]] = True
-    return float((occupied.ravel() & in_face).sum() / in_face.sum())
+def _hull_area(xy: np.ndarray) -> float:
+    """Area of the convex hull of 2-D points (the footprint the points outline)."""
+    if len(xy) < 3:
+        return 0.0
+    return float(cv2.contourArea(cv2.convexHull(xy.astype(np.float32))))
+
+
+def _fill(hull_area: float, face_area: float) -> float:
+    """How much of a model's top face the footprint fills, as a support factor in (0, 1]."""
+    if face_area <= 0:
+        return 0.0
+    return min(1.0, hull_area / face_area / 0.92)
 
 
 class GeometryDetector:
@@ -169,6 +165,7 @@ class GeometryDetector:
                      rect: tuple) -> float:
         best = 0.0
         (_, _), (w, h), ang = rect
+        hull = _hull_area(full[:, :2])
         ztop = float(p[:, 2].max())
         lo, hi = self.params["width_ratio"]
         width = max(w, h)
@@ -183,12 +180,15 @@ class GeometryDetector:
             radial = np.linalg.norm(p[:, :2] - c, axis=1)
             d_side = np.abs(radial - r)
             d_cap = np.abs(p[:, 2] - ztop) + np.maximum(radial - r, 0.0)
-            support = float((np.minimum(d_side, d_cap) < tol).mean())
-            top = full[np.abs(full[:, 2] - ztop) < tol]
-            if len(top) >= self.params["min_top_fraction"] * len(full):
-                cov = _coverage(top[:, :2], lambda q: np.linalg.norm(q - c, axis=1) <= r, self.params["cell"],
-                                np.array([c - r, c + r]))
-                support *= min(1.0, cov / 0.9)
+            d = np.minimum(d_side, d_cap)
+            # an open cylinder (a cup) also shows its inner wall: a concentric ring inside the rim
+            inner = (radial < r - tol) & (radial > self.params["inner_ratio"] * r) & (p[:, 2] < ztop - tol)
+            if inner.sum() >= 3:
+                r_in = float(np.median(radial[inner]))
+                d = np.minimum(d, np.where(p[:, 2] < ztop, np.abs(radial - r_in), np.inf))
+            support = float((d < tol).mean())
+            if np.sum(np.abs(full[:, 2] - ztop) < tol) >= self.params["min_top_fraction"] * len(full):
+                support *= _fill(hull, np.pi * r * r)
             best = max(best, support)
         # lying: axis along the footprint's longer side, resting on the table (axis height = radius)
         theta = np.radians(ang) + (0.0 if w >= h else np.pi / 2)
@@ -224,11 +224,8 @@ class GeometryDetector:
         d_sides = np.min(np.abs(np.abs(local) - half), axis=1)
         d_top = np.abs(p[:, 2] - ztop)
         support = float((np.minimum(d_sides, d_top) < tol).mean())
-        top = full[np.abs(full[:, 2] - ztop) < tol]
-        if len(top) >= self.params["min_top_fraction"] * len(full):
-            cov = _coverage((top[:, :2] - [cx, cy]) @ rot.T, lambda q: np.all(np.abs(q) <= half, axis=1),
-                            self.params["cell"], np.array([-half, half]))
-            support *= min(1.0, cov / 0.9)
+        if np.sum(np.abs(full[:, 2] - ztop) < tol) >= self.params["min_top_fraction"] * len(full):
+            support *= _fill(_hull_area(full[:, :2]), w * h)
         return support
 
     # -- element ----------------------------------------------------------------------------------------

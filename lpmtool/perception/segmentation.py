@@ -31,14 +31,15 @@ from scipy.sparse.csgraph import connected_components
 
 from lpmtool.errors import WorkFailed
 from lpmtool.observation import Observation
-from lpmtool.perception.cloud import PointCloud, back_project
+from lpmtool.perception.cloud import PointCloud, back_project, camera_rays, points_at, validate_observation
 
 #: Tunables of segmentation, as data (metres unless said otherwise).
 SEGMENTATION_PARAMS: dict[str, float] = {
     "height_bin": 0.005,          # histogram bin for the horizontal-surface search
     "peak_fraction": 0.3,         # a surface must hold this fraction of the biggest peak's points
     "crop_half_height": 0.02,     # points within ± this of the peak go to RANSAC
-    "ransac_points": 20000,       # at most this many (evenly strided) points go to RANSAC
+    "sample_stride": 3,           # the plane is fitted on every 3rd pixel of every 3rd row
+    "ransac_points": 8000,        # at most this many (evenly strided) points go to RANSAC
     "ransac_threshold": 0.004,
     "ransac_iterations": 300,
     "min_normal_z": 0.9,          # the table plane must be near-horizontal (cos of the tilt)
@@ -95,7 +96,7 @@ class Candidate:
 class Segmentation:
     table: TablePlane
     candidates: list[Candidate]
-    cloud: PointCloud
+    cloud: PointCloud  # the points above the table (before clustering and speckle removal)
     shape: tuple[int, int]
 
 
@@ -122,8 +123,7 @@ def fit_table(cloud: PointCloud, params: dict[str, float] | None = None) -> Tabl
     pts = cloud.points
     if len(pts) < 100:
         raise WorkFailed("no table found: fewer than 100 valid depth points")
-    stride = max(1, len(pts) // (4 * int(p["ransac_points"])))
-    sample = pts[::stride]
+    sample = pts
     level = _horizontal_surface(sample[:, 2], p)
     near = sample[np.abs(sample[:, 2] - level) < p["crop_half_height"]]
     if len(near) > p["ransac_points"]:
@@ -158,7 +158,7 @@ def fit_table(cloud: PointCloud, params: dict[str, float] | None = None) -> Tabl
     y_axis = np.cross(normal, x_axis)
     rotation = np.stack([x_axis, y_axis, normal])
     origin = -offset * normal  # the world origin projected onto the plane
-    local = (pts - origin) @ rotation.T
+    local = (near - origin) @ rotation.T
     on_table = np.abs(local[:, 2]) < p["table_tolerance"]
     if on_table.sum() < 50:
         raise WorkFailed("no table found: too few points on the fitted plane")
@@ -194,31 +194,56 @@ def _components(shape: tuple[int, int], pixels: np.ndarray, points: np.ndarray, 
     return labels
 
 
-def segment_cloud(cloud: PointCloud, params: dict[str, float] | None = None) -> Segmentation:
-    """Table plane and object candidates of a point cloud (see the module docstring)."""
+def segment(observation: Observation, params: dict[str, float] | None = None) -> Segmentation:
+    """The table and the object candidates of `observation` (see the module docstring).
+
+    The plane is fitted on an evenly strided sample of the pixels; then every pixel's height above the plane
+    comes from its depth and its (cached) camera ray without building the full point cloud, and only the
+    pixels above the table are back-projected.
+    """
     p = {**SEGMENTATION_PARAMS, **(params or {})}
-    table = fit_table(cloud, p)
-    local = table.to_table(cloud.points)
+    validate_observation(observation)
+    depth = np.asarray(observation.depth)
+    h, w = depth.shape
+    step = int(p["sample_stride"])
+    grid = (np.arange(0, h, step)[:, None] * w + np.arange(0, w, step)[None, :]).ravel()
+    table = fit_table(back_project(observation, grid), p)
+    centre, rays = camera_rays(observation.camera)
+    n = table.normal
+    ray_height = _ray_heights(observation.camera, rays, n)
+    with np.errstate(invalid="ignore"):
+        height = (float(n @ centre) + table.offset) + depth.ravel().astype(np.float64) * ray_height
+        idx = np.flatnonzero((height > p["min_height"]) & (height < p["max_height"]))
+    points = points_at(observation, idx)
+    local = table.to_table(points)
     m = p["extent_margin"]
-    above = ((local[:, 2] > p["min_height"]) & (local[:, 2] < p["max_height"])
-             & (local[:, 0] > table.x_range[0] - m) & (local[:, 0] < table.x_range[1] + m)
-             & (local[:, 1] > table.y_range[0] - m) & (local[:, 1] < table.y_range[1] + m))
-    idx = np.flatnonzero(above)
+    inside = ((local[:, 0] > table.x_range[0] - m) & (local[:, 0] < table.x_range[1] + m)
+              & (local[:, 1] > table.y_range[0] - m) & (local[:, 1] < table.y_range[1] + m))
+    idx, points, local = idx[inside], points[inside], local[inside]
     candidates: list[Candidate] = []
     if len(idx):
-        labels = _components(cloud.shape, cloud.pixels[idx], cloud.points[idx], p["link_distance"])
+        labels = _components((h, w), idx, points, p["link_distance"])
         order = np.argsort(labels, kind="stable")
         counts = np.bincount(labels)
         groups = np.split(order, np.cumsum(counts)[:-1])
-        # idx is sorted by pixel, so each group's first element is its first pixel in raster order
+        # idx is sorted, so each group's first element is its first pixel in raster order
         groups = sorted((g for g in groups if len(g) >= p["min_pixels"]), key=lambda g: int(idx[g[0]]))
         for k, g in enumerate(groups, start=1):
-            sel = idx[g]
-            candidates.append(Candidate(id=f"c{k}", pixels=cloud.pixels[sel], points=cloud.points[sel],
-                                        local=local[sel]))
-    return Segmentation(table=table, candidates=candidates, cloud=cloud, shape=cloud.shape)
+            candidates.append(Candidate(id=f"c{k}", pixels=idx[g], points=points[g], local=local[g]))
+    cloud = PointCloud(points=points, pixels=idx, shape=(h, w))
+    return Segmentation(table=table, candidates=candidates, cloud=cloud, shape=(h, w))
 
 
-def segment(observation: Observation, params: dict[str, float] | None = None) -> Segmentation:
-    """Back-project `observation` and segment it: the table and the object candidates."""
-    return segment_cloud(back_project(observation), params)
+_RAY_HEIGHTS: dict[tuple, np.ndarray] = {}
+
+
+def _ray_heights(camera, rays: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """rays · normal per pixel (how fast each pixel's height grows with depth); cached per camera and plane."""
+    key = (id(rays), tuple(np.round(normal, 6)))
+    hit = _RAY_HEIGHTS.get(key)
+    if hit is None:
+        hit = rays[:, 0] * normal[0] + rays[:, 1] * normal[1] + rays[:, 2] * normal[2]
+        if len(_RAY_HEIGHTS) >= 8:
+            _RAY_HEIGHTS.pop(next(iter(_RAY_HEIGHTS)))
+        _RAY_HEIGHTS[key] = hit
+    return hit
