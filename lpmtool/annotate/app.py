@@ -459,12 +459,15 @@ class AnnotateApp(App[int]):
         self._set_message(f"suggestions from: {self.session.suggesters[self.source].name}")
 
     def action_help(self) -> None:
-        if not isinstance(self.screen, HelpScreen):
+        if isinstance(self.screen, HelpScreen):
+            self.screen.dismiss(None)  # F1 is a priority key: it reaches the app first, so it also closes help
+        elif not isinstance(self.screen, ErrorScreen):
             self.push_screen(HelpScreen())
 
     async def action_quit(self) -> None:
         self._close()
-        self.exit(2 if self.error else 0)
+        code = 2 if self.error else 0
+        self.exit(code, return_code=code)
 
     def _close(self) -> None:
         if self.session is not None:

@@ -79,4 +79,4 @@ class ErrorScreen(Screen[None]):
         yield Footer()
 
     def action_leave(self) -> None:
-        self.app.exit(2)
+        self.app.exit(2, return_code=2)

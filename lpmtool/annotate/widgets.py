@@ -42,7 +42,7 @@ class SymbolList(SelectionList[str]):
         self.names = list(names)
         self.add_options([(n, n, n in checked) for n in names])
         if names:
-            self.highlighted = names.index(keep) if keep in checked or keep in names else 0
+            self.highlighted = names.index(keep) if keep in names else 0
 
     def set_checked(self, checked: set[str]) -> None:
         now = set(self.selected)
