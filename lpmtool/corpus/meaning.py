@@ -54,6 +54,7 @@ class Description:
     superlative: str | None = None
     relations: tuple[Relation, ...] = ()
     text: str = field(default="", compare=False)
+    noun: tuple[str, ...] = field(default=(), compare=False)  # the noun words said (cube vs block)
 
     @property
     def head(self) -> Description:
@@ -162,7 +163,7 @@ def _np(p: Phrase, words: list[str], tags: list[str], kids: list[Meaning]) -> Me
             raise _bad(p, "say 'all the ...'")
         assert color is None or color in COLORS
         assert superlative is None or superlative in SUPERLATIVES
-        return Description(det, plural, color, (kind, value), superlative, (), p.text)
+        return Description(det, plural, color, (kind, value), superlative, (), p.text, noun)
     if words == ["all"] and len(kids) == 1 and isinstance(kids[0], Description):
         inner = kids[0]
         if not inner.plural or inner.det != "the":

@@ -1,0 +1,58 @@
+"""``lpmtool corpus build``: scenes in, a validated corpus directory out.
+
+The committed corpus uses the committed scenes (scene01..scene10) and their cached ground truth. A scaling
+corpus (``--scenes N``) generates N new scene specs with `lpmtool.world.generate_spec` (seeded from the corpus
+seed), writes them to ``<out>/scenes/`` so the corpus is self-contained (the loader resolves object ids there
+first), renders each once for its ground truth, and generates the instructions with the same guarantees.
+The result is written atomically and re-loaded with full validation before the command succeeds.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from lpmtool.corpus.corpus import GOLD_FILE, INSTRUCTIONS_FILE, Corpus, load_corpus, write_corpus
+from lpmtool.corpus.generate import build
+from lpmtool.corpus.store import list_annotators
+from lpmtool.errors import BadInput
+from lpmtool.paths import corpus_dir
+
+
+def build_corpus(out: str | Path | None = None, *, seed: int = 0, n_scenes: int | None = None,
+                 per_scene: int = 10, n_objects: int = 15, force: bool = False,
+                 progress: Callable[[str], None] | None = None) -> Corpus:
+    """Build and write a corpus; returns it loaded back (validated, gold only)."""
+    from lpmtool import world
+
+    root = Path(out) if out is not None else corpus_dir()
+    existing = (root / INSTRUCTIONS_FILE).exists() or (root / GOLD_FILE).exists()
+    if n_scenes is None:
+        ids = world.list_scenes()
+        if not ids:
+            raise BadInput("no scenes in the scenes directory: run lpmtool scenes generate first")
+        specs = [world.load_spec(s) for s in ids]
+    else:
+        specs = []
+        for i in range(n_scenes):
+            spec = world.generate_spec(n_objects, seed=seed * 100_000 + i, scene_id=f"gen{i + 1:04d}")
+            specs.append(spec)
+            if progress is not None and (i + 1) % 10 == 0:
+                progress(f"generated {i + 1}/{n_scenes} scenes")
+    scenes = []
+    for spec in specs:
+        truth = world.get_ground_truth(spec)
+        scenes.append((spec.id, truth.objects, float(spec.table_size[1])))
+    built = build(scenes, per_scene, seed, progress=progress)
+    if existing and not force:
+        old = (root / INSTRUCTIONS_FILE).read_text(encoding="utf-8") if (root / INSTRUCTIONS_FILE).exists() else ""
+        from lpmtool.corpus.store import jsonl_text
+
+        if old != jsonl_text([r.to_json() for r in built.instructions]) and list_annotators(root):
+            raise BadInput(f"{root} holds a different corpus with annotator files ({', '.join(list_annotators(root))})"
+                           ": their corrections would refer to other instructions; use --force or another --out")
+    if n_scenes is not None:
+        for spec in specs:
+            world.write_spec(spec, root / "scenes")
+    write_corpus(root, built.instructions, built.gold)
+    return load_corpus(root, annotators=[], reparse=True)
