@@ -102,3 +102,12 @@ def test_cache_writes_once_and_reads_back(small_scene, tmp_path, monkeypatch):
     cached_truth = get_ground_truth(spec)
     assert cached_truth.objects == truth.objects
     assert np.array_equal(cached_truth.instance_mask, truth.instance_mask)
+
+
+def test_a_damaged_cache_file_is_rendered_again(small_scene, tmp_path, monkeypatch):
+    monkeypatch.setenv("LPMTOOL_CACHE", str(tmp_path))
+    spec, (obs, _) = small_scene
+    path = render_path(spec)
+    path.parent.mkdir(parents=True)
+    path.write_bytes(b"not a zip file")
+    assert np.array_equal(get_observation(spec).rgb, obs.rgb)

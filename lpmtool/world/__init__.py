@@ -15,6 +15,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+# Load the submodule `render` before the function of the same name is defined below: importing a submodule
+# binds it as an attribute of the package the first time, which would otherwise replace `render()` later.
+import lpmtool.world.render as _render_module  # noqa: F401  (see above)
 from lpmtool.errors import BadInput, did_you_mean
 from lpmtool.observation import Observation
 from lpmtool.paths import scenes_dir
@@ -66,9 +69,7 @@ def get_ground_truth(scene: str | Path | SceneSpec) -> GroundTruth:
 
 def render(spec: SceneSpec) -> tuple[Observation, GroundTruth]:
     """Settle and render `spec` without the cache."""
-    from lpmtool.world.render import render as _render
-
-    return _render(spec)
+    return _render_module.render(spec)
 
 
 def write_spec(spec: SceneSpec, directory: Path | None = None) -> Path:

@@ -12,6 +12,7 @@ import hashlib
 import io
 import json
 import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -70,11 +71,19 @@ def ensure_rendered(spec: SceneSpec, force: bool = False) -> Path:
     return path
 
 
+def _load_or_rerender(spec: SceneSpec, with_truth: bool) -> tuple[Observation, GroundTruth | None]:
+    path = ensure_rendered(spec)
+    try:
+        return _load(path, spec.id, with_truth)
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile):  # a damaged cache file: render it again
+        return _load(ensure_rendered(spec, force=True), spec.id, with_truth)
+
+
 def cached_observation(spec: SceneSpec) -> Observation:
-    return _load(ensure_rendered(spec), spec.id, with_truth=False)[0]
+    return _load_or_rerender(spec, with_truth=False)[0]
 
 
 def cached_ground_truth(spec: SceneSpec) -> GroundTruth:
-    truth = _load(ensure_rendered(spec), spec.id, with_truth=True)[1]
+    truth = _load_or_rerender(spec, with_truth=True)[1]
     assert truth is not None
     return truth

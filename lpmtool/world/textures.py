@@ -21,7 +21,7 @@ from lpmtool.paths import cache_dir
 from lpmtool.world import meshes
 from lpmtool.world.catalogue import Kind, catalogue
 
-TEXTURE_VERSION = "5"
+TEXTURE_VERSION = "6"
 ATLAS = 512  # round shapes: 512×512; boxes: 3 × 2 cells of CELL px
 CELL = 256
 
@@ -253,13 +253,13 @@ def _soccer_ball(kind: Kind, rgb: RGB) -> np.ndarray:
     vertices, centres = _icosahedron()
     all_centres = np.concatenate([vertices, centres])
     dots = d @ all_centres.T
+    dots[..., :12] += 0.02  # grow the pentagons a little: bold patches survive the 32×32 crop
     order = np.sort(dots, axis=-1)
-    nearest = np.argmax(dots, axis=-1)
-    pent = nearest < 12
-    seam = (order[..., -1] - order[..., -2]) < 0.018
+    pent = np.argmax(dots, axis=-1) < 12
+    seam = (order[..., -1] - order[..., -2]) < 0.03
     side = _canvas(h, w, rgb)
-    side[pent] = (25, 25, 25)
-    side[seam & ~pent] = (120, 120, 120)
+    side[pent] = (20, 20, 20)
+    side[seam & ~pent] = (90, 90, 90)
     return _round_atlas(side, _disc(rgb), _disc(rgb))
 
 
