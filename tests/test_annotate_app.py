@@ -6,7 +6,6 @@ import json
 
 import pytest
 from annotate_support import app_kwargs, latest, make_corpus
-from textual.widgets import OptionList
 
 from lpmtool.annotate import create_app
 from lpmtool.annotate.screens import ErrorScreen, HelpScreen
@@ -100,16 +99,16 @@ async def test_keys_work_while_the_filter_box_has_focus(corpus):
 async def test_instruction_filter(corpus):
     app = _app(corpus)
     async with app.run_test(size=SIZE) as pilot:
-        olist = app.query_one("#instructions", OptionList)
+        olist = app.query_one("#instructions")
         await pilot.press("r", "n", "n", "x")  # review fx01-01; change fx01-03
         await pilot.press("f")  # not yet reviewed
-        assert app.filter_id == "unreviewed" and olist.option_count == 5
+        assert app.filter_id == "unreviewed" and olist.row_count == 5
         await pilot.press("f")  # changed from gold
-        assert app.filter_id == "changed" and olist.option_count == 1 and app.iid == "fx01-03"
+        assert app.filter_id == "changed" and olist.row_count == 1 and app.iid == "fx01-03"
         await pilot.press("f")  # disagreements: no other annotator
-        assert app.filter_id == "disagree" and olist.option_count == 0
+        assert app.filter_id == "disagree" and olist.row_count == 0
         await pilot.press("f", "f")
-        assert app.filter_id == "all" and olist.option_count == 6
+        assert app.filter_id == "all" and olist.row_count == 6
         await pilot.press("u")  # next unreviewed after fx01-03
         assert app.iid == "fx02-01"
         await pilot.press("q")

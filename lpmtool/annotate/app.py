@@ -20,12 +20,11 @@ from rich.text import Text
 from textual import on, work
 from textual.app import App, ComposeResult
 from textual.containers import Horizontal, Vertical
-from textual.widgets import DataTable, Footer, OptionList, Static, TabbedContent, TabPane, Tree
-from textual.widgets.option_list import Option
+from textual.widgets import DataTable, Footer, Static, TabbedContent, TabPane, Tree
 
 from lpmtool.annotate.keys import bindings
 from lpmtool.annotate.screens import ErrorScreen, HelpScreen
-from lpmtool.annotate.widgets import SymbolFilter, SymbolList
+from lpmtool.annotate.widgets import InstructionList, SymbolFilter, SymbolList
 from lpmtool.annotate_core.scene import OBJECT_COLUMNS, SceneSource, WorldScenes
 from lpmtool.annotate_core.session import FILTERS, SPACES, AnnotationSession, Edit, Suggester, open_session
 from lpmtool.errors import BadInput
@@ -60,6 +59,8 @@ class AnnotateApp(App[int]):
         self.error: str | None = None
         self.filter_id = "all"
         self.rows: list[int] = []
+        self._row_pos: dict[int, int] = {}
+        self._static_cache: dict[str, str] = {}
         self.current: int | None = None  # index into session.instructions
         self.address = "/"
         self.space = "perceptual"
@@ -77,7 +78,7 @@ class AnnotateApp(App[int]):
         with Horizontal(id="main"):
             with Vertical(id="left"):
                 yield Static("", id="filter-label")
-                yield OptionList(id="instructions")
+                yield InstructionList(self._prompt, id="instructions")
             with Vertical(id="middle"):
                 yield Static("", id="text")
                 yield Tree("", id="tree")
@@ -135,41 +136,39 @@ class AnnotateApp(App[int]):
         s = self.session
         self.filter_id = filter_id
         self.rows = s.matching(filter_id)
-        olist = self.query_one("#instructions", OptionList)
-        olist.clear_options()
-        olist.add_options([Option(self._prompt(i)) for i in self.rows])
+        self._row_pos = {idx: pos for pos, idx in enumerate(self.rows)}
+        olist = self.query_one("#instructions", InstructionList)
         label = Text.assemble("list: ", (FILTERS[filter_id], "bold"), f" ({len(self.rows)})  f/F8 changes")
         if filter_id == "lowconf" and not s.has_confidence():
             label.append("\nno trained model: no confidences", style="yellow")
-        self.query_one("#filter-label", Static).update(label)
+        self._put("#filter-label", label)
         if self.rows:
-            pos = self.rows.index(self.current) if self.current in self.rows else 0
-            olist.highlighted = pos
+            pos = self._row_pos.get(self.current, 0)
+            olist.set_rows(self.rows, pos)
             self.show_instruction(self.rows[pos])
         else:
+            olist.set_rows([])
             self._set_message(f"no instruction matches the filter '{FILTERS[filter_id]}'")
         self._update_progress()
 
-    @on(OptionList.OptionHighlighted, "#instructions")
-    def _instruction_highlighted(self, event: OptionList.OptionHighlighted) -> None:
-        if 0 <= event.option_index < len(self.rows) and self.rows[event.option_index] != self.current:
-            self.show_instruction(self.rows[event.option_index])
+    @on(InstructionList.Highlighted)
+    def _instruction_highlighted(self, event: InstructionList.Highlighted) -> None:
+        if 0 <= event.position < len(self.rows) and self.rows[event.position] != self.current:
+            self.show_instruction(self.rows[event.position])
 
     def _goto(self, idx: int) -> None:
-        if idx not in self.rows:
+        if idx not in self._row_pos:
             self.apply_filter("all") if self.filter_id != "all" else None
-        pos = self.rows.index(idx)
-        self.query_one("#instructions", OptionList).highlighted = pos
+        self.query_one("#instructions", InstructionList).move_to(self._row_pos[idx], notify=False)
         self.show_instruction(idx)
 
     def _refresh_prompt(self, idx: int) -> None:
-        if idx in self.rows:
-            self.query_one("#instructions", OptionList).replace_option_prompt_at_index(
-                self.rows.index(idx), self._prompt(idx))
+        if idx in self._row_pos:
+            self.query_one("#instructions", InstructionList).refresh_row(self._row_pos[idx])
 
     def _update_progress(self) -> None:
         done, total = self.session.progress()
-        self.query_one("#progress", Static).update(Text(f"{done}/{total} reviewed", style="bold"))
+        self._put("#progress", Text(f"{done}/{total} reviewed", style="bold"))
 
     # -- one instruction --------------------------------------------------------------------------------------
     @property
@@ -182,7 +181,7 @@ class AnnotateApp(App[int]):
         inst = s.instructions[idx]
         self.address = address if address in inst.phrases.addresses() else "/"
         state = "reviewed" if s.is_reviewed(inst.id) else "not reviewed"
-        self.query_one("#text", Static).update(Text.assemble(
+        self._put("#text", Text.assemble(
             (inst.id, "bold"), f" · scene {inst.scene} · {state}\n", (f"“{inst.text}”", "bold cyan")))
         tree = self.query_one("#tree", Tree)
         tree.reset(self._node_label(inst.phrases), data=inst.phrases.address)
@@ -279,9 +278,9 @@ class AnnotateApp(App[int]):
             line.append(", ".join(here) or "∅", style="bold")
             same = set(here) == set(self._checked(self.space))
             line.append("  = current" if same else "  ≠ current (a accepts)", style="green" if same else "yellow")
-        self.query_one("#suggestion", Static).update(line)
+        self._put("#suggestion", line)
         problems = s.problems(self.iid)
-        self.query_one("#problems", Static).update(
+        self._put("#problems",
             Text("⚠ " + "\n⚠ ".join(problems), style="bold red") if problems else "")
 
     @on(TabbedContent.TabActivated, "#tabs")
@@ -348,8 +347,17 @@ class AnnotateApp(App[int]):
     def _update_text_state(self) -> None:
         inst = self.session.instructions[self.current]
         state = "reviewed" if self.session.is_reviewed(inst.id) else "not reviewed"
-        self.query_one("#text", Static).update(Text.assemble(
+        self._put("#text", Text.assemble(
             (inst.id, "bold"), f" · scene {inst.scene} · {state}\n", (f"“{inst.text}”", "bold cyan")))
+
+    def _put(self, selector: str, content: Text | str) -> None:
+        """Update a fixed-size Static without a layout pass, and only when its content changed: a relayout
+        repaints the whole screen, which is most of a keystroke's cost."""
+        key = content.markup if isinstance(content, Text) else str(content)
+        if self._static_cache.get(selector) == key:
+            return
+        self._static_cache[selector] = key
+        self.query_one(selector, Static).update(content, layout=False)
 
     def _set_message(self, message: str) -> None:
         self.last_message = message
@@ -364,7 +372,7 @@ class AnnotateApp(App[int]):
             else:
                 text.append(f"○ UNSAVED: {st.error}", style="bold red")
         text.append(f"  │ {message}")
-        self.query_one("#status", Static).update(text)
+        self._put("#status", text)
 
     # -- actions (see keys.py) ---------------------------------------------------------------------------------
     def action_next_instruction(self) -> None:
@@ -376,9 +384,9 @@ class AnnotateApp(App[int]):
     def _step_instruction(self, delta: int) -> None:
         if not self.rows or self.current is None:
             return
-        pos = self.rows.index(self.current) if self.current in self.rows else 0
+        pos = self._row_pos.get(self.current, 0)
         pos = max(0, min(len(self.rows) - 1, pos + delta))
-        self.query_one("#instructions", OptionList).highlighted = pos
+        self.query_one("#instructions", InstructionList).move_to(pos, notify=False)
         if self.rows[pos] != self.current:
             self.show_instruction(self.rows[pos])
 

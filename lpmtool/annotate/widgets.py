@@ -1,9 +1,16 @@
-"""The app's small widgets: the checkable symbol list and the symbol filter box."""
+"""The app's widgets: the checkable symbol list, the symbol filter box and the virtualised instruction list."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
+from rich.text import Text
 from textual import events
+from textual.binding import Binding
+from textual.geometry import Region, Size
 from textual.message import Message
+from textual.scroll_view import ScrollView
+from textual.strip import Strip
 from textual.widgets import Input, SelectionList
 
 
@@ -85,3 +92,89 @@ class SymbolFilter(Input):
             self.post_message(self.ToggleHighlighted())
             return
         await super()._on_key(event)
+
+
+class InstructionList(ScrollView, can_focus=True):
+    """The instruction list, virtualised: it holds only corpus indices and renders the rows on screen, so
+    10,000 instructions cost nothing until they are scrolled to (an OptionList measures every option)."""
+
+    BINDINGS = [
+        Binding("up", "cursor(-1)", "Up", show=False),
+        Binding("down", "cursor(1)", "Down", show=False),
+        Binding("home", "cursor(-1000000000)", "First", show=False),
+        Binding("end", "cursor(1000000000)", "Last", show=False),
+    ]
+    DEFAULT_CSS = """
+    InstructionList { background: $surface; }
+    InstructionList > .instruction-list--cursor { background: $accent 40%; text-style: bold; }
+    """
+    COMPONENT_CLASSES = {"instruction-list--cursor"}
+
+    class Highlighted(Message):
+        def __init__(self, position: int) -> None:
+            super().__init__()
+            self.position = position
+
+    def __init__(self, prompt: Callable[[int], Text], **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.prompt = prompt
+        self.rows: list[int] = []
+        self.position: int | None = None
+
+    @property
+    def row_count(self) -> int:
+        return len(self.rows)
+
+    def set_rows(self, rows: list[int], position: int | None = None) -> None:
+        self.rows = list(rows)
+        self.position = (position if position is not None else 0) if self.rows else None
+        self.virtual_size = Size(self.size.width or 30, len(self.rows))
+        self._scroll_to_position()
+        self.refresh()
+
+    def move_to(self, position: int, notify: bool = True) -> None:
+        if not self.rows:
+            return
+        position = max(0, min(len(self.rows) - 1, position))
+        old, self.position = self.position, position
+        if old is not None:
+            self.refresh_row(old)
+        self.refresh_row(position)
+        self._scroll_to_position()
+        if notify and old != position:
+            self.post_message(self.Highlighted(position))
+
+    def refresh_row(self, position: int) -> None:
+        y = position - int(self.scroll_offset.y)
+        if 0 <= y < self.size.height:
+            self.refresh(Region(0, y, self.size.width, 1))
+
+    def _scroll_to_position(self) -> None:
+        if self.position is None:
+            return
+        top, height = int(self.scroll_offset.y), max(1, self.size.height)
+        if self.position < top:
+            self.scroll_to(y=self.position, animate=False)
+        elif self.position >= top + height:
+            self.scroll_to(y=self.position - height + 1, animate=False)
+
+    def action_cursor(self, delta: int) -> None:
+        if self.position is not None:
+            self.move_to(self.position + delta)
+
+    def on_resize(self) -> None:
+        self.virtual_size = Size(self.size.width, len(self.rows))
+
+    def render_line(self, y: int) -> Strip:
+        position = int(self.scroll_offset.y) + y
+        width = self.size.width
+        base = self.rich_style
+        if position >= len(self.rows):
+            return Strip.blank(width, base)
+        text = self.prompt(self.rows[position])
+        style = base + self.get_component_rich_style("instruction-list--cursor") if position == self.position else base
+        segments = list(text.render(self.app.console))
+        return Strip(segments).crop(0, width).adjust_cell_length(width, base).apply_style(style)
+
+    def on_click(self, event: events.Click) -> None:
+        self.move_to(int(self.scroll_offset.y) + event.y)

@@ -125,73 +125,44 @@ class WorldScenes:
         key = (scene, width, height)
         if key not in self._pictures:
             truth, obs = self._ground_truth(scene)
-            labels = object_label_positions(truth.instance_mask, [str(o.id) for o in truth.objects])
-            self._pictures[key] = half_block_lines(obs.rgb, width, height, labels)
+            rgb, labels = crop_to_objects(obs.rgb, truth.instance_mask, object_label_positions(truth))
+            self._pictures[key] = half_block_lines(rgb, width, height, labels)
         return self._pictures[key]
 
 
-def object_label_positions(instance_mask: Any, ids: Sequence[str]) -> dict[str, tuple[int, int]]:
-    """Object id -> (row, col) pixel of its mask's centroid (where the picture writes its id)."""
+def object_label_positions(truth: Any) -> dict[str, tuple[float, float]]:
+    """Object id -> (column, row) pixel centroid of its visible pixels (where the picture writes its id)."""
+    out = {}
+    for k, obj in enumerate(truth.objects):
+        centre = truth.pixel_centroid(k)
+        if centre is not None:
+            out[str(obj.id)] = centre
+    return out
+
+
+def crop_to_objects(rgb: Any, instance_mask: Any, labels: Mapping[str, tuple[float, float]],
+                    margin: float = 0.08) -> tuple[Any, dict[str, tuple[float, float]]]:
+    """Crop the render to the objects' pixels (plus a margin): a 46x11-cell picture of the whole frame spends
+    most of its cells on the floor, and the ids overlap."""
     import numpy as np
 
-    mask = np.asarray(instance_mask)
-    out = {}
-    for k, oid in enumerate(ids):
-        rows, cols = np.nonzero(mask == k)
-        if len(rows):
-            out[oid] = (int(rows.mean()), int(cols.mean()))
-    return out
+    rows, cols = np.nonzero(np.asarray(instance_mask) >= 0)
+    if len(rows) == 0:
+        return rgb, dict(labels)
+    h, w = rgb.shape[:2]
+    mr, mc = int(margin * h), int(margin * w)
+    r0, r1 = max(0, rows.min() - mr), min(h, rows.max() + 1 + mr)
+    c0, c1 = max(0, cols.min() - mc), min(w, cols.max() + 1 + mc)
+    return rgb[r0:r1, c0:c1], {k: (c - c0, r - r0) for k, (c, r) in labels.items()}
 
 
 def half_block_lines(rgb: Any, width: int, height: int,
-                     labels: Mapping[str, tuple[int, int]] | None = None) -> list[Any]:
-    """The picture as `height` lines of `width` cells; each cell is '▀' with the upper pixel as foreground and the
-    lower as background, so a cell shows two pixel rows. Object ids are written over their centroids.
+                     labels: Mapping[str, tuple[float, float]] | None = None) -> list[Any]:
+    """The picture in at most `width` x `height` cells of half blocks (two pixel rows a cell), ids written over
+    their (column, row) centroids, by the world area's renderer (`lpmtool.world.preview`, also behind
+    ``lpmtool scenes show``)."""
+    from lpmtool.world.preview import half_block_lines as render
 
-    Uses `lpmtool.world.preview` when the world area provides it (one renderer for `scenes show` and the TUI).
-    """
-    try:
-        from lpmtool.world import preview  # type: ignore[attr-defined]
-    except ImportError:
-        preview = None
-    fn = getattr(preview, "half_block_lines", None) if preview is not None else None
-    if fn is not None:
-        try:
-            return list(fn(rgb, width, height=height, labels=labels))
-        except TypeError:
-            pass  # another signature: use the local one
-    return _half_block_lines(rgb, width, height, labels)
-
-
-def _half_block_lines(rgb: Any, width: int, height: int, labels: Mapping[str, tuple[int, int]] | None) -> list[Any]:
-    import numpy as np
-    from rich.style import Style
-    from rich.text import Text
-
-    img = np.asarray(rgb)[..., :3]
-    h, w = img.shape[:2]
-    scale = min(width / w, 2 * height / h)
-    cols, rows = max(1, int(w * scale)), max(2, int(h * scale) // 2 * 2)
-    ys = np.minimum((np.arange(rows) + 0.5) / scale, h - 1).astype(int)
-    xs = np.minimum((np.arange(cols) + 0.5) / scale, w - 1).astype(int)
-    small = img[ys][:, xs]
-    chars = [["▀"] * cols for _ in range(rows // 2)]
-    overlay: dict[tuple[int, int], str] = {}
-    for oid, (r, c) in (labels or {}).items():
-        line, col = min(int(r * scale) // 2, rows // 2 - 1), min(int(c * scale), cols - 1)
-        start = max(0, min(col - len(oid) // 2, cols - len(oid)))
-        for i, ch in enumerate(oid):
-            overlay[(line, start + i)] = ch
-    out = []
-    for line in range(rows // 2):
-        text = Text()
-        top, bottom = small[2 * line], small[2 * line + 1]
-        for c in range(cols):
-            t, b = top[c], bottom[c]
-            if (line, c) in overlay:
-                text.append(overlay[(line, c)], Style(color="black", bgcolor="white", bold=True))
-            else:
-                text.append(chars[line][c], Style(color=f"rgb({t[0]},{t[1]},{t[2]})",
-                                                  bgcolor=f"rgb({b[0]},{b[1]},{b[2]})"))
-        out.append(text)
-    return out
+    h, w = rgb.shape[:2]
+    cells = max(4, min(width, int(2 * height * w / h)))
+    return render(rgb, cells, labels=labels)[:height]
