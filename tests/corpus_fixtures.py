@@ -48,7 +48,7 @@ def obj(oid: str, kind: str, color: str, x: float, y: float, scale: float = 1.0,
 FIXTURE = [
     obj("o1", "gear", "blue", 0.10, 0.40),
     obj("o2", "cube", "blue", -0.15, 0.30),
-    obj("o3", "ball", "red", 0.20, 0.25),
+    obj("o3", "ball", "red", 0.15, 0.30),
     obj("o4", "crackers_box", "red", 0.05, 0.00),
     obj("o5", "cup", "green", 0.05, -0.12),
     obj("o6", "gear", "blue", -0.20, 0.05, scale=0.7),

@@ -23,7 +23,9 @@ when an NP matches no object or several where one is meant.
 
 A node's list is the union of its own needs and its children's lists, reduced to an equivalent minimal set:
 ``A`` is dropped when some ``pd:*|A`` is present (that symbol runs A on every object, and its positives are A's),
-and ``pd:3dof|B`` when ``pd:6dof|B`` is. The root's list is the perception configuration.
+``pd:3dof|B`` when ``pd:6dof|B`` is, and ``A|B`` (A not a pose) when ``pd:*|B`` is present and A's family runs on
+every object anyway (as an independent symbol or as the condition of another symbol). The root's list is the
+perception configuration.
 """
 
 from __future__ import annotations
@@ -70,12 +72,19 @@ def reduce_symbols(symbols: Iterable[str]) -> list[str]:
     """The minimal equivalent configuration (see the module docstring), in Γ^P order."""
     s = set(symbols)
     conditions_of_poses = {x.split("|", 1)[1] for x in s if x.startswith("pd:") and "|" in x}
+    # families whose element runs on every candidate: independents, and the condition of every A|B
+    everywhere = {x.split(":", 1)[0] for x in s if "|" not in x}
+    everywhere |= {x.split("|", 1)[1].split(":", 1)[0] for x in s if "|" in x}
     out = set()
     for x in s:
         if "|" not in x and x in conditions_of_poses:
-            continue
+            continue  # rule 1: pd:*|A runs A everywhere and has A's positives
         if x.startswith("pd:3dof") and ("pd:6dof" + x[len("pd:3dof"):]) in s:
-            continue
+            continue  # rule 2: a 6-DOF pose includes the position
+        if "|" in x and not x.startswith("pd:"):
+            element, cond = x.split("|", 1)
+            if cond in conditions_of_poses and element.split(":", 1)[0] in everywhere:
+                continue  # rule 3: B's positives are in Υ* via pd:*|B and A's property is computed everywhere
         out.add(x)
     order = _order()
     return sorted(out, key=lambda n: order[n])
@@ -113,8 +122,7 @@ def _own_perceptual(m: Meaning, p: Phrase) -> list[str]:
     if isinstance(m, Relation):
         if isinstance(m.landmark, Region):
             return [f"rd:{m.landmark.value}"]
-        out = [pose(m.landmark, LANDMARK_POSE)]
-        return out + ([BOX] if m.relation in ("on", "in") else [])
+        return [pose(m.landmark, LANDMARK_POSE)]  # (an NP's on/in adds boxes at the NP: a goal needs none)
     if isinstance(m, Description):
         if p.children and p.words == [("all", "DT")]:
             return []
