@@ -43,7 +43,9 @@ def build_corpus(out: str | Path | None = None, *, seed: int = 0, n_scenes: int 
     for spec in specs:
         truth = world.get_ground_truth(spec)
         scenes.append((spec.id, truth.objects, float(spec.table_size[1])))
-    built = build(scenes, per_scene, seed, progress=progress)
+    # scaling corpora: fewer candidates per scene (coverage is reached across many scenes anyway)
+    limit = None if n_scenes is None else max(40, 4 * per_scene)
+    built = build(scenes, per_scene, seed, progress=progress, candidates_per_scene=limit)
     if existing and not force:
         old = (root / INSTRUCTIONS_FILE).read_text(encoding="utf-8") if (root / INSTRUCTIONS_FILE).exists() else ""
         from lpmtool.corpus.store import jsonl_text

@@ -456,11 +456,13 @@ def _scene_rng(seed: int, scene_id: str) -> random.Random:
 
 
 def build(scenes: Sequence[tuple[str, Sequence[object], float]], per_scene: int, seed: int,
-          progress: Callable[[str], None] | None = None) -> BuiltCorpus:
+          progress: Callable[[str], None] | None = None, candidates_per_scene: int | None = None) -> BuiltCorpus:
     """Instructions and gold for `scenes` ((scene id, ground-truth objects, table width) each), `per_scene` each.
 
-    Ids are ``<scene>-NN`` in the order chosen. Texts are unique across the corpus.
+    Ids are ``<scene>-NN`` in the order chosen. Texts are unique across the corpus. `candidates_per_scene`
+    (default `CANDIDATES_PER_SCENE`, at least 8 per instruction wanted) trades coverage for speed.
     """
+    limit = candidates_per_scene or max(CANDIDATES_PER_SCENE, 8 * per_scene)
     coverage = Coverage()
     seen: set[str] = set()
     instructions: list[InstructionRecord] = []
@@ -469,7 +471,7 @@ def build(scenes: Sequence[tuple[str, Sequence[object], float]], per_scene: int,
     for scene_id, objects, width in scenes:
         rng = _scene_rng(seed, scene_id)
         scene = _Scene(scene_id, objects, width)
-        cands = sample_candidates(scene, rng, seen, limit=max(CANDIDATES_PER_SCENE, 8 * per_scene))
+        cands = sample_candidates(scene, rng, seen, limit=max(limit, per_scene))
         chosen = select(cands, per_scene, coverage, rng, n_total)
         if len(chosen) < per_scene:
             raise WorkFailed(f"scene {scene_id}: only {len(chosen)} unambiguous instructions found, "
