@@ -136,7 +136,7 @@ def render(scene: SynthScene) -> tuple[Observation, np.ndarray]:
     light /= np.linalg.norm(light)
     shade = 0.55 + 0.45 * np.clip(normal @ light, 0, 1)
     rgb = np.clip(color * shade[:, None], 0, 255).astype(np.uint8).reshape(h, w, 3)
-    depth = np.where(np.isfinite(best_t), best_t, np.nan).astype(np.float32).reshape(h, w)
+    depth = np.where(np.isfinite(best_t) & (best_t < 5.0), best_t, np.nan).astype(np.float32).reshape(h, w)
     cam = Camera(width=w, height=h, intrinsics=k, extrinsics=ext)
     return Observation(scene_id="synthetic", rgb=rgb, depth=depth, camera=cam), inst.reshape(h, w)
 

@@ -148,7 +148,8 @@ class GeometryDetector:
         m = int(self.params["hypotheses"])
         idx = rng.integers(0, len(uv), size=(m, 3))
         centre, r = _circles_3pt(uv[idx[:, 0]], uv[idx[:, 1]], uv[idx[:, 2]])
-        ok = np.isfinite(r) & valid(centre, r)
+        ok = np.isfinite(r) & np.isfinite(centre).all(1)
+        ok[ok] = valid(centre[ok], r[ok])
         if not ok.any():
             return None
         centre, r = centre[ok], r[ok]

@@ -1,0 +1,156 @@
+"""The pipeline's execution semantics: conditional execution, shared work, Υ* vs Υ, timings, isolation."""
+
+from __future__ import annotations
+
+import inspect
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _perception_synth import BLUE, GREEN, RED, YELLOW, Prim, SynthScene, render
+
+from lpmtool.errors import BadInput
+from lpmtool.observation import Observation
+from lpmtool.perception import Pipeline
+from lpmtool.perception.label import CLASSES, LabelClassifier
+from lpmtool.symbols import perceptual_space
+from lpmtool.world_model import PerceivedObject
+
+SCENE = SynthScene(prims=[
+    Prim("sphere", (0.05, 0.45), (0.045,), RED),
+    Prim("cylinder", (0.1, 0.0), (0.04, 0.12), BLUE),
+    Prim("box", (0.0, -0.4), (0.08, 0.12, 0.1), GREEN, yaw=0.4),
+    Prim("box", (0.25, 0.2), (0.06, 0.06, 0.06), RED),
+    Prim("sphere", (-0.15, -0.1), (0.035,), YELLOW),
+])
+
+
+@pytest.fixture(scope="module")
+def observation() -> Observation:
+    return render(SCENE)[0]
+
+
+@pytest.fixture(scope="module")
+def label_model() -> LabelClassifier:
+    rng = np.random.default_rng(0)
+    x = rng.integers(0, 255, size=(27, 32, 32, 3), dtype=np.uint8)
+    return LabelClassifier(hidden_layer_sizes=(8,), max_iter=20).fit(
+        x, [CLASSES[i % len(CLASSES)] for i in range(27)], augment=False)
+
+
+def _plain(value):
+    """A property as plain JSON data (what the world model serialises)."""
+    return PerceivedObject("x", {"v": value}).to_dict()["properties"]["v"]
+
+
+class Counting:
+    """Wraps a detector and records how many candidates each call labelled."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.calls: list[int] = []
+
+    def __call__(self, *args):
+        batch = args[-1] if not isinstance(args[-1], tuple) else args[0]
+        self.calls.append(len(batch))
+        return self.inner(*args)
+
+
+def _counting_pipeline(label_model) -> Pipeline:
+    p = Pipeline(label_model=label_model)
+    p.geometry = Counting(p.geometry)
+    p.pose6 = Counting(p.pose6)
+    p.color = Counting(p.color)
+    return p
+
+
+def test_conditional_runs_the_element_only_on_the_conditions_positives(observation, label_model):
+    p = _counting_pipeline(label_model)
+    wm = p.perceive(observation, ["gd:sphere|cd:red"])
+    assert p.color.calls == [5]  # the condition runs on every candidate, once
+    assert p.geometry.calls == [2]  # only the two red candidates
+    assert [o.get("geometry") for o in wm.objects] == ["sphere"]
+    assert wm.objects[0].get("color") == "red"
+    assert wm.candidates == 5
+
+
+def test_shared_work_is_done_once(observation, label_model):
+    p = _counting_pipeline(label_model)
+    wm = p.perceive(observation, ["pd:6dof|gd:sphere", "gd:cuboid", "pd:6dof|gd:cuboid", "gd:sphere|cd:red",
+                                  "cd:blue", "cd:red"])
+    assert p.color.calls == [5]
+    assert p.geometry.calls == [5]  # once per candidate although four symbols need geometry
+    assert sum(p.pose6.calls) == 4  # spheres and cuboids, each once
+    kept = {o.get("geometry") for o in wm.objects}
+    assert kept == {"sphere", "cuboid", "cylinder"}  # the blue cylinder is kept by cd:blue
+
+
+def test_adaptive_single_referent_keeps_only_the_positives(observation, label_model):
+    wm = Pipeline(label_model=label_model).perceive(observation, ["pd:6dof|gd:sphere"])
+    assert len(wm.objects) == 2
+    for o in wm.objects:
+        assert set(o.properties) == {"geometry", "geometry_scores", "position", "orientation"}
+        assert o.provenance["position"] == "pd:6dof|gd:sphere"
+    assert set(wm.timings) == {"total_s", "segmentation_s", "geometry_s", "pose_s"}
+    assert wm.timings["total_s"] >= wm.timings["segmentation_s"] > 0
+
+
+def test_complete_is_every_candidate_with_every_property(observation, label_model):
+    wm = Pipeline(label_model=label_model).perceive(observation, "complete")
+    assert len(wm.objects) == wm.candidates == 5
+    for o in wm.objects:
+        assert {"color", "geometry", "label", "region", "position", "orientation", "aabb", "obb"} <= set(o.properties)
+    assert {"color_s", "geometry_s", "label_s", "bbox_s", "region_s", "pose_s"} <= set(wm.timings)
+    assert wm.configuration == ["complete"]
+
+
+def test_complete_equals_the_union_of_all_configurations(observation, label_model):
+    p = Pipeline(label_model=label_model)
+    complete = {o.id: o.properties for o in p.perceive(observation, "complete").objects}
+    seen: dict[str, set[str]] = {cid: set() for cid in complete}
+    for sym in perceptual_space():
+        for o in p.perceive(observation, [sym]).objects:
+            for k, v in o.properties.items():
+                if k == "position" and "orientation" not in o.properties:
+                    continue  # pd:3dof's centroid; complete reports the 6-DOF box centre
+                assert _plain(v) == _plain(complete[o.id][k]), (sym.name, o.id, k)
+                seen[o.id].add(k)
+    for cid, props in complete.items():
+        assert seen[cid] == set(props), cid
+
+
+def test_unknown_or_empty_configurations_are_bad_input(observation, label_model):
+    p = Pipeline(label_model=label_model)
+    with pytest.raises(BadInput, match="did you mean"):
+        p.perceive(observation, ["gd:spehre"])
+    with pytest.raises(BadInput, match="outside the five families"):
+        p.perceive(observation, ["rd:left|cd:red"])
+    with pytest.raises(BadInput):
+        p.perceive(observation, [])
+
+
+def test_same_observation_same_world_model(observation, label_model):
+    p = Pipeline(label_model=label_model)
+    a, b = p.perceive(observation, "complete"), p.perceive(observation, "complete")
+    assert [o.to_dict() for o in a.objects] == [o.to_dict() for o in b.objects]
+
+
+def test_the_pipeline_cannot_reach_ground_truth():
+    # its only input is an Observation: pixels, depth and camera
+    params = list(inspect.signature(Pipeline.perceive).parameters)
+    assert params == ["self", "observation", "configuration"]
+    assert set(Observation.__dataclass_fields__) == {"scene_id", "rgb", "depth", "camera"}
+    # no perception module imports the world (where ground truth lives) nor the simulator
+    code = ("import sys; import lpmtool.perception, lpmtool.perception.pipeline; "
+            "print(any(m == 'pybullet' or m == 'lpmtool.world' or m.startswith('lpmtool.world.') or m.startswith('lpmtool.evaluation') "
+            "for m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
+    root = Path(__file__).resolve().parents[1] / "lpmtool" / "perception"
+    for path in root.glob("*.py"):
+        text = path.read_text().lower()
+        for word in ("pybullet", "getcameraimage", "segmentation_mask", "seg_mask", "ground_truth",
+                     "instance_mask"):
+            assert word not in text, (path.name, word)
