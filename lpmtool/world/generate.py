@@ -28,8 +28,9 @@ SCENE_COMPLEXITIES = (15, 16, 17, 18, 20, 15, 16, 17, 18, 20)
 MIN_OBJECTS, MAX_OBJECTS = 5, 100
 GAP = 0.015  # m between footprints
 EDGE_MARGIN = 0.02  # m between a footprint and the table edge
-AREA_PER_OBJECT = 0.035  # m² of table per object beyond the reference table (0.7 m² holds 20)
-TARGET_VISIBLE_PIXELS = 2 * MIN_VISIBLE_PIXELS
+AREA_PER_OBJECT = 0.028  # m² of table per object beyond the reference table (0.7 m² holds 25)
+TARGET_VISIBLE_PIXELS = 2 * MIN_VISIBLE_PIXELS  # up to 20 objects; bigger tables are seen from further away
+LARGE_SCENE_TARGET_PIXELS = MIN_VISIBLE_PIXELS + 30
 MAX_ROUNDS = 25
 MAX_SETTLE_SHIFT = 0.01  # m an object may move while settling before it is placed again
 GENERIC_WEIGHTS = {"gear": 0.3, "cube": 0.35, "ball": 0.15, "cup": 0.2}
@@ -100,11 +101,12 @@ class _Placer:
         return not any(polygons_overlap(grown, other.footprint(GAP / 2)) for i, other in self.placed.items()
                        if i != ignore)
 
-    def place(self, index: int, obj: ObjectSpec) -> ObjectSpec:
+    def place(self, index: int, obj: ObjectSpec, clutter: float = 0.65) -> ObjectSpec:
+        """Put `obj` down somewhere free; with probability `clutter` next to an already placed object."""
         rng = self.rng
         for _ in range(_TRIES):
             yaw = float(rng.uniform(0, 2 * math.pi))
-            if self.placed and rng.random() < 0.65:  # next to a placed object: clutter
+            if self.placed and rng.random() < clutter:  # next to a placed object: clutter
                 anchor = list(self.placed.values())[int(rng.integers(len(self.placed)))]
                 probe = ObjectSpec(obj.id, obj.kind, obj.color, 0, 0, yaw, obj.scale)
                 dist = _radius(anchor) + _radius(probe) * 0.8 + GAP + float(rng.uniform(0, 0.04))
@@ -158,17 +160,19 @@ def _make_visible(spec: SceneSpec, placer: _Placer) -> SceneSpec:
     from lpmtool.world.render import render
 
     objects = list(spec.objects)
+    large = len(objects) > 20
+    target = LARGE_SCENE_TARGET_PIXELS if large else TARGET_VISIBLE_PIXELS
     bad: list[int] = []
     for _ in range(MAX_ROUNDS):
         _, truth = render(spec.with_objects(objects))
         bad = [i for i, (o, t) in enumerate(zip(objects, truth.objects, strict=True))
-               if t.visible_pixels < TARGET_VISIBLE_PIXELS or _moved(o, t.position)]
+               if t.visible_pixels < target or _moved(o, t.position)]
         if not bad:
             return spec.with_objects(objects)
         for i in bad:
             del placer.placed[i]
-        for i in bad:
-            objects[i] = placer.place(i, objects[i])
+        for i in bad:  # in big scenes hidden objects go mostly to open space, away from tall neighbours
+            objects[i] = placer.place(i, objects[i], clutter=0.3 if large else 0.65)
     _, truth = render(spec.with_objects(objects))
     objects = [ObjectSpec(o.id, o.kind, o.color, o.x, o.y, o.yaw, o.scale, occluded=t.occluded)
                for o, t in zip(objects, truth.objects, strict=True)]
