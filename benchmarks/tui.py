@@ -103,7 +103,6 @@ def main() -> None:
         synthesise(source, corpus, args.n)
         import lpmtool.annotate  # noqa: F401  (imports are not the corpus's opening time)
         import lpmtool.corpus  # noqa: F401
-
         from lpmtool.annotate_core import open_session
 
         t = time.perf_counter()

@@ -181,3 +181,21 @@ async def test_scene_picture_and_object_table(corpus):
         names = app.query_one("#list-task", SymbolList).names
         assert "object:o5" in names and "constraint:place(o1,in,o5)" in names and "object:o6" not in names
         await pilot.press("q")
+
+
+async def test_a_burst_of_keys_into_the_filter_does_not_crash(corpus):
+    """Keys that arrive together (a fast typist, a paste, tmux send-keys) reach the filter box, and the
+    highlight messages queued for options the filter has just removed are dropped."""
+    from textual import events
+
+    app = _app(corpus)
+    async with app.run_test(size=SIZE) as pilot:
+        for key, char in [("slash", "/"), *((c if c.isalnum() else "colon", c) for c in "object:o7")]:
+            app.post_message(events.Key(key, char))
+        await pilot.pause(0.5)
+        assert app.query_one("#symfilter", SymbolFilter).value == "object:o7"
+        assert app.query_one("#list-perceptual", SymbolList).names == []
+        await pilot.press("escape", "t")
+        assert app.query_one("#list-task", SymbolList).names == []  # fx01 has o1..o5 only
+        await pilot.press("q")
+    assert app.return_code == 0

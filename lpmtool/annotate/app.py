@@ -54,7 +54,7 @@ class AnnotateApp(App[int]):
         self.blank = blank
         self.scenes: SceneSource = scenes or WorldScenes(corpus_dir)
         self.scene_objects = scene_objects
-        self.suggesters = suggesters
+        self.suggesters = suggesters  # None: the rules, plus the trained LPM when models/lpm.joblib exists
         self.session: AnnotationSession | None = None
         self.error: str | None = None
         self.filter_id = "all"
@@ -103,6 +103,10 @@ class AnnotateApp(App[int]):
         table.add_columns(*OBJECT_COLUMNS)
         self.query_one("#tree", Tree).show_root = True
         try:
+            if self.suggesters is None:
+                from lpmtool.annotate_core.suggest import default_suggesters
+
+                self.suggesters = default_suggesters()
             self.session, opened = open_session(self.corpus_dir, self.annotator, blank=self.blank,
                                                 scene_objects=self.scene_objects, suggesters=self.suggesters)
         except BadInput as exc:
@@ -204,9 +208,10 @@ class AnnotateApp(App[int]):
         gp = len(s.symbols(iid, "perceptual", phrase.address))
         gs = len(s.symbols(iid, "task", phrase.address))
         words = phrase.text
-        text = Text.assemble((phrase.type, "bold magenta"), " ", (f"“{words}”", ""), " ", (phrase.address, "dim"),
-                             f"  P{gp} S{gs}")
-        return text
+        # address and counts first: long phrases are cut at the column's edge
+        return Text.assemble((phrase.type, "bold magenta"), " ", (phrase.address, "dim"), " ",
+                             (f"P{gp}", "green" if gp else "dim"), " ", (f"S{gs}", "green" if gs else "dim"),
+                             f" “{words}”")
 
     def _relabel_tree(self) -> None:
         inst = self.session.instructions[self.current]
@@ -304,7 +309,7 @@ class AnnotateApp(App[int]):
 
     @on(SymbolFilter.Leave)
     def _filter_leave(self) -> None:
-        self._active_list().focus()
+        self.set_focus(self._active_list())  # at once: keys already queued must reach the new focus
 
     @on(SymbolFilter.Move)
     def _filter_move(self, event: SymbolFilter.Move) -> None:
@@ -443,14 +448,14 @@ class AnnotateApp(App[int]):
         self._goto(nxt)
 
     def action_focus_filter(self) -> None:
-        self.query_one("#symfilter", SymbolFilter).focus()
+        self.set_focus(self.query_one("#symfilter", SymbolFilter))  # at once, not after queued keys
 
     def action_switch_tab(self) -> None:
         tabs = self.query_one("#tabs", TabbedContent)
         tabs.active = "tab-task" if tabs.active == "tab-perceptual" else "tab-perceptual"
         self.space = "task" if tabs.active == "tab-task" else "perceptual"
         if not isinstance(self.focused, SymbolFilter):
-            self._active_list().focus()
+            self.set_focus(self._active_list())  # at once: keys already queued must reach the new focus
         self._sync_node()
 
     def action_cycle_filter(self) -> None:

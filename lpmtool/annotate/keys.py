@@ -49,11 +49,17 @@ KEYS: tuple[Key, ...] = (
 )
 
 
+#: mnemonics that never occur in a symbol name, so they can be priority bindings too: typed quickly after each
+#: other, the keys that follow "/" then already reach the filter box (a bubbling binding acts too late)
+NEVER_TYPED = ("slash", "question_mark")
+
+
 def bindings() -> list[Binding]:
     """The app's `Binding`s: the mnemonic (shown) and the priority alias (hidden from the Footer) per action."""
     out = []
     for k in KEYS:
-        out.append(Binding(k.key, k.action, k.description, id=k.id, tooltip=k.tooltip))
+        out.append(Binding(k.key, k.action, k.description, id=k.id, tooltip=k.tooltip,
+                           priority=k.key in NEVER_TYPED))
         out.append(Binding(k.alias, k.action, k.description, show=False, priority=True, id=f"{k.id}-alias",
                            tooltip=k.tooltip))
     return out

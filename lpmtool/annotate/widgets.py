@@ -30,12 +30,26 @@ class SymbolList(SelectionList[str]):
         self.space = space
         self.names: list[str] = []  # the options shown, in order
 
+    def _on_option_list_option_highlighted(self, event) -> None:
+        # A highlight queued before the filter replaced the options may name an index that no longer exists:
+        # SelectionList would raise on it (a crash when keys come in a burst). Drop such stale highlights.
+        event.stop()
+        event.prevent_default()  # Textual calls every class's handler along the MRO unless told not to
+        if event.option_index < self.option_count:
+            self.post_message(self.SelectionHighlighted(self, event.option_index))
+
+    def _on_option_list_option_selected(self, event) -> None:
+        event.stop()
+        event.prevent_default()
+        if self.highlighted is not None and self.highlighted < self.option_count:
+            self._toggle_highlighted_selection()
+
     def _toggle_highlighted_selection(self) -> None:
-        if self.highlighted is not None:
+        if self.highlighted is not None and self.highlighted < self.option_count:
             self.post_message(self.ToggleRequested(self, self.get_option_at_index(self.highlighted).value))
 
     def highlighted_symbol(self) -> str | None:
-        if self.highlighted is None or not self.names:
+        if self.highlighted is None or not self.names or self.highlighted >= self.option_count:
             return None
         return self.get_option_at_index(self.highlighted).value
 
