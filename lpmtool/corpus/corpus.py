@@ -130,7 +130,7 @@ def _grammar_productions() -> frozenset[str]:
 
 
 @lru_cache(maxsize=65536)
-def _tree_from_string(tree_str: str) -> tuple[nltk.Tree, Phrase] | str:
+def _tree_from_string(tree_str: str) -> tuple[nltk.Tree, Phrase, list[str]] | str:
     try:
         tree = nltk.Tree.fromstring(tree_str)
     except ValueError as exc:
@@ -139,7 +139,7 @@ def _tree_from_string(tree_str: str) -> tuple[nltk.Tree, Phrase] | str:
     for prod in tree.productions():
         if str(prod) not in known:
             return f"tree uses {str(prod)!r}, which is not a rule of the grammar"
-    return tree, phrase_tree(tree)
+    return tree, phrase_tree(tree), tree.leaves()
 
 
 @lru_cache(maxsize=65536)
@@ -151,10 +151,9 @@ def _instruction_tree(rec: InstructionRecord, where: str, reparse: bool) -> tupl
     got = _tree_from_string(rec.tree)
     if isinstance(got, str):
         raise BadInput(f"{where}: {got}")
-    tree, phrases = got
-    tokens = rec.text.split()
-    if tree.leaves() != tokens:
-        raise BadInput(f"{where}: tree's words {' '.join(tree.leaves())!r} are not the text {rec.text!r}")
+    tree, phrases, leaves = got
+    if leaves != rec.text.split():
+        raise BadInput(f"{where}: tree's words {' '.join(leaves)!r} are not the text {rec.text!r}")
     if reparse:
         try:
             now = _reparse(rec.text)

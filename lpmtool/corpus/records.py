@@ -50,21 +50,27 @@ def _space(obj: dict, where: str) -> str:
     return v
 
 
+_GOOD_ADDRESSES: set[str] = set()
+
+
 def check_nodes(nodes: Any, where: str) -> dict[str, list[str]]:
-    """A node map's shape: address -> list of distinct non-empty strings."""
+    """A node map's shape: address -> list of distinct non-empty strings (hot path: runs on every line)."""
     if not isinstance(nodes, dict):
         raise _fail(where, f"nodes must be an object of address -> [symbols], got {type(nodes).__name__}")
-    out: dict[str, list[str]] = {}
     for addr, syms in nodes.items():
-        if not _ADDRESS.match(addr):
-            raise _fail(where, f"nodes: bad node address {addr!r} (addresses look like '/', '/0', '/0/2')")
-        if not isinstance(syms, list) or not all(isinstance(s, str) and s for s in syms):
+        if addr not in _GOOD_ADDRESSES:
+            if not _ADDRESS.match(addr):
+                raise _fail(where, f"nodes: bad node address {addr!r} (addresses look like '/', '/0', '/0/2')")
+            _GOOD_ADDRESSES.add(addr)
+        if type(syms) is not list:
             raise _fail(where, f"nodes[{addr!r}]: expected a list of symbol names")
-        if len(set(syms)) != len(syms):
-            dup = next(s for s in syms if syms.count(s) > 1)
+        for sym in syms:
+            if type(sym) is not str or not sym:
+                raise _fail(where, f"nodes[{addr!r}]: expected a list of symbol names")
+        if len(syms) > 1 and len(set(syms)) != len(syms):
+            dup = next(x for x in syms if syms.count(x) > 1)
             raise _fail(where, f"nodes[{addr!r}]: symbol {dup!r} listed twice")
-        out[addr] = list(syms)
-    return out
+    return nodes
 
 
 @dataclass(frozen=True)

@@ -134,20 +134,28 @@ def check_task_symbol(name: str, object_ids: frozenset[str] | None) -> str | Non
 def check_node_map(nodes: dict[str, list[str]], space: str, addresses: Iterable[str],
                    object_ids: frozenset[str] | None, where: str) -> None:
     """A node map against its instruction's parse tree and scene (see the module docstring, check 4)."""
-    expected = list(addresses)
-    exp = set(expected)
-    for addr in nodes:
-        if addr not in exp:
-            raise BadInput(f"{where}: nodes[{addr!r}]: node address not in the parse tree "
-                           f"(its nodes are {', '.join(expected)})")
-    for addr in expected:
-        if addr not in nodes:
-            raise BadInput(f"{where}: nodes: missing node {addr!r} (every phrase node needs a list, [] allowed)")
+    expected = addresses if isinstance(addresses, list | tuple) else list(addresses)
+    if len(nodes) != len(expected) or any(a not in nodes for a in expected):
+        exp = set(expected)
+        for addr in nodes:
+            if addr not in exp:
+                raise BadInput(f"{where}: nodes[{addr!r}]: node address not in the parse tree "
+                               f"(its nodes are {', '.join(expected)})")
+        for addr in expected:
+            if addr not in nodes:
+                raise BadInput(f"{where}: nodes: missing node {addr!r} (every phrase node needs a list, [] allowed)")
+    perceptual = space == "perceptual"
+    good = _perceptual_names() if perceptual else None
     for addr, syms in nodes.items():
         for s in syms:
-            if space == "perceptual":
+            if perceptual:
+                if s in good:  # type: ignore[operator]
+                    continue
                 why = check_perceptual_symbol(s)
             else:
+                res = _task_symbol_objects(s)
+                if type(res) is tuple and (object_ids is None or all(o in object_ids for o in res)):
+                    continue
                 why = check_task_symbol(s, object_ids)
             if why is not None:
                 raise BadInput(f"{where}: nodes[{addr!r}]: {why}")
