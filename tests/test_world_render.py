@@ -54,9 +54,13 @@ def test_observation_types(small_scene):
 def test_every_object_is_visible_in_the_mask(small_scene):
     spec, (_, truth) = small_scene
     assert [o.id for o in truth.objects] == [o.id for o in spec.objects]
-    for i, o in enumerate(truth.objects):
+    half = np.array(spec.table_size) / 2
+    for i, (o, placed) in enumerate(zip(truth.objects, spec.objects, strict=True)):
         assert (truth.instance_mask == i).sum() == o.visible_pixels >= MIN_VISIBLE_PIXELS
         assert not o.occluded
+        assert np.all(np.abs(o.position[:2]) < half)  # settled on the table, near where it was put down
+        assert np.hypot(o.position[0] - placed.x, o.position[1] - placed.y) < 0.01
+        assert abs(o.aabb[0][2]) < 0.002  # resting on the table top
 
 
 def test_depth_back_projects_to_the_table_plane(small_scene):
