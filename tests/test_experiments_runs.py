@@ -191,3 +191,13 @@ def test_bad_corpus_is_reported_before_any_work():
     with pytest.raises(BadInput, match="scene02"):
         run_eval(tk, TINY)
     assert tk.perceive_calls == 0
+
+
+def test_scene_folds_and_quick_subsets(toolkit):
+    assert exp3.scene_folds(["b", "a", "c"], None) == [["a"], ["b"], ["c"]]
+    assert exp3.scene_folds(["a", "b", "c", "d"], 2) == [["a", "b"], ["c", "d"]]
+    quick = EvalSettings.quick_run()
+    res = run_eval(toolkit, EvalSettings(fractions=(0.5,), trials=2, folds=3, repeats=1, sg_folds=2,
+                                         timed_per_scene=2))
+    assert len(res.perception) == 2 * len(toolkit.scenes()) == len(res.grounding)
+    assert quick.quick and quick.sg_label == "2 folds of scenes" and quick.held_out_label == "5-fold CV"

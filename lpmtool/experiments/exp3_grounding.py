@@ -21,6 +21,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
+import numpy as np
+
 from lpmtool.experiments.parallel import Executor
 from lpmtool.experiments.progress import Reporter
 from lpmtool.experiments.timing import median, reported_seconds, timed
@@ -152,22 +154,37 @@ def _fit_scene_model(factory: Any, seed: int, examples: list[tuple]) -> Any:
     return model
 
 
+def scene_folds(scenes: Sequence[str], folds: int | None) -> list[list[str]]:
+    """Leave-one-scene-out (``folds`` None or >= number of scenes), else `folds` groups of scenes in order."""
+    scenes = sorted(scenes)
+    if folds is None or folds >= len(scenes):
+        return [[s] for s in scenes]
+    if folds < 2:
+        raise ValueError("the SG needs at least 2 scene folds")
+    return [list(part) for part in np.array_split(np.array(scenes, dtype=object), folds)]
+
+
 def train_scene_models(instructions: Sequence[Any], examples: Mapping[str, list[tuple]], factory: Any, *,
-                       seed: int = 0, executor: Executor | None = None,
+                       seed: int = 0, folds: int | None = None, executor: Executor | None = None,
                        reporter: Reporter | None = None) -> dict[str, Any]:
-    """scene -> SG model fitted on the examples of every other scene (leave-one-scene-out)."""
+    """scene -> SG model fitted on the examples of the other scenes only.
+
+    ``folds=None`` is leave-one-scene-out (one model per scene); K groups the scenes into K folds (``--quick``),
+    each model still never having seen the scenes it grounds in.
+    """
     executor = executor or Executor(1)
     reporter = reporter or Reporter()
-    scenes = sorted({i.scene for i in instructions})
+    parts = scene_folds({i.scene for i in instructions}, folds)
     calls = []
-    for s in scenes:
-        train = [e for i in instructions if i.scene != s for e in examples.get(i.id, [])]
+    for held in parts:
+        train = [e for i in instructions if i.scene not in held for e in examples.get(i.id, [])]
         if not train:
-            raise ValueError(f"no SG training examples outside scene {s}")
+            raise ValueError(f"no SG training examples outside scenes {', '.join(held)}")
         calls.append((factory, seed, train))
-    with reporter.task("exp 3: SG fits (leave-one-scene-out)", len(calls)) as advance:
+    label = "leave-one-scene-out" if all(len(p) == 1 for p in parts) else f"{len(parts)} scene folds"
+    with reporter.task(f"exp 3: SG fits ({label})", len(calls)) as advance:
         models = executor.map(_fit_scene_model, calls, advance)
-    return dict(zip(scenes, models, strict=True))
+    return {scene: model for held, model in zip(parts, models, strict=True) for scene in held}
 
 
 def _ground_timed(model: Any, phrases: Any, world_model: Any, repeats: int) -> tuple[Any, float, float]:

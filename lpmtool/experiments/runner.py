@@ -163,8 +163,10 @@ def run_eval(toolkit: Toolkit, settings: EvalSettings | None = None, *, jobs: in
         with stage("exp1_held_out"):
             held_out = exp1.run_leave_one_out(instructions, lpm_factory, seed=settings.seed, folds=settings.folds,
                                               executor=executor, reporter=reporter)
+        timed_instructions = _per_scene(instructions, settings.timed_per_scene)
         with stage("exp2_timings"):
-            run = exp2.run_perception(instructions, held_out, toolkit, repeats=settings.repeats, reporter=reporter)
+            run = exp2.run_perception(timed_instructions, held_out, toolkit, repeats=settings.repeats,
+                                      reporter=reporter)
         results.perception = run.records
         results.held_out = [exp1.LooResult(r.instruction, r.predicted, r.gold) for r in held_out]
         del held_out  # the 100 fitted LPMs are no longer needed
@@ -175,9 +177,9 @@ def run_eval(toolkit: Toolkit, settings: EvalSettings | None = None, *, jobs: in
                 results.notes.append(f"SG training: {skipped} (instruction, world model) pairs skipped because "
                                      "perception did not find every referent")
             models = exp3.train_scene_models(instructions, examples, sg_factory, seed=settings.seed,
-                                             executor=executor, reporter=reporter)
+                                             folds=settings.sg_folds, executor=executor, reporter=reporter)
         with stage("exp3_timings"):
-            results.grounding = exp3.run_grounding(instructions, models, run.adaptive, run.complete,
+            results.grounding = exp3.run_grounding(timed_instructions, models, run.adaptive, run.complete,
                                                    run.ground_truths, toolkit, repeats=settings.repeats,
                                                    reporter=reporter)
         if with_scaling:
@@ -192,6 +194,19 @@ def run_eval(toolkit: Toolkit, settings: EvalSettings | None = None, *, jobs: in
                     seed=settings.seed, reporter=reporter)
     results.wall_time_s = round(time.perf_counter() - start, 2)
     return results
+
+
+def _per_scene(instructions: list[Any], k: int | None) -> list[Any]:
+    """The first `k` instructions of every scene (all when k is None), in corpus order."""
+    if k is None:
+        return list(instructions)
+    seen: dict[str, int] = {}
+    out = []
+    for inst in instructions:
+        if seen.get(inst.scene, 0) < k:
+            out.append(inst)
+            seen[inst.scene] = seen.get(inst.scene, 0) + 1
+    return out
 
 
 # -- writing results/ -------------------------------------------------------------------------------------------
@@ -249,7 +264,9 @@ def summary_markdown(results: EvalResults) -> str:
         "# lpmtool eval — summary", "",
         f"Protocol: {'--quick' if s.quick else 'full (the paper)'}; training fractions "
         f"{', '.join(f'{k:.1f}' for k in s.fractions)} × {s.trials} trials; held-out predictions: "
-        f"{s.held_out_label}; {s.repeats} timed repeat(s) per measurement (median); seed {s.seed}.", "",
+        f"{s.held_out_label}; SG trained {s.sg_label}; timed instructions: "
+        f"{'all' if s.timed_per_scene is None else f'{s.timed_per_scene} per scene'}; {s.repeats} timed repeat(s) "
+        f"per measurement (median); seed {s.seed}.", "",
         "| headline | ours | paper | target | |", "|---|---|---|---|---|",
         f"| perception ratio T4/(T1+T2) | {h['perception_ratio']:.2f} | 4.19 | ≥ {TARGETS['perception_ratio']:g} | "
         f"{_status(h['perception_ratio'], TARGETS['perception_ratio'])} |",
@@ -286,7 +303,7 @@ def summary_markdown(results: EvalResults) -> str:
         "(point cloud + segmentation + elements); T3/T5: the SG model's `per_phrase_s`.",
         "- Timings are medians of repeats, measured sequentially in one process after a warm-up, never while "
         "the parallel sweeps run. The machine may be shared with other work: treat them as indicative.",
-        "- The SG model is trained leave-one-scene-out (it never saw the test instruction's scene), on gold "
+        f"- The SG model is trained {s.sg_label} (it never saw the test instruction's scene), on gold "
         "Γ^S annotations mapped to world-model ids, on Υ and on gold-configuration Υ*.",
         "- Table 1/2 'mean' rows of ours are over all instructions (the paper's are as printed).",
     ]

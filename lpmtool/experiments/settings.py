@@ -19,6 +19,8 @@ class EvalSettings:
     fractions, trials : experiment 1's sweep (paper: 0.2..0.9 by 0.1, 15 trials each).
     folds : held-out predictions for experiment 2: None = leave-one-out (paper); K = K-fold (quick).
     repeats : timed runs per instruction and measurement (median kept).
+    sg_folds : SG training: None = leave-one-scene-out; K = K folds of scenes (quick).
+    timed_per_scene : instructions per scene in experiments 2 and 3 (None = all; quick: a few).
     seed : every random draw derives from it.
     scaling_sizes, scaling_instructions, scaling_repeats : the `--scaling` study.
     """
@@ -27,6 +29,8 @@ class EvalSettings:
     trials: int = 15
     folds: int | None = None
     repeats: int = 3
+    sg_folds: int | None = None
+    timed_per_scene: int | None = None
     seed: int = 0
     quick: bool = False
     scaling_sizes: tuple[int, ...] = SCALING_SIZES
@@ -40,13 +44,19 @@ class EvalSettings:
 
     @classmethod
     def quick_run(cls, seed: int = 0) -> EvalSettings:
-        """Every experiment, with 2 trials per fraction, 5-fold held-out predictions and 1 timed repeat."""
-        return cls(trials=2, folds=5, repeats=1, seed=seed, quick=True, scaling_sizes=(5, 20, 50, 100),
-                   scaling_instructions=2, scaling_repeats=1)
+        """Every experiment, cut: fractions 0.2/0.5/0.9 × 2 trials, 5-fold held-out predictions, 2 SG scene
+        folds, 5 timed instructions per scene, 1 timed repeat."""
+        return cls(fractions=(0.2, 0.5, 0.9), trials=2, folds=5, repeats=1, sg_folds=2, timed_per_scene=5,
+                   seed=seed, quick=True, scaling_sizes=(5, 20, 50, 100), scaling_instructions=2,
+                   scaling_repeats=1)
 
     @property
     def held_out_label(self) -> str:
         return "leave-one-out" if self.folds is None else f"{self.folds}-fold CV"
+
+    @property
+    def sg_label(self) -> str:
+        return "leave-one-scene-out" if self.sg_folds is None else f"{self.sg_folds} folds of scenes"
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -50,9 +50,7 @@ class LPMFactory:
     beam_width: int = 4
 
     def __call__(self, seed: int) -> Any:
-        from lpmtool.models import LanguagePerceptionModel
-
-        return LanguagePerceptionModel(beam_width=self.beam_width, random_state=seed)
+        return _model_class("LanguagePerceptionModel", "lpm")(beam_width=self.beam_width, random_state=seed)
 
 
 @dataclass(frozen=True)
@@ -62,9 +60,15 @@ class SGFactory:
     beam_width: int = 4
 
     def __call__(self, seed: int) -> Any:
-        from lpmtool.models import SymbolGroundingModel
+        return _model_class("SymbolGroundingModel", "sg")(beam_width=self.beam_width, random_state=seed)
 
-        return SymbolGroundingModel(beam_width=self.beam_width, random_state=seed)
+
+def _model_class(name: str, module: str) -> Any:
+    """`lpmtool.models.<name>` (the contract), or from its own module if the package does not re-export it."""
+    package = importlib.import_module("lpmtool.models")
+    if hasattr(package, name):
+        return getattr(package, name)
+    return getattr(importlib.import_module(f"lpmtool.models.{module}"), name)
 
 
 class RealToolkit:
@@ -121,6 +125,22 @@ class RealToolkit:
         return self._pipeline
 
     def perceive(self, observation: Any, configuration: Any) -> Any:
+        """The pipeline's world model; an empty configuration (the LPM inferred no symbol) still segments.
+
+        The pipeline refuses an empty configuration as bad input; in an experiment it is a legitimate (wrong)
+        inference whose cost is segmentation alone and whose Υ* is empty, so it is timed that way here.
+        """
+        if not isinstance(configuration, str) and len(configuration) == 0:
+            import time
+
+            from lpmtool.perception import segment
+            from lpmtool.world_model import WorldModel
+
+            start = time.perf_counter()
+            seg = segment(observation, self.pipeline.segmentation_params)
+            elapsed = time.perf_counter() - start
+            return WorldModel(observation.scene_id, [], [], {"total_s": elapsed, "segmentation_s": elapsed},
+                              candidates=len(seg.candidates))
         return self.pipeline.perceive(observation, configuration)
 
     def match(self, world_model: Any, ground_truth: Any) -> dict[str, str]:
@@ -140,8 +160,9 @@ class RealToolkit:
         """Fail fast, with one line, on a missing/invalid corpus, scenes, or model code, before long work."""
         check_toolkit(self, self.min_instructions)
         try:
-            import lpmtool.models  # noqa: F401
-        except ImportError as exc:
+            _model_class("LanguagePerceptionModel", "lpm")
+            _model_class("SymbolGroundingModel", "sg")
+        except (ImportError, AttributeError) as exc:
             raise BadInput(f"the models are not available ({exc}); install lpmtool with its models") from exc
         _ = self.pipeline  # loads/trains the label model now, not in the middle of a timed loop
 
