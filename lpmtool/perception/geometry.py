@@ -31,8 +31,9 @@ from lpmtool.symbols.vocabulary import GEOMETRIES
 
 #: Tunables of the geometry fits (metres / counts).
 GEOMETRY_PARAMS: dict[str, float] = {
-    "max_points": 400,        # evenly strided subsample used for fitting and scoring
-    "hypotheses": 64,         # RANSAC hypotheses per model
+    "max_points": 250,        # evenly strided subsample used for fitting and scoring
+    "outline_points": 1000,   # subsample for the footprint's hull and minimum-area rectangle
+    "hypotheses": 48,         # RANSAC hypotheses per model
     "tolerance": 0.002,       # base inlier distance
     "tolerance_rel": 0.02,    # plus this fraction of the object's largest extent
     "rest_slack": 0.15,       # |centre height - radius| <= this fraction of the radius (resting on the table)
@@ -111,7 +112,17 @@ class GeometryDetector:
         return ((r >= lo * width - tol) & (r <= hi * width + tol)
                 & (np.abs(top - 2 * r) <= 2 * self.params["rest_slack"] * r + 2 * tol))
 
+    def _round_feasible(self, width: float, top: float, tol: float) -> bool:
+        """Whether any radius passes `_round_ok` (else the fit cannot succeed and is skipped: same answer)."""
+        lo, hi = self.params["width_ratio"]
+        slack = self.params["rest_slack"]
+        r_lo = max(lo * width - tol, (top - 2 * tol) / (2 * (1 + slack)))
+        r_hi = min(hi * width + tol, (top + 2 * tol) / (2 * (1 - slack)))
+        return r_lo <= r_hi
+
     def fit_sphere(self, p: np.ndarray, tol: float, rng: np.random.Generator, width: float) -> float:
+        if not self._round_feasible(width, float(p[:, 2].max()), tol):
+            return 0.0
         m = int(self.params["hypotheses"])
         idx = rng.integers(0, len(p), size=(m, 4))
         q = p[idx]  # (m, 4, 3)
@@ -162,11 +173,10 @@ class GeometryDetector:
                 return c2, r2
         return centre[k], float(r[k])
 
-    def fit_cylinder(self, p: np.ndarray, full: np.ndarray, tol: float, rng: np.random.Generator,
-                     rect: tuple) -> float:
+    def fit_cylinder(self, p: np.ndarray, tol: float, rng: np.random.Generator,
+                     rect: tuple, hull: float) -> float:
         best = 0.0
         (_, _), (w, h), ang = rect
-        hull = _hull_area(full[:, :2])
         ztop = float(p[:, 2].max())
         lo, hi = self.params["width_ratio"]
         width = max(w, h)
@@ -188,7 +198,7 @@ class GeometryDetector:
                 r_in = float(np.median(radial[inner]))
                 d = np.minimum(d, np.where(p[:, 2] < ztop, np.abs(radial - r_in), np.inf))
             support = float((d < tol).mean())
-            if np.sum(np.abs(full[:, 2] - ztop) < tol) >= self.params["min_top_fraction"] * len(full):
+            if np.sum(np.abs(p[:, 2] - ztop) < tol) >= self.params["min_top_fraction"] * len(p):
                 support *= _fill(hull, np.pi * r * r)
             best = max(best, support)
         # lying: axis along the footprint's longer side, resting on the table (axis height = radius)
@@ -206,7 +216,8 @@ class GeometryDetector:
             return ((np.abs(c[:, 1] - r) <= slack * r + tol) & (r >= lo * across_width - tol)
                     & (r <= hi * across_width + tol) & (np.abs(ztop - 2 * r) <= 2 * slack * r + 2 * tol))
 
-        circ = self._fit_circle(uv[body], tol, rng, lying_ok) if body.sum() >= 3 else None
+        feasible = self._round_feasible(across_width, ztop, tol)
+        circ = self._fit_circle(uv[body], tol, rng, lying_ok) if feasible and body.sum() >= 3 else None
         if circ is not None:
             c, r = circ
             radial = np.linalg.norm(uv - c, axis=1)
@@ -215,7 +226,7 @@ class GeometryDetector:
             best = max(best, float((np.minimum(d_side, d_cap) < tol).mean()))
         return best
 
-    def fit_cuboid(self, p: np.ndarray, full: np.ndarray, tol: float, rect: tuple) -> float:
+    def fit_cuboid(self, p: np.ndarray, tol: float, rect: tuple, hull: float) -> float:
         (cx, cy), (w, h), ang = rect
         theta = np.radians(ang)
         rot = np.array([[np.cos(theta), np.sin(theta)], [-np.sin(theta), np.cos(theta)]])  # table -> box
@@ -225,8 +236,8 @@ class GeometryDetector:
         d_sides = np.min(np.abs(np.abs(local) - half), axis=1)
         d_top = np.abs(p[:, 2] - ztop)
         support = float((np.minimum(d_sides, d_top) < tol).mean())
-        if np.sum(np.abs(full[:, 2] - ztop) < tol) >= self.params["min_top_fraction"] * len(full):
-            support *= _fill(_hull_area(full[:, :2]), w * h)
+        if np.sum(np.abs(p[:, 2] - ztop) < tol) >= self.params["min_top_fraction"] * len(p):
+            support *= _fill(hull, w * h)
         return support
 
     # -- element ----------------------------------------------------------------------------------------
@@ -240,12 +251,14 @@ class GeometryDetector:
             scores = dict.fromkeys(GEOMETRIES, 1.0 / len(GEOMETRIES))
             return {"geometry": "cuboid", "geometry_scores": scores}
         full = np.asarray(local_points, dtype=np.float64)
-        rect = cv2.minAreaRect(full[:, :2].astype(np.float32))
+        outline = _subsample(full[:, :2], int(self.params["outline_points"])).astype(np.float32)
+        rect = cv2.minAreaRect(outline)
+        hull = _hull_area(outline)
         width = float(max(rect[1]))
         support = {
             "sphere": self.fit_sphere(p, tol, rng, width),
-            "cylinder": self.fit_cylinder(p, full, tol, rng, rect),
-            "cuboid": self.fit_cuboid(p, full, tol, rect),
+            "cylinder": self.fit_cylinder(p, tol, rng, rect, hull),
+            "cuboid": self.fit_cuboid(p, tol, rect, hull),
         }
         total = sum(support.values()) or 1.0
         best = max(GEOMETRIES, key=lambda g: (support[g], -GEOMETRIES.index(g)))

@@ -1,4 +1,4 @@
-"""Region elements ``rd:*``: which third of the table (robot's view) a candidate's centroid lies in.
+"""Region elements ``rd:*``: which third of the table (robot's view) a candidate's footprint centre lies in.
 
 The table's y extent comes from segmentation (the fitted plane's inliers); +y is the robot's left, so the third
 with the largest y is ``left``, the smallest ``right``, the middle one ``center``.
@@ -6,7 +6,7 @@ with the largest y is ``left``, the smallest ``right``, the middle one ``center`
 
 from __future__ import annotations
 
-import numpy as np
+from lpmtool.perception.pose import footprint_centre
 
 
 def region_of(y: float, y_range: tuple[float, float]) -> str:
@@ -20,7 +20,7 @@ def region_of(y: float, y_range: tuple[float, float]) -> str:
 
 
 class RegionDetector:
-    """Labels candidates with ``region`` from their centroid's y in the table frame."""
+    """Labels candidates with ``region`` from their footprint centre's y in the table frame (see `pose`)."""
 
     def __call__(self, local_point_sets, y_range: tuple[float, float]) -> list[dict]:
-        return [{"region": region_of(float(np.mean(p[:, 1])), y_range)} for p in local_point_sets]
+        return [{"region": region_of(float(footprint_centre(p)[1]), y_range)} for p in local_point_sets]

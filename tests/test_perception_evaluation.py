@@ -1,0 +1,84 @@
+"""The evaluator: matching candidates to true objects by pixel overlap, segmentation figures, element scores."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from _perception_synth import demo_scene, render
+
+from lpmtool.evaluation.matching import match_objects, score_segmentation
+from lpmtool.evaluation.perception import PerceptionScores
+from lpmtool.perception.segmentation import segment
+from lpmtool.world_model import PerceivedObject, WorldModel
+
+COLORS = ["red", "blue", "green", "yellow"]
+GEOMS = ["sphere", "cylinder", "cuboid", "cuboid"]
+
+
+@pytest.fixture(scope="module")
+def scene():
+    spec = demo_scene()
+    obs, inst = render(spec)
+    seg = segment(obs)
+    objects = []
+    for i, p in enumerate(spec.prims):
+        size = p.size if p.kind == "box" else ((2 * p.size[0],) * 2 + ((p.size[1],) if p.kind == "cylinder"
+                                                                       else (2 * p.size[0],)))
+        pos = (p.center[0], p.center[1], size[2] / 2)
+        lo = tuple(np.subtract(pos, np.divide(size, 2)))
+        hi = tuple(np.add(pos, np.divide(size, 2)))
+        objects.append(SimpleNamespace(
+            id=f"o{i + 1}", kind="thing", label=None, color=COLORS[i], geometry=GEOMS[i], position=pos,
+            orientation=(0.0, 0.0, np.sin(p.yaw / 2), np.cos(p.yaw / 2)), extent=size, aabb=(lo, hi),
+            region="center", visible_pixels=int((inst == i).sum())))
+    truth = SimpleNamespace(instance_mask=inst, objects=objects)
+    return seg, truth
+
+
+def world_model(groups) -> WorldModel:
+    objs = [PerceivedObject(f"c{k + 1}", pixels=np.asarray(g)) for k, g in enumerate(groups)]
+    return WorldModel("synthetic", objs, [], candidates=len(objs))
+
+
+def test_candidates_match_the_object_owning_most_of_their_pixels(scene):
+    seg, truth = scene
+    wm = world_model([c.pixels for c in seg.candidates])
+    matches = match_objects(wm, truth)
+    assert len(matches) == 4 and sorted(matches.values()) == ["o1", "o2", "o3", "o4"]
+    s = score_segmentation(wm, truth)
+    assert (s.visible, s.found, s.merged, s.split, s.spurious) == (4, 4, 0, 0, 0)
+
+
+def test_merged_split_and_spurious_candidates_are_counted(scene):
+    seg, truth = scene
+    mask = truth.instance_mask.ravel()
+    a, b, c, d = (np.flatnonzero(mask == i) for i in range(4))
+    table = np.flatnonzero(mask == -1)[:500]
+    half = len(c) // 2
+    wm = world_model([np.concatenate([a, b]), c[:half], c[half:], d, table])
+    s = score_segmentation(wm, truth)
+    assert s.split == 1 and s.split_ids == ["o3"]
+    assert s.merged == 1 and s.spurious == 1
+    assert s.found == 3  # o1 or o2 is lost in the merge; the split o3 is still found
+
+
+def test_element_scores_on_a_perfect_world_model(scene):
+    seg, truth = scene
+    matches = {}
+    objs = []
+    for k, cand in enumerate(seg.candidates):
+        objs.append(PerceivedObject(f"c{k + 1}", pixels=cand.pixels))
+    wm = WorldModel("synthetic", objs, [], candidates=len(objs))
+    matches = match_objects(wm, truth)
+    for o in wm.objects:
+        t = next(t for t in truth.objects if t.id == matches[o.id])
+        o.properties.update(color=t.color, geometry=t.geometry, region="center", label="other")
+    scores = PerceptionScores()
+    scores.add_scene(wm, truth)
+    table = scores.table()
+    assert table["families"]["cd"]["accuracy"] == 1.0
+    assert table["families"]["gd"]["accuracy"] == 1.0
+    assert table["symbols"]["cd:red"] == {"precision": 1.0, "recall": 1.0, "support": 1, "predicted": 1}
+    assert table["symbols"]["cd:white"]["precision"] is None
