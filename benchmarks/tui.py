@@ -65,6 +65,12 @@ async def run(corpus: Path, n_keys: int, kwargs: dict) -> dict:
         assert app.session is not None, app.error
         mem_open = rss_mb()
         pattern = ["j", "j", "space", "k", "n", "j", "space", "z", "y", "p", "t", "j", "space", "t", "n", "r"]
+        idle = []
+        for _ in range(16):  # a key bound to nothing: what the harness itself costs per key
+            c = time.process_time()
+            await pilot.press("f12")
+            await pilot.pause()
+            idle.append(time.process_time() - c)
         times, cpu = [], []
         for i in range(n_keys):
             key = pattern[i % len(pattern)]
@@ -80,7 +86,9 @@ async def run(corpus: Path, n_keys: int, kwargs: dict) -> dict:
         await pilot.press("q")
     return {"instructions": len(app.session.instructions), "open_s": opened,
             "key_median_ms": 1000 * statistics.median(times), "key_p90_ms": 1000 * sorted(times)[int(0.9 * len(times))],
-            "key_cpu_median_ms": 1000 * statistics.median(cpu), "keys": len(times), "filter_s": filter_s, "rss_after_open_mb": mem_open, "rss_max_mb": rss_mb()}
+            "key_cpu_median_ms": 1000 * statistics.median(cpu),
+            "harness_cpu_median_ms": 1000 * statistics.median(idle), "keys": len(times),
+            "open_session_s": app.timings.get("open_session_s"), "filter_s": filter_s, "rss_after_open_mb": mem_open, "rss_max_mb": rss_mb()}
 
 
 def main() -> None:
@@ -103,14 +111,9 @@ def main() -> None:
         synthesise(source, corpus, args.n)
         import lpmtool.annotate  # noqa: F401  (imports are not the corpus's opening time)
         import lpmtool.corpus  # noqa: F401
-        from lpmtool.annotate_core import open_session
-
-        t = time.perf_counter()
-        session, _ = open_session(corpus, "bench-load", scene_objects=kwargs.get("scene_objects"))
-        load_s = time.perf_counter() - t
-        session.log.release()
+        import lpmtool.world  # noqa: F401
         result = asyncio.run(run(corpus, args.keys, kwargs))
-    result = {"source": str(source), "load_corpus_s": load_s, **result}
+    result = {"source": str(source), **result}
     if args.json:
         print(json.dumps(result, indent=2))
     else:

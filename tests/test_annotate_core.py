@@ -159,3 +159,31 @@ def test_agreement_against_hand_computed_kappa():
     assert fam.items == 4
     assert fam.kappa[("a", "b")] == pytest.approx((0.5 - 0.625) / (1 - 0.625))
     assert len(result.disagreements) == 2
+
+
+class _FakeLPM:
+    """Stands in for a trained LanguagePerceptionModel: confident on cubes, unsure elsewhere."""
+
+    def infer(self, phrases):
+        from types import SimpleNamespace
+
+        nodes = {a: [] for a in phrases.addresses()}
+        if "cube" in phrases.text:
+            nodes["/"] = ["cd:blue", "pd:6dof|cd:blue"]
+            return SimpleNamespace(nodes=nodes, score=-0.1)
+        return SimpleNamespace(nodes=nodes, score=-5.0 * len(nodes))
+
+
+def test_model_suggestions_and_low_confidence_filter(corpus):
+    from lpmtool.annotate_core.session import GoldSuggester
+    from lpmtool.annotate_core.suggest import ModelSuggester, default_suggesters
+
+    s, _ = _open(corpus, suggesters=[GoldSuggester(), ModelSuggester(_FakeLPM())])
+    assert s.has_confidence()
+    assert s.matching("lowconf") == [1, 2, 3, 4]  # every instruction without "cube"
+    s.accept_node("fx01-01", "perceptual", "/", source=1)
+    assert s.symbols("fx01-01", "perceptual", "/") == ("cd:blue", "pd:6dof|cd:blue")
+    with pytest.raises(BadInput, match="no lpm model suggestion"):
+        s.accept_node("fx01-01", "task", "/", source=1)  # the LPM suggests Γ^P only
+    s.log.release()
+    assert [x.name for x in default_suggesters(corpus)] == ["rules"]  # no lpm.joblib there

@@ -12,6 +12,7 @@ session, which saves it at once; the status line says so.
 from __future__ import annotations
 
 import re
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -69,6 +70,7 @@ class AnnotateApp(App[int]):
         self._task_scene: str | None = None
         self._shown_scene: str | None = None
         self.last_message = ""
+        self.timings: dict[str, float] = {}
 
     # -- layout ------------------------------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -107,8 +109,10 @@ class AnnotateApp(App[int]):
                 from lpmtool.annotate_core.suggest import default_suggesters
 
                 self.suggesters = default_suggesters()
+            t0 = time.perf_counter()
             self.session, opened = open_session(self.corpus_dir, self.annotator, blank=self.blank,
                                                 scene_objects=self.scene_objects, suggesters=self.suggesters)
+            self.timings["open_session_s"] = time.perf_counter() - t0
         except BadInput as exc:
             self.error = str(exc)
             self.push_screen(ErrorScreen(self.error))
