@@ -115,3 +115,15 @@ def test_a_damaged_cache_file_is_rendered_again(small_scene, tmp_path, monkeypat
     path.parent.mkdir(parents=True)
     path.write_bytes(b"not a zip file")
     assert np.array_equal(get_observation(spec).rgb, obs.rgb)
+
+
+@pytest.mark.slow
+def test_every_object_of_the_committed_scenes_is_visible():
+    from lpmtool.world import list_scenes, load_spec
+
+    for scene in list_scenes():  # uses the render cache, as every consumer does
+        spec, truth = load_spec(scene), get_ground_truth(scene)
+        assert len(truth.objects) == spec.complexity
+        for o, placed in zip(truth.objects, spec.objects, strict=True):
+            assert o.occluded == placed.occluded
+            assert o.visible_pixels >= MIN_VISIBLE_PIXELS or placed.occluded, f"{scene}: {o.id} hidden"

@@ -92,14 +92,31 @@ class _Placer:
         self.half = np.array(table) / 2 - EDGE_MARGIN
         self.rng = rng
         self.placed: dict[int, ObjectSpec] = {}
+        self._cache: dict[tuple[int, ObjectSpec], tuple[np.ndarray, float]] = {}
 
     def fits(self, obj: ObjectSpec, ignore: int | None = None) -> bool:
         fp = obj.footprint()
         if np.any(np.abs(fp) > self.half):
             return False
         grown = obj.footprint(GAP / 2)
-        return not any(polygons_overlap(grown, other.footprint(GAP / 2)) for i, other in self.placed.items()
-                       if i != ignore)
+        centre = np.array([obj.x, obj.y])
+        reach = float(np.max(np.linalg.norm(grown - centre, axis=1)))
+        for i, other in self.placed.items():
+            if i == ignore:
+                continue
+            other_grown, other_reach = self._grown(i, other)
+            if np.hypot(other.x - obj.x, other.y - obj.y) > reach + other_reach:
+                continue  # bounding circles apart: cannot overlap (saves the polygon test)
+            if polygons_overlap(grown, other_grown):
+                return False
+        return True
+
+    def _grown(self, index: int, obj: ObjectSpec) -> tuple[np.ndarray, float]:
+        key = (index, obj)
+        if key not in self._cache:
+            grown = obj.footprint(GAP / 2)
+            self._cache[key] = (grown, float(np.max(np.linalg.norm(grown - [obj.x, obj.y], axis=1))))
+        return self._cache[key]
 
     def place(self, index: int, obj: ObjectSpec, clutter: float = 0.65) -> ObjectSpec:
         """Put `obj` down somewhere free; with probability `clutter` next to an already placed object."""

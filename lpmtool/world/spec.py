@@ -217,9 +217,13 @@ def parse_spec(raw: Any, where: str = "<spec>") -> SceneSpec:
                        f"(|x| <= {half[0]}, |y| <= {half[1]} for its whole outline)")
         objects.append(obj)
 
+    footprints = [o.footprint() for o in objects]
+    centres = np.array([[o.x, o.y] for o in objects])
+    reach = np.array([np.max(np.linalg.norm(fp - c, axis=1)) for fp, c in zip(footprints, centres, strict=True)])
     for i, a in enumerate(objects):
-        for j in range(i):
-            if polygons_overlap(a.footprint(), objects[j].footprint()):
+        near = np.linalg.norm(centres[:i] - centres[i], axis=1) <= reach[:i] + reach[i]  # bounding circles meet
+        for j in np.flatnonzero(near):
+            if polygons_overlap(footprints[i], footprints[j]):
                 raise fail(f"objects[{i}].position", f"{a.id} overlaps {objects[j].id}")
     colours = {k: {o.color for o in objects if o.kind == k} for k in ("gear", "cup")}
     clash = colours["gear"] & colours["cup"]
