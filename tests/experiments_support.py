@@ -209,3 +209,14 @@ class FakeToolkit:
         from lpmtool.experiments.toolkit import check_toolkit
 
         check_toolkit(self, min_instructions=4)
+
+
+class FakeGroundedToolkit(FakeToolkit):
+    """Also makes generated worlds with instructions grounded in them (like the corpus generator)."""
+
+    def world_with_instructions(self, n_objects: int, k: int, seed: int) -> tuple[FakeSpec, list[FakeInstruction]]:
+        spec = self.generate_spec(n_objects, seed)
+        # one instruction per colour+kind that is unique in the world, so the gold is unambiguous
+        objects = [o for o in spec.objects
+                   if sum(p.color == o.color and p.kind == o.kind for p in spec.objects) == 1]
+        return spec, make_instructions({spec.id: objects[:k]})

@@ -201,3 +201,22 @@ def test_scene_folds_and_quick_subsets(toolkit):
                                          timed_per_scene=2))
     assert len(res.perception) == 2 * len(toolkit.scenes()) == len(res.grounding)
     assert quick.quick and quick.sg_label == "2 folds of scenes" and quick.held_out_label == "5-fold CV"
+
+
+def test_scaling_on_grounded_generated_worlds_scores_accuracy():
+    from experiments_support import FakeGroundedToolkit
+
+    from lpmtool.experiments import scaling
+
+    tk = FakeGroundedToolkit((4, 5))
+    lpm = FakeLPMFactory()(0).fit(tk.instructions())
+    examples, _ = exp3.training_examples(tk.instructions(), tk, {s: tk.perceive(tk.observation(s), "complete")
+                                                                 for s in tk.scenes()},
+                                         {s: tk.ground_truth(s) for s in tk.scenes()})
+    from experiments_support import FakeSGFactory
+
+    sg = FakeSGFactory()(0).fit([e for v in examples.values() for e in v])
+    recs = scaling.run_scaling(tk, tk.instructions(), lpm, sg, sizes=(4, 6), per_world=2, repeats=1)
+    table = scaling.scaling_table(recs)
+    assert list(table["objects"]) == [4, 6] and list(table["complete_objects"]) == [4.0, 6.0]
+    assert table["sg_accuracy_complete"].notna().all()

@@ -220,14 +220,15 @@ def run_grounding(instructions: Sequence[Any], models: Mapping[str, Any], adapti
                 instruction=inst.id, scene=inst.scene, complexity=len(ground_truths[inst.scene].objects),
                 phrases=len(list(inst.phrases.walk())), t3_phrase_s=t3, t5_phrase_s=t5, t3_total_s=t3_total,
                 t5_total_s=t5_total, gold=gold_constraints(inst),
-                adaptive_constraints=_true_constraints(g_star, match_star),
-                complete_constraints=_true_constraints(g, matches_complete[inst.scene]),
+                adaptive_constraints=true_constraints(g_star, match_star),
+                complete_constraints=true_constraints(g, matches_complete[inst.scene]),
                 adaptive_objects=len(y_star.objects), complete_objects=len(y.objects)))
             advance(1)
     return records
 
 
-def _true_constraints(grounding: Any, match: Mapping[str, str]) -> list[str]:
+def true_constraints(grounding: Any, match: Mapping[str, str]) -> list[str]:
+    """A grounding's root planning constraints with world-model ids mapped to true ids ("?" if unmatched)."""
     out = []
     for c in getattr(grounding, "constraints", []) or []:
         name = str(c)

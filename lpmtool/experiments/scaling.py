@@ -1,11 +1,13 @@
 """Beyond the paper: complete vs adaptive perception and SG on generated worlds of 5 to 100 objects.
 
-The paper stops at 20 objects. Here `generate_spec(n, seed)` builds worlds of each size; a few corpus
-instructions (a seeded sample) are run on each: the LPM (fitted on the whole corpus) infers the configuration
-from the words alone (T1), adaptive perception runs it (T2), complete perception runs everything (T4), and the SG
-model grounds the instruction in both world models (T3, T5 per phrase). The instructions were written for the
-shipped scenes, so their referents may be absent from a generated world: this study measures run-time, not
-accuracy. Timings are sequential, after a warm-up, median of `repeats`.
+The paper stops at 20 objects. For each size, a world is generated and a few instructions grounded in it are
+made by the corpus generator (the toolkit's `world_with_instructions`; gold Γ^P and Γ^S come with them). The
+LPM (fitted on the shipped corpus) infers the configuration from the words alone (T1), adaptive perception runs
+it (T2), complete perception runs everything (T4), and the SG model (fitted on the shipped corpus) grounds the
+instruction in both world models (T3, T5 per phrase); SG accuracy against the gold constraints is kept too.
+A toolkit without `world_with_instructions` gets `generate_spec` worlds and a seeded sample of corpus
+instructions instead: run-time only (their referents may be absent), accuracy NaN.
+Timings are sequential, after a warm-up per world, median of `repeats`.
 """
 
 from __future__ import annotations
@@ -34,6 +36,8 @@ class ScalingRecord:
     t5_phrase_s: float
     adaptive_objects: int
     complete_objects: int
+    adaptive_correct: float = float("nan")  # 1.0 / 0.0, NaN when the instruction is not grounded in this world
+    complete_correct: float = float("nan")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -43,46 +47,65 @@ class ScalingRecord:
         return cls(**{k: d[k] for k in cls.__dataclass_fields__})
 
 
-def _per_phrase(model: Any, phrases: Any, wm: Any, repeats: int) -> float:
+def _per_phrase(model: Any, phrases: Any, wm: Any, repeats: int) -> tuple[Any, float]:
     n = max(len(list(phrases.walk())), 1)
     out = []
+    g = None
     for _ in range(repeats):
         g, s = timed(model.ground, phrases, wm)
         out.append(reported_seconds(getattr(g, "timings", None), "per_phrase_s", s / n))
-    return median(out)
+    return g, median(out)
+
+
+def _world(toolkit: Toolkit, n: int, per_world: int, seed: int, corpus: Sequence[Any], rng: np.random.Generator
+           ) -> tuple[Any, list[Any], bool]:
+    make = getattr(toolkit, "world_with_instructions", None)
+    if make is not None:
+        spec, instructions = make(n, per_world, seed)
+        return spec, list(instructions)[:per_world], True
+    picks = rng.choice(len(corpus), size=min(per_world, len(corpus)), replace=False)
+    return toolkit.generate_spec(n, seed), [corpus[int(i)] for i in picks], False
 
 
 def run_scaling(toolkit: Toolkit, instructions: Sequence[Any], lpm: Any, sg: Any, *,
                 sizes: Sequence[int] = (5, 10, 20, 40, 70, 100), per_world: int = 5, repeats: int = 3,
                 seed: int = 0, reporter: Reporter | None = None) -> list[ScalingRecord]:
-    """Per (world size, instruction): T1, T2, T4, T3, T5 medians and the sizes of Υ* and Υ."""
+    """Per (world size, instruction): T1, T2, T4, T3, T5 medians, the sizes of Υ* and Υ, and SG accuracy."""
+    from lpmtool.experiments.exp3_grounding import gold_constraints, true_constraints
+
     reporter = reporter or Reporter()
     rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
     records = []
     with reporter.task("scaling: generated worlds", len(sizes) * per_world) as advance:
         for n in sizes:
-            spec = toolkit.generate_spec(int(n), seed + int(n))
+            spec, world_instructions, grounded = _world(toolkit, int(n), per_world, seed + int(n), instructions, rng)
             obs = toolkit.observation(spec)
+            truth = toolkit.ground_truth(spec) if grounded else None
             toolkit.perceive(obs, "complete")  # warm-up for this world (and its render cache)
-            picks = rng.choice(len(instructions), size=min(per_world, len(instructions)), replace=False)
-            for idx in picks:
-                inst = instructions[int(idx)]
+            for inst in world_instructions:
                 t1, t2, t4 = [], [], []
                 adaptive = complete = None
-                config: list[str] = []
                 for _ in range(repeats):
                     predicted, s = timed(lpm.predict, inst.phrases)
-                    config = list(predicted)
                     t1.append(s)
+                    config = list(predicted)
                     adaptive, s = timed(toolkit.perceive, obs, config)
                     t2.append(reported_seconds(adaptive.timings, "total_s", s))
                     complete, s = timed(toolkit.perceive, obs, "complete")
                     t4.append(reported_seconds(complete.timings, "total_s", s))
-                records.append(ScalingRecord(
+                g_star, t3 = _per_phrase(sg, inst.phrases, adaptive, repeats)
+                g, t5 = _per_phrase(sg, inst.phrases, complete, repeats)
+                record = ScalingRecord(
                     objects=int(n), instruction=inst.id, t1_s=median(t1), t2_s=median(t2), t4_s=median(t4),
-                    t3_phrase_s=_per_phrase(sg, inst.phrases, adaptive, repeats),
-                    t5_phrase_s=_per_phrase(sg, inst.phrases, complete, repeats),
-                    adaptive_objects=len(adaptive.objects), complete_objects=len(complete.objects)))
+                    t3_phrase_s=t3, t5_phrase_s=t5, adaptive_objects=len(adaptive.objects),
+                    complete_objects=len(complete.objects))
+                if truth is not None:
+                    gold = set(gold_constraints(inst))
+                    record.adaptive_correct = float(set(true_constraints(g_star, toolkit.match(adaptive, truth)))
+                                                    == gold)
+                    record.complete_correct = float(set(true_constraints(g, toolkit.match(complete, truth)))
+                                                    == gold)
+                records.append(record)
                 advance(1)
     return records
 
@@ -101,6 +124,8 @@ def scaling_table(records: Sequence[ScalingRecord]) -> pd.DataFrame:
             row[name], row[f"{name}_ci"] = s.mean, s.half_width
         row["complete_objects"] = float(np.mean([r.complete_objects for r in group]))
         row["adaptive_objects"] = float(np.mean([r.adaptive_objects for r in group]))
+        row["sg_accuracy_adaptive"] = _nanmean([r.adaptive_correct for r in group])
+        row["sg_accuracy_complete"] = _nanmean([r.complete_correct for r in group])
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -110,3 +135,8 @@ def growth(df: pd.DataFrame, column: str) -> float:
     if len(df) < 2 or df[column].iloc[0] == 0:
         return float("nan")
     return float(df[column].iloc[-1] / df[column].iloc[0])
+
+
+def _nanmean(values: Sequence[float]) -> float:
+    x = np.asarray(values, dtype=float)
+    return float(np.nanmean(x)) if np.isfinite(x).any() else float("nan")

@@ -115,6 +115,25 @@ class RealToolkit:
 
         return generate_spec(n_objects, seed)
 
+    def world_with_instructions(self, n_objects: int, k: int, seed: int) -> tuple[Any, list[Any]]:
+        """A generated world of `n_objects` with `k` gold-annotated instructions grounded in it.
+
+        Built by the corpus generator (`lpmtool.corpus.build.build_corpus`, one generated scene) into
+        ``cache_dir()/experiments/scaling/`` and reused on the next run; returns (spec path, instructions).
+        """
+        from lpmtool.corpus import load_corpus
+        from lpmtool.corpus.build import build_corpus
+        from lpmtool.paths import cache_dir
+
+        root = cache_dir() / "experiments" / "scaling" / f"n{n_objects:03d}-k{k}-s{seed}"
+        if (root / "instructions.jsonl").exists():
+            corpus = load_corpus(root, annotators=[])
+        else:
+            corpus = build_corpus(root, seed=seed, n_scenes=1, per_scene=k, n_objects=n_objects, force=True)
+        instructions = list(corpus.instructions)
+        spec = root / "scenes" / f"{instructions[0].scene}.json"
+        return spec, instructions
+
     # -- perception -------------------------------------------------------------------------------------------
     @property
     def pipeline(self) -> Any:
