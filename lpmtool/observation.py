@@ -1,6 +1,6 @@
 """The observation seam: what the world (PyBullet) hands to perception. Plain, typed data.
 
-Frames (documented in docs/FRAMES.md and tested):
+Frames (documented in docs/WORLD.md and tested):
 - World/robot frame: origin at the centre of the table top, ``+x`` away from the robot (far edge), ``+y`` to the
   robot's left, ``+z`` up. The table top is the plane ``z = 0``.
 - Camera frame (OpenCV): ``+x`` image right, ``+y`` image down, ``+z`` forward. The head-mounted camera looks
