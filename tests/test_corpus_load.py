@@ -188,3 +188,15 @@ def test_loading_many_instructions_is_fast(tmp_path):
     elapsed = time.perf_counter() - t0
     assert len(c) == n
     assert elapsed < 5.0  # indicative: ~0.3 s here for 3000 (shared 2-core machine)
+
+
+def test_default_scene_resolver_reads_the_corpus_own_scene_specs(tmp_path, monkeypatch):
+    root = make_corpus(tmp_path)
+    monkeypatch.setenv("LPMTOOL_SCENES", str(tmp_path / "no-scenes-here"))
+    (root / "scenes").mkdir()
+    (root / "scenes" / "fx01.json").write_text(json.dumps({"id": "fx01", "objects": [
+        {"id": "o1"}, {"id": "o2"}, {"id": "o3"}]}))
+    assert len(load_corpus(root)) == 2
+    (root / "scenes" / "fx01.json").unlink()
+    with pytest.raises(BadInput, match=r"instructions.jsonl:1: unknown scene 'fx01'"):
+        load_corpus(root)

@@ -54,8 +54,11 @@ def register(app: typer.Typer) -> None:
         """Check every record: JSON Schema, parse == stored tree, symbols in their spaces, object ids in the
         scene, node addresses in the parse tree. The first problem is reported as file:line (exit 2)."""
         from lpmtool.corpus import load_corpus
+        from lpmtool.corpus.validate import default_scene_objects
+        from lpmtool.paths import corpus_dir
 
-        corpus = load_corpus(path, reparse=True, schema=True)
+        resolve = default_scene_objects(path if path is not None else corpus_dir(), full_check=True)
+        corpus = load_corpus(path, reparse=True, schema=True, scene_objects=resolve)
         result = {"ok": True, "path": str(corpus.path), "instructions": len(corpus),
                   "scenes": len(corpus.by_scene()), "annotators": corpus.annotators}
         if as_json:

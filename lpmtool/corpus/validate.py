@@ -166,30 +166,48 @@ def check_node_map(nodes: dict[str, list[str]], space: str, addresses: Iterable[
 SceneObjects = Callable[[str], frozenset[str]]
 
 
-def default_scene_objects(corpus_dir: str | os.PathLike[str] | None = None) -> SceneObjects:
+def default_scene_objects(corpus_dir: str | os.PathLike[str] | None = None, *, full_check: bool = False
+                          ) -> SceneObjects:
     """Resolve a scene id to its true object ids: ``<corpus>/scenes/<id>.json`` first (generated corpora ship
-    their scene specs), then the project's scenes through `lpmtool.world.load_spec`."""
+    their scene specs), then the project's ``scenes/<id>.json``.
+
+    By default only the spec's object ids are read (a full spec check places every footprint, ~50 ms a scene:
+    too slow for a corpus over 1,000 generated scenes); a spec that is missing or has no readable ids goes
+    through `lpmtool.world.load_spec`, whose error names what is wrong. `full_check` always uses it.
+    """
     cache: dict[str, frozenset[str]] = {}
 
     def resolve(scene_id: str) -> frozenset[str]:
         if scene_id in cache:
             return cache[scene_id]
-        try:
-            from lpmtool import world
-        except ImportError as exc:  # the world area is not installed in this checkout yet
-            raise BadInput(f"cannot check scene {scene_id!r}: lpmtool.world is unavailable ({exc})") from None
         local = Path(corpus_dir) / "scenes" / f"{scene_id}.json" if corpus_dir is not None else None
-        try:
-            if local is not None and local.exists():
-                from lpmtool.world.spec import read_spec
+        if local is None or not local.exists():
+            from lpmtool.paths import scenes_dir
 
-                spec = read_spec(local)
-            else:
-                spec = world.load_spec(scene_id)
-        except LpmError as exc:
-            raise BadInput(f"unknown scene {scene_id!r}: {exc}") from None
-        ids = frozenset(str(o.id) for o in spec.objects)
+            local = scenes_dir() / f"{scene_id}.json"
+        ids = None if full_check else _spec_ids(local)
+        if ids is None:
+            try:
+                from lpmtool import world
+            except ImportError as exc:  # the world area is not installed in this checkout
+                raise BadInput(f"cannot check scene {scene_id!r}: lpmtool.world is unavailable ({exc})") from None
+            try:
+                spec = world.load_spec(local if local.exists() else scene_id)
+            except LpmError as exc:
+                raise BadInput(f"unknown scene {scene_id!r}: {exc}") from None
+            ids = frozenset(str(o.id) for o in spec.objects)
         cache[scene_id] = ids
         return ids
 
     return resolve
+
+
+def _spec_ids(path: Path) -> frozenset[str] | None:
+    try:
+        raw = json.loads(path.read_text(encoding="utf-8"))
+        ids = [o["id"] for o in raw["objects"]]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if not ids or not all(isinstance(i, str) for i in ids):
+        return None
+    return frozenset(ids)
