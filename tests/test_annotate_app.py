@@ -128,6 +128,8 @@ async def test_help_screen_lists_every_key(corpus):
         text = console.export_text()
         for k in KEYS:
             assert k.description in text
+        await pilot.press("n", "x", "t")  # annotation keys do nothing under the help screen
+        assert app.iid == "fx01-01" and app.space == "perceptual" and app.session.status.records_written == 0
         await pilot.press("escape")
         assert not isinstance(app.screen, HelpScreen)
         await pilot.press("f1")
@@ -148,6 +150,8 @@ async def test_invalid_corpus_file_opens_an_error_screen(corpus):
         assert isinstance(app.screen, ErrorScreen)
         msg = str(app.screen.query_one("#error-message").render())
         assert "gold.jsonl:3:" in msg and "cd:purple" in msg
+        await pilot.press("n", "t", "slash", "f1")  # no corpus behind the error screen: nothing happens
+        assert isinstance(app.screen, ErrorScreen)
         await pilot.press("q")
     assert app.return_code == 2
 

@@ -384,6 +384,15 @@ class AnnotateApp(App[int]):
         self._put("#status", text)
 
     # -- actions (see keys.py) ---------------------------------------------------------------------------------
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        """Annotation keys act on the main screen only: not under the help or error screen (whose own keys
+        close them), and not before a corpus is open."""
+        if action in ("quit", "help"):
+            return True
+        if self.session is None or isinstance(self.screen, (HelpScreen, ErrorScreen)):
+            return False
+        return True
+
     def action_next_instruction(self) -> None:
         self._step_instruction(1)
 
