@@ -34,18 +34,21 @@ class LogLinearFactor:
         self.max_iter = max_iter
         self.random_state = random_state
 
-    def fit(self, rows: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]]) -> LogLinearFactor:
-        """Train on groups `(phrase_tokens (P,), candidate_tokens (n, K), targets (n,) bool, weights or None)`.
+    def fit(self, rows: list[tuple[tuple[np.ndarray, np.ndarray], np.ndarray, int, np.ndarray, np.ndarray | None]]
+            ) -> LogLinearFactor:
+        """Train on groups `((lexical, structural) phrase tokens, candidate tokens (n, K), split, targets (n,) bool,
+        weights or None)`; candidate columns before `split` pair with the lexical phrase tokens, the rest with
+        the structural ones.
 
         A weight of 0 drops a row; weights > 1 stand for rows subsampled away (importance weighting).
         """
         hashes, indptr, ys, ws = [], [0], [], []
-        for ptoks, ctoks, y, w in rows:
+        for ptoks, ctoks, split, y, w in rows:
             if w is not None:
                 keep = w > 0
                 ctoks, y, w = ctoks[keep], np.asarray(y)[keep], w[keep]
             ws.append(np.ones(len(y)) if w is None else np.asarray(w, dtype=float))
-            conj = conjoin(ptoks, ctoks)
+            conj = np.concatenate([conjoin(ptoks[0], ctoks[:, :split]), conjoin(ptoks[1], ctoks[:, split:])], axis=1)
             counts = (conj != PAD).sum(axis=1)
             hashes.append(conj[conj != PAD])
             indptr.extend((indptr[-1] + np.cumsum(counts)).tolist())
@@ -81,9 +84,16 @@ class LogLinearFactor:
         found = self.vocabulary_[pos] == buckets
         return np.where(found, self.coef_[pos], 0.0)
 
-    def log_odds(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
+    def log_odds(self, phrase_tokens: tuple[np.ndarray, np.ndarray], candidate_tokens: np.ndarray,
+                 split: int) -> np.ndarray:
         """Log-odds of correspondence for every candidate (rows of `candidate_tokens`) at once."""
+        return (self.intercept_ + self._bilinear(phrase_tokens[0], candidate_tokens[:, :split])
+                + self._bilinear(phrase_tokens[1], candidate_tokens[:, split:]))
+
+    def _bilinear(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
+        if candidate_tokens.shape[1] == 0:
+            return np.zeros(candidate_tokens.shape[0])
         uniq, inverse = np.unique(candidate_tokens, return_inverse=True)
         table = self.weights(mix(phrase_tokens[:, None], uniq[None, :])).sum(axis=0)  # (U,)
         table[uniq == PAD] = 0.0
-        return self.intercept_ + table[inverse.reshape(candidate_tokens.shape)].sum(axis=1)
+        return table[inverse.reshape(candidate_tokens.shape)].sum(axis=1)

@@ -1,10 +1,12 @@
 """Phrase-side feature templates, composed from data.
 
 A template is a name in `PHRASE_TEMPLATES`; a model chooses which ones it uses (a tuple of names), so the LPM and
-the SG share one implementation. Every phrase token is conjoined with every candidate token (attribute, match,
-lexical and model context tokens) by `hashing.conjoin`, so "word=blue × element_value=blue" or
-"type=VP × match:name~name" exist without a class per feature. The ``bias`` token makes each candidate token a
-feature on its own.
+the SG share one implementation. Templates come in two groups, and each group is conjoined with one group of
+candidate tokens (`hashing.conjoin`): the *lexical* phrase tokens (words, POS) with the candidate's attribute and
+lexical tokens ("word=blue × element_value=blue"), the *structural* ones (rule, child types, the children's
+groundings) with the candidate's match and context tokens ("rule=VP->VB PRT NP × match:condition~element").
+Conjoining everything with everything would cost three times the features for little gain. The ``bias`` and
+``type`` tokens belong to both groups, so each candidate token is also a feature on its own and per phrase type.
 """
 
 from __future__ import annotations
@@ -29,8 +31,11 @@ def _word_pos(p: Phrase, _c: Sequence) -> list[str]:
 
 
 def _pos(p: Phrase, _c: Sequence) -> list[str]:
-    return [f"pos={t}" for _, t in p.words] + ["rule=" + p.type + "->" + " ".join(
-        [t for _, t in p.words] + [c.type for c in p.children])]
+    return [f"pos={t}" for _, t in p.words]
+
+
+def _rule(p: Phrase, _c: Sequence) -> list[str]:
+    return ["rule=" + p.type + "->" + " ".join([t for _, t in p.words] + [c.type for c in p.children])]
 
 
 def _type(p: Phrase, _c: Sequence) -> list[str]:
@@ -59,16 +64,21 @@ PHRASE_TEMPLATES: dict[str, Template] = {
     "words": _words,
     "word_pos": _word_pos,
     "pos": _pos,
+    "rule": _rule,
     "child_types": _child_types,
     "child_words": _child_words,
     "child_groundings": _child_groundings,
 }
 
 
+LEXICAL_TEMPLATES = frozenset({"words", "word_pos", "pos"})
+
+
 def phrase_tokens(templates: Sequence[str], phrase: Phrase,
-                  children: Sequence[tuple[str, Sequence[str]]]) -> np.ndarray:
-    """Unique token hashes of a phrase (with ``bias``), for the chosen templates."""
-    strings = {"bias"}
+                  children: Sequence[tuple[str, Sequence[str]]]) -> tuple[np.ndarray, np.ndarray]:
+    """Unique token hashes of a phrase for the chosen templates: (lexical group, structural group)."""
+    shared = {"bias", *_type(phrase, children)}
+    lexical, structural = set(shared), set(shared)
     for name in templates:
-        strings.update(PHRASE_TEMPLATES[name](phrase, children))
-    return np.unique(tokens(sorted(strings)))
+        (lexical if name in LEXICAL_TEMPLATES else structural).update(PHRASE_TEMPLATES[name](phrase, children))
+    return np.unique(tokens(sorted(lexical))), np.unique(tokens(sorted(structural)))

@@ -62,7 +62,7 @@ class DCG:
     """The engine. Parameters are stored as given (scikit-learn style); learned state ends in ``_``."""
 
     def __init__(self, domain: Domain, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0,
-                 max_iter: int = 200) -> None:
+                 max_iter: int = 200, inert_negative_rate: float = 0.25) -> None:
         if beam_width < 1:
             raise ValueError("beam_width must be at least 1")
         self.domain = domain
@@ -70,6 +70,7 @@ class DCG:
         self.C = C
         self.random_state = random_state
         self.max_iter = max_iter
+        self.inert_negative_rate = inert_negative_rate
 
     # ---- features -------------------------------------------------------------------------------------------
     def _summaries(self, space: SymbolSpace, child: Phrase, idx: np.ndarray) -> list[str]:
@@ -80,17 +81,29 @@ class DCG:
         return sorted(out)
 
     def _rows(self, space: SymbolSpace, phrase: Phrase, static: np.ndarray, lexical_ok: np.ndarray,
-              child_idx: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+              child_idx: list[np.ndarray]) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
         """Phrase tokens and the candidate token matrix for one combination of child groundings."""
         children = list(zip(phrase.children, child_idx, strict=True))
         summaries = [(c.type, self._summaries(space, c, i)) for c, i in children]
         ptoks = phrase_tokens(self.domain.phrase_templates, phrase, summaries)
-        union = np.unique(np.concatenate(child_idx)) if child_idx else np.zeros(0, dtype=np.int64)
-        parts = [static, space.match_tokens(union)]
+        parts = [static, space.match_tokens([(c.type, i) for c, i in children])]  # static first: its columns pair with the lexical tokens
         extra = self.domain.context_tokens(space, phrase, children, lexical_ok)
         if extra is not None:
             parts.append(extra)
         return ptoks, np.concatenate(parts, axis=1)
+
+    def _inert_weights(self, ctoks: np.ndarray, split: int, y: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Importance-sample the inert negatives: unexpressed candidates with no match or context token, only
+        their attributes (most of Γ^P at any phrase). A seeded `inert_negative_rate` sample of them, weighted by
+        its inverse, stands for all; training time drops by about that factor with the same expected loss."""
+        rate = self.inert_negative_rate
+        w = np.ones(len(y))
+        if rate >= 1.0:
+            return w
+        inert = ~y & (ctoks[:, split:] == PAD).all(axis=1)
+        keep = rng.random(len(y)) < rate
+        w[inert] = np.where(keep[inert], 1.0 / rate, 0.0)
+        return w
 
     def _asked(self, ctoks: np.ndarray, words: Sequence[str]) -> np.ndarray:
         """Append the "carries every token the words ask for" column (see `TokenLexicon`)."""
@@ -136,13 +149,14 @@ class DCG:
                 y = np.zeros(len(space), dtype=bool)
                 y[gold[p.address]] = True
                 child_idx = [(c, gold[c.address]) for c in p.children]
-                rows.append((ptoks, ctoks, y, weigh(space, child_idx, y, rng) if weigh else None))
+                w = weigh(space, child_idx, y, rng) if weigh else np.ones(len(space))
+                rows.append((ptoks, ctoks, static.shape[1], y, w * self._inert_weights(ctoks, static.shape[1], y, rng)))
                 words_of.append([w for w, _ in p.words])
         self.token_lexicon_ = TokenLexicon().fit(
-            (words, _common_tokens(ctoks[y])) for words, (_, ctoks, y, _) in zip(words_of, rows, strict=True)
+            (words, _common_tokens(ctoks[y])) for words, (_, ctoks, _, y, _) in zip(words_of, rows, strict=True)
             if y.any())
-        rows = [(ptoks, self._asked(ctoks, words), y, w)
-                for words, (ptoks, ctoks, y, w) in zip(words_of, rows, strict=True)]
+        rows = [(ptoks, self._asked(ctoks, words), split, y, w)
+                for words, (ptoks, ctoks, split, y, w) in zip(words_of, rows, strict=True)]
         self.factor_ = LogLinearFactor(C=self.C, max_iter=self.max_iter, random_state=self.random_state).fit(rows)
         self.n_instructions_ = len(examples)
         self.training_time_s_ = time.perf_counter() - t0
@@ -165,7 +179,7 @@ class DCG:
                 child_idx = [np.asarray(b[i].expressed, dtype=np.int64) for b, i in zip(child_beams, choice, strict=True)]
                 ptoks, ctoks = self._rows(space, p, static, ok, child_idx)
                 ctoks = self._asked(ctoks, [w for w, _ in p.words])
-                log_odds = self.factor_.log_odds(ptoks, ctoks)
+                log_odds = self.factor_.log_odds(ptoks, ctoks, static.shape[1])
                 for score, expressed in k_best_assignments(log_odds, width):
                     found.append(Solution(combo_score + score, expressed, choice))
             found.sort(key=lambda s: (-s.score, s.expressed, s.children))

@@ -60,7 +60,7 @@ class SymbolSpace:
             v = self.values[attr]
             cols.append(np.where(v == PAD, PAD, mix(token("attr:" + attr), v)))
         self.attribute_tokens = (np.stack(cols, axis=1) if cols else np.zeros((n, 0), dtype=np.uint64))
-        self._match_tokens = [token(f"match:{a}~{b}") for a, b in self.match_pairs]
+        self._match_tokens = [np.uint64(token(f"match:{a}~{b}")) for a, b in self.match_pairs]
         self._slot_tokens = {s: [token(f"lex:{s}:{k}") for k in ("match", "mismatch", "unknown")]
                              for s in self.value_slots}
 
@@ -71,19 +71,22 @@ class SymbolSpace:
         """Positions of `names` in this space (names not in it are skipped)."""
         return np.array([self.index[n] for n in names if n in self.index], dtype=np.int64)
 
-    def match_tokens(self, child_indices: np.ndarray) -> np.ndarray:
-        """(n, len(match_pairs)) tokens: candidate attribute a equals attribute b of some child grounding."""
+    def match_tokens(self, children: Sequence[tuple[str, np.ndarray]]) -> np.ndarray:
+        """(n, len(match_pairs) * len(children)) tokens: candidate attribute a equals attribute b of a grounding
+        expressed by that child (the token names the child's phrase type: in "put NP PP" the NP's object is the
+        one moved, the PP's the landmark)."""
         n = len(self.names)
-        out = np.zeros((n, len(self.match_pairs)), dtype=np.uint64)
-        if child_indices.size == 0:
-            return out
-        for j, (a, b) in enumerate(self.match_pairs):
-            child_vals = self.values[b][child_indices]
-            child_vals = child_vals[child_vals != PAD]
-            if child_vals.size == 0:
+        out = np.zeros((n, len(self.match_pairs) * len(children)), dtype=np.uint64)
+        for c, (ctype, child_indices) in enumerate(children):
+            if child_indices.size == 0:
                 continue
-            hit = np.isin(self.values[a], child_vals) & (self.values[a] != PAD)
-            out[hit, j] = self._match_tokens[j]
+            for j, (a, b) in enumerate(self.match_pairs):
+                child_vals = self.values[b][child_indices]
+                child_vals = child_vals[child_vals != PAD]
+                if child_vals.size == 0:
+                    continue
+                hit = np.isin(self.values[a], child_vals) & (self.values[a] != PAD)
+                out[hit, c * len(self.match_pairs) + j] = mix(self._match_tokens[j], token(ctype))
         return out
 
     def lexical(self, expected: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

@@ -49,7 +49,7 @@ def perceptual_symbol_space() -> SymbolSpace:
 
 
 class _PerceptualDomain:
-    phrase_templates = ("type", "words", "pos", "child_types", "child_groundings")
+    phrase_templates = ("type", "words", "pos", "rule", "child_types", "child_groundings")
     summary_attributes = ("family",)
 
     def space(self, context: Any) -> SymbolSpace:

@@ -99,7 +99,7 @@ def grounding_space(world_model: WorldModel) -> SymbolSpace:
 
 
 class _GroundingDomain:
-    phrase_templates = ("type", "words", "pos", "child_types", "child_words", "child_groundings")
+    phrase_templates = ("type", "words", "pos", "rule", "child_types", "child_words", "child_groundings")
     summary_attributes = ("kind", "value", "rel")
     place_negative_rate = 0.1
 

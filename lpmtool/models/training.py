@@ -1,0 +1,112 @@
+"""Training data for the SG model and `train_models` (what `lpmtool train` runs).
+
+The SG model learns groundings in world models that perception produced, so its features see what perception
+really reports (misdetected colours, missing objects, box noise), not the simulator's truth. The corpus's Γ^S
+annotations use the scene's TRUE object ids; `match_objects` (pixel overlap, training time only) maps them to
+world-model ids, and a symbol whose object perception did not find is dropped from that example.
+
+Which world models: COMPLETE perception of each training scene by default (`sg_world="complete"`): it is the
+richest view of the scene, every property is present, so the learned word × property weights are clean, and
+one perception per scene serves all its instructions. `sg_world="both"` adds, per instruction, the ADAPTIVE
+world model perceived under the gold root Γ^P configuration: the model then also sees objects with missing
+properties and the smaller object sets it will meet at run time (see docs/MODELS.md for the measured
+difference).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from lpmtool.language import Phrase
+from lpmtool.models.lpm import LanguagePerceptionModel
+from lpmtool.models.sg import SymbolGroundingModel
+from lpmtool.symbols import parse_task_symbol
+from lpmtool.world_model import WorldModel
+
+LPM_FILE = "lpm.joblib"
+SG_FILE = "sg.joblib"
+
+
+def to_world_ids(nodes: dict[str, list[str]], true_to_world: dict[str, str]) -> dict[str, list[str]]:
+    """Rewrite task symbols from true object ids to world-model ids; symbols about unfound objects are dropped."""
+    out: dict[str, list[str]] = {}
+    for address, names in nodes.items():
+        kept = []
+        for name in names:
+            sym = parse_task_symbol(name)
+            if not sym.objects:
+                kept.append(name)
+            elif all(o in true_to_world for o in sym.objects):
+                if sym.kind == "object":
+                    kept.append(f"object:{true_to_world[sym.value]}")
+                elif sym.value == "pick":
+                    kept.append(f"constraint:pick({true_to_world[sym.args[0]]})")
+                else:
+                    a, r, b = sym.args
+                    kept.append(f"constraint:place({true_to_world[a]},{r},{true_to_world[b]})")
+        out[address] = kept
+    return out
+
+
+def world_to_true(world_model: WorldModel, scene: str) -> dict[str, str]:
+    """Candidate id -> true object id for a world model of a corpus scene (training and evaluation only)."""
+    from lpmtool.evaluation.matching import match_objects
+    from lpmtool.world import get_ground_truth
+
+    return match_objects(world_model, get_ground_truth(scene))
+
+
+def sg_examples(instructions: Sequence[Any], *, sg_world: str = "complete", pipeline: Any = None
+                ) -> list[tuple[Phrase, WorldModel, dict[str, list[str]]]]:
+    """(phrases, world model, task nodes in world-model ids) for each instruction (and world model)."""
+    if sg_world not in ("complete", "adaptive", "both"):
+        raise ValueError(f"sg_world must be complete, adaptive or both, not {sg_world!r}")
+    from lpmtool.perception import Pipeline
+    from lpmtool.world import get_observation
+
+    pipeline = pipeline or Pipeline()
+    complete: dict[str, tuple[WorldModel, dict[str, str]]] = {}
+    out = []
+    for ins in instructions:
+        obs = None
+        if sg_world in ("complete", "both"):
+            if ins.scene not in complete:
+                obs = get_observation(ins.scene)
+                wm = pipeline.perceive(obs, "complete")
+                complete[ins.scene] = (wm, world_to_true(wm, ins.scene))
+            wm, mapping = complete[ins.scene]
+            out.append((ins.phrases, wm, to_world_ids(ins.task, {t: c for c, t in mapping.items()})))
+        if sg_world in ("adaptive", "both"):
+            obs = obs or get_observation(ins.scene)
+            wm = pipeline.perceive(obs, ins.root_perceptual)
+            mapping = world_to_true(wm, ins.scene)
+            out.append((ins.phrases, wm, to_world_ids(ins.task, {t: c for c, t in mapping.items()})))
+    return out
+
+
+def train_models(models_dir: Path, *, corpus: Any = None, sg_world: str = "complete", beam_width: int = 4,
+                 C: float = 1.0, random_state: int = 0) -> dict[str, Any]:
+    """Train the LPM and the SG model on the corpus and save them in `models_dir`; returns a summary."""
+    from lpmtool.corpus import load_corpus
+
+    corpus = corpus or load_corpus()
+    ins = corpus.instructions
+    lpm = LanguagePerceptionModel(beam_width=beam_width, C=C, random_state=random_state).fit(ins)
+    lpm_path = lpm.save(Path(models_dir) / LPM_FILE)
+    t0 = time.perf_counter()
+    examples = sg_examples(ins, sg_world=sg_world)
+    perceive_s = time.perf_counter() - t0
+    sg = SymbolGroundingModel(beam_width=beam_width, C=C, random_state=random_state).fit(examples)
+    sg.sg_world_ = sg_world
+    sg_path = sg.save(Path(models_dir) / SG_FILE)
+    return {
+        "instructions": len(ins),
+        "lpm": {"path": str(lpm_path), "training_s": lpm.training_time_s_,
+                "examples": lpm.dcg_.factor_.n_examples_, "features": lpm.dcg_.factor_.n_features_},
+        "sg": {"path": str(sg_path), "training_s": sg.training_time_s_, "perception_s": perceive_s,
+               "world_models": sg_world, "examples": sg.dcg_.factor_.n_examples_,
+               "features": sg.dcg_.factor_.n_features_, "unmapped_symbols": sg.dcg_.unknown_symbols_},
+    }
