@@ -176,3 +176,20 @@ def test_simulated_perception_follows_the_contract():
     seen = {v.id: v for v in perceive(views, ["pd:6dof|cd:blue"])}
     assert sorted(seen) == ["o1", "o2", "o6"] and seen["o2"].pose6 and seen["o2"].geometry is None
     assert len(perceive(views, ["bd:non_oriented"])) == len(views)
+
+
+def test_the_guide_examples_are_what_the_annotator_says():
+    """Every row of GUIDE.md's "root Γ^P" example table is the annotator's root list (as a set)."""
+    import re
+
+    from lpmtool.corpus.annotator import perceptual_nodes
+    from lpmtool.paths import project_root
+
+    guide = (project_root() / "corpus" / "GUIDE.md").read_text()
+    table = guide.split("| instruction | root Γ^P |", 1)[1].split("\n\n", 1)[0]
+    rows = [r for r in table.splitlines() if r.startswith("| ") and not r.startswith("|---")]
+    assert len(rows) >= 9
+    for row in rows:
+        text, symbols = [c.strip() for c in row.strip("|").split("|", 1)]
+        expected = set(re.findall(r"`([^`]+)`", symbols.replace("\\|", "|")))
+        assert set(perceptual_nodes(parse_phrases(text))["/"]) == expected, text
