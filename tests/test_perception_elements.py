@@ -209,3 +209,12 @@ def test_crop_masks_the_background(demo):
     c = crop(obs.rgb, seg.candidates[0].pixels)
     assert c.shape == (32, 32, 3) and c.dtype == np.uint8
     assert (c.reshape(-1, 3).sum(1) == 0).mean() > 0.1  # masked corners are black
+
+
+def test_geometry_does_not_depend_on_the_batch(demo):
+    _, _, _, seg = demo
+    det = GeometryDetector()
+    together = det([c.local for c in seg.candidates])
+    alone = [det([c.local])[0] for c in seg.candidates]
+    reversed_batch = det([c.local for c in reversed(seg.candidates)])[::-1]
+    assert together == alone == reversed_batch

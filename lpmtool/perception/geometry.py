@@ -31,9 +31,9 @@ from lpmtool.symbols.vocabulary import GEOMETRIES
 
 #: Tunables of the geometry fits (metres / counts).
 GEOMETRY_PARAMS: dict[str, float] = {
-    "max_points": 250,        # evenly strided subsample used for fitting and scoring
-    "outline_points": 1000,   # subsample for the footprint's hull and minimum-area rectangle
-    "hypotheses": 48,         # RANSAC hypotheses per model
+    "max_points": 160,        # evenly strided subsample used for fitting and scoring
+    "outline_points": 500,    # subsample for the footprint's hull and minimum-area rectangle
+    "hypotheses": 32,         # RANSAC hypotheses per model
     "tolerance": 0.002,       # base inlier distance
     "tolerance_rel": 0.02,    # plus this fraction of the object's largest extent
     "rest_slack": 0.15,       # |centre height - radius| <= this fraction of the radius (resting on the table)
@@ -50,38 +50,34 @@ def _subsample(points: np.ndarray, n: int) -> np.ndarray:
 
 
 def _circles_3pt(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Centres (M, 2) and radii (M,) of the circles through triples of 2-D points (NaN when collinear)."""
-    ax, ay, bx, by, cx, cy = a[:, 0], a[:, 1], b[:, 0], b[:, 1], c[:, 0], c[:, 1]
+    """Centres (..., 2) and radii (...) of the circles through triples of 2-D points (NaN when collinear)."""
+    ax, ay, bx, by, cx, cy = a[..., 0], a[..., 1], b[..., 0], b[..., 1], c[..., 0], c[..., 1]
     d = 2 * (ax * (by - cy) + bx * (cy - ay) + cx * (ay - by))
     with np.errstate(divide="ignore", invalid="ignore"):
         a2, b2, c2 = ax * ax + ay * ay, bx * bx + by * by, cx * cx + cy * cy
         ux = (a2 * (by - cy) + b2 * (cy - ay) + c2 * (ay - by)) / d
         uy = (a2 * (cx - bx) + b2 * (ax - cx) + c2 * (bx - ax)) / d
-    centre = np.stack([ux, uy], axis=1)
-    return centre, np.linalg.norm(a - centre, axis=1)
+    centre = np.stack([ux, uy], axis=-1)
+    return centre, np.linalg.norm(a - centre, axis=-1)
 
 
-def _circle_lsq(p: np.ndarray) -> tuple[np.ndarray, float]:
-    """Kåsa least-squares circle of 2-D points."""
-    a = np.column_stack([p, np.ones(len(p))])
-    sol, *_ = np.linalg.lstsq(a, -(p * p).sum(1), rcond=None)
-    centre = -0.5 * sol[:2]
-    return centre, float(np.sqrt(max(centre @ centre - sol[2], 0.0)))
+def _best_hypothesis(res: np.ndarray, inl: np.ndarray, ok: np.ndarray, tol: np.ndarray) -> np.ndarray:
+    """Per batch row, the hypothesis with the most inliers, ties to the smaller mean clipped residual."""
+    count = inl.sum(-1)
+    cost = np.where(inl, res, tol[:, None, None]).mean(-1) / tol[:, None]  # in [0, 1]
+    score = np.where(ok, count - 0.5 * cost, -np.inf)
+    return np.argmax(score, axis=1)
 
 
-def _sphere_lsq(p: np.ndarray) -> tuple[np.ndarray, float]:
-    a = np.column_stack([p, np.ones(len(p))])
-    sol, *_ = np.linalg.lstsq(a, -(p * p).sum(1), rcond=None)
-    centre = -0.5 * sol[:3]
-    return centre, float(np.sqrt(max(centre @ centre - sol[3], 0.0)))
-
-
-def _best(residuals: np.ndarray, tol: float) -> int:
-    """Index of the hypothesis (rows of residuals) with the most inliers, ties to the smaller mean residual."""
-    inl = residuals < tol
-    count = inl.sum(1)
-    cost = np.where(inl, residuals, tol).mean(1)
-    return int(np.lexsort((cost, -count))[0])
+def _weighted_lstsq(a: np.ndarray, b: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per batch row, the weighted least-squares solution of ``a x = b`` and whether it was solvable."""
+    ata = np.einsum("kn,kni,knj->kij", w, a, a)
+    atb = np.einsum("kn,kni,kn->ki", w, a, b)
+    det = np.linalg.det(ata)
+    ok = np.abs(det) > 1e-18
+    ata[~ok] = np.eye(a.shape[-1])
+    atb[~ok] = 0.0
+    return np.linalg.solve(ata, atb[..., None])[..., 0], ok
 
 
 def _hull_area(xy: np.ndarray) -> float:
@@ -99,170 +95,237 @@ def _fill(hull_area: float, face_area: float) -> float:
 
 
 class GeometryDetector:
-    """Fits the three models to each candidate and labels it with the best-supported one."""
+    """Fits the three models to each candidate and labels it with the best-supported one.
+
+    All candidates of a call are fitted together: points are padded into a (K, N, 3) batch and every RANSAC
+    step is one array operation over candidates × hypotheses × points. The hypotheses' random draws are fixed
+    per detector (seeded) and scaled to each candidate's point count, so a candidate's answer does not depend
+    on which other candidates share its batch (complete and adaptive runs agree).
+    """
 
     def __init__(self, params: dict[str, float] | None = None, seed: int = 0) -> None:
         self.params = {**GEOMETRY_PARAMS, **(params or {})}
         self.seed = seed
+        rng = np.random.default_rng(seed)
+        m = int(self.params["hypotheses"])
+        self._draws = {"sphere": rng.random((m, 4)), "standing": rng.random((m, 3)), "lying": rng.random((m, 3))}
 
-    # -- models -----------------------------------------------------------------------------------------
-    def _round_ok(self, r: np.ndarray, width: float, top: float, tol: float) -> np.ndarray:
+    # -- constraints ---------------------------------------------------------------------------------------
+    def _round_ok(self, r, width, top, tol):
         """Radii consistent with the footprint (silhouette 2r wide) and the top height (2r when resting)."""
         lo, hi = self.params["width_ratio"]
         return ((r >= lo * width - tol) & (r <= hi * width + tol)
                 & (np.abs(top - 2 * r) <= 2 * self.params["rest_slack"] * r + 2 * tol))
 
-    def _round_feasible(self, width: float, top: float, tol: float) -> bool:
+    def _round_feasible(self, width, top, tol):
         """Whether any radius passes `_round_ok` (else the fit cannot succeed and is skipped: same answer)."""
         lo, hi = self.params["width_ratio"]
         slack = self.params["rest_slack"]
-        r_lo = max(lo * width - tol, (top - 2 * tol) / (2 * (1 + slack)))
-        r_hi = min(hi * width + tol, (top + 2 * tol) / (2 * (1 - slack)))
+        r_lo = np.maximum(lo * width - tol, (top - 2 * tol) / (2 * (1 + slack)))
+        r_hi = np.minimum(hi * width + tol, (top + 2 * tol) / (2 * (1 - slack)))
         return r_lo <= r_hi
 
-    def fit_sphere(self, p: np.ndarray, tol: float, rng: np.random.Generator, width: float) -> float:
-        if not self._round_feasible(width, float(p[:, 2].max()), tol):
-            return 0.0
-        m = int(self.params["hypotheses"])
-        idx = rng.integers(0, len(p), size=(m, 4))
-        q = p[idx]  # (m, 4, 3)
-        a = np.concatenate([q, np.ones((m, 4, 1))], axis=2)
-        rhs = -(q * q).sum(2)
+    # -- models (batched over candidates) ------------------------------------------------------------------
+    def _spheres(self, b: dict) -> np.ndarray:
+        feasible = self._round_feasible(b["width"], b["top"], b["tol"])
+        out = np.zeros(len(b["n"]))
+        if feasible.any():  # only candidates whose size allows a resting sphere are fitted
+            rows = np.flatnonzero(feasible)
+            out[rows] = self._fit_spheres(*(b[key][rows] for key in ("P", "V", "n", "tol", "width", "top")))
+        return out
+
+    def _fit_spheres(self, pts, valid, n, tol, width, top) -> np.ndarray:
+        k = len(n)
+        slack = self.params["rest_slack"]
+        ii = np.minimum((self._draws["sphere"][None] * n[:, None, None]).astype(np.int64), n[:, None, None] - 1)
+        q = pts[np.arange(k)[:, None, None], ii]  # (K, M, 4, 3)
+        a = np.concatenate([q, np.ones((*q.shape[:3], 1))], axis=-1)
+        rhs = -(q * q).sum(-1)
         ok = np.abs(np.linalg.det(a)) > 1e-14
-        if not ok.any():
-            return 0.0
-        sol = np.linalg.solve(a[ok], rhs[ok][..., None])[..., 0]
-        centre = -0.5 * sol[:, :3]
-        r = np.sqrt(np.maximum((centre * centre).sum(1) - sol[:, 3], 0.0))
-        top = float(p[:, 2].max())
-        slack = self.params["rest_slack"]
-        plausible = (np.abs(centre[:, 2] - r) <= slack * r + tol) & self._round_ok(r, width, top, tol)
-        if not plausible.any():
-            return 0.0
-        centre, r = centre[plausible], r[plausible]
-        diff = p[None] - centre[:, None]
-        res = np.abs(np.sqrt(np.einsum("mnk,mnk->mn", diff, diff)) - r[:, None])
-        k = _best(res, tol)
-        centre_k, r_k = centre[k], float(r[k])
-        inl = res[k] < tol
-        if inl.sum() >= 4:
-            c2, r2 = _sphere_lsq(p[inl])
-            if abs(c2[2] - r2) <= slack * r2 + tol and self._round_ok(np.array([r2]), width, top, tol)[0]:
-                centre_k, r_k = c2, r2
-        d = np.abs(np.linalg.norm(p - centre_k, axis=1) - r_k)
-        return float((d < tol).mean())
+        a[~ok] = np.eye(4)
+        rhs[~ok] = 0.0
+        sol = np.linalg.solve(a, rhs[..., None])[..., 0]
+        centre = -0.5 * sol[..., :3]
+        r = np.sqrt(np.maximum((centre * centre).sum(-1) - sol[..., 3], 0.0))
+        t1, w1, h1 = tol[:, None], width[:, None], top[:, None]
+        ok &= (np.abs(centre[..., 2] - r) <= slack * r + t1) & self._round_ok(r, w1, h1, t1)
+        diff = pts[:, None] - centre[:, :, None]
+        res = np.abs(np.sqrt(np.einsum("kmnd,kmnd->kmn", diff, diff)) - r[..., None])
+        inl = (res < tol[:, None, None]) & valid[:, None, :] & ok[..., None]
+        best = _best_hypothesis(res, inl, ok, tol)
+        rows = np.arange(k)
+        c_best, r_best, w = centre[rows, best], r[rows, best], inl[rows, best].astype(float)
+        # least-squares refit on the inliers, kept when it still rests on the table and fits the footprint
+        sol, solved = _weighted_lstsq(np.concatenate([pts, np.ones((*pts.shape[:2], 1))], -1), -(pts * pts).sum(-1), w)
+        c2 = -0.5 * sol[:, :3]
+        r2 = np.sqrt(np.maximum((c2 * c2).sum(-1) - sol[:, 3], 0.0))
+        accept = (solved & (w.sum(1) >= 4) & (np.abs(c2[:, 2] - r2) <= slack * r2 + tol)
+                  & self._round_ok(r2, width, top, tol))
+        c_best = np.where(accept[:, None], c2, c_best)
+        r_best = np.where(accept, r2, r_best)
+        d = np.abs(np.linalg.norm(pts - c_best[:, None], axis=-1) - r_best[:, None])
+        support = ((d < tol[:, None]) & valid).sum(1) / n
+        return np.where(ok.any(1), support, 0.0)
 
-    def _fit_circle(self, uv: np.ndarray, tol: float, rng: np.random.Generator,
-                    valid) -> tuple[np.ndarray, float] | None:
-        if len(uv) < 3:
-            return None
-        m = int(self.params["hypotheses"])
-        idx = rng.integers(0, len(uv), size=(m, 3))
-        centre, r = _circles_3pt(uv[idx[:, 0]], uv[idx[:, 1]], uv[idx[:, 2]])
-        ok = np.isfinite(r) & np.isfinite(centre).all(1)
-        ok[ok] = valid(centre[ok], r[ok])
-        if not ok.any():
-            return None
-        centre, r = centre[ok], r[ok]
-        res = np.abs(np.hypot(uv[None, :, 0] - centre[:, None, 0], uv[None, :, 1] - centre[:, None, 1]) - r[:, None])
-        k = _best(res, tol)
-        inl = res[k] < tol
-        if inl.sum() >= 3:
-            c2, r2 = _circle_lsq(uv[inl])
-            if valid(c2[None], np.array([r2]))[0]:
-                return c2, r2
-        return centre[k], float(r[k])
+    def _circles(self, uv: np.ndarray, mask: np.ndarray, tol: np.ndarray, valid_fn, draws: np.ndarray,
+                 active: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Batched RANSAC + least-squares circle per row of `uv` (K, N, 2) over the points in `mask`.
 
-    def fit_cylinder(self, p: np.ndarray, tol: float, rng: np.random.Generator,
-                     rect: tuple, hull: float) -> float:
-        best = 0.0
-        (_, _), (w, h), ang = rect
-        ztop = float(p[:, 2].max())
+        `valid_fn(centre, radius, rows)` says which circles are plausible for the batch rows `rows`."""
+        k = len(uv)
+        cnt = mask.sum(1)
+        use = np.flatnonzero(active & (cnt >= 3))
+        c_out, r_out, found = np.zeros((k, 2)), np.zeros(k), np.zeros(k, bool)
+        if len(use):
+            c_out[use], r_out[use], found[use] = self._fit_circles(uv[use], mask[use], cnt[use], tol[use],
+                                                                   lambda c, r: valid_fn(c, r, use), draws)
+        return c_out, r_out, found
+
+    def _fit_circles(self, uv, mask, cnt, tol, valid_fn, draws):
+        k = len(uv)
+        order = np.argsort(~mask, axis=1, kind="stable")  # the masked points first
+        ii = np.minimum((draws[None] * cnt[:, None, None]).astype(np.int64), np.maximum(cnt - 1, 0)[:, None, None])
+        idx = np.take_along_axis(order, ii.reshape(k, -1), axis=1).reshape(ii.shape)
+        rows = np.arange(k)[:, None]
+        centre, r = _circles_3pt(uv[rows, idx[..., 0]], uv[rows, idx[..., 1]], uv[rows, idx[..., 2]])
+        ok = np.isfinite(r) & np.isfinite(centre).all(-1)
+        centre[~ok] = 0.0
+        r[~ok] = 0.0
+        ok &= valid_fn(centre, r)
+        du = uv[:, None, :, 0] - centre[..., 0, None]
+        dv = uv[:, None, :, 1] - centre[..., 1, None]
+        res = np.abs(np.sqrt(du * du + dv * dv) - r[..., None])
+        inl = (res < tol[:, None, None]) & mask[:, None, :] & ok[..., None]
+        best = _best_hypothesis(res, inl, ok, tol)
+        kk = np.arange(k)
+        c_best, r_best, w = centre[kk, best], r[kk, best], inl[kk, best].astype(float)
+        sol, solved = _weighted_lstsq(np.concatenate([uv, np.ones((*uv.shape[:2], 1))], -1),
+                                      -(uv * uv).sum(-1), w)
+        c2 = -0.5 * sol[:, :2]
+        r2 = np.sqrt(np.maximum((c2 * c2).sum(-1) - sol[:, 2], 0.0))
+        accept = solved & (w.sum(1) >= 3) & valid_fn(c2[:, None], r2[:, None])[:, 0]
+        c_best = np.where(accept[:, None], c2, c_best)
+        r_best = np.where(accept, r2, r_best)
+        return c_best, r_best, ok.any(1)
+
+    def _cylinders(self, b: dict) -> np.ndarray:
+        pts, valid, n, tol, top = b["P"], b["V"], b["n"], b["tol"], b["top"]
         lo, hi = self.params["width_ratio"]
-        width = max(w, h)
-        # standing: axis = z, cap = the top face
-        side = p[p[:, 2] < ztop - 2 * tol]
-        circ = None
-        if len(side) >= 3:
-            circ = self._fit_circle(side[:, :2], tol, rng,
-                                    lambda c, r: (r >= lo * width - tol) & (r <= hi * width + tol))
-        if circ is not None:
-            c, r = circ
-            radial = np.linalg.norm(p[:, :2] - c, axis=1)
-            d_side = np.abs(radial - r)
-            d_cap = np.abs(p[:, 2] - ztop) + np.maximum(radial - r, 0.0)
-            d = np.minimum(d_side, d_cap)
-            # an open cylinder (a cup) also shows its inner wall: a concentric ring inside the rim
-            inner = (radial < r - tol) & (radial > self.params["inner_ratio"] * r) & (p[:, 2] < ztop - tol)
-            if inner.sum() >= 3:
-                r_in = float(np.median(radial[inner]))
-                d = np.minimum(d, np.where(p[:, 2] < ztop, np.abs(radial - r_in), np.inf))
-            support = float((d < tol).mean())
-            if np.sum(np.abs(p[:, 2] - ztop) < tol) >= self.params["min_top_fraction"] * len(p):
-                support *= _fill(hull, np.pi * r * r)
-            best = max(best, support)
-        # lying: axis along the footprint's longer side, resting on the table (axis height = radius)
-        theta = np.radians(ang) + (0.0 if w >= h else np.pi / 2)
-        axis = np.array([np.cos(theta), np.sin(theta)])
-        across = np.array([-axis[1], axis[0]])
-        s = p[:, :2] @ axis
-        uv = np.column_stack([p[:, :2] @ across, p[:, 2]])
-        smin, smax = float(s.min()), float(s.max())
-        body = (s > smin + 2 * tol) & (s < smax - 2 * tol)
-        across_width = min(w, h)
         slack = self.params["rest_slack"]
+        w, h, ang = b["rect_w"], b["rect_h"], b["rect_angle"]
+        width = np.maximum(w, h)
+        t1, z = tol[:, None], pts[..., 2]
+        # standing: axis = z, cap = the top face
+        side = valid & (z < top[:, None] - 2 * t1)
+        c, r, found = self._circles(
+            pts[..., :2], side, tol,
+            lambda c, r, rows: (r >= lo * width[rows, None] - t1[rows]) & (r <= hi * width[rows, None] + t1[rows]),
+            self._draws["standing"], np.ones(len(n), bool))
+        radial = np.hypot(pts[..., 0] - c[:, 0, None], pts[..., 1] - c[:, 1, None])
+        r1 = r[:, None]
+        d = np.minimum(np.abs(radial - r1), np.abs(z - top[:, None]) + np.maximum(radial - r1, 0.0))
+        # an open cylinder (a cup) also shows its inner wall: a concentric ring inside the rim
+        inner = valid & (radial < r1 - t1) & (radial > self.params["inner_ratio"] * r1) & (z < top[:, None] - t1)
+        has_inner = inner.sum(1) >= 3
+        if has_inner.any():
+            r_in = np.full(len(n), np.nan)
+            r_in[has_inner] = np.nanmedian(np.where(inner[has_inner], radial[has_inner], np.nan), axis=1)
+            wall = has_inner[:, None] & (z < top[:, None])
+            d = np.where(wall, np.minimum(d, np.abs(radial - np.nan_to_num(r_in)[:, None])), d)
+        standing = ((d < t1) & valid).sum(1) / n
+        flat_top = ((np.abs(z - top[:, None]) < t1) & valid).sum(1) >= self.params["min_top_fraction"] * n
+        fill = np.array([_fill(hh, np.pi * rr * rr) for hh, rr in zip(b["hull"], r, strict=True)])
+        standing = np.where(found, np.where(flat_top, standing * fill, standing), 0.0)
+        # lying: axis along the footprint's longer side, resting on the table (axis height = radius)
+        theta = np.radians(ang) + np.where(w >= h, 0.0, np.pi / 2)
+        axis = np.stack([np.cos(theta), np.sin(theta)], -1)
+        across = np.stack([-axis[:, 1], axis[:, 0]], -1)
+        s = np.einsum("knj,kj->kn", pts[..., :2], axis)
+        uv = np.stack([np.einsum("knj,kj->kn", pts[..., :2], across), z], -1)
+        smin = np.where(valid, s, np.inf).min(1)[:, None]
+        smax = np.where(valid, s, -np.inf).max(1)[:, None]
+        body = valid & (s > smin + 2 * t1) & (s < smax - 2 * t1)
+        aw = np.minimum(w, h)[:, None]
 
-        def lying_ok(c: np.ndarray, r: np.ndarray) -> np.ndarray:
-            return ((np.abs(c[:, 1] - r) <= slack * r + tol) & (r >= lo * across_width - tol)
-                    & (r <= hi * across_width + tol) & (np.abs(ztop - 2 * r) <= 2 * slack * r + 2 * tol))
+        def lying_ok(c, r, rows):
+            tt, a1 = t1[rows], aw[rows]
+            return ((np.abs(c[..., 1] - r) <= slack * r + tt) & (r >= lo * a1 - tt) & (r <= hi * a1 + tt)
+                    & (np.abs(top[rows, None] - 2 * r) <= 2 * slack * r + 2 * tt))
 
-        feasible = self._round_feasible(across_width, ztop, tol)
-        circ = self._fit_circle(uv[body], tol, rng, lying_ok) if feasible and body.sum() >= 3 else None
-        if circ is not None:
-            c, r = circ
-            radial = np.linalg.norm(uv - c, axis=1)
-            d_side = np.abs(radial - r)
-            d_cap = np.minimum(np.abs(s - smin), np.abs(s - smax)) + np.maximum(radial - r, 0.0)
-            best = max(best, float((np.minimum(d_side, d_cap) < tol).mean()))
-        return best
+        feasible = self._round_feasible(np.minimum(w, h), top, tol)
+        c, r, found = self._circles(uv, body, tol, lying_ok, self._draws["lying"], feasible)
+        radial = np.hypot(uv[..., 0] - c[:, 0, None], uv[..., 1] - c[:, 1, None])
+        r1 = r[:, None]
+        d = np.minimum(np.abs(radial - r1),
+                       np.minimum(np.abs(s - smin), np.abs(s - smax)) + np.maximum(radial - r1, 0.0))
+        lying = np.where(found, ((d < t1) & valid).sum(1) / n, 0.0)
+        return np.maximum(standing, lying)
 
-    def fit_cuboid(self, p: np.ndarray, tol: float, rect: tuple, hull: float) -> float:
-        (cx, cy), (w, h), ang = rect
-        theta = np.radians(ang)
-        rot = np.array([[np.cos(theta), np.sin(theta)], [-np.sin(theta), np.cos(theta)]])  # table -> box
-        half = np.array([w, h]) / 2
-        ztop = float(p[:, 2].max())
-        local = (p[:, :2] - [cx, cy]) @ rot.T
-        d_sides = np.min(np.abs(np.abs(local) - half), axis=1)
-        d_top = np.abs(p[:, 2] - ztop)
-        support = float((np.minimum(d_sides, d_top) < tol).mean())
-        if np.sum(np.abs(p[:, 2] - ztop) < tol) >= self.params["min_top_fraction"] * len(p):
-            support *= _fill(hull, w * h)
-        return support
+    def _cuboids(self, b: dict) -> np.ndarray:
+        pts, valid, n, tol, top = b["P"], b["V"], b["n"], b["tol"], b["top"]
+        theta = np.radians(b["rect_angle"])
+        cos, sin = np.cos(theta), np.sin(theta)
+        rot = np.stack([np.stack([cos, sin], -1), np.stack([-sin, cos], -1)], 1)  # table -> box, (K, 2, 2)
+        local = np.einsum("kij,knj->kni", rot, pts[..., :2] - b["rect_centre"][:, None])
+        half = np.stack([b["rect_w"], b["rect_h"]], -1)[:, None] / 2
+        t1, z = tol[:, None], pts[..., 2]
+        d = np.minimum(np.min(np.abs(np.abs(local) - half), axis=-1), np.abs(z - top[:, None]))
+        support = ((d < t1) & valid).sum(1) / n
+        flat_top = ((np.abs(z - top[:, None]) < t1) & valid).sum(1) >= self.params["min_top_fraction"] * n
+        fill = np.array([_fill(hh, ww * hh2) for hh, ww, hh2 in zip(b["hull"], b["rect_w"], b["rect_h"],
+                                                                    strict=True)])
+        return np.where(flat_top, support * fill, support)
 
     # -- element ----------------------------------------------------------------------------------------
+    def _batch(self, sets: list[np.ndarray]) -> dict:
+        n_max = int(self.params["max_points"])
+        k = len(sets)
+        pts = np.zeros((k, n_max, 3))
+        valid = np.zeros((k, n_max), bool)
+        out = {key: np.zeros(k) for key in ("n", "tol", "top", "hull", "rect_w", "rect_h", "rect_angle")}
+        out["rect_centre"] = np.zeros((k, 2))
+        for i, full in enumerate(sets):
+            p = _subsample(full, n_max)
+            pts[i, : len(p)] = p
+            pts[i, len(p):] = p[0]
+            valid[i, : len(p)] = True
+            outline = _subsample(full[:, :2], int(self.params["outline_points"])).astype(np.float32)
+            (cx, cy), (w, h), ang = cv2.minAreaRect(outline)
+            size = float(np.max(p.max(0) - p.min(0)))
+            out["n"][i] = len(p)
+            out["tol"][i] = self.params["tolerance"] + self.params["tolerance_rel"] * size
+            out["top"][i] = float(p[:, 2].max())
+            out["hull"][i] = _hull_area(outline)
+            out["rect_w"][i], out["rect_h"][i], out["rect_angle"][i] = w, h, ang
+            out["rect_centre"][i] = (cx, cy)
+        out["n"] = out["n"].astype(np.int64)
+        out.update(P=pts, V=valid, width=np.maximum(out["rect_w"], out["rect_h"]))
+        return out
+
+    def supports(self, local_point_sets) -> np.ndarray:
+        """(K, 3) support of sphere, cylinder, cuboid (the order of `GEOMETRIES`) per candidate."""
+        sets = [np.asarray(p, dtype=np.float64) for p in local_point_sets]
+        if not sets:
+            return np.zeros((0, 3))
+        b = self._batch(sets)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.stack([self._spheres(b), self._cylinders(b), self._cuboids(b)], axis=1)
+
     def classify(self, local_points: np.ndarray) -> dict:
         """``{"geometry": best model, "geometry_scores": {model: normalised support}}`` of one candidate."""
-        p = _subsample(np.asarray(local_points, dtype=np.float64), int(self.params["max_points"]))
-        rng = np.random.default_rng(self.seed)
-        size = float(np.max(p.max(0) - p.min(0))) if len(p) else 0.0
-        tol = self.params["tolerance"] + self.params["tolerance_rel"] * size
-        if len(p) < 8:
-            scores = dict.fromkeys(GEOMETRIES, 1.0 / len(GEOMETRIES))
-            return {"geometry": "cuboid", "geometry_scores": scores}
-        full = np.asarray(local_points, dtype=np.float64)
-        outline = _subsample(full[:, :2], int(self.params["outline_points"])).astype(np.float32)
-        rect = cv2.minAreaRect(outline)
-        hull = _hull_area(outline)
-        width = float(max(rect[1]))
-        support = {
-            "sphere": self.fit_sphere(p, tol, rng, width),
-            "cylinder": self.fit_cylinder(p, tol, rng, rect, hull),
-            "cuboid": self.fit_cuboid(p, tol, rect, hull),
-        }
-        total = sum(support.values()) or 1.0
-        best = max(GEOMETRIES, key=lambda g: (support[g], -GEOMETRIES.index(g)))
-        return {"geometry": best, "geometry_scores": {g: round(support[g] / total, 4) for g in GEOMETRIES}}
+        return self([local_points])[0]
 
     def __call__(self, local_point_sets) -> list[dict]:
-        return [self.classify(p) for p in local_point_sets]
+        sets = [np.asarray(p, dtype=np.float64) for p in local_point_sets]
+        out: list[dict] = [{} for _ in sets]
+        fit = [i for i, p in enumerate(sets) if len(p) >= 8]
+        for i in set(range(len(sets))) - set(fit):  # too few points to tell: the most generic model
+            out[i] = {"geometry": "cuboid", "geometry_scores": dict.fromkeys(GEOMETRIES, round(1 / 3, 4))}
+        if fit:
+            for i, row in zip(fit, self.supports([sets[i] for i in fit]), strict=True):
+                total = float(row.sum())
+                best = GEOMETRIES[int(np.argmax(row))] if total > 0 else "cuboid"  # ties: the listed order
+                scores = {g: round(float(v) / total, 4) if total > 0 else round(1 / 3, 4)
+                          for g, v in zip(GEOMETRIES, row, strict=True)}
+                out[i] = {"geometry": best, "geometry_scores": scores}
+        return out
