@@ -31,7 +31,8 @@ from lpmtool.annotate_core.session import FILTERS, SPACES, AnnotationSession, Ed
 from lpmtool.errors import BadInput
 
 FILTER_ORDER = tuple(FILTERS)
-PICTURE_SIZE = (46, 11)  # cells (width, lines) of the scene picture
+PICTURE_SIZE = (40, 11)  # cells (width, lines) of the scene picture
+OBJECT_WIDTHS = (4, 20, 7, 8, 6, 17)
 
 
 def _natural(oid: str) -> tuple:
@@ -87,7 +88,7 @@ class AnnotateApp(App[int]):
                 yield Static("", id="suggestion")
                 yield Static("", id="problems")
             with Vertical(id="right"):
-                yield SymbolFilter(placeholder="/ filter symbols (Esc: back)", id="symfilter")
+                yield SymbolFilter(placeholder="/ filter · Enter toggles · Esc back", id="symfilter")
                 with TabbedContent(id="tabs", initial="tab-perceptual"):
                     with TabPane("Γ^P perceptual", id="tab-perceptual"):
                         yield SymbolList("perceptual", id="list-perceptual")
@@ -102,7 +103,8 @@ class AnnotateApp(App[int]):
     def on_mount(self) -> None:
         table = self.query_one("#objects", DataTable)
         table.can_focus = False
-        table.add_columns(*OBJECT_COLUMNS)
+        for label, width in zip(OBJECT_COLUMNS, OBJECT_WIDTHS, strict=True):
+            table.add_column(label, width=width)
         self.query_one("#tree", Tree).show_root = True
         try:
             if self.suggesters is None:
@@ -279,14 +281,17 @@ class AnnotateApp(App[int]):
             self.query_one(f"#list-{space}", SymbolList).set_checked(set(self._checked(space)))
         sug_name = s.suggesters[self.source].name
         sug = s.suggestion(self.iid, self.space, self.source)
-        line = Text.assemble((f"suggestion ({sug_name}, {self.space}) for {self.address}: ", "dim"))
+        now = self._checked(self.space)
+        tab = "Γ^P" if self.space == "perceptual" else "Γ^S"
+        line = Text.assemble((f"{tab} on {self.address}: ", "dim"), (", ".join(now) or "∅", "bold"), "\n",
+                             (f"suggested ({sug_name}): ", "dim"))
         if sug is None:
-            line.append("none")
+            line.append("none for this space")
+        elif set(sug.get(self.address, ())) == set(now):
+            line.append("the same", style="green")
         else:
-            here = sug.get(self.address, ())
-            line.append(", ".join(here) or "∅", style="bold")
-            same = set(here) == set(self._checked(self.space))
-            line.append("  = current" if same else "  ≠ current (a accepts)", style="green" if same else "yellow")
+            line.append(", ".join(sug.get(self.address, ())) or "∅", style="yellow")
+            line.append("  (a accepts)", style="dim")
         self._put("#suggestion", line)
         problems = s.problems(self.iid)
         self._put("#problems",
@@ -510,7 +515,8 @@ class AnnotateApp(App[int]):
         self._shown_scene = scene
         self.query_one("#picture", Static).update(Text(f"rendering scene {scene} …", style="dim"))
         self.query_one("#objects", DataTable).clear()
-        self._load_scene(scene)
+        # after the screen is painted: the render (PyBullet, in a thread) must not delay the first frame
+        self.call_after_refresh(self._load_scene, scene)
 
     @work(thread=True, exclusive=True, group="scene")
     def _load_scene(self, scene: str) -> None:

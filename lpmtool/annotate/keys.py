@@ -66,4 +66,9 @@ def bindings() -> list[Binding]:
 
 
 def key_label(key: str) -> str:
-    return {"question_mark": "?", "slash": "/", "pagedown": "PgDn", "pageup": "PgUp"}.get(key, key)
+    named = {"question_mark": "?", "slash": "/", "pagedown": "PgDn", "pageup": "PgUp", "space": "Space"}
+    if key in named:
+        return named[key]
+    if len(key) > 1 and key[0] == "f" and key[1:].isdigit():
+        return key.upper()
+    return key.replace("ctrl+", "Ctrl+").replace("down", "↓").replace("up", "↑")

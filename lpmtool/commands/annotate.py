@@ -70,8 +70,9 @@ def agree(
     names = [n.strip() for n in annotators.split(",") if n.strip()] if annotators else None
     maps = corpus_node_maps(path, names, include_gold=with_gold)
     if len(maps) < 2:
+        hint = "" if with_gold else "; add --with-gold to compare with the rule-based annotator"
         raise BadInput(f"{path}: agreement needs at least two coders, found {len(maps)} "
-                       f"({', '.join(maps) or 'no annotator files'}); add --with-gold to compare with the rules")
+                       f"({', '.join(maps) or 'no annotator files'}){hint}")
     result = compute_agreement(maps)
     if as_json:
         emit_json(result.to_dict())
