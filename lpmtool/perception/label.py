@@ -14,6 +14,7 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Sequence
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +49,18 @@ def crops(rgb: np.ndarray, pixel_sets: Sequence[np.ndarray]) -> np.ndarray:
     if not pixel_sets:
         return np.zeros((0, CROP_SIZE, CROP_SIZE, 3), dtype=np.uint8)
     return np.stack([crop(rgb, p) for p in pixel_sets])
+
+
+@lru_cache(maxsize=1)
+def _blas_controller():
+    """One threadpoolctl controller (building it inspects every loaded library: done once).
+
+    A batch of a few dozen crops is far too small for a multi-threaded BLAS: on a busy 2-core machine two
+    OpenBLAS threads made one prediction 40× slower (200 ms against 5 ms single-threaded).
+    """
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
 
 
 def features(crop_batch: np.ndarray) -> np.ndarray:
@@ -101,7 +114,8 @@ class LabelClassifier:
             raise RuntimeError("LabelClassifier is not fitted")
         out = np.zeros((len(crop_batch), len(CLASSES)))
         if len(crop_batch):
-            proba = self.model_.predict_proba(features(np.asarray(crop_batch)))
+            with _blas_controller().limit(limits=1, user_api="blas"):
+                proba = self.model_.predict_proba(features(np.asarray(crop_batch)))
             for j, c in enumerate(self.classes_):
                 out[:, CLASSES.index(c)] = proba[:, j]
         return out
