@@ -187,3 +187,19 @@ def test_model_suggestions_and_low_confidence_filter(corpus):
         s.accept_node("fx01-01", "task", "/", source=1)  # the LPM suggests Γ^P only
     s.log.release()
     assert [x.name for x in default_suggesters(corpus)] == ["rules"]  # no lpm.joblib there
+
+
+def test_a_torn_last_line_is_dropped_with_a_notice_and_bad_lines_are_errors(corpus):
+    s, _ = _open(corpus)
+    s.clear_node("fx01-01", "task", "/0/2")
+    s.log.release()
+    path = corpus / "annotators" / "alice.jsonl"
+    with open(path, "a") as fh:
+        fh.write('{"instruction": "fx01-02", "space": "ta')  # a crash in the middle of a write
+    s, opened = _open(corpus)
+    assert opened.repaired and "truncated" in opened.repaired
+    assert s.symbols("fx01-01", "task", "/0/2") == ()
+    s.log.release()
+    path.write_text(path.read_text() + "not json\n")
+    with pytest.raises(BadInput, match=r"alice\.jsonl:2:"):
+        _open(corpus)

@@ -223,7 +223,9 @@ class AnnotateApp(App[int]):
         inst = self.session.instructions[self.current]
 
         def walk(node) -> None:
-            node.set_label(self._node_label(inst.phrases.find(node.data)))
+            label = self._node_label(inst.phrases.find(node.data))
+            if label.plain != node.label.plain:  # only the counts change: repaint only those lines
+                node.set_label(label)
             for child in node.children:
                 walk(child)
 
