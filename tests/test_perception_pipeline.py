@@ -18,6 +18,8 @@ from lpmtool.perception.label import CLASSES, LabelClassifier
 from lpmtool.symbols import perceptual_space
 from lpmtool.world_model import PerceivedObject
 
+pytestmark = pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
+
 SCENE = SynthScene(prims=[
     Prim("sphere", (0.05, 0.45), (0.045,), RED),
     Prim("cylinder", (0.1, 0.0), (0.04, 0.12), BLUE),
@@ -110,8 +112,12 @@ def test_complete_equals_the_union_of_all_configurations(observation, label_mode
     p = Pipeline(label_model=label_model)
     complete = {o.id: o.properties for o in p.perceive(observation, "complete").objects}
     seen: dict[str, set[str]] = {cid: set() for cid in complete}
-    for sym in perceptual_space():
-        for o in p.perceive(observation, [sym]).objects:
+    # alone, a symbol keeps only its positives (a label of "other" is nobody's positive); beside bd:oriented,
+    # which is positive everywhere, every property it computed is visible
+    configurations = [[sym] for sym in perceptual_space()] + [[sym, "bd:oriented"] for sym in perceptual_space()]
+    for config in configurations:
+        sym = config[0]
+        for o in p.perceive(observation, config).objects:
             for k, v in o.properties.items():
                 if k == "position" and "orientation" not in o.properties:
                     continue  # pd:3dof's centroid; complete reports the 6-DOF box centre
