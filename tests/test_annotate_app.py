@@ -203,3 +203,26 @@ async def test_a_burst_of_keys_into_the_filter_does_not_crash(corpus):
         assert app.query_one("#list-task", SymbolList).names == []  # fx01 has o1..o5 only
         await pilot.press("q")
     assert app.return_code == 0
+
+
+async def test_low_confidence_filter_with_a_model(corpus):
+    from types import SimpleNamespace
+
+    from lpmtool.annotate_core.session import GoldSuggester
+    from lpmtool.annotate_core.suggest import ModelSuggester
+
+    class FakeLPM:
+        def infer(self, phrases):
+            nodes = {a: ["cd:green"] for a in phrases.addresses()}
+            return SimpleNamespace(nodes=nodes, score=-0.01 if "ball" in phrases.text else -9.0 * len(nodes))
+
+    app = _app(corpus, suggesters=[GoldSuggester(), ModelSuggester(FakeLPM())])
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("f", "f", "f", "f")  # all -> unreviewed -> changed -> disagree -> low confidence
+        await app.workers.wait_for_complete()
+        await pilot.pause()
+        assert app.filter_id == "lowconf"
+        assert [app.session.instructions[i].id for i in app.rows] == ["fx01-01", "fx01-02", "fx02-01", "fx02-03"]
+        await pilot.press("s", "a")  # suggestions from the model; accept it for the root
+        assert app.session.symbols(app.iid, "perceptual", "/") == ("cd:green",)
+        await pilot.press("q")

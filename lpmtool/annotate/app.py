@@ -72,6 +72,7 @@ class AnnotateApp(App[int]):
         self._shown_scene: str | None = None
         self.last_message = ""
         self.timings: dict[str, float] = {}
+        self._confidence_ready = False
 
     # -- layout ------------------------------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -144,6 +145,11 @@ class AnnotateApp(App[int]):
 
     def apply_filter(self, filter_id: str) -> None:
         s = self.session
+        if filter_id == "lowconf" and s.has_confidence() and not self._confidence_ready:
+            # the model infers every distinct text once (~50 ms each): in a thread, the keys stay live
+            self._put("#filter-label", Text("list: computing model confidence …", style="yellow"))
+            self._compute_confidence()
+            return
         self.filter_id = filter_id
         self.rows = s.matching(filter_id)
         self._row_pos = {idx: pos for pos, idx in enumerate(self.rows)}
@@ -519,6 +525,12 @@ class AnnotateApp(App[int]):
         self.query_one("#objects", DataTable).clear()
         # after the screen is painted: the render (PyBullet, in a thread) must not delay the first frame
         self.call_after_refresh(self._load_scene, scene)
+
+    @work(thread=True, exclusive=True, group="confidence")
+    def _compute_confidence(self) -> None:
+        self.session.matching("lowconf")  # fills the suggester's per-text cache
+        self._confidence_ready = True
+        self.call_from_thread(self.apply_filter, "lowconf")
 
     @work(thread=True, exclusive=True, group="scene")
     def _load_scene(self, scene: str) -> None:

@@ -34,7 +34,7 @@ class ModelSuggester:
 
     @classmethod
     def from_file(cls, path: str | Path) -> ModelSuggester:
-        from lpmtool.models import LanguagePerceptionModel
+        from lpmtool.models.lpm import LanguagePerceptionModel
 
         return cls(LanguagePerceptionModel.load(path))
 
