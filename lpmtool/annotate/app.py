@@ -475,6 +475,8 @@ class AnnotateApp(App[int]):
 
     def action_focus_filter(self) -> None:
         self.set_focus(self.query_one("#symfilter", SymbolFilter))  # at once, not after queued keys
+        self._set_message("filter box: Enter toggles, ↑/↓ move, Esc back; PgUp/PgDn, Ctrl+↑/↓, F2–F9, "
+                          "Ctrl+Z/Y work here too")
 
     def action_switch_tab(self) -> None:
         tabs = self.query_one("#tabs", TabbedContent)
