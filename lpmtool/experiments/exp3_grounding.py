@@ -92,13 +92,18 @@ def gold_constraints(instruction: Any) -> list[str]:
     return sorted(s for s in instruction.task.get("/", []) if s.startswith("constraint:"))
 
 
-def to_world_model_ids(task_nodes: Mapping[str, Sequence[str]], true_to_wm: Mapping[str, str]
-                       ) -> dict[str, list[str]] | None:
-    """Gold Γ^S node map with true ids rewritten to world-model ids; None if a referent was not perceived."""
+def to_world_model_ids(task_nodes: Mapping[str, Sequence[str]], true_to_wm: Mapping[str, str], *,
+                       drop_unfound: bool = False) -> dict[str, list[str]] | None:
+    """Gold Γ^S node map with true ids rewritten to world-model ids.
+
+    A symbol about an object perception did not find makes the whole map None, or, with `drop_unfound`, is
+    dropped (the models area's policy in `lpmtool.models.training.to_world_ids`: the example then teaches the
+    model to express nothing for a referent that is not in the world model).
+    """
     out: dict[str, list[str]] = {}
     for address, symbols in task_nodes.items():
         renamed = [rename_objects(s, true_to_wm) for s in symbols]
-        if any(r is None for r in renamed):
+        if any(r is None for r in renamed) and not drop_unfound:
             return None
         out[address] = [r for r in renamed if r is not None]
     return out
@@ -119,11 +124,12 @@ def _natural(oid: str) -> tuple[str, int]:
 
 
 def training_examples(instructions: Sequence[Any], toolkit: Toolkit, complete: Mapping[str, Any],
-                      ground_truths: Mapping[str, Any], *, with_adaptive: bool = True,
+                      ground_truths: Mapping[str, Any], *, with_adaptive: bool = True, drop_unfound: bool = False,
                       reporter: Reporter | None = None) -> tuple[dict[str, list[tuple]], int]:
     """SG training examples per instruction id, and how many (instruction, world model) pairs were skipped.
 
-    `complete` maps scene -> Υ (made by experiment 2); the gold-configuration Υ* are perceived here.
+    `complete` maps scene -> Υ (made by experiment 2); the gold-configuration Υ* are perceived here when
+    `with_adaptive`. `drop_unfound`: see `to_world_model_ids`.
     """
     reporter = reporter or Reporter()
     observations: dict[str, Any] = {}
@@ -139,7 +145,7 @@ def training_examples(instructions: Sequence[Any], toolkit: Toolkit, complete: M
                 pairs.append((wm, invert(toolkit.match(wm, ground_truths[inst.scene]))))
             examples[inst.id] = []
             for wm, true_to_wm in pairs:
-                nodes = to_world_model_ids(inst.task, true_to_wm)
+                nodes = to_world_model_ids(inst.task, true_to_wm, drop_unfound=drop_unfound)
                 if nodes is None:
                     skipped += 1
                 else:
