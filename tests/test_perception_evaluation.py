@@ -82,3 +82,18 @@ def test_element_scores_on_a_perfect_world_model(scene):
     assert table["families"]["gd"]["accuracy"] == 1.0
     assert table["symbols"]["cd:red"] == {"precision": 1.0, "recall": 1.0, "support": 1, "predicted": 1}
     assert table["symbols"]["cd:white"]["precision"] is None
+
+
+@pytest.mark.slow
+def test_corpus_scenes_meet_the_segmentation_colour_and_geometry_targets():
+    from lpmtool.evaluation.perception import evaluate
+    from lpmtool.perception import Pipeline
+    from lpmtool.symbols import independent_symbols
+
+    no_labels = [s for s in independent_symbols() if s.element.family != "ld"]
+    out = evaluate(["scene01", "scene04", "scene08"], Pipeline(label_model=None), configuration=no_labels)
+    seg = out["segmentation"]["rates"]
+    assert seg["found"] >= 0.95 and seg["merged"] <= 0.05 and seg["split"] <= 0.05
+    assert out["families"]["cd"]["accuracy"] >= 0.95
+    assert out["families"]["gd"]["accuracy"] >= 0.90
+    assert out["families"]["rd"]["accuracy"] >= 0.90

@@ -187,8 +187,10 @@ class PerceptionScores:
                 "segmentation": self.segmentation.to_dict()}
 
 
-def evaluate(scene_ids: list[str] | None = None, pipeline=None) -> dict:
-    """Perceive each scene (complete mode, and ``pd:3dof`` alone) and score it; the corpus scenes by default."""
+def evaluate(scene_ids: list[str] | None = None, pipeline=None, configuration="complete") -> dict:
+    """Perceive each scene (complete mode, and ``pd:3dof`` alone) and score it; the corpus scenes by default.
+
+    `configuration` replaces complete mode, e.g. every independent symbol but the labels (no label model)."""
     from lpmtool import world
     from lpmtool.perception import Pipeline
 
@@ -197,7 +199,7 @@ def evaluate(scene_ids: list[str] | None = None, pipeline=None) -> dict:
     scores = PerceptionScores()
     for sid in ids:
         obs, gt = world.get_observation(sid), world.get_ground_truth(sid)
-        scores.add_scene(pipeline.perceive(obs, "complete"), gt)
+        scores.add_scene(pipeline.perceive(obs, configuration), gt)
         scores.add_position_3dof(pipeline.perceive(obs, ["pd:3dof"]), gt)
     out = scores.table()
     out["scenes"] = scores.scenes
