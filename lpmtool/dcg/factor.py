@@ -26,11 +26,14 @@ class LogLinearFactor:
     ----------
     C : inverse L2 regularisation strength, passed to `LogisticRegression` as is.
     max_iter : solver iteration bound.
+    tol : solver tolerance. scikit-learn averages the loss over the examples, so with ~10^5 rows its default
+        (1e-4) stops L-BFGS after a few iterations, far from the optimum: the factor underfits.
     random_state : seed passed to the solver.
     """
 
-    def __init__(self, *, C: float = 1.0, max_iter: int = 200, random_state: int = 0) -> None:
+    def __init__(self, *, C: float = 1.0, max_iter: int = 500, tol: float = 1e-4, random_state: int = 0) -> None:
         self.C = C
+        self.tol = tol
         self.max_iter = max_iter
         self.random_state = random_state
 
@@ -42,21 +45,36 @@ class LogLinearFactor:
 
         A weight of 0 drops a row; weights > 1 stand for rows subsampled away (importance weighting).
         """
-        hashes, indptr, ys, ws = [], [0], [], []
+        hashes, counts, keys, ys, ws = [], [], [], [], []
         for ptoks, ctoks, split, y, w in rows:
-            if w is not None:
-                keep = w > 0
-                ctoks, y, w = ctoks[keep], np.asarray(y)[keep], w[keep]
-            ws.append(np.ones(len(y)) if w is None else np.asarray(w, dtype=float))
+            y = np.asarray(y, dtype=bool)
+            w = np.ones(len(y)) if w is None else np.asarray(w, dtype=float)
+            keep = w > 0
+            ctoks, y, w = ctoks[keep], y[keep], w[keep]
             conj = np.concatenate([conjoin(ptoks[0], ctoks[:, :split]), conjoin(ptoks[1], ctoks[:, split:])], axis=1)
-            counts = (conj != PAD).sum(axis=1)
-            hashes.append(conj[conj != PAD])
-            indptr.extend((indptr[-1] + np.cumsum(counts)).tolist())
-            ys.append(np.asarray(y, dtype=bool))
-        flat = np.concatenate(hashes) if hashes else np.zeros(0, dtype=np.uint64)
+            real = conj != PAD
+            hashes.append(conj[real])
+            counts.append(real.sum(axis=1))
+            # An order-independent key per row: identical (features, target) rows merge, their weights add.
+            keys.append(np.where(real, mix(conj, 0x51), np.uint64(0)).sum(axis=1, dtype=np.uint64) + y)
+            ys.append(y)
+            ws.append(w)
         y_all = np.concatenate(ys) if ys else np.zeros(0, dtype=bool)
         if y_all.size == 0 or y_all.all() or not y_all.any():
             raise ValueError("training needs both expressed and unexpressed (phrase, candidate) examples")
+        flat, count = np.concatenate(hashes), np.concatenate(counts)
+        key, w_all = np.concatenate(keys), np.concatenate(ws)
+        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+        weight = np.bincount(inverse.ravel(), weights=w_all)
+        starts = np.concatenate([[0], np.cumsum(count)])
+        # gather the kept rows' features (vectorised: an index per feature entry)
+        lengths = count[first]
+        entry = np.repeat(starts[first] - np.concatenate([[0], np.cumsum(lengths)[:-1]]), lengths) + np.arange(
+            lengths.sum())
+        flat = flat[entry]
+        indptr = np.concatenate([[0], np.cumsum(lengths)])
+        y_all = y_all[first]
+        ws = [weight]
         buckets = (flat & np.uint64(N_BUCKETS - 1)).astype(np.int64)
         # Compress to the buckets training touched (a linear-time remap, no sort): a narrow matrix for the solver
         # and a small model file. Buckets never seen keep weight 0.
@@ -64,16 +82,18 @@ class LogLinearFactor:
         present[buckets] = True
         self.vocabulary_ = np.flatnonzero(present)
         cols = (np.cumsum(present) - 1)[buckets]
-        X = sp.csr_matrix((np.ones(flat.size, dtype=np.float64), cols, np.asarray(indptr)),
+        X = sp.csr_matrix((np.ones(flat.size, dtype=np.float64), cols, indptr),
                           shape=(y_all.size, self.vocabulary_.size))
         X.sum_duplicates()
-        clf = LogisticRegression(C=self.C, solver="lbfgs", max_iter=self.max_iter, random_state=self.random_state)
-        clf.fit(X, y_all, sample_weight=np.concatenate(ws))
+        clf = LogisticRegression(C=self.C, solver="lbfgs", max_iter=self.max_iter, tol=self.tol,
+                                 random_state=self.random_state)
+        clf.fit(X, y_all, sample_weight=weight)
         self.coef_ = clf.coef_.ravel().astype(np.float64)
         self.intercept_ = float(clf.intercept_[0])
         self.n_features_ = int(self.vocabulary_.size)
-        self.n_examples_ = int(y_all.size)
-        self.n_positive_ = int(y_all.sum())
+        self.n_examples_ = int(w_all.size)
+        self.n_distinct_examples_ = int(y_all.size)
+        self.n_positive_ = int(y_all.sum())  # distinct positive rows
         return self
 
     def weights(self, hashes: np.ndarray) -> np.ndarray:

@@ -62,7 +62,7 @@ class DCG:
     """The engine. Parameters are stored as given (scikit-learn style); learned state ends in ``_``."""
 
     def __init__(self, domain: Domain, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0,
-                 max_iter: int = 200, inert_negative_rate: float = 0.25) -> None:
+                 max_iter: int = 100, inert_negative_rate: float = 0.25) -> None:
         if beam_width < 1:
             raise ValueError("beam_width must be at least 1")
         self.domain = domain
