@@ -50,7 +50,7 @@ async def test_annotate_a_node_by_keys_quit_reopen(corpus):
     app2 = _app(corpus)
     async with app2.run_test(size=SIZE) as pilot:
         await pilot.press("n", "j", "j", "j")
-        assert "cd:red" in app2.query_one("#list-perceptual", SymbolList).selected
+        assert "cd:red" in app2.query_one("#symbols", SymbolList).selected
         assert str(app2.query_one("#progress").render()) == "1/6 reviewed"
         await pilot.press("q")
 
@@ -59,7 +59,7 @@ async def test_undo_redo_by_keys(corpus):
     app = _app(corpus)
     async with app.run_test(size=SIZE) as pilot:
         await pilot.press("j", "j", "j", "x")  # clear /0/2 of fx01-01 (Γ^P)
-        lst = app.query_one("#list-perceptual", SymbolList)
+        lst = app.query_one("#symbols", SymbolList)
         assert lst.selected == []
         await pilot.press("k", "k", "z")  # undo from another node: back to /0/2, restored
         assert app.address == "/0/2" and lst.selected == ["gd:cuboid|cd:blue"]
@@ -80,7 +80,7 @@ async def test_keys_work_while_the_filter_box_has_focus(corpus):
         assert isinstance(app.focused, SymbolFilter)
         await pilot.press(*"pd:6dof|gd")  # letters type into the box ...
         assert app.query_one("#symfilter", SymbolFilter).value == "pd:6dof|gd"
-        assert app.query_one("#list-perceptual", SymbolList).names == [
+        assert app.query_one("#symbols", SymbolList).names == [
             "pd:6dof|gd:sphere", "pd:6dof|gd:cylinder", "pd:6dof|gd:cuboid"]
         await pilot.press("ctrl+down", "ctrl+down", "down", "enter")  # ... aliases still act
         assert app.address == "/0/1"
@@ -182,7 +182,7 @@ async def test_scene_picture_and_object_table(corpus):
         assert table.row_count == 5
         assert "▀" in str(app.query_one("#picture").render())
         await pilot.press("t")  # Γ^S of fx01: 5 objects
-        names = app.query_one("#list-task", SymbolList).names
+        names = app.query_one("#symbols", SymbolList).names
         assert "object:o5" in names and "constraint:place(o1,in,o5)" in names and "object:o6" not in names
         await pilot.press("q")
 
@@ -198,9 +198,9 @@ async def test_a_burst_of_keys_into_the_filter_does_not_crash(corpus):
             app.post_message(events.Key(key, char))
         await pilot.pause(0.5)
         assert app.query_one("#symfilter", SymbolFilter).value == "object:o7"
-        assert app.query_one("#list-perceptual", SymbolList).names == []
+        assert app.query_one("#symbols", SymbolList).names == []
         await pilot.press("escape", "t")
-        assert app.query_one("#list-task", SymbolList).names == []  # fx01 has o1..o5 only
+        assert app.query_one("#symbols", SymbolList).names == []  # fx01 has o1..o5 only
         await pilot.press("q")
     assert app.return_code == 0
 

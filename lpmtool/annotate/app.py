@@ -21,13 +21,13 @@ from rich.text import Text
 from textual import on, work
 from textual.app import App, ComposeResult
 from textual.containers import Horizontal, Vertical
-from textual.widgets import DataTable, Footer, Static, TabbedContent, TabPane, Tree
+from textual.widgets import DataTable, Footer, Static, Tab, Tabs, Tree
 
 from lpmtool.annotate.keys import bindings
 from lpmtool.annotate.screens import ErrorScreen, HelpScreen
 from lpmtool.annotate.widgets import InstructionList, SymbolFilter, SymbolList
 from lpmtool.annotate_core.scene import OBJECT_COLUMNS, SceneSource, WorldScenes
-from lpmtool.annotate_core.session import FILTERS, SPACES, AnnotationSession, Edit, Suggester, open_session
+from lpmtool.annotate_core.session import FILTERS, AnnotationSession, Edit, Suggester, open_session
 from lpmtool.errors import BadInput
 
 FILTER_ORDER = tuple(FILTERS)
@@ -51,6 +51,9 @@ class AnnotateApp(App[int]):
                  scenes: SceneSource | None = None, scene_objects: Callable[[str], frozenset[str]] | None = None,
                  suggesters: Sequence[Suggester] | None = None) -> None:
         super().__init__()
+        # no sliding tab underline or smooth scrolling: every frame of an animation is a full repaint, and an
+        # annotator pressing keys wants the end state at once
+        self.animation_level = "none"
         self.corpus_dir = corpus_dir
         self.annotator = annotator
         self.blank = blank
@@ -73,6 +76,8 @@ class AnnotateApp(App[int]):
         self.last_message = ""
         self.timings: dict[str, float] = {}
         self._confidence_ready = False
+        self._names: dict[str, list[str]] = {"perceptual": [], "task": []}
+        self._highlight: dict[str, str | None] = {}
 
     # -- layout ------------------------------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -90,11 +95,9 @@ class AnnotateApp(App[int]):
                 yield Static("", id="problems")
             with Vertical(id="right"):
                 yield SymbolFilter(placeholder="/ filter · Enter toggles · Esc back", id="symfilter")
-                with TabbedContent(id="tabs", initial="tab-perceptual"):
-                    with TabPane("Γ^P perceptual", id="tab-perceptual"):
-                        yield SymbolList("perceptual", id="list-perceptual")
-                    with TabPane("Γ^S task", id="tab-task"):
-                        yield SymbolList("task", id="list-task")
+                # one list under two tabs: switching swaps its rows (no relayout, no focus change)
+                yield Tabs(Tab("Γ^P perceptual", id="tab-perceptual"), Tab("Γ^S task", id="tab-task"), id="tabs")
+                yield SymbolList("perceptual", id="symbols")
         with Horizontal(id="scene"):
             yield Static("", id="picture")
             yield DataTable(id="objects", cursor_type="none", zebra_stripes=True)
@@ -130,7 +133,8 @@ class AnnotateApp(App[int]):
             self.notify("\n".join(notes), title="annotator file", severity="warning", timeout=8)
         self._build_perceptual_list()
         self.apply_filter("all")
-        self.query_one("#list-perceptual", SymbolList).focus()
+        self.query_one("#tabs", Tabs).can_focus = False
+        self.set_focus(self.query_one("#symbols", SymbolList))
         self._set_message("ready: F1 or ? shows the keys")
 
     # -- instruction list -------------------------------------------------------------------------------------
@@ -258,8 +262,8 @@ class AnnotateApp(App[int]):
     def _build_perceptual_list(self) -> None:
         from lpmtool.symbols import symbol_names
 
-        names = [n for n in symbol_names() if self._matches(n)]
-        self.query_one("#list-perceptual", SymbolList).show_names(names, set(self._checked("perceptual")))
+        self._names["perceptual"] = [n for n in symbol_names() if self._matches(n)]
+        self._show_list("perceptual")
 
     def _task_names(self, scene: str) -> list[str] | None:
         from lpmtool.symbols import task_space
@@ -272,8 +276,25 @@ class AnnotateApp(App[int]):
             return
         self._task_scene = scene
         names = self._task_names(scene)
-        lst = self.query_one("#list-task", SymbolList)
-        lst.show_names([n for n in (names or []) if self._matches(n)], set(self._checked("task")))
+        self._names["task"] = [n for n in (names or []) if self._matches(n)]
+        self._show_list("task")
+
+    def _show_list(self, space: str) -> None:
+        """Put `space`'s symbols in the list if that is the tab shown (else they wait for the tab switch)."""
+        if space != self.space:
+            return
+        lst = self._active_list()
+        if lst.space != space:  # a tab switch: keep where each tab's highlight was
+            self._highlight[lst.space] = lst.highlighted_symbol()
+            lst.space = space
+            lst.names = []
+            lst.highlighted = None
+            lst.show_names(self._names[space], set(self._checked(space)))
+            keep = self._highlight.get(space)
+            if keep in lst.names:
+                lst.action_cursor(lst.names.index(keep))
+        else:
+            lst.show_names(self._names[space], set(self._checked(space)))
 
     def _checked(self, space: str) -> tuple[str, ...]:
         if self.current is None:
@@ -285,8 +306,7 @@ class AnnotateApp(App[int]):
         if self.current is None:
             return
         s = self.session
-        for space in SPACES:
-            self.query_one(f"#list-{space}", SymbolList).set_checked(set(self._checked(space)))
+        self._active_list().set_checked(set(self._checked(self.space)))
         sug_name = s.suggesters[self.source].name
         sug = s.suggestion(self.iid, self.space, self.source)
         now = self._checked(self.space)
@@ -305,13 +325,20 @@ class AnnotateApp(App[int]):
         self._put("#problems",
             Text("⚠ " + "\n⚠ ".join(problems), style="bold red") if problems else "")
 
-    @on(TabbedContent.TabActivated, "#tabs")
-    def _tab_activated(self, event: TabbedContent.TabActivated) -> None:
-        self.space = "task" if event.pane.id == "tab-task" else "perceptual"
+    @on(Tabs.TabActivated, "#tabs")
+    def _tab_activated(self, event: Tabs.TabActivated) -> None:
+        space = "task" if event.tab.id == "tab-task" else "perceptual"
+        if space != self.space:  # a click on the tab (the key switches at once, below)
+            self._switch_to(space)
+
+    def _switch_to(self, space: str) -> None:
+        self.space = space
+        self.query_one("#tabs", Tabs).active = f"tab-{space}"
+        self._show_list(space)
         self._sync_node()
 
     def _active_list(self) -> SymbolList:
-        return self.query_one(f"#list-{self.space}", SymbolList)
+        return self.query_one("#symbols", SymbolList)
 
     @on(SymbolList.ToggleRequested)
     def _toggle_requested(self, event: SymbolList.ToggleRequested) -> None:
@@ -479,12 +506,7 @@ class AnnotateApp(App[int]):
                           "Ctrl+Z/Y work here too")
 
     def action_switch_tab(self) -> None:
-        tabs = self.query_one("#tabs", TabbedContent)
-        tabs.active = "tab-task" if tabs.active == "tab-perceptual" else "tab-perceptual"
-        self.space = "task" if tabs.active == "tab-task" else "perceptual"
-        if not isinstance(self.focused, SymbolFilter):
-            self.set_focus(self._active_list())  # at once: keys already queued must reach the new focus
-        self._sync_node()
+        self._switch_to("task" if self.space == "perceptual" else "perceptual")
 
     def action_cycle_filter(self) -> None:
         if self.session is None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from rich.segment import Segment
 from rich.text import Text
 from textual import events
 from textual.binding import Binding
@@ -11,13 +12,32 @@ from textual.geometry import Region, Size
 from textual.message import Message
 from textual.scroll_view import ScrollView
 from textual.strip import Strip
-from textual.widgets import Input, SelectionList
+from textual.widgets import Input
 
 
-class SymbolList(SelectionList[str]):
-    """A checkable list of symbol names. Space/Enter/click do not toggle by themselves: they ask the app
-    (`ToggleRequested`), which validates the edit, saves it and then sets the checkmarks from the session, so
-    what the list shows is always what is in the annotator's file."""
+class SymbolList(ScrollView, can_focus=True):
+    """A checkable list of symbol names, virtualised (Γ^S has ~1,200 symbols for a 20-object scene; Textual's
+    SelectionList measures every option on each layout, which made a tab switch cost a third of a second).
+
+    Space/Enter/click do not toggle by themselves: they ask the app (`ToggleRequested`), which validates the
+    edit, saves it and then sets the checkmarks from the session, so what the list shows is always what is in
+    the annotator's file.
+    """
+
+    BINDINGS = [
+        Binding("up", "cursor_up", "Up", show=False),
+        Binding("down", "cursor_down", "Down", show=False),
+        Binding("home", "cursor(-1000000)", "First", show=False),
+        Binding("end", "cursor(1000000)", "Last", show=False),
+        Binding("space,enter", "request_toggle", "Toggle", show=False),
+    ]
+    DEFAULT_CSS = """
+    SymbolList { background: $surface; }
+    SymbolList > .symbol-list--cursor { background: $accent 40%; }
+    SymbolList:focus > .symbol-list--cursor { background: $accent 70%; text-style: bold; }
+    SymbolList > .symbol-list--checked { color: $success; text-style: bold; }
+    """
+    COMPONENT_CLASSES = {"symbol-list--cursor", "symbol-list--checked"}
 
     class ToggleRequested(Message):
         def __init__(self, symbol_list: SymbolList, symbol: str) -> None:
@@ -29,49 +49,99 @@ class SymbolList(SelectionList[str]):
         super().__init__(**kwargs)
         self.space = space
         self.names: list[str] = []  # the options shown, in order
+        self.checked: set[str] = set()
+        self.highlighted: int | None = None
 
-    def _on_option_list_option_highlighted(self, event) -> None:
-        # A highlight queued before the filter replaced the options may name an index that no longer exists:
-        # SelectionList would raise on it (a crash when keys come in a burst). Drop such stale highlights.
-        event.stop()
-        event.prevent_default()  # Textual calls every class's handler along the MRO unless told not to
-        if event.option_index < self.option_count:
-            self.post_message(self.SelectionHighlighted(self, event.option_index))
+    @property
+    def selected(self) -> list[str]:
+        """The checked names among those shown, in list order."""
+        return [n for n in self.names if n in self.checked]
 
-    def _on_option_list_option_selected(self, event) -> None:
-        event.stop()
-        event.prevent_default()
-        if self.highlighted is not None and self.highlighted < self.option_count:
-            self._toggle_highlighted_selection()
-
-    def _toggle_highlighted_selection(self) -> None:
-        if self.highlighted is not None and self.highlighted < self.option_count:
-            self.post_message(self.ToggleRequested(self, self.get_option_at_index(self.highlighted).value))
+    @property
+    def option_count(self) -> int:
+        return len(self.names)
 
     def highlighted_symbol(self) -> str | None:
-        if self.highlighted is None or not self.names or self.highlighted >= self.option_count:
+        if self.highlighted is None or not 0 <= self.highlighted < len(self.names):
             return None
-        return self.get_option_at_index(self.highlighted).value
+        return self.names[self.highlighted]
 
     def show_names(self, names: list[str], checked: set[str]) -> None:
-        """Replace the options (only when they change: rebuilding 1,000+ Γ^S options is the slow path)."""
-        if names == self.names:
+        """Replace the options (keeping the highlighted symbol when it is still shown) and the checkmarks."""
+        if names != self.names:
+            keep = self.highlighted_symbol()
+            self.names = list(names)
+            self.highlighted = (self.names.index(keep) if keep in self.names else 0) if self.names else None
+            self.virtual_size = Size(self.size.width, len(self.names))
+            self.scroll_to(y=0, animate=False)
+            self._scroll_to_highlight()
+            self.checked = set(checked)
+            self.refresh()
+        else:
             self.set_checked(checked)
-            return
-        keep = self.highlighted_symbol()
-        self.clear_options()
-        self.names = list(names)
-        self.add_options([(n, n, n in checked) for n in names])
-        if names:
-            self.highlighted = names.index(keep) if keep in names else 0
 
     def set_checked(self, checked: set[str]) -> None:
-        now = set(self.selected)
-        for name in now - checked:
-            self.deselect(name)
-        for name in checked - now:
-            if name in self._values:
-                self.select(name)
+        if checked != self.checked:
+            self.checked = set(checked)
+            self.refresh()
+
+    def _scroll_to_highlight(self) -> None:
+        if self.highlighted is None:
+            return
+        top, height = int(self.scroll_offset.y), max(1, self.size.height)
+        if self.highlighted < top:
+            self.scroll_to(y=self.highlighted, animate=False)
+        elif self.highlighted >= top + height:
+            self.scroll_to(y=self.highlighted - height + 1, animate=False)
+
+    def action_cursor(self, delta: int) -> None:
+        if not self.names:
+            return
+        old = self.highlighted or 0
+        self.highlighted = max(0, min(len(self.names) - 1, old + delta))
+        self._scroll_to_highlight()
+        self.refresh()
+
+    def action_cursor_up(self) -> None:
+        self.action_cursor(-1)
+
+    def action_cursor_down(self) -> None:
+        self.action_cursor(1)
+
+    def action_page_up(self) -> None:
+        self.action_cursor(-max(1, self.size.height - 1))
+
+    def action_page_down(self) -> None:
+        self.action_cursor(max(1, self.size.height - 1))
+
+    def action_request_toggle(self) -> None:
+        sym = self.highlighted_symbol()
+        if sym is not None:
+            self.post_message(self.ToggleRequested(self, sym))
+
+    def on_resize(self) -> None:
+        self.virtual_size = Size(self.size.width, len(self.names))
+
+    def render_line(self, y: int) -> Strip:
+        row = int(self.scroll_offset.y) + y
+        width = self.size.width
+        base = self.rich_style
+        if row >= len(self.names):
+            return Strip.blank(width, base)
+        name = self.names[row]
+        on = name in self.checked
+        style = base + self.get_component_rich_style("symbol-list--checked") if on else base
+        if row == self.highlighted:
+            style = style + self.get_component_rich_style("symbol-list--cursor")
+        text = f" {'[x]' if on else '[ ]'} {name}"
+        return Strip([Segment(text, style)]).crop(0, width).adjust_cell_length(width, style)
+
+    def on_click(self, event: events.Click) -> None:
+        row = int(self.scroll_offset.y) + event.y
+        if 0 <= row < len(self.names):
+            self.highlighted = row
+            self.refresh()
+            self.post_message(self.ToggleRequested(self, self.names[row]))
 
 
 class SymbolFilter(Input):
