@@ -11,6 +11,7 @@ import io
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.patches import Patch
 
 from lpmtool.experiments import paper
 from lpmtool.experiments.tables import MEAN_ROW
@@ -29,11 +30,11 @@ def figure4(accuracy: pd.DataFrame, table1: pd.DataFrame, table2: pd.DataFrame) 
     ax_acc, ax_p, ax_sg = fig.subplots(1, 3)
 
     sweep = accuracy[accuracy["fraction"].notna()]
-    ax_acc.errorbar(sweep["fraction"], 100 * sweep["accuracy"], yerr=100 * _err(sweep["accuracy_ci"]),
-                    marker="o", capsize=3, color=OURS, label="ours (mean ± 95% CI)")
+    ax_acc.errorbar(sweep["fraction"], 100 * sweep["accuracy"], yerr=_clipped(sweep), marker="o", capsize=3,
+                    color=OURS, label="ours (mean ± 95% CI)")
     loo = accuracy[accuracy["fraction"].isna()]
     if len(loo):
-        ax_acc.errorbar([paper.LOO_PLOT_FRACTION], 100 * loo["accuracy"], yerr=100 * _err(loo["accuracy_ci"]),
+        ax_acc.errorbar([paper.LOO_PLOT_FRACTION], 100 * loo["accuracy"], yerr=_clipped(loo),
                         marker="s", capsize=3, color=OURS, linestyle="none",
                         label=f"ours, {loo['label'].iloc[0]} (k = 0.99)")
     pk = sorted(paper.FIGURE4_ACCURACY)
@@ -46,15 +47,32 @@ def figure4(accuracy: pd.DataFrame, table1: pd.DataFrame, table2: pd.DataFrame) 
     ax_acc.grid(alpha=0.3)
     ax_acc.legend(fontsize=8, loc="lower right")
 
-    _bars(ax_p, table1, [("T4_s", "T4 complete", BASE), ("T1T2_s", "T1+T2 adaptive", OURS)], "run-time (s)",
-          "Perception run-time")
+    x = _bars(ax_p, table1, [("T4_s", "T4 complete", BASE), ("T1T2_s", "T1+T2 adaptive", OURS)],
+              "run-time (s)", "Perception run-time")
+    rows = _rows(table1, "T4_s")
+    if "T1_s" in rows:  # the LPM's share of T1+T2, hatched inside its bar
+        ax_p.bar(x + 0.2, rows["T1_s"], 0.4, fill=False, hatch="//", edgecolor="white", linewidth=0)
+        handles, labels = ax_p.get_legend_handles_labels()
+        handles.append(Patch(facecolor=OURS, hatch="//", edgecolor="white"))
+        ax_p.legend(handles, [*labels, "of which T1 (LPM)"], fontsize=8)
     _bars(ax_sg, table2, [("T5_ms", "T5 on Υ", BASE), ("T3_ms", "T3 on Υ*", OURS)], "per-phrase SG run-time (ms)",
           "Symbol grounding run-time")
     return fig
 
 
-def _bars(ax, table: pd.DataFrame, series: list[tuple[str, str, str]], ylabel: str, title: str) -> None:  # noqa: ANN001
-    rows = table[(table["world_complexity"] != MEAN_ROW) & table[series[0][0]].notna()]
+def _clipped(rows: pd.DataFrame) -> np.ndarray:
+    """Accuracy error bars (%) clipped to [0, 100]: a t interval on few trials can overshoot both ends."""
+    m, h = 100 * np.asarray(rows["accuracy"], dtype=float), 100 * _err(rows["accuracy_ci"])
+    return np.vstack([np.minimum(h, m), np.minimum(h, 100 - m)])
+
+
+def _rows(table: pd.DataFrame, column: str) -> pd.DataFrame:
+    return table[(table["world_complexity"] != MEAN_ROW) & table[column].notna()]
+
+
+def _bars(ax, table: pd.DataFrame, series: list[tuple[str, str, str]], ylabel: str, title: str  # noqa: ANN001
+          ) -> np.ndarray:
+    rows = _rows(table, series[0][0])
     x = np.arange(len(rows))
     width = 0.8 / len(series)
     for i, (col, label, color) in enumerate(series):
@@ -64,6 +82,7 @@ def _bars(ax, table: pd.DataFrame, series: list[tuple[str, str, str]], ylabel: s
     ax.set(xlabel="world complexity (objects)", ylabel=ylabel, title=title)
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize=8)
+    return x
 
 
 def scaling_figure(df: pd.DataFrame) -> Figure:

@@ -45,8 +45,8 @@ class EvalSettings:
     @classmethod
     def quick_run(cls, seed: int = 0) -> EvalSettings:
         """Every experiment, cut: fractions 0.2/0.5/0.9 × 2 trials, 5-fold held-out predictions, 2 SG scene
-        folds, 5 timed instructions per scene, 1 timed repeat."""
-        return cls(fractions=(0.2, 0.5, 0.9), trials=2, folds=5, repeats=1, sg_folds=2, timed_per_scene=5,
+        folds, 4 timed instructions per scene, 1 timed repeat."""
+        return cls(fractions=(0.2, 0.5, 0.9), trials=2, folds=5, repeats=1, sg_folds=2, timed_per_scene=4,
                    seed=seed, quick=True, scaling_sizes=(5, 20, 50, 100), scaling_instructions=2,
                    scaling_repeats=1)
 

@@ -183,7 +183,9 @@ class RealToolkit:
             _model_class("SymbolGroundingModel", "sg")
         except (ImportError, AttributeError) as exc:
             raise BadInput(f"the models are not available ({exc}); install lpmtool with its models") from exc
-        _ = self.pipeline  # loads/trains the label model now, not in the middle of a timed loop
+        _ = self.pipeline.label_model  # loaded (or trained, on a fresh checkout) now, not after the sweeps
+        for scene in sorted({i.scene for i in self.instructions()}):
+            self.observation(scene)  # renders (cached) now: a broken scene fails before the long work
 
 
 def check_toolkit(toolkit: Toolkit, min_instructions: int = 10) -> None:
