@@ -21,7 +21,7 @@ from lpmtool.symbols.vocabulary import OTHER_LABEL
 from lpmtool.world_model import PerceivedObject, WorldModel
 
 TRAIN_SEED_BASE = 100_000
-DEFAULT_SCENES = 60
+DEFAULT_SCENES = 80
 OBJECTS_RANGE = (8, 24)
 
 
