@@ -1,0 +1,102 @@
+"""The generic DCG: k-best assignments, training then inference, beam widths, determinism, model files."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from dcg_fixtures import LPM_TEXTS, lpm_instruction
+
+from lpmtool.dcg import k_best_assignments
+from lpmtool.dcg.hashing import conjoin, mix, tokens
+from lpmtool.errors import BadInput
+from lpmtool.models.lpm import LanguagePerceptionModel
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    return [lpm_instruction(t) for t in LPM_TEXTS]
+
+
+@pytest.fixture(scope="module")
+def lpm(tiny):
+    return LanguagePerceptionModel().fit(tiny)
+
+
+def test_k_best_assignments_are_exact():
+    rng = np.random.default_rng(3)
+    z = rng.normal(0, 2, size=6)
+    brute = []
+    for bits in itertools.product([0, 1], repeat=6):
+        on = np.array(bits, dtype=bool)
+        lp = np.where(on, -np.logaddexp(0, -z), -np.logaddexp(0, z)).sum()
+        brute.append((lp, tuple(np.flatnonzero(on))))
+    brute.sort(key=lambda b: -b[0])
+    got = k_best_assignments(z, 4)
+    assert [g[1] for g in got] == [b[1] for b in brute[:4]]
+    assert np.allclose([g[0] for g in got], [b[0] for b in brute[:4]])
+
+
+def test_hashing_is_stable_and_conjunctions_vectorised():
+    a = tokens(["w=blue", "type=NP"])
+    assert a.tolist() == tokens(["w=blue", "type=NP"]).tolist()
+    cand = np.array([[a[0], 0], [a[1], a[0]]], dtype=np.uint64)
+    conj = conjoin(a, cand)
+    assert conj.shape == (2, 4)
+    assert conj[1, 1] == mix(a[0], a[0])  # phrase token 0 × candidate token 1 (row-major: P × K)
+    assert (conj[0] == 0).sum() == 2  # padding stays padding
+
+
+def test_training_then_inference_recovers_the_annotations(tiny, lpm):
+    for ins in tiny:
+        inf = lpm.infer(ins.phrases)
+        assert sorted(inf.root) == sorted(ins.perceptual["/"]), ins.text
+        assert {a: sorted(v) for a, v in inf.nodes.items()} == {a: sorted(v) for a, v in ins.perceptual.items()}
+        assert set(inf.space_size.values()) == {124}
+        assert set(inf.per_phrase_s) == set(ins.phrases.addresses())
+
+
+def test_generalises_to_an_unseen_combination(lpm):
+    # "red" and "cube" were seen, never "green ... near the crackers box" in one sentence
+    ins = lpm_instruction("put the green cube near the crackers box")
+    assert sorted(lpm.predict(ins.phrases)) == sorted(ins.perceptual["/"])
+
+
+def test_beam_width_one_versus_four(tiny, lpm):
+    for ins in tiny:
+        narrow = lpm.infer(ins.phrases, beam_width=1)
+        wide = lpm.infer(ins.phrases, beam_width=4)
+        # the greedy path is always inside the wider beam, so the wider search never scores worse
+        assert wide.score >= narrow.score - 1e-9
+        assert sorted(narrow.root) == sorted(wide.root)
+    with pytest.raises(ValueError):
+        LanguagePerceptionModel(beam_width=0).fit(tiny)
+
+
+def test_training_is_deterministic(tiny, lpm):
+    again = LanguagePerceptionModel().fit(tiny)
+    assert np.array_equal(again.dcg_.factor_.coef_, lpm.dcg_.factor_.coef_)
+    assert np.array_equal(again.dcg_.factor_.vocabulary_, lpm.dcg_.factor_.vocabulary_)
+
+
+def test_regularisation_is_a_real_parameter(tiny, lpm):
+    strong = LanguagePerceptionModel(C=0.01).fit(tiny)
+    assert np.abs(strong.dcg_.factor_.coef_).sum() < np.abs(lpm.dcg_.factor_.coef_).sum()
+
+
+def test_save_load_and_bad_model_files(tmp_path, tiny, lpm):
+    path = lpm.save(tmp_path / "lpm.joblib")
+    back = LanguagePerceptionModel.load(path)
+    for ins in tiny:
+        assert back.predict(ins.phrases) == lpm.predict(ins.phrases)
+    with pytest.raises(BadInput, match="run `lpmtool train`"):
+        LanguagePerceptionModel.load(tmp_path / "missing.joblib")
+    bad = tmp_path / "corrupt.joblib"
+    bad.write_bytes(b"not a model")
+    with pytest.raises(BadInput, match="corrupt.joblib: not a readable model file.*lpmtool train"):
+        LanguagePerceptionModel.load(bad)
+    from lpmtool.models.sg import SymbolGroundingModel
+
+    with pytest.raises(BadInput, match="holds a lpm model, not a sg model"):
+        SymbolGroundingModel.load(path)

@@ -1,0 +1,83 @@
+"""The symbol grounding model on hand-built world models, and the LPM configuring the perception pipeline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from dcg_fixtures import LPM_TEXTS, lpm_instruction, sg_examples, world
+
+from lpmtool.language import parse_phrases
+from lpmtool.models.lpm import LanguagePerceptionModel
+from lpmtool.models.sg import SymbolGroundingModel, grounding_space
+from lpmtool.symbols import constant_symbols
+
+
+@pytest.fixture(scope="module")
+def sg():
+    return SymbolGroundingModel().fit(sg_examples(0, 60, 8))
+
+
+def _constraints(model, text, wm):
+    return sorted(model.ground(parse_phrases(text), wm).constraints)
+
+
+def test_grounds_held_out_instructions(sg):
+    test = sg_examples(1, 30, 8)
+    ok = [sorted(sg.ground(p, wm).constraints) == sorted(n["/"]) for p, wm, n in test]
+    assert np.mean(ok) >= 0.9
+
+
+def test_leftmost_of_the_described_objects(sg):
+    wm = world([("blue", "cylinder", 0.0, 0.30, 0.05), ("blue", "cylinder", 0.1, 0.10, 0.05),
+                ("blue", "cylinder", -0.1, -0.2, 0.05), ("red", "cylinder", 0.0, 0.42, 0.05),
+                ("blue", "cuboid", 0.2, 0.40, 0.05), ("green", "sphere", -0.2, 0.0, 0.05)])
+    # c4 (red) and c5 (a blue cube) are further left, but not blue gears
+    assert _constraints(sg, "pick up the leftmost blue gear", wm) == ["constraint:pick(c1)"]
+    assert _constraints(sg, "pick up the rightmost blue gear", wm) == ["constraint:pick(c3)"]
+    assert _constraints(sg, "put the green ball near the red gear", wm) == ["constraint:place(c6,near,c4)"]
+
+
+def test_nothing_matches_gives_no_constraint(sg):
+    wm = world([("blue", "cuboid", 0.0, 0.3, 0.05), ("red", "sphere", 0.1, -0.2, 0.05)])
+    g = sg.ground(parse_phrases("pick up the green gear"), wm)
+    assert g.constraints == []
+    assert "nothing in the world model matches 'the green gear'" in g.message
+
+
+def test_handles_properties_an_adaptive_world_model_did_not_compute(sg):
+    wm = world([("blue", "cuboid", 0.0, 0.3, 0.05), ("blue", "sphere", 0.1, -0.2, 0.05)])
+    del wm.objects[1].properties["geometry"]  # e.g. gd:cuboid|cd:blue ran only where it was needed
+    assert _constraints(sg, "pick up the blue cube", wm) == ["constraint:pick(c1)"]
+
+
+def test_symbol_space_and_cost_grow_with_the_world_model():
+    small = world([("blue", "cuboid", 0.0, 0.1 * i, 0.05) for i in range(2)])
+    big = world([("blue", "cuboid", 0.0, 0.05 * i, 0.05) for i in range(12)])
+    for wm in (small, big):
+        n = len(wm.objects)
+        assert len(grounding_space(wm)) == n + len(constant_symbols()) + n + 3 * n * (n - 1)
+
+
+def test_grounding_is_deterministic_and_reports_timings(sg):
+    small = sg_examples(0, 15, 6)
+    one, two = SymbolGroundingModel().fit(small), SymbolGroundingModel().fit(small)
+    assert np.array_equal(one.dcg_.factor_.coef_, two.dcg_.factor_.coef_)
+    p, wm, _ = sg_examples(5, 1, 10)[0]
+    a, b = sg.ground(p, wm), sg.ground(p, wm)
+    assert a.constraints == b.constraints and a.nodes == b.nodes
+    assert len(a.timings["per_phrase_s"]) == len(p.addresses()) and a.timings["total_s"] > 0
+
+
+def test_lpm_output_configures_the_pipeline():
+    from _perception_synth import demo_scene, render
+
+    from lpmtool.perception import Pipeline
+
+    lpm = LanguagePerceptionModel().fit([lpm_instruction(t) for t in LPM_TEXTS])
+    symbols = lpm.predict(parse_phrases("pick up the green cube"))
+    assert sorted(symbols) == ["cd:green", "gd:cuboid|cd:green"]
+    observation, _ = render(demo_scene())
+    wm = Pipeline().perceive(observation, symbols)
+    assert wm.configuration == symbols
+    assert len(wm.objects) == 1 and wm.objects[0].get("color") == "green"
+    assert wm.objects[0].get("geometry") == "cuboid"
