@@ -85,7 +85,7 @@ class LogLinearFactor:
         X = sp.csr_matrix((np.ones(flat.size, dtype=np.float64), cols, indptr),
                           shape=(y_all.size, self.vocabulary_.size))
         X.sum_duplicates()
-        clf = LogisticRegression(C=self.C, solver="lbfgs", max_iter=self.max_iter, tol=self.tol,
+        clf = LogisticRegression(C=self.C, solver="liblinear", max_iter=self.max_iter, tol=self.tol,
                                  random_state=self.random_state)
         clf.fit(X, y_all, sample_weight=weight)
         self.coef_ = clf.coef_.ravel().astype(np.float64)
