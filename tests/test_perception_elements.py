@@ -180,6 +180,7 @@ def _toy_crops(n: int, seed: int) -> tuple[np.ndarray, list[str]]:
     return np.stack(xs), ys
 
 
+@pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
 def test_label_mlp_learns_a_toy_task_deterministically(tmp_path):
     x, y = _toy_crops(45, 0)
     a = LabelClassifier(random_state=3, max_iter=40).fit(x, y)

@@ -97,3 +97,35 @@ def test_corpus_scenes_meet_the_segmentation_colour_and_geometry_targets():
     assert out["families"]["cd"]["accuracy"] >= 0.95
     assert out["families"]["gd"]["accuracy"] >= 0.90
     assert out["families"]["rd"]["accuracy"] >= 0.90
+
+
+def test_a_missing_label_model_is_trained_on_first_use(tmp_path, monkeypatch, capsys):
+    import lpmtool.evaluation.label_training as training
+    from lpmtool.perception import label
+
+    calls = []
+
+    def fake_train(path):
+        calls.append(path)
+        return "model", {}
+
+    monkeypatch.setattr(training, "train_label_model", fake_train)
+    assert label.load_or_train(tmp_path / "label_mlp.joblib") == "model"
+    assert calls == [tmp_path / "label_mlp.joblib"]
+    assert "training it now" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
+def test_label_training_from_generated_scenes_is_deterministic(tmp_path):
+    from lpmtool.evaluation.label_training import train_label_model
+    from lpmtool.perception.label import LabelClassifier
+
+    tiny = {"hidden_layer_sizes": (16,), "max_iter": 20}
+    a, info = train_label_model(tmp_path / "a.joblib", seed=1, n_scenes=1, progress=False, classifier_params=tiny)
+    b, _ = train_label_model(tmp_path / "b.joblib", seed=1, n_scenes=1, progress=False, classifier_params=tiny)
+    assert info["crops"] >= 5 and info["seed_base"] >= 100_000
+    x = np.random.default_rng(0).integers(0, 255, size=(5, 32, 32, 3), dtype=np.uint8)
+    assert np.array_equal(a.predict_proba(x), b.predict_proba(x))
+    loaded = LabelClassifier.load(tmp_path / "a.joblib")
+    assert loaded.metadata["training"]["scenes"] == 1

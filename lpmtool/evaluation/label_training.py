@@ -90,8 +90,11 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0,
 
 
 def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = DEFAULT_SCENES,
-                      progress: bool = True) -> tuple[LabelClassifier, dict]:
-    """Render, extract, fit (deterministic per `seed`), hold out 20% to report accuracy, refit on all, save."""
+                      progress: bool = True, classifier_params: dict | None = None) -> tuple[LabelClassifier, dict]:
+    """Render, extract, fit (deterministic per `seed`), hold out 20% to report accuracy, refit on all, save.
+
+    `classifier_params` go to `LabelClassifier` (tests use a tiny network; the default is the paper's)."""
+    extra = dict(classifier_params or {})
     x, y, info = training_crops(n_scenes, seed, progress=progress)
     if len(y) == 0:
         from lpmtool.errors import WorkFailed
@@ -101,13 +104,13 @@ def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = D
     cut = int(0.8 * len(y))
     tr, te = order[:cut], order[cut:]
     y_arr = np.asarray(y)
-    held = LabelClassifier(random_state=seed).fit(x[tr], list(y_arr[tr]))
+    held = LabelClassifier(random_state=seed, **extra).fit(x[tr], list(y_arr[tr]))
     from lpmtool.perception.label import CLASSES
 
     pred = np.array([CLASSES[i] for i in held.predict_proba(x[te]).argmax(1)]) if len(te) else np.array([])
     info["heldout_accuracy"] = float((pred == y_arr[te]).mean()) if len(te) else None
     info["heldout_crops"] = int(len(te))
-    model = LabelClassifier(random_state=seed)
+    model = LabelClassifier(random_state=seed, **extra)
     model.metadata = {"training": info}
     model.fit(x, y)
     info["fit_s"] = model.metadata["fit_s"]
