@@ -220,3 +220,17 @@ def test_scaling_on_grounded_generated_worlds_scores_accuracy():
     table = scaling.scaling_table(recs)
     assert list(table["objects"]) == [4, 6] and list(table["complete_objects"]) == [4.0, 6.0]
     assert table["sg_accuracy_complete"].notna().all()
+
+
+def test_progress_in_a_log_file_prints_one_line_per_task():
+    import io
+
+    from rich.console import Console
+
+    from lpmtool.experiments.progress import RichReporter
+
+    buf = io.StringIO()
+    with RichReporter(Console(file=buf)) as reporter:
+        with reporter.task("exp 1: sweep", 4) as advance:
+            advance(4)
+    assert buf.getvalue().startswith("exp 1: sweep: 4 done in ")

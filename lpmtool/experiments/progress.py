@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import contextlib
+import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -43,14 +44,21 @@ class RichReporter(Reporter):
                                  TimeElapsedColumn(), TimeRemainingColumn(), console=self.console)
 
     def __enter__(self) -> RichReporter:
-        self.progress.start()
+        if self.console.is_terminal:
+            self.progress.start()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self.progress.stop()
+        if self.console.is_terminal:
+            self.progress.stop()
 
     @contextlib.contextmanager
     def task(self, description: str, total: int) -> Iterator[Advance]:
+        if not self.console.is_terminal:  # a log file: one line per finished task instead of live bars
+            start = time.perf_counter()
+            yield lambda n=1: None
+            self.console.print(f"{description}: {total} done in {time.perf_counter() - start:.1f} s")
+            return
         task_id = self.progress.add_task(description, total=max(total, 1))
         try:
             yield lambda n=1: self.progress.advance(task_id, n)
