@@ -127,6 +127,12 @@ def test_complete_equals_the_union_of_all_configurations(observation, label_mode
         assert seen[cid] == set(props), cid
 
 
+def test_a_comma_separated_configuration_names_its_symbols(observation, label_model):
+    wm = Pipeline(label_model=label_model).perceive(observation, "cd:red,pd:6dof|gd:sphere")
+    assert wm.configuration == ["cd:red", "pd:6dof|gd:sphere"]
+    assert {o.get("color") for o in wm.objects if o.get("geometry") != "sphere"} == {"red"}
+
+
 def test_unknown_or_empty_configurations_are_bad_input(observation, label_model):
     p = Pipeline(label_model=label_model)
     with pytest.raises(BadInput, match="did you mean"):

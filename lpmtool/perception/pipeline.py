@@ -167,7 +167,8 @@ class Pipeline:
         self._execute(run, wanted)
         objects = self._world_objects(run, symbols)
         run.timings["total_s"] = time.perf_counter() - started
-        names = ["complete"] if isinstance(configuration, str) else [s.name for s in symbols]
+        names = ["complete"] if isinstance(configuration, str) and configuration == "complete" else \
+            [s.name for s in symbols]
         timings = {"total_s": run.timings.pop("total_s"), "segmentation_s": run.timings.pop("segmentation_s"),
                    **run.timings}
         return WorldModel(scene_id=observation.scene_id, objects=objects, configuration=names,
