@@ -14,6 +14,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+#: at most about this many points fix the oriented box's axes
+OUTLINE_POINTS = 600
+
 
 @dataclass(frozen=True)
 class OrientedBox:
@@ -37,8 +40,11 @@ def axis_aligned_box(local_points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def oriented_box(local_points: np.ndarray) -> OrientedBox:
     """Upright PCA box: yaw from the footprint's principal axis, extents from the points along the axes."""
     xy = local_points[:, :2]
-    mean = xy.mean(axis=0)
-    cov = np.cov((xy - mean).T) if len(xy) > 2 else np.eye(2)
+    # the axes come from an evenly strided sample (points are in raster order, so it covers the footprint);
+    # the extents below use every point
+    sample = xy[:: max(1, len(xy) // OUTLINE_POINTS)]
+    mean = sample.mean(axis=0)
+    cov = np.cov((sample - mean).T) if len(sample) > 2 else np.eye(2)
     _, vecs = np.linalg.eigh(cov)
     major = vecs[:, 1]
     if major[0] < 0 or (major[0] == 0 and major[1] < 0):  # canonical sign: yaw in (-90°, 90°]
@@ -46,7 +52,7 @@ def oriented_box(local_points: np.ndarray) -> OrientedBox:
     minor = np.array([-major[1], major[0]])
     u, v = xy @ major, xy @ minor
     # PCA's axes are arbitrary for a square footprint (a cube): then the minimum-area rectangle's edges win
-    (_, _), (w, h), ang = cv2.minAreaRect(xy.astype(np.float32))
+    (_, _), (w, h), ang = cv2.minAreaRect(sample.astype(np.float32))
     if w * h < 0.97 * np.ptp(u) * np.ptp(v):
         t = np.radians(ang) + (0.0 if w >= h else np.pi / 2)
         major = np.array([np.cos(t), np.sin(t)])
