@@ -18,46 +18,57 @@ import numpy as np
 
 
 class Lexicon:
+    """Word -> the values it means, pooled over the value slots (a colour word may be an element or a
+    condition of a perceptual symbol); `slot_vocabulary_` records which values each slot can take, so that a
+    phrase's expectations can be split per slot (`expected`)."""
+
     def __init__(self, *, min_count: int = 2, min_fraction: float = 0.9) -> None:
         self.min_count = min_count
         self.min_fraction = min_fraction
-        self.meanings_: dict[str, dict[str, np.ndarray]] = {}
+        self.meanings_: dict[str, np.ndarray] = {}
+        self.slot_vocabulary_: dict[str, np.ndarray] = {}
 
-    def fit(self, observations: Iterable[tuple[Iterable[str], dict[str, set[int]]]]) -> Lexicon:
-        """`observations`: (the phrase's own words, slot -> set of value hashes its gold groundings have)."""
-        seen: dict[tuple[str, str], int] = defaultdict(int)
-        phrases: dict[str, int] = defaultdict(int)
-        base: dict[tuple[str, int], int] = defaultdict(int)
-        together: dict[tuple[str, str, int], int] = defaultdict(int)
-        for words, slot_values in observations:
-            for slot, values in slot_values.items():
-                if values:
-                    phrases[slot] += 1
-                    for v in values:
-                        base[(slot, v)] += 1
+    def fit(self, observations: Iterable[tuple[Iterable[str], set[int]]],
+            slot_vocabulary: dict[str, set[int]]) -> Lexicon:
+        """`observations`: (the phrase's own words, the value hashes its gold groundings have, any slot)."""
+        n_phrases = 0
+        base: dict[int, int] = defaultdict(int)
+        seen: dict[str, int] = defaultdict(int)
+        together: dict[tuple[str, int], int] = defaultdict(int)
+        for words, values in observations:
+            if not values:
+                continue
+            n_phrases += 1
+            for v in values:
+                base[v] += 1
             for w in set(words):
-                for slot, values in slot_values.items():
-                    if not values:
-                        continue
-                    seen[(w, slot)] += 1
-                    for v in values:
-                        together[(w, slot, v)] += 1
-        meanings: dict[str, dict[str, list[int]]] = defaultdict(lambda: defaultdict(list))
-        for (w, slot, v), c in sorted(together.items()):
-            ubiquitous = base[(slot, v)] >= self.min_fraction * phrases[slot]
-            if c >= self.min_count and c >= self.min_fraction * seen[(w, slot)] and not ubiquitous:
-                meanings[w][slot].append(v)
-        self.meanings_ = {w: {s: np.array(sorted(vs), dtype=np.uint64) for s, vs in d.items()}
-                          for w, d in meanings.items()}
+                seen[w] += 1
+                for v in values:
+                    together[(w, v)] += 1
+        meanings: dict[str, list[int]] = defaultdict(list)
+        for (w, v), c in sorted(together.items()):
+            ubiquitous = base[v] >= self.min_fraction * n_phrases
+            if c >= self.min_count and c >= self.min_fraction * seen[w] and not ubiquitous:
+                meanings[w].append(v)
+        self.meanings_ = {w: np.array(sorted(vs), dtype=np.uint64) for w, vs in meanings.items()}
+        self.slot_vocabulary_ = {s: np.array(sorted(v - {0}), dtype=np.uint64) for s, v in slot_vocabulary.items()}
         return self
 
-    def expected(self, words: Iterable[str]) -> dict[str, np.ndarray]:
-        """Slot -> value hashes the words mean (union over the words)."""
-        out: dict[str, list[np.ndarray]] = defaultdict(list)
-        for w in words:
-            for slot, vs in self.meanings_.get(w, {}).items():
-                out[slot].append(vs)
-        return {s: np.unique(np.concatenate(v)) for s, v in out.items()}
+    def expected(self, words: Iterable[str], space_values: dict[str, np.ndarray] | None = None
+                 ) -> dict[str, np.ndarray]:
+        """Slot -> value hashes the words mean that the slot can take (learned vocabulary ∪ `space_values`)."""
+        parts = [self.meanings_[w] for w in words if w in self.meanings_]
+        if not parts:
+            return {}
+        pooled = np.unique(np.concatenate(parts))
+        out = {}
+        for slot, vocab in self.slot_vocabulary_.items():
+            if space_values is not None and slot in space_values:
+                vocab = np.union1d(vocab, space_values[slot])
+            hit = pooled[np.isin(pooled, vocab)]
+            if hit.size:
+                out[slot] = hit
+        return out
 
 
 class TokenLexicon:

@@ -81,12 +81,17 @@ class DCG:
         return sorted(out)
 
     def _rows(self, space: SymbolSpace, phrase: Phrase, static: np.ndarray, lexical_ok: np.ndarray,
-              child_idx: list[np.ndarray]) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
-        """Phrase tokens and the candidate token matrix for one combination of child groundings."""
+              child_idx: list[np.ndarray], grand_idx: list[tuple[str, np.ndarray]] | None = None
+              ) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
+        """Phrase tokens and the candidate token matrix for one combination of child groundings (and, if the
+        domain asks for it, the groundings of the children's children, labelled by path such as ``NP>PP``)."""
         children = list(zip(phrase.children, child_idx, strict=True))
         summaries = [(c.type, self._summaries(space, c, i)) for c, i in children]
         ptoks = phrase_tokens(self.domain.phrase_templates, phrase, summaries)
-        parts = [static, space.match_tokens([(c.type, i) for c, i in children])]  # static first: its columns pair with the lexical tokens
+        sources = [(c.type, i) for c, i in children]
+        if getattr(self.domain, "grandchild_matches", False) and grand_idx:
+            sources += grand_idx
+        parts = [static, space.match_tokens(sources)]  # static first: its columns pair with the lexical tokens
         extra = self.domain.context_tokens(space, phrase, children, lexical_ok)
         if extra is not None:
             parts.append(extra)
@@ -116,7 +121,7 @@ class DCG:
 
     def _static(self, space: SymbolSpace, phrase: Phrase) -> tuple[np.ndarray, np.ndarray]:
         """Candidate tokens that depend on the phrase's own words only (attribute and lexical tokens)."""
-        lex, ok = space.lexical(self.lexicon_.expected(w for w, _ in phrase.words))
+        lex, ok = space.lexical(self.lexicon_.expected([w for w, _ in phrase.words], space.slot_values))
         return np.concatenate([space.attribute_tokens, lex], axis=1), ok
 
     # ---- training -------------------------------------------------------------------------------------------
@@ -125,6 +130,7 @@ class DCG:
         t0 = time.perf_counter()
         prepared = []
         lexicon_obs = []
+        vocabulary: dict[str, set[int]] = {}
         self.unknown_symbols_ = 0
         for ex in examples:
             space = self.domain.space(ex.context)
@@ -134,10 +140,12 @@ class DCG:
                 idx = space.indices(names)
                 self.unknown_symbols_ += len(names) - idx.size
                 gold[p.address] = np.unique(idx)
-                slot_values = {s: set(space.values[s][gold[p.address]].tolist()) - {0} for s in space.value_slots}
-                lexicon_obs.append(([w for w, _ in p.words], slot_values))
+                values = {int(v) for s in space.value_slots for v in space.values[s][gold[p.address]]} - {0}
+                lexicon_obs.append(([w for w, _ in p.words], values))
+            for s in space.value_slots:
+                vocabulary.setdefault(s, set()).update(int(v) for v in space.values[s])
             prepared.append((ex, space, gold))
-        self.lexicon_ = Lexicon().fit(lexicon_obs)
+        self.lexicon_ = Lexicon().fit(lexicon_obs, vocabulary)
         rows = []
         words_of = []
         rng = np.random.default_rng(self.random_state)
@@ -145,7 +153,8 @@ class DCG:
         for ex, space, gold in prepared:
             for p in ex.phrases.bottom_up():
                 static, ok = self._static(space, p)
-                ptoks, ctoks = self._rows(space, p, static, ok, [gold[c.address] for c in p.children])
+                grand = [(f"{c.type}>{g.type}", gold[g.address]) for c in p.children for g in c.children]
+                ptoks, ctoks = self._rows(space, p, static, ok, [gold[c.address] for c in p.children], grand)
                 y = np.zeros(len(space), dtype=bool)
                 y[gold[p.address]] = True
                 child_idx = [(c, gold[c.address]) for c in p.children]
@@ -176,12 +185,17 @@ class DCG:
             child_beams = [beams[c.address] for c in p.children]
             found: list[Solution] = []
             for combo_score, choice in child_combinations(child_beams, width):
-                child_idx = [np.asarray(b[i].expressed, dtype=np.int64) for b, i in zip(child_beams, choice, strict=True)]
-                ptoks, ctoks = self._rows(space, p, static, ok, child_idx)
+                chosen = [b[i] for b, i in zip(child_beams, choice, strict=True)]
+                child_idx = [np.asarray(s.expressed, dtype=np.int64) for s in chosen]
+                grand = [(f"{c.type}>{g.type}", np.asarray(e, dtype=np.int64))
+                         for c, s in zip(p.children, chosen, strict=True)
+                         for g, e in zip(c.children, s.children_expressed, strict=True)]
+                ptoks, ctoks = self._rows(space, p, static, ok, child_idx, grand)
                 ctoks = self._asked(ctoks, [w for w, _ in p.words])
                 log_odds = self.factor_.log_odds(ptoks, ctoks, static.shape[1])
                 for score, expressed in k_best_assignments(log_odds, width):
-                    found.append(Solution(combo_score + score, expressed, choice))
+                    found.append(Solution(combo_score + score, expressed, choice,
+                                          tuple(s.expressed for s in chosen)))
             found.sort(key=lambda s: (-s.score, s.expressed, s.children))
             beams[p.address] = found[:width]
             per_phrase[p.address] = time.perf_counter() - t0

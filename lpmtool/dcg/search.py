@@ -26,6 +26,7 @@ class Solution:
     score: float
     expressed: tuple[int, ...]
     children: tuple[int, ...]
+    children_expressed: tuple[tuple[int, ...], ...] = ()
 
 
 def child_combinations(beams: list[list[Solution]], width: int) -> list[tuple[float, tuple[int, ...]]]:

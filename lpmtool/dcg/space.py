@@ -24,6 +24,9 @@ import numpy as np
 
 from lpmtool.dcg.hashing import PAD, mix, token
 
+_ALL_MATCH = np.uint64(token("lex:all_match"))
+_SOME_MISMATCH = np.uint64(token("lex:some_mismatch"))
+
 
 @dataclass
 class SymbolSpace:
@@ -60,8 +63,11 @@ class SymbolSpace:
             v = self.values[attr]
             cols.append(np.where(v == PAD, PAD, mix(token("attr:" + attr), v)))
         self.attribute_tokens = (np.stack(cols, axis=1) if cols else np.zeros((n, 0), dtype=np.uint64))
+        #: the distinct values of each value slot in this space (a phrase's expectations are split by them)
+        self.slot_values = {s: np.unique(self.values[s][self.values[s] != PAD]) for s in self.value_slots}
         self._match_tokens = [np.uint64(token(f"match:{a}~{b}")) for a, b in self.match_pairs]
-        self._slot_tokens = {s: [token(f"lex:{s}:{k}") for k in ("match", "mismatch", "unknown")]
+        self._slot_tokens = {s: [np.uint64(token(f"lex:{s}:{k}")) for k in ("match", "mismatch", "unknown",
+                                                                             "unsupported")]
                              for s in self.value_slots}
 
     def __len__(self) -> int:
@@ -97,19 +103,28 @@ class SymbolSpace:
         model did not compute that property, which is different from a mismatch.
         """
         n = len(self.names)
-        out = np.zeros((n, len(self.value_slots)), dtype=np.uint64)
+        out = np.zeros((n, len(self.value_slots) + 1), dtype=np.uint64)
         ok = np.ones(n, dtype=bool)
+        supported = np.zeros(n, dtype=bool)
         for j, slot in enumerate(self.value_slots):
             exp = expected.get(slot)
-            if exp is None or exp.size == 0:
-                continue
             vals = self.values[slot]
+            if exp is None or exp.size == 0:
+                # a value the words say nothing about (the colour of "the ball")
+                out[vals != PAD, j] = self._slot_tokens[slot][3]
+                continue
             match = np.isin(vals, exp)
             unknown = vals == PAD
             mismatch = ~match & ~unknown
-            m, mm, unk = self._slot_tokens[slot]
+            m, mm, unk, _ = self._slot_tokens[slot]
             out[match, j] = m
             out[mismatch, j] = mm
             out[unknown, j] = unk
             ok &= ~mismatch
+            supported |= match
+        has_value = np.zeros(n, dtype=bool)
+        for slot in self.value_slots:
+            has_value |= self.values[slot] != PAD
+        # every value the candidate has is one the words mean, and it has at least one
+        out[:, -1] = np.where(ok & supported & has_value, _ALL_MATCH, np.where(~ok, _SOME_MISMATCH, PAD))
         return out, ok

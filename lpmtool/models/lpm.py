@@ -22,6 +22,10 @@ from lpmtool.symbols import perceptual_space
 _ATTRS = ("name", "family", "element", "condition", "element_family", "condition_family", "element_value",
           "condition_value")
 
+#: attributes that become features: the parts a symbol is made of, not its whole name (and not element/condition,
+#: which are family+value again): "green" × condition_value=green generalises to gd:*|cd:green never seen.
+_TOKEN_ATTRS = ("family", "element_family", "condition_family", "element_value", "condition_value")
+
 
 @lru_cache(maxsize=1)
 def perceptual_symbol_space() -> SymbolSpace:
@@ -44,13 +48,15 @@ def perceptual_symbol_space() -> SymbolSpace:
              ("condition_value", "element_value"), ("element_value", "condition_value"),
              ("condition_value", "condition_value"))
     return SymbolSpace(names=[s.name for s in perceptual_space()], attributes=cols,
-                       token_attributes=_ATTRS, match_pairs=pairs,
+                       token_attributes=_TOKEN_ATTRS, match_pairs=pairs,
                        value_slots=("element_value", "condition_value"))
 
 
 class _PerceptualDomain:
     phrase_templates = ("type", "words", "pos", "rule", "child_types", "child_groundings")
     summary_attributes = ("family",)
+    #: "pick up NP" where NP -> NP PP: the pose is for the head NP's object, not the landmark's
+    grandchild_matches = True
 
     def space(self, context: Any) -> SymbolSpace:
         return perceptual_symbol_space()
