@@ -121,8 +121,9 @@ class DCG:
 
     def _static(self, space: SymbolSpace, phrase: Phrase) -> tuple[np.ndarray, np.ndarray]:
         """Candidate tokens that depend on the phrase's own words only (attribute and lexical tokens)."""
-        lex, ok = space.lexical(self.lexicon_.expected([w for w, _ in phrase.words], space.slot_values))
-        return np.concatenate([space.attribute_tokens, lex], axis=1), ok
+        words = [w for w, _ in phrase.words]
+        lex, ok = space.lexical(self.lexicon_.expected(words, space.slot_values))
+        return np.concatenate([space.attribute_tokens, lex, space.spelled(words)], axis=1), ok
 
     # ---- training -------------------------------------------------------------------------------------------
     def fit(self, examples: Sequence[Example]) -> DCG:

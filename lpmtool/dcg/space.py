@@ -65,6 +65,8 @@ class SymbolSpace:
         self.attribute_tokens = (np.stack(cols, axis=1) if cols else np.zeros((n, 0), dtype=np.uint64))
         #: the distinct values of each value slot in this space (a phrase's expectations are split by them)
         self.slot_values = {s: np.unique(self.values[s][self.values[s] != PAD]) for s in self.value_slots}
+        self._value_strings = {s: sorted({v for v in self.attributes[s] if v is not None}) for s in self.value_slots}
+        self._spelled_tokens = {s: np.uint64(token(f"lex:{s}:spelled")) for s in self.value_slots}
         self._match_tokens = [np.uint64(token(f"match:{a}~{b}")) for a, b in self.match_pairs]
         self._slot_tokens = {s: [np.uint64(token(f"lex:{s}:{k}")) for k in ("match", "mismatch", "unknown",
                                                                              "unsupported")]
@@ -93,6 +95,17 @@ class SymbolSpace:
                     continue
                 hit = np.isin(self.values[a], child_vals) & (self.values[a] != PAD)
                 out[hit, c * len(self.match_pairs) + j] = mix(self._match_tokens[j], token(ctype))
+        return out
+
+    def spelled(self, words: Sequence[str]) -> np.ndarray:
+        """(n, len(value_slots)) tokens: one of the phrase's words spells part of the candidate's value
+        (``bleach`` in ``bleach_cleanser``, ``red`` in ``red``): a prior for values never seen in training."""
+        ws = set(words)
+        out = np.zeros((len(self.names), len(self.value_slots)), dtype=np.uint64)
+        for j, slot in enumerate(self.value_slots):
+            hit = [token(v) for v in self._value_strings[slot] if ws.intersection(v.split("_"))]
+            if hit:
+                out[np.isin(self.values[slot], np.array(hit, dtype=np.uint64)), j] = self._spelled_tokens[slot]
         return out
 
     def lexical(self, expected: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

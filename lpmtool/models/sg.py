@@ -134,6 +134,7 @@ class _GroundingDomain:
             if in_child.any():
                 dyn.append(np.where(extremes(arrays[key], no_group, in_child, largest),
                                     _tok(f"o:ex:{dname}:child"), PAD))
+        dyn += self._landmark_tokens(arrays, per_child)
         obj_cols.append(np.stack(dyn, axis=1).astype(np.uint64))
         obj_block = np.concatenate(obj_cols, axis=1)
 
@@ -157,6 +158,29 @@ class _GroundingDomain:
         out[:n, :obj_block.shape[1]] = obj_block
         out[picks, :pick_block.shape[1]] = pick_block
         out[places, :place_block.shape[1]] = place_block
+        return out
+
+    @staticmethod
+    def _landmark_tokens(arrays: dict[str, np.ndarray], per_child: list[tuple[str, np.ndarray]]) -> list[np.ndarray]:
+        """For "the red object near the rightmost cube" (NP -> NP PP): among one child's objects, the one
+        closest to another child's objects, and each one's distance bin to them."""
+        n = arrays["x"].size
+        out = []
+        xy = np.stack([arrays["x"], arrays["y"]], axis=1)
+        for i, (_, a_mask) in enumerate(per_child):
+            for j, (tb, b_mask) in enumerate(per_child):
+                if i == j or not a_mask.any() or not b_mask.any():
+                    continue
+                d = np.linalg.norm(xy[:, None, :] - xy[None, b_mask, :], axis=2)
+                dist = np.where(np.isnan(d), np.inf, d).min(axis=1)
+                dist[~a_mask] = np.inf
+                closest = np.zeros(n, dtype=bool)
+                if np.isfinite(dist).sum() >= 2:
+                    closest[int(np.argmin(dist))] = True
+                out.append(np.where(closest, _tok(f"o:closest_to@{tb}"), PAD))
+                bins = np.digitize(dist, (0.1, 0.2, 0.35))
+                tokens = np.array([_tok(f"o:dist_to@{tb}:{k}") for k in range(4)], dtype=np.uint64)
+                out.append(np.where(a_mask & np.isfinite(dist), tokens[np.minimum(bins, 3)], PAD))
         return out
 
     def training_weights(self, space: SymbolSpace, children: list[tuple[Phrase, np.ndarray]], y: np.ndarray,
