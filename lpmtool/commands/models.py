@@ -31,16 +31,16 @@ def register(app: typer.Typer) -> None:
     @app.command("train")
     def train(
         models: Path = typer.Option(None, "--models", help="Models folder (default: models/ or $LPMTOOL_MODELS)."),
-        sg_world: str = typer.Option("complete", "--sg-world",
+        sg_world: str = typer.Option("both", "--sg-world",
                                      help="World models the SG model trains on: complete, adaptive or both."),
         C: float = typer.Option(1.0, "--C", help="Inverse regularisation strength of the log-linear factors."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Train the language-perception model and the symbol grounding model on the committed corpus.
 
-        The SG model learns on world models from complete perception of the corpus scenes (object ids mapped
-        from the annotations' true ids by pixel overlap). The perception label model is trained first if it
-        is missing.
+        The SG model learns on world models from complete perception of the corpus scenes plus, by default, the
+        adaptive world model of each instruction under its gold configuration (object ids mapped from the
+        annotations' true ids by pixel overlap). The perception label model is trained first if missing.
         """
         from lpmtool.errors import BadInput
         from lpmtool.models.training import train_models

@@ -5,12 +5,13 @@ really reports (misdetected colours, missing objects, box noise), not the simula
 annotations use the scene's TRUE object ids; `match_objects` (pixel overlap, training time only) maps them to
 world-model ids, and a symbol whose object perception did not find is dropped from that example.
 
-Which world models: COMPLETE perception of each training scene by default (`sg_world="complete"`): it is the
-richest view of the scene, every property is present, so the learned word × property weights are clean, and
-one perception per scene serves all its instructions. `sg_world="both"` adds, per instruction, the ADAPTIVE
-world model perceived under the gold root Γ^P configuration: the model then also sees objects with missing
-properties and the smaller object sets it will meet at run time (see docs/MODELS.md for the measured
-difference).
+Which world models (`sg_world`): COMPLETE perception of each training scene is the base: the richest view of
+the scene, every property present, so word × property weights are learned cleanly, and one perception per
+scene serves all its instructions. The default, ``"both"``, adds per instruction the ADAPTIVE world model that
+perception builds under the gold root Γ^P configuration: the model then also sees objects whose properties an
+adaptive configuration did not compute, and the smaller object sets it meets at run time. Trained on complete
+world models alone it grounds Υ* badly (a sugar packet without a geometry is then an unfamiliar object);
+measured in docs/MODELS.md.
 """
 
 from __future__ import annotations
@@ -87,7 +88,7 @@ def sg_examples(instructions: Sequence[Any], *, sg_world: str = "complete", pipe
     return out
 
 
-def train_models(models_dir: Path, *, corpus: Any = None, sg_world: str = "complete", beam_width: int = 4,
+def train_models(models_dir: Path, *, corpus: Any = None, sg_world: str = "both", beam_width: int = 4,
                  C: float = 1.0, random_state: int = 0) -> dict[str, Any]:
     """Train the LPM and the SG model on the corpus and save them in `models_dir`; returns a summary."""
     from lpmtool.corpus import load_corpus
