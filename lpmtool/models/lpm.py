@@ -41,12 +41,11 @@ def perceptual_symbol_space() -> SymbolSpace:
         cols["condition_family"].append(c.family if c else None)
         cols["element_value"].append(s.element.value)
         cols["condition_value"].append(c.value if c else None)
+    # value-level pairs would repeat these (an element is family + value)
     pairs = (("name", "name"), ("element", "element"), ("element", "condition"), ("condition", "element"),
-             ("condition", "condition"), ("family", "family"), ("element_family", "element_family"),
+             ("condition", "condition"), ("element_family", "element_family"),
              ("element_family", "condition_family"), ("condition_family", "element_family"),
-             ("condition_family", "condition_family"), ("element_value", "element_value"),
-             ("condition_value", "element_value"), ("element_value", "condition_value"),
-             ("condition_value", "condition_value"))
+             ("condition_family", "condition_family"))
     return SymbolSpace(names=[s.name for s in perceptual_space()], attributes=cols,
                        token_attributes=_TOKEN_ATTRS, match_pairs=pairs,
                        value_slots=("element_value", "condition_value"))
