@@ -97,15 +97,16 @@ class DCG:
             parts.append(extra)
         return ptoks, np.concatenate(parts, axis=1)
 
-    def _inert_weights(self, ctoks: np.ndarray, split: int, y: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Importance-sample the inert negatives: unexpressed candidates with no match or context token, only
-        their attributes (most of Γ^P at any phrase). A seeded `inert_negative_rate` sample of them, weighted by
-        its inverse, stands for all; training time drops by about that factor with the same expected loss."""
+    def _inert_weights(self, inert: np.ndarray, y: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Importance-sample the inert negatives: unexpressed candidates with no match, context or lexical-match
+        token, nothing but their attributes and mismatches (most of Γ^P at any phrase). A seeded
+        `inert_negative_rate` sample of them, weighted by its inverse, stands for all; training time drops by
+        about that factor with the same expected loss."""
         rate = self.inert_negative_rate
         w = np.ones(len(y))
         if rate >= 1.0:
             return w
-        inert = ~y & (ctoks[:, split:] == PAD).all(axis=1)
+        inert = inert & ~y
         keep = rng.random(len(y)) < rate
         w[inert] = np.where(keep[inert], 1.0 / rate, 0.0)
         return w
@@ -160,7 +161,10 @@ class DCG:
                 y[gold[p.address]] = True
                 child_idx = [(c, gold[c.address]) for c in p.children]
                 w = weigh(space, child_idx, y, rng) if weigh else np.ones(len(space))
-                rows.append((ptoks, ctoks, static.shape[1], y, w * self._inert_weights(ctoks, static.shape[1], y, rng)))
+                n_attr = space.attribute_tokens.shape[1]
+                evidence = (static[:, n_attr:] != PAD) & ~np.isin(static[:, n_attr:], space.no_evidence_tokens)
+                inert = ~evidence.any(axis=1) & (ctoks[:, static.shape[1]:] == PAD).all(axis=1)
+                rows.append((ptoks, ctoks, static.shape[1], y, w * self._inert_weights(inert, y, rng)))
                 words_of.append([w for w, _ in p.words])
         self.token_lexicon_ = TokenLexicon().fit(
             (words, _common_tokens(ctoks[y])) for words, (_, ctoks, _, y, _) in zip(words_of, rows, strict=True)
@@ -216,6 +220,7 @@ class DCG:
 
 
 _ASKED_ALL = np.uint64(token("asked:all"))
+
 _ASKED_MISSING = np.uint64(token("asked:missing"))
 
 

@@ -71,6 +71,9 @@ class SymbolSpace:
         self._slot_tokens = {s: [np.uint64(token(f"lex:{s}:{k}")) for k in ("match", "mismatch", "unknown",
                                                                              "unsupported")]
                              for s in self.value_slots}
+        #: lexical tokens that are no evidence for a candidate (mismatch, unsupported, unknown)
+        self.no_evidence_tokens = np.array(sorted(int(t) for ts in self._slot_tokens.values() for t in ts[1:])
+                                           + [int(_SOME_MISMATCH)], dtype=np.uint64)
 
     def __len__(self) -> int:
         return len(self.names)
