@@ -116,8 +116,9 @@ class DCG:
         asked = self.token_lexicon_.expected(words)
         col = np.zeros((ctoks.shape[0], 1), dtype=np.uint64)
         if asked.size:
-            present = np.isin(ctoks, asked).sum(axis=1)
-            col[:, 0] = np.where(present >= asked.size, _ASKED_ALL, _ASKED_MISSING)
+            # graded: with few training phrases a word may ask for a token by coincidence
+            share = np.isin(ctoks, asked).sum(axis=1) / asked.size
+            col[:, 0] = np.where(share >= 1.0, _ASKED_ALL, np.where(share >= 0.5, _ASKED_MOST, _ASKED_MISSING))
         return np.concatenate([ctoks, col], axis=1)
 
     def _static(self, space: SymbolSpace, phrase: Phrase) -> tuple[np.ndarray, np.ndarray]:
@@ -222,6 +223,7 @@ class DCG:
 _ASKED_ALL = np.uint64(token("asked:all"))
 
 _ASKED_MISSING = np.uint64(token("asked:missing"))
+_ASKED_MOST = np.uint64(token("asked:most"))
 
 
 def _common_tokens(rows: np.ndarray) -> np.ndarray:

@@ -93,7 +93,7 @@ def grounding_space(world_model: WorldModel) -> SymbolSpace:
         token_attributes=("kind", "value", "rel", *PROPERTIES),
         match_pairs=(("name", "name"), ("kind", "kind"), ("value", "value"), ("rel", "value"),
                      *((p, "value") for p in PROPERTIES)),
-        value_slots=PROPERTIES,
+        value_slots=(*PROPERTIES, "value"),  # "value": the constants' (region:left is spelled by "left")
         extra=extra,
     )
 
