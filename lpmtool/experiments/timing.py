@@ -7,6 +7,7 @@ imports, caches and lazy model loading do not land in the first measurement.
 
 from __future__ import annotations
 
+import gc
 import statistics
 import time
 from collections.abc import Callable, Sequence
@@ -16,10 +17,20 @@ T = TypeVar("T")
 
 
 def timed(fn: Callable[..., T], *args: Any) -> tuple[T, float]:
-    """Call ``fn(*args)`` and return its result with the wall-clock seconds it took (perf_counter)."""
-    start = time.perf_counter()
-    out = fn(*args)
-    return out, time.perf_counter() - start
+    """Call ``fn(*args)`` and return its result with the wall-clock seconds it took (perf_counter).
+
+    The cyclic garbage collector is paused during the call, as `timeit` does, so a collection triggered by
+    earlier allocations does not land in one side's measurement.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        start = time.perf_counter()
+        out = fn(*args)
+        return out, time.perf_counter() - start
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def median(values: Sequence[float]) -> float:
