@@ -12,7 +12,7 @@ Steps (all from the depth image and the camera; nothing else):
    coincide to sub-millimetre; nothing assumes it.
 3. *Table extent.* Robust percentiles of the table inliers' x and y (table frame).
 4. *Candidates.* Points a few millimetres above the plane and inside the table's extent, grouped by
-   image-space connectivity: two neighbouring pixels (8-neighbourhood) belong together when their 3-D points are
+   image-space connectivity: two neighbouring pixels (4-neighbourhood) belong together when their 3-D points are
    closer than a threshold. This is DBSCAN restricted to image neighbours: it separates objects at depth
    discontinuities (occlusions) and by gaps on the table, runs in a few milliseconds at full resolution and
    gives each candidate its exact pixels. Tiny components (sensor speckle) are dropped.
@@ -26,8 +26,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from lpmtool.errors import WorkFailed
 from lpmtool.observation import Observation
@@ -170,28 +168,54 @@ def fit_table(cloud: PointCloud, params: dict[str, float] | None = None) -> Tabl
 
 
 def _components(shape: tuple[int, int], pixels: np.ndarray, points: np.ndarray, link: float) -> np.ndarray:
-    """Connected-component label of each pixel: 8-neighbours linked when their points are within `link`."""
+    """Connected-component label of each pixel (−1 = none): 4-neighbours linked when their points are within
+    `link`.
+
+    Dense and in OpenCV rather than a sparse graph (2–3× faster at 640×480): the points are laid out on the
+    image grid (only the rows that hold object pixels), the right and down neighbour links are computed for the
+    whole grid at once, pixels with a cut link (a depth discontinuity) are set aside, the rest is labelled by
+    ``cv2.connectedComponents`` with 4-connectivity, and the set-aside pixels then take the label of a linked
+    neighbour (a few passes). A pixel with no linked labelled neighbour stays unlabelled (−1): sensor speckle.
+    """
+    import cv2
+
     h, w = shape
-    index = np.full(h * w, -1, dtype=np.int64)
-    index[pixels] = np.arange(len(pixels))
-    rows, cols = np.divmod(pixels, w)
-    src, dst = [], []
-    for dr, dc in ((0, 1), (1, -1), (1, 0), (1, 1)):
-        r2, c2 = rows + dr, cols + dc
-        ok = (r2 < h) & (c2 >= 0) & (c2 < w)
-        j = np.full(len(pixels), -1, dtype=np.int64)
-        j[ok] = index[r2[ok] * w + c2[ok]]
-        i = np.flatnonzero(j >= 0)
-        j = j[i]
-        d2 = np.einsum("ij,ij->i", points[i] - points[j], points[i] - points[j])
-        keep = d2 < link * link
-        src.append(i[keep])
-        dst.append(j[keep])
-    src_a, dst_a = np.concatenate(src), np.concatenate(dst)
-    n = len(pixels)
-    graph = coo_matrix((np.ones(len(src_a), dtype=np.int8), (src_a, dst_a)), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
-    return labels
+    r0 = int(pixels[0]) // w
+    rows = int(pixels[-1]) // w + 1 - r0
+    loc = pixels - r0 * w
+    grid = np.full((rows * w, 3), np.inf, dtype=np.float32)
+    grid[loc] = points
+    grid = grid.reshape(rows, w, 3)
+    valid = np.zeros(rows * w, dtype=bool)
+    valid[loc] = True
+    valid = valid.reshape(rows, w)
+    limit = np.float32(link * link)
+    with np.errstate(invalid="ignore"):  # inf - inf between two empty cells is NaN: no link
+        d = grid[:, 1:] - grid[:, :-1]
+        right = np.einsum("ijk,ijk->ij", d, d) < limit
+        d = grid[1:] - grid[:-1]
+        down = np.einsum("ijk,ijk->ij", d, d) < limit
+    cut_r = valid[:, 1:] & valid[:, :-1] & ~right
+    cut_d = valid[1:] & valid[:-1] & ~down
+    broken = np.zeros((rows, w), dtype=bool)
+    broken[:, 1:] |= cut_r
+    broken[:, :-1] |= cut_r
+    broken[1:] |= cut_d
+    broken[:-1] |= cut_d
+    _, lab = cv2.connectedComponents((valid & ~broken).view(np.uint8), connectivity=4, ltype=cv2.CV_32S)
+    for _ in range(4):
+        todo = valid & (lab == 0)
+        if not todo.any():
+            break
+        new = lab.copy()
+        for dst, src, linked in (((slice(None), slice(None, -1)), (slice(None), slice(1, None)), right),
+                                 ((slice(None), slice(1, None)), (slice(None), slice(None, -1)), right),
+                                 ((slice(None, -1), slice(None)), (slice(1, None), slice(None)), down),
+                                 ((slice(1, None), slice(None)), (slice(None, -1), slice(None)), down)):
+            m = todo[dst] & linked & (lab[src] > 0) & (new[dst] == 0)
+            new[dst][m] = lab[src][m]
+        lab = new
+    return lab.ravel()[loc].astype(np.int64) - 1
 
 
 def segment(observation: Observation, params: dict[str, float] | None = None) -> Segmentation:
@@ -223,8 +247,9 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     candidates: list[Candidate] = []
     if len(idx):
         labels = _components((h, w), idx, points, p["link_distance"])
-        order = np.argsort(labels, kind="stable")
-        counts = np.bincount(labels)
+        labelled = np.flatnonzero(labels >= 0)
+        order = labelled[np.argsort(labels[labelled], kind="stable")]
+        counts = np.bincount(labels[labelled])
         groups = np.split(order, np.cumsum(counts)[:-1])
         # idx is sorted, so each group's first element is its first pixel in raster order
         groups = sorted((g for g in groups if len(g) >= p["min_pixels"]), key=lambda g: int(idx[g[0]]))
