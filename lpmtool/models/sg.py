@@ -33,6 +33,7 @@ from lpmtool.language import Phrase
 from lpmtool.models.sg_features import (
     DIRECTIONS,
     PROPERTIES,
+    Semantics,
     extremes,
     object_arrays,
     pair_tokens,
@@ -103,6 +104,9 @@ class _GroundingDomain:
     summary_attributes = ("kind", "value", "rel")
     place_negative_rate = 0.1
 
+    def __init__(self, semantics: Semantics | None = None) -> None:
+        self.semantics = semantics
+
     def space(self, context: WorldModel) -> SymbolSpace:
         return grounding_space(context)
 
@@ -135,6 +139,12 @@ class _GroundingDomain:
                 dyn.append(np.where(extremes(arrays[key], no_group, in_child, largest),
                                     _tok(f"o:ex:{dname}:child"), PAD))
         dyn += self._landmark_tokens(arrays, per_child)
+        sem = getattr(self, "semantics", None)
+        if sem is not None:
+            words = [w for w, _ in phrase.words]
+            if words:
+                dyn += sem.describe(words, arrays)
+            dyn += self._relation_tokens(space, sem, children)
         obj_cols.append(np.stack(dyn, axis=1).astype(np.uint64))
         obj_block = np.concatenate(obj_cols, axis=1)
 
@@ -159,6 +169,53 @@ class _GroundingDomain:
         out[picks, :pick_block.shape[1]] = pick_block
         out[places, :place_block.shape[1]] = place_block
         return out
+
+    @staticmethod
+    def _relation_tokens(space: SymbolSpace, sem: Semantics, children: list[tuple[Phrase, np.ndarray]]
+                         ) -> list[np.ndarray]:
+        """For NP -> NP PP / NP SBAR: the inner NP's objects that stand in the PP's relation to its landmark
+        objects (near: within the learned distance; on/in: over / inside the box) or region."""
+        ex = space.extra
+        n, arrays = ex["n_objects"], ex["arrays"]
+        np_mask = np.zeros(n, dtype=bool)
+        constraints = []
+        for c, idx in children:
+            objs = idx[idx < n]
+            names = [space.names[i] for i in idx[idx >= n].tolist()]
+            rels = [s.split(":")[1] for s in names if s.startswith("relation:")]
+            regions = [s.split(":")[1] for s in names if s.startswith("region:")]
+            if c.type == "NP" and not rels:
+                np_mask[objs] = True
+            elif rels:
+                constraints.append((rels[0], objs, regions))
+        if not constraints or not np_mask.any():
+            return []
+        ok = np.ones(n, dtype=bool)
+        unknown = np.zeros(n, dtype=bool)
+        x, y, lo, hi = arrays["x"], arrays["y"], arrays["lo"], arrays["hi"]
+        for rel, objs, regions in constraints:
+            if regions:
+                vals = arrays["region"]
+                want = np.array([token(r) for r in regions], dtype=np.uint64)
+                unknown |= vals == PAD
+                ok &= np.isin(vals, want)
+            elif objs.size == 0:
+                ok[:] = False
+            elif rel == "near":
+                d = np.hypot(x[:, None] - x[None, objs], y[:, None] - y[None, objs])
+                d[objs, np.arange(objs.size)] = np.inf
+                unknown |= np.isnan(d).all(axis=1)
+                ok &= (np.where(np.isnan(d), np.inf, d) <= sem.near_m_).any(axis=1)
+            else:
+                inside = ((x[:, None] >= lo[None, objs, 0] - 0.01) & (x[:, None] <= hi[None, objs, 0] + 0.01)
+                          & (y[:, None] >= lo[None, objs, 1] - 0.01) & (y[:, None] <= hi[None, objs, 1] + 0.01))
+                if rel == "on":
+                    inside &= lo[:, 2][:, None] >= hi[None, objs, 2] - 0.03
+                inside[objs, np.arange(objs.size)] = False
+                unknown |= np.isnan(lo[:, 0]) | np.isnan(x)
+                ok &= inside.any(axis=1)
+        return [np.where(np_mask & ok, _tok("r:sel"),
+                         np.where(np_mask & unknown, _tok("r:unknown"), np.where(np_mask, _tok("r:fail"), PAD)))]
 
     @staticmethod
     def _landmark_tokens(arrays: dict[str, np.ndarray], per_child: list[tuple[str, np.ndarray]]) -> list[np.ndarray]:
@@ -201,6 +258,44 @@ class _GroundingDomain:
         return w
 
 
+def learn_semantics(examples: Sequence[tuple[Phrase, WorldModel, dict[str, list[str]]]]) -> Semantics:
+    """Fit the description semantics (`Semantics`) on the gold object groundings of the NPs."""
+    samples = []
+    near: list[tuple[float, bool]] = []
+    for phrases, wm, nodes in examples:
+        index = {oid: i for i, oid in enumerate(wm.ids)}
+        arrays = object_arrays(wm)
+        n = len(index)
+
+        def objects(address: str, nodes: dict[str, list[str]] = nodes, index: dict[str, int] = index,
+                    n: int = n) -> np.ndarray:
+            mask = np.zeros(n, dtype=bool)
+            for s in nodes.get(address, []):
+                if s.startswith("object:") and s[7:] in index:
+                    mask[index[s[7:]]] = True
+            return mask
+
+        for p in phrases.walk():
+            if p.type != "NP":
+                continue
+            gold = objects(p.address)
+            words = [w for w, _ in p.words]
+            if words and gold.any():
+                samples.append((words, arrays, gold))
+            if len(p.children) == 2 and p.children[0].type == "NP":
+                land = nodes.get(p.children[1].address, [])
+                if "relation:near" in land:
+                    inner, marks = objects(p.children[0].address), objects(p.children[1].address)
+                    if marks.any():
+                        for i in np.flatnonzero(inner):
+                            d = np.hypot(arrays["x"][i] - arrays["x"][marks], arrays["y"][i] - arrays["y"][marks])
+                            d = d[np.flatnonzero(marks) != i]
+                            if d.size:
+                                near.append((float(np.nanmin(d)) if not np.isnan(d).all() else np.inf,
+                                             bool(gold[i])))
+    return Semantics().fit(samples, near)
+
+
 @dataclass
 class Grounding:
     """The SG result: root planning constraints, groundings per node, timings (seconds) and a message when
@@ -234,7 +329,8 @@ class SymbolGroundingModel:
         """Train on `(phrases, world_model, task_nodes)` whose object ids are the world model's ids."""
         t0 = time.perf_counter()
         exs = [Example(p, wm, nodes) for p, wm, nodes in examples]
-        self.dcg_ = DCG(_GroundingDomain(), beam_width=self.beam_width, C=self.C,
+        self.semantics_ = learn_semantics(examples)
+        self.dcg_ = DCG(_GroundingDomain(self.semantics_), beam_width=self.beam_width, C=self.C,
                         random_state=self.random_state).fit(exs)
         self.training_time_s_ = time.perf_counter() - t0
         return self

@@ -117,3 +117,169 @@ def pair_tokens(arrays: dict[str, np.ndarray], a: np.ndarray, b: np.ndarray) -> 
     rel = np.where(inside_xy & above, np.uint64(token("pair:on")),
                    np.where(inside_xy, np.uint64(token("pair:in")), PAD))
     return np.stack([dist_tok, rel], axis=1).astype(np.uint64)
+
+
+# ---- learned description semantics -------------------------------------------------------------------------
+#: the perceived properties a word of a description may mean (regions come through PPs and region NPs)
+WORD_SLOTS = ("color", "geometry", "label")
+
+
+class Semantics:
+    """What the words of a description mean in a world model, learned from the Γ^S annotations.
+
+    - property words: word `w` means (slot, value) when, over the training NPs with `w` among their own words
+      and gold objects, the gold objects' perceived value of that slot is `value` in at least `min_fraction` of
+      them (and `min_count` times), and the value is not one nearly every description has;
+    - superlative words: word `w` orders along (coordinate, largest first?) when, over the single-referent NPs
+      with `w` whose words describe at least two objects, the referent is the extreme along that direction
+      among the described objects in at least `min_fraction` of them;
+    - relations: the distance below which "near" holds, learned from the NPs with a `near` landmark.
+
+    At inference `describe` marks, per object, whether it matches every property the words mean (unknown
+    values, which an adaptive world model did not compute, are neither a match nor a mismatch) and whether it
+    is the extreme of the described objects along the superlative's direction.
+    """
+
+    def __init__(self, *, min_count: int = 2, min_fraction: float = 0.9, sup_fraction: float = 0.8) -> None:
+        self.min_count = min_count
+        self.min_fraction = min_fraction
+        self.sup_fraction = sup_fraction
+        self.properties_: dict[str, list[tuple[str, int]]] = {}
+        self.superlatives_: dict[str, tuple[str, bool]] = {}
+        self.near_m_: float = 0.16
+
+    # -- learning
+    def fit(self, samples: list[tuple[list[str], dict[str, np.ndarray], np.ndarray]],
+            near: list[tuple[float, bool]]) -> Semantics:
+        """`samples`: (own words of an NP, its world model's object arrays, gold object mask) for NPs with
+        gold objects; `near`: (distance of an object of the inner NP to the landmark, is it a referent)."""
+        from collections import defaultdict
+
+        shared = []
+        for words, arrays, gold in samples:
+            values = set()
+            for slot in WORD_SLOTS:
+                v = arrays[slot][gold]
+                v = v[v != PAD]
+                if v.size and (v == v[0]).all():
+                    values.add((slot, int(v[0])))
+            shared.append((set(words), values))
+        # Two passes: the second explains a value away when another word of the phrase, one with a single
+        # meaning ("orange"), already means it, so "cubes" does not come to mean orange from "the orange cubes".
+        # Only a word of several meanings is open to explaining away (two one-meaning words of a compound,
+        # "sugar packet", would explain each other away).
+        first = self._property_pass(shared, {})
+        second = self._property_pass(shared, {w: m[0] for w, m in first.items() if len(m) == 1})
+        self.properties_ = {w: (second.get(w, []) if len(m) > 1 else m) for w, m in first.items()}
+        self.properties_ = {w: m for w, m in self.properties_.items() if m}
+        # superlatives
+        hits: dict[tuple[str, str, bool], int] = defaultdict(int)
+        seen1: dict[str, int] = defaultdict(int)
+        for words, arrays, gold in samples:
+            if gold.sum() != 1:
+                continue
+            for w in set(words):
+                others = [x for x in words if x != w]
+                described = self.matches(others, arrays)[0]
+                if described.sum() < 2 or not described[gold].all():
+                    continue
+                seen1[w] += 1
+                for _, key, largest in DIRECTIONS:
+                    win = self._winner(arrays[key], described, largest)
+                    if win is not None and gold[win]:
+                        hits[(w, key, largest)] += 1
+        sups: dict[str, tuple[int, str, bool]] = {}
+        for (w, key, largest), c in sorted(hits.items()):
+            if c >= self.min_count and c >= self.sup_fraction * seen1[w] and w not in self.properties_:
+                if w not in sups or c > sups[w][0]:
+                    sups[w] = (c, key, largest)
+        self.superlatives_ = {w: (k, lg) for w, (_, k, lg) in sups.items()}
+        pos = [d for d, y in near if y and np.isfinite(d)]
+        neg = [d for d, y in near if not y and np.isfinite(d)]
+        if pos:
+            hi = max(pos)
+            above = [d for d in neg if d > hi]
+            self.near_m_ = (hi + min(above)) / 2 if above else hi * 1.1
+        return self
+
+    def _property_pass(self, shared: list[tuple[set[str], set[tuple[str, int]]]],
+                       explains: dict[str, tuple[str, int]]) -> dict[str, list[tuple[str, int]]]:
+        from collections import defaultdict
+
+        seen: dict[tuple[str, str, int], int] = defaultdict(int)
+        seen_w: dict[str, int] = defaultdict(int)
+        together: dict[tuple[str, str, int], int] = defaultdict(int)
+        base: dict[tuple[str, int], int] = defaultdict(int)
+        for words, values in shared:
+            for sv in values:
+                base[sv] += 1
+            for w in words:
+                seen_w[w] += 1
+                explained = {explains[x] for x in words if x != w and x in explains}
+                for slot, v in values:
+                    if (slot, v) not in explained:
+                        together[(w, slot, v)] += 1
+                for sv in explained:
+                    seen[(w, *sv)] -= 1
+        n = max(len(shared), 1)
+        props: dict[str, list[tuple[str, int]]] = defaultdict(list)
+        for (w, slot, v), c in sorted(together.items()):
+            denominator = seen_w[w] + seen[(w, slot, v)]
+            if c >= self.min_count and c >= self.min_fraction * denominator and base[(slot, v)] < 0.6 * n:
+                props[w].append((slot, v))
+        return dict(props)
+
+    @staticmethod
+    def _winner(values: np.ndarray, members: np.ndarray, largest: bool) -> int | None:
+        valid = members & ~np.isnan(values)
+        if valid.sum() < 1:
+            return None
+        key = np.where(valid, values if largest else -values, -np.inf)
+        return int(np.argmax(key))
+
+    # -- inference
+    def matches(self, words: list[str], arrays: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(no known mismatch, some property unknown, the words mean some property) per object."""
+        n = arrays["x"].size
+        ok = np.ones(n, dtype=bool)
+        unknown = np.zeros(n, dtype=bool)
+        wanted: dict[str, set[int]] = {}
+        for w in words:
+            for slot, v in self.properties_.get(w, ()):
+                wanted.setdefault(slot, set()).add(v)
+        for slot, vs in wanted.items():
+            vals = arrays[slot]
+            unk = vals == PAD
+            ok &= unk | np.isin(vals, np.array(sorted(vs), dtype=np.uint64))
+            unknown |= unk
+        return ok, unknown, bool(wanted)
+
+    def describe(self, words: list[str], arrays: dict[str, np.ndarray]) -> list[np.ndarray]:
+        """Per-object token columns for a phrase's own words."""
+        n = arrays["x"].size
+        ok, unknown, any_prop = self.matches(words, arrays)
+        sups = [self.superlatives_[w] for w in words if w in self.superlatives_]
+        cols = []
+        if any_prop:
+            cols.append(np.where(ok & ~unknown, _T["d:match"], np.where(ok, _T["d:unknown"], _T["d:mismatch"])))
+        selected = ok.copy()
+        if sups:
+            key, largest = sups[0]
+            values = arrays[key]
+            win = self._winner(values, ok, largest)
+            winner = np.zeros(n, dtype=bool)
+            if win is not None:
+                winner[win] = True
+            cols.append(np.where(winner, _T["d:sup:win"],
+                                 np.where(ok & np.isnan(values), _T["d:sup:unknown"],
+                                          np.where(ok, _T["d:sup:lose"], PAD))))
+            selected &= winner
+        if any_prop or sups:
+            cols.append(np.where(selected, _T["d:sel"], _T["d:notsel"]))
+            cols.append(np.where(selected, _T[f"d:sel:{int(min(selected.sum(), 3))}"], PAD))
+        return cols
+
+
+_T = {s: np.uint64(token(s)) for s in ("d:match", "d:unknown", "d:mismatch", "d:sup:win", "d:sup:unknown",
+                                      "d:sup:lose", "d:sel", "d:notsel", "d:sel:0", "d:sel:1", "d:sel:2",
+                                      "d:sel:3")}
