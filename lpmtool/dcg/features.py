@@ -59,6 +59,15 @@ def _child_groundings(_p: Phrase, children: Sequence[tuple[str, Sequence[str]]])
     return out
 
 
+def _rule_lex(p: Phrase, c: Sequence) -> list[str]:
+    return ["lrule=" + _rule(p, c)[0][5:]]
+
+
+def _child_function_words(p: Phrase, _c: Sequence) -> list[str]:
+    """Words of one-word children (the preposition of a PP, the particle of a PRT)."""
+    return [f"cfw={c.words[0][0]}" for c in p.children if len(c.words) == 1]
+
+
 PHRASE_TEMPLATES: dict[str, Template] = {
     "type": _type,
     "words": _words,
@@ -68,10 +77,12 @@ PHRASE_TEMPLATES: dict[str, Template] = {
     "child_types": _child_types,
     "child_words": _child_words,
     "child_groundings": _child_groundings,
+    "rule_lex": _rule_lex,
+    "child_function_words": _child_function_words,
 }
 
 
-LEXICAL_TEMPLATES = frozenset({"words", "word_pos", "pos"})
+LEXICAL_TEMPLATES = frozenset({"words", "word_pos", "pos", "rule_lex", "child_function_words"})
 
 
 def phrase_tokens(templates: Sequence[str], phrase: Phrase,

@@ -92,7 +92,10 @@ class DCG:
         if getattr(self.domain, "grandchild_matches", False) and grand_idx:
             sources += grand_idx
         parts = [static, space.match_tokens(sources)]  # static first: its columns pair with the lexical tokens
-        extra = self.domain.context_tokens(space, phrase, children, lexical_ok)
+        if getattr(self.domain, "context_grandchildren", False):
+            extra = self.domain.context_tokens(space, phrase, children, lexical_ok, grandchildren=grand_idx or [])
+        else:
+            extra = self.domain.context_tokens(space, phrase, children, lexical_ok)
         if extra is not None:
             parts.append(extra)
         return ptoks, np.concatenate(parts, axis=1)
@@ -124,8 +127,14 @@ class DCG:
     def _static(self, space: SymbolSpace, phrase: Phrase) -> tuple[np.ndarray, np.ndarray]:
         """Candidate tokens that depend on the phrase's own words only (attribute and lexical tokens)."""
         words = [w for w, _ in phrase.words]
-        lex, ok = space.lexical(self.lexicon_.expected(words, space.slot_values))
-        return np.concatenate([space.attribute_tokens, lex, space.spelled(words)], axis=1), ok
+        expected = self.lexicon_.expected(words, space.slot_values)
+        lex, ok = space.lexical(expected)
+        spelled = space.spelled(words)
+        parts = [space.attribute_tokens, lex, spelled]
+        hook = getattr(self.domain, "static_tokens", None)
+        if hook is not None:  # optional: domain-specific tokens of the candidate vs the phrase's own words
+            parts.append(hook(space, words, self.lexicon_, expected, spelled, phrase=phrase))
+        return np.concatenate(parts, axis=1), ok
 
     # ---- training -------------------------------------------------------------------------------------------
     def fit(self, examples: Sequence[Example]) -> DCG:

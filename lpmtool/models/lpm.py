@@ -16,6 +16,7 @@ import numpy as np
 
 from lpmtool.dcg import DCG, Example, Inference, SymbolSpace
 from lpmtool.dcg import io as model_io
+from lpmtool.dcg.hashing import PAD, mix, token
 from lpmtool.language import Phrase
 from lpmtool.symbols import perceptual_space
 
@@ -24,12 +25,15 @@ _ATTRS = ("name", "family", "element", "condition", "element_family", "condition
 
 #: attributes that become features: the parts a symbol is made of, not its whole name (and not element/condition,
 #: which are family+value again): "green" × condition_value=green generalises to gd:*|cd:green never seen.
-_TOKEN_ATTRS = ("family", "element_family", "condition_family", "element_value", "condition_value")
+_TOKEN_ATTRS = ("family", "element_family", "condition_family")
 
 
 @lru_cache(maxsize=1)
 def perceptual_symbol_space() -> SymbolSpace:
-    """Γ^P as a DCG symbol space (the same for every phrase)."""
+    """Γ^P as a DCG symbol space (the same for every phrase).
+
+    No generic match pairs: the LPM's child-grounding tokens are the structured ones of `_Structure`.
+    """
     cols: dict[str, list[str | None]] = {a: [] for a in _ATTRS}
     for s in perceptual_space():
         c = s.condition
@@ -41,27 +45,172 @@ def perceptual_symbol_space() -> SymbolSpace:
         cols["condition_family"].append(c.family if c else None)
         cols["element_value"].append(s.element.value)
         cols["condition_value"].append(c.value if c else None)
-    # value-level pairs would repeat these (an element is family + value)
-    pairs = (("name", "name"), ("element", "element"), ("element", "condition"), ("condition", "element"),
-             ("condition", "condition"), ("element_family", "element_family"),
-             ("element_family", "condition_family"), ("condition_family", "element_family"),
-             ("condition_family", "condition_family"))
     return SymbolSpace(names=[s.name for s in perceptual_space()], attributes=cols,
-                       token_attributes=_TOKEN_ATTRS, match_pairs=pairs,
-                       value_slots=("element_value", "condition_value"))
+                       token_attributes=_TOKEN_ATTRS, value_slots=("element_value", "condition_value"))
+
+
+class _Structure:
+    """How the symbols of Γ^P are built from one another, derived from the space itself (no word or symbol
+    table): each symbol's element and condition as independent symbols, which element families can condition
+    others, and which are "poses" (the element of a joint symbol whose family never conditions anything).
+
+    From the groundings a child expressed it derives, per candidate, whether the candidate *is* one of them
+    (copied upwards), whether its condition is the condition of the child's (head) referent, and the state of the
+    guide's reductions over the union of the children (a pose on my condition, another pose on the same
+    condition, my element's family running on every object)."""
+
+    def __init__(self, space: SymbolSpace) -> None:
+        a = space.attributes
+        n = len(space)
+        index = space.index
+        self.n = n
+        self.elem = np.array([index.get(e, -1) for e in a["element"]])
+        self.cond = np.array([index.get(c, -1) if c else -1 for c in a["condition"]])
+        self.joint = self.cond >= 0
+        cond_fams = {f for f in a["condition_family"] if f}
+        joint_elem_fams = {f for f, c in zip(a["element_family"], a["condition"], strict=True) if c}
+        pose_fams = joint_elem_fams - cond_fams
+        self.pose = np.array([f in pose_fams for f in a["element_family"]])
+        self.identifying = np.array([f in cond_fams for f in a["element_family"]]) & ~self.joint
+        #: the condition a symbol puts on its objects: its condition, or itself for an identifying element
+        self.target = np.where(self.joint, self.cond, np.where(self.identifying, np.arange(n), -1))
+        fams = sorted(set(a["element_family"]))
+        fam_id = {f: i for i, f in enumerate(fams)}
+        self.efam = np.array([fam_id[f] for f in a["element_family"]])
+        self.cfam = np.array([fam_id[f] if f else -1 for f in a["condition_family"]])
+        self.n_fams = len(fams)
+        key = [e if p else f for e, f, p in zip(a["element"], a["family"], self.pose, strict=True)]
+        self.key_tok = np.array([token(k) for k in key], dtype=np.uint64)
+        self.value_family = {}
+        for v, f in zip(space.values["element_value"].tolist(), self.efam.tolist(), strict=True):
+            self.value_family.setdefault(int(v), f)
+        vals = np.stack([np.where(space.values[a] == PAD, PAD, mix(token("attr:" + a), space.values[a]))
+                         for a in ("element_value", "condition_value")], axis=1)
+        self.values_leaf = vals
+        inner = vals.copy()
+        inner[self.identifying | (self.joint & ~self.pose)] = PAD
+        inner[self.pose, 1] = PAD
+        self.values_inner = inner
+        self.parts_tok = np.uint64(token("lpm:parts"))
+        self.unused_tok = np.uint64(token("lpm:unused"))
+        self.copy_tok = np.uint64(token("lpm:copy"))
+        self.posehead_tok = np.uint64(token("lpm:pose_on_head"))
+        self.posecond_tok = np.uint64(token("lpm:pose_on_child"))
+
+    def lexical_tokens(self, space: SymbolSpace, words, lexicon, spelled: np.ndarray) -> np.ndarray:
+        """(n, 2) tokens of a candidate against what the phrase's own words mean (learned lexicon, or spelled):
+        which of its parts (element, condition) some word means, per family, and the families of the meanings
+        it leaves unused ("the leftmost white cup": pd:3dof|cd:white leaves the geometry unused)."""
+        parts = [lexicon.meanings_[w] for w in words if w in lexicon.meanings_]
+        meant = np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.uint64)
+        ev, cv = space.values["element_value"], space.values["condition_value"]
+        e_meant = np.isin(ev, meant) | (spelled[:, 0] != PAD)
+        c_meant = (np.isin(cv, meant) | (spelled[:, 1] != PAD)) & (cv != PAD)
+        # the meanings of the words as families (a value -> the element family it belongs to)
+        spelled_vals = np.unique(np.concatenate([ev[spelled[:, 0] != PAD], cv[spelled[:, 1] != PAD]]))
+        allm = np.union1d(meant, spelled_vals)
+        fam_of = self.value_family
+        mfams = np.array([fam_of.get(int(v), -1) for v in allm.tolist()], dtype=np.int64)
+        known = mfams >= 0
+        allm, mfams = allm[known], mfams[known]
+        unused = np.zeros(self.n, dtype=np.int64)
+        for v, f in zip(allm.tolist(), mfams.tolist(), strict=True):
+            miss = (ev != np.uint64(v)) & (cv != np.uint64(v))
+            unused |= np.where(miss, 1 << int(f), 0)
+        code = self.efam * 4 + e_meant * 2 + (self.cfam + 1) * 64 + c_meant
+        out = np.zeros((self.n, 2), dtype=np.uint64)
+        some = e_meant | c_meant  # the others are no evidence either way (and stay inert in training)
+        out[some, 0] = mix(self.parts_tok, code[some].astype(np.uint64))
+        out[some, 1] = mix(mix(self.unused_tok, code[some].astype(np.uint64)), unused[some].astype(np.uint64))
+        return out
+
+    def value_tokens(self, leaf: bool) -> np.ndarray:
+        """Element and condition values as tokens (word × value features). Above the leaves a phrase's new
+        symbols are poses and elements that condition nothing (``pick`` -> pd:6dof, ``on`` -> bd): the values of
+        identifying symbols there come from the children (copies), and word × value features would only learn
+        coincidences ("put" × crackers_box)."""
+        return self.values_leaf if leaf else self.values_inner
+
+    def targets(self, idx: np.ndarray) -> np.ndarray:
+        m = np.zeros(self.n, dtype=bool)
+        t = self.target[idx]
+        m[t[t >= 0]] = True
+        return m
+
+    def tokens(self, children: list[tuple[str, np.ndarray, np.ndarray]]) -> np.ndarray:
+        """(n, 3 * len(children)) tokens; children as (label, expressed indices, head referent's indices)."""
+        n = self.n
+        out = np.zeros((n, 3 * len(children)), dtype=np.uint64)
+        if not children:
+            return out
+        union = np.unique(np.concatenate([c[1] for c in children]).astype(np.int64))
+        pose_u = np.zeros(n, dtype=bool)  # targets of the poses in the union
+        pu = union[self.pose[union] & (self.cond[union] >= 0)]
+        pose_u[self.cond[pu]] = True
+        pose_count = np.bincount(self.cond[pu], minlength=n) if pu.size else np.zeros(n, dtype=np.int64)
+        fam_everywhere = np.zeros(self.n_fams + 1, dtype=bool)
+        fam_everywhere[self.efam[union[~self.joint[union]]]] = True
+        cf = self.cfam[union]
+        fam_everywhere[cf[cf >= 0]] = True
+        tgt = self.target
+        has_t = tgt >= 0
+        safe_t = np.where(has_t, tgt, 0)
+        # reduction state of each candidate over the union (bit flags)
+        own_pose = has_t & pose_u[safe_t] & ~self.pose  # a pose runs on my condition (or on me)
+        other_pose = self.pose & self.joint & (pose_count[safe_t] >= 1)
+        everywhere = fam_everywhere[self.efam] & self.joint & ~self.pose
+        flags_u = own_pose.astype(np.int64) + 2 * other_pose.astype(np.int64) + 4 * everywhere.astype(np.int64)
+        for j, (label, idx, head) in enumerate(children):
+            lab = np.uint64(token(label))
+            mine = np.zeros(n, dtype=bool)
+            mine[idx] = True
+            ctarget = self.targets(idx)
+            htarget = self.targets(head)
+            self_cond = self.identifying & ctarget
+            head_cond = has_t & htarget[safe_t]
+            flags = (flags_u + 8 * self_cond.astype(np.int64) + 16 * head_cond.astype(np.int64)).astype(np.uint64)
+            copy = mix(mix(mix(self.copy_tok, lab), self.key_tok), flags)
+            out[mine, 3 * j] = copy[mine]
+            ph = self.pose & head_cond
+            out[ph, 3 * j + 1] = mix(mix(self.posehead_tok, lab), self.key_tok[ph])
+            pc = self.pose & has_t & ctarget[safe_t]
+            out[pc, 3 * j + 2] = mix(mix(self.posecond_tok, lab), self.key_tok[pc])
+        return out
+
+
+@lru_cache(maxsize=1)
+def _structure() -> _Structure:
+    return _Structure(perceptual_symbol_space())
 
 
 class _PerceptualDomain:
-    phrase_templates = ("type", "words", "pos", "rule", "child_types", "child_groundings")
-    summary_attributes = ("family",)
-    #: "pick up NP" where NP -> NP PP: the pose is for the head NP's object, not the landmark's
-    grandchild_matches = True
+    phrase_templates = ("type", "words", "pos", "rule", "rule_lex", "child_function_words")
+    summary_attributes = ()
+    context_grandchildren = True
 
     def space(self, context: Any) -> SymbolSpace:
         return perceptual_symbol_space()
 
-    def context_tokens(self, space, phrase, children, lexical_ok) -> np.ndarray | None:
-        return None
+    def static_tokens(self, space, words, lexicon, expected, spelled, phrase=None) -> np.ndarray:
+        st = _structure()
+        leaf = phrase is None or not phrase.children
+        return np.concatenate([st.lexical_tokens(space, words, lexicon, spelled), st.value_tokens(leaf)], axis=1)
+
+    def context_tokens(self, space, phrase, children, lexical_ok, grandchildren=()) -> np.ndarray | None:
+        grand = list(grandchildren)
+        rows = []
+        at = 0
+        for c, idx in children:
+            head = idx
+            # the head referent of a phrase built on a phrase of its own type (NP -> NP PP, NP -> DT NP)
+            mine = grand[at:at + len(c.children)]
+            at += len(c.children)
+            for g, (_, gidx) in zip(c.children, mine, strict=False):
+                if g.type == c.type:
+                    head = gidx
+                    break
+            rows.append((c.type, np.asarray(idx, dtype=np.int64), np.asarray(head, dtype=np.int64)))
+        return _structure().tokens(rows)
 
 
 class LanguagePerceptionModel:
@@ -82,7 +231,7 @@ class LanguagePerceptionModel:
 
     KIND = "lpm"
 
-    def __init__(self, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0) -> None:
+    def __init__(self, *, beam_width: int = 4, C: float = 10.0, random_state: int = 0) -> None:
         self.beam_width = beam_width
         self.C = C
         self.random_state = random_state
