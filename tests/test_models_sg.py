@@ -81,3 +81,18 @@ def test_lpm_output_configures_the_pipeline():
     assert wm.configuration == symbols
     assert len(wm.objects) == 1 and wm.objects[0].get("color") == "green"
     assert wm.objects[0].get("geometry") == "cuboid"
+
+
+def test_description_semantics_are_learned(sg):
+    from lpmtool.dcg.hashing import token
+    from lpmtool.models.sg_features import object_arrays
+
+    sem = sg.semantics_
+    assert ("color", token("blue")) in sem.meanings("blue")
+    assert ("geometry", token("cylinder")) in sem.meanings("gear")
+    assert sem.superlatives_.get("leftmost") == ("y", True)
+    assert sem.meanings("gears") == sem.meanings("gear")  # a plural borrows its stem's meaning
+    wm = world([("blue", "cylinder", 0.0, 0.30, 0.05), ("blue", "cylinder", 0.1, 0.10, 0.05),
+                ("red", "cylinder", 0.0, 0.42, 0.05)])
+    ok, _, _ = sem.matches(["the", "blue", "gear"], object_arrays(wm))
+    assert ok.tolist() == [True, True, False]

@@ -44,9 +44,10 @@ def object_arrays(world_model: WorldModel) -> dict[str, np.ndarray]:
             c, ext, rot = (np.asarray(v, dtype=float) for v in o.get("obb"))
             half = np.abs(rot.reshape(3, 3)) @ (ext / 2)
             lo[i], hi[i] = c - half, c + half
-        s = o.size
-        if s is not None:
-            size[i] = s
+        if o.has("aabb"):  # the axis-aligned box first (what `bd:non_oriented` gives Υ*): Υ and Υ* agree
+            size[i] = float(np.prod(hi[i] - lo[i]))
+        elif o.size is not None:
+            size[i] = o.size
         for p in PROPERTIES:
             v = o.get(p)
             if v is not None:
@@ -238,21 +239,39 @@ class Semantics:
         return int(np.argmax(key))
 
     # -- inference
-    def matches(self, words: list[str], arrays: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, bool]:
-        """(no known mismatch, some property unknown, the words mean some property) per object."""
+    def meanings(self, word: str) -> list[tuple[str, int]]:
+        """The learned properties of a word; a word without any borrows those of a known word that shares its
+        stem, one extending the other by at most two letters ("balls" and "ball")."""
+        if word in self.properties_ or word in self.superlatives_:
+            return self.properties_.get(word, [])
+        stems = [k for k in self.properties_ if min(len(k), len(word)) >= 3 and abs(len(word) - len(k)) <= 2
+                 and (word.startswith(k) or k.startswith(word))]
+        return self.properties_[min(stems, key=lambda k: (abs(len(k) - len(word)), k))] if stems else []
+
+    def _mismatches(self, words: list[str], arrays: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, bool]:
         n = arrays["x"].size
-        ok = np.ones(n, dtype=bool)
         unknown = np.zeros(n, dtype=bool)
         wanted: dict[str, set[int]] = {}
         for w in words:
-            for slot, v in self.properties_.get(w, ()):
+            for slot, v in self.meanings(w):
                 wanted.setdefault(slot, set()).add(v)
+        mismatches = np.zeros(n, dtype=np.int64)
         for slot, vs in wanted.items():
             vals = arrays[slot]
             unk = vals == PAD
-            ok &= unk | np.isin(vals, np.array(sorted(vs), dtype=np.uint64))
+            mismatches += ~(unk | np.isin(vals, np.array(sorted(vs), dtype=np.uint64)))
             unknown |= unk
-        return ok, unknown, bool(wanted)
+        return mismatches, unknown, bool(wanted)
+
+    def matches(self, words: list[str], arrays: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, bool]:
+        """(no known mismatch, some property unknown, the words mean some property) per object."""
+        mismatches, unknown, any_prop = self._mismatches(words, arrays)
+        return mismatches == 0, unknown, any_prop
+
+    def relaxed(self, words: list[str], arrays: dict[str, np.ndarray]) -> np.ndarray:
+        """When no object matches every property (perception got one wrong), the objects that miss the fewest."""
+        mismatches = self._mismatches(words, arrays)[0]
+        return mismatches == mismatches.min() if mismatches.size else np.zeros(0, dtype=bool)
 
     def describe(self, words: list[str], arrays: dict[str, np.ndarray]) -> list[np.ndarray]:
         """Per-object token columns for a phrase's own words."""
@@ -262,6 +281,9 @@ class Semantics:
         cols = []
         if any_prop:
             cols.append(np.where(ok & ~unknown, _T["d:match"], np.where(ok, _T["d:unknown"], _T["d:mismatch"])))
+            if not ok.any() and n:
+                ok = self.relaxed(words, arrays)
+                cols.append(np.where(ok, _T["d:relaxed"], PAD))
         selected = ok.copy()
         if sups:
             key, largest = sups[0]
@@ -282,4 +304,4 @@ class Semantics:
 
 _T = {s: np.uint64(token(s)) for s in ("d:match", "d:unknown", "d:mismatch", "d:sup:win", "d:sup:unknown",
                                       "d:sup:lose", "d:sel", "d:notsel", "d:sel:0", "d:sel:1", "d:sel:2",
-                                      "d:sel:3")}
+                                      "d:sel:3", "d:relaxed")}
