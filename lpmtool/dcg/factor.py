@@ -105,10 +105,16 @@ class LogLinearFactor:
         return np.where(found, self.coef_[pos], 0.0)
 
     def log_odds(self, phrase_tokens: tuple[np.ndarray, np.ndarray], candidate_tokens: np.ndarray,
-                 split: int) -> np.ndarray:
-        """Log-odds of correspondence for every candidate (rows of `candidate_tokens`) at once."""
-        return (self.intercept_ + self._bilinear(phrase_tokens[0], candidate_tokens[:, :split])
-                + self._bilinear(phrase_tokens[1], candidate_tokens[:, split:]))
+                 split: int, *, lexical_part: np.ndarray | None = None) -> np.ndarray:
+        """Log-odds of correspondence for every candidate (rows of `candidate_tokens`) at once
+        (`lexical_part`: the precomputed `lexical_part(phrase_tokens[0], candidate_tokens[:, :split])`)."""
+        if lexical_part is None:
+            lexical_part = self.lexical_part(phrase_tokens[0], candidate_tokens[:, :split])
+        return lexical_part + self._bilinear(phrase_tokens[1], candidate_tokens[:, split:])
+
+    def lexical_part(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
+        """Intercept + the lexical phrase tokens × the candidates' static tokens."""
+        return self.intercept_ + self._bilinear(phrase_tokens, candidate_tokens)
 
     def _bilinear(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
         if candidate_tokens.shape[1] == 0:

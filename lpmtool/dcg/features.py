@@ -79,6 +79,7 @@ PHRASE_TEMPLATES: dict[str, Template] = {
     "child_groundings": _child_groundings,
     "rule_lex": _rule_lex,
     "child_function_words": _child_function_words,
+    "child_function_words_s": _child_function_words,  # the same tokens in the structural group
 }
 
 

@@ -114,3 +114,59 @@ class TokenLexicon:
     def expected(self, words: Iterable[str]) -> np.ndarray:
         parts = [self.asks_[w] for w in words if w in self.asks_]
         return np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.uint64)
+
+
+class ExplainingLexicon(Lexicon):
+    """A `Lexicon` that also learns from a single occurrence by explaining away.
+
+    Starting from the `Lexicon` meanings, each round credits a word `w` with the values of a phrase that the
+    phrase's other words do not already mean (its residual). `w` means `v` when `v` is in at least
+    `min_fraction` of its non-empty residuals and in at least `min_share` of all its phrases (a word seen
+    everywhere, like "the", is explained away and means nothing). "ball" in "the white soccer ball" is explained
+    by "soccer", so "ball" means sphere; "farthest" seen once in "the farthest orange block" means what "orange"
+    and "block" do not.
+    """
+
+    def __init__(self, *, min_count: int = 2, min_fraction: float = 0.9, residual_fraction: float = 0.75,
+                 min_share: float = 0.5, rounds: int = 3) -> None:
+        super().__init__(min_count=min_count, min_fraction=min_fraction)
+        self.residual_fraction = residual_fraction
+        self.min_share = min_share
+        self.rounds = rounds
+
+    def fit(self, observations: Iterable[tuple[Iterable[str], set[int]]],
+            slot_vocabulary: dict[str, set[int]]) -> ExplainingLexicon:
+        obs = [(sorted(set(w)), set(v)) for w, v in observations]
+        super().fit(obs, slot_vocabulary)
+        obs = [(w, v) for w, v in obs if v]
+        n = len(obs)
+        base: dict[int, int] = defaultdict(int)
+        seen: dict[str, int] = defaultdict(int)
+        for words, values in obs:
+            for v in values:
+                base[v] += 1
+            for w in words:
+                seen[w] += 1
+        strong = {w: {int(v) for v in vs} for w, vs in self.meanings_.items()}  # kept: seen often enough
+        meanings = {w: set(vs) for w, vs in strong.items()}
+        for _ in range(self.rounds):
+            count: dict[tuple[str, int], int] = defaultdict(int)
+            nonempty: dict[str, int] = defaultdict(int)
+            for words, values in obs:
+                for w in words:
+                    others = set().union(*(meanings.get(o, set()) for o in words if o != w))
+                    residual = values - others
+                    if residual:
+                        nonempty[w] += 1
+                        for v in residual:
+                            count[(w, v)] += 1
+            new: dict[str, set[int]] = defaultdict(set, {w: set(vs) for w, vs in strong.items()})
+            for (w, v), c in sorted(count.items()):
+                if (c >= self.residual_fraction * nonempty[w] and c >= self.min_share * seen[w]
+                        and base[v] < self.min_fraction * n):
+                    new[w].add(v)
+            if new == meanings:
+                break
+            meanings = dict(new)
+        self.meanings_ = {w: np.array(sorted(vs), dtype=np.uint64) for w, vs in sorted(meanings.items()) if vs}
+        return self

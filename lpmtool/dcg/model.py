@@ -126,15 +126,48 @@ class DCG:
 
     def _static(self, space: SymbolSpace, phrase: Phrase) -> tuple[np.ndarray, np.ndarray]:
         """Candidate tokens that depend on the phrase's own words only (attribute and lexical tokens)."""
+        static, ok, _ = self._static_plain(space, phrase)
+        return static, ok
+
+    def _static_plain(self, space: SymbolSpace, phrase: Phrase) -> tuple[np.ndarray, np.ndarray, int]:
+        """`_static` and the number of leading columns that are no lexical evidence (attributes, values).
+
+        A domain may add its own word-side tokens (`static_tokens(space, words, lexicon, expected, spelled,
+        phrase=...)` -> (plain columns, evidence columns)), drop the engine's generic lexical tokens
+        (``engine_lexical = False``) and declare that they depend on the words and the leaf-ness only
+        (``static_cacheable = True``: computed once per distinct phrase)."""
         words = [w for w, _ in phrase.words]
+        cache = getattr(self, "_static_cache", None) if getattr(self.domain, "static_cacheable", False) else None
+        key = (id(space), tuple(words), not phrase.children)
+        if cache is not None and key in cache:
+            return cache[key]
         expected = self.lexicon_.expected(words, space.slot_values)
-        lex, ok = space.lexical(expected)
+        engine_lexical = getattr(self.domain, "engine_lexical", True)
+        if engine_lexical:
+            lex, ok = space.lexical(expected)
+        else:
+            lex, ok = None, np.ones(len(space), dtype=bool)
         spelled = space.spelled(words)
-        parts = [space.attribute_tokens, lex, spelled]
         hook = getattr(self.domain, "static_tokens", None)
-        if hook is not None:  # optional: domain-specific tokens of the candidate vs the phrase's own words
-            parts.append(hook(space, words, self.lexicon_, expected, spelled, phrase=phrase))
-        return np.concatenate(parts, axis=1), ok
+        plain, evidence = [space.attribute_tokens], []
+        if engine_lexical:
+            evidence += [lex, spelled]
+        if hook is not None:
+            extra_plain, extra_evidence = hook(space, words, self.lexicon_, expected, spelled, phrase=phrase)
+            plain.append(extra_plain)
+            evidence.append(extra_evidence)
+        n_plain = sum(a.shape[1] for a in plain)
+        out = (np.concatenate(plain + evidence, axis=1), ok, n_plain)
+        if cache is not None:
+            if len(cache) > 4096:
+                cache.clear()
+            cache[key] = out
+        return out
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("_static_cache", None)  # a per-process memo, not part of the model
+        return state
 
     # ---- training -------------------------------------------------------------------------------------------
     def fit(self, examples: Sequence[Example]) -> DCG:
@@ -144,6 +177,7 @@ class DCG:
         lexicon_obs = []
         vocabulary: dict[str, set[int]] = {}
         self.unknown_symbols_ = 0
+        self._static_cache = {}
         for ex in examples:
             space = self.domain.space(ex.context)
             gold = {}
@@ -157,21 +191,20 @@ class DCG:
             for s in space.value_slots:
                 vocabulary.setdefault(s, set()).update(int(v) for v in space.values[s])
             prepared.append((ex, space, gold))
-        self.lexicon_ = Lexicon().fit(lexicon_obs, vocabulary)
+        self.lexicon_ = getattr(self.domain, "lexicon_factory", Lexicon)().fit(lexicon_obs, vocabulary)
         rows = []
         words_of = []
         rng = np.random.default_rng(self.random_state)
         weigh = getattr(self.domain, "training_weights", None)
         for ex, space, gold in prepared:
             for p in ex.phrases.bottom_up():
-                static, ok = self._static(space, p)
+                static, ok, n_attr = self._static_plain(space, p)
                 grand = [(f"{c.type}>{g.type}", gold[g.address]) for c in p.children for g in c.children]
                 ptoks, ctoks = self._rows(space, p, static, ok, [gold[c.address] for c in p.children], grand)
                 y = np.zeros(len(space), dtype=bool)
                 y[gold[p.address]] = True
                 child_idx = [(c, gold[c.address]) for c in p.children]
                 w = weigh(space, child_idx, y, rng) if weigh else np.ones(len(space))
-                n_attr = space.attribute_tokens.shape[1]
                 evidence = (static[:, n_attr:] != PAD) & ~np.isin(static[:, n_attr:], space.no_evidence_tokens)
                 inert = ~evidence.any(axis=1) & (ctoks[:, static.shape[1]:] == PAD).all(axis=1)
                 rows.append((ptoks, ctoks, static.shape[1], y, w * self._inert_weights(inert, y, rng)))
@@ -196,9 +229,12 @@ class DCG:
         per_phrase: dict[str, float] = {}
         for p in phrases.bottom_up():
             t0 = time.perf_counter()
+            if not hasattr(self, "_static_cache"):
+                self._static_cache = {}
             static, ok = self._static(space, p)
             child_beams = [beams[c.address] for c in p.children]
             found: list[Solution] = []
+            lexical_part = None  # the words × static tokens part does not depend on the children
             for combo_score, choice in child_combinations(child_beams, width):
                 chosen = [b[i] for b, i in zip(child_beams, choice, strict=True)]
                 child_idx = [np.asarray(s.expressed, dtype=np.int64) for s in chosen]
@@ -207,7 +243,9 @@ class DCG:
                          for g, e in zip(c.children, s.children_expressed, strict=True)]
                 ptoks, ctoks = self._rows(space, p, static, ok, child_idx, grand)
                 ctoks = self._asked(ctoks, [w for w, _ in p.words])
-                log_odds = self.factor_.log_odds(ptoks, ctoks, static.shape[1])
+                if lexical_part is None:
+                    lexical_part = self.factor_.lexical_part(ptoks[0], ctoks[:, :static.shape[1]])
+                log_odds = self.factor_.log_odds(ptoks, ctoks, static.shape[1], lexical_part=lexical_part)
                 for score, expressed in k_best_assignments(log_odds, width):
                     found.append(Solution(combo_score + score, expressed, choice,
                                           tuple(s.expressed for s in chosen)))

@@ -17,6 +17,7 @@ import numpy as np
 from lpmtool.dcg import DCG, Example, Inference, SymbolSpace
 from lpmtool.dcg import io as model_io
 from lpmtool.dcg.hashing import PAD, mix, token
+from lpmtool.dcg.lexicon import ExplainingLexicon
 from lpmtool.language import Phrase
 from lpmtool.symbols import perceptual_space
 
@@ -25,7 +26,7 @@ _ATTRS = ("name", "family", "element", "condition", "element_family", "condition
 
 #: attributes that become features: the parts a symbol is made of, not its whole name (and not element/condition,
 #: which are family+value again): "green" × condition_value=green generalises to gd:*|cd:green never seen.
-_TOKEN_ATTRS = ("family", "element_family", "condition_family")
+_TOKEN_ATTRS: tuple[str, ...] = ()  # the family is a leaf-only token (`_Structure.value_tokens`)
 
 
 @lru_cache(maxsize=1)
@@ -86,14 +87,15 @@ class _Structure:
             self.value_family.setdefault(int(v), f)
         vals = np.stack([np.where(space.values[a] == PAD, PAD, mix(token("attr:" + a), space.values[a]))
                          for a in ("element_value", "condition_value")], axis=1)
-        self.values_leaf = vals
-        inner = vals.copy()
-        inner[self.identifying | (self.joint & ~self.pose)] = PAD
-        inner[self.pose, 1] = PAD
-        self.values_inner = inner
+        fam = np.array([mix(token("attr:family"), token(f)) for f in a["family"]], dtype=np.uint64)
+        self.values_leaf = np.concatenate([fam[:, None], vals], axis=1)
+        self.values_inner = np.zeros_like(self.values_leaf)
+        self.new_tok = np.uint64(token("lpm:new"))
         self.parts_tok = np.uint64(token("lpm:parts"))
         self.unused_tok = np.uint64(token("lpm:unused"))
         self.copy_tok = np.uint64(token("lpm:copy"))
+        self._memo: dict = {}
+        self._label_bases: dict = {}
         self.posehead_tok = np.uint64(token("lpm:pose_on_head"))
         self.posecond_tok = np.uint64(token("lpm:pose_on_child"))
 
@@ -125,10 +127,10 @@ class _Structure:
         return out
 
     def value_tokens(self, leaf: bool) -> np.ndarray:
-        """Element and condition values as tokens (word × value features). Above the leaves a phrase's new
-        symbols are poses and elements that condition nothing (``pick`` -> pd:6dof, ``on`` -> bd): the values of
-        identifying symbols there come from the children (copies), and word × value features would only learn
-        coincidences ("put" × crackers_box)."""
+        """Family, element value and condition value as tokens (word × value features), at the leaves only.
+        Above them a symbol is either a copy of a child's or new (``pick`` -> pd:6dof, ``on`` -> bd), and
+        `tokens` says which; word × value features there would only learn coincidences ("put" ×
+        crackers_box)."""
         return self.values_leaf if leaf else self.values_inner
 
     def targets(self, idx: np.ndarray) -> np.ndarray:
@@ -138,12 +140,34 @@ class _Structure:
         return m
 
     def tokens(self, children: list[tuple[str, np.ndarray, np.ndarray]]) -> np.ndarray:
-        """(n, 3 * len(children)) tokens; children as (label, expressed indices, head referent's indices)."""
+        """(n, 3 * len(children) + 1) tokens; children as (label, expressed indices, head referent's indices).
+        Memoised: the same child groundings recur across phrases, instructions and beam entries."""
+        key = tuple((label, idx.tobytes(), head.tobytes()) for label, idx, head in children)
+        hit = self._memo.get(key)
+        if hit is None:
+            if len(self._memo) > 2000:
+                self._memo.clear()
+            hit = self._memo[key] = self._tokens(children)
+            hit.flags.writeable = False
+        return hit
+
+    def _bases(self, label: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        b = self._label_bases.get(label)
+        if b is None:
+            lab = np.uint64(token(label))
+            b = self._label_bases[label] = tuple(mix(mix(t, lab), self.key_tok) for t in (
+                self.copy_tok, self.posehead_tok, self.posecond_tok))
+        return b
+
+    def _tokens(self, children: list[tuple[str, np.ndarray, np.ndarray]]) -> np.ndarray:
         n = self.n
-        out = np.zeros((n, 3 * len(children)), dtype=np.uint64)
+        out = np.zeros((n, 3 * len(children) + 1), dtype=np.uint64)
         if not children:
             return out
         union = np.unique(np.concatenate([c[1] for c in children]).astype(np.int64))
+        new = np.ones(n, dtype=bool)
+        new[union] = False
+        out[new, -1] = mix(self.new_tok, self.key_tok[new])  # a symbol no child expressed
         pose_u = np.zeros(n, dtype=bool)  # targets of the poses in the union
         pu = union[self.pose[union] & (self.cond[union] >= 0)]
         pose_u[self.cond[pu]] = True
@@ -161,20 +185,18 @@ class _Structure:
         everywhere = fam_everywhere[self.efam] & self.joint & ~self.pose
         flags_u = own_pose.astype(np.int64) + 2 * other_pose.astype(np.int64) + 4 * everywhere.astype(np.int64)
         for j, (label, idx, head) in enumerate(children):
-            lab = np.uint64(token(label))
-            mine = np.zeros(n, dtype=bool)
-            mine[idx] = True
+            copy_b, head_b, cond_b = self._bases(label)
             ctarget = self.targets(idx)
             htarget = self.targets(head)
             self_cond = self.identifying & ctarget
             head_cond = has_t & htarget[safe_t]
-            flags = (flags_u + 8 * self_cond.astype(np.int64) + 16 * head_cond.astype(np.int64)).astype(np.uint64)
-            copy = mix(mix(mix(self.copy_tok, lab), self.key_tok), flags)
-            out[mine, 3 * j] = copy[mine]
+            if idx.size:
+                flags = flags_u[idx] + 8 * self_cond[idx] + 16 * head_cond[idx]
+                out[idx, 3 * j] = mix(copy_b[idx], flags.astype(np.uint64))
             ph = self.pose & head_cond
-            out[ph, 3 * j + 1] = mix(mix(self.posehead_tok, lab), self.key_tok[ph])
+            out[ph, 3 * j + 1] = head_b[ph]
             pc = self.pose & has_t & ctarget[safe_t]
-            out[pc, 3 * j + 2] = mix(mix(self.posecond_tok, lab), self.key_tok[pc])
+            out[pc, 3 * j + 2] = cond_b[pc]
         return out
 
 
@@ -184,9 +206,14 @@ def _structure() -> _Structure:
 
 
 class _PerceptualDomain:
-    phrase_templates = ("type", "words", "pos", "rule", "rule_lex", "child_function_words")
+    phrase_templates = ("type", "words", "pos", "rule", "rule_lex", "child_function_words",
+                        "child_function_words_s")
     summary_attributes = ()
     context_grandchildren = True
+    #: the LPM's own lexical tokens (`_Structure.lexical_tokens`) replace the engine's generic ones
+    engine_lexical = False
+    lexicon_factory = ExplainingLexicon
+    static_cacheable = True
 
     def space(self, context: Any) -> SymbolSpace:
         return perceptual_symbol_space()
@@ -194,7 +221,7 @@ class _PerceptualDomain:
     def static_tokens(self, space, words, lexicon, expected, spelled, phrase=None) -> np.ndarray:
         st = _structure()
         leaf = phrase is None or not phrase.children
-        return np.concatenate([st.lexical_tokens(space, words, lexicon, spelled), st.value_tokens(leaf)], axis=1)
+        return st.value_tokens(leaf), st.lexical_tokens(space, words, lexicon, spelled)
 
     def context_tokens(self, space, phrase, children, lexical_ok, grandchildren=()) -> np.ndarray | None:
         grand = list(grandchildren)
