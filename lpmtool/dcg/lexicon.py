@@ -147,26 +147,32 @@ class ExplainingLexicon(Lexicon):
                 base[v] += 1
             for w in words:
                 seen[w] += 1
-        strong = {w: {int(v) for v in vs} for w, vs in self.meanings_.items()}  # kept: seen often enough
-        meanings = {w: set(vs) for w, vs in strong.items()}
+        meanings = {w: {int(v) for v in vs} for w, vs in self.meanings_.items()}
+        # words that always occur together ("master chef can") do not explain each other away
+        pairs: dict[tuple[str, str], int] = defaultdict(int)
+        for words, _ in obs:
+            for w in words:
+                for o in words:
+                    pairs[(w, o)] += 1
         for _ in range(self.rounds):
             count: dict[tuple[str, int], int] = defaultdict(int)
             nonempty: dict[str, int] = defaultdict(int)
             for words, values in obs:
                 for w in words:
-                    others = set().union(*(meanings.get(o, set()) for o in words if o != w))
+                    others = set().union(*(meanings.get(o, set()) for o in words
+                                           if o != w and not (pairs[(w, o)] == seen[w] == seen[o])))
                     residual = values - others
                     if residual:
                         nonempty[w] += 1
                         for v in residual:
                             count[(w, v)] += 1
-            new: dict[str, set[int]] = defaultdict(set, {w: set(vs) for w, vs in strong.items()})
+            new: dict[str, set[int]] = defaultdict(set)
             for (w, v), c in sorted(count.items()):
                 if (c >= self.residual_fraction * nonempty[w] and c >= self.min_share * seen[w]
                         and base[v] < self.min_fraction * n):
                     new[w].add(v)
-            if new == meanings:
+            if {w: vs for w, vs in new.items() if vs} == meanings:
                 break
-            meanings = dict(new)
+            meanings = {w: vs for w, vs in new.items() if vs}
         self.meanings_ = {w: np.array(sorted(vs), dtype=np.uint64) for w, vs in sorted(meanings.items()) if vs}
         return self

@@ -92,6 +92,7 @@ class _Structure:
         self.values_inner = np.zeros_like(self.values_leaf)
         self.new_tok = np.uint64(token("lpm:new"))
         self.parts_tok = np.uint64(token("lpm:parts"))
+        self.cover_tok = np.uint64(token("lpm:cover"))
         self.unused_tok = np.uint64(token("lpm:unused"))
         self.copy_tok = np.uint64(token("lpm:copy"))
         self._memo: dict = {}
@@ -100,7 +101,7 @@ class _Structure:
         self.posecond_tok = np.uint64(token("lpm:pose_on_child"))
 
     def lexical_tokens(self, space: SymbolSpace, words, lexicon, spelled: np.ndarray) -> np.ndarray:
-        """(n, 2) tokens of a candidate against what the phrase's own words mean (learned lexicon, or spelled):
+        """(n, 3) tokens of a candidate against what the phrase's own words mean (learned lexicon, or spelled):
         which of its parts (element, condition) some word means, per family, and the families of the meanings
         it leaves unused ("the leftmost white cup": pd:3dof|cd:white leaves the geometry unused)."""
         parts = [lexicon.meanings_[w] for w in words if w in lexicon.meanings_]
@@ -120,10 +121,13 @@ class _Structure:
             miss = (ev != np.uint64(v)) & (cv != np.uint64(v))
             unused |= np.where(miss, 1 << int(f), 0)
         code = self.efam * 4 + e_meant * 2 + (self.cfam + 1) * 64 + c_meant
-        out = np.zeros((self.n, 2), dtype=np.uint64)
+        out = np.zeros((self.n, 3), dtype=np.uint64)
         some = e_meant | c_meant  # the others are no evidence either way (and stay inert in training)
         out[some, 0] = mix(self.parts_tok, code[some].astype(np.uint64))
         out[some, 1] = mix(mix(self.unused_tok, code[some].astype(np.uint64)), unused[some].astype(np.uint64))
+        # family-agnostic: which parts are meant, whether it is joint, which meanings it leaves unused
+        shape = e_meant * 2 + c_meant + 4 * self.joint + 8 * self.pose
+        out[some, 2] = mix(mix(self.cover_tok, shape[some].astype(np.uint64)), unused[some].astype(np.uint64))
         return out
 
     def value_tokens(self, leaf: bool) -> np.ndarray:
@@ -258,7 +262,7 @@ class LanguagePerceptionModel:
 
     KIND = "lpm"
 
-    def __init__(self, *, beam_width: int = 4, C: float = 10.0, random_state: int = 0) -> None:
+    def __init__(self, *, beam_width: int = 4, C: float = 30.0, random_state: int = 0) -> None:
         self.beam_width = beam_width
         self.C = C
         self.random_state = random_state
