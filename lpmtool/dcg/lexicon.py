@@ -176,3 +176,10 @@ class ExplainingLexicon(Lexicon):
             meanings = {w: vs for w, vs in new.items() if vs}
         self.meanings_ = {w: np.array(sorted(vs), dtype=np.uint64) for w, vs in sorted(meanings.items()) if vs}
         return self
+
+    def meaning(self, word: str) -> np.ndarray | None:
+        """The values `word` means; an unseen plural falls back on its singular ("cubes" -> "cube")."""
+        m = self.meanings_.get(word)
+        if m is None and len(word) > 3 and word.endswith("s"):
+            m = self.meanings_.get(word[:-1])
+        return m

@@ -81,13 +81,19 @@ class DCG:
         return sorted(out)
 
     def _rows(self, space: SymbolSpace, phrase: Phrase, static: np.ndarray, lexical_ok: np.ndarray,
-              child_idx: list[np.ndarray], grand_idx: list[tuple[str, np.ndarray]] | None = None
-              ) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
+              child_idx: list[np.ndarray], grand_idx: list[tuple[str, np.ndarray]] | None = None,
+              ptok_cache: dict | None = None) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
         """Phrase tokens and the candidate token matrix for one combination of child groundings (and, if the
         domain asks for it, the groundings of the children's children, labelled by path such as ``NP>PP``)."""
         children = list(zip(phrase.children, child_idx, strict=True))
         summaries = [(c.type, self._summaries(space, c, i)) for c, i in children]
-        ptoks = phrase_tokens(self.domain.phrase_templates, phrase, summaries)
+        if ptok_cache is None:
+            ptoks = phrase_tokens(self.domain.phrase_templates, phrase, summaries)
+        else:  # within one inference: the same phrase under child solutions with the same summaries
+            key = (phrase.address, tuple((t, tuple(x)) for t, x in summaries))
+            ptoks = ptok_cache.get(key)
+            if ptoks is None:
+                ptoks = ptok_cache[key] = phrase_tokens(self.domain.phrase_templates, phrase, summaries)
         sources = [(c.type, i) for c, i in children]
         if getattr(self.domain, "grandchild_matches", False) and grand_idx:
             sources += grand_idx
@@ -227,6 +233,7 @@ class DCG:
         space = self.domain.space(context)
         beams: dict[str, list[Solution]] = {}
         per_phrase: dict[str, float] = {}
+        ptok_cache: dict = {}
         for p in phrases.bottom_up():
             t0 = time.perf_counter()
             if not hasattr(self, "_static_cache"):
@@ -235,14 +242,15 @@ class DCG:
             child_beams = [beams[c.address] for c in p.children]
             found: list[Solution] = []
             lexical_part = None  # the words × static tokens part does not depend on the children
+            words = [w for w, _ in p.words]
             for combo_score, choice in child_combinations(child_beams, width):
                 chosen = [b[i] for b, i in zip(child_beams, choice, strict=True)]
                 child_idx = [np.asarray(s.expressed, dtype=np.int64) for s in chosen]
                 grand = [(f"{c.type}>{g.type}", np.asarray(e, dtype=np.int64))
                          for c, s in zip(p.children, chosen, strict=True)
                          for g, e in zip(c.children, s.children_expressed, strict=True)]
-                ptoks, ctoks = self._rows(space, p, static, ok, child_idx, grand)
-                ctoks = self._asked(ctoks, [w for w, _ in p.words])
+                ptoks, ctoks = self._rows(space, p, static, ok, child_idx, grand, ptok_cache=ptok_cache)
+                ctoks = self._asked(ctoks, words)
                 if lexical_part is None:
                     lexical_part = self.factor_.lexical_part(ptoks[0], ctoks[:, :static.shape[1]])
                 log_odds = self.factor_.log_odds(ptoks, ctoks, static.shape[1], lexical_part=lexical_part)

@@ -42,23 +42,23 @@ def child_combinations(beams: list[list[Solution]], width: int) -> list[tuple[fl
 def k_best_assignments(log_odds: np.ndarray, k: int) -> list[tuple[float, tuple[int, ...]]]:
     """The k most probable assignments of independent binary variables with these log-odds.
 
-    Returns (log-probability, expressed indices) best first.
+    Returns (log-probability, expressed indices) best first. Exact: the k best flip subsets of the
+    min(k, 8) least confident decisions (ties: fewer flips, then lexicographic), enumerated in plain Python
+    over a handful of floats.
     """
-    log_p = -np.logaddexp(0.0, -log_odds)
-    log_q = -np.logaddexp(0.0, log_odds)
+    log_odds = np.asarray(log_odds, dtype=float)
     on = log_odds > 0
-    base = float(np.where(on, log_p, log_q).sum())
+    # log P(assignment) = sum of log sigmoid(±z); the best assignment takes the sign of each z
+    base = float(-np.logaddexp(0.0, -np.abs(log_odds)).sum())
     cost = np.abs(log_odds)
     m = min(k, cost.size, 8)
-    weakest = np.argsort(cost, kind="stable")[:m] if m else np.zeros(0, dtype=np.int64)
+    weakest = np.argsort(cost, kind="stable")[:m].tolist() if m else []
+    wcost = cost[weakest].tolist() if m else []
     options = []
     for r in range(m + 1):
-        for subset in itertools.combinations(weakest.tolist(), r):
-            options.append((base - float(cost[list(subset)].sum()) if subset else base, subset))
+        for pos in itertools.combinations(range(m), r):
+            subset = tuple(weakest[i] for i in pos)
+            options.append((base - sum(wcost[i] for i in pos) if pos else base, subset))
     best = heapq.nsmallest(k, options, key=lambda o: (-o[0], len(o[1]), o[1]))
-    out = []
-    for score, flips in best:
-        state = on.copy()
-        state[list(flips)] = ~state[list(flips)]
-        out.append((score, tuple(np.flatnonzero(state).tolist())))
-    return out
+    on_set = set(np.flatnonzero(on).tolist())
+    return [(score, tuple(sorted(on_set.symmetric_difference(flips)))) for score, flips in best]

@@ -104,7 +104,8 @@ class _Structure:
         """(n, 3) tokens of a candidate against what the phrase's own words mean (learned lexicon, or spelled):
         which of its parts (element, condition) some word means, per family, and the families of the meanings
         it leaves unused ("the leftmost white cup": pd:3dof|cd:white leaves the geometry unused)."""
-        parts = [lexicon.meanings_[w] for w in words if w in lexicon.meanings_]
+        lookup = getattr(lexicon, "meaning", lexicon.meanings_.get)
+        parts = [m for m in map(lookup, words) if m is not None]
         meant = np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.uint64)
         ev, cv = space.values["element_value"], space.values["condition_value"]
         e_meant = np.isin(ev, meant) | (spelled[:, 0] != PAD)
