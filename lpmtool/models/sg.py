@@ -12,6 +12,14 @@ colour/geometry/label, among the objects the phrase's words describe and among t
 ("the leftmost blue gear" is one NP: the leftmost of the blue cylinders), whether it is a child's object; for
 picks and places, whether the arguments are the children's objects, and the current relation between them.
 
+Description semantics (`sg_features.Semantics`, learned in `fit` from the gold object groundings of the NPs,
+never from the guide): which perceived property values each word means, which words are superlatives along
+which axis, and the distance under which "near" holds. At every phrase they give each object a "the words
+describe me" / "I am the extreme of the described objects along the superlative's axis" / "I stand in the
+PP's (or relative clause's) relation to its landmark or region" token, conjoined with the phrase's structural
+tokens like every context token: the log-linear factor still decides, the tokens only compose what the words
+learned to mean. Properties an adaptive world model did not compute are neither a match nor a mismatch.
+
 If nothing in the world model matches a referent, the model expresses no object and no constraint, and
 `Grounding.message` says so; it never invents a constraint.
 """
