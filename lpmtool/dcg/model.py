@@ -170,9 +170,24 @@ class DCG:
             cache[key] = out
         return out
 
+    def _lexical_part(self, lexical_tokens: np.ndarray, static: np.ndarray) -> np.ndarray:
+        """The factor's lexical part, memoised per distinct (phrase tokens, static tokens) when the domain's
+        static tokens are cacheable (the same words and rule recur across instructions)."""
+        if not getattr(self.domain, "static_cacheable", False):
+            return self.factor_.lexical_part(lexical_tokens, static)
+        memo = self.__dict__.setdefault("_lexical_cache", {})
+        key = (lexical_tokens.tobytes(), static.tobytes())
+        hit = memo.get(key)
+        if hit is None:
+            if len(memo) > 4096:
+                memo.clear()
+            hit = memo[key] = self.factor_.lexical_part(lexical_tokens, static)
+        return hit
+
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
-        state.pop("_static_cache", None)  # a per-process memo, not part of the model
+        state.pop("_static_cache", None)  # per-process memos, not part of the model
+        state.pop("_lexical_cache", None)
         return state
 
     # ---- training -------------------------------------------------------------------------------------------
@@ -184,6 +199,7 @@ class DCG:
         vocabulary: dict[str, set[int]] = {}
         self.unknown_symbols_ = 0
         self._static_cache = {}
+        self._lexical_cache = {}
         for ex in examples:
             space = self.domain.space(ex.context)
             gold = {}
@@ -252,7 +268,7 @@ class DCG:
                 ptoks, ctoks = self._rows(space, p, static, ok, child_idx, grand, ptok_cache=ptok_cache)
                 ctoks = self._asked(ctoks, words)
                 if lexical_part is None:
-                    lexical_part = self.factor_.lexical_part(ptoks[0], ctoks[:, :static.shape[1]])
+                    lexical_part = self._lexical_part(ptoks[0], static)
                 log_odds = self.factor_.log_odds(ptoks, ctoks, static.shape[1], lexical_part=lexical_part)
                 for score, expressed in k_best_assignments(log_odds, width):
                     found.append(Solution(combo_score + score, expressed, choice,
