@@ -112,6 +112,10 @@ class LogLinearFactor:
             lexical_part = self.lexical_part(phrase_tokens[0], candidate_tokens[:, :split])
         return lexical_part + self._bilinear(phrase_tokens[1], candidate_tokens[:, split:])
 
+    def structural_part(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
+        """The structural phrase tokens × the candidates' match/context tokens (no intercept)."""
+        return self._bilinear(phrase_tokens, candidate_tokens)
+
     def lexical_part(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
         """Intercept + the lexical phrase tokens × the candidates' static tokens."""
         return self.intercept_ + self._bilinear(phrase_tokens, candidate_tokens)

@@ -18,7 +18,7 @@ from lpmtool.dcg.factor import LogLinearFactor
 from lpmtool.dcg.features import phrase_tokens
 from lpmtool.dcg.hashing import PAD, token
 from lpmtool.dcg.lexicon import Lexicon, TokenLexicon
-from lpmtool.dcg.search import Solution, child_combinations, k_best_assignments
+from lpmtool.dcg.search import Solution, child_combinations, k_best_assignments_batch
 from lpmtool.dcg.space import SymbolSpace
 from lpmtool.language import Phrase
 
@@ -259,20 +259,39 @@ class DCG:
             found: list[Solution] = []
             lexical_part = None  # the words × static tokens part does not depend on the children
             words = [w for w, _ in p.words]
-            for combo_score, choice in child_combinations(child_beams, width):
+            combos = child_combinations(child_beams, width)
+            rows = []
+            for _, choice in combos:
                 chosen = [b[i] for b, i in zip(child_beams, choice, strict=True)]
                 child_idx = [np.asarray(s.expressed, dtype=np.int64) for s in chosen]
                 grand = [(f"{c.type}>{g.type}", np.asarray(e, dtype=np.int64))
                          for c, s in zip(p.children, chosen, strict=True)
                          for g, e in zip(c.children, s.children_expressed, strict=True)]
                 ptoks, ctoks = self._rows(space, p, static, ok, child_idx, grand, ptok_cache=ptok_cache)
-                ctoks = self._asked(ctoks, words)
+                ctoks = self._asked(ctoks, words)  # over all the candidate's tokens, as in training
                 if lexical_part is None:
                     lexical_part = self._lexical_part(ptoks[0], static)
-                log_odds = self.factor_.log_odds(ptoks, ctoks, static.shape[1], lexical_part=lexical_part)
-                for score, expressed in k_best_assignments(log_odds, width):
-                    found.append(Solution(combo_score + score, expressed, choice,
-                                          tuple(s.expressed for s in chosen)))
+                rows.append((ptoks[1], ctoks[:, static.shape[1]:], chosen))
+            # one vectorised scoring of every combination that shares the structural phrase tokens (the LPM's
+            # always do; the SG's when the children's summaries agree)
+            log_odds = np.empty((len(rows), len(space)))
+            groups: dict[bytes, list[int]] = {}
+            for r, (stoks, _, _) in enumerate(rows):
+                groups.setdefault(stoks.tobytes(), []).append(r)
+            n = len(space)
+            for members in groups.values():
+                width_k = max(rows[r][1].shape[1] for r in members)
+                stacked = np.zeros((len(members) * n, width_k), dtype=np.uint64)
+                for j, r in enumerate(members):
+                    block = rows[r][1]
+                    stacked[j * n:(j + 1) * n, :block.shape[1]] = block
+                part = self.factor_.structural_part(rows[members[0]][0], stacked).reshape(len(members), n)
+                log_odds[members] = lexical_part[None, :] + part
+            for (combo_score, choice), (_, _, chosen), assignments in zip(
+                    combos, rows, k_best_assignments_batch(log_odds, width), strict=True):
+                children_expressed = tuple(s.expressed for s in chosen)
+                for score, expressed in assignments:
+                    found.append(Solution(combo_score + score, expressed, choice, children_expressed))
             found.sort(key=lambda s: (-s.score, s.expressed, s.children))
             beams[p.address] = found[:width]
             per_phrase[p.address] = time.perf_counter() - t0

@@ -62,3 +62,25 @@ def k_best_assignments(log_odds: np.ndarray, k: int) -> list[tuple[float, tuple[
     best = heapq.nsmallest(k, options, key=lambda o: (-o[0], len(o[1]), o[1]))
     on_set = set(np.flatnonzero(on).tolist())
     return [(score, tuple(sorted(on_set.symmetric_difference(flips)))) for score, flips in best]
+
+
+def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[float, tuple[int, ...]]]]:
+    """`k_best_assignments` for every row of a (combinations, candidates) log-odds matrix, with the numpy
+    work done once for all rows (the same results, row by row)."""
+    log_odds = np.atleast_2d(np.asarray(log_odds, dtype=float))
+    rows, n = log_odds.shape
+    cost = np.abs(log_odds)
+    base = (-np.logaddexp(0.0, -cost)).sum(axis=1).tolist()
+    m = min(k, n, 8)
+    weakest = np.argsort(cost, axis=1, kind="stable")[:, :m] if m else np.zeros((rows, 0), dtype=np.int64)
+    wcost = np.take_along_axis(cost, weakest, axis=1).tolist()
+    weakest_l = weakest.tolist()
+    subsets = [pos for r in range(m + 1) for pos in itertools.combinations(range(m), r)]
+    on_rows = [set(np.flatnonzero(row).tolist()) for row in log_odds > 0]
+    out = []
+    for r in range(rows):
+        wk, wc, b = weakest_l[r], wcost[r], base[r]
+        options = [(b - sum(wc[i] for i in pos) if pos else b, tuple(wk[i] for i in pos)) for pos in subsets]
+        best = heapq.nsmallest(k, options, key=lambda o: (-o[0], len(o[1]), o[1]))
+        out.append([(score, tuple(sorted(on_rows[r].symmetric_difference(flips)))) for score, flips in best])
+    return out
