@@ -100,3 +100,33 @@ def test_save_load_and_bad_model_files(tmp_path, tiny, lpm):
 
     with pytest.raises(BadInput, match="holds a lpm model, not a sg model"):
         SymbolGroundingModel.load(path)
+
+
+def test_batched_k_best_equals_row_by_row():
+    from lpmtool.dcg.search import k_best_assignments_batch
+
+    rng = np.random.default_rng(5)
+    z = rng.normal(-1, 2, size=(3, 9))
+    for k in (1, 4):
+        batched = k_best_assignments_batch(z, k)
+        for row, got in zip(z, batched, strict=True):
+            want = k_best_assignments(row, k)
+            assert [g[1] for g in got] == [w[1] for w in want]
+            assert np.allclose([g[0] for g in got], [w[0] for w in want])
+
+
+def test_explaining_lexicon_learns_from_one_occurrence():
+    from lpmtool.dcg.hashing import token
+    from lpmtool.dcg.lexicon import ExplainingLexicon
+
+    v = {name: token(name) for name in ("red", "sphere", "soccer_ball", "3dof", "cuboid")}
+    obs = [(["the", "red", "ball"], {v["red"], v["sphere"]}), (["the", "red", "block"], {v["red"], v["cuboid"]}),
+           (["the", "ball"], {v["sphere"]}), (["the", "soccer", "ball"], {v["soccer_ball"]}),
+           (["the", "farthest", "red", "block"], {v["3dof"], v["red"], v["cuboid"]}),
+           (["the", "block"], {v["cuboid"]})]
+    lex = ExplainingLexicon().fit(obs, {"value": set(v.values())})
+    assert lex.meaning("ball").tolist() == [v["sphere"]]
+    assert lex.meaning("farthest").tolist() == [v["3dof"]]  # seen once, explained by "red" and "block"
+    assert lex.meaning("soccer").tolist() == [v["soccer_ball"]]
+    assert lex.meaning("balls").tolist() == [v["sphere"]]  # an unseen plural uses its singular
+    assert lex.meaning("the") is None
