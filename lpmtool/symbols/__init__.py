@@ -1,8 +1,17 @@
 """Symbol spaces: Γ^P (perceptual, LPM) and Γ^S (task, SG)."""
 
 from lpmtool.symbols.perceptual import (
-    CONDITIONAL_FAMILIES, FAMILIES, Element, PerceptualSymbol, complete_configuration, conditional_symbols,
-    independent_symbols, parse_symbol, parse_symbols, perceptual_space, symbol_names,
+    CONDITIONAL_FAMILIES,
+    FAMILIES,
+    Element,
+    PerceptualSymbol,
+    complete_configuration,
+    conditional_symbols,
+    independent_symbols,
+    parse_symbol,
+    parse_symbols,
+    perceptual_space,
+    symbol_names,
 )
 from lpmtool.symbols.task import TaskSymbol, constant_symbols, parse_task_symbol, task_space
 
