@@ -165,7 +165,7 @@ class DCG:
         n_plain = sum(a.shape[1] for a in plain)
         out = (np.concatenate(plain + evidence, axis=1), ok, n_plain)
         if cache is not None:
-            if len(cache) > 4096:
+            if len(cache) > 1024:
                 cache.clear()
             cache[key] = out
         return out

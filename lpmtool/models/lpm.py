@@ -18,6 +18,7 @@ from lpmtool.dcg import DCG, Example, Inference, SymbolSpace
 from lpmtool.dcg import io as model_io
 from lpmtool.dcg.hashing import PAD, mix, token
 from lpmtool.dcg.lexicon import ExplainingLexicon
+from lpmtool.errors import BadInput
 from lpmtool.language import Phrase
 from lpmtool.symbols import perceptual_space
 
@@ -150,7 +151,7 @@ class _Structure:
         key = tuple((label, idx.tobytes(), head.tobytes()) for label, idx, head in children)
         hit = self._memo.get(key)
         if hit is None:
-            if len(self._memo) > 2000:
+            if len(self._memo) > 1000:
                 self._memo.clear()
             hit = self._memo[key] = self._tokens(children)
             hit.flags.writeable = False
@@ -262,6 +263,8 @@ class LanguagePerceptionModel:
     """
 
     KIND = "lpm"
+    #: version of the LPM's features: a model file trained with other features is refused, not misread
+    FEATURES = 2
 
     def __init__(self, *, beam_width: int = 4, C: float = 30.0, random_state: int = 0) -> None:
         self.beam_width = beam_width
@@ -274,6 +277,7 @@ class LanguagePerceptionModel:
         examples = [Example(i.phrases, None, i.perceptual) for i in instructions]
         self.dcg_ = DCG(_PerceptualDomain(), beam_width=self.beam_width, C=self.C,
                         random_state=self.random_state).fit(examples)
+        self.features_version_ = self.FEATURES
         self.training_time_s_ = time.perf_counter() - t0
         return self
 
@@ -295,4 +299,9 @@ class LanguagePerceptionModel:
 
     @classmethod
     def load(cls, path: str | Path) -> LanguagePerceptionModel:
-        return model_io.load(path, cls.KIND)
+        model = model_io.load(path, cls.KIND)
+        if getattr(model, "features_version_", 1) != cls.FEATURES:
+            raise BadInput(f"{path}: language-perception model trained with older features "
+                           f"(version {getattr(model, 'features_version_', 1)}, expected {cls.FEATURES}); "
+                           "run `lpmtool train`")
+        return model
