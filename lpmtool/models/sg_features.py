@@ -133,7 +133,8 @@ class Semantics:
       them (and `min_count` times), and the value is not one nearly every description has;
     - superlative words: word `w` orders along (coordinate, largest first?) when, over the single-referent NPs
       with `w` whose words describe at least two objects, the referent is the extreme along that direction
-      among the described objects in at least `min_fraction` of them;
+      among the described objects in at least `sup_fraction` of them (lower than `min_fraction`: perceived
+      boxes and positions are noisy, and a superlative word is rare);
     - relations: the distance below which "near" holds, learned from the NPs with a `near` landmark.
 
     At inference `describe` marks, per object, whether it matches every property the words mean (unknown
@@ -141,7 +142,7 @@ class Semantics:
     is the extreme of the described objects along the superlative's direction.
     """
 
-    def __init__(self, *, min_count: int = 2, min_fraction: float = 0.9, sup_fraction: float = 0.8) -> None:
+    def __init__(self, *, min_count: int = 2, min_fraction: float = 0.9, sup_fraction: float = 0.65) -> None:
         self.min_count = min_count
         self.min_fraction = min_fraction
         self.sup_fraction = sup_fraction
