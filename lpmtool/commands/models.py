@@ -33,7 +33,8 @@ def register(app: typer.Typer) -> None:
         models: Path = typer.Option(None, "--models", help="Models folder (default: models/ or $LPMTOOL_MODELS)."),
         sg_world: str = typer.Option("both", "--sg-world",
                                      help="World models the SG model trains on: complete, adaptive or both."),
-        C: float = typer.Option(1.0, "--C", help="Inverse regularisation strength of the log-linear factors."),
+        C: float = typer.Option(None, "--C", help="Inverse regularisation strength of both models' log-linear "
+                                "factors (default: each model's own, see docs/MODELS.md)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Train the language-perception model and the symbol grounding model on the committed corpus.

@@ -89,18 +89,23 @@ def sg_examples(instructions: Sequence[Any], *, sg_world: str = "complete", pipe
 
 
 def train_models(models_dir: Path, *, corpus: Any = None, sg_world: str = "both", beam_width: int = 4,
-                 C: float = 1.0, random_state: int = 0) -> dict[str, Any]:
-    """Train the LPM and the SG model on the corpus and save them in `models_dir`; returns a summary."""
+                 C: float | None = None, random_state: int = 0) -> dict[str, Any]:
+    """Train the LPM and the SG model on the corpus and save them in `models_dir`; returns a summary.
+
+    `C` overrides both models' regularisation; by default each keeps its own (they differ: the LPM's is tuned
+    for small training sets, see docs/MODELS.md).
+    """
     from lpmtool.corpus import load_corpus
 
     corpus = corpus or load_corpus()
     ins = corpus.instructions
-    lpm = LanguagePerceptionModel(beam_width=beam_width, C=C, random_state=random_state).fit(ins)
+    reg = {} if C is None else {"C": C}
+    lpm = LanguagePerceptionModel(beam_width=beam_width, random_state=random_state, **reg).fit(ins)
     lpm_path = lpm.save(Path(models_dir) / LPM_FILE)
     t0 = time.perf_counter()
     examples = sg_examples(ins, sg_world=sg_world)
     perceive_s = time.perf_counter() - t0
-    sg = SymbolGroundingModel(beam_width=beam_width, C=C, random_state=random_state).fit(examples)
+    sg = SymbolGroundingModel(beam_width=beam_width, random_state=random_state, **reg).fit(examples)
     sg.sg_world_ = sg_world
     sg_path = sg.save(Path(models_dir) / SG_FILE)
     return {
