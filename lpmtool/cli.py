@@ -14,8 +14,15 @@ import sys
 
 import click
 import typer
+from typer._click import exceptions as typer_click  # typer >= 0.29 vendors its own click
 
 from lpmtool.errors import LpmError
+
+# Usage errors, exits and aborts come from whichever click the command was declared with.
+_USAGE = (click.exceptions.UsageError, typer_click.UsageError)
+_EXIT = (click.exceptions.Exit, typer.Exit)
+_ABORT = (click.exceptions.Abort, typer.Abort)
+
 
 COMMAND_MODULES = ("grammar", "scenes", "perception", "corpus", "models", "annotate", "experiments")
 
@@ -52,12 +59,12 @@ def main(argv: list[str] | None = None) -> int:
     except LpmError as exc:
         print(f"lpmtool: error: {exc}", file=sys.stderr)
         code = exc.exit_code
-    except click.exceptions.UsageError as exc:
+    except _USAGE as exc:
         exc.show()
         code = 2
-    except click.exceptions.Exit as exc:
+    except _EXIT as exc:
         code = exc.exit_code
-    except click.exceptions.Abort:
+    except _ABORT:
         print("lpmtool: interrupted", file=sys.stderr)
         code = 130
     except KeyboardInterrupt:

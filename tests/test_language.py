@@ -106,3 +106,10 @@ def test_cli_exit_codes(capsys):
 def test_console_script_entry_point():
     r = subprocess.run([sys.executable, "-m", "lpmtool.cli", "parse", "the ball pick up"], capture_output=True, text=True)
     assert r.returncode == 2 and "ungrammatical" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_usage_errors_exit_2_without_traceback(capsys):
+    assert main(["grammar", "generate", "-n", "0"]) == 2
+    assert main(["parse"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "Missing argument" in err
