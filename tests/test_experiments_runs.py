@@ -10,12 +10,12 @@ import pandas as pd
 import pytest
 from experiments_support import FakeLPMFactory, FakeToolkit
 
+from lpmtool.atomic import atomic_write_text
 from lpmtool.errors import BadInput
 from lpmtool.experiments import EvalResults, EvalSettings, run_eval, write_results
 from lpmtool.experiments import exp1_lpm_accuracy as exp1
 from lpmtool.experiments import exp2_perception as exp2
 from lpmtool.experiments import exp3_grounding as exp3
-from lpmtool.experiments.atomic import atomic_write_text
 from lpmtool.experiments.parallel import Executor
 
 TINY = EvalSettings(fractions=(0.2, 0.5, 0.9), trials=3, folds=None, repeats=2, scaling_sizes=(4, 8),

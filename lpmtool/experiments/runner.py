@@ -20,11 +20,11 @@ from typing import Any
 
 import pandas as pd
 
+from lpmtool.atomic import atomic_write_bytes
 from lpmtool.experiments import exp1_lpm_accuracy as exp1
 from lpmtool.experiments import exp2_perception as exp2
 from lpmtool.experiments import exp3_grounding as exp3
 from lpmtool.experiments import figures, paper, scaling, tables
-from lpmtool.experiments.atomic import atomic_write_bytes
 from lpmtool.experiments.machine import machine_info
 from lpmtool.experiments.parallel import Executor
 from lpmtool.experiments.progress import Reporter
