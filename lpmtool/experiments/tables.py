@@ -107,28 +107,32 @@ def _pct(x: float) -> str:
     return DASH if math.isnan(x) else f"{100 * x:.0f}%"
 
 
+def _pm_column(df: pd.DataFrame, key: str, digits: int) -> list[str]:
+    """``mean ± CI`` strings from the columns `key` and `key_ci`."""
+    return [_pm(m, c, digits) for m, c in zip(df[key], df[f"{key}_ci"], strict=True)]
+
+
+def _by_complexity_markdown(df: pd.DataFrame, columns: dict[str, tuple[str, int]], caption: str) -> str:
+    """Tables 1 and 2: one row per world complexity, ours beside the paper's (label -> (column, digits))."""
+    out = pd.DataFrame({"World complexity": df["world_complexity"], "n": df["instructions"],
+                        **{label: _pm_column(df, key, digits) for label, (key, digits) in columns.items()}})
+    return _md(out, caption)
+
+
 def table1_markdown(df: pd.DataFrame) -> str:
-    out = pd.DataFrame({
-        "World complexity": df["world_complexity"], "n": df["instructions"],
-        "T4 (s) ours": [_pm(m, c, 2) for m, c in zip(df["T4_s"], df["T4_s_ci"], strict=True)],
-        "T4 (s) paper": [_pm(m, c, 2) for m, c in zip(df["paper_T4_s"], df["paper_T4_s_ci"], strict=True)],
-        "T1+T2 (s) ours": [_pm(m, c, 3) for m, c in zip(df["T1T2_s"], df["T1T2_s_ci"], strict=True)],
-        "T1+T2 (s) paper": [_pm(m, c, 2) for m, c in zip(df["paper_T1T2_s"], df["paper_T1T2_s_ci"], strict=True)],
-    })
-    return _md(out, "Table 1: complete perception (T4) vs LPM inference + adaptive perception (T1+T2), "
-                    "seconds per instruction, mean ± 95% CI.")
+    return _by_complexity_markdown(
+        df, {"T4 (s) ours": ("T4_s", 2), "T4 (s) paper": ("paper_T4_s", 2),
+             "T1+T2 (s) ours": ("T1T2_s", 3), "T1+T2 (s) paper": ("paper_T1T2_s", 2)},
+        "Table 1: complete perception (T4) vs LPM inference + adaptive perception (T1+T2), "
+        "seconds per instruction, mean ± 95% CI.")
 
 
 def table2_markdown(df: pd.DataFrame) -> str:
-    out = pd.DataFrame({
-        "World complexity": df["world_complexity"], "n": df["instructions"],
-        "T5 (ms) ours": [_pm(m, c, 1) for m, c in zip(df["T5_ms"], df["T5_ms_ci"], strict=True)],
-        "T5 (ms) paper": [_pm(m, c, 0) for m, c in zip(df["paper_T5_ms"], df["paper_T5_ms_ci"], strict=True)],
-        "T3 (ms) ours": [_pm(m, c, 1) for m, c in zip(df["T3_ms"], df["T3_ms_ci"], strict=True)],
-        "T3 (ms) paper": [_pm(m, c, 0) for m, c in zip(df["paper_T3_ms"], df["paper_T3_ms_ci"], strict=True)],
-    })
-    return _md(out, "Table 2: per-phrase symbol grounding time on the complete world model (T5) vs the "
-                    "adaptive one (T3), ms, mean ± 95% CI.")
+    return _by_complexity_markdown(
+        df, {"T5 (ms) ours": ("T5_ms", 1), "T5 (ms) paper": ("paper_T5_ms", 0),
+             "T3 (ms) ours": ("T3_ms", 1), "T3 (ms) paper": ("paper_T3_ms", 0)},
+        "Table 2: per-phrase symbol grounding time on the complete world model (T5) vs the "
+        "adaptive one (T3), ms, mean ± 95% CI.")
 
 
 def table3_markdown(df: pd.DataFrame) -> str:
