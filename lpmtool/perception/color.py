@@ -65,8 +65,8 @@ class ColorDetector:
         sizes = np.array([len(p) for p in pixel_sets])
         codes = self.classify_pixels(flat[np.concatenate(pixel_sets)])
         owner = np.repeat(np.arange(len(pixel_sets)), sizes)
-        counts = np.zeros((len(pixel_sets), len(COLORS) + 1), dtype=np.int64)
-        np.add.at(counts, (owner, codes), 1)
+        width = len(COLORS) + 1
+        counts = np.bincount(owner * width + codes, minlength=len(pixel_sets) * width).reshape(-1, width)
         fractions = counts[:, : len(COLORS)] / np.maximum(sizes, 1)[:, None]
         weights = np.array([COLOR_WEIGHTS.get(c, 1.0) for c in COLORS])
         out = []

@@ -15,7 +15,9 @@ Steps (all from the depth image and the camera; nothing else):
    image-space connectivity: two neighbouring pixels (4-neighbourhood) belong together when their 3-D points are
    closer than a threshold. This is DBSCAN restricted to image neighbours: it separates objects at depth
    discontinuities (occlusions) and by gaps on the table, runs in a few milliseconds at full resolution and
-   gives each candidate its exact pixels. Tiny components (sensor speckle) are dropped.
+   gives each candidate its exact pixels. Tiny components (sensor speckle) are dropped. The neighbour distance
+   is computed exactly from the depth image (no point grid), and the pixels on a cut link are re-attached
+   sparsely, so the cost is a few array passes over the object rows plus work proportional to the boundaries.
 
 Candidate ids are ``c1``..``cK`` in raster order of each candidate's first pixel: deterministic for a given
 observation, with no meaning beyond that.
@@ -167,62 +169,84 @@ def fit_table(cloud: PointCloud, params: dict[str, float] | None = None) -> Tabl
                       inliers=int(on_table.sum()))
 
 
-def _components(shape: tuple[int, int], pixels: np.ndarray, points: np.ndarray, link: float) -> np.ndarray:
-    """Connected-component label of each pixel (−1 = none): 4-neighbours linked when their points are within
-    `link`.
+def _components(depth: np.ndarray, intrinsics: np.ndarray, pixels: np.ndarray, link: float) -> np.ndarray:
+    """Connected-component label of each of `pixels` (sorted flat indices; −1 = none): 4-neighbours are linked
+    when their 3-D points are within `link`.
 
-    Dense and in OpenCV rather than a sparse graph (2–3× faster at 640×480): the points are laid out on the
-    image grid (only the rows that hold object pixels), the right and down neighbour links are computed for the
-    whole grid at once, pixels with a cut link (a depth discontinuity) are set aside, the rest is labelled by
+    The link test is exact and works on the depth image itself, with no point grid: with z-depth ``z`` and the
+    normalised image coordinates ``a = (u − cx)/fx``, ``b = (v − cy)/fy``, a pixel's camera point is
+    ``z·(a, b, 1)``, so between right neighbours ``Δx = Δz·a + z₂/fx``, ``Δy = Δz·b``, ``Δz`` (and symmetrically
+    for down neighbours); the distance is the same in every frame. Only the rows that hold object pixels are
+    touched, in float32. Pixels with a cut link (a depth discontinuity) are set aside, the rest is labelled by
     ``cv2.connectedComponents`` with 4-connectivity, and the set-aside pixels then take the label of a linked
     neighbour (a few passes). A pixel with no linked labelled neighbour stays unlabelled (−1): sensor speckle.
     """
     import cv2
 
-    h, w = shape
+    h, w = depth.shape
     r0 = int(pixels[0]) // w
-    rows = int(pixels[-1]) // w + 1 - r0
+    r1 = int(pixels[-1]) // w + 1
+    rows = r1 - r0
     loc = pixels - r0 * w
-    grid = np.full((rows * w, 3), np.inf, dtype=np.float32)
-    grid[loc] = points
-    grid = grid.reshape(rows, w, 3)
     valid = np.zeros(rows * w, dtype=bool)
     valid[loc] = True
     valid = valid.reshape(rows, w)
+    k = np.asarray(intrinsics, dtype=np.float64)
+    fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
+    z = np.where(valid, depth[r0:r1], 0).astype(np.float32, copy=False)
+    a = ((np.arange(w) - cx) / fx).astype(np.float32)
+    b = ((np.arange(r0, r1) - cy) / fy).astype(np.float32)[:, None]
     limit = np.float32(link * link)
-    with np.errstate(invalid="ignore"):  # inf - inf between two empty cells is NaN: no link
-        d = grid[:, 1:] - grid[:, :-1]
-        right = np.einsum("ijk,ijk->ij", d, d) < limit
-        d = grid[1:] - grid[:-1]
-        down = np.einsum("ijk,ijk->ij", d, d) < limit
+    dz = z[:, 1:] - z[:, :-1]
+    dx = dz * a[:-1] + z[:, 1:] * np.float32(1.0 / fx)
+    right = dx * dx + dz * dz * (b * b + 1) < limit
+    dz = z[1:] - z[:-1]
+    dy = dz * b[:-1] + z[1:] * np.float32(1.0 / fy)
+    down = dy * dy + dz * dz * (a * a + 1) < limit
+    right &= valid[:, 1:] & valid[:, :-1]
+    down &= valid[1:] & valid[:-1]
+    broken = np.zeros((rows, w), dtype=bool)
     cut_r = valid[:, 1:] & valid[:, :-1] & ~right
     cut_d = valid[1:] & valid[:-1] & ~down
-    broken = np.zeros((rows, w), dtype=bool)
     broken[:, 1:] |= cut_r
     broken[:, :-1] |= cut_r
     broken[1:] |= cut_d
     broken[:-1] |= cut_d
     _, lab = cv2.connectedComponents((valid & ~broken).view(np.uint8), connectivity=4, ltype=cv2.CV_32S)
-    for _ in range(4):
-        todo = valid & (lab == 0)
-        if not todo.any():
+    return _attach(lab.ravel(), np.flatnonzero(valid & broken), right, down, w)[loc].astype(np.int64) - 1
+
+
+def _attach(lab: np.ndarray, todo: np.ndarray, right: np.ndarray, down: np.ndarray, w: int,
+            passes: int = 4) -> np.ndarray:
+    """Give the set-aside pixels `todo` (flat indices into `lab`, a flat label image, 0 = none) the label of a
+    linked labelled neighbour, trying right, left, down, up in that order; a few synchronous passes, so a pixel
+    two steps from a labelled one is reached on the second. Sparse: the work grows with the set-aside pixels
+    (object boundaries), not with the image. `right[i, j]` links (i, j)–(i, j+1), `down[i, j]` (i, j)–(i+1, j).
+    """
+    size = lab.size
+    link_r = np.zeros(size, dtype=bool)  # padded to the image, last column / row unlinked
+    link_r.reshape(-1, w)[:, :-1] = right
+    link_d = np.zeros(size, dtype=bool)
+    link_d[: size - w] = down.ravel()
+    for _ in range(passes):
+        todo = todo[lab[todo] == 0]
+        if not todo.size:
             break
-        new = lab.copy()
-        for dst, src, linked in (((slice(None), slice(None, -1)), (slice(None), slice(1, None)), right),
-                                 ((slice(None), slice(1, None)), (slice(None), slice(None, -1)), right),
-                                 ((slice(None, -1), slice(None)), (slice(1, None), slice(None)), down),
-                                 ((slice(1, None), slice(None)), (slice(None, -1), slice(None)), down)):
-            m = todo[dst] & linked & (lab[src] > 0) & (new[dst] == 0)
-            new[dst][m] = lab[src][m]
-        lab = new
-    return lab.ravel()[loc].astype(np.int64) - 1
+        found = np.zeros(todo.size, dtype=lab.dtype)
+        for neighbour, linked in ((todo + 1, link_r[todo]), (todo - 1, link_r[todo - 1] & (todo % w > 0)),
+                                  (todo + w, link_d[todo]), (todo - w, link_d[todo - w] & (todo >= w))):
+            value = lab[np.clip(neighbour, 0, size - 1)]
+            take = (found == 0) & linked & (value > 0)
+            found[take] = value[take]
+        lab[todo] = found  # after every read of the pass: synchronous
+    return lab
 
 
 def segment(observation: Observation, params: dict[str, float] | None = None) -> Segmentation:
     """The table and the object candidates of `observation` (see the module docstring).
 
     The plane is fitted on an evenly strided sample of the pixels; then every pixel's height above the plane
-    comes from its depth and its (cached) camera ray without building the full point cloud, and only the
+    comes from its depth and its camera ray (`_above_table`) without building the full point cloud, and only the
     pixels above the table are back-projected.
     """
     p = {**SEGMENTATION_PARAMS, **(params or {})}
@@ -232,12 +256,7 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     step = int(p["sample_stride"])
     grid = (np.arange(0, h, step)[:, None] * w + np.arange(0, w, step)[None, :]).ravel()
     table = fit_table(back_project(observation, grid), p)
-    centre, rays = camera_rays(observation.camera)
-    n = table.normal
-    ray_height = _ray_heights(observation.camera, rays, n)
-    with np.errstate(invalid="ignore"):
-        height = (float(n @ centre) + table.offset) + depth.ravel().astype(np.float64) * ray_height
-        idx = np.flatnonzero((height > p["min_height"]) & (height < p["max_height"]))
+    idx = _above_table(observation, table, p["min_height"], p["max_height"])
     points = points_at(observation, idx)
     local = table.to_table(points)
     m = p["extent_margin"]
@@ -246,9 +265,11 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     idx, points, local = idx[inside], points[inside], local[inside]
     candidates: list[Candidate] = []
     if len(idx):
-        labels = _components((h, w), idx, points, p["link_distance"])
+        labels = _components(depth, observation.camera.intrinsics, idx, p["link_distance"])
         labelled = np.flatnonzero(labels >= 0)
-        order = labelled[np.argsort(labels[labelled], kind="stable")]
+        # a stable sort of small integers is a radix sort in NumPy: linear in the pixels
+        small = labels[labelled].astype(np.int16 if labels.max() < np.iinfo(np.int16).max else np.int32)
+        order = labelled[np.argsort(small, kind="stable")]
         counts = np.bincount(labels[labelled])
         groups = np.split(order, np.cumsum(counts)[:-1])
         # idx is sorted, so each group's first element is its first pixel in raster order
@@ -259,16 +280,29 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     return Segmentation(table=table, candidates=candidates, cloud=cloud, shape=(h, w))
 
 
-_RAY_HEIGHTS: dict[tuple, np.ndarray] = {}
+_RAY_COMPONENTS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
-def _ray_heights(camera, rays: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """rays · normal per pixel (how fast each pixel's height grows with depth); cached per camera and plane."""
-    key = (id(rays), tuple(np.round(normal, 6)))
-    hit = _RAY_HEIGHTS.get(key)
-    if hit is None:
-        hit = rays[:, 0] * normal[0] + rays[:, 1] * normal[1] + rays[:, 2] * normal[2]
-        if len(_RAY_HEIGHTS) >= 8:
-            _RAY_HEIGHTS.pop(next(iter(_RAY_HEIGHTS)))
-        _RAY_HEIGHTS[key] = hit
-    return hit
+def _above_table(observation: Observation, table: TablePlane, low: float, high: float) -> np.ndarray:
+    """Flat indices of the pixels whose point is between `low` and `high` above the table plane.
+
+    A pixel's height is ``n · (centre + depth · ray) + offset``: an affine function of its depth whose slope
+    ``n · ray`` comes from the camera's rays (kept per camera as three contiguous float32 columns), so the whole
+    image is tested in a few float32 array operations without building the point cloud.
+    """
+    centre, rays = camera_rays(observation.camera)
+    key = (id(rays),)
+    comps = _RAY_COMPONENTS.get(key)
+    if comps is None:
+        comps = tuple(np.ascontiguousarray(rays[:, i], dtype=np.float32) for i in range(3))
+        if len(_RAY_COMPONENTS) >= 4:
+            _RAY_COMPONENTS.pop(next(iter(_RAY_COMPONENTS)))
+        _RAY_COMPONENTS[key] = comps
+    n = table.normal
+    slope = comps[0] * np.float32(n[0])
+    slope += comps[1] * np.float32(n[1])
+    slope += comps[2] * np.float32(n[2])
+    with np.errstate(invalid="ignore"):  # NaN depth (no return) compares False
+        height = np.asarray(observation.depth, dtype=np.float32).ravel() * slope
+        height += np.float32(n @ centre + table.offset)
+        return np.flatnonzero((height > low) & (height < high))
