@@ -99,6 +99,23 @@ def test_adaptive_single_referent_keeps_only_the_positives(observation, label_mo
     assert wm.timings["total_s"] >= wm.timings["segmentation_s"] > 0
 
 
+def test_box_and_region_elements_describe_but_do_not_select(observation, label_model):
+    p = Pipeline(label_model=label_model)
+    # "the biggest red object": boxes run on every candidate, Υ* holds the red objects with their boxes
+    wm = p.perceive(observation, ["bd:non_oriented", "pd:6dof|cd:red"])
+    assert sorted(o.get("color") for o in wm.objects) == ["red", "red"]
+    assert all(o.get("aabb") is not None and o.provenance["aabb"] == "bd:non_oriented" for o in wm.objects)
+    assert wm.timings["bbox_s"] > 0
+    # "the ball on the left": the spheres, each with its region
+    wm = p.perceive(observation, ["rd:left", "pd:6dof|gd:sphere"])
+    assert sorted(o.get("geometry") for o in wm.objects) == ["sphere", "sphere"]
+    assert {o.get("region") for o in wm.objects} <= {"left", "center", "right"}
+    # alone they select: a region its positives, a box every candidate
+    alone = p.perceive(observation, ["rd:left"]).objects
+    assert alone and all(o.get("region") == "left" for o in alone)
+    assert len(p.perceive(observation, ["bd:non_oriented"]).objects) == 5
+
+
 def test_complete_is_every_candidate_with_every_property(observation, label_model):
     wm = Pipeline(label_model=label_model).perceive(observation, "complete")
     assert len(wm.objects) == wm.candidates == 5
@@ -112,9 +129,9 @@ def test_complete_equals_the_union_of_all_configurations(observation, label_mode
     p = Pipeline(label_model=label_model)
     complete = {o.id: o.properties for o in p.perceive(observation, "complete").objects}
     seen: dict[str, set[str]] = {cid: set() for cid in complete}
-    # alone, a symbol keeps only its positives (a label of "other" is nobody's positive); beside bd:oriented,
-    # which is positive everywhere, every property it computed is visible
-    configurations = [[sym] for sym in perceptual_space()] + [[sym, "bd:oriented"] for sym in perceptual_space()]
+    # alone, a symbol keeps only its positives (a label of "other" is nobody's positive); beside pd:3dof,
+    # which selects everywhere, every property it computed is visible
+    configurations = [[sym] for sym in perceptual_space()] + [[sym, "pd:3dof"] for sym in perceptual_space()]
     for config in configurations:
         sym = config[0]
         for o in p.perceive(observation, config).objects:

@@ -4,7 +4,8 @@ This simulates, on the ground truth, what docs/CONTRACTS.md "perception" says a 
 perfect detectors: segmentation finds every object; an independent symbol ``A`` runs on every object; ``A|B``
 runs B on every object and A on B's positives; ``cd/gd/ld/rd:v`` are positive where the property equals v,
 ``bd/pd`` on every object they ran on, ``A|B`` where both are. Υ* is the objects positive for at least one
-symbol, each with only the properties computed for it (`View`s). The configuration is *sufficient* when the
+selecting symbol (`lpmtool.symbols.selecting`: ``bd`` and ``rd`` select only when nothing else does), each
+with only the properties computed for it (`View`s). The configuration is *sufficient* when the
 command resolves on Υ* to the same constraints as on the full ground truth, every picked object has a 6-DOF
 pose and every landmark a position. The gold annotator's root symbols are checked this way in the tests and by
 the generator; the check is a test of the guide, perception itself never runs it.
@@ -17,7 +18,7 @@ from dataclasses import replace
 
 from lpmtool.corpus.meaning import Action, Pick, Place
 from lpmtool.corpus.resolve import Unresolved, View, constraints, referents
-from lpmtool.symbols import parse_symbol
+from lpmtool.symbols import parse_symbol, selecting
 
 _PROPERTY = {"cd": "color", "gd": "geometry", "ld": "label", "rd": "region"}
 
@@ -42,19 +43,20 @@ def perceive(truth: Sequence[View], symbols: Iterable[str]) -> list[View]:
     """Υ*: the views a configuration yields on the ground truth (objects in the truth's order)."""
     known: dict[str, dict[str, object]] = {v.id: {} for v in truth}
     positive: set[str] = set()
-    for name in symbols:
-        sym = parse_symbol(name)
+    parsed = [parse_symbol(name) for name in symbols]
+    members = set(selecting(parsed))
+    for sym in parsed:
         el, cond = sym.element, sym.condition
         for v in truth:
             if cond is None:
                 _run(el.family, el.value, v, known[v.id])
-                if _positive(el.family, el.value, v):
+                if sym in members and _positive(el.family, el.value, v):
                     positive.add(v.id)
                 continue
             _run(cond.family, cond.value, v, known[v.id])
             if _positive(cond.family, cond.value, v):
                 _run(el.family, el.value, v, known[v.id])
-                if _positive(el.family, el.value, v):
+                if sym in members and _positive(el.family, el.value, v):
                     positive.add(v.id)
     return [replace(View(id=v.id), **known[v.id]) for v in truth if v.id in positive]  # type: ignore[arg-type]
 

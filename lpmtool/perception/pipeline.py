@@ -10,8 +10,10 @@ Execution (ARCHITECTURE.md, docs/CONTRACTS.md):
   region test for all ``rd:*``), ``bd:oriented`` and ``pd:6dof`` share the oriented box, and no computation runs
   twice on a candidate;
 - positives: ``cd/gd/ld/rd:v`` when the property equals ``v``; ``bd:*``, ``pd:*`` on every candidate they ran on;
-  ``A|B`` when both are. Υ* keeps the candidates positive for at least one symbol, with every property computed
-  for them; ``"complete"`` runs the 24 independent symbols, so Υ keeps every candidate.
+  ``A|B`` when both are. Υ* keeps the candidates positive for at least one *selecting* symbol
+  (`lpmtool.symbols.selecting`: box and region elements describe candidates and select only when nothing else
+  does), with every property computed for them; ``"complete"`` runs the 24 independent symbols, so Υ keeps
+  every candidate.
 
 The complete and the adaptive world models come from this one code path (complete is just the configuration
 of all 24 independent symbols), so each element costs the same in both.
@@ -36,7 +38,7 @@ from lpmtool.perception.label import LabelClassifier, load_or_train
 from lpmtool.perception.pose import Pose3Detector, Pose6Detector
 from lpmtool.perception.region import RegionDetector
 from lpmtool.perception.segmentation import Candidate, Segmentation, segment
-from lpmtool.symbols import PerceptualSymbol, complete_configuration, parse_symbols
+from lpmtool.symbols import PerceptualSymbol, complete_configuration, parse_symbols, selecting
 from lpmtool.symbols.perceptual import Element
 from lpmtool.world_model import PerceivedObject, WorldModel
 
@@ -176,9 +178,10 @@ class Pipeline:
 
     def _world_objects(self, run: _Run, symbols: list[PerceptualSymbol]) -> list[PerceivedObject]:
         objects = []
+        members = selecting(symbols)
         for i, cand in enumerate(run.segmentation.candidates):
             keep = False
-            for s in symbols:
+            for s in members:
                 ok = self._positive(run, s.element, i)
                 if s.condition is not None:
                     ok = ok and self._positive(run, s.condition, i)

@@ -2,6 +2,7 @@
 
 from lpmtool.symbols.perceptual import (
     CONDITIONAL_FAMILIES,
+    DESCRIBING_FAMILIES,
     FAMILIES,
     Element,
     PerceptualSymbol,
@@ -11,10 +12,11 @@ from lpmtool.symbols.perceptual import (
     parse_symbol,
     parse_symbols,
     perceptual_space,
+    selecting,
     symbol_names,
 )
 from lpmtool.symbols.task import TaskSymbol, constant_symbols, parse_task_symbol, task_space
 
-__all__ = ["CONDITIONAL_FAMILIES", "FAMILIES", "Element", "PerceptualSymbol", "TaskSymbol", "complete_configuration",
+__all__ = ["CONDITIONAL_FAMILIES", "DESCRIBING_FAMILIES", "FAMILIES", "Element", "PerceptualSymbol", "TaskSymbol", "complete_configuration",
            "conditional_symbols", "constant_symbols", "independent_symbols", "parse_symbol", "parse_symbols",
-           "parse_task_symbol", "perceptual_space", "symbol_names", "task_space"]
+           "parse_task_symbol", "perceptual_space", "selecting", "symbol_names", "task_space"]

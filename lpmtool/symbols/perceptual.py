@@ -8,6 +8,7 @@ A only on the candidates that element B classified positive". Exactly five condi
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -123,6 +124,25 @@ def parse_symbols(names: str | list[str]) -> list[PerceptualSymbol]:
             s = parse_symbol(n)
             out.setdefault(s.name, s)
     return list(out.values())
+
+
+#: Families whose elements describe a candidate (its box, its region) without identifying it.
+DESCRIBING_FAMILIES: frozenset[str] = frozenset({"bd", "rd"})
+
+
+def selecting(symbols: Sequence[PerceptualSymbol]) -> list[PerceptualSymbol]:
+    """The symbols of a configuration whose positives make up Υ*.
+
+    Υ* holds the candidates the configuration found positive for the instruction's referents
+    (ARCHITECTURE.md). Colour, geometry, label and pose symbols (and every conditional) identify referents. A
+    box or region element describes the candidates it runs on: "the largest blue object" needs the boxes of the
+    blue objects, not every boxed object in Υ*, and "the white ball on the left" needs the regions of the white
+    balls. So `bd:*` and `rd:*` select only in a configuration with nothing else that selects (`rd:left` alone:
+    the objects on the left; `bd:*` alone: every candidate). Their properties are still computed on every
+    candidate and kept for every object of Υ*.
+    """
+    identifying = [s for s in symbols if s.condition is not None or s.element.family not in DESCRIBING_FAMILIES]
+    return identifying or list(symbols)
 
 
 def complete_configuration() -> list[PerceptualSymbol]:
