@@ -121,9 +121,23 @@ class LogLinearFactor:
         return self.intercept_ + self._bilinear(phrase_tokens, candidate_tokens)
 
     def _bilinear(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
-        if candidate_tokens.shape[1] == 0:
-            return np.zeros(candidate_tokens.shape[0])
-        uniq, inverse = np.unique(candidate_tokens, return_inverse=True)
+        """Σ_k Σ_p w[mix(p, T[j, k])] per row j, PAD contributing 0.
+
+        Token matrices are mostly PAD (~90% in the SG's places), and `np.unique(..., return_inverse=True)`
+        argsorts every entry: it dominated inference. Only the real entries are sorted (a plain sort, no
+        argsort) and each finds its weight by binary search among the few distinct tokens. The weight of a
+        token and the order of the row sums are those of the dense formulation, so scores are bit-identical.
+        """
+        n, k = candidate_tokens.shape
+        if k == 0:
+            return np.zeros(n)
+        flat = candidate_tokens.ravel()
+        real = flat != PAD
+        present = flat[real]
+        if present.size == 0:
+            return np.zeros(n)
+        uniq = np.unique(present)
         table = self.weights(mix(phrase_tokens[:, None], uniq[None, :])).sum(axis=0)  # (U,)
-        table[uniq == PAD] = 0.0
-        return table[inverse.reshape(candidate_tokens.shape)].sum(axis=1)
+        values = np.zeros(flat.size)
+        values[real] = table[np.searchsorted(uniq, present)]
+        return values.reshape(n, k).sum(axis=1)
