@@ -20,8 +20,10 @@ also re-parses each distinct text and requires the parser's deterministic choice
 
 from __future__ import annotations
 
+import gc
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -33,6 +35,7 @@ from lpmtool.corpus.store import annotator_path, atomic_write_text, jsonl_text, 
 from lpmtool.corpus.validate import (
     SCHEMA_DIR,
     SCHEMA_FILES,
+    FastNodeMapCheck,
     SceneObjects,
     check_node_map,
     default_scene_objects,
@@ -46,6 +49,7 @@ from lpmtool.paths import corpus_dir
 
 INSTRUCTIONS_FILE = "instructions.jsonl"
 GOLD_FILE = "gold.jsonl"
+_GOLD_KEYS = frozenset(("instruction", "space", "nodes"))
 
 
 @dataclass
@@ -165,6 +169,24 @@ def _instruction_tree(rec: InstructionRecord, where: str, reparse: bool) -> tupl
     return tree, phrases
 
 
+@contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Pause the cyclic garbage collector while loading.
+
+    Loading builds about a million small dicts, lists and strings that all stay alive and hold no reference
+    cycles; each allocation burst makes the collector traverse every young (and, every so often, every old)
+    container again, which was ~40% of the loading time of a 10,000-instruction corpus. Reference counting still
+    frees everything that is dropped; the collector's previous state is restored even on an error.
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def load_corpus(path: str | os.PathLike[str] | None = None, annotators: Sequence[str] | None = None, *,
                 scene_objects: SceneObjects | None = None, reparse: bool = False,
                 schema: bool = False) -> Corpus:
@@ -187,78 +209,122 @@ def load_corpus(path: str | os.PathLike[str] | None = None, annotators: Sequence
     root = Path(path) if path is not None else corpus_dir()
     if not root.is_dir():
         raise BadInput(f"{display_path(root)}: no such corpus directory (build one with lpmtool corpus build)")
-    resolve = scene_objects or default_scene_objects(root)
+    loader = _Loader(root, scene_objects or default_scene_objects(root), reparse=reparse, schema=schema)
+    names = list_annotators(root) if annotators is None else list(annotators)
+    with _collector_paused():
+        loader.read_instructions()
+        loader.merge_gold()
+        for name in names:
+            loader.merge_annotator(name)
+    return Corpus(root, loader.instructions, names)
 
-    instructions: list[Instruction] = []
-    by_id: dict[str, Instruction] = {}
-    origin: dict[str, str] = {}
-    for where, obj in read_jsonl(root / INSTRUCTIONS_FILE):
-        if schema:
-            schema_check("instructions", obj, where)
-        rec = InstructionRecord.from_json(obj, where)
-        if rec.id in by_id:
-            raise BadInput(f"{where}: duplicate instruction id {rec.id!r} (first at {origin[rec.id]})")
-        tree, phrases = _instruction_tree(rec, where, reparse)
-        ins = Instruction(rec.id, rec.scene, rec.text, tree, phrases, {}, {}, template=rec.template)
-        instructions.append(ins)
-        by_id[rec.id] = ins
-        origin[rec.id] = where
 
-    scene_ids: dict[str, frozenset[str]] = {}
+class _Loader:
+    """The state of one `load_corpus` call: the instructions read so far, where each came from, and the scenes'
+    object ids. Valid gold lines take `_take_gold_fast`; any other line goes through the full checks, which
+    raise the first problem as ``file:line: what is wrong``."""
 
-    def objects_of(ins: Instruction, where: str) -> frozenset[str]:
-        if ins.scene not in scene_ids:
+    def __init__(self, root: Path, resolve: SceneObjects, *, reparse: bool, schema: bool) -> None:
+        self.root = root
+        self.resolve = resolve
+        self.reparse = reparse
+        self.schema = schema
+        self.instructions: list[Instruction] = []
+        self.by_id: dict[str, Instruction] = {}
+        self.origin: dict[str, str] = {}
+        self.scene_ids: dict[str, frozenset[str]] = {}
+        self.fast = FastNodeMapCheck()
+
+    def read_instructions(self) -> None:
+        for where, obj in read_jsonl(self.root / INSTRUCTIONS_FILE):
+            if self.schema:
+                schema_check("instructions", obj, where)
+            rec = InstructionRecord.from_json(obj, where)
+            if rec.id in self.by_id:
+                raise BadInput(f"{where}: duplicate instruction id {rec.id!r} (first at {self.origin[rec.id]})")
+            tree, phrases = _instruction_tree(rec, where, self.reparse)
+            ins = Instruction(rec.id, rec.scene, rec.text, tree, phrases, {}, {}, template=rec.template)
+            self.instructions.append(ins)
+            self.by_id[rec.id] = ins
+            self.origin[rec.id] = where
+
+    def objects_of(self, ins: Instruction) -> frozenset[str]:
+        if ins.scene not in self.scene_ids:
             try:
-                scene_ids[ins.scene] = resolve(ins.scene)
+                self.scene_ids[ins.scene] = self.resolve(ins.scene)
             except BadInput as exc:
-                raise BadInput(f"{origin[ins.id]}: {exc}") from None
-        return scene_ids[ins.scene]
+                raise BadInput(f"{self.origin[ins.id]}: {exc}") from None
+        return self.scene_ids[ins.scene]
 
-    def check(rec: GoldRecord | AnnotatorRecord, where: str) -> Instruction:
-        ins = by_id.get(rec.instruction)
+    def check(self, rec: GoldRecord | AnnotatorRecord, where: str) -> Instruction:
+        """The full content checks of a shape-checked record (`BadInput` on the first problem)."""
+        ins = self.by_id.get(rec.instruction)
         if ins is None:
             raise BadInput(f"{where}: unknown instruction {rec.instruction!r} (not in {INSTRUCTIONS_FILE})")
-        check_node_map(rec.nodes, rec.space, _addresses(ins.phrases), objects_of(ins, where), where)
+        check_node_map(rec.nodes, rec.space, _addresses(ins.phrases), self.objects_of(ins), where)
         return ins
 
-    seen: dict[tuple[str, str], str] = {}
-    for where, obj in read_jsonl(root / GOLD_FILE):
-        if schema:
-            schema_check("gold", obj, where)
-        rec = GoldRecord.from_json(obj, where)
-        key = (rec.instruction, rec.space)
-        if key in seen:
-            raise BadInput(f"{where}: second gold record for {rec.instruction} ({rec.space}); first at {seen[key]}")
-        ins = check(rec, where)
-        seen[key] = where
-        ins.nodes(rec.space).update(rec.nodes)
-    for ins in instructions:
-        for space in SPACES:
-            if (ins.id, space) not in seen:
-                raise BadInput(f"{display_path(root / GOLD_FILE)}: no {space} record for instruction {ins.id} "
-                               f"({origin[ins.id]})")
+    def passes_fast(self, ins: Instruction | None, space: str, nodes: object) -> bool:
+        """True when the node map would pass every check of `check` (the scene's ids already resolved)."""
+        if ins is None or ins.scene not in self.scene_ids:
+            return False  # (a scene's first record resolves its objects on the full path)
+        return self.fast.ok(nodes, space, _address_set(ins.phrases), self.scene_ids[ins.scene])
 
-    names = list_annotators(root) if annotators is None else list(annotators)
-    for name in names:
-        apath = annotator_path(root, name)
+    def merge_gold(self) -> None:
+        seen: dict[tuple[str, str], str] = {}
+        for where, obj in read_jsonl(self.root / GOLD_FILE):
+            if not self.schema and self._take_gold_fast(obj, where, seen):
+                continue
+            if self.schema:
+                schema_check("gold", obj, where)
+            rec = GoldRecord.from_json(obj, where)
+            key = (rec.instruction, rec.space)
+            if key in seen:
+                raise BadInput(f"{where}: second gold record for {rec.instruction} ({rec.space}); first at "
+                               f"{seen[key]}")
+            ins = self.check(rec, where)
+            seen[key] = where
+            ins.nodes(rec.space).update(rec.nodes)
+        for ins in self.instructions:
+            for space in SPACES:
+                if (ins.id, space) not in seen:
+                    raise BadInput(f"{display_path(self.root / GOLD_FILE)}: no {space} record for instruction "
+                                   f"{ins.id} ({self.origin[ins.id]})")
+
+    def _take_gold_fast(self, obj: object, where: str, seen: dict[tuple[str, str], str]) -> bool:
+        """Merge a gold line that passes every check; False (nothing merged): the full checks decide."""
+        if type(obj) is not dict or obj.keys() != _GOLD_KEYS:
+            return False
+        iid, space = obj["instruction"], obj["space"]
+        ins = self.by_id.get(iid) if type(iid) is str else None
+        if ins is None or space not in SPACES or (iid, space) in seen or not self.passes_fast(ins, space, obj["nodes"]):
+            return False
+        seen[(iid, space)] = where
+        ins.nodes(space).update(obj["nodes"])
+        return True
+
+    def merge_annotator(self, name: str) -> None:
+        """Replace node maps by the latest record per (instruction, space) of one annotator's file."""
+        apath = annotator_path(self.root, name)
         if not apath.exists():
             raise BadInput(f"{display_path(apath)}: no such annotator file (known: "
-                           f"{', '.join(list_annotators(root)) or 'none'})")
+                           f"{', '.join(list_annotators(self.root)) or 'none'})")
         latest: dict[tuple[str, str], tuple[str, AnnotatorRecord]] = {}
         for where, obj in read_jsonl(apath):
-            if schema:
+            if self.schema:
                 schema_check("annotator", obj, where)
             rec = AnnotatorRecord.from_json(obj, where)
             latest[(rec.instruction, rec.space)] = (where, rec)
-        for (_iid, space), (where, rec) in latest.items():
-            ins = check(rec, where)
+        for (iid, space), (where, rec) in latest.items():
+            ins = self.by_id.get(iid)
+            if not self.passes_fast(ins, space, rec.nodes):
+                ins = self.check(rec, where)
             target = ins.nodes(space)
             target.clear()
             target.update(rec.nodes)
             ins.source[space] = name
             if rec.reviewed:
                 ins.reviewed_by[space].append(name)
-    return Corpus(root, instructions, names)
 
 
 def _addresses(phrases: Phrase) -> list[str]:
@@ -266,6 +332,14 @@ def _addresses(phrases: Phrase) -> list[str]:
     if cached is None:
         cached = phrases.addresses()
         phrases._corpus_addresses = cached  # type: ignore[attr-defined]
+    return cached
+
+
+def _address_set(phrases: Phrase) -> frozenset[str]:
+    cached = getattr(phrases, "_corpus_address_set", None)
+    if cached is None:
+        cached = frozenset(_addresses(phrases))
+        phrases._corpus_address_set = cached  # type: ignore[attr-defined]
     return cached
 
 

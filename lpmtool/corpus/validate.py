@@ -17,6 +17,7 @@ import json
 import os
 from collections.abc import Callable, Iterable, Iterator
 from functools import cache, lru_cache
+from itertools import chain
 from pathlib import Path
 from typing import Any
 
@@ -52,7 +53,7 @@ def read_jsonl(path: str | os.PathLike[str], kind: str = "") -> Iterator[tuple[s
             continue
         where = f"{shown}:{i}"
         try:
-            obj = json.loads(line)
+            obj = _decode_line(line)
         except ValueError as exc:
             last = i == len(lines) and not data.endswith("\n")
             if last:
@@ -60,6 +61,20 @@ def read_jsonl(path: str | os.PathLike[str], kind: str = "") -> Iterator[tuple[s
                                "interrupted save? opening it with lpmtool annotate drops it)") from None
             raise BadInput(f"{where}: bad JSON ({exc.args[0].split(':')[0]})") from None
         yield where, obj
+
+
+_SCAN = json.JSONDecoder().scan_once
+
+
+def _decode_line(line: str) -> Any:
+    """`json.loads(line)`, a third faster on the usual line (one JSON value, no surrounding whitespace): the C
+    scanner is called directly, without the wrapper's whitespace regexes. Anything else (leading or trailing
+    whitespace, trailing garbage, invalid JSON) goes through `json.loads`, so its value or error is the same."""
+    try:
+        obj, end = _SCAN(line, 0)
+    except (StopIteration, ValueError):
+        return json.loads(line)
+    return obj if end == len(line) else json.loads(line)
 
 
 @cache
@@ -159,6 +174,50 @@ def check_node_map(nodes: dict[str, list[str]], space: str, addresses: Iterable[
                 why = check_task_symbol(s, object_ids)
             if why is not None:
                 raise BadInput(f"{where}: nodes[{addr!r}]: {why}")
+
+
+class FastNodeMapCheck:
+    """A yes/no version of `lpmtool.corpus.records.check_nodes` + `check_node_map` for the loader's hot path.
+
+    ``ok(nodes, space, addresses, object_ids)`` is True only when both checks would pass (exact phrase
+    addresses, lists of distinct names of the space, task ids in the scene). It says nothing about *what* is
+    wrong: on False the loader runs the full checks, which raise the usual ``file:line: ...`` message, so the
+    errors are the same and only valid records take the short path. It is fast because a whole map costs a few
+    C-level passes (types of the lists, every name against the names already accepted -- Γ^P's 124 names; per
+    scene, the Γ^S names seen so far, each checked once by `check_task_symbol` -- and list lengths against set
+    sizes for duplicates) instead of a Python loop per node and symbol.
+    """
+
+    def __init__(self) -> None:
+        self._task_known: dict[frozenset[str] | None, set[str]] = {}
+
+    def ok(self, nodes: Any, space: str, addresses: frozenset[str], object_ids: frozenset[str] | None) -> bool:
+        if type(nodes) is not dict or nodes.keys() != addresses:
+            return False
+        lists = nodes.values()
+        try:
+            if not _ONLY_LISTS.issuperset(map(type, lists)):
+                return False
+            known = _perceptual_names() if space == "perceptual" else self._task_known.setdefault(object_ids, set())
+            if not known.issuperset(chain.from_iterable(lists)) and (
+                    space == "perceptual" or not self._learn_task(chain.from_iterable(lists), known, object_ids)):
+                return False
+            # no name twice on a node: the lists are as long as their sets
+            return sum(map(len, lists)) == sum(map(len, map(set, lists)))
+        except TypeError:  # an unhashable "symbol" (a list, an object): the full check names it
+            return False
+
+    @staticmethod
+    def _learn_task(symbols: Iterable[Any], known: set[str], object_ids: frozenset[str] | None) -> bool:
+        """Whether every name not yet `known` is in Γ^S with ids of this scene (then it is known from now on)."""
+        for s in set(symbols) - known:
+            if type(s) is not str or not s or check_task_symbol(s, object_ids) is not None:
+                return False
+            known.add(s)
+        return True
+
+
+_ONLY_LISTS = frozenset((list,))
 
 
 # -- scenes ------------------------------------------------------------------------------------------------
