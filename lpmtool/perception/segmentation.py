@@ -39,7 +39,7 @@ SEGMENTATION_PARAMS: dict[str, float] = {
     "peak_fraction": 0.3,         # a surface must hold this fraction of the biggest peak's points
     "crop_half_height": 0.02,     # points within ± this of the peak go to RANSAC
     "sample_stride": 3,           # the plane is fitted on every 3rd pixel of every 3rd row
-    "ransac_points": 8000,        # at most this many (evenly strided) points go to RANSAC
+    "ransac_points": 3000,        # at most this many (evenly strided) points go to RANSAC (least squares refines)
     "ransac_threshold": 0.004,
     "ransac_iterations": 300,
     "min_normal_z": 0.9,          # the table plane must be near-horizontal (cos of the tilt)
