@@ -85,6 +85,14 @@ class DCG:
               ptok_cache: dict | None = None) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
         """Phrase tokens and the candidate token matrix for one combination of child groundings (and, if the
         domain asks for it, the groundings of the children's children, labelled by path such as ``NP>PP``)."""
+        ptoks, dynamic = self._combination(space, phrase, lexical_ok, child_idx, grand_idx, ptok_cache)
+        return ptoks, np.concatenate([static, dynamic], axis=1)  # static first: it pairs with the lexical tokens
+
+    def _combination(self, space: SymbolSpace, phrase: Phrase, lexical_ok: np.ndarray, child_idx: list[np.ndarray],
+                     grand_idx: list[tuple[str, np.ndarray]] | None, ptok_cache: dict | None = None,
+                     match_memo: dict | None = None) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
+        """`_rows` without the static columns: the phrase tokens and the match and context tokens, which are
+        what depends on the children."""
         children = list(zip(phrase.children, child_idx, strict=True))
         summaries = [(c.type, self._summaries(space, c, i)) for c, i in children]
         if ptok_cache is None:
@@ -97,14 +105,18 @@ class DCG:
         sources = [(c.type, i) for c, i in children]
         if getattr(self.domain, "grandchild_matches", False) and grand_idx:
             sources += grand_idx
-        parts = [static, space.match_tokens(sources)]  # static first: its columns pair with the lexical tokens
+        parts = [space.match_tokens(sources, memo=match_memo)]
         if getattr(self.domain, "context_grandchildren", False):
             extra = self.domain.context_tokens(space, phrase, children, lexical_ok, grandchildren=grand_idx or [])
         else:
             extra = self.domain.context_tokens(space, phrase, children, lexical_ok)
         if extra is not None:
             parts.append(extra)
-        return ptoks, np.concatenate(parts, axis=1)
+        return ptoks, np.concatenate(parts, axis=1) if len(parts) > 1 else parts[0]
+
+    def _uses_grandchildren(self) -> bool:
+        return bool(getattr(self.domain, "grandchild_matches", False)
+                    or getattr(self.domain, "context_grandchildren", False))
 
     def _inert_weights(self, inert: np.ndarray, y: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Importance-sample the inert negatives: unexpressed candidates with no match, context or lexical-match
@@ -123,12 +135,7 @@ class DCG:
     def _asked(self, ctoks: np.ndarray, words: Sequence[str]) -> np.ndarray:
         """Append the "carries every token the words ask for" column (see `TokenLexicon`)."""
         asked = self.token_lexicon_.expected(words)
-        col = np.zeros((ctoks.shape[0], 1), dtype=np.uint64)
-        if asked.size:
-            # graded: with few training phrases a word may ask for a token by coincidence
-            share = np.isin(ctoks, asked).sum(axis=1) / asked.size
-            col[:, 0] = np.where(share >= 1.0, _ASKED_ALL, np.where(share >= 0.5, _ASKED_MOST, _ASKED_MISSING))
-        return np.concatenate([ctoks, col], axis=1)
+        return np.concatenate([ctoks, _asked_column(_asked_count(ctoks, asked), asked)], axis=1)
 
     def _static(self, space: SymbolSpace, phrase: Phrase) -> tuple[np.ndarray, np.ndarray]:
         """Candidate tokens that depend on the phrase's own words only (attribute and lexical tokens)."""
@@ -250,6 +257,8 @@ class DCG:
         beams: dict[str, list[Solution]] = {}
         per_phrase: dict[str, float] = {}
         ptok_cache: dict = {}
+        match_memo: dict = {}
+        uses_grand = self._uses_grandchildren()
         for p in phrases.bottom_up():
             t0 = time.perf_counter()
             if not hasattr(self, "_static_cache"):
@@ -257,21 +266,32 @@ class DCG:
             static, ok = self._static(space, p)
             child_beams = [beams[c.address] for c in p.children]
             found: list[Solution] = []
-            lexical_part = None  # the words × static tokens part does not depend on the children
-            words = [w for w, _ in p.words]
+            # the words × static tokens part and the static tokens' "asked" count do not depend on the children
+            lexical_part = None
+            asked = self.token_lexicon_.expected([w for w, _ in p.words])
+            asked_static = _asked_count(static, asked)
             combos = child_combinations(child_beams, width)
             rows = []
+            seen: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}  # combinations with the same child groundings
             for _, choice in combos:
                 chosen = [b[i] for b, i in zip(child_beams, choice, strict=True)]
-                child_idx = [np.asarray(s.expressed, dtype=np.int64) for s in chosen]
-                grand = [(f"{c.type}>{g.type}", np.asarray(e, dtype=np.int64))
-                         for c, s in zip(p.children, chosen, strict=True)
-                         for g, e in zip(c.children, s.children_expressed, strict=True)]
-                ptoks, ctoks = self._rows(space, p, static, ok, child_idx, grand, ptok_cache=ptok_cache)
-                ctoks = self._asked(ctoks, words)  # over all the candidate's tokens, as in training
+                key = tuple(s.expressed for s in chosen)
+                if uses_grand:
+                    key += tuple(s.children_expressed for s in chosen)
+                hit = seen.get(key)
+                if hit is None:
+                    child_idx = [np.asarray(s.expressed, dtype=np.int64) for s in chosen]
+                    grand = [(f"{c.type}>{g.type}", np.asarray(e, dtype=np.int64))
+                             for c, s in zip(p.children, chosen, strict=True)
+                             for g, e in zip(c.children, s.children_expressed, strict=True)]
+                    ptoks, dynamic = self._combination(space, p, ok, child_idx, grand, ptok_cache, match_memo)
+                    # over all the candidate's tokens, as in training (`_asked`)
+                    count = asked_static + _asked_count(dynamic, asked)
+                    hit = seen[key] = (ptoks, np.concatenate([dynamic, _asked_column(count, asked)], axis=1))
+                ptoks, dynamic = hit
                 if lexical_part is None:
                     lexical_part = self._lexical_part(ptoks[0], static)
-                rows.append((ptoks[1], ctoks[:, static.shape[1]:], chosen))
+                rows.append((ptoks[1], dynamic, chosen))
             # one vectorised scoring of every combination that shares the structural phrase tokens (the LPM's
             # always do; the SG's when the children's summaries agree)
             log_odds = np.empty((len(rows), len(space)))
@@ -314,6 +334,24 @@ _ASKED_ALL = np.uint64(token("asked:all"))
 
 _ASKED_MISSING = np.uint64(token("asked:missing"))
 _ASKED_MOST = np.uint64(token("asked:most"))
+
+
+def _asked_count(ctoks: np.ndarray, asked: np.ndarray) -> np.ndarray:
+    """Per row, how many of its tokens are among the `asked` ones (a handful: equality tests, no `np.isin`)."""
+    count = np.zeros(ctoks.shape[0], dtype=np.int64)
+    for t in asked.tolist():
+        count += (ctoks == np.uint64(t)).sum(axis=1)
+    return count
+
+
+def _asked_column(count: np.ndarray, asked: np.ndarray) -> np.ndarray:
+    """The (n, 1) "asked" token column from `_asked_count` (graded: with few training phrases a word may ask
+    for a token by coincidence)."""
+    col = np.zeros((count.shape[0], 1), dtype=np.uint64)
+    if asked.size:
+        share = count / asked.size
+        col[:, 0] = np.where(share >= 1.0, _ASKED_ALL, np.where(share >= 0.5, _ASKED_MOST, _ASKED_MISSING))
+    return col
 
 
 def _common_tokens(rows: np.ndarray) -> np.ndarray:

@@ -82,23 +82,56 @@ class SymbolSpace:
         """Positions of `names` in this space (names not in it are skipped)."""
         return np.array([self.index[n] for n in names if n in self.index], dtype=np.int64)
 
-    def match_tokens(self, children: Sequence[tuple[str, np.ndarray]]) -> np.ndarray:
+    def match_tokens(self, children: Sequence[tuple[str, np.ndarray]], memo: dict | None = None) -> np.ndarray:
         """(n, len(match_pairs) * len(children)) tokens: candidate attribute a equals attribute b of a grounding
         expressed by that child (the token names the child's phrase type: in "put NP PP" the NP's object is the
-        one moved, the PP's the landmark)."""
-        n = len(self.names)
-        out = np.zeros((n, len(self.match_pairs) * len(children)), dtype=np.uint64)
+        one moved, the PP's the landmark).
+
+        `memo` (a dict the caller keeps for one inference): each child's block depends on its type and expressed
+        groundings only, and the beam's combinations share children, so a block is computed once."""
+        k = len(self.match_pairs)
+        out = np.zeros((len(self.names), k * len(children)), dtype=np.uint64)
         for c, (ctype, child_indices) in enumerate(children):
             if child_indices.size == 0:
                 continue
-            for j, (a, b) in enumerate(self.match_pairs):
-                child_vals = self.values[b][child_indices]
-                child_vals = child_vals[child_vals != PAD]
-                if child_vals.size == 0:
-                    continue
-                hit = np.isin(self.values[a], child_vals) & (self.values[a] != PAD)
-                out[hit, c * len(self.match_pairs) + j] = mix(self._match_tokens[j], token(ctype))
+            key = (ctype, tuple(child_indices.tolist()))
+            block = memo.get(key) if memo is not None else None
+            if block is None:
+                block = self._match_block(ctype, child_indices)
+                if memo is not None:
+                    memo[key] = block
+            out[:, c * k:(c + 1) * k] = block
         return out
+
+    def _match_block(self, ctype: str, child_indices: np.ndarray) -> np.ndarray:
+        """One child's match columns. A child expresses a handful of groundings, so membership in their values
+        is a few equality tests (what `np.isin` does for short lists, without its overhead)."""
+        out = np.zeros((len(self.names), len(self.match_pairs)), dtype=np.uint64)
+        child_values: dict[str, np.ndarray] = {}
+        for j, (a, b) in enumerate(self.match_pairs):
+            wanted = child_values.get(b)
+            if wanted is None:
+                vals = self.values[b][child_indices]
+                wanted = child_values[b] = np.unique(vals[vals != PAD])
+            if wanted.size == 0:
+                continue
+            column = self.values[a]
+            if wanted.size <= 16:
+                hit = column == wanted[0]
+                for v in wanted[1:]:
+                    hit |= column == v
+            else:
+                hit = np.isin(column, wanted)  # PAD is not among the wanted values, so PAD never matches
+            out[hit, j] = self._match_token(j, ctype)
+        return out
+
+    def _match_token(self, j: int, ctype: str) -> np.uint64:
+        """The token of match pair j with a child of type `ctype` (memoised: a handful per space)."""
+        cache = self.__dict__.setdefault("_match_token_cache", {})
+        t = cache.get((j, ctype))
+        if t is None:
+            t = cache[(j, ctype)] = np.uint64(mix(self._match_tokens[j], token(ctype)))
+        return t
 
     def spelled(self, words: Sequence[str]) -> np.ndarray:
         """(n, len(value_slots)) tokens: one of the phrase's words spells part of the candidate's value
