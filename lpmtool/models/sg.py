@@ -26,6 +26,7 @@ If nothing in the world model matches a referent, the model expresses no object 
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -42,7 +43,7 @@ from lpmtool.models.sg_features import (
     DIRECTIONS,
     PROPERTIES,
     Semantics,
-    extremes,
+    extreme_index,
     object_arrays,
     pair_tokens,
     static_object_tokens,
@@ -52,8 +53,18 @@ from lpmtool.symbols.task import PLACE_RELATIONS
 from lpmtool.world_model import WorldModel
 
 
+@functools.lru_cache(maxsize=4096)
 def _tok(s: str) -> np.uint64:
+    """A token as a numpy scalar, memoised: context tokens are built per phrase and per combination."""
     return np.uint64(token(s))
+
+
+def _column(n: int, index: int, tok: np.uint64) -> np.ndarray:
+    """A token column marking one object (none when `index` is -1)."""
+    col = np.zeros(n, dtype=np.uint64)
+    if index >= 0:
+        col[index] = tok
+    return col
 
 
 def grounding_space(world_model: WorldModel) -> SymbolSpace:
@@ -95,6 +106,11 @@ def grounding_space(world_model: WorldModel) -> SymbolSpace:
         "a": a_arr,
         "b": b_arr,
         "pair": pair_tokens(arrays, a_arr[places], b_arr[places]),
+        # candidate order (objects, constants, picks, places) as slices: rows are written block by block
+        "pick_rows": slice(n + len(consts), 2 * n + len(consts)),
+        "place_rows": slice(2 * n + len(consts), m),
+        "known": {key: ~np.isnan(arrays[key]) for _, key, _ in DIRECTIONS},
+        "phrase_memo": {},
     }
     return SymbolSpace(
         names=names,
@@ -136,47 +152,63 @@ class _GroundingDomain:
         in_child = np.zeros(n, dtype=bool)
         for _, mask in per_child:
             in_child |= mask
-        lex_group = lexical_ok[:n]
-        no_group = np.zeros(n, dtype=np.int64)
-        obj_cols = [ex["static"]]
+        lex_extremes, described = self._phrase_columns(space, phrase, lexical_ok)
         dyn = [np.where(in_child, _tok("o:in_child"), PAD)]
         dyn += [np.where(mask, _tok(f"o:in@{t}"), PAD) for t, mask in per_child]
-        for dname, key, largest in DIRECTIONS:
-            dyn.append(np.where(extremes(arrays[key], no_group, lex_group, largest), _tok(f"o:ex:{dname}:lex"), PAD))
-            if in_child.any():
-                dyn.append(np.where(extremes(arrays[key], no_group, in_child, largest),
-                                    _tok(f"o:ex:{dname}:child"), PAD))
+        any_child = bool(in_child.any())
+        for (dname, key, largest), lex_column in zip(DIRECTIONS, lex_extremes, strict=True):
+            dyn.append(lex_column)
+            if any_child:
+                winner = extreme_index(arrays[key], ex["known"][key], in_child, largest)
+                dyn.append(_column(n, winner, _tok(f"o:ex:{dname}:child")))
         dyn += self._landmark_tokens(arrays, per_child)
         sem = getattr(self, "semantics", None)
         if sem is not None:
-            words = [w for w, _ in phrase.words]
-            if words:
-                dyn += sem.describe(words, arrays)
+            dyn += described
             dyn += self._relation_tokens(space, sem, children)
-        obj_cols.append(np.stack(dyn, axis=1).astype(np.uint64))
-        obj_block = np.concatenate(obj_cols, axis=1)
+        static = ex["static"]
+        obj_width = static.shape[1] + len(dyn)
+        pick_width = 1 + len(per_child)
+        place_width = ex["pair"].shape[1] + 2 + 2 * len(per_child)
+        out = np.zeros((len(space), max(obj_width, pick_width, place_width)), dtype=np.uint64)
+        # the same columns as stacking the object, pick and place blocks side by side, written in place
+        out[:n, :static.shape[1]] = static
+        out[:n, static.shape[1]:obj_width] = np.stack(dyn, axis=1)
 
-        picks, places, a, b = ex["picks"], ex["places"], ex["a"], ex["b"]
-        pick_cols = [np.where(in_child, _tok("pick:a_in_child"), _tok("pick:a_not_in_child"))]
-        pick_cols += [np.where(mask, _tok(f"pick:a_in@{t}"), PAD) for t, mask in per_child]
-        pick_block = np.stack(pick_cols, axis=1).astype(np.uint64)
+        picks = out[ex["pick_rows"]]
+        picks[:, 0] = np.where(in_child, _tok("pick:a_in_child"), _tok("pick:a_not_in_child"))
+        for c, (t, mask) in enumerate(per_child):
+            picks[:, 1 + c] = np.where(mask, _tok(f"pick:a_in@{t}"), PAD)
 
-        pa, pb = a[places], b[places]
-        place_cols = [ex["pair"],
-                      np.stack([np.where(in_child[pa], _tok("place:a_in_child"), _tok("place:a_not_in_child")),
-                                np.where(in_child[pb], _tok("place:b_in_child"), _tok("place:b_not_in_child"))],
-                               axis=1)]
-        for t, mask in per_child:
-            place_cols.append(np.stack([np.where(mask[pa], _tok(f"place:a_in@{t}"), PAD),
-                                        np.where(mask[pb], _tok(f"place:b_in@{t}"), PAD)], axis=1))
-        place_block = np.concatenate(place_cols, axis=1).astype(np.uint64)
-
-        width = max(obj_block.shape[1], pick_block.shape[1], place_block.shape[1])
-        out = np.zeros((len(space), width), dtype=np.uint64)
-        out[:n, :obj_block.shape[1]] = obj_block
-        out[picks, :pick_block.shape[1]] = pick_block
-        out[places, :place_block.shape[1]] = place_block
+        places = out[ex["place_rows"]]
+        pa, pb = ex["a"][ex["places"]], ex["b"][ex["places"]]
+        k = ex["pair"].shape[1]
+        places[:, :k] = ex["pair"]
+        places[:, k] = np.where(in_child[pa], _tok("place:a_in_child"), _tok("place:a_not_in_child"))
+        places[:, k + 1] = np.where(in_child[pb], _tok("place:b_in_child"), _tok("place:b_not_in_child"))
+        for c, (t, mask) in enumerate(per_child):
+            places[:, k + 2 + 2 * c] = np.where(mask[pa], _tok(f"place:a_in@{t}"), PAD)
+            places[:, k + 3 + 2 * c] = np.where(mask[pb], _tok(f"place:b_in@{t}"), PAD)
         return out
+
+    def _phrase_columns(self, space: SymbolSpace, phrase: Phrase, lexical_ok: np.ndarray
+                        ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """The object columns that depend on the phrase's words but not on its children: the extremes among the
+        objects the words do not rule out, and the description semantics. Memoised in the space (one world
+        model, one inference): every combination of child groundings of a phrase shares them."""
+        ex = space.extra
+        n, arrays = ex["n_objects"], ex["arrays"]
+        words = [w for w, _ in phrase.words]
+        lex_group = lexical_ok[:n]
+        key = (tuple(words), lex_group.tobytes())
+        hit = ex["phrase_memo"].get(key)
+        if hit is None:
+            lex = [_column(n, extreme_index(arrays[k], ex["known"][k], lex_group, largest), _tok(f"o:ex:{d}:lex"))
+                   for d, k, largest in DIRECTIONS]
+            sem = getattr(self, "semantics", None)
+            described = sem.describe(words, arrays) if sem is not None and words else []
+            hit = ex["phrase_memo"][key] = (lex, described)
+        return hit
 
     @staticmethod
     def _relation_tokens(space: SymbolSpace, sem: Semantics, children: list[tuple[Phrase, np.ndarray]]

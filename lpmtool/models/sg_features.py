@@ -77,6 +77,18 @@ def extremes(values: np.ndarray, groups: np.ndarray, members: np.ndarray, larges
     return out
 
 
+def extreme_index(values: np.ndarray, known: np.ndarray, members: np.ndarray, largest: bool) -> int:
+    """`extremes` for a single group, as an index (-1: none): the hot path of the context tokens.
+
+    `known` is ``~np.isnan(values)``, computed once per world model. The first maximum wins, which is the
+    lower-index tie-break of `extremes`; fewer than two known members give no extreme.
+    """
+    valid = members & known
+    if np.count_nonzero(valid) < 2:
+        return -1
+    return int(np.argmax(np.where(valid, values if largest else -values, -np.inf)))
+
+
 def group_codes(arrays: dict[str, np.ndarray], props: tuple[str, ...], n: int) -> np.ndarray:
     """One integer per object identifying its combination of perceived values of `props` (unknown = own value)."""
     if not props:
