@@ -13,6 +13,16 @@ Pilot to the end of the screen update it caused (`pilot.press` then `pilot.pause
 refresh); this includes the harness's own message round trips, so it is an upper bound of what a terminal sees.
 "key_cpu" is the process CPU time of the same span: what the key costs this process, whatever else the machine
 runs (the wall time on a loaded 2-core machine is mostly waiting for a core).
+
+The Pilot span is not what a person waits for: `pilot.pause` returns only after a 20 ms sleep during which the
+process used under 1 ms of CPU (`textual._wait.wait_for_idle`), so it adds one to several idle 20 ms slices to
+every key. "key_to_paint" is measured from the same start to the end of the last screen update written in the
+span (the app's `_display`, wrapped here to also build the terminal bytes a real terminal would be sent, which
+the headless driver skips), so it includes the up to 1/60 s Textual waits to batch refreshes; "first_paint"
+ends at the first update. "open_s" and "open_cpu_s" run from creating the app to the Pilot's first idle moment,
+so they include rendering the first scene's picture (a worker thread, after the first paint, ~0.3 s CPU);
+"open_to_first_paint_s" ends at the first screen that shows the opened corpus. Scene pictures are rendered in a worker thread the first time a scene is shown; their
+CPU counts in "key_cpu" of the key that triggers them, and their paint may land inside a later key's span.
 """
 
 from __future__ import annotations
@@ -54,41 +64,82 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+PATTERN = ["j", "j", "space", "k", "n", "j", "space", "z", "y", "p", "t", "j", "space", "t", "n", "r"]
+
+
+def record_paints(app) -> tuple[list[float], dict[str, float]]:
+    """Wrap the app's display step: build the bytes a terminal would get, then note the time of each update
+    (and, in the dict, of the first update that shows an open session)."""
+    from textual._compositor import CompositorUpdate
+
+    paints: list[float] = []
+    marks: dict[str, float] = {}
+    display = app._display
+
+    def timed_display(screen, renderable) -> None:
+        if isinstance(renderable, CompositorUpdate):
+            renderable.render_segments(app.console)
+        display(screen, renderable)
+        if renderable is not None:
+            paints.append(time.perf_counter())
+            if app.session is not None and app.current is not None:
+                marks.setdefault("opened", paints[-1])
+
+    app._display = timed_display
+    return paints, marks
+
+
+def ms_median(values: list[float]) -> float | None:
+    return 1000 * statistics.median(values) if values else None
+
+
 async def run(corpus: Path, n_keys: int, kwargs: dict) -> dict:
     from lpmtool.annotate import create_app
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     app = create_app(corpus, "bench", **kwargs)
+    paints, marks = record_paints(app)
     async with app.run_test(size=(120, 36)) as pilot:
         await pilot.pause()
-        opened = time.perf_counter() - t0
+        opened, opened_cpu = time.perf_counter() - t0, time.process_time() - c0
+        open_paint = marks["opened"] - t0 if "opened" in marks else None
         assert app.session is not None, app.error
         mem_open = rss_mb()
-        pattern = ["j", "j", "space", "k", "n", "j", "space", "z", "y", "p", "t", "j", "space", "t", "n", "r"]
+        pattern = PATTERN
         idle = []
         for _ in range(16):  # a key bound to nothing: what the harness itself costs per key
             c = time.process_time()
             await pilot.press("f12")
             await pilot.pause()
             idle.append(time.process_time() - c)
-        times, cpu = [], []
+        times, cpu, to_paint, first_paint = [], [], [], []
+        per_key: dict[str, list[float]] = {}
         for i in range(n_keys):
             key = pattern[i % len(pattern)]
             t, c = time.perf_counter(), time.process_time()
+            del paints[:]
             await pilot.press(key)
             await pilot.pause()
             times.append(time.perf_counter() - t)
             cpu.append(time.process_time() - c)
+            per_key.setdefault(key, []).append(cpu[-1])
+            if paints:
+                to_paint.append(paints[-1] - t)
+                first_paint.append(paints[0] - t)
         t = time.perf_counter()
         await pilot.press("f")  # filter over 10,000 instructions (not yet reviewed)
         await pilot.pause()
         filter_s = time.perf_counter() - t
         await pilot.press("q")
-    return {"instructions": len(app.session.instructions), "open_s": opened,
+    return {"instructions": len(app.session.instructions), "open_s": opened, "open_cpu_s": opened_cpu,
+            "open_to_first_paint_s": open_paint, "open_session_s": app.timings.get("open_session_s"),
             "key_median_ms": 1000 * statistics.median(times), "key_p90_ms": 1000 * sorted(times)[int(0.9 * len(times))],
+            "key_to_paint_median_ms": ms_median(to_paint), "first_paint_median_ms": ms_median(first_paint),
+            "key_to_paint_p90_ms": 1000 * sorted(to_paint)[int(0.9 * len(to_paint))] if to_paint else None,
             "key_cpu_median_ms": 1000 * statistics.median(cpu),
-            "harness_cpu_median_ms": 1000 * statistics.median(idle), "keys": len(times),
-            "open_session_s": app.timings.get("open_session_s"), "filter_s": filter_s, "rss_after_open_mb": mem_open, "rss_max_mb": rss_mb()}
+            "harness_cpu_median_ms": 1000 * statistics.median(idle), "keys": len(times), "painted_keys": len(to_paint),
+            "cpu_ms_by_key": {k: round(ms_median(v), 1) for k, v in sorted(per_key.items())},
+            "filter_s": filter_s, "rss_after_open_mb": mem_open, "rss_max_mb": rss_mb()}
 
 
 def main() -> None:

@@ -11,6 +11,7 @@ session, which saves it at once; the status line says so.
 
 from __future__ import annotations
 
+import gc
 import re
 import time
 from collections.abc import Callable, Sequence
@@ -78,6 +79,7 @@ class AnnotateApp(App[int]):
         self._confidence_ready = False
         self._names: dict[str, list[str]] = {"perceptual": [], "task": []}
         self._highlight: dict[str, str | None] = {}
+        self._frozen = False  # see _open_session
 
     # -- layout ------------------------------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -111,13 +113,8 @@ class AnnotateApp(App[int]):
             table.add_column(label, width=width)
         self.query_one("#tree", Tree).show_root = True
         try:
-            if self.suggesters is None:
-                from lpmtool.annotate_core.suggest import default_suggesters
-
-                self.suggesters = default_suggesters()
             t0 = time.perf_counter()
-            self.session, opened = open_session(self.corpus_dir, self.annotator, blank=self.blank,
-                                                scene_objects=self.scene_objects, suggesters=self.suggesters)
+            self.session, opened = self._open_session()
             self.timings["open_session_s"] = time.perf_counter() - t0
         except BadInput as exc:
             self.error = str(exc)
@@ -136,6 +133,31 @@ class AnnotateApp(App[int]):
         self.query_one("#tabs", Tabs).can_focus = False
         self.set_focus(self.query_one("#symbols", SymbolList))
         self._set_message("ready: F1 or ? shows the keys")
+
+    def _open_session(self) -> tuple[AnnotationSession, Any]:
+        """Load the suggesters (the trained LPM) and open the session with the cyclic garbage collector off,
+        then freeze what is alive.
+
+        A 10,000-instruction corpus is about a million small containers that live as long as the app and hold
+        no cycles; left to the collector, they were traversed again by its young, middle and full collections
+        right after loading (~0.5 s of the opening) and by every later full collection (a stall inside some
+        keystroke). `gc.freeze` moves them out of the collector's sight; reference counting still frees what is
+        dropped, and `_close` unfreezes, so an app that ends (in the tests, many per process) leaks nothing.
+        """
+        was_enabled = gc.isenabled()
+        gc.disable()
+        try:
+            if self.suggesters is None:
+                from lpmtool.annotate_core.suggest import default_suggesters
+
+                self.suggesters = default_suggesters()
+            return open_session(self.corpus_dir, self.annotator, blank=self.blank,
+                                scene_objects=self.scene_objects, suggesters=self.suggesters)
+        finally:
+            gc.freeze()
+            self._frozen = True
+            if was_enabled:
+                gc.enable()
 
     # -- instruction list -------------------------------------------------------------------------------------
     def _prompt(self, idx: int) -> Text:
@@ -536,6 +558,9 @@ class AnnotateApp(App[int]):
         if self.session is not None:
             self.session.flush()
             self.session.log.release()
+        if self._frozen:
+            self._frozen = False
+            gc.unfreeze()
 
     def on_unmount(self) -> None:
         self._close()

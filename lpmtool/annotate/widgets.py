@@ -122,17 +122,24 @@ class SymbolList(ScrollView, can_focus=True):
     def on_resize(self) -> None:
         self.virtual_size = Size(self.size.width, len(self.names))
 
+    def render_lines(self, crop: Region) -> list[Strip]:
+        # the styles once per repaint, not once per line: `rich_style` walks every ancestor's CSS each time
+        base = self.rich_style
+        self._styles = (base, base + self.get_component_rich_style("symbol-list--checked"),
+                        self.get_component_rich_style("symbol-list--cursor"))
+        return super().render_lines(crop)
+
     def render_line(self, y: int) -> Strip:
         row = int(self.scroll_offset.y) + y
         width = self.size.width
-        base = self.rich_style
+        base, checked, cursor = self._styles
         if row >= len(self.names):
             return Strip.blank(width, base)
         name = self.names[row]
         on = name in self.checked
-        style = base + self.get_component_rich_style("symbol-list--checked") if on else base
+        style = checked if on else base
         if row == self.highlighted:
-            style = style + self.get_component_rich_style("symbol-list--cursor")
+            style = style + cursor
         text = f" {'[x]' if on else '[ ]'} {name}"
         return Strip([Segment(text, style)]).crop(0, width).adjust_cell_length(width, style)
 
@@ -249,14 +256,19 @@ class InstructionList(ScrollView, can_focus=True):
     def on_resize(self) -> None:
         self.virtual_size = Size(self.size.width, len(self.rows))
 
+    def render_lines(self, crop: Region) -> list[Strip]:
+        base = self.rich_style  # once per repaint (see SymbolList.render_lines)
+        self._styles = (base, base + self.get_component_rich_style("instruction-list--cursor"))
+        return super().render_lines(crop)
+
     def render_line(self, y: int) -> Strip:
         position = int(self.scroll_offset.y) + y
         width = self.size.width
-        base = self.rich_style
+        base, cursor = self._styles
         if position >= len(self.rows):
             return Strip.blank(width, base)
         text = self.prompt(self.rows[position])
-        style = base + self.get_component_rich_style("instruction-list--cursor") if position == self.position else base
+        style = cursor if position == self.position else base
         segments = list(text.render(self.app.console))
         return Strip(segments).crop(0, width).adjust_cell_length(width, base).apply_style(style)
 
