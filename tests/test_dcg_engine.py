@@ -130,3 +130,32 @@ def test_explaining_lexicon_learns_from_one_occurrence():
     assert lex.meaning("soccer").tolist() == [v["soccer_ball"]]
     assert lex.meaning("balls").tolist() == [v["sphere"]]  # an unseen plural uses its singular
     assert lex.meaning("the") is None
+
+
+def test_sparse_bilinear_scoring_equals_the_dense_formulation():
+    """The factor scores only the real (non-PAD) tokens; the result must be bit-identical to the dense
+    formulation (a weight table over every distinct token, PAD's weight 0, gathered and summed per row)."""
+    from lpmtool.dcg.factor import N_BUCKETS, LogLinearFactor
+
+    rng = np.random.default_rng(2)
+    factor = LogLinearFactor()  # every bucket weighted, so every conjunction counts
+    factor.vocabulary_ = np.arange(N_BUCKETS)
+    factor.coef_ = rng.normal(size=N_BUCKETS)
+    factor.intercept_ = 0.0
+    pool = np.concatenate([rng.integers(1, 2**62, 30, dtype=np.uint64), np.zeros(90, dtype=np.uint64)])
+    phrase = np.unique(rng.integers(1, 2**62, 6, dtype=np.uint64))
+    for shape in ((50, 9), (1, 1), (7, 0), (30, 4), (5, 3)):
+        cand = rng.choice(pool, size=shape)
+        if shape == (5, 3):
+            cand[:] = 0  # nothing but PAD
+        if shape[1]:
+            uniq, inverse = np.unique(cand, return_inverse=True)
+            table = factor.weights(mix(phrase[:, None], uniq[None, :])).sum(axis=0)
+            table[uniq == 0] = 0.0
+            dense = table[inverse.reshape(shape)].sum(axis=1)
+        else:
+            dense = np.zeros(shape[0])
+        got = factor.structural_part(phrase, cand)
+        np.testing.assert_array_equal(got, dense)
+        if cand.any():
+            assert np.abs(got).max() > 0  # the comparison is not between two zero vectors

@@ -96,3 +96,56 @@ def test_description_semantics_are_learned(sg):
                 ("red", "cylinder", 0.0, 0.42, 0.05)])
     ok, _, _ = sem.matches(["the", "blue", "gear"], object_arrays(wm))
     assert ok.tolist() == [True, True, False]
+
+
+def test_inference_reproduces_the_stored_outputs(sg):
+    """Regression on stored outputs: `tests/fixtures/sg_expected_outputs.json` holds the groundings and scores
+    of the fixture model (trained as in the `sg` fixture) on 30 held-out instructions at beam widths 1 and 4,
+    made by the engine before its speed work (commit 13877fe). Faster inference must give the same nodes and
+    the same scores (to float rounding). Regenerate it only when a change is meant to change the model."""
+    import json
+    from pathlib import Path
+
+    stored = json.loads((Path(__file__).parent / "fixtures" / "sg_expected_outputs.json").read_text())
+    held_out = sg_examples(1, 30, 8)
+    assert len(stored) == 2 * len(held_out)
+    for want in stored:
+        phrases, wm, _ = held_out[want["example"]]
+        got = sg.dcg_.infer(phrases, wm, beam_width=want["beam_width"])
+        assert got.nodes == want["nodes"]
+        assert got.score == pytest.approx(want["score"], rel=1e-9, abs=1e-12)
+
+
+def _extremes_by_sorting(values, groups, largest):
+    """The plain definition the vectorised `group_extremes` replaces: per group, a lexicographic sort."""
+    n = values.size
+    out = np.zeros(n, dtype=bool)
+    valid = ~np.isnan(values)
+    if not valid.any():
+        return out
+    sizes = np.bincount(groups[valid], minlength=int(groups.max()) + 1)
+    valid &= sizes[groups] >= 2
+    key = np.where(valid, values if largest else -values, -np.inf)
+    order = np.lexsort((np.arange(n)[::-1], key, groups))  # ties: the lower index wins
+    g = groups[order]
+    winners = order[np.r_[g[1:] != g[:-1], True]]
+    out[winners[valid[winners]]] = True
+    return out
+
+
+def test_static_extremes_equal_a_sort_per_group():
+    from lpmtool.models.sg_features import DIRECTIONS, STATIC_GROUPS, group_extremes, same_group
+
+    rng = np.random.default_rng(11)
+    for n in (0, 1, 2, 5, 17):
+        # few distinct values: ties and shared groups; NaN and PAD (0) for what perception did not compute
+        arrays = {k: rng.choice([0.1, 0.2, 0.3, np.nan], size=n) for k in ("x", "y", "size")}
+        arrays.update({p: rng.choice(np.array([0, 11, 12], dtype=np.uint64), size=n)
+                       for p in ("color", "geometry", "label")})
+        same = np.stack([same_group(arrays, props, n) for _, props in STATIC_GROUPS])
+        got = group_extremes(arrays, same)
+        for g, (_, props) in enumerate(STATIC_GROUPS):
+            codes = (np.unique(np.stack([arrays[p] for p in props], axis=1), axis=0, return_inverse=True)[1].ravel()
+                     if props and n else np.zeros(n, dtype=np.int64))
+            for d, (_, key, largest) in enumerate(DIRECTIONS):
+                np.testing.assert_array_equal(got[g, d], _extremes_by_sorting(arrays[key], codes, largest))

@@ -55,33 +55,12 @@ def object_arrays(world_model: WorldModel) -> dict[str, np.ndarray]:
     return {"x": xyz[:, 0], "y": xyz[:, 1], "size": size, "lo": lo, "hi": hi, **props}
 
 
-def extremes(values: np.ndarray, groups: np.ndarray, members: np.ndarray, largest: bool) -> np.ndarray:
-    """Mask of the objects that are the extreme (largest or smallest value) of their group among `members`.
-
-    Objects with an unknown value (NaN), outside `members` or alone in their group are never extreme.
-    """
-    n = values.size
-    out = np.zeros(n, dtype=bool)
-    valid = members & ~np.isnan(values)
-    if not valid.any():
-        return out
-    # Being the extreme of a group of one says nothing: such objects are not marked.
-    sizes = np.bincount(groups[valid], minlength=int(groups.max()) + 1)
-    valid &= sizes[groups] >= 2
-    key = np.where(valid, values if largest else -values, -np.inf)
-    order = np.lexsort((np.arange(n)[::-1], key, groups))  # ties: the lower index wins (deterministic)
-    g = groups[order]
-    last = np.r_[g[1:] != g[:-1], True]
-    winners = order[last]
-    out[winners[valid[winners]]] = True
-    return out
-
-
 def extreme_index(values: np.ndarray, known: np.ndarray, members: np.ndarray, largest: bool) -> int:
-    """`extremes` for a single group, as an index (-1: none): the hot path of the context tokens.
+    """The object with the largest (or smallest) value among `members`, as an index; -1 when fewer than two
+    members have a known value (being the extreme of one says nothing).
 
-    `known` is ``~np.isnan(values)``, computed once per world model. The first maximum wins, which is the
-    lower-index tie-break of `extremes`; fewer than two known members give no extreme.
+    `known` is ``~np.isnan(values)``, computed once per world model. Ties: the lower index wins (the first
+    maximum), as in `group_extremes`.
     """
     valid = members & known
     if np.count_nonzero(valid) < 2:
@@ -89,30 +68,50 @@ def extreme_index(values: np.ndarray, known: np.ndarray, members: np.ndarray, la
     return int(np.argmax(np.where(valid, values if largest else -values, -np.inf)))
 
 
-def group_codes(arrays: dict[str, np.ndarray], props: tuple[str, ...], n: int) -> np.ndarray:
-    """One integer per object identifying its combination of perceived values of `props` (unknown = own value)."""
-    if not props:
-        return np.zeros(n, dtype=np.int64)
-    stacked = np.stack([arrays[p] for p in props], axis=1)
-    _, codes = np.unique(stacked, axis=0, return_inverse=True)
-    return codes.ravel().astype(np.int64)
+def same_group(arrays: dict[str, np.ndarray], props: tuple[str, ...], n: int) -> np.ndarray:
+    """(n, n): objects i and j share their perceived values of `props` (an unknown value is a value of its
+    own: the objects lacking it form one group)."""
+    same = np.ones((n, n), dtype=bool)
+    for p in props:
+        v = arrays[p]
+        same &= v[:, None] == v[None, :]
+    return same
+
+
+def group_extremes(arrays: dict[str, np.ndarray], same: np.ndarray) -> np.ndarray:
+    """(G, D, n) masks: object i is the extreme along direction d (`DIRECTIONS`) of its group under grouping g
+    (`same[g]`, from `same_group`).
+
+    Objects with an unknown value (NaN) or alone in their group are never extreme; ties go to the lower index.
+    All groupings and directions at once, by comparing every pair of objects: i wins when it beats each other
+    known member of its group. World models hold tens of objects, so the (G, D, n, n) comparison is small and
+    one numpy pass replaces a sort per grouping and direction.
+    """
+    keys = np.stack([arrays[k] if largest else -arrays[k] for _, k, largest in DIRECTIONS])  # (D, n)
+    n = keys.shape[1]
+    known = ~np.isnan(keys)
+    peers = same[:, None, :, :] & known[None, :, None, :]  # (G, D, i, j): j is a known member of i's group
+    idx = np.arange(n)
+    ki, kj = keys[:, :, None], keys[:, None, :]
+    beats = (ki > kj) | ((ki == kj) & (idx[:, None] <= idx[None, :]))  # (D, i, j); i "beats" itself
+    return known[None] & (peers.sum(axis=3) >= 2) & (~peers | beats[None]).all(axis=3)
+
+
+#: (G, D) tokens of the static extremes, ``o:ex:<direction>:<group>``
+_EXTREME_TOKENS = np.array([[token(f"o:ex:{d}:{g}") for d, _, _ in DIRECTIONS] for g, _ in STATIC_GROUPS],
+                           dtype=np.uint64)
 
 
 def static_object_tokens(arrays: dict[str, np.ndarray], n: int) -> np.ndarray:
-    """(n, k) tokens that depend on the world model only: order among objects sharing perceived properties,
-    properties an adaptive world model did not compute."""
-    cols = []
-    everyone = np.ones(n, dtype=bool)
-    for gname, props in STATIC_GROUPS:
-        codes = group_codes(arrays, props, n)
-        for dname, key, largest in DIRECTIONS:
-            hit = extremes(arrays[key], codes, everyone, largest)
-            cols.append(np.where(hit, np.uint64(token(f"o:ex:{dname}:{gname}")), PAD))
-    for p in PROPERTIES:
-        cols.append(np.where(arrays[p] == PAD, np.uint64(token(f"o:{p}:unknown")), PAD))
-    for key in ("y", "size"):
-        cols.append(np.where(np.isnan(arrays[key]), np.uint64(token(f"o:{key}:unknown")), PAD))
-    return np.stack(cols, axis=1).astype(np.uint64)
+    """(n, k) tokens that depend on the world model only: order among objects sharing perceived properties
+    (one column per group and direction, group-major), properties an adaptive world model did not compute."""
+    same = np.stack([same_group(arrays, props, n) for _, props in STATIC_GROUPS])
+    wins = group_extremes(arrays, same)
+    cols = [np.where(wins, _EXTREME_TOKENS[:, :, None], PAD).reshape(-1, n).T]
+    unknown = [np.where(arrays[p] == PAD, np.uint64(token(f"o:{p}:unknown")), PAD) for p in PROPERTIES]
+    unknown += [np.where(np.isnan(arrays[key]), np.uint64(token(f"o:{key}:unknown")), PAD) for key in ("y", "size")]
+    cols.append(np.stack(unknown, axis=1))
+    return np.concatenate(cols, axis=1).astype(np.uint64)
 
 
 def pair_tokens(arrays: dict[str, np.ndarray], a: np.ndarray, b: np.ndarray) -> np.ndarray:
