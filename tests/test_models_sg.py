@@ -134,7 +134,14 @@ def _extremes_by_sorting(values, groups, largest):
 
 
 def test_static_extremes_equal_a_sort_per_group():
-    from lpmtool.models.sg_features import DIRECTIONS, STATIC_GROUPS, group_extremes, same_group
+    from lpmtool.models.sg_features import (
+        DIRECTIONS,
+        PROPERTIES,
+        STATIC_GROUPS,
+        group_extremes,
+        same_group,
+        static_object_tokens,
+    )
 
     rng = np.random.default_rng(11)
     for n in (0, 1, 2, 5, 17):
@@ -149,3 +156,7 @@ def test_static_extremes_equal_a_sort_per_group():
                      if props and n else np.zeros(n, dtype=np.int64))
             for d, (_, key, largest) in enumerate(DIRECTIONS):
                 np.testing.assert_array_equal(got[g, d], _extremes_by_sorting(arrays[key], codes, largest))
+        arrays["region"] = np.zeros(n, dtype=np.uint64)
+        tokens = static_object_tokens(arrays, n)  # an empty world model too (nothing perceived)
+        assert tokens.shape == (n, len(STATIC_GROUPS) * len(DIRECTIONS) + len(PROPERTIES) + 2)
+        assert (tokens[:, :len(DIRECTIONS)] != 0).tolist() == got[0].T.tolist()

@@ -34,6 +34,13 @@ def tokens(strings: Iterable[str]) -> np.ndarray:
     return np.fromiter((token(s) for s in strings), dtype=np.uint64)
 
 
+def token_array(values: Iterable[str | None]) -> np.ndarray:
+    """Hashes of a column of token strings, None as 0 (PAD), as a uint64 array: `token` with its cache
+    lookup inlined (a symbol space hashes thousands of repeated values per world model)."""
+    get = _cache.get
+    return np.array([get(v) or (0 if v is None else token(v)) for v in values], dtype=np.uint64)
+
+
 def mix(a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
     """Hash of the conjunction of tokens `a` and `b` (broadcasting; uint64 wrap-around is intended)."""
     a = np.asarray(a, dtype=np.uint64)

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from lpmtool.dcg.hashing import PAD, mix, token
+from lpmtool.dcg.hashing import PAD, mix, token, token_array
 
 _ALL_MATCH = np.uint64(token("lex:all_match"))
 _SOME_MISMATCH = np.uint64(token("lex:some_mismatch"))
@@ -57,7 +57,7 @@ class SymbolSpace:
         for attr, column in self.attributes.items():
             if len(column) != n:
                 raise ValueError(f"attribute {attr!r} has {len(column)} values for {n} candidates")
-            self.values[attr] = np.array([token(v) if v is not None else 0 for v in column], dtype=np.uint64)
+            self.values[attr] = token_array(column)
         cols = []
         for attr in self.token_attributes:
             v = self.values[attr]

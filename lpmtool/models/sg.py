@@ -76,17 +76,15 @@ def grounding_space(world_model: WorldModel) -> SymbolSpace:
     m = len(names)
     kind: list[str | None] = ["object"] * n + [c.split(":")[0] for c in consts] + ["constraint"] * (m - n - len(consts))
     value: list[str | None] = [None] * n + [c.split(":")[1] for c in consts] + ["pick"] * n
+    # places in `task_space` order: for a, for relation, for b != a (lists built whole, not appended to)
+    n_rel, n_place = len(PLACE_RELATIONS), n * len(PLACE_RELATIONS) * max(n - 1, 0)
+    value += ["place"] * n_place
     rel: list[str | None] = [None] * (n + len(consts) + n)
-    a_idx = [-1] * (n + len(consts)) + list(range(n))
-    b_idx = [-1] * (n + len(consts) + n)
-    for a in range(n):
-        for r in PLACE_RELATIONS:
-            for b in range(n):
-                if a != b:
-                    value.append("place")
-                    rel.append(r)
-                    a_idx.append(a)
-                    b_idx.append(b)
+    rel += [r for r in PLACE_RELATIONS for _ in range(n - 1)] * n
+    others = np.array([[b for b in range(n) if b != a] for a in range(n)], dtype=np.int64).reshape(n, max(n - 1, 0))
+    lead = np.full(n + len(consts), -1, dtype=np.int64)
+    a_arr = np.concatenate([lead, np.arange(n), np.repeat(np.arange(n), n_rel * max(n - 1, 0))])
+    b_arr = np.concatenate([lead, np.full(n, -1, dtype=np.int64), np.repeat(others, n_rel, axis=0).ravel()])
     props: dict[str, list[str | None]] = {}
     for p in PROPERTIES:
         col: list[str | None] = [None] * m
@@ -95,7 +93,6 @@ def grounding_space(world_model: WorldModel) -> SymbolSpace:
             col[i] = str(v) if v is not None else None
         props[p] = col
     arrays = object_arrays(world_model)
-    a_arr, b_arr = np.array(a_idx), np.array(b_idx)
     places = np.flatnonzero(b_arr >= 0)
     extra = {
         "n_objects": n,

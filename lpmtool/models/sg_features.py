@@ -107,7 +107,7 @@ def static_object_tokens(arrays: dict[str, np.ndarray], n: int) -> np.ndarray:
     (one column per group and direction, group-major), properties an adaptive world model did not compute."""
     same = np.stack([same_group(arrays, props, n) for _, props in STATIC_GROUPS])
     wins = group_extremes(arrays, same)
-    cols = [np.where(wins, _EXTREME_TOKENS[:, :, None], PAD).reshape(-1, n).T]
+    cols = [np.where(wins, _EXTREME_TOKENS[:, :, None], PAD).reshape(_EXTREME_TOKENS.size, n).T]
     unknown = [np.where(arrays[p] == PAD, np.uint64(token(f"o:{p}:unknown")), PAD) for p in PROPERTIES]
     unknown += [np.where(np.isnan(arrays[key]), np.uint64(token(f"o:{key}:unknown")), PAD) for key in ("y", "size")]
     cols.append(np.stack(unknown, axis=1))
