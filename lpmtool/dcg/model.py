@@ -86,13 +86,13 @@ class DCG:
         """Phrase tokens and the candidate token matrix for one combination of child groundings (and, if the
         domain asks for it, the groundings of the children's children, labelled by path such as ``NP>PP``)."""
         ptoks, dynamic = self._combination(space, phrase, lexical_ok, child_idx, grand_idx, ptok_cache)
-        return ptoks, np.concatenate([static, dynamic], axis=1)  # static first: it pairs with the lexical tokens
+        return ptoks, np.concatenate([static, *dynamic], axis=1)  # static first: it pairs with the lexical tokens
 
     def _combination(self, space: SymbolSpace, phrase: Phrase, lexical_ok: np.ndarray, child_idx: list[np.ndarray],
                      grand_idx: list[tuple[str, np.ndarray]] | None, ptok_cache: dict | None = None,
-                     match_memo: dict | None = None) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
-        """`_rows` without the static columns: the phrase tokens and the match and context tokens, which are
-        what depends on the children."""
+                     match_memo: dict | None = None) -> tuple[tuple[np.ndarray, np.ndarray], list[np.ndarray]]:
+        """`_rows` without the static columns: the phrase tokens and the blocks of match and context tokens
+        (not yet concatenated: inference appends one more column, and copies once)."""
         children = list(zip(phrase.children, child_idx, strict=True))
         summaries = [(c.type, self._summaries(space, c, i)) for c, i in children]
         if ptok_cache is None:
@@ -112,7 +112,7 @@ class DCG:
             extra = self.domain.context_tokens(space, phrase, children, lexical_ok)
         if extra is not None:
             parts.append(extra)
-        return ptoks, np.concatenate(parts, axis=1) if len(parts) > 1 else parts[0]
+        return ptoks, parts
 
     def _uses_grandchildren(self) -> bool:
         return bool(getattr(self.domain, "grandchild_matches", False)
@@ -284,10 +284,10 @@ class DCG:
                     grand = [(f"{c.type}>{g.type}", np.asarray(e, dtype=np.int64))
                              for c, s in zip(p.children, chosen, strict=True)
                              for g, e in zip(c.children, s.children_expressed, strict=True)]
-                    ptoks, dynamic = self._combination(space, p, ok, child_idx, grand, ptok_cache, match_memo)
+                    ptoks, parts = self._combination(space, p, ok, child_idx, grand, ptok_cache, match_memo)
                     # over all the candidate's tokens, as in training (`_asked`)
-                    count = asked_static + _asked_count(dynamic, asked)
-                    hit = seen[key] = (ptoks, np.concatenate([dynamic, _asked_column(count, asked)], axis=1))
+                    count = asked_static + sum(_asked_count(part, asked) for part in parts)
+                    hit = seen[key] = (ptoks, np.concatenate([*parts, _asked_column(count, asked)], axis=1))
                 ptoks, dynamic = hit
                 if lexical_part is None:
                     lexical_part = self._lexical_part(ptoks[0], static)
@@ -301,10 +301,13 @@ class DCG:
             n = len(space)
             for members in groups.values():
                 width_k = max(rows[r][1].shape[1] for r in members)
-                stacked = np.zeros((len(members) * n, width_k), dtype=np.uint64)
-                for j, r in enumerate(members):
-                    block = rows[r][1]
-                    stacked[j * n:(j + 1) * n, :block.shape[1]] = block
+                if len(members) == 1:
+                    stacked = rows[members[0]][1]
+                else:
+                    stacked = np.zeros((len(members) * n, width_k), dtype=np.uint64)
+                    for j, r in enumerate(members):
+                        block = rows[r][1]
+                        stacked[j * n:(j + 1) * n, :block.shape[1]] = block
                 part = self.factor_.structural_part(rows[members[0]][0], stacked).reshape(len(members), n)
                 log_odds[members] = lexical_part[None, :] + part
             for (combo_score, choice), (_, _, chosen), assignments in zip(
@@ -337,11 +340,15 @@ _ASKED_MOST = np.uint64(token("asked:most"))
 
 
 def _asked_count(ctoks: np.ndarray, asked: np.ndarray) -> np.ndarray:
-    """Per row, how many of its tokens are among the `asked` ones (a handful: equality tests, no `np.isin`)."""
-    count = np.zeros(ctoks.shape[0], dtype=np.int64)
-    for t in asked.tolist():
-        count += (ctoks == np.uint64(t)).sum(axis=1)
-    return count
+    """Per row, how many of its tokens are among the `asked` ones (distinct tokens, so an entry equals at most
+    one of them: OR the equality tests, count once; what `np.isin(...).sum(axis=1)` gives, without its sort)."""
+    if asked.size == 0 or ctoks.shape[1] == 0:
+        return np.zeros(ctoks.shape[0], dtype=np.int64)
+    values = asked.tolist()
+    hit = ctoks == np.uint64(values[0])
+    for t in values[1:]:
+        hit |= ctoks == np.uint64(t)
+    return np.count_nonzero(hit, axis=1)
 
 
 def _asked_column(count: np.ndarray, asked: np.ndarray) -> np.ndarray:

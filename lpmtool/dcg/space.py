@@ -107,21 +107,20 @@ class SymbolSpace:
         """One child's match columns. A child expresses a handful of groundings, so membership in their values
         is a few equality tests (what `np.isin` does for short lists, without its overhead)."""
         out = np.zeros((len(self.names), len(self.match_pairs)), dtype=np.uint64)
-        child_values: dict[str, np.ndarray] = {}
+        child_values: dict[str, list[int]] = {}
         for j, (a, b) in enumerate(self.match_pairs):
             wanted = child_values.get(b)
             if wanted is None:
-                vals = self.values[b][child_indices]
-                wanted = child_values[b] = np.unique(vals[vals != PAD])
-            if wanted.size == 0:
+                wanted = child_values[b] = sorted(set(self.values[b][child_indices].tolist()) - {0})
+            if not wanted:
                 continue
             column = self.values[a]
-            if wanted.size <= 16:
-                hit = column == wanted[0]
+            if len(wanted) <= 16:
+                hit = column == np.uint64(wanted[0])
                 for v in wanted[1:]:
-                    hit |= column == v
-            else:
-                hit = np.isin(column, wanted)  # PAD is not among the wanted values, so PAD never matches
+                    hit |= column == np.uint64(v)
+            else:  # PAD is not among the wanted values, so PAD never matches
+                hit = np.isin(column, np.array(wanted, dtype=np.uint64))
             out[hit, j] = self._match_token(j, ctype)
         return out
 
