@@ -60,14 +60,16 @@ class Lexicon:
         parts = [self.meanings_[w] for w in words if w in self.meanings_]
         if not parts:
             return {}
-        pooled = np.unique(np.concatenate(parts))
+        # a phrase means a handful of values: set membership in Python beats sorting arrays (union1d, isin)
+        pooled = sorted(set().union(*(m.tolist() for m in parts)))
         out = {}
         for slot, vocab in self.slot_vocabulary_.items():
+            allowed = set(vocab.tolist())
             if space_values is not None and slot in space_values:
-                vocab = np.union1d(vocab, space_values[slot])
-            hit = pooled[np.isin(pooled, vocab)]
-            if hit.size:
-                out[slot] = hit
+                allowed.update(space_values[slot].tolist())
+            hit = [v for v in pooled if v in allowed]
+            if hit:
+                out[slot] = np.array(hit, dtype=np.uint64)
         return out
 
 

@@ -28,6 +28,17 @@ _ALL_MATCH = np.uint64(token("lex:all_match"))
 _SOME_MISMATCH = np.uint64(token("lex:some_mismatch"))
 
 
+def member(column: np.ndarray, wanted: Sequence[int]) -> np.ndarray:
+    """``np.isin(column, wanted)`` for token hashes. Phrases and children want a handful of values, and a few
+    equality tests cost less than `np.isin`'s sort and bookkeeping."""
+    if len(wanted) > 16:
+        return np.isin(column, np.array(wanted, dtype=np.uint64))
+    hit = np.zeros(column.shape, dtype=bool)
+    for v in wanted:
+        hit |= column == np.uint64(v)
+    return hit
+
+
 @dataclass
 class SymbolSpace:
     """Candidates of a phrase.
@@ -114,14 +125,8 @@ class SymbolSpace:
                 wanted = child_values[b] = sorted(set(self.values[b][child_indices].tolist()) - {0})
             if not wanted:
                 continue
-            column = self.values[a]
-            if len(wanted) <= 16:
-                hit = column == np.uint64(wanted[0])
-                for v in wanted[1:]:
-                    hit |= column == np.uint64(v)
-            else:  # PAD is not among the wanted values, so PAD never matches
-                hit = np.isin(column, np.array(wanted, dtype=np.uint64))
-            out[hit, j] = self._match_token(j, ctype)
+            # PAD is not among the wanted values, so PAD never matches
+            out[member(self.values[a], wanted), j] = self._match_token(j, ctype)
         return out
 
     def _match_token(self, j: int, ctype: str) -> np.uint64:
@@ -140,7 +145,7 @@ class SymbolSpace:
         for j, slot in enumerate(self.value_slots):
             hit = [token(v) for v in self._value_strings[slot] if ws.intersection(v.split("_"))]
             if hit:
-                out[np.isin(self.values[slot], np.array(hit, dtype=np.uint64)), j] = self._spelled_tokens[slot]
+                out[member(self.values[slot], hit), j] = self._spelled_tokens[slot]
         return out
 
     def lexical(self, expected: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -161,7 +166,7 @@ class SymbolSpace:
                 # a value the words say nothing about (the colour of "the ball")
                 out[vals != PAD, j] = self._slot_tokens[slot][3]
                 continue
-            match = np.isin(vals, exp)
+            match = member(vals, exp.tolist())
             unknown = vals == PAD
             mismatch = ~match & ~unknown
             m, mm, unk, _ = self._slot_tokens[slot]
