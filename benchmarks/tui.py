@@ -6,7 +6,7 @@ memory <= 300 MB for that corpus. The large corpus is synthesised from a source 
 scenes; the scene objects come from the source corpus, so nothing is rendered (scene pictures are drawn in a
 worker thread and are not part of these timings).
 
-    .venv/bin/python benchmarks/tui.py [--n 10000] [--keys 120] [--source DIR] [--json]
+    .venv/bin/python benchmarks/tui.py [--n 10000] [--keys 120] [--source DIR] [--distinct] [--json]
 
 Timings are wall-clock on a shared machine: indicative. "key" is measured from sending a key through Textual's
 Pilot to the end of the screen update it caused (`pilot.press` then `pilot.pause`, which waits for the
@@ -41,23 +41,51 @@ ROOT = Path(__file__).resolve().parents[1]
 FIXTURE = ROOT / "tests" / "fixtures" / "annotate_corpus"
 
 
-def synthesise(source: Path, out: Path, n: int) -> None:
-    """Write a corpus of `n` instructions that repeats `source`'s instructions with new ids."""
+#: word classes whose members the grammar accepts in the same places (``--distinct`` swaps them)
+SWAPS = (("red", "green", "blue", "white", "yellow", "orange"),
+         ("leftmost", "rightmost", "farthest", "closest", "nearest", "smallest", "biggest", "largest"))
+
+
+def vary(record: dict, k: int) -> dict:
+    """A variant of an instruction: its colour and superlative words rotated by the digits of `k`, in its text
+    and its tree alike (so the tree stays the parse of the text and the node addresses stay the same)."""
+    words = record["text"].split()
+    digit = k
+    for i, w in enumerate(words):
+        for group in SWAPS:
+            if w in group:
+                words[i] = group[(group.index(w) + digit) % len(group)]
+                digit //= len(group)
+    tree, pos = record["tree"], 0
+    for old, new in zip(record["text"].split(), words, strict=True):
+        at = tree.index(f" {old})", pos)
+        tree = tree[:at] + f" {new})" + tree[at + len(old) + 2:]
+        pos = at + len(new) + 2
+    return {**record, "text": " ".join(words), "tree": tree}
+
+
+def synthesise(source: Path, out: Path, n: int, distinct: bool = False) -> int:
+    """Write a corpus of `n` instructions that repeats `source`'s instructions with new ids (with `distinct`,
+    varied as many ways as `vary` allows); returns how many distinct trees it holds."""
     src_inst = [json.loads(line) for line in (source / "instructions.jsonl").read_text().splitlines()]
     gold: dict[str, list[dict]] = {}
     for line in (source / "gold.jsonl").read_text().splitlines():
         rec = json.loads(line)
         gold.setdefault(rec["instruction"], []).append(rec)
     out.mkdir(parents=True, exist_ok=True)
+    trees: set[str] = set()
     with open(out / "instructions.jsonl", "w") as fi, open(out / "gold.jsonl", "w") as fg:
         for k in range(n):
             base = src_inst[k % len(src_inst)]
             iid = f"{base['id']}-r{k // len(src_inst):04d}"
-            fi.write(json.dumps({**base, "id": iid}) + "\n")
+            rec = vary(base, k // len(src_inst)) if distinct else base
+            trees.add(rec["tree"])
+            fi.write(json.dumps({**rec, "id": iid}) + "\n")
             for rec in gold[base["id"]]:
                 fg.write(json.dumps({**rec, "instruction": iid}) + "\n")
     if (source / "scenes").is_dir():
         (out / "scenes").symlink_to((source / "scenes").resolve())
+    return len(trees)
 
 
 def rss_mb() -> float:
@@ -147,6 +175,9 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=10_000)
     ap.add_argument("--keys", type=int, default=120)
     ap.add_argument("--source", type=Path, default=None)
+    ap.add_argument("--distinct", action="store_true",
+                    help="vary colour and superlative words so that most instructions have their own tree "
+                         "(the default repeats the source's trees, which the parse cache shares)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     source = args.source or (ROOT / "corpus" if (ROOT / "corpus" / "instructions.jsonl").exists() else FIXTURE)
@@ -159,12 +190,12 @@ def main() -> None:
         kwargs = {"scenes": scenes, "scene_objects": scenes.scene_objects}
     with tempfile.TemporaryDirectory() as tmp:
         corpus = Path(tmp) / "large"
-        synthesise(source, corpus, args.n)
+        distinct_trees = synthesise(source, corpus, args.n, args.distinct)
         import lpmtool.annotate  # noqa: F401  (imports are not the corpus's opening time)
         import lpmtool.corpus  # noqa: F401
         import lpmtool.world  # noqa: F401
         result = asyncio.run(run(corpus, args.keys, kwargs))
-    result = {"source": str(source), **result}
+    result = {"source": str(source), "distinct_trees": distinct_trees, **result}
     if args.json:
         print(json.dumps(result, indent=2))
     else:

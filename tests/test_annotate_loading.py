@@ -115,3 +115,60 @@ def test_loading_restores_the_garbage_collector_even_on_an_error(tmp_path):
         assert not gc.isenabled()  # a caller's choice is kept
     finally:
         gc.enable()
+
+
+def _stored_trees() -> list[str]:
+    from lpmtool.paths import project_root
+
+    out = []
+    for root in (project_root() / "corpus", project_root() / "tests" / "fixtures" / "annotate_corpus"):
+        path = root / "instructions.jsonl"
+        if path.exists():
+            out += [json.loads(line)["tree"] for line in path.read_text().splitlines() if line.strip()]
+    return out
+
+
+def test_tree_scan_agrees_with_nltk_on_the_stored_trees():
+    import nltk
+
+    from lpmtool.corpus.corpus import _scan_tree
+    from lpmtool.language import phrase_tree
+
+    trees = _stored_trees()
+    assert trees
+    for tree_str in trees:
+        tree = nltk.Tree.fromstring(tree_str)
+        leaves, addresses, address_set = _scan_tree(tree_str)
+        assert list(leaves) == tree.leaves()
+        assert addresses == phrase_tree(tree).addresses() and address_set == set(addresses)
+
+
+@pytest.mark.parametrize("tree_str", [
+    "(S (VP (VB pick) (NP (DT the) (NN ball))))",        # VP -> VB NP is not a rule
+    "(S (VP (VB pik) (PRT (RP up)) (NP (DT the) (NN ball))))",  # not a word of the lexicon
+    "(S (VP (VB pick)", "((S))", "(S x)", "S", "(S (VP (VB pick)) x)", "(S (VP (VB _)))", "(S (VP (VB pick))) (S)",
+])
+def test_tree_scan_leaves_bad_trees_to_nltk(tree_str):
+    from lpmtool.corpus.corpus import _scan_tree, _tree_from_string
+
+    assert _scan_tree(tree_str) is None
+    assert isinstance(_tree_from_string(tree_str), str)  # the message the loader reports
+
+
+def test_instructions_are_parsed_on_first_use_and_pickle(tmp_path):
+    import pickle
+
+    import nltk
+
+    from lpmtool.language import phrase_tree
+
+    root = _corpus(tmp_path)
+    ins = load_corpus(root, scene_objects=lambda s: IDS).instructions[0]
+    stored = json.loads((root / "instructions.jsonl").read_text())["tree"]
+    assert ins._tree is None  # not built by loading
+    assert ins.phrases.addresses() == phrase_tree(nltk.Tree.fromstring(stored)).addresses()
+    assert ins.tree_string == stored
+    again = pickle.loads(pickle.dumps(ins))
+    assert again.tree == ins.tree and again.phrases.addresses() == ins.phrases.addresses()
+    eager = load_corpus(root, scene_objects=lambda s: IDS, reparse=True).instructions[0]
+    assert eager.tree == ins.tree and eager.perceptual == ins.perceptual

@@ -12,16 +12,22 @@ Merge order: gold first; then the annotator files in alphabetical order of name 
 `annotators`), each (instruction, space) record -- the latest line of that file -- replacing the whole node map.
 
 Everything is validated on load (`lpmtool.corpus.validate`); the first problem is a `BadInput` naming
-``file:line``, and nothing is returned. Parses are cached by tree string, and a record's tree is checked
-structurally (its leaves are the text's tokens and every production is in the grammar), which keeps loading a
-10,000-instruction corpus around a second; `load_corpus(..., reparse=True)` (used by ``lpmtool corpus validate``)
+``file:line``, and nothing is returned. A record's tree is checked structurally (its leaves are the text's tokens
+and every production is in the grammar); `load_corpus(..., reparse=True)` (used by ``lpmtool corpus validate``)
 also re-parses each distinct text and requires the parser's deterministic choice to be the stored tree.
+
+Speed (a 10,000-instruction corpus is 30,000 lines; the annotation TUI opens it): valid lines take short paths
+that accept exactly what the full checks accept, and anything else goes through the full checks, which name the
+problem -- tree strings are scanned without building an `nltk.Tree` (`_scan_tree`), the `nltk.Tree` and the
+phrase tree being built on first use (`_ParsedOnDemand`) and shared by tree string; gold node maps are accepted
+by `FastNodeMapCheck`; the garbage collector is paused while loading.
 """
 
 from __future__ import annotations
 
 import gc
 import os
+import re
 from collections.abc import Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -55,7 +61,8 @@ _GOLD_KEYS = frozenset(("instruction", "space", "nodes"))
 @dataclass
 class Instruction:
     """One instruction with its merged annotations. `tree` and `phrases` are shared between instructions with
-    the same text (parse cache): treat them as read-only."""
+    the same text (parse cache): treat them as read-only. (`load_corpus` returns them as `_ParsedOnDemand`,
+    which builds both on first use.)"""
 
     id: str
     scene: str
@@ -86,6 +93,49 @@ class Instruction:
     @property
     def tree_string(self) -> str:
         return flat_tree(self.tree)
+
+
+_UNPARSED = object()
+
+
+class _ParsedOnDemand(Instruction):
+    """An `Instruction` whose `tree` and `phrases` are built from its stored tree string when first read.
+
+    The loader has already checked the string (`_scan_tree`: bracketed, every production in the grammar, leaves =
+    the text's words, the phrase addresses), so building it later cannot fail; it only costs time (~0.35 ms a
+    distinct tree: 3.5 s for a 10,000-instruction corpus of distinct texts, of which the annotation TUI shows a
+    handful). Built trees are shared by tree string, as for every `Instruction`.
+    """
+
+    _tree_str: str = ""
+    _tree: nltk.Tree | None = None
+    _phrases: Phrase | None = None
+
+    @property
+    def tree(self) -> nltk.Tree:  # type: ignore[override]
+        if self._tree is None:
+            self._build()
+        return self._tree
+
+    @tree.setter
+    def tree(self, value: nltk.Tree) -> None:
+        self._tree = None if value is _UNPARSED else value
+
+    @property
+    def phrases(self) -> Phrase:  # type: ignore[override]
+        if self._phrases is None:
+            self._build()
+        return self._phrases
+
+    @phrases.setter
+    def phrases(self, value: Phrase) -> None:
+        self._phrases = None if value is _UNPARSED else value
+
+    def _build(self) -> None:
+        got = _tree_from_string(self._tree_str)
+        if isinstance(got, str):  # not after `_scan_tree` accepted the string; kept as a clear error all the same
+            raise BadInput(f"instruction {self.id}: {got}")
+        self._tree, self._phrases = got[0], got[1]
 
 
 @dataclass
@@ -144,6 +194,99 @@ def _tree_from_string(tree_str: str) -> tuple[nltk.Tree, Phrase, list[str]] | st
         if str(prod) not in known:
             return f"tree uses {str(prod)!r}, which is not a rule of the grammar"
     return tree, phrase_tree(tree), tree.leaves()
+
+
+_TREE_TOKEN = re.compile(r"\(|\)|[^\s()]+")
+
+
+@lru_cache(maxsize=1)
+def _grammar_rules() -> tuple[frozenset[tuple[str, tuple[str, ...]]], frozenset[tuple[str, str]]]:
+    """The grammar's phrasal rules as (lhs, rhs labels) and its lexical rules as (tag, word)."""
+    phrasal, lexical = set(), set()
+    for prod in default_grammar().cfg.productions():
+        rhs = prod.rhs()
+        if prod.is_lexical() and len(rhs) == 1:
+            lexical.add((str(prod.lhs()), rhs[0]))
+        elif not prod.is_lexical():
+            phrasal.add((str(prod.lhs()), tuple(str(x) for x in rhs)))
+    return frozenset(phrasal), frozenset(lexical)
+
+
+_PRETERMINAL = re.compile(r"\(([^\s()]+) ([^\s()]+)\)")
+_WORD_SLOT = "_"
+
+
+@lru_cache(maxsize=65536)
+def _scan_tree(tree_str: str) -> tuple[tuple[str, ...], list[str], frozenset[str]] | None:
+    """(leaves, phrase addresses in pre-order, the same as a set) of a one-line bracketed tree whose every
+    production is a rule of the grammar, without building an `nltk.Tree`; None for anything else, and then
+    `_tree_from_string` decides and names the problem.
+
+    Trees of different instructions mostly differ in their words only, so a tree is split into its
+    preterminals ``(TAG word)``, checked against the grammar's lexical rules in one set operation, and its
+    skeleton (each word replaced by a slot), whose phrasal rules and addresses are worked out once per skeleton
+    (`_scan_skeleton`). A tenth of the time of `_tree_from_string` on a corpus of distinct texts.
+    """
+    pairs = _PRETERMINAL.findall(tree_str)
+    skeleton = _scan_skeleton(_PRETERMINAL.sub(rf"(\1 {_WORD_SLOT})", tree_str))
+    if skeleton is None or not _grammar_rules()[1].issuperset(pairs):
+        return None
+    return tuple(word for _tag, word in pairs), skeleton[0], skeleton[1]
+
+
+@lru_cache(maxsize=1)
+def _grammar_rules() -> tuple[frozenset[tuple[str, tuple[str, ...]]], frozenset[tuple[str, str]]]:
+    """The grammar's phrasal rules as (lhs, rhs labels) and its lexical rules as (tag, word)."""
+    phrasal, lexical = set(), set()
+    for prod in default_grammar().cfg.productions():
+        rhs = prod.rhs()
+        if prod.is_lexical() and len(rhs) == 1:
+            lexical.add((str(prod.lhs()), rhs[0]))
+        elif not prod.is_lexical():
+            phrasal.add((str(prod.lhs()), tuple(str(x) for x in rhs)))
+    return frozenset(phrasal), frozenset(lexical)
+
+
+@lru_cache(maxsize=4096)
+def _scan_skeleton(skeleton: str) -> tuple[list[str], frozenset[str]] | None:
+    """(phrase addresses in pre-order, as a set) of a tree skeleton whose words are all slots and whose phrasal
+    productions are all rules of the grammar; None for anything else (malformed, an unknown rule, an unlabelled
+    node, a word outside a preterminal). Addresses follow `lpmtool.language.phrase_tree`: the root and every
+    subtree that is not a preterminal is a phrase, addressed by its position among all its parent's children."""
+    phrasal = _grammar_rules()[0]
+    # a stack entry: [label, children's labels (a word: None), address, pre-order slot]
+    stack: list[list] = [["", [], "", -1]]
+    slots: list[str | None] = []
+    expect_label = False
+    for tok in _TREE_TOKEN.findall(skeleton):
+        if tok == "(":
+            parent = stack[-1]
+            address = "/" if len(stack) == 1 else f"{parent[2].rstrip('/')}/{len(parent[1])}"
+            parent[1].append("")  # the child's label, filled in when it is read
+            stack.append(["", [], address, len(slots)])
+            slots.append(address)
+            expect_label = True
+        elif tok == ")":
+            if len(stack) == 1 or expect_label:
+                return None
+            label, kids, _address, slot = stack.pop()
+            if kids == [None]:  # a preterminal: a word of its parent's phrase, not a phrase (the root excepted)
+                if len(stack) > 1:
+                    slots[slot] = None
+            elif None in kids or (label, tuple(kids)) not in phrasal:
+                return None
+            stack[-1][1][-1] = label
+        elif expect_label:
+            stack[-1][0] = tok
+            expect_label = False
+        elif tok != _WORD_SLOT or len(stack) == 1:
+            return None
+        else:
+            stack[-1][1].append(None)
+    if len(stack) != 1 or len(stack[0][1]) != 1:
+        return None
+    addresses = [a for a in slots if a is not None]
+    return addresses, frozenset(addresses)
 
 
 @lru_cache(maxsize=65536)
@@ -233,6 +376,8 @@ class _Loader:
         self.by_id: dict[str, Instruction] = {}
         self.origin: dict[str, str] = {}
         self.scene_ids: dict[str, frozenset[str]] = {}
+        #: instruction id -> its phrase addresses in pre-order, and as a set (shared by tree string)
+        self.addresses: dict[str, tuple[list[str], frozenset[str]]] = {}
         self.fast = FastNodeMapCheck()
 
     def read_instructions(self) -> None:
@@ -242,11 +387,24 @@ class _Loader:
             rec = InstructionRecord.from_json(obj, where)
             if rec.id in self.by_id:
                 raise BadInput(f"{where}: duplicate instruction id {rec.id!r} (first at {self.origin[rec.id]})")
-            tree, phrases = _instruction_tree(rec, where, self.reparse)
-            ins = Instruction(rec.id, rec.scene, rec.text, tree, phrases, {}, {}, template=rec.template)
+            ins = None if self.reparse else self._unparsed(rec)
+            if ins is None:  # the full checks (and their messages), or `reparse`
+                tree, phrases = _instruction_tree(rec, where, self.reparse)
+                ins = Instruction(rec.id, rec.scene, rec.text, tree, phrases, {}, {}, template=rec.template)
+                self.addresses[rec.id] = (_addresses(phrases), _address_set(phrases))
             self.instructions.append(ins)
             self.by_id[rec.id] = ins
             self.origin[rec.id] = where
+
+    def _unparsed(self, rec: InstructionRecord) -> Instruction | None:
+        """The instruction with its tree built on first use, when its tree string passes every check; else None."""
+        scanned = _scan_tree(rec.tree)
+        if scanned is None or scanned[0] != tuple(rec.text.split()):
+            return None
+        ins = _ParsedOnDemand(rec.id, rec.scene, rec.text, _UNPARSED, _UNPARSED, {}, {}, template=rec.template)
+        ins._tree_str = rec.tree
+        self.addresses[rec.id] = (scanned[1], scanned[2])
+        return ins
 
     def objects_of(self, ins: Instruction) -> frozenset[str]:
         if ins.scene not in self.scene_ids:
@@ -261,14 +419,14 @@ class _Loader:
         ins = self.by_id.get(rec.instruction)
         if ins is None:
             raise BadInput(f"{where}: unknown instruction {rec.instruction!r} (not in {INSTRUCTIONS_FILE})")
-        check_node_map(rec.nodes, rec.space, _addresses(ins.phrases), self.objects_of(ins), where)
+        check_node_map(rec.nodes, rec.space, self.addresses[ins.id][0], self.objects_of(ins), where)
         return ins
 
     def passes_fast(self, ins: Instruction | None, space: str, nodes: object) -> bool:
         """True when the node map would pass every check of `check` (the scene's ids already resolved)."""
         if ins is None or ins.scene not in self.scene_ids:
             return False  # (a scene's first record resolves its objects on the full path)
-        return self.fast.ok(nodes, space, _address_set(ins.phrases), self.scene_ids[ins.scene])
+        return self.fast.ok(nodes, space, self.addresses[ins.id][1], self.scene_ids[ins.scene])
 
     def merge_gold(self) -> None:
         seen: dict[tuple[str, str], str] = {}
