@@ -142,12 +142,16 @@ def test_sparse_bilinear_scoring_equals_the_dense_formulation():
     factor.vocabulary_ = np.arange(N_BUCKETS)
     factor.coef_ = rng.normal(size=N_BUCKETS)
     factor.intercept_ = 0.0
-    pool = np.concatenate([rng.integers(1, 2**62, 30, dtype=np.uint64), np.zeros(90, dtype=np.uint64)])
+    # distinct tokens, some sharing their low bits (the factor's direct-address slots), and many PADs
+    shared_low = (rng.integers(1, 2**40, 6, dtype=np.uint64) << np.uint64(20)) | np.uint64(0xABC)
+    pool = np.concatenate([rng.integers(1, 2**62, 30, dtype=np.uint64), shared_low, np.zeros(90, dtype=np.uint64)])
     phrase = np.unique(rng.integers(1, 2**62, 6, dtype=np.uint64))
-    for shape in ((50, 9), (1, 1), (7, 0), (30, 4), (5, 3)):
+    for shape in ((50, 9), (1, 1), (7, 0), (30, 4), (5, 3), (12, 5)):
         cand = rng.choice(pool, size=shape)
         if shape == (5, 3):
             cand[:] = 0  # nothing but PAD
+        if shape == (12, 5):
+            cand = rng.choice(pool[pool != 0], size=shape)  # no PAD at all
         if shape[1]:
             uniq, inverse = np.unique(cand, return_inverse=True)
             table = factor.weights(mix(phrase[:, None], uniq[None, :])).sum(axis=0)

@@ -4,7 +4,8 @@ phrase × candidate conjunction features, shared by every phrase and candidate (
 Scoring is bilinear and vectorised: with phrase tokens p (P of them) and a candidate token matrix T (n × K), the
 score of candidate j is b + Σ_k Σ_p w[mix(p, T[j, k])]. The features are hashed into `N_BUCKETS` columns (no vocabulary to build). The P × U weight table over the U distinct candidate
 tokens of the phrase is looked up once, then each candidate's score is a gather-and-sum: the cost grows with the
-number of candidates (the symbol space) and not with Python loops.
+number of candidates (the symbol space) and not with Python loops; see `_bilinear` for how the distinct tokens
+are found without sorting.
 """
 
 from __future__ import annotations
@@ -17,6 +18,9 @@ from lpmtool.dcg.hashing import PAD, conjoin, mix
 
 #: Hashed feature columns. Distinct features number in the tens of thousands, so collisions are rare.
 N_BUCKETS = 1 << 20
+#: Direct-address slots for the distinct tokens of one scoring call (tens to hundreds of them).
+_SLOTS = 1 << 12
+_SLOT_MASK = np.uint64(_SLOTS - 1)
 
 
 class LogLinearFactor:
@@ -123,10 +127,12 @@ class LogLinearFactor:
     def _bilinear(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
         """Σ_k Σ_p w[mix(p, T[j, k])] per row j, PAD contributing 0.
 
-        Token matrices are mostly PAD (~90% in the SG's places), and `np.unique(..., return_inverse=True)`
-        argsorts every entry: it dominated inference. Only the real entries are sorted (a plain sort, no
-        argsort) and each finds its weight by binary search among the few distinct tokens. The weight of a
-        token and the order of the row sums are those of the dense formulation, so scores are bit-identical.
+        Token matrices are mostly PAD (~90% in the SG's places), and a few dozen distinct tokens fill the rest,
+        so sorting entries (`np.unique(..., return_inverse=True)` argsorted all of them and dominated inference)
+        is wasted work. Only the real entries are kept, and each finds its token's weight through a small
+        direct-address table indexed by the token's low bits (`_SLOTS`); entries whose slot another token
+        took (rare) are resolved by sorting just them. A token's weight and the order of each row's sum are
+        those of the dense formulation, so scores are bit-identical.
         """
         n, k = candidate_tokens.shape
         if k == 0:
@@ -136,8 +142,28 @@ class LogLinearFactor:
         present = flat[real]
         if present.size == 0:
             return np.zeros(n)
-        uniq = np.unique(present)
-        table = self.weights(mix(phrase_tokens[:, None], uniq[None, :])).sum(axis=0)  # (U,)
+        slot = (present & _SLOT_MASK).astype(np.intp)
+        owner = np.zeros(_SLOTS, dtype=np.uint64)  # 0: free (real tokens are never 0)
+        owner[slot] = present  # one writer per slot wins
+        used = np.flatnonzero(owner)
+        collided = np.flatnonzero(owner[slot] != present)
+        extra, inverse = np.zeros(0, dtype=np.uint64), None
+        if collided.size:
+            extra, inverse = np.unique(present[collided], return_inverse=True)
+        # one weight table over every distinct token (and PAD when there is some, as the dense formulation
+        # had): the same (P, U) reduction, so the same rounding
+        pad = np.zeros(int(present.size < flat.size), dtype=np.uint64)
+        distinct = np.concatenate([owner[used], extra, pad])
+        table = self._token_weights(phrase_tokens, distinct)
+        slot_weight = np.zeros(_SLOTS)
+        slot_weight[used] = table[:used.size]
+        weight = slot_weight[slot]
+        if collided.size:
+            weight[collided] = table[used.size:used.size + extra.size][inverse]
         values = np.zeros(flat.size)
-        values[real] = table[np.searchsorted(uniq, present)]
+        values[real] = weight
         return values.reshape(n, k).sum(axis=1)
+
+    def _token_weights(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
+        """Per distinct candidate token, the summed weight of its conjunctions with every phrase token."""
+        return self.weights(mix(phrase_tokens[:, None], candidate_tokens[None, :])).sum(axis=0)
