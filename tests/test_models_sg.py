@@ -138,6 +138,7 @@ def test_static_extremes_equal_a_sort_per_group():
         DIRECTIONS,
         PROPERTIES,
         STATIC_GROUPS,
+        extreme_columns,
         group_extremes,
         same_group,
         static_object_tokens,
@@ -156,6 +157,14 @@ def test_static_extremes_equal_a_sort_per_group():
                      if props and n else np.zeros(n, dtype=np.int64))
             for d, (_, key, largest) in enumerate(DIRECTIONS):
                 np.testing.assert_array_equal(got[g, d], _extremes_by_sorting(arrays[key], codes, largest))
+        # among some members only (the described objects, the children's): non-members count as unknown
+        members = rng.random(n) < 0.6
+        keys = np.stack([arrays[k] if largest else -arrays[k] for _, k, largest in DIRECTIONS]).reshape(len(DIRECTIONS), n)
+        ranks = np.arange(1, len(DIRECTIONS) + 1, dtype=np.uint64)
+        cols = extreme_columns(keys, ~np.isnan(keys), members, ranks)
+        for d, (_, key, largest) in enumerate(DIRECTIONS):
+            want = _extremes_by_sorting(np.where(members, arrays[key], np.nan), np.zeros(n, dtype=np.int64), largest)
+            np.testing.assert_array_equal(cols[:, d] == ranks[d], want)
         arrays["region"] = np.zeros(n, dtype=np.uint64)
         tokens = static_object_tokens(arrays, n)  # an empty world model too (nothing perceived)
         assert tokens.shape == (n, len(STATIC_GROUPS) * len(DIRECTIONS) + len(PROPERTIES) + 2)

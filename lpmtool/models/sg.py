@@ -43,7 +43,7 @@ from lpmtool.models.sg_features import (
     DIRECTIONS,
     PROPERTIES,
     Semantics,
-    extreme_index,
+    extreme_columns,
     object_arrays,
     pair_tokens,
     static_object_tokens,
@@ -59,12 +59,25 @@ def _tok(s: str) -> np.uint64:
     return np.uint64(token(s))
 
 
-def _column(n: int, index: int, tok: np.uint64) -> np.ndarray:
-    """A token column marking one object (none when `index` is -1)."""
-    col = np.zeros(n, dtype=np.uint64)
-    if index >= 0:
-        col[index] = tok
-    return col
+_EXTREME_LEX = np.array([token(f"o:ex:{d}:lex") for d, _, _ in DIRECTIONS], dtype=np.uint64)
+_EXTREME_CHILD = np.array([token(f"o:ex:{d}:child") for d, _, _ in DIRECTIONS], dtype=np.uint64)
+
+
+@functools.lru_cache(maxsize=256)
+def _membership_tokens(types: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """Token rows of the membership columns (in some child, then in each child by phrase type) for objects,
+    picks and places (a place: the first argument's column, then the second's), when true and when false."""
+    def row(names: list[str]) -> np.ndarray:
+        return np.array([token(s) if s else 0 for s in names], dtype=np.uint64)
+
+    place = ["place:a_in_child", "place:b_in_child"] + [f"place:{x}_in@{t}" for t in types for x in "ab"]
+    return {
+        "object": row(["o:in_child"] + [f"o:in@{t}" for t in types]),
+        "pick": row(["pick:a_in_child"] + [f"pick:a_in@{t}" for t in types]),
+        "pick_not": row(["pick:a_not_in_child"] + [""] * len(types)),
+        "place": row(place),
+        "place_not": row(["place:a_not_in_child", "place:b_not_in_child"] + [""] * (2 * len(types))),
+    }
 
 
 def grounding_space(world_model: WorldModel) -> SymbolSpace:
@@ -106,7 +119,12 @@ def grounding_space(world_model: WorldModel) -> SymbolSpace:
         # candidate order (objects, constants, picks, places) as slices: rows are written block by block
         "pick_rows": slice(n + len(consts), 2 * n + len(consts)),
         "place_rows": slice(2 * n + len(consts), m),
-        "known": {key: ~np.isnan(arrays[key]) for _, key, _ in DIRECTIONS},
+        "place_a": a_arr[places],
+        "place_b": b_arr[places],
+        # per direction, the coordinate signed so that the extreme is the largest, and whether it is known
+        "keys": np.stack([arrays[key] if largest else -arrays[key] for _, key, largest in DIRECTIONS]
+                         ).reshape(len(DIRECTIONS), n),
+        "known_keys": ~np.isnan(np.stack([arrays[key] for _, key, _ in DIRECTIONS]).reshape(len(DIRECTIONS), n)),
         "phrase_memo": {},
     }
     return SymbolSpace(
@@ -146,50 +164,44 @@ class _GroundingDomain:
         ex = space.extra
         n, arrays = ex["n_objects"], ex["arrays"]
         per_child = self._child_objects(space, children)
-        in_child = np.zeros(n, dtype=bool)
-        for _, mask in per_child:
-            in_child |= mask
+        types = tuple(t for t, _ in per_child)
+        # column 0: in some child; then one column per child (its phrase type)
+        in_any = np.stack([np.zeros(n, dtype=bool), *(mask for _, mask in per_child)], axis=1)
+        in_any[:, 0] = in_any[:, 1:].any(axis=1)
+        in_child = in_any[:, 0]
         lex_extremes, described = self._phrase_columns(space, phrase, lexical_ok)
-        dyn = [np.where(in_child, _tok("o:in_child"), PAD)]
-        dyn += [np.where(mask, _tok(f"o:in@{t}"), PAD) for t, mask in per_child]
-        any_child = bool(in_child.any())
-        for (dname, key, largest), lex_column in zip(DIRECTIONS, lex_extremes, strict=True):
-            dyn.append(lex_column)
-            if any_child:
-                winner = extreme_index(arrays[key], ex["known"][key], in_child, largest)
-                dyn.append(_column(n, winner, _tok(f"o:ex:{dname}:child")))
-        dyn += self._landmark_tokens(arrays, per_child)
+        tok = _membership_tokens(types)
+        blocks = [np.where(in_any, tok["object"], PAD)]
+        if in_child.any():  # per direction: the extreme among the described objects, then among the children's
+            child_extremes = extreme_columns(ex["keys"], ex["known_keys"], in_child, _EXTREME_CHILD)
+            blocks.append(np.stack([lex_extremes, child_extremes], axis=2).reshape(n, -1))
+        else:
+            blocks.append(lex_extremes)
+        dyn = self._landmark_tokens(arrays, per_child)
         sem = getattr(self, "semantics", None)
         if sem is not None:
             dyn += described
             dyn += self._relation_tokens(space, sem, children)
+        if dyn:
+            blocks.append(np.stack(dyn, axis=1))
         static = ex["static"]
-        obj_width = static.shape[1] + len(dyn)
-        pick_width = 1 + len(per_child)
-        place_width = ex["pair"].shape[1] + 2 + 2 * len(per_child)
-        out = np.zeros((len(space), max(obj_width, pick_width, place_width)), dtype=np.uint64)
+        obj_width = static.shape[1] + sum(b.shape[1] for b in blocks)
+        k = ex["pair"].shape[1]
+        place_width = k + 2 * in_any.shape[1]
+        out = np.zeros((len(space), max(obj_width, in_any.shape[1], place_width)), dtype=np.uint64)
         # the same columns as stacking the object, pick and place blocks side by side, written in place
         out[:n, :static.shape[1]] = static
-        out[:n, static.shape[1]:obj_width] = np.stack(dyn, axis=1)
-
-        picks = out[ex["pick_rows"]]
-        picks[:, 0] = np.where(in_child, _tok("pick:a_in_child"), _tok("pick:a_not_in_child"))
-        for c, (t, mask) in enumerate(per_child):
-            picks[:, 1 + c] = np.where(mask, _tok(f"pick:a_in@{t}"), PAD)
-
+        out[:n, static.shape[1]:obj_width] = np.concatenate(blocks, axis=1)
+        out[ex["pick_rows"], :in_any.shape[1]] = np.where(in_any, tok["pick"], tok["pick_not"])
+        # places: per membership column, the first argument's then the second's
         places = out[ex["place_rows"]]
-        pa, pb = ex["a"][ex["places"]], ex["b"][ex["places"]]
-        k = ex["pair"].shape[1]
         places[:, :k] = ex["pair"]
-        places[:, k] = np.where(in_child[pa], _tok("place:a_in_child"), _tok("place:a_not_in_child"))
-        places[:, k + 1] = np.where(in_child[pb], _tok("place:b_in_child"), _tok("place:b_not_in_child"))
-        for c, (t, mask) in enumerate(per_child):
-            places[:, k + 2 + 2 * c] = np.where(mask[pa], _tok(f"place:a_in@{t}"), PAD)
-            places[:, k + 3 + 2 * c] = np.where(mask[pb], _tok(f"place:b_in@{t}"), PAD)
+        pair = np.stack([in_any[ex["place_a"]], in_any[ex["place_b"]]], axis=2).reshape(-1, place_width - k)
+        places[:, k:place_width] = np.where(pair, tok["place"], tok["place_not"])
         return out
 
     def _phrase_columns(self, space: SymbolSpace, phrase: Phrase, lexical_ok: np.ndarray
-                        ) -> tuple[list[np.ndarray], list[np.ndarray]]:
+                        ) -> tuple[np.ndarray, list[np.ndarray]]:
         """The object columns that depend on the phrase's words but not on its children: the extremes among the
         objects the words do not rule out, and the description semantics. Memoised in the space (one world
         model, one inference): every combination of child groundings of a phrase shares them."""
@@ -200,8 +212,7 @@ class _GroundingDomain:
         key = (tuple(words), lex_group.tobytes())
         hit = ex["phrase_memo"].get(key)
         if hit is None:
-            lex = [_column(n, extreme_index(arrays[k], ex["known"][k], lex_group, largest), _tok(f"o:ex:{d}:lex"))
-                   for d, k, largest in DIRECTIONS]
+            lex = extreme_columns(ex["keys"], ex["known_keys"], lex_group, _EXTREME_LEX)
             sem = getattr(self, "semantics", None)
             described = sem.describe(words, arrays) if sem is not None and words else []
             hit = ex["phrase_memo"][key] = (lex, described)

@@ -55,17 +55,20 @@ def object_arrays(world_model: WorldModel) -> dict[str, np.ndarray]:
     return {"x": xyz[:, 0], "y": xyz[:, 1], "size": size, "lo": lo, "hi": hi, **props}
 
 
-def extreme_index(values: np.ndarray, known: np.ndarray, members: np.ndarray, largest: bool) -> int:
-    """The object with the largest (or smallest) value among `members`, as an index; -1 when fewer than two
-    members have a known value (being the extreme of one says nothing).
-
-    `known` is ``~np.isnan(values)``, computed once per world model. Ties: the lower index wins (the first
-    maximum), as in `group_extremes`.
-    """
-    valid = members & known
-    if np.count_nonzero(valid) < 2:
-        return -1
-    return int(np.argmax(np.where(valid, values if largest else -values, -np.inf)))
+def extreme_columns(keys: np.ndarray, known: np.ndarray, members: np.ndarray, tokens: np.ndarray) -> np.ndarray:
+    """(n, D) token columns: per direction d, `tokens[d]` on the member with the largest `keys[d]` (the
+    coordinate signed so that the extreme is the largest), none when fewer than two members have a known
+    value (being the extreme of one says nothing). Ties: the lower index wins (the first maximum), as in
+    `group_extremes`. `known` is ``~np.isnan(keys)``, computed once per world model."""
+    n = keys.shape[1]
+    out = np.zeros((n, keys.shape[0]), dtype=np.uint64)
+    if n == 0:
+        return out
+    valid = known & members[None, :]
+    winner = np.argmax(np.where(valid, keys, -np.inf), axis=1)
+    some = np.flatnonzero(np.count_nonzero(valid, axis=1) >= 2)
+    out[winner[some], some] = tokens[some]
+    return out
 
 
 def same_group(arrays: dict[str, np.ndarray], props: tuple[str, ...], n: int) -> np.ndarray:
