@@ -45,10 +45,16 @@ def mix(a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
     """Hash of the conjunction of tokens `a` and `b` (broadcasting; uint64 wrap-around is intended)."""
     a = np.asarray(a, dtype=np.uint64)
     b = np.asarray(b, dtype=np.uint64)
-    with np.errstate(over="ignore"):
-        out = ((a * _MUL) ^ (b + np.uint64(0x632BE59BD9B4E019))) * _MUL
+    if a.ndim == 0 and b.ndim == 0:  # numpy scalar arithmetic warns on wrap-around, array arithmetic does not
+        with np.errstate(over="ignore"):
+            return _mix(a, b)
+    return _mix(a, b)
+
+
+def _mix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = ((a * _MUL) ^ (b + np.uint64(0x632BE59BD9B4E019))) * _MUL
     out = (out ^ (out >> np.uint64(29))) & _MASK
-    return np.where(out == 0, np.uint64(1), out)
+    return np.maximum(out, np.uint64(1))  # never 0 (PAD)
 
 
 def conjoin(phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:

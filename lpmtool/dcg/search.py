@@ -81,6 +81,7 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
     for r in range(rows):
         wk, wc, b = weakest_l[r], wcost[r], base[r]
         options = [(b - sum(wc[i] for i in pos) if pos else b, tuple(wk[i] for i in pos)) for pos in subsets]
-        best = heapq.nsmallest(k, options, key=lambda o: (-o[0], len(o[1]), o[1]))
+        # = heapq.nsmallest(k, ...) (documented equivalent), faster for the 2^m <= 256 options
+        best = sorted(options, key=lambda o: (-o[0], len(o[1]), o[1]))[:k]
         out.append([(score, tuple(sorted(on_rows[r].symmetric_difference(flips)))) for score, flips in best])
     return out

@@ -69,11 +69,12 @@ class SymbolSpace:
             if len(column) != n:
                 raise ValueError(f"attribute {attr!r} has {len(column)} values for {n} candidates")
             self.values[attr] = token_array(column)
-        cols = []
-        for attr in self.token_attributes:
-            v = self.values[attr]
-            cols.append(np.where(v == PAD, PAD, mix(token("attr:" + attr), v)))
-        self.attribute_tokens = (np.stack(cols, axis=1) if cols else np.zeros((n, 0), dtype=np.uint64))
+        if self.token_attributes:  # one vectorised conjunction of every attribute's name with its values
+            v = np.stack([self.values[attr] for attr in self.token_attributes], axis=1)
+            names = np.array([token("attr:" + attr) for attr in self.token_attributes], dtype=np.uint64)
+            self.attribute_tokens = np.where(v == PAD, PAD, mix(names[None, :], v))
+        else:
+            self.attribute_tokens = np.zeros((n, 0), dtype=np.uint64)
         #: the distinct values of each value slot in this space (a phrase's expectations are split by them)
         self.slot_values = {s: np.unique(self.values[s][self.values[s] != PAD]) for s in self.value_slots}
         self._value_strings = {s: sorted({v for v in self.attributes[s] if v is not None}) for s in self.value_slots}
