@@ -26,7 +26,7 @@ from textual.widgets import DataTable, Footer, Static, Tab, Tabs, Tree
 
 from lpmtool.annotate.keys import bindings
 from lpmtool.annotate.screens import ErrorScreen, HelpScreen
-from lpmtool.annotate.widgets import InstructionList, SymbolFilter, SymbolList
+from lpmtool.annotate.widgets import InstructionList, PhraseTree, SymbolFilter, SymbolList
 from lpmtool.annotate_core.scene import OBJECT_COLUMNS, SceneSource, WorldScenes
 from lpmtool.annotate_core.session import FILTERS, AnnotationSession, Edit, Suggester, open_session
 from lpmtool.errors import BadInput
@@ -92,7 +92,7 @@ class AnnotateApp(App[int]):
                 yield InstructionList(self._prompt, id="instructions")
             with Vertical(id="middle"):
                 yield Static("", id="text")
-                yield Tree("", id="tree")
+                yield PhraseTree("", id="tree")
                 yield Static("", id="suggestion")
                 yield Static("", id="problems")
             with Vertical(id="right"):

@@ -1,8 +1,10 @@
-"""The app's widgets: the checkable symbol list, the symbol filter box and the virtualised instruction list."""
+"""The app's widgets: the checkable symbol list, the symbol filter box, the virtualised instruction list and the
+parse tree."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 from rich.segment import Segment
 from rich.text import Text
@@ -12,7 +14,7 @@ from textual.geometry import Region, Size
 from textual.message import Message
 from textual.scroll_view import ScrollView
 from textual.strip import Strip
-from textual.widgets import Input
+from textual.widgets import Input, Tree
 
 
 class SymbolList(ScrollView, can_focus=True):
@@ -274,3 +276,45 @@ class InstructionList(ScrollView, can_focus=True):
 
     def on_click(self, event: events.Click) -> None:
         self.move_to(int(self.scroll_offset.y) + event.y)
+
+
+class PhraseTree(Tree):
+    """Textual's `Tree` for the instruction's parse tree, without the screen re-layout its content changes ask for.
+
+    Showing another instruction replaces every node, and `Tree` then asks for a layout of the whole screen (its
+    line cache is invalidated, its virtual size changes), which repaints every widget: about half of the cost of
+    ``n``/``p``. The tree's box never depends on its content here -- its height and width come from the app's
+    CSS and its scrollbars are fixed (vertical always, horizontal never; long labels are cut at the edge) -- so
+    those layouts are turned into repaints of the tree alone, with the scrollbar updated; any other layout
+    request goes through.
+    """
+
+    DEFAULT_CSS = """
+    PhraseTree { overflow-y: scroll; overflow-x: hidden; }
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._content_changing = 0
+
+    @contextmanager
+    def _content_change(self) -> Iterator[None]:
+        self._content_changing += 1
+        try:
+            yield
+        finally:
+            self._content_changing -= 1
+
+    def _invalidate(self) -> None:
+        with self._content_change():
+            super()._invalidate()
+
+    def _build(self) -> None:
+        with self._content_change():
+            super()._build()
+
+    def refresh(self, *regions: Region, repaint: bool = True, layout: bool = False, recompose: bool = False):
+        if layout and self._content_changing and not recompose and self.is_mounted:
+            layout = False
+            self._scroll_update(self.virtual_size)  # the scrollbar's thumb and the scroll limits
+        return super().refresh(*regions, repaint=repaint, layout=layout, recompose=recompose)
