@@ -51,6 +51,14 @@ def perceptual_symbol_space() -> SymbolSpace:
                        token_attributes=_TOKEN_ATTRS, value_slots=("element_value", "condition_value"))
 
 
+#: how many times the explanation tokens are emitted. The factor sums a row's duplicate features, so this is a
+#: feature value: under one L2 penalty the weight of a rule that holds for every family and word ("a symbol that
+#: explains all the words, not dominated by another, is expressed") is shrunk 9x less than that of a coincidence
+#: of one word and one symbol, which is what lets the rule win from 20 training instructions (0.51 -> 0.65 at
+#: 20 %, `benchmarks/lpm_accuracy.py`; 1, 3 and 5 copies: see docs/MODELS.md).
+_EXPLANATION_WEIGHT = 3
+
+
 class _Structure:
     """How the symbols of Γ^P are built from one another, derived from the space itself (no word or symbol
     table): each symbol's element and condition as independent symbols, which element families can condition
@@ -94,6 +102,8 @@ class _Structure:
         self.new_tok = np.uint64(token("lpm:new"))
         self.parts_tok = np.uint64(token("lpm:parts"))
         self.cover_tok = np.uint64(token("lpm:cover"))
+        self.explain_tok = np.uint64(token("lpm:explains"))
+        self.word_explain_tok = np.uint64(token("lpm:explains_words"))
         self.unused_tok = np.uint64(token("lpm:unused"))
         self.copy_tok = np.uint64(token("lpm:copy"))
         self._memo: dict = {}
@@ -102,9 +112,10 @@ class _Structure:
         self.posecond_tok = np.uint64(token("lpm:pose_on_child"))
 
     def lexical_tokens(self, space: SymbolSpace, words, lexicon, spelled: np.ndarray) -> np.ndarray:
-        """(n, 3) tokens of a candidate against what the phrase's own words mean (learned lexicon, or spelled):
-        which of its parts (element, condition) some word means, per family, and the families of the meanings
-        it leaves unused ("the leftmost white cup": pd:3dof|cd:white leaves the geometry unused)."""
+        """(n, 3 + 2 * `_EXPLANATION_WEIGHT`) tokens of a candidate against what the phrase's own words mean (learned lexicon, or spelled):
+        which of its parts (element, condition) some word means, per family, the families of the meanings
+        it leaves unused ("the leftmost white cup": pd:3dof|cd:white leaves the geometry unused), the same
+        family-agnostic, and how it explains the meanings and the words (`_explanation`, `_word_explanation`)."""
         lookup = getattr(lexicon, "meaning", lexicon.meanings_.get)
         parts = [m for m in map(lookup, words) if m is not None]
         meant = np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.uint64)
@@ -123,14 +134,83 @@ class _Structure:
             miss = (ev != np.uint64(v)) & (cv != np.uint64(v))
             unused |= np.where(miss, 1 << int(f), 0)
         code = self.efam * 4 + e_meant * 2 + (self.cfam + 1) * 64 + c_meant
-        out = np.zeros((self.n, 3), dtype=np.uint64)
+        out = np.zeros((self.n, 3 + 2 * _EXPLANATION_WEIGHT), dtype=np.uint64)
         some = e_meant | c_meant  # the others are no evidence either way (and stay inert in training)
         out[some, 0] = mix(self.parts_tok, code[some].astype(np.uint64))
         out[some, 1] = mix(mix(self.unused_tok, code[some].astype(np.uint64)), unused[some].astype(np.uint64))
         # family-agnostic: which parts are meant, whether it is joint, which meanings it leaves unused
         shape = e_meant * 2 + c_meant + 4 * self.joint + 8 * self.pose
         out[some, 2] = mix(mix(self.cover_tok, shape[some].astype(np.uint64)), unused[some].astype(np.uint64))
+        by_value = mix(self.explain_tok, self._explanation(ev, cv, allm).astype(np.uint64))
+        by_word, explains_some = self._word_explanation(space, words, lookup, ev, cv)
+        by_word = mix(self.word_explain_tok, by_word.astype(np.uint64))
+        r = _EXPLANATION_WEIGHT
+        out[some, 3:3 + r] = by_value[some, None]
+        out[explains_some, 3 + r:] = by_word[explains_some, None]
         return out
+
+    def _explanation(self, ev: np.ndarray, cv: np.ndarray, meanings: np.ndarray) -> np.ndarray:
+        """Per candidate, how it explains the phrase's meanings, family- and shape-agnostic (a 3-bit code):
+        every part of it is meant (4), some meaning is left to other symbols (2), and it is *dominated*: another
+        candidate whose every part is meant explains a strict superset of its meanings (1).
+
+        This is the guide's minimality in a form that generalises from a handful of phrases: "the green cube"
+        makes `cd:green` dominated by `gd:cuboid|cd:green`; in "the biggest ball" neither `bd:non_oriented` nor
+        `gd:sphere` is dominated (no symbol joins them), so both are needed; and a label or colour never seen in
+        a joint symbol still yields the joint symbol that explains every word ("the orange pudding box")."""
+        n_meanings = min(len(meanings), 62)
+        mask = np.zeros(self.n, dtype=np.int64)
+        for i, v in enumerate(meanings[:n_meanings].tolist()):
+            mask |= np.where((ev == np.uint64(v)) | (cv == np.uint64(v)), 1 << i, 0)
+        e_has = (mask != 0) & np.isin(ev, meanings)
+        complete = e_has & (~self.joint | np.isin(cv, meanings))
+        dominated = np.zeros(self.n, dtype=bool)
+        for m in np.unique(mask[complete]).tolist():
+            dominated |= ((mask & m) == mask) & (mask != m)
+        partial = mask != (1 << n_meanings) - 1
+        return 4 * complete.astype(np.int64) + 2 * partial.astype(np.int64) + dominated.astype(np.int64)
+
+    def _word_explanation(self, space: SymbolSpace, words, lookup, ev: np.ndarray, cv: np.ndarray
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """The same accounting over words instead of values (a 5-bit code per candidate, and which candidates
+        explain some word): every part of it is meant (16), how many meaningful words it leaves unexplained
+        (0, 1, 2+: × 4), it is dominated (2: a candidate whose every part is meant explains a strict superset
+        of its words), and it explains some word by spelling only (1).
+
+        A word is explained by a candidate when one of the values it means (learned lexicon) or spells is one
+        of the candidate's parts. Words tell apart what values cannot when a word is ambiguous or new: in "the
+        orange pudding box" with "box" learned as `crackers_box` and "pudding" never seen, `ld:pudding_box|cd:orange`
+        explains every word ("pudding" and "box" spell `pudding_box`), `ld:crackers_box|cd:orange` leaves
+        "pudding" unexplained; "the chips can" against `ld:master_chef_can` likewise."""
+        n = self.n
+        by_lexicon = np.zeros(n, dtype=np.int64)
+        by_spelling = np.zeros(n, dtype=np.int64)
+        meaningful = 0
+        values = []
+        for i, w in enumerate(list(dict.fromkeys(words))[:62]):
+            m = lookup(w)
+            hit_l = np.zeros(n, dtype=bool)
+            if m is not None and len(m):
+                hit_l = np.isin(ev, m) | (np.isin(cv, m) & (cv != PAD))
+                values.append(np.asarray(m, dtype=np.uint64))
+            spelled = space.spelled([w])
+            hit_s = (spelled != PAD).any(axis=1)
+            if hit_s.any():
+                values.append(np.concatenate([ev[spelled[:, 0] != PAD], cv[spelled[:, 1] != PAD]]))
+            if hit_l.any() or hit_s.any():
+                meaningful |= 1 << i
+            by_lexicon |= np.where(hit_l, 1 << i, 0)
+            by_spelling |= np.where(hit_s & ~hit_l, 1 << i, 0)
+        meant = np.unique(np.concatenate(values)) if values else np.zeros(0, dtype=np.uint64)
+        complete = np.isin(ev, meant) & (~self.joint | (np.isin(cv, meant) & (cv != PAD)))
+        explained = by_lexicon | by_spelling
+        dominated = np.zeros(n, dtype=bool)
+        for m in np.unique(explained[complete]).tolist():
+            dominated |= ((explained & m) == explained) & (explained != m)
+        left = meaningful & ~explained
+        unexplained = np.array([int(x).bit_count() for x in left.tolist()], dtype=np.int64)
+        code = 16 * complete.astype(np.int64) + 4 * np.minimum(unexplained, 2) + 2 * dominated.astype(np.int64)
+        return code, explained != 0
 
     def value_tokens(self, leaf: bool) -> np.ndarray:
         """Family, element value and condition value as tokens (word × value features), at the leaves only.
@@ -264,7 +344,7 @@ class LanguagePerceptionModel:
 
     KIND = "lpm"
     #: version of the LPM's features: a model file trained with other features is refused, not misread
-    FEATURES = 2
+    FEATURES = 3
 
     def __init__(self, *, beam_width: int = 4, C: float = 30.0, random_state: int = 0) -> None:
         self.beam_width = beam_width

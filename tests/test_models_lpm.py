@@ -1,0 +1,85 @@
+"""The LPM's explanation features (how a candidate explains a phrase's meanings and words) and what they buy:
+generalisation from a small training set to a symbol never seen in training."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lpmtool.corpus import load_corpus
+from lpmtool.dcg.hashing import token
+from lpmtool.language import parse_phrases
+from lpmtool.models.lpm import LanguagePerceptionModel, _structure, perceptual_symbol_space
+
+
+def _lookup(meanings: dict[str, list[str]]):
+    """A lexicon lookup over value names, as the learned lexicon returns value hashes."""
+    table = {w: np.array(sorted(token(v) for v in vs), dtype=np.uint64) for w, vs in meanings.items()}
+    return table.get
+
+
+def _codes(words: list[str], meanings: dict[str, list[str]]) -> tuple[dict[str, int], dict[str, int]]:
+    st, space = _structure(), perceptual_symbol_space()
+    ev, cv = space.values["element_value"], space.values["condition_value"]
+    lookup = _lookup(meanings)
+    meant = np.unique(np.concatenate([lookup(w) for w in words if lookup(w) is not None]))
+    by_value = st._explanation(ev, cv, meant)
+    by_word, _ = st._word_explanation(space, words, lookup, ev, cv)
+    return ({n: int(by_value[i]) for i, n in enumerate(space.names)},
+            {n: int(by_word[i]) for i, n in enumerate(space.names)})
+
+
+def test_a_colour_alone_is_dominated_by_the_joint_symbol_that_explains_both_words():
+    value, word = _codes(["the", "green", "cube"], {"green": ["green"], "cube": ["cuboid"]})
+    # complete (4), nothing left (0), not dominated (0)
+    assert value["gd:cuboid|cd:green"] == 4
+    # complete, leaves "cube" to another symbol (2), dominated by gd:cuboid|cd:green (1)
+    assert value["cd:green"] == 4 + 2 + 1
+    assert word["gd:cuboid|cd:green"] == 16
+    assert word["cd:green"] == 16 + 4 * 1 + 2
+    # a joint symbol with a colour the words do not mean is incomplete
+    assert value["gd:cuboid|cd:red"] & 4 == 0
+
+
+def test_two_independent_symbols_that_no_symbol_joins_are_both_undominated():
+    value, _ = _codes(["the", "biggest", "ball"], {"biggest": ["non_oriented"], "ball": ["sphere"]})
+    assert value["bd:non_oriented"] == 4 + 2  # complete, leaves "ball", not dominated
+    assert value["gd:sphere"] == 4 + 2
+
+
+def test_words_tell_apart_labels_a_value_count_cannot():
+    # "box" learned as crackers_box, "pudding" never seen: it and "box" spell pudding_box
+    _, word = _codes(["the", "orange", "pudding", "box"], {"orange": ["orange"], "box": ["crackers_box"]})
+    assert word["ld:pudding_box|cd:orange"] == 16  # every word explained
+    # "pudding" unexplained, and dominated by the pudding box, which explains every word
+    assert word["ld:crackers_box|cd:orange"] == 16 + 4 * 1 + 2
+    assert word["cd:orange"] & 2  # dominated
+
+
+def _small_training_set():
+    """The first 20 committed instructions without "white bleach": "bleach cleanser" is seen once, alone."""
+    return [x for x in load_corpus().instructions if "white bleach" not in x.text][:20]
+
+
+@pytest.fixture(scope="module")
+def small_lpm():
+    return LanguagePerceptionModel().fit(_small_training_set())
+
+
+def test_a_small_training_set_generalises_to_an_unseen_joint_symbol(small_lpm):
+    ins = _small_training_set()
+    assert not any("ld:bleach_cleanser|cd:white" in s for x in ins for s in x.perceptual.values())
+    phrases = parse_phrases("pick up the white bleach cleanser")
+    noun = next(p for p in phrases.walk() if p.type == "NP")
+    inf = small_lpm.infer(phrases)
+    # the joint symbol explains both meanings; "cd:white" alone is dominated by it (without the explanation
+    # features this model grounds the noun phrase to nothing)
+    assert inf.nodes[noun.address] == ["ld:bleach_cleanser|cd:white"]
+    assert "pd:6dof|cd:white" in inf.root
+
+
+def test_training_the_small_model_is_deterministic(small_lpm):
+    again = LanguagePerceptionModel().fit(_small_training_set())
+    assert np.array_equal(again.dcg_.factor_.coef_, small_lpm.dcg_.factor_.coef_)
+    phrases = parse_phrases("put the white soccer ball near the chips can")
+    assert again.predict(phrases) == small_lpm.predict(phrases)
