@@ -17,6 +17,21 @@ from textual.strip import Strip
 from textual.widgets import Input, Tree
 
 
+def set_rows_without_layout(view: ScrollView, rows: int) -> None:
+    """Give a list view `rows` lines without re-laying out the screen.
+
+    Assigning `virtual_size` asks for a layout of the whole screen (it may change the scrollbars), which repaints
+    every widget; the lists here have a fixed box and a fixed vertical scrollbar (``overflow-y: scroll``), so only
+    the scrollbar's thumb and the scroll limits need updating, and the view repaints itself.
+    """
+    size = Size(view.size.width or 30, rows)
+    if size != view.virtual_size:
+        view.set_reactive(ScrollView.virtual_size, size)
+        if view.is_mounted:
+            view._scroll_update(size)
+    view.refresh()
+
+
 class SymbolList(ScrollView, can_focus=True):
     """A checkable list of symbol names, virtualised (Γ^S has ~1,200 symbols for a 20-object scene; Textual's
     SelectionList measures every option on each layout, which made a tab switch cost a third of a second).
@@ -34,7 +49,7 @@ class SymbolList(ScrollView, can_focus=True):
         Binding("space,enter", "request_toggle", "Toggle", show=False),
     ]
     DEFAULT_CSS = """
-    SymbolList { background: $surface; }
+    SymbolList { background: $surface; overflow-y: scroll; overflow-x: hidden; }
     SymbolList > .symbol-list--cursor { background: $accent 40%; }
     SymbolList:focus > .symbol-list--cursor { background: $accent 70%; text-style: bold; }
     SymbolList > .symbol-list--checked { color: $success; text-style: bold; }
@@ -74,7 +89,7 @@ class SymbolList(ScrollView, can_focus=True):
             keep = self.highlighted_symbol()
             self.names = list(names)
             self.highlighted = (self.names.index(keep) if keep in self.names else 0) if self.names else None
-            self.virtual_size = Size(self.size.width, len(self.names))
+            set_rows_without_layout(self, len(self.names))
             self.scroll_to(y=0, animate=False)
             self._scroll_to_highlight()
             self.checked = set(checked)
@@ -198,7 +213,7 @@ class InstructionList(ScrollView, can_focus=True):
         Binding("end", "cursor(1000000000)", "Last", show=False),
     ]
     DEFAULT_CSS = """
-    InstructionList { background: $surface; }
+    InstructionList { background: $surface; overflow-y: scroll; overflow-x: hidden; }
     InstructionList > .instruction-list--cursor { background: $accent 40%; text-style: bold; }
     """
     COMPONENT_CLASSES = {"instruction-list--cursor"}
@@ -221,7 +236,7 @@ class InstructionList(ScrollView, can_focus=True):
     def set_rows(self, rows: list[int], position: int | None = None) -> None:
         self.rows = list(rows)
         self.position = (position if position is not None else 0) if self.rows else None
-        self.virtual_size = Size(self.size.width or 30, len(self.rows))
+        set_rows_without_layout(self, len(self.rows))
         self._scroll_to_position()
         self.refresh()
 
