@@ -54,8 +54,8 @@ def perceptual_symbol_space() -> SymbolSpace:
 #: how many times the explanation tokens are emitted. The factor sums a row's duplicate features, so this is a
 #: feature value: under one L2 penalty the weight of a rule that holds for every family and word ("a symbol that
 #: explains all the words, not dominated by another, is expressed") is shrunk 9x less than that of a coincidence
-#: of one word and one symbol, which is what lets the rule win from 20 training instructions (0.51 -> 0.65 at
-#: 20 %, `benchmarks/lpm_accuracy.py`; 1, 3 and 5 copies: see docs/MODELS.md).
+#: of one word and one symbol, which is what lets the rule win from 20 training instructions (20 % accuracy
+#: 0.59 with 1 copy, 0.66 with 2, 3 or 5, `benchmarks/lpm_accuracy.py`; docs/MODELS.md).
 _EXPLANATION_WEIGHT = 3
 
 
