@@ -256,13 +256,9 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     step = int(p["sample_stride"])
     grid = (np.arange(0, h, step)[:, None] * w + np.arange(0, w, step)[None, :]).ravel()
     table = fit_table(back_project(observation, grid), p)
-    idx = _above_table(observation, table, p["min_height"], p["max_height"])
+    idx = _above_table(observation, table, p)
     points = points_at(observation, idx)
     local = table.to_table(points)
-    m = p["extent_margin"]
-    inside = ((local[:, 0] > table.x_range[0] - m) & (local[:, 0] < table.x_range[1] + m)
-              & (local[:, 1] > table.y_range[0] - m) & (local[:, 1] < table.y_range[1] + m))
-    idx, points, local = idx[inside], points[inside], local[inside]
     candidates: list[Candidate] = []
     if len(idx):
         labels = _components(depth, observation.camera.intrinsics, idx, p["link_distance"])
@@ -283,12 +279,14 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
 _RAY_COMPONENTS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
-def _above_table(observation: Observation, table: TablePlane, low: float, high: float) -> np.ndarray:
-    """Flat indices of the pixels whose point is between `low` and `high` above the table plane.
+def _above_table(observation: Observation, table: TablePlane, p: dict[str, float]) -> np.ndarray:
+    """Flat indices (sorted) of the pixels whose point lies above the table: between ``min_height`` and
+    ``max_height`` over the plane and inside the table's extent (± ``extent_margin``).
 
-    A pixel's height is ``n · (centre + depth · ray) + offset``: an affine function of its depth whose slope
-    ``n · ray`` comes from the camera's rays (kept per camera as three contiguous float32 columns), so the whole
-    image is tested in a few float32 array operations without building the point cloud.
+    A pixel's table-frame coordinates are ``R · (centre − origin) + depth · (R · ray)``: affine in its depth,
+    with slopes from the camera's rays (kept per camera as three contiguous float32 columns). The height test
+    runs on the whole image in a few float32 array operations, the extent test only on the pixels that pass it;
+    no point cloud is built for either.
     """
     centre, rays = camera_rays(observation.camera)
     key = (id(rays),)
@@ -298,11 +296,25 @@ def _above_table(observation: Observation, table: TablePlane, low: float, high: 
         if len(_RAY_COMPONENTS) >= 4:
             _RAY_COMPONENTS.pop(next(iter(_RAY_COMPONENTS)))
         _RAY_COMPONENTS[key] = comps
-    n = table.normal
-    slope = comps[0] * np.float32(n[0])
-    slope += comps[1] * np.float32(n[1])
-    slope += comps[2] * np.float32(n[2])
+    rot = table.rotation
+    base = rot @ (centre - table.origin)
+    depth = np.asarray(observation.depth, dtype=np.float32).ravel()
+    slope = comps[0] * np.float32(rot[2, 0])
+    slope += comps[1] * np.float32(rot[2, 1])
+    slope += comps[2] * np.float32(rot[2, 2])
     with np.errstate(invalid="ignore"):  # NaN depth (no return) compares False
-        height = np.asarray(observation.depth, dtype=np.float32).ravel() * slope
-        height += np.float32(n @ centre + table.offset)
-        return np.flatnonzero((height > low) & (height < high))
+        height = depth * slope
+        height += np.float32(base[2])
+        idx = np.flatnonzero((height > p["min_height"]) & (height < p["max_height"]))
+    d = depth[idx]
+    rays_at = [c[idx] for c in comps]
+    keep = np.ones(len(idx), dtype=bool)
+    m = p["extent_margin"]
+    for axis, (lo, hi) in ((0, table.x_range), (1, table.y_range)):
+        coord = rays_at[0] * np.float32(rot[axis, 0])
+        coord += rays_at[1] * np.float32(rot[axis, 1])
+        coord += rays_at[2] * np.float32(rot[axis, 2])
+        coord *= d
+        coord += np.float32(base[axis])
+        keep &= (coord > lo - m) & (coord < hi + m)
+    return idx[keep]
