@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 import json
-import time
 
 import pytest
 
@@ -167,7 +166,8 @@ def test_committed_schema_copies_match_the_source():
             assert committed.read_text() == (root / "lpmtool" / "data" / "schema" / name).read_text()
 
 
-def test_loading_many_instructions_is_fast(tmp_path):
+def test_loading_many_instructions_keeps_every_record(tmp_path):
+    """A large corpus loads whole and in order (its speed is benchmarked by benchmarks/tui.py, not timed here)."""
     texts = ["pick up the ball", "pick up the leftmost blue gear", "pick up the cube that is near the ball",
              "pick up the blue cube and put the blue cube near the crackers box"]
     trees = {t: flat_tree(parse(t)) for t in texts}
@@ -183,11 +183,13 @@ def test_loading_many_instructions_is_fast(tmp_path):
         gold.append({"instruction": f"fx01-{i}", "space": "task", "nodes": {a: ["object:o1"] for a in addrs[t]}})
     write(tmp_path / "instructions.jsonl", ins)
     write(tmp_path / "gold.jsonl", gold)
-    t0 = time.perf_counter()
     c = load_corpus(tmp_path, scene_objects=objects)
-    elapsed = time.perf_counter() - t0
     assert len(c) == n
-    assert elapsed < 5.0  # indicative: ~0.3 s here for 3000 (shared 2-core machine)
+    assert [i.id for i in c.instructions] == [f"fx01-{i}" for i in range(n)]
+    last = c.instructions[-1]
+    assert last.text == texts[(n - 1) % 4]
+    assert last.perceptual == {a: ["cd:blue"] for a in addrs[last.text]}
+    assert last.task == {a: ["object:o1"] for a in addrs[last.text]}
 
 
 def test_default_scene_resolver_reads_the_corpus_own_scene_specs(tmp_path, monkeypatch):
