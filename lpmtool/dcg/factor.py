@@ -21,6 +21,7 @@ N_BUCKETS = 1 << 20
 #: Direct-address slots for the distinct tokens of one scoring call (tens to hundreds of them).
 _SLOTS = 1 << 12
 _SLOT_MASK = np.uint64(_SLOTS - 1)
+_BUCKET_MASK = np.uint64(N_BUCKETS - 1)
 
 
 class LogLinearFactor:
@@ -49,6 +50,7 @@ class LogLinearFactor:
 
         A weight of 0 drops a row; weights > 1 stand for rows subsampled away (importance weighting).
         """
+        self.__dict__.pop("_bucket_table", None)  # the weights change
         hashes, counts, keys, ys, ws = [], [], [], [], []
         for ptoks, ctoks, split, y, w in rows:
             y = np.asarray(y, dtype=bool)
@@ -101,12 +103,27 @@ class LogLinearFactor:
         return self
 
     def weights(self, hashes: np.ndarray) -> np.ndarray:
-        """Weights of hashed features (0 for features never seen in training)."""
-        buckets = (np.asarray(hashes, dtype=np.uint64) & np.uint64(N_BUCKETS - 1)).astype(np.int64)
-        pos = np.searchsorted(self.vocabulary_, buckets)
-        pos = np.minimum(pos, self.vocabulary_.size - 1)
-        found = self.vocabulary_[pos] == buckets
-        return np.where(found, self.coef_[pos], 0.0)
+        """Weights of hashed features (0 for features never seen in training): one gather from the dense
+        per-bucket table (`_bucket_weights`), the same values as searching the compressed vocabulary."""
+        return self._bucket_weights()[np.asarray(hashes, dtype=np.uint64) & _BUCKET_MASK]
+
+    def _bucket_weights(self) -> np.ndarray:
+        """The weight of every hashed bucket (0 where training saw none), built on first use per process.
+
+        The model stores the compressed `vocabulary_` and `coef_` (a small file); scoring looked each feature
+        up by binary search in it, a dozen small numpy calls per scoring call. A dense table (8 MB) turns the
+        lookup into one gather; it is a per-process cache, not saved with the model (`__getstate__`)."""
+        table = self.__dict__.get("_bucket_table")
+        if table is None:
+            table = np.zeros(N_BUCKETS)
+            table[self.vocabulary_] = self.coef_
+            self._bucket_table = table
+        return table
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("_bucket_table", None)
+        return state
 
     def log_odds(self, phrase_tokens: tuple[np.ndarray, np.ndarray], candidate_tokens: np.ndarray,
                  split: int, *, lexical_part: np.ndarray | None = None) -> np.ndarray:
