@@ -285,9 +285,12 @@ class DCG:
                              for c, s in zip(p.children, chosen, strict=True)
                              for g, e in zip(c.children, s.children_expressed, strict=True)]
                     ptoks, parts = self._combination(space, p, ok, child_idx, grand, ptok_cache, match_memo)
-                    # over all the candidate's tokens, as in training (`_asked`)
-                    count = asked_static + sum(_asked_count(part, asked) for part in parts)
-                    hit = seen[key] = (ptoks, np.concatenate([*parts, _asked_column(count, asked)], axis=1))
+                    # over all the candidate's tokens, as in training (`_asked`): one count over the blocks
+                    # copied side by side (a per-entry count, so the same as summing per block)
+                    dynamic = np.concatenate([*parts, np.zeros((len(space), 1), dtype=np.uint64)], axis=1)
+                    count = asked_static + _asked_count(dynamic[:, :-1], asked)
+                    dynamic[:, -1:] = _asked_column(count, asked)
+                    hit = seen[key] = (ptoks, dynamic)
                 ptoks, dynamic = hit
                 if lexical_part is None:
                     lexical_part = self._lexical_part(ptoks[0], static)
