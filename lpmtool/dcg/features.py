@@ -93,4 +93,5 @@ def phrase_tokens(templates: Sequence[str], phrase: Phrase,
     lexical, structural = set(shared), set(shared)
     for name in templates:
         (lexical if name in LEXICAL_TEMPLATES else structural).update(PHRASE_TEMPLATES[name](phrase, children))
-    return np.unique(tokens(sorted(lexical))), np.unique(tokens(sorted(structural)))
+    # np.unique sorts the hashes, so the strings' order does not matter (no sorting them first)
+    return np.unique(tokens(lexical)), np.unique(tokens(structural))

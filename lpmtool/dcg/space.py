@@ -26,6 +26,8 @@ from lpmtool.dcg.hashing import PAD, mix, token, token_array
 
 _ALL_MATCH = np.uint64(token("lex:all_match"))
 _SOME_MISMATCH = np.uint64(token("lex:some_mismatch"))
+#: (match pair, child phrase type) -> match token (see `SymbolSpace._match_token`)
+_MATCH_TOKENS: dict[tuple[tuple[str, str], str], np.uint64] = {}
 
 
 def member(column: np.ndarray, wanted: Sequence[int]) -> np.ndarray:
@@ -131,11 +133,13 @@ class SymbolSpace:
         return out
 
     def _match_token(self, j: int, ctype: str) -> np.uint64:
-        """The token of match pair j with a child of type `ctype` (memoised: a handful per space)."""
-        cache = self.__dict__.setdefault("_match_token_cache", {})
-        t = cache.get((j, ctype))
+        """The token of match pair j with a child of type `ctype`: a function of the pair's and the type's
+        names only, so memoised for the process (`_MATCH_TOKENS`; a space lives for one inference, and its
+        handful of tokens was recomputed, scalar hashing and all, at every inference)."""
+        key = (self.match_pairs[j], ctype)
+        t = _MATCH_TOKENS.get(key)
         if t is None:
-            t = cache[(j, ctype)] = np.uint64(mix(self._match_tokens[j], token(ctype)))
+            t = _MATCH_TOKENS[key] = np.uint64(mix(self._match_tokens[j], token(ctype)))
         return t
 
     def spelled(self, words: Sequence[str]) -> np.ndarray:
