@@ -115,6 +115,19 @@ def test_batched_k_best_equals_row_by_row():
             assert np.allclose([g[0] for g in got], [w[0] for w in want])
 
 
+def test_batched_k_best_breaks_equal_scores_as_row_by_row():
+    """Equal log-odds (symmetric candidates) give equal option scores: the batched ranking must then fall back
+    to the full key (flips, then flipped indices) and agree exactly, scores included."""
+    from lpmtool.dcg.search import k_best_assignments_batch
+
+    rng = np.random.default_rng(7)
+    z = np.round(rng.normal(-1, 2, size=(4, 10)))
+    z[:, 2] = z[:, 7] = -0.5
+    for k in (1, 2, 4, 8):
+        batched = k_best_assignments_batch(z, k)
+        assert batched == [k_best_assignments(row, k) for row in z]
+
+
 def test_explaining_lexicon_learns_from_one_occurrence():
     from lpmtool.dcg.hashing import token
     from lpmtool.dcg.lexicon import ExplainingLexicon

@@ -11,6 +11,7 @@ exact k best. The k best over all combinations form the phrase's beam; the root'
 
 from __future__ import annotations
 
+import functools
 import heapq
 import itertools
 from dataclasses import dataclass
@@ -66,22 +67,46 @@ def k_best_assignments(log_odds: np.ndarray, k: int) -> list[tuple[float, tuple[
 
 def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[float, tuple[int, ...]]]]:
     """`k_best_assignments` for every row of a (combinations, candidates) log-odds matrix, with the numpy
-    work done once for all rows (the same results, row by row)."""
+    work done once for all rows (the same results, row by row).
+
+    Every subset's score comes from one array pass per flip position: costs are accumulated in position
+    order, adding 0.0 where a subset leaves the position out (x + 0.0 == x, costs are >= 0), so each is the
+    float `sum(...)` gives. A row's options are then ranked by score alone (a stable sort: equal scores keep
+    their order); only a row with equal scores among its k + 1 best needs the full key of `k_best_assignments`
+    (score, number of flips, flipped indices), built for that row then."""
     log_odds = np.atleast_2d(np.asarray(log_odds, dtype=float))
     rows, n = log_odds.shape
     cost = np.abs(log_odds)
-    base = (-np.logaddexp(0.0, -cost)).sum(axis=1).tolist()
+    base = (-np.logaddexp(0.0, -cost)).sum(axis=1)
     m = min(k, n, 8)
     weakest = np.argsort(cost, axis=1, kind="stable")[:, :m] if m else np.zeros((rows, 0), dtype=np.int64)
-    wcost = np.take_along_axis(cost, weakest, axis=1).tolist()
+    wcost = np.take_along_axis(cost, weakest, axis=1)
+    subsets, mask = _flip_subsets(m)
+    acc = np.zeros((rows, len(subsets)))
+    for i in range(m):
+        acc = acc + np.where(mask[:, i], wcost[:, i:i + 1], 0.0)
+    scores = (base[:, None] - acc).tolist()
     weakest_l = weakest.tolist()
-    subsets = [pos for r in range(m + 1) for pos in itertools.combinations(range(m), r)]
     on_rows = [set(np.flatnonzero(row).tolist()) for row in log_odds > 0]
+    options = range(len(subsets))
     out = []
     for r in range(rows):
-        wk, wc, b = weakest_l[r], wcost[r], base[r]
-        options = [(b - sum(wc[i] for i in pos) if pos else b, tuple(wk[i] for i in pos)) for pos in subsets]
-        # = heapq.nsmallest(k, ...) (documented equivalent), faster for the 2^m <= 256 options
-        best = sorted(options, key=lambda o: (-o[0], len(o[1]), o[1]))[:k]
-        out.append([(score, tuple(sorted(on_rows[r].symmetric_difference(flips)))) for score, flips in best])
+        wk, sc = weakest_l[r], scores[r]
+        order = sorted(options, key=sc.__getitem__, reverse=True)[:k + 1]
+        if len({sc[s] for s in order}) < len(order):  # equal scores near the top: the full key decides
+            order = sorted(options, key=lambda s: (-sc[s], len(subsets[s]), tuple(wk[i] for i in subsets[s])))
+        out.append([(sc[s], tuple(sorted(on_rows[r].symmetric_difference(wk[i] for i in subsets[s]))))
+                    for s in order[:k]])
     return out
+
+
+@functools.lru_cache(maxsize=16)
+def _flip_subsets(m: int) -> tuple[list[tuple[int, ...]], np.ndarray]:
+    """The subsets of m flip positions (by size, then lexicographic: `itertools.combinations`) and their
+    (S, m) membership mask; the same for every call with this m."""
+    subsets = [pos for r in range(m + 1) for pos in itertools.combinations(range(m), r)]
+    mask = np.zeros((len(subsets), m), dtype=bool)
+    for s, pos in enumerate(subsets):
+        mask[s, list(pos)] = True
+    mask.flags.writeable = False
+    return subsets, mask
