@@ -176,3 +176,18 @@ def test_sparse_bilinear_scoring_equals_the_dense_formulation():
         np.testing.assert_array_equal(got, dense)
         if cand.any():
             assert np.abs(got).max() > 0  # the comparison is not between two zero vectors
+
+
+def test_asked_count_equals_isin():
+    """`_asked_count` (equality tests, no sort) counts exactly the entries among the asked tokens, also for
+    tokens whose low bits are PAD's or each other's."""
+    from lpmtool.dcg.model import _asked_count
+
+    rng = np.random.default_rng(3)
+    pool = rng.integers(1, 2**63, size=40, dtype=np.uint64)
+    pool[:5] &= ~np.uint64(4095)  # low bits 0, as PAD's
+    pool[5:10] = (pool[5:10] & ~np.uint64(4095)) | (pool[10] & np.uint64(4095))  # one shared slot
+    for size in (0, 1, 2, 3, 8, 16):
+        ctoks = rng.choice(np.concatenate([pool, np.zeros(40, dtype=np.uint64)]), size=(30, 12))
+        asked = np.unique(rng.choice(pool[:20], size=size))
+        assert _asked_count(ctoks, asked).tolist() == np.isin(ctoks, asked).sum(axis=1).tolist()

@@ -16,6 +16,9 @@ import numpy as np
 PAD = np.uint64(0)  # "no token" in padded token matrices; real hashes are never 0
 _MASK = np.uint64((1 << 63) - 1)
 _MUL = np.uint64(0x9E3779B97F4A7C15)
+_ADD = np.uint64(0x632BE59BD9B4E019)
+_SHIFT = np.uint64(29)
+_ONE = np.uint64(1)
 _cache: dict[str, int] = {}
 
 
@@ -52,9 +55,16 @@ def mix(a: np.ndarray | int, b: np.ndarray | int) -> np.ndarray:
 
 
 def _mix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    out = ((a * _MUL) ^ (b + np.uint64(0x632BE59BD9B4E019))) * _MUL
-    out = (out ^ (out >> np.uint64(29))) & _MASK
-    return np.maximum(out, np.uint64(1))  # never 0 (PAD)
+    out = (a * _MUL) ^ (b + _ADD)
+    if out.ndim == 0:
+        out = out * _MUL
+        out = (out ^ (out >> _SHIFT)) & _MASK
+        return np.maximum(out, _ONE)  # never 0 (PAD)
+    # the same integer steps, in place on the one full-size array (scoring mixes a (P, U) table per call)
+    out *= _MUL
+    out ^= out >> _SHIFT
+    out &= _MASK
+    return np.maximum(out, _ONE, out=out)
 
 
 def conjoin(phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
