@@ -121,6 +121,8 @@ def grounding_space(world_model: WorldModel) -> SymbolSpace:
         "place_rows": slice(2 * n + len(consts), m),
         "place_a": a_arr[places],
         "place_b": b_arr[places],
+        "place_ab": np.stack([a_arr[places], b_arr[places]], axis=1),
+        "xy": np.stack([arrays["x"], arrays["y"]], axis=1),  # object positions (n, 2), for landmark distances
         # per direction, the coordinate signed so that the extreme is the largest, and whether it is known
         "keys": np.stack([arrays[key] if largest else -arrays[key] for _, key, largest in DIRECTIONS]
                          ).reshape(len(DIRECTIONS), n),
@@ -162,11 +164,13 @@ class _GroundingDomain:
     def context_tokens(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
                        lexical_ok: np.ndarray) -> np.ndarray:
         ex = space.extra
-        n, arrays = ex["n_objects"], ex["arrays"]
+        n = ex["n_objects"]
         per_child = self._child_objects(space, children)
         types = tuple(t for t, _ in per_child)
         # column 0: in some child; then one column per child (its phrase type)
-        in_any = np.stack([np.zeros(n, dtype=bool), *(mask for _, mask in per_child)], axis=1)
+        in_any = np.zeros((n, 1 + len(per_child)), dtype=bool)  # written column by column (no np.stack:
+        for j, (_, mask) in enumerate(per_child, start=1):     # its Python overhead, at every combination)
+            in_any[:, j] = mask
         in_any[:, 0] = in_any[:, 1:].any(axis=1)
         in_child = in_any[:, 0]
         lex_extremes, described = self._phrase_columns(space, phrase, lexical_ok)
@@ -174,16 +178,19 @@ class _GroundingDomain:
         blocks = [np.where(in_any, tok["object"], PAD)]
         if in_child.any():  # per direction: the extreme among the described objects, then among the children's
             child_extremes = extreme_columns(ex["keys"], ex["known_keys"], in_child, _EXTREME_CHILD)
-            blocks.append(np.stack([lex_extremes, child_extremes], axis=2).reshape(n, -1))
+            both = np.empty((n, lex_extremes.shape[1], 2), dtype=np.uint64)  # per direction: lex, child
+            both[:, :, 0] = lex_extremes
+            both[:, :, 1] = child_extremes
+            blocks.append(both.reshape(n, -1))
         else:
             blocks.append(lex_extremes)
-        dyn = self._landmark_tokens(arrays, per_child)
+        dyn = self._landmark_tokens(ex["xy"], per_child)
         sem = getattr(self, "semantics", None)
         if sem is not None:
             dyn += described
             dyn += self._relation_tokens(space, sem, children)
         if dyn:
-            blocks.append(np.stack(dyn, axis=1))
+            blocks.append(np.array(dyn).T)  # = np.stack(dyn, axis=1), one call
         static = ex["static"]
         obj_width = static.shape[1] + sum(b.shape[1] for b in blocks)
         k = ex["pair"].shape[1]
@@ -196,7 +203,8 @@ class _GroundingDomain:
         # places: per membership column, the first argument's then the second's
         places = out[ex["place_rows"]]
         places[:, :k] = ex["pair"]
-        pair = np.stack([in_any[ex["place_a"]], in_any[ex["place_b"]]], axis=2).reshape(-1, place_width - k)
+        # (places, 2, columns) by one gather, then per column the first argument's and the second's
+        pair = in_any[ex["place_ab"]].transpose(0, 2, 1).reshape(-1, place_width - k)
         places[:, k:place_width] = np.where(pair, tok["place"], tok["place_not"])
         return out
 
@@ -266,12 +274,11 @@ class _GroundingDomain:
                          np.where(np_mask & unknown, _tok("r:unknown"), np.where(np_mask, _tok("r:fail"), PAD)))]
 
     @staticmethod
-    def _landmark_tokens(arrays: dict[str, np.ndarray], per_child: list[tuple[str, np.ndarray]]) -> list[np.ndarray]:
+    def _landmark_tokens(xy: np.ndarray, per_child: list[tuple[str, np.ndarray]]) -> list[np.ndarray]:
         """For "the red object near the rightmost cube" (NP -> NP PP): among one child's objects, the one
         closest to another child's objects, and each one's distance bin to them."""
-        n = arrays["x"].size
+        n = xy.shape[0]
         out = []
-        xy = np.stack([arrays["x"], arrays["y"]], axis=1)
         for i, (_, a_mask) in enumerate(per_child):
             for j, (tb, b_mask) in enumerate(per_child):
                 if i == j or not a_mask.any() or not b_mask.any():
