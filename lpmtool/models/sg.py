@@ -59,6 +59,14 @@ def _tok(s: str) -> np.uint64:
     return np.uint64(token(s))
 
 
+@functools.lru_cache(maxsize=64)
+def _landmark_token_rows(landmark_type: str) -> tuple[np.uint64, np.ndarray]:
+    """The "closest to" token and the four distance-bin tokens towards a child of this phrase type."""
+    bins = np.array([token(f"o:dist_to@{landmark_type}:{k}") for k in range(4)], dtype=np.uint64)
+    bins.flags.writeable = False
+    return _tok(f"o:closest_to@{landmark_type}"), bins
+
+
 _EXTREME_LEX = np.array([token(f"o:ex:{d}:lex") for d, _, _ in DIRECTIONS], dtype=np.uint64)
 _EXTREME_CHILD = np.array([token(f"o:ex:{d}:child") for d, _, _ in DIRECTIONS], dtype=np.uint64)
 
@@ -279,20 +287,23 @@ class _GroundingDomain:
         closest to another child's objects, and each one's distance bin to them."""
         n = xy.shape[0]
         out = []
+        some = [mask.any() for _, mask in per_child]
         for i, (_, a_mask) in enumerate(per_child):
             for j, (tb, b_mask) in enumerate(per_child):
-                if i == j or not a_mask.any() or not b_mask.any():
+                if i == j or not some[i] or not some[j]:
                     continue
-                d = np.linalg.norm(xy[:, None, :] - xy[None, b_mask, :], axis=2)
+                diff = xy[:, None, :] - xy[None, b_mask, :]
+                d = np.sqrt(np.add.reduce(diff * diff, axis=2))  # = np.linalg.norm(diff, axis=2), its own steps
                 dist = np.where(np.isnan(d), np.inf, d).min(axis=1)
                 dist[~a_mask] = np.inf
-                closest = np.zeros(n, dtype=bool)
-                if np.isfinite(dist).sum() >= 2:
-                    closest[int(np.argmin(dist))] = True
-                out.append(np.where(closest, _tok(f"o:closest_to@{tb}"), PAD))
+                closest_tok, dist_toks = _landmark_token_rows(tb)
+                closest = np.zeros(n, dtype=np.uint64)
+                finite = np.isfinite(dist)
+                if np.count_nonzero(finite) >= 2:
+                    closest[int(np.argmin(dist))] = closest_tok
+                out.append(closest)
                 bins = np.digitize(dist, (0.1, 0.2, 0.35))
-                tokens = np.array([_tok(f"o:dist_to@{tb}:{k}") for k in range(4)], dtype=np.uint64)
-                out.append(np.where(a_mask & np.isfinite(dist), tokens[np.minimum(bins, 3)], PAD))
+                out.append(np.where(a_mask & finite, dist_toks[np.minimum(bins, 3)], PAD))
         return out
 
     def training_weights(self, space: SymbolSpace, children: list[tuple[Phrase, np.ndarray]], y: np.ndarray,
