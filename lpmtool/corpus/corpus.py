@@ -199,19 +199,6 @@ def _tree_from_string(tree_str: str) -> tuple[nltk.Tree, Phrase, list[str]] | st
 _TREE_TOKEN = re.compile(r"\(|\)|[^\s()]+")
 
 
-@lru_cache(maxsize=1)
-def _grammar_rules() -> tuple[frozenset[tuple[str, tuple[str, ...]]], frozenset[tuple[str, str]]]:
-    """The grammar's phrasal rules as (lhs, rhs labels) and its lexical rules as (tag, word)."""
-    phrasal, lexical = set(), set()
-    for prod in default_grammar().cfg.productions():
-        rhs = prod.rhs()
-        if prod.is_lexical() and len(rhs) == 1:
-            lexical.add((str(prod.lhs()), rhs[0]))
-        elif not prod.is_lexical():
-            phrasal.add((str(prod.lhs()), tuple(str(x) for x in rhs)))
-    return frozenset(phrasal), frozenset(lexical)
-
-
 _PRETERMINAL = re.compile(r"\(([^\s()]+) ([^\s()]+)\)")
 _WORD_SLOT = "_"
 
