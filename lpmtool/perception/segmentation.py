@@ -263,15 +263,19 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     if len(idx):
         labels = _components(depth, observation.camera.intrinsics, idx, p["link_distance"])
         labelled = np.flatnonzero(labels >= 0)
-        # a stable sort of small integers is a radix sort in NumPy: linear in the pixels
+        # a stable sort of small integers is a radix sort in NumPy: linear in the pixels; one gather then puts
+        # every component's pixels side by side, in raster order, and each candidate is a slice of them
         small = labels[labelled].astype(np.int16 if labels.max() < np.iinfo(np.int16).max else np.int32)
         order = labelled[np.argsort(small, kind="stable")]
-        counts = np.bincount(labels[labelled])
-        groups = np.split(order, np.cumsum(counts)[:-1])
-        # idx is sorted, so each group's first element is its first pixel in raster order
-        groups = sorted((g for g in groups if len(g) >= p["min_pixels"]), key=lambda g: int(idx[g[0]]))
-        for k, g in enumerate(groups, start=1):
-            candidates.append(Candidate(id=f"c{k}", pixels=idx[g], points=points[g], local=local[g]))
+        ends = np.cumsum(np.bincount(labels[labelled]))
+        spans = [(int(a), int(b)) for a, b in zip(np.r_[0, ends[:-1]], ends, strict=True)
+                 if b - a >= p["min_pixels"]]
+        by_label = idx[order], points[order], local[order]
+        # idx is sorted, so each span's first element is its component's first pixel in raster order
+        spans.sort(key=lambda span: int(by_label[0][span[0]]))
+        for k, (a, b) in enumerate(spans, start=1):
+            candidates.append(Candidate(id=f"c{k}", pixels=by_label[0][a:b], points=by_label[1][a:b],
+                                        local=by_label[2][a:b]))
     cloud = PointCloud(points=points, pixels=idx, shape=(h, w))
     return Segmentation(table=table, candidates=candidates, cloud=cloud, shape=(h, w))
 
