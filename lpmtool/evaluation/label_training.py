@@ -104,12 +104,19 @@ def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = D
     cut = int(0.8 * len(y))
     tr, te = order[:cut], order[cut:]
     y_arr = np.asarray(y)
+    if progress:
+        print(f"fitting the label network on {len(tr)} crops, checking on {len(te)} held out...",
+              file=sys.stderr)
     held = LabelClassifier(random_state=seed, **extra).fit(x[tr], list(y_arr[tr]))
     from lpmtool.perception.label import CLASSES
 
     pred = np.array([CLASSES[i] for i in held.predict_proba(x[te]).argmax(1)]) if len(te) else np.array([])
     info["heldout_accuracy"] = float((pred == y_arr[te]).mean()) if len(te) else None
     info["heldout_crops"] = int(len(te))
+    if progress:
+        acc = info["heldout_accuracy"]
+        print(f"held-out accuracy {'n/a' if acc is None else f'{acc:.3f}'}; refitting on all {len(y)} crops...",
+              file=sys.stderr)
     model = LabelClassifier(random_state=seed, **extra)
     model.metadata = {"training": info}
     model.fit(x, y)
