@@ -29,12 +29,21 @@ class OrientedBox:
         return float(np.arctan2(self.rotation[1, 0], self.rotation[0, 0]))
 
 
-def axis_aligned_box(local_points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+Extent = tuple[np.ndarray, np.ndarray]
+
+
+def point_extent(local_points: np.ndarray) -> Extent:
+    """(min, max) of the points per table axis. Reduced column by column: NumPy's ``min(axis=0)`` over an
+    (N, 3) array is about twice as slow. The region, 3-DOF pose and axis-aligned box elements share it."""
+    cols = local_points.T
+    return (np.array([cols[0].min(), cols[1].min(), cols[2].min()]),
+            np.array([cols[0].max(), cols[1].max(), cols[2].max()]))
+
+
+def axis_aligned_box(local_points: np.ndarray, extent: Extent | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(min corner, max corner) of the points, bottom on the table plane."""
-    lo = local_points.min(axis=0)
-    hi = local_points.max(axis=0)
-    lo = np.array([lo[0], lo[1], 0.0])
-    return lo, hi
+    lo, hi = extent if extent is not None else point_extent(local_points)
+    return np.array([lo[0], lo[1], 0.0]), hi.copy()
 
 
 def oriented_box(local_points: np.ndarray) -> OrientedBox:
@@ -70,10 +79,11 @@ def oriented_box(local_points: np.ndarray) -> OrientedBox:
 
 
 class AxisAlignedBoxDetector:
-    """``bd:non_oriented``: property ``aabb`` = (min, max)."""
+    """``bd:non_oriented``: property ``aabb`` = (min, max). `extents`: each set's `point_extent`, when known."""
 
-    def __call__(self, local_point_sets) -> list[dict]:
-        return [{"aabb": axis_aligned_box(p)} for p in local_point_sets]
+    def __call__(self, local_point_sets, extents: list[Extent] | None = None) -> list[dict]:
+        extents = extents or [None] * len(local_point_sets)
+        return [{"aabb": axis_aligned_box(p, e)} for p, e in zip(local_point_sets, extents, strict=True)]
 
 
 class OrientedBoxDetector:

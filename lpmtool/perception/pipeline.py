@@ -7,8 +7,8 @@ Execution (ARCHITECTURE.md, docs/CONTRACTS.md):
 - a conditional ``A|B`` runs ``B`` on every candidate and ``A`` only on ``B``'s positives;
 - shared work is done once: the elements of a family share one computation per candidate (one HSV
   classification for all ``cd:*``, one model comparison for all ``gd:*``, one MLP batch for all ``ld:*``, one
-  region test for all ``rd:*``), ``bd:oriented`` and ``pd:6dof`` share the oriented box, and no computation runs
-  twice on a candidate;
+  region test for all ``rd:*``), ``bd:oriented`` and ``pd:6dof`` share the oriented box, ``rd``, ``pd:3dof`` and
+  ``bd:non_oriented`` the points' extent, and no computation runs twice on a candidate;
 - positives: ``cd/gd/ld/rd:v`` when the property equals ``v``; ``bd:*``, ``pd:*`` on every candidate they ran on;
   ``A|B`` when both are. Υ* keeps the candidates positive for at least one *selecting* symbol
   (`lpmtool.symbols.selecting`: box and region elements describe candidates and select only when nothing else
@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 from lpmtool.errors import BadInput
 from lpmtool.observation import Observation
-from lpmtool.perception.bbox import AxisAlignedBoxDetector, OrientedBoxDetector, oriented_box
+from lpmtool.perception.bbox import AxisAlignedBoxDetector, OrientedBoxDetector, oriented_box, point_extent
 from lpmtool.perception.color import ColorDetector
 from lpmtool.perception.geometry import GeometryDetector
 from lpmtool.perception.label import LabelClassifier, load_or_train
@@ -112,10 +112,10 @@ class Pipeline:
             "color": lambda cs: self.color(run.rgb, [c.pixels for c in cs]),
             "geometry": lambda cs: self.geometry([c.local for c in cs]),
             "label": lambda cs: self.label_model(run.rgb, [c.pixels for c in cs]),
-            "region": lambda cs: self.region([c.local for c in cs], seg.table.y_range),
-            "aabb": lambda cs: self.aabb([c.local for c in cs]),
+            "region": lambda cs: self.region([c.local for c in cs], seg.table.y_range, [_extent(c) for c in cs]),
+            "aabb": lambda cs: self.aabb([c.local for c in cs], [_extent(c) for c in cs]),
             "obb": lambda cs: self.obb([_oriented(c) for c in cs]),
-            "pose3": lambda cs: self.pose3([c.local for c in cs]),
+            "pose3": lambda cs: self.pose3([c.local for c in cs], [_extent(c) for c in cs]),
             "pose6": lambda cs: self.pose6([_oriented(c) for c in cs]),
         }
         return units[name]
@@ -210,6 +210,14 @@ class Pipeline:
     def _asked_positive(self, run: _Run, symbol: PerceptualSymbol, unit: str, i: int) -> bool:
         element = symbol.element if unit_of(symbol.element) == unit else symbol.condition
         return element is not None and self._positive(run, element, i)
+
+
+def _extent(c: Candidate):
+    """The candidate's per-axis (min, max), computed once and shared by region, 3-DOF pose and box elements."""
+    ext = c.cache.get("extent")
+    if ext is None:
+        ext = c.cache["extent"] = point_extent(c.local)
+    return ext
 
 
 def _oriented(c: Candidate):

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from lpmtool.perception.bbox import OrientedBox
+from lpmtool.perception.bbox import Extent, OrientedBox, point_extent
 
 
-def footprint_centre(local_points: np.ndarray) -> np.ndarray:
+def footprint_centre(local_points: np.ndarray, extent: Extent | None = None) -> np.ndarray:
     """Middle of the points' x and y extent, at half their top height (table frame)."""
-    lo, hi = local_points.min(axis=0), local_points.max(axis=0)
+    lo, hi = extent if extent is not None else point_extent(local_points)
     return np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * float(hi[2])])
 
 
@@ -25,13 +25,11 @@ def yaw_quaternion(yaw: float) -> np.ndarray:
 
 
 class Pose3Detector:
-    """``pd:3dof``: property ``position``."""
+    """``pd:3dof``: property ``position``. `extents`: each set's `point_extent`, when known."""
 
-    def __call__(self, local_point_sets) -> list[dict]:
-        out = []
-        for p in local_point_sets:
-            out.append({"position": footprint_centre(p)})
-        return out
+    def __call__(self, local_point_sets, extents: list[Extent] | None = None) -> list[dict]:
+        extents = extents or [None] * len(local_point_sets)
+        return [{"position": footprint_centre(p, e)} for p, e in zip(local_point_sets, extents, strict=True)]
 
 
 class Pose6Detector:

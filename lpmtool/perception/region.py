@@ -6,6 +6,7 @@ with the largest y is ``left``, the smallest ``right``, the middle one ``center`
 
 from __future__ import annotations
 
+from lpmtool.perception.bbox import Extent
 from lpmtool.perception.pose import footprint_centre
 
 
@@ -22,5 +23,8 @@ def region_of(y: float, y_range: tuple[float, float]) -> str:
 class RegionDetector:
     """Labels candidates with ``region`` from their footprint centre's y in the table frame (see `pose`)."""
 
-    def __call__(self, local_point_sets, y_range: tuple[float, float]) -> list[dict]:
-        return [{"region": region_of(float(footprint_centre(p)[1]), y_range)} for p in local_point_sets]
+    def __call__(self, local_point_sets, y_range: tuple[float, float],
+                 extents: list[Extent] | None = None) -> list[dict]:
+        extents = extents or [None] * len(local_point_sets)
+        return [{"region": region_of(float(footprint_centre(p, e)[1]), y_range)}
+                for p, e in zip(local_point_sets, extents, strict=True)]
