@@ -22,6 +22,7 @@ from rich.text import Text
 from textual import on, work
 from textual.app import App, ComposeResult
 from textual.containers import Horizontal, Vertical
+from textual.css.query import NoMatches
 from textual.widgets import DataTable, Footer, Static, Tab, Tabs, Tree
 
 from lpmtool.annotate.keys import bindings
@@ -594,7 +595,10 @@ class AnnotateApp(App[int]):
     def _scene_loaded(self, scene: str, objects: list, picture: list | None, error: str | None) -> None:
         if scene != self._shown_scene:
             return
-        pic = self.query_one("#picture", Static)
+        try:
+            pic = self.query_one("#picture", Static)
+        except NoMatches:  # the render finished after the app left the annotation screen (quit, error screen)
+            return
         if picture:
             pic.update(Text("\n").join(picture))
         else:
