@@ -580,7 +580,14 @@ class AnnotateApp(App[int]):
     def _compute_confidence(self) -> None:
         self.session.matching("lowconf")  # fills the suggester's per-text cache
         self._confidence_ready = True
-        self.call_from_thread(self.apply_filter, "lowconf")
+        self.call_from_thread(self._confidence_computed)
+
+    def _confidence_computed(self) -> None:
+        try:
+            self.query_one("#instructions", InstructionList)
+        except NoMatches:  # computed after the app left the annotation screen
+            return
+        self.apply_filter("lowconf")
 
     @work(thread=True, exclusive=True, group="scene")
     def _load_scene(self, scene: str) -> None:
