@@ -32,6 +32,17 @@ def set_rows_without_layout(view: ScrollView, rows: int) -> None:
     view.refresh()
 
 
+def scroll_row_into_view(view: ScrollView, row: int | None) -> None:
+    """Scroll a one-line-per-row view just enough that `row` is visible (nothing when it already is)."""
+    if row is None:
+        return
+    top, height = int(view.scroll_offset.y), max(1, view.size.height)
+    if row < top:
+        view.scroll_to(y=row, animate=False)
+    elif row >= top + height:
+        view.scroll_to(y=row - height + 1, animate=False)
+
+
 class SymbolList(ScrollView, can_focus=True):
     """A checkable list of symbol names, virtualised (Γ^S has ~1,200 symbols for a 20-object scene; Textual's
     SelectionList measures every option on each layout, which made a tab switch cost a third of a second).
@@ -103,13 +114,7 @@ class SymbolList(ScrollView, can_focus=True):
             self.refresh()
 
     def _scroll_to_highlight(self) -> None:
-        if self.highlighted is None:
-            return
-        top, height = int(self.scroll_offset.y), max(1, self.size.height)
-        if self.highlighted < top:
-            self.scroll_to(y=self.highlighted, animate=False)
-        elif self.highlighted >= top + height:
-            self.scroll_to(y=self.highlighted - height + 1, animate=False)
+        scroll_row_into_view(self, self.highlighted)
 
     def action_cursor(self, delta: int) -> None:
         if not self.names:
@@ -258,13 +263,7 @@ class InstructionList(ScrollView, can_focus=True):
             self.refresh(Region(0, y, self.size.width, 1))
 
     def _scroll_to_position(self) -> None:
-        if self.position is None:
-            return
-        top, height = int(self.scroll_offset.y), max(1, self.size.height)
-        if self.position < top:
-            self.scroll_to(y=self.position, animate=False)
-        elif self.position >= top + height:
-            self.scroll_to(y=self.position - height + 1, animate=False)
+        scroll_row_into_view(self, self.position)
 
     def action_cursor(self, delta: int) -> None:
         if self.position is not None:
