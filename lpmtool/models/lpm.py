@@ -59,6 +59,14 @@ def perceptual_symbol_space() -> SymbolSpace:
 _EXPLANATION_WEIGHT = 3
 
 
+def _dominated(covers: np.ndarray, complete: np.ndarray) -> np.ndarray:
+    """Candidates whose cover (a bit set of meanings or words) is a strict subset of a complete candidate's."""
+    dominated = np.zeros(len(covers), dtype=bool)
+    for m in np.unique(covers[complete]).tolist():
+        dominated |= ((covers & m) == covers) & (covers != m)
+    return dominated
+
+
 class _Structure:
     """How the symbols of Γ^P are built from one another, derived from the space itself (no word or symbol
     table): each symbol's element and condition as independent symbols, which element families can condition
@@ -164,9 +172,7 @@ class _Structure:
             mask |= np.where((ev == np.uint64(v)) | (cv == np.uint64(v)), 1 << i, 0)
         e_has = (mask != 0) & np.isin(ev, meanings)
         complete = e_has & (~self.joint | np.isin(cv, meanings))
-        dominated = np.zeros(self.n, dtype=bool)
-        for m in np.unique(mask[complete]).tolist():
-            dominated |= ((mask & m) == mask) & (mask != m)
+        dominated = _dominated(mask, complete)
         partial = mask != (1 << n_meanings) - 1
         return 4 * complete.astype(np.int64) + 2 * partial.astype(np.int64) + dominated.astype(np.int64)
 
@@ -204,9 +210,7 @@ class _Structure:
         meant = np.unique(np.concatenate(values)) if values else np.zeros(0, dtype=np.uint64)
         complete = np.isin(ev, meant) & (~self.joint | (np.isin(cv, meant) & (cv != PAD)))
         explained = by_lexicon | by_spelling
-        dominated = np.zeros(n, dtype=bool)
-        for m in np.unique(explained[complete]).tolist():
-            dominated |= ((explained & m) == explained) & (explained != m)
+        dominated = _dominated(explained, complete)
         left = meaningful & ~explained
         unexplained = np.array([int(x).bit_count() for x in left.tolist()], dtype=np.int64)
         code = 16 * complete.astype(np.int64) + 4 * np.minimum(unexplained, 2) + 2 * dominated.astype(np.int64)
