@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -113,3 +114,59 @@ def test_cli_usage_errors_exit_2_without_traceback(capsys):
     assert main(["parse"]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err and "Missing argument" in err
+
+
+# -- the parse a person means (coordination binds looser than a relative clause) ---------------------------
+
+def _commands(tree) -> list[str]:
+    """The command VPs joined by the top-level coordinations, as text."""
+    vp = tree[0]
+    out = []
+    while vp.label() == "VP" and len(vp) == 3 and vp[1].label() == "CC":
+        out.insert(0, " ".join(vp[2].leaves()))
+        vp = vp[0]
+    return [" ".join(vp.leaves()), *out]
+
+
+@pytest.mark.parametrize("text, commands", [
+    ("pick up the gear that is on your left and put the gear in the cup",
+     ["pick up the gear that is on your left", "put the gear in the cup"]),
+    ("pick up the cube that is near the ball and pick up the cup",
+     ["pick up the cube that is near the ball", "pick up the cup"]),
+    ("pick up the ball and put the cube that is near the cup on the box and pick up the gear",
+     ["pick up the ball", "put the cube that is near the cup on the box", "pick up the gear"]),
+])
+def test_commands_are_coordinated_above_relative_clauses(text, commands):
+    assert _commands(parse(text)) == commands
+
+
+def test_and_inside_a_relative_clause_stays_there():
+    tree = parse("pick up the cube that is near the ball and is on your left")
+    assert _commands(tree) == ["pick up the cube that is near the ball and is on your left"]
+    sbar = next(t for t in tree.subtrees() if t.label() == "SBAR")
+    assert "and" in sbar.leaves()
+
+
+def test_every_committed_instruction_parses_to_its_stored_tree():
+    from lpmtool.corpus import load_corpus
+
+    for ins in load_corpus().instructions:
+        assert " ".join(str(parse(ins.text)).split()) == " ".join(str(ins.tree).split()), ins.id
+
+
+def test_long_inputs_are_one_line_errors_not_timeouts():
+    fifteen = " and ".join(["pick up the red cube that is near the ball"] * 15)
+    assert len(_commands(parse(fifteen))) == 15
+    with pytest.raises(BadInput, match="too long: 604 words") as e:
+        parse("pick up " + " ".join(["the ball near"] * 200) + " the ball")
+    assert len(str(e.value)) < 200
+    with pytest.raises(BadInput, match="one command is too long"):
+        parse("pick up " + " ".join(["the ball near"] * 12) + " the ball")
+
+
+def test_parse_json_prints_the_tree(capsys):
+    from lpmtool.cli import main
+
+    assert main(["parse", "pick up the ball", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["bracketed"] == "(S (VP (VB pick) (PRT (RP up)) (NP (DT the) (NN ball))))"

@@ -61,7 +61,7 @@ def _parse_command(
     tree = parse(text)
     if as_json:
         emit_json({"text": normalize(text), "tree": str(tree).replace("\n", " "),
-                   "bracketed": tree._pformat_flat("", "()", False),
+                   "bracketed": tree.pformat(margin=10**9),
                    "phrases": phrase_tree(tree).to_dict()})
     else:
         typer.echo(tree.pformat(margin=100))

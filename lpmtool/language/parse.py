@@ -2,9 +2,23 @@
 
 `parse(text)` tokenizes (see `lpmtool.language.tokenize`), runs NLTK's chart parser and returns one tree.
 The grammar is ambiguous for some sentences (PP attachment with ``NP -> NP PP`` next to ``VP -> VB NP PP``,
-and ``NP -> DT NP``). The choice is deterministic: the parse with the fewest nodes wins, ties broken by the
-lexicographically smallest bracketed string. Fewest nodes prefers the flat, lexical rules (``DT JJ NN``) over
-nested ones, which is how the corpus was annotated.
+``NP -> DT NP``, and ``VP -> VP CC VP`` both between commands and inside a relative clause). The choice is
+deterministic and follows what a person means, in two steps:
+
+1. **Coordination of commands binds looser than a relative clause.** An ``and`` followed by a command verb
+   (a ``VB``: pick, put) joins two commands at the top of the tree; the commands are parsed one by one and
+   chained left to right, ``((A and B) and C)``. So in "pick up the gear that is on your left and put the gear
+   in the cup" the relative clause ends before ``and``: the fewest-nodes rule alone would put the whole
+   second command inside it (``that is on your left and put ...``). An ``and`` followed by anything else (``is``
+   in "that is near the ball and is on your left") stays inside its command.
+2. Within one command, the parse with the fewest nodes wins, ties broken by the lexicographically smallest
+   bracketed string. Fewest nodes prefers the flat, lexical rules (``DT JJ NN``) over nested ones, which is how
+   the corpus was annotated.
+
+If the commands do not parse one by one, the whole sentence is parsed under rule 2 alone. Length is bounded
+(`MAX_WORDS` in all, `MAX_COMMAND_WORDS` per command) so that a pathological input is a one-line `BadInput`
+rather than a parser that runs for minutes: the grammar's recursive rules make the number of parses grow
+exponentially with the length of one command.
 """
 
 from __future__ import annotations
@@ -19,6 +33,17 @@ from lpmtool.language.phrase import Phrase, phrase_tree
 from lpmtool.language.tokenize import tokenize
 
 MAX_PARSES = 64
+#: Longest instruction (words) and longest single command accepted; the corpus's longest command has 20 words; a
+#: 32-word command of nested PPs parses in ~0.05 s, a 40-word one in ~2 s (the parse forest grows exponentially).
+MAX_WORDS = 200
+MAX_COMMAND_WORDS = 32
+
+
+def _shown(tokens: list[str], limit: int = 12) -> str:
+    """The tokens for a one-line message, elided in the middle when long."""
+    if len(tokens) <= limit:
+        return " ".join(tokens)
+    return " ".join(tokens[: limit // 2]) + " ... " + " ".join(tokens[-limit // 2:])
 
 
 def _size(t: nltk.Tree) -> int:
@@ -41,12 +66,53 @@ def _parser(g: Grammar) -> nltk.ChartParser:
     return nltk.ChartParser(g.cfg)
 
 
-def parse_tokens(tokens: list[str], grammar: Grammar | None = None) -> nltk.Tree:
+def _best(tokens: list[str], grammar: Grammar) -> nltk.Tree | None:
     trees = all_parses(tokens, grammar)
-    if not trees:
-        raise BadInput(f"ungrammatical instruction: {' '.join(tokens)!r} does not parse with the grammar "
+    return min(trees, key=lambda t: (_size(t), str(t))) if trees else None
+
+
+def command_spans(tokens: list[str], grammar: Grammar | None = None) -> list[list[str]]:
+    """The tokens split into commands: at each ``and`` whose next word is a command verb (VB)."""
+    g = grammar or default_grammar()
+    out: list[list[str]] = [[]]
+    for i, tok in enumerate(tokens):
+        nxt = tokens[i + 1] if i + 1 < len(tokens) else None
+        if tok == "and" and i > 0 and nxt is not None and "VB" in g.lexicon.get(nxt, ()) and "CC" in g.lexicon.get(tok, ()):
+            out.append([])
+            continue
+        out[-1].append(tok)
+    return out
+
+
+def parse_tokens(tokens: list[str], grammar: Grammar | None = None) -> nltk.Tree:
+    g = grammar or default_grammar()
+    if len(tokens) > MAX_WORDS:
+        raise BadInput(f"instruction too long: {len(tokens)} words (at most {MAX_WORDS}): {_shown(tokens)!r}")
+    spans = command_spans(tokens, g)
+    longest = max(spans, key=len)
+    if len(longest) > MAX_COMMAND_WORDS:
+        raise BadInput(f"one command is too long: {len(longest)} words (at most {MAX_COMMAND_WORDS}): "
+                       f"{_shown(longest)!r}; split it into commands joined by 'and'")
+    tree = None
+    if len(spans) > 1 and all(spans):
+        parts = [_best(span, g) for span in spans]
+        if all(p is not None for p in parts):
+            tree = _chain(parts)  # type: ignore[arg-type]
+    if tree is None:
+        tree = _best(tokens, g)
+    if tree is None:
+        raise BadInput(f"ungrammatical instruction: {_shown(tokens)!r} does not parse with the grammar "
                        "(try the form 'pick up the <adjective> <noun>')")
-    return min(trees, key=lambda t: (_size(t), str(t)))
+    return tree
+
+
+def _chain(commands: list[nltk.Tree]) -> nltk.Tree:
+    """``S -> VP`` over the commands' VPs joined left to right by ``VP -> VP CC VP``."""
+    vps = [c[0] for c in commands]  # each command parses as (S (VP ...))
+    vp = vps[0]
+    for nxt in vps[1:]:
+        vp = nltk.Tree("VP", [vp, nltk.Tree("CC", ["and"]), nxt])
+    return nltk.Tree("S", [vp])
 
 
 def parse(text: str, grammar: Grammar | None = None) -> nltk.Tree:
