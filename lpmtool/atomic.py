@@ -1,26 +1,55 @@
-"""Atomic, durable file writes, shared by the corpus store (annotations) and the experiments (result tables).
+"""Atomic, durable file writes: the package's one helper, shared by the corpus store (annotations, compacted
+logs) and the experiments (result tables and figures).
 
-An interrupted run (Ctrl-C, a crash, kill -9) never leaves a half-written file.
+An interrupted run (Ctrl-C, a crash, kill -9, a full disk) never leaves a half-written file: each file is written
+to a temporary file in the same directory, flushed and fsynced, then renamed over the target (``os.replace`` is
+atomic on POSIX); the directory is fsynced so the rename survives a crash. On any failure the temporary file is
+removed and the target keeps its old content.
 
-Each file is written to a temporary file in the same directory, flushed and fsynced, then renamed over the
-target (``os.replace`` is atomic on POSIX); the directory is fsynced so the rename survives a crash.
+File modes: `tempfile.mkstemp` creates 0600 files; the result gets the mode the target already had, or, for a
+new file, what `open()` would have given it (0666 minus the umask, so 0644 under the usual umask 022).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from pathlib import Path
 
 
+def current_umask() -> int:
+    """The process's umask, read without changing it where Linux allows (``/proc/self/status``)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)  # elsewhere: the only portable way is to set it and put it back
+    os.umask(mask)
+    return mask
+
+
+def new_file_mode(path: str | os.PathLike[str]) -> int:
+    """The permission bits a rewrite of `path` should have: its current ones, else 0666 & ~umask."""
+    try:
+        return stat.S_IMODE(os.stat(path).st_mode)
+    except OSError:
+        return 0o666 & ~current_umask()
+
+
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
-    """Write `data` to `path` atomically (temp file + fsync + rename)."""
+    """Write `data` to `path` atomically (temp file + fsync + rename), with the mode of `new_file_mode`."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    mode = new_file_mode(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
+            os.fchmod(fh.fileno(), mode)
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())

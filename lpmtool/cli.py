@@ -4,7 +4,9 @@ Each area registers its commands from `lpmtool/commands/<area>.py` (a `register(
 stays small and areas do not edit each other's code. Command modules import their heavy dependencies inside the
 command functions: `lpmtool --help` stays fast and `lpmtool eval` never loads Textual.
 
-Errors: `lpmtool.errors.BadInput` -> exit 2, `WorkFailed` -> exit 1, each as one line on stderr.
+Errors: `lpmtool.errors.BadInput` -> exit 2, `WorkFailed` -> exit 1, each as one line on stderr; Ctrl-C (SIGINT)
+-> "lpmtool: interrupted", exit 130. Files are written atomically (`lpmtool.atomic`), so an interrupted command
+leaves the previous files whole.
 """
 
 from __future__ import annotations
@@ -54,8 +56,12 @@ _register_all()
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns (and exits with) the exit code."""
     try:
-        app(args=argv, standalone_mode=False)
-        code = 0
+        # without standalone mode, Typer *returns* the code of `typer.Exit(code)` -- and 130 for a Ctrl-C it
+        # caught as KeyboardInterrupt -- instead of raising it
+        result = app(args=argv, standalone_mode=False)
+        code = result if isinstance(result, int) and not isinstance(result, bool) else 0
+        if code == 130:
+            print("lpmtool: interrupted", file=sys.stderr)
     except LpmError as exc:
         print(f"lpmtool: error: {exc}", file=sys.stderr)
         code = exc.exit_code
@@ -70,6 +76,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("lpmtool: interrupted", file=sys.stderr)
         code = 130
+    except OSError as exc:  # a full disk or a read-only folder under a command: one line, not a traceback
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"lpmtool: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        code = 1
     if argv is None:
         sys.exit(code)
     return code

@@ -189,17 +189,31 @@ def test_model_suggestions_and_low_confidence_filter(corpus):
     assert [x.name for x in default_suggesters(corpus)] == ["rules"]  # no lpm.joblib there
 
 
-def test_a_torn_last_line_is_dropped_with_a_notice_and_bad_lines_are_errors(corpus):
+def test_a_torn_last_line_and_bad_lines_anywhere_are_moved_aside_with_a_notice(corpus):
     s, _ = _open(corpus)
     s.clear_node("fx01-01", "task", "/0/2")
     s.log.release()
     path = corpus / "annotators" / "alice.jsonl"
+    side = corpus / "annotators" / "alice.jsonl.rejected"
     with open(path, "a") as fh:
         fh.write('{"instruction": "fx01-02", "space": "ta')  # a crash in the middle of a write
     s, opened = _open(corpus)
-    assert opened.repaired and "truncated" in opened.repaired
+    assert opened.repaired and "truncated" in opened.repaired and "alice.jsonl.rejected" in opened.repaired
     assert s.symbols("fx01-01", "task", "/0/2") == ()
+    s.toggle("fx01-01", "task", "/0/2", "object:o1")  # appended after a whole line, not onto the fragment
     s.log.release()
-    path.write_text(path.read_text() + "not json\n")
-    with pytest.raises(BadInput, match=r"alice\.jsonl:2:"):
-        _open(corpus)
+    assert side.read_text() == '{"instruction": "fx01-02", "space": "ta\n'
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join([lines[0], "not json", '{"instruction": 3}', lines[1]]) + "\n")
+    s, opened = _open(corpus)  # a bad line in the middle no longer blocks the corpus
+    assert "lines 2 (bad JSON" in opened.repaired and "3 (" in opened.repaired
+    assert s.symbols("fx01-01", "task", "/0/2") == ("object:o1",)
+    s.log.release()
+    assert side.read_text().splitlines()[1:] == ["not json", '{"instruction": 3}']
+    assert len(path.read_text().splitlines()) == 2 and oct(path.stat().st_mode & 0o777) == oct(0o666 & ~_umask())
+
+
+def _umask() -> int:
+    from lpmtool.atomic import current_umask
+
+    return current_umask()

@@ -306,6 +306,13 @@ class AnnotationSession:
     def clear_node(self, iid: str, space: str, address: str) -> Edit:
         return self.set_node(iid, space, address, [], f"cleared {address} ({space})")
 
+    def clear_instruction(self, iid: str, spaces: Sequence[str] = SPACES) -> Edit:
+        """Empty every node of the instruction in `spaces` (both by default): one edit, one undo."""
+        changes = tuple(Change(iid, sp, self.state.get((iid, sp)),
+                               NodeState({a: () for a in self.addresses(iid)}, self.current(iid, sp).reviewed))
+                        for sp in spaces)
+        return self._do(Edit(f"cleared every node of {iid} ({', '.join(spaces)})", changes))
+
     def accept_node(self, iid: str, space: str, address: str, source: int = 0) -> Edit:
         sug = self.suggestion(iid, space, source)
         if sug is None:
@@ -373,15 +380,28 @@ class AnnotationSession:
             self._pending.append((c.instruction, c.space, c.after))
         self.flush()
 
+    @property
+    def pending(self) -> int:
+        """How many (instruction, space) records are edited in memory but not yet on disk."""
+        return len({(iid, sp) for iid, sp, _ in self._pending})
+
     def flush(self) -> bool:
-        """Write every pending record (durably); on an OS error keep them pending and say so in `status`."""
+        """Write every pending record (durably); on an OS error keep them pending and say so in `status`.
+
+        Only the latest state per (instruction, space) is written (older pending states would be overwritten
+        by it anyway), so a retry after a full disk writes each record once.
+        """
+        if len(self._pending) > 1:
+            latest = {(iid, sp): st for iid, sp, st in self._pending}
+            self._pending = [(iid, sp, st) for (iid, sp), st in latest.items()]
         while self._pending:
             iid, space, st = self._pending[0]
             try:
                 self.log.record(iid, space, st.as_lists(), st.reviewed)
             except OSError as exc:
                 self.status.saved = False
-                self.status.error = f"not saved: {exc.strerror or exc} ({len(self._pending)} pending)"
+                self.status.error = f"not saved: {exc.strerror or exc} ({self.pending} pending, retried on the " \
+                                    "next edit)"
                 return False
             self._pending.pop(0)
             self.status.records_written += 1
@@ -393,6 +413,30 @@ class AnnotationSession:
     @property
     def log_path(self) -> Any:
         return self.log.path
+
+    # -- where the annotator was (resume) ------------------------------------------------------------------------
+    def resume_point(self) -> tuple[int, str, str] | None:
+        """(instruction index, node address, space) saved by `save_resume_point`, when it still fits the corpus."""
+        from lpmtool.corpus.store import read_resume
+
+        point = read_resume(self.log.path)
+        if point is None or point.get("instruction") not in self.index:
+            return None
+        idx = self.index[point["instruction"]]
+        address = point.get("node") if point.get("node") in self.addresses(point["instruction"]) else "/"
+        space = point.get("space") if point.get("space") in SPACES else "perceptual"
+        return idx, address, space
+
+    def save_resume_point(self, iid: str, address: str, space: str) -> bool:
+        """Remember where the annotator is (``annotators/<name>.resume.json``); False when it cannot be written
+        (never an error: the annotations themselves are what must be saved)."""
+        from lpmtool.corpus.store import write_resume
+
+        try:
+            write_resume(self.log.path, {"instruction": iid, "node": address, "space": space})
+        except OSError:
+            return False
+        return True
 
 
 @dataclass
@@ -419,7 +463,13 @@ def open_session(corpus_dir: Any = None, annotator: str | None = None, *, blank:
     from pathlib import Path
 
     from lpmtool.corpus import load_corpus
-    from lpmtool.corpus.store import AnnotatorLog, check_annotator_name, list_annotators
+    from lpmtool.corpus.store import (
+        AnnotatorLog,
+        annotator_path,
+        check_annotator_name,
+        list_annotators,
+        read_log,
+    )
     from lpmtool.paths import corpus_dir as default_corpus_dir
 
     path = Path(corpus_dir) if corpus_dir is not None else default_corpus_dir()
@@ -438,10 +488,14 @@ def open_session(corpus_dir: Any = None, annotator: str | None = None, *, blank:
         for other in list_annotators(path):
             if other == name:
                 continue
-            try:
-                others[other] = {k: r.nodes for k, r in AnnotatorLog(path, other).latest().items()}
-            except BadInput as exc:  # someone else's file mid-write or broken: not a reason to refuse ours
-                opened.warnings.append(f"ignored annotator {other}: {exc}")
+            try:  # someone else's file mid-write or broken: bad lines skipped, not a reason to refuse ours
+                good, notice = read_log(annotator_path(path, other))
+            except OSError as exc:
+                opened.warnings.append(f"ignored annotator {other}: {exc.strerror or exc}")
+                continue
+            if notice:
+                opened.warnings.append(notice)
+            others[other] = {(obj["instruction"], obj["space"]): obj["nodes"] for _, obj in good}
         opened.others = sorted(others)
 
         def object_ids(scene: str) -> frozenset[str] | None:

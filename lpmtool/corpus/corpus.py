@@ -37,7 +37,8 @@ from pathlib import Path
 import nltk
 
 from lpmtool.corpus.records import SPACES, AnnotatorRecord, GoldRecord, InstructionRecord
-from lpmtool.corpus.store import annotator_path, atomic_write_text, jsonl_text, list_annotators
+from lpmtool.corpus.store import annotator_path, atomic_write_text, jsonl_text, list_annotators, read_log
+from lpmtool.corpus.store import log as store_log
 from lpmtool.corpus.validate import (
     SCHEMA_DIR,
     SCHEMA_FILES,
@@ -455,7 +456,10 @@ class _Loader:
             raise BadInput(f"{display_path(apath)}: no such annotator file (known: "
                            f"{', '.join(list_annotators(self.root)) or 'none'})")
         latest: dict[tuple[str, str], tuple[str, AnnotatorRecord]] = {}
-        for where, obj in read_jsonl(apath):
+        good, notice = read_log(apath)  # torn or malformed lines moved aside, with a notice, never fatal
+        if notice:
+            store_log.warning("lpmtool: notice: %s", notice)
+        for where, obj in good:
             if self.schema:
                 schema_check("annotator", obj, where)
             rec = AnnotatorRecord.from_json(obj, where)

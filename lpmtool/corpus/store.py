@@ -2,29 +2,37 @@
 
 Why these three:
 
-- `atomic_write_text` replaces a whole file (the committed corpus, a compacted log) so that a reader or a crash
-  sees either the old or the new content, never half of it: temp file in the same directory, fsync, `os.replace`,
-  fsync of the directory (so the rename itself survives a power cut).
+- `atomic_write_text` (`lpmtool.atomic`, the package's one helper) replaces a whole file (the committed corpus, a
+  repaired or compacted log) so that a reader or a crash sees either the old or the new content, never half of
+  it; the file keeps its mode (a new one gets 0666 minus the umask).
 - `AnnotatorLog` is the file one annotator's corrections live in (``annotators/<name>.jsonl``): one full node map
-  per (instruction, space) per line, appended and fsynced as soon as the annotator saves, so a crash loses at
-  most the record being written. The latest line for an (instruction, space) wins; `compact()` rewrites the file
-  atomically with only the latest lines.
+  per (instruction, space) per line, appended and fsynced as soon as the annotator saves. The latest line for an
+  (instruction, space) wins; `compact()` rewrites the file atomically with only the latest lines.
 - `WriterLock` (``annotators/<name>.lock``, `fcntl.flock`) keeps a second `lpmtool annotate` from interleaving
   appends to the same log. The lock dies with its process, so a crash never leaves a stale lock.
 
-A torn last line (a crash in the middle of `record`) has no trailing newline and is not valid JSON. Readers report
-it as ``file:line: truncated line`` (loading never half-succeeds silently); the writer, who holds the lock,
-drops it when it opens the log (`AnnotatorLog.acquire`) and says so in `repaired`.
+A record reaches the disk whole or not at all. `record` notes the file's length, appends the line, fsyncs, and
+when any of that fails (a full disk, an I/O error, Ctrl-C) cuts the file back to that length before raising: the
+caller keeps the edit pending and retries, and the retry never lands after a fragment. If even the cut-back
+fails, the next `record` sees the length it did not expect and repairs the file first. A kill -9 in the middle
+of a write can still leave a torn last line; so can a file edited by hand. Every load therefore recovers: lines
+that are not complete, well-formed records (torn, bad JSON, wrong shape) are moved to the side file
+``annotators/<name>.jsonl.rejected`` (appended, fsynced; never read back) and the log is rewritten atomically
+without them, with a one-line notice (`repair_log`, `read_log`). Readers that cannot take the writer lock (an
+annotate holds it, or the folder is read-only) skip those lines in memory and say so instead.
 """
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import fcntl
 import json
+import logging
 import os
 import re
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import IO
@@ -34,6 +42,9 @@ from lpmtool.corpus.records import SPACES, AnnotatorRecord
 from lpmtool.errors import BadInput
 
 ANNOTATORS_DIR = "annotators"
+REJECTED_SUFFIX = ".rejected"
+#: where load notices go (stderr by default: "lpmtool: notice: ...")
+log = logging.getLogger("lpmtool.corpus")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
@@ -115,8 +126,9 @@ class AnnotatorLog:
 
     Reading (`latest`, `records`) needs no lock. Writing (`record`, `compact`) takes the writer lock on first use
     (or use the log as a context manager / call `acquire()` up front to fail early when another annotate holds
-    it). `record` validates the node map's shape, not its symbols: the caller (the TUI) edits maps that the
-    corpus loader validated, and `load_corpus` re-validates everything on the next load.
+    it, or the folder cannot be written: both `BadInput`). `acquire` repairs the file (`repair_log`) and says
+    what it moved in `repaired`. `record` validates the node map's shape, not its symbols: the caller (the TUI)
+    edits maps that the corpus loader validated, and `load_corpus` re-validates everything on the next load.
 
     Examples
     --------
@@ -129,12 +141,22 @@ class AnnotatorLog:
         self.corpus_dir = Path(corpus_dir)
         self.path = annotator_path(corpus_dir, name)
         self.lock = WriterLock(self.path.with_suffix(".lock"), f"annotator file {self.path}")
-        self.repaired: str | None = None  # what acquire() dropped from a torn tail, if anything
+        self.repaired: str | None = None  # what acquire() moved out of the file, if anything
+        self._good_size: int | None = None  # the length of the file up to its last whole record
 
     # -- writing ---------------------------------------------------------------------------------------------
     def acquire(self) -> AnnotatorLog:
-        self.lock.acquire()
-        self._repair_tail()
+        """Take the writer lock and repair the file; `BadInput` (one line) when either is impossible."""
+        try:
+            self.lock.acquire()
+        except OSError as exc:
+            raise BadInput(unwritable_message(self.path, exc)) from None
+        try:
+            self.repaired = repair_log(self.path) or self.repaired
+            self._good_size = self._size()
+        except OSError as exc:
+            self.lock.release()
+            raise BadInput(unwritable_message(self.path, exc)) from None
         return self
 
     def release(self) -> None:
@@ -146,21 +168,45 @@ class AnnotatorLog:
     def __exit__(self, *exc: object) -> None:
         self.release()
 
+    def _size(self) -> int:
+        try:
+            return self.path.stat().st_size
+        except FileNotFoundError:
+            return 0
+
     def record(self, instruction_id: str, space: str, nodes: Mapping[str, Sequence[str]], reviewed: bool,
                *, updated: str | None = None) -> AnnotatorRecord:
-        """Durably append one full node map (open 'a', write one line, flush, fsync)."""
+        """Durably append one full node map, whole or not at all: on any failure (`OSError`, Ctrl-C) the file is
+        cut back to its length before the write and the error is raised."""
         if not self.lock.held:
             self.acquire()
         rec = AnnotatorRecord(instruction=str(instruction_id), space=space,
                               nodes={str(a): [str(s) for s in syms] for a, syms in nodes.items()},
                               reviewed=bool(reviewed), updated=updated or now_iso())
         rec.check_shape()
+        line = jsonl_text([rec.to_json()]).encode("utf-8")
+        if self._good_size is None or self._size() != self._good_size:
+            # an earlier failed write whose cut-back failed too, or a change made outside: repair first
+            self.repaired = repair_log(self.path) or self.repaired
+            self._good_size = self._size()
         new_file = not self.path.exists()
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        with open(self.path, "a", encoding="utf-8", newline="\n") as fh:
-            fh.write(jsonl_text([rec.to_json()]))
-            fh.flush()
-            os.fsync(fh.fileno())
+        fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o666)  # the umask applies
+        try:
+            start = os.fstat(fd).st_size
+            try:
+                view = memoryview(line)
+                while view:
+                    view = view[os.write(fd, view):]
+                os.fsync(fd)
+            except BaseException:
+                with contextlib.suppress(OSError):  # freeing the fragment's blocks works on a full disk
+                    os.ftruncate(fd, start)
+                    os.fsync(fd)
+                raise
+            self._good_size = start + len(line)
+        finally:
+            os.close(fd)
         if new_file:
             fsync_dir(self.path.parent)
         return rec
@@ -171,27 +217,8 @@ class AnnotatorLog:
             self.acquire()
         latest = self.latest()
         atomic_write_text(self.path, jsonl_text([r.to_json() for r in latest.values()]))
+        self._good_size = self._size()
         return len(latest)
-
-    def _repair_tail(self) -> None:
-        if not self.path.exists():
-            return
-        data = self.path.read_bytes()
-        if not data or data.endswith(b"\n"):
-            return
-        cut = data.rfind(b"\n") + 1
-        tail = data[cut:]
-        try:
-            json.loads(tail)
-        except ValueError:
-            self.repaired = f"dropped a truncated last line ({len(tail)} bytes) left by an interrupted save"
-            atomic_write_text(self.path, data[:cut].decode("utf-8", errors="replace"))
-            return
-        # a complete record that only lacks its newline: keep it
-        with open(self.path, "a", encoding="utf-8") as fh:
-            fh.write("\n")
-            fh.flush()
-            os.fsync(fh.fileno())
 
     # -- reading ---------------------------------------------------------------------------------------------
     def records(self) -> list[AnnotatorRecord]:
@@ -210,6 +237,142 @@ class AnnotatorLog:
         return out
 
 
+def unwritable_message(path: Path, exc: OSError) -> str:
+    """One line for an annotator file that cannot be written (read-only or full folder, immutable file)."""
+    why = exc.strerror or str(exc)
+    if exc.errno == errno.ENOSPC:
+        hint = "free some space on that disk and start again"
+    else:
+        hint = "make the folder writable, or copy the corpus somewhere you can write and open the copy"
+    return f"cannot write {path.parent}/ ({why}): {hint}"
+
+
+# -- recovery --------------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class BadLine:
+    """A line of an annotator file that is not a complete, well-formed record."""
+
+    number: int
+    raw: bytes
+    why: str
+
+
+def scan_log(path: str | os.PathLike[str]) -> tuple[list[tuple[str, dict]], list[BadLine], bool]:
+    """Split an annotator file into its good records (``("file:line", obj)``, shape-checked) and its bad lines.
+
+    The third value is False when the file does not end in a newline (a torn or unfinished last line).
+    """
+    from lpmtool.corpus.validate import _decode_line, display_path
+
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return [], [], True
+    shown = display_path(path)
+    lines = data.split(b"\n")
+    good: list[tuple[str, dict]] = []
+    bad: list[BadLine] = []
+    for i, raw in enumerate(lines, start=1):
+        if not raw.strip():
+            continue
+        where = f"{shown}:{i}"
+        last = i == len(lines)  # no newline after it
+        try:
+            obj = _decode_line(raw.decode("utf-8"))
+            AnnotatorRecord.from_json(obj, where)
+        except UnicodeDecodeError:
+            bad.append(BadLine(i, raw, "not UTF-8"))
+        except ValueError as exc:
+            bad.append(BadLine(i, raw, "truncated" if last else f"bad JSON ({exc.args[0].split(':')[0]})"))
+        except BadInput as exc:
+            bad.append(BadLine(i, raw, str(exc).removeprefix(f"{where}: ")))
+        else:
+            good.append((where, obj))
+    return good, bad, not data or data.endswith(b"\n")
+
+
+def rejected_path(path: str | os.PathLike[str]) -> Path:
+    path = Path(path)
+    return path.with_name(path.name + REJECTED_SUFFIX)
+
+
+def _describe(bad: Sequence[BadLine]) -> str:
+    shown = ", ".join(f"{b.number} ({b.why})" for b in bad[:3])
+    more = f" and {len(bad) - 3} more" if len(bad) > 3 else ""
+    return f"line{'s' if len(bad) > 1 else ''} {shown}{more}"
+
+
+def repair_log(path: str | os.PathLike[str]) -> str | None:
+    """Move the bad lines of an annotator file to its ``.rejected`` side file and rewrite it atomically without
+    them (the caller holds the writer lock); returns the notice, or None when the file was whole.
+
+    A last record that only lacks its newline is kept (the newline is added). `OSError` when the folder cannot
+    be written; the file is then unchanged.
+    """
+    path = Path(path)
+    good, bad, ends_whole = scan_log(path)
+    if not bad:
+        if not ends_whole:
+            with open(path, "ab") as fh:
+                fh.write(b"\n")
+                fh.flush()
+                os.fsync(fh.fileno())
+        return None
+    side = rejected_path(path)
+    with open(side, "ab") as fh:
+        for b in bad:
+            fh.write(b.raw + b"\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    atomic_write_text(path, jsonl_text([obj for _, obj in good]))
+    return f"{path.name}: moved {_describe(bad)} to {side.name}"
+
+
+def read_log(path: str | os.PathLike[str]) -> tuple[list[tuple[str, dict]], str | None]:
+    """The good records of an annotator file for a reader, and a notice when some lines were bad.
+
+    Bad lines are moved out (`repair_log`) when the writer lock can be taken; when it cannot (an annotate holds
+    it: it repaired the file when it opened it) or the folder is read-only, they are skipped in memory.
+    """
+    path = Path(path)
+    good, bad, ends_whole = scan_log(path)
+    if not bad:
+        return good, None
+    lock = WriterLock(path.with_suffix(".lock"), f"annotator file {path}")
+    try:
+        lock.acquire()
+    except (BadInput, OSError):
+        return good, f"{path.name}: skipped {_describe(bad)} (the file is in use or read-only; not changed)"
+    try:
+        notice = repair_log(path)
+        good, _, _ = scan_log(path)
+    except OSError as exc:
+        return good, f"{path.name}: skipped {_describe(bad)} (could not move them: {exc.strerror or exc})"
+    finally:
+        lock.release()
+    return good, notice
+
+
+def resume_path(log_path: str | os.PathLike[str]) -> Path:
+    """``annotators/<name>.resume.json``: where the annotator was (instruction, node, tab) when they left."""
+    return Path(log_path).with_suffix(".resume.json")
+
+
+def read_resume(log_path: str | os.PathLike[str]) -> dict | None:
+    """The saved resume point, or None when there is none or it is unreadable (never an error)."""
+    try:
+        data = json.loads(resume_path(log_path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def write_resume(log_path: str | os.PathLike[str], point: Mapping[str, object]) -> None:
+    atomic_write_text(resume_path(log_path), json.dumps(dict(point), ensure_ascii=False) + "\n")
+
+
 def list_annotators(corpus_dir: str | os.PathLike[str]) -> list[str]:
     """Names of the annotator files in a corpus, alphabetically (the default merge order)."""
     d = Path(corpus_dir) / ANNOTATORS_DIR
@@ -218,5 +381,6 @@ def list_annotators(corpus_dir: str | os.PathLike[str]) -> list[str]:
     return sorted(p.stem for p in d.glob("*.jsonl") if _NAME.match(p.stem))
 
 
-__all__ = ["ANNOTATORS_DIR", "SPACES", "AnnotatorLog", "WriterLock", "annotator_path", "atomic_write_text",
-           "check_annotator_name", "fsync_dir", "jsonl_text", "list_annotators", "now_iso"]
+__all__ = ["ANNOTATORS_DIR", "SPACES", "AnnotatorLog", "BadLine", "WriterLock", "annotator_path",
+           "atomic_write_text", "check_annotator_name", "fsync_dir", "jsonl_text", "list_annotators", "now_iso",
+           "read_log", "read_resume", "rejected_path", "repair_log", "resume_path", "scan_log", "unwritable_message", "write_resume"]
