@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import sys
 import time
 from pathlib import Path
 
@@ -70,78 +69,74 @@ def register(app: typer.Typer) -> None:
         models: Path = typer.Option(None, "--models", help="Models folder (default: models/ or $LPMTOOL_MODELS)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
-        """Parse, infer the perceptual symbols (LPM, T1), perceive adaptively (T2) or completely (T4), and ground
-        the instruction in the world model (SG, T3 or T5), printing the symbols, objects, constraints, timings.
+        """Parse, infer the perceptual symbols (LPM, T1), perceive adaptively (T2) or completely (T4), ground
+        the instruction in the world model (SG, T3 or T5) and check its references.
 
-        Without trained models it trains them first (saying so on stderr).
+        Status: grounded (the constraints), ambiguous (the candidates and a clarifying question whose every
+        alternative grounds to exactly one of them) or nothing (which phrase matches nothing). Objects are
+        printed with their world-model id and, in a simulated scene, the ground-truth id the perception
+        evaluator matches them to: c11 (o12). Without trained models it trains them first (saying so).
         """
         t_import = time.perf_counter()
+        from lpmtool.grounder import Grounder
         from lpmtool.language import parse_phrases
-        from lpmtool.models.lpm import LanguagePerceptionModel
-        from lpmtool.models.sg import SymbolGroundingModel
-        from lpmtool.models.training import LPM_FILE, SG_FILE, train_models
-        from lpmtool.perception import Pipeline
-        from lpmtool.world import get_observation, load_spec
-        from lpmtool.world_model import WorldModel
+        from lpmtool.world import load_spec
 
         import_s = time.perf_counter() - t_import
         load_spec(scene)  # unknown scene -> BadInput before any work
         phrases = parse_phrases(text)
         folder = _use_models_dir(models)
-        if not (folder / LPM_FILE).exists() or not (folder / SG_FILE).exists():
-            print(f"lpmtool: no trained models in {folder}; training them now (`lpmtool train`)...",
-                  file=sys.stderr)
-            _ensure_label_model()
-            train_models(folder)
-        t0 = time.perf_counter()
-        lpm = LanguagePerceptionModel.load(folder / LPM_FILE)
-        sg = SymbolGroundingModel.load(folder / SG_FILE)
-        load_s = time.perf_counter() - t0
-        pipeline = Pipeline()
-        t0 = time.perf_counter()
-        observation = get_observation(scene)
-        observation_s = time.perf_counter() - t0
-
-        t_start = time.perf_counter()
-        inference = lpm.infer(phrases, beam_width=beam)
-        symbols = inference.root
-        if complete:
-            world_model = pipeline.perceive(observation, "complete")
-        elif symbols:
-            world_model = pipeline.perceive(observation, symbols)
-        else:
-            print("lpmtool: the LPM inferred no perceptual symbol; the world model is empty", file=sys.stderr)
-            world_model = WorldModel(scene_id=scene, objects=[], configuration=[], timings={"total_s": 0.0})
-        grounding = sg.ground(phrases, world_model, beam_width=beam)
-        end_to_end_s = time.perf_counter() - t_start
-
-        per = grounding.timings["per_phrase_s"]
-        sg_key, perc_key = ("t5", "t4") if complete else ("t3", "t2")
-        timings = {"t1_s": inference.total_s, f"{perc_key}_s": world_model.timings.get("total_s", 0.0),
-                   f"{sg_key}_s": grounding.timings["total_s"],
-                   f"{sg_key}_per_phrase_s": sum(per) / len(per) if per else 0.0,
-                   f"{sg_key}_phrases_s": dict(zip(grounding.timings["phrases"], per, strict=True)),
-                   "end_to_end_s": end_to_end_s, "import_s": import_s, "load_s": load_s,
-                   "observation_s": observation_s, "perception": dict(world_model.timings)}
+        grounder = Grounder(folder, beam_width=beam)
+        result = grounder.ground(scene, phrases, complete=complete)
+        result.timings["import_s"] = import_s
         if as_json:
-            emit_json({"scene": scene, "text": phrases.text, "mode": "complete" if complete else "adaptive",
-                       "perceptual_symbols": symbols, "objects": [o.to_dict() for o in world_model.objects],
-                       "constraints": grounding.constraints, "nodes": grounding.nodes,
-                       "symbol_space_size": grounding.space_size, "message": grounding.message,
-                       "timings": timings})
+            emit_json(result.to_json())
             return
-        typer.echo(f"instruction   {phrases.text}")
-        typer.echo(f"Γ^P (LPM)     {', '.join(symbols) or '(none)'}")
-        typer.echo(f"world model   {'complete' if complete else 'adaptive'}: {len(world_model.objects)} of "
-                   f"{world_model.candidates} candidates; Γ^S has {grounding.space_size} symbols")
-        for o in world_model.objects:
-            props = ", ".join(f"{k}={o.properties[k]}" for k in ("color", "geometry", "label", "region")
-                              if k in o.properties)
-            typer.echo(f"  {o.id:<5} {props}")
-        typer.echo(f"constraints   {', '.join(grounding.constraints) or '(none)'}")
-        if grounding.message:
-            typer.echo(f"              {grounding.message}")
-        typer.echo(f"timings       T1 {timings['t1_s'] * 1e3:.1f} ms, {perc_key.upper()} "
-                   f"{timings[f'{perc_key}_s'] * 1e3:.1f} ms, {sg_key.upper()} {timings[f'{sg_key}_s'] * 1e3:.1f} ms "
-                   f"({timings[f'{sg_key}_per_phrase_s'] * 1e3:.2f} ms per phrase), end to end "
-                   f"{end_to_end_s * 1e3:.0f} ms; import {import_s * 1e3:.0f} ms, model load {load_s * 1e3:.0f} ms")
+        _print_result(result)
+
+
+def _print_result(result) -> None:
+    """The text form of a `GroundResult` (ids as ``c11 (o12)``, with the pose where one was computed)."""
+    import numpy as np
+
+    t = result.timings
+    complete = result.mode == "complete"
+    sg_key, perc_key = ("t5", "t4") if complete else ("t3", "t2")
+    wm = result.world_model
+
+    def named(object_id: str) -> str:
+        true = result.true_id(object_id)
+        return f"{object_id} ({true})" if true else object_id
+
+    typer.echo(f"instruction   {result.text}")
+    typer.echo(f"Γ^P (LPM)     {', '.join(result.perceptual_symbols) or '(none)'}")
+    typer.echo(f"world model   {result.mode}: {len(wm.objects)} of {wm.candidates} candidates; "
+               f"Γ^S has {result.symbol_space_size} symbols")
+    for o in wm.objects:
+        props = [f"{k}={o.properties[k]}" for k in ("color", "geometry", "label", "region") if k in o.properties]
+        if "position" in o.properties:
+            props.append("at (" + ", ".join(f"{v:+.3f}" for v in np.asarray(o.properties["position"])) + ") m")
+        if "orientation" in o.properties:
+            props.append("q=(" + ", ".join(f"{v:+.2f}" for v in np.asarray(o.properties["orientation"])) + ")")
+        typer.echo(f"  {named(o.id):<12} {', '.join(props)}")
+    typer.echo(f"status        {result.status}")
+    shown = []
+    for c in result.constraints:
+        for o in wm.objects:  # annotate every id in the constraint with its true id
+            true = result.true_id(o.id)
+            if true:
+                c = c.replace(f"({o.id},", f"({o.id}={true},").replace(f",{o.id})", f",{o.id}={true})")
+                c = c.replace(f"({o.id})", f"({o.id}={true})")
+        shown.append(c)
+    typer.echo(f"constraints   {', '.join(shown) or '(none)'}")
+    if result.candidates:
+        typer.echo(f"candidates    {', '.join(named(c) for c in result.candidates)}")
+    if result.clarification:
+        typer.echo(f"question      {result.clarification}")
+    if result.message:
+        typer.echo(f"              {result.message}")
+    typer.echo(f"timings       T1 {t['t1_s'] * 1e3:.1f} ms, {perc_key.upper()} "
+               f"{t[f'{perc_key}_s'] * 1e3:.1f} ms, {sg_key.upper()} {t[f'{sg_key}_s'] * 1e3:.1f} ms "
+               f"({t[f'{sg_key}_per_phrase_s'] * 1e3:.2f} ms per phrase), end to end "
+               f"{t['end_to_end_s'] * 1e3:.0f} ms; import {t.get('import_s', 0) * 1e3:.0f} ms, "
+               f"model load {t['load_s'] * 1e3:.0f} ms")

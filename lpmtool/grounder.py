@@ -1,0 +1,198 @@
+"""The one library entry point of the chain: parse -> LPM -> perception -> SG -> reference semantics.
+
+    from lpmtool.grounder import Grounder
+    g = Grounder()                                   # loads (or, the first time, trains) the models once
+    r = g.ground("scene01", "pick up the green cup")  # adaptive perception; complete=True for the baseline
+    r.status, r.constraints, r.clarification, r.candidates, r.world_model, r.timings
+
+`ground` works on a scene id (a rendered simulated scene) or on an `Observation` already in memory. The result
+says, besides the constraints, whether the instruction's object phrases resolved (`lpmtool.reference`):
+``grounded``, ``ambiguous`` (with the candidates and a clarifying question whose alternatives are checked by
+grounding each of them in the same world model) or ``nothing`` (with a message naming the phrase). For a
+simulated scene, `true_ids` maps each world-model object to the ground-truth object that the perception
+evaluator matches it to: for display and scoring only, computed after the chain has finished, never seen by
+a model.
+
+The CLI's `ground`, and anything interactive, call this; timings follow ARCHITECTURE.md (T1 LPM, T2/T4
+perception, T3/T5 SG; the reference check is part of the SG time it follows).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from lpmtool.language import Phrase, parse_phrases
+from lpmtool.reference import Resolution, object_phrases, resolve
+
+
+@dataclass
+class GroundResult:
+    """Everything one instruction produced; `to_json()` is the `ground --json` object."""
+
+    scene: str | None
+    text: str
+    mode: str  # adaptive | complete
+    phrases: Phrase
+    perceptual_symbols: list[str]
+    world_model: Any  # lpmtool.world_model.WorldModel
+    status: str
+    constraints: list[str]
+    message: str | None
+    clarification: str | None
+    candidates: list[str]
+    alternatives: dict[str, str]
+    nodes: dict[str, list[str]]
+    symbol_space_size: int
+    timings: dict[str, Any]
+    true_ids: dict[str, str | None] = field(default_factory=dict)
+
+    def true_id(self, object_id: str) -> str | None:
+        return self.true_ids.get(object_id)
+
+    def to_json(self) -> dict[str, Any]:
+        objects = []
+        for o in self.world_model.objects:
+            d = o.to_dict()
+            d["true_id"] = self.true_ids.get(o.id)
+            objects.append(d)
+        return {"scene": self.scene, "text": self.text, "mode": self.mode,
+                "perceptual_symbols": self.perceptual_symbols, "objects": objects,
+                "status": self.status, "constraints": self.constraints, "message": self.message,
+                "clarification": self.clarification, "candidates": self.candidates,
+                "alternatives": self.alternatives, "nodes": self.nodes,
+                "symbol_space_size": self.symbol_space_size, "timings": self.timings}
+
+
+class Grounder:
+    """Models loaded once; `ground` runs the whole chain on one instruction.
+
+    Parameters
+    ----------
+    models : folder with ``lpm.joblib`` and ``sg.joblib`` (default `lpmtool.paths.models_dir()`).
+    beam_width : beam of both models (default: as trained).
+    train_if_missing : train the models (and the label network) when the folder has none, saying so through
+        `log` (default: one line on stderr).
+    """
+
+    def __init__(self, models: Path | None = None, *, beam_width: int | None = None, train_if_missing: bool = True,
+                 log: Callable[[str], None] | None = None) -> None:
+        from lpmtool import paths
+        from lpmtool.models.lpm import LanguagePerceptionModel
+        from lpmtool.models.sg import SymbolGroundingModel
+        from lpmtool.models.training import LPM_FILE, SG_FILE, train_models
+        from lpmtool.perception import Pipeline
+
+        self.log = log or (lambda msg: print(f"lpmtool: {msg}", file=sys.stderr))
+        folder = Path(models) if models is not None else paths.models_dir()
+        if not (folder / LPM_FILE).exists() or not (folder / SG_FILE).exists():
+            if not train_if_missing:
+                from lpmtool.errors import BadInput
+
+                raise BadInput(f"no trained models in {folder}: run `lpmtool train`")
+            self.log(f"no trained models in {folder}; training them now (`lpmtool train`)...")
+            _ensure_label_model()
+            train_models(folder)
+        t0 = time.perf_counter()
+        self.lpm = LanguagePerceptionModel.load(folder / LPM_FILE)
+        self.sg = SymbolGroundingModel.load(folder / SG_FILE)
+        self.load_s = time.perf_counter() - t0
+        self.beam_width = beam_width
+        self.pipeline = Pipeline()
+        self._observations: dict[str, Any] = {}
+
+    def observation(self, scene: str) -> Any:
+        """The observation of a scene id (rendered once per process, then from the render cache)."""
+        from lpmtool.world import get_observation, load_spec
+
+        if scene not in self._observations:
+            load_spec(scene)  # unknown scene -> BadInput before any work
+            self._observations[scene] = get_observation(scene)
+        return self._observations[scene]
+
+    def ground(self, scene: str | Any, text: str | Phrase, *, complete: bool = False) -> GroundResult:
+        """Ground `text` in the observation of `scene` (a scene id or an `Observation`)."""
+        from lpmtool.world_model import WorldModel
+
+        phrases = text if isinstance(text, Phrase) else parse_phrases(text)
+        scene_id = scene if isinstance(scene, str) else None
+        t0 = time.perf_counter()
+        observation = self.observation(scene) if isinstance(scene, str) else scene
+        observation_s = time.perf_counter() - t0
+
+        t_start = time.perf_counter()
+        inference = self.lpm.infer(phrases, beam_width=self.beam_width)
+        symbols = inference.root
+        if complete:
+            world_model = self.pipeline.perceive(observation, "complete")
+        elif symbols:
+            world_model = self.pipeline.perceive(observation, symbols)
+        else:
+            world_model = WorldModel(scene_id=scene_id or "", objects=[], configuration=[],
+                                     timings={"total_s": 0.0})
+        grounding = self.sg.ground(phrases, world_model, beam_width=self.beam_width)
+        t_ref = time.perf_counter()
+        resolution = self.resolve(phrases, grounding.nodes, grounding.constraints, world_model)
+        reference_s = time.perf_counter() - t_ref
+        end_to_end_s = time.perf_counter() - t_start
+
+        per = grounding.timings["per_phrase_s"]
+        sg_key, perc_key = ("t5", "t4") if complete else ("t3", "t2")
+        timings = {"t1_s": inference.total_s, f"{perc_key}_s": world_model.timings.get("total_s", 0.0),
+                   f"{sg_key}_s": grounding.timings["total_s"],
+                   f"{sg_key}_per_phrase_s": sum(per) / len(per) if per else 0.0,
+                   f"{sg_key}_phrases_s": dict(zip(grounding.timings["phrases"], per, strict=True)),
+                   "reference_s": reference_s, "end_to_end_s": end_to_end_s, "load_s": self.load_s,
+                   "observation_s": observation_s, "perception": dict(world_model.timings)}
+        message = resolution.message
+        if not symbols and not complete:
+            message = "the LPM inferred no perceptual symbol, so the world model is empty" + (
+                f"; {message}" if message else "")
+        result = GroundResult(
+            scene=scene_id, text=phrases.text, mode="complete" if complete else "adaptive", phrases=phrases,
+            perceptual_symbols=list(symbols), world_model=world_model, status=resolution.status,
+            constraints=resolution.constraints, message=message, clarification=resolution.clarification,
+            candidates=resolution.candidates, alternatives=resolution.alternatives, nodes=grounding.nodes,
+            symbol_space_size=grounding.space_size, timings=timings)
+        if scene_id is not None:
+            result.true_ids = true_ids(world_model, scene_id)
+        return result
+
+    def resolve(self, phrases: Phrase, nodes: dict[str, list[str]], constraints: list[str], world_model: Any
+                ) -> Resolution:
+        """Reference semantics over SG groundings, with clarifications checked by this SG model."""
+        return resolve(phrases, nodes, constraints, world_model,
+                       describe=lambda np_text: self.describe(np_text, world_model))
+
+    def describe(self, np_text: str, world_model: Any) -> list[str]:
+        """The objects the SG model grounds the object phrase `np_text` to in `world_model` (as the target
+        of ``pick up``)."""
+        phrases = parse_phrases(f"pick up {np_text}")
+        ops = object_phrases(phrases)
+        if len(ops) < 1:
+            return []
+        nodes = self.sg.ground(phrases, world_model, beam_width=self.beam_width).nodes
+        target = min(ops, key=lambda o: o.depth)
+        return [s.split(":", 1)[1] for s in nodes.get(target.address, []) if s.startswith("object:")]
+
+
+def true_ids(world_model: Any, scene: str) -> dict[str, str | None]:
+    """World-model id -> matched ground-truth id in a simulated scene (None where no object matches)."""
+    from lpmtool.models.training import world_to_true
+
+    try:
+        mapping = world_to_true(world_model, scene)
+    except Exception:  # a scene without ground truth (not simulated): no true ids
+        return {o.id: None for o in world_model.objects}
+    return {o.id: mapping.get(o.id) for o in world_model.objects}
+
+
+def _ensure_label_model() -> None:
+    from lpmtool.perception.label import default_model_path, load_or_train
+
+    if not default_model_path().exists():
+        load_or_train()

@@ -1,0 +1,225 @@
+"""Reference semantics on top of the SG model: one object for "the X", a question when the words fit several.
+
+The SG model (a DCG) grounds every phrase of an instruction in a world model; this module reads those
+groundings the way determiners mean them (ARCHITECTURE.md, "Task symbols"), identically on Υ and Υ*:
+
+- a singular definite ("the cup", "the cup that is near the ball", "the leftmost white cup") must ground to
+  exactly one object: none -> status ``nothing`` with a message naming the phrase; several -> status
+  ``ambiguous`` with the candidate ids and a clarifying question;
+- a plural ("the red cubes") or "all the Xs" grounds to every match, at least one;
+- a ``place`` has exactly one landmark (its PP's NP is a singular definite);
+- no constraint is emitted unless every object phrase resolves, and then only constraints whose objects are
+  the referents of the phrases they come from.
+
+What a phrase is (an object phrase, its number, its noun) is read from the parse alone: the determiner, the
+POS tags and the region words of the guide's lexicon. Nothing here reads a scene's ground truth or calls the
+gold annotator.
+
+The clarifying question offers, for each candidate, the shortest description built from what the world model
+perceived of it (its colour, its extreme position among the candidates, its region) that *the SG model itself*
+grounds to exactly that candidate in the same world model; a description is offered only after that check, so
+every alternative parses and grounds uniquely. A candidate for which no checked description exists is named
+by id.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+from lpmtool.corpus.guide import REGIONS
+from lpmtool.language import Phrase
+from lpmtool.symbols import parse_task_symbol
+from lpmtool.world_model import WorldModel
+
+#: What each reference status means for the caller; exactly these three.
+STATUSES = ("grounded", "ambiguous", "nothing")
+#: Positional superlatives tried in clarifications, with the world-model axis and the sign of the extreme.
+_EXTREMES = (("leftmost", 1, +1), ("rightmost", 1, -1), ("nearest", 0, -1), ("farthest", 0, +1))
+_REGION_PHRASES = {"left": "on your left", "right": "on your right", "center": "in the middle"}
+#: Properties a description word needs, by what the word is (for "the world model lacks ..." messages).
+_NEEDS = {"JJ": ("color", "colour"), "JJS": ("position", "position")}
+
+
+@dataclass(frozen=True)
+class ObjectPhrase:
+    """An NP that refers to objects: its address, words, number and the noun said (for questions)."""
+
+    address: str
+    text: str
+    number: str  # "one" (the + singular) | "every" (plural, or all + plural)
+    noun: str  # "cup", "chips can", "object", "cubes"
+    depth: int  # nesting depth in the tree (deeper = a landmark inside another phrase)
+    tags: tuple[str, ...] = ()
+
+
+@dataclass
+class Resolution:
+    """What the instruction's object phrases resolved to in one world model."""
+
+    status: str  # grounded | ambiguous | nothing
+    constraints: list[str]
+    message: str | None = None
+    candidates: list[str] = field(default_factory=list)
+    clarification: str | None = None
+    alternatives: dict[str, str] = field(default_factory=dict)  # candidate id -> its checked description
+    phrase: str | None = None  # the phrase that is ambiguous or matches nothing
+    referents: dict[str, list[str]] = field(default_factory=dict)  # NP address -> object ids
+
+
+def _is_region(p: Phrase) -> bool:
+    words = tuple(w for w, _ in p.words)
+    return not p.children and len(words) == 2 and words in REGIONS
+
+
+def _leaf_np(p: Phrase) -> Phrase:
+    """The NP whose words carry the noun: the first NP child down ``NP -> NP PP | NP SBAR | DT NP``."""
+    while p.children and p.children[0].type == "NP":
+        p = p.children[0]
+    return p
+
+
+def object_phrases(phrases: Phrase) -> list[ObjectPhrase]:
+    """The maximal object NPs (not the inner NP of ``NP -> NP PP | NP SBAR | DT NP``, not a region)."""
+    inner = {c.address for p in phrases.walk() if p.type == "NP" for c in p.children if c.type == "NP"}
+    out = []
+
+    def visit(p: Phrase, depth: int) -> None:
+        if p.type == "NP" and p.address not in inner and not _is_region(_leaf_np(p)):
+            leaf = _leaf_np(p)
+            tags = tuple(t for _, t in leaf.words)
+            nouns = [w for w, t in leaf.words if t in ("NN", "NNS")]
+            plural = tags[-1] == "NNS" if tags else False
+            every = plural or any(w == "all" for w, _ in p.words)
+            out.append(ObjectPhrase(p.address, p.text, "every" if every else "one", " ".join(nouns), depth, tags))
+        for c in p.children:
+            visit(c, depth + 1)
+
+    visit(phrases, 0)
+    return out
+
+
+def _objects(symbols: Sequence[str]) -> list[str]:
+    return [s.split(":", 1)[1] for s in symbols if s.startswith("object:")]
+
+
+def _article(noun: str) -> str:
+    return ("an " if noun[:1] in "aeiou" else "a ") + noun
+
+
+def _lacks(op: ObjectPhrase, phrases: Phrase, world_model: WorldModel) -> str | None:
+    """What the world model did not compute that this phrase's words need (None = nothing missing)."""
+    p = phrases.find(op.address)
+    needs: list[tuple[str, str]] = []
+    leaf = _leaf_np(p)
+    for _, tag in leaf.words:
+        if tag in _NEEDS:
+            needs.append(_NEEDS[tag])
+    if any(c.type in ("PP", "SBAR") for c in p.walk() if c is not p):
+        needs.append(("position", "position"))
+    out = []
+    for key, name in dict.fromkeys(needs):
+        missing = [o.id for o in world_model.objects if not o.has(key)]
+        if missing:
+            out.append(f"the {name} of {', '.join(missing)}")
+    if not out:
+        return None
+    return f"the world model lacks {' and '.join(out)}, which {op.text!r} needs"
+
+
+def resolve(phrases: Phrase, nodes: dict[str, list[str]], root_constraints: Sequence[str],
+            world_model: WorldModel, *, describe: Callable[[str], list[str]] | None = None) -> Resolution:
+    """Read the SG groundings `nodes` under the reference semantics of the module docstring.
+
+    `describe(text)` grounds a candidate description (an NP's words) in the same world model and returns
+    the object ids it refers to; it is what checks a clarification's alternatives. Without it no question is
+    asked (the candidates are still listed).
+    """
+    ops = object_phrases(phrases)
+    referents = {op.address: _objects(nodes.get(op.address, [])) for op in ops}
+    # deepest first: a landmark that matches nothing explains why its head matches nothing too
+    for op in sorted(ops, key=lambda o: -o.depth):
+        if not referents[op.address]:
+            leaf = _leaf_np(phrases.find(op.address))
+            simple = op.address == leaf.address
+            what = (f"nothing in the world model is {_article(' '.join(w for w, t in leaf.words if t != 'DT'))}"
+                    if simple and op.number == "one" else f"nothing in the world model matches {op.text!r}")
+            lacks = _lacks(op, phrases, world_model)
+            return Resolution("nothing", [], f"{what}; {lacks}" if lacks else what, phrase=op.text,
+                              referents=referents)
+    for op in sorted(ops, key=lambda o: -o.depth):
+        found = referents[op.address]
+        if op.number == "one" and len(found) > 1:
+            res = Resolution("ambiguous", [], phrase=op.text, candidates=list(found), referents=referents)
+            lacks = _lacks(op, phrases, world_model)
+            res.alternatives = _alternatives(op, phrases, found, world_model, describe) if describe else {}
+            res.clarification = _question(op, found, res.alternatives)
+            res.message = f"{op.text!r} fits {len(found)} objects ({', '.join(found)})" + (f"; {lacks}" if lacks else "")
+            return res
+    allowed = {i for ids in referents.values() for i in ids}
+    kept = [c for c in root_constraints if set(parse_task_symbol(c).objects) <= allowed]
+    if not kept:
+        return Resolution("nothing", [], "the grounding model found no planning constraint for these referents",
+                          referents=referents)
+    return Resolution("grounded", kept, referents=referents)
+
+
+# -- clarifying questions --------------------------------------------------------------------------------
+
+def _noun_words(op: ObjectPhrase, phrases: Phrase) -> tuple[str | None, str]:
+    """(colour said, noun said) of the phrase's head: "the leftmost white cup" -> ("white", "cup")."""
+    leaf = _leaf_np(phrases.find(op.address))
+    color = next((w for w, t in leaf.words if t == "JJ"), None)
+    noun = " ".join(w for w, t in leaf.words if t in ("NN", "NNS"))
+    return color, noun
+
+
+def _proposals(cid: str, noun: str, said_color: str | None, cands: list[str], wm: WorldModel) -> list[str]:
+    """Descriptions of candidate `cid` from its perceived properties, simplest first.
+
+    The colour said is kept (the person's own words); without one, the candidate's perceived colour is
+    tried alone first, then with a superlative or a region.
+    """
+    objs = {o.id: o for o in wm.objects}
+    me = objs[cid]
+    own = me.get("color")
+    colors: list[str | None] = [said_color] if said_color else ([None, own] if own else [None])
+    out = [f"the {own} {noun}"] if own and not said_color else []
+    positioned = [objs[c] for c in cands if objs[c].has("position")]
+    if me.has("position") and len(positioned) == len(cands):
+        for word, axis, sign in _EXTREMES:
+            best = max(positioned, key=lambda o: sign * float(o.get("position")[axis]))
+            if best.id == cid:
+                out += [f"the {word} {c} {noun}" if c else f"the {word} {noun}" for c in colors]
+    region = me.get("region")
+    if region in _REGION_PHRASES:
+        out += [f"the {c} {noun} {_REGION_PHRASES[region]}" if c else f"the {noun} {_REGION_PHRASES[region]}"
+                for c in colors]
+    return list(dict.fromkeys(out))
+
+
+def _alternatives(op: ObjectPhrase, phrases: Phrase, cands: list[str], wm: WorldModel,
+                  describe: Callable[[str], list[str]]) -> dict[str, str]:
+    said_color, noun = _noun_words(op, phrases)
+    noun = noun or "object"
+    out: dict[str, str] = {}
+    for cid in cands:
+        for text in _proposals(cid, noun, said_color, cands, wm):
+            try:
+                if describe(text) == [cid]:
+                    out[cid] = text
+                    break
+            except Exception:  # a proposal that does not parse is simply not offered
+                continue
+    return out
+
+
+def _question(op: ObjectPhrase, cands: list[str], alternatives: dict[str, str]) -> str:
+    said = [alternatives[c] for c in cands if c in alternatives]
+    unnamed = [c for c in cands if c not in alternatives]
+    noun = op.noun or "object"
+    if not said:
+        return f"which {noun} do you mean? '{op.text}' fits {', '.join(cands)} and I cannot tell them apart in words"
+    listed = said[0] if len(said) == 1 else ", ".join(said[:-1]) + " or " + said[-1]
+    tail = f" (I cannot describe {', '.join(unnamed)} uniquely)" if unnamed else ""
+    return f"which {noun}: {listed}?{tail}"
