@@ -141,7 +141,7 @@ def resolve(phrases: Phrase, nodes: dict[str, list[str]], root_constraints: Sequ
     for op in sorted(ops, key=lambda o: -o.depth):
         if not referents[op.address]:
             leaf = _leaf_np(phrases.find(op.address))
-            simple = op.address == leaf.address
+            simple = op.address == leaf.address and all(t != "JJS" for _, t in leaf.words)
             what = (f"nothing in the world model is {_article(' '.join(w for w, t in leaf.words if t != 'DT'))}"
                     if simple and op.number == "one" else f"nothing in the world model matches {op.text!r}")
             lacks = _lacks(op, phrases, world_model)
