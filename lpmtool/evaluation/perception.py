@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 
 from lpmtool.evaluation.matching import MIN_VISIBLE, SegmentationScore, match_objects, score_segmentation
+from lpmtool.evaluation.pose import PoseErrors
 from lpmtool.symbols.vocabulary import COLORS, GEOMETRIES, LABELS, OTHER_LABEL, REGIONS
 
 BOX_IOU = 0.5
@@ -103,6 +104,7 @@ class PerceptionScores:
     correct: dict[str, list[bool]] = field(default_factory=lambda: defaultdict(list))  # element -> correct?
     metrics: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
     segmentation: SegmentationScore = field(default_factory=SegmentationScore)
+    pose: PoseErrors = field(default_factory=PoseErrors)  # symmetry-aware 6-DOF errors (evaluation/pose.py)
     scenes: list[dict] = field(default_factory=list)
 
     def add_scene(self, world_model, ground_truth) -> None:
@@ -130,6 +132,8 @@ class PerceptionScores:
                 iou = obb_iou(obj.get("obb"), t)
                 self.metrics["bd:oriented iou"].append(iou)
                 self.correct["bd:oriented"].append(iou >= BOX_IOU)
+            if obj.has("orientation"):
+                self.pose.add(obj, t)
             if obj.has("position"):
                 err = float(np.linalg.norm(np.asarray(obj.get("position"))[:2] - np.asarray(t.position)[:2]))
                 who = obj.provenance.get("position", "")
@@ -184,7 +188,7 @@ class PerceptionScores:
             symbols[k] = {"accuracy": float(np.mean(v)), "n": len(v)}
         metrics = {k: {"mean": float(np.mean(v)), "median": float(np.median(v))} for k, v in self.metrics.items() if v}
         return {"symbols": symbols, "families": families, "metrics": metrics,
-                "segmentation": self.segmentation.to_dict()}
+                "segmentation": self.segmentation.to_dict(), "pose": self.pose.summary()}
 
 
 def evaluate(scene_ids: list[str] | None = None, pipeline=None, configuration="complete") -> dict:

@@ -116,7 +116,8 @@ class Pipeline:
             "aabb": lambda cs: self.aabb([c.local for c in cs], [_extent(c) for c in cs]),
             "obb": lambda cs: self.obb([_oriented(c) for c in cs]),
             "pose3": lambda cs: self.pose3([c.local for c in cs], [_extent(c) for c in cs]),
-            "pose6": lambda cs: self.pose6([_oriented(c) for c in cs]),
+            "pose6": lambda cs: self.pose6([_oriented(c) for c in cs], [c.local for c in cs],
+                                           [_pose_hint(run, c) for c in cs]),
         }
         return units[name]
 
@@ -210,6 +211,17 @@ class Pipeline:
     def _asked_positive(self, run: _Run, symbol: PerceptualSymbol, unit: str, i: int) -> bool:
         element = symbol.element if unit_of(symbol.element) == unit else symbol.condition
         return element is not None and self._positive(run, element, i)
+
+
+def _pose_hint(run: _Run, c: Candidate) -> dict:
+    """What this run perceived of the candidate's label and geometry: `pd:6dof` picks its model from it."""
+    i = run.segmentation.candidates.index(c)
+    hint = {}
+    for unit in ("label", "geometry"):
+        props = run.results.get(unit, {}).get(i)
+        if props is not None:
+            hint[unit] = props[unit]
+    return hint
 
 
 def _extent(c: Candidate):

@@ -3,8 +3,18 @@
 ``pd:3dof`` is the centre of the object's footprint (the middle of the visible points' x and y extent) at half the
 object's top height, since the object rests on the table. The plain mean of the visible points is pulled
 towards the faces the camera sees (1.4 cm mean error on the corpus scenes, against 0.3 cm for the footprint centre).
-``pd:6dof`` takes the centre and the rotation of the upright oriented box (`bbox.oriented_box`), the rotation as
-a quaternion (x, y, z, w) about the table normal.
+``pd:6dof`` registers a catalogue model to the candidate's points (`registration.register`: point-to-plane ICP
+seeded by the upright oriented box and its symmetric alternatives) and reports the model's centre and rotation
+(quaternion x, y, z, w, of the model frame of `shape_models`: the frame the simulator's bodies use) and which
+model it registered (``pose_model``, a catalogue kind). The model is chosen from what perception knows of the
+candidate, the same way in complete and adaptive runs:
+
+- a perceived label that names catalogue kinds (a YCB label, or a kind such as ``cup``) -> that kind;
+- else a perceived geometry -> the kinds of that geometry (only the gears, blocks, balls and cups when the label
+  is ``other``);
+- else every kind (gears, blocks, balls and cups only when the label is ``other``);
+
+and among several kinds the seeds whose extent best explains the box are tried, the lowest residual winning.
 """
 
 from __future__ import annotations
@@ -12,6 +22,9 @@ from __future__ import annotations
 import numpy as np
 
 from lpmtool.perception.bbox import Extent, OrientedBox, point_extent
+from lpmtool.perception.registration import register, warm_up
+from lpmtool.perception.shape_models import library
+from lpmtool.symbols.vocabulary import OTHER_LABEL
 
 
 def footprint_centre(local_points: np.ndarray, extent: Extent | None = None) -> np.ndarray:
@@ -32,8 +45,37 @@ class Pose3Detector:
         return [{"position": footprint_centre(p, e)} for p, e in zip(local_point_sets, extents, strict=True)]
 
 
-class Pose6Detector:
-    """``pd:6dof``: properties ``position`` (box centre) and ``orientation`` (quaternion x, y, z, w)."""
+def model_kinds(label: str | None, geometry: str | None) -> list[str]:
+    """The catalogue kinds a candidate with this perceived label and geometry (None: not perceived) may be."""
+    models = library()
+    named = [k for k, m in models.items() if label is not None and label in (m.label, k)]
+    if named:
+        return named
+    pool = [k for k, m in models.items() if label != OTHER_LABEL or m.label is None]
+    if geometry is not None:
+        pool = [k for k in pool if models[k].geometry == geometry] or pool
+    return pool
 
-    def __call__(self, boxes: list[OrientedBox]) -> list[dict]:
-        return [{"position": b.center.copy(), "orientation": yaw_quaternion(b.yaw)} for b in boxes]
+
+class Pose6Detector:
+    """``pd:6dof``: properties ``position`` (model centre), ``orientation`` (quaternion x, y, z, w) and
+    ``pose_model`` (the catalogue kind registered).
+
+    `hints`: per candidate ``{"label": ..., "geometry": ...}`` as far as perceived (missing keys: not perceived).
+    Without the points, the upright box's centre and yaw are returned (``pose_model`` None).
+    """
+
+    def __init__(self) -> None:
+        warm_up()  # load the model library and build its k-d trees now, not inside the first perceive's timing
+
+    def __call__(self, boxes: list[OrientedBox], local_point_sets=None, hints: list[dict] | None = None,
+                 ) -> list[dict]:
+        if local_point_sets is None:
+            return [{"position": b.center.copy(), "orientation": yaw_quaternion(b.yaw), "pose_model": None}
+                    for b in boxes]
+        hints = hints or [{}] * len(boxes)
+        out = []
+        for box, points, hint in zip(boxes, local_point_sets, hints, strict=True):
+            reg = register(points, box, model_kinds(hint.get("label"), hint.get("geometry")))
+            out.append({"position": reg.translation, "orientation": reg.quaternion, "pose_model": reg.kind})
+        return out

@@ -1,0 +1,94 @@
+"""Model-based 6-DOF pose: registration recovers known poses on synthetic one-sided clouds (tilted ones too),
+the model library is current, and pose errors are symmetry-aware."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lpmtool.evaluation.pose import rotation_error_deg
+from lpmtool.perception.bbox import oriented_box
+from lpmtool.perception.pose import Pose6Detector, model_kinds
+from lpmtool.perception.registration import _rodrigues, _rz, register, rotation_to_quaternion
+from lpmtool.perception.shape_models import LIBRARY_PATH, _current, _sample_surface, library
+from lpmtool.world.catalogue import catalogue
+from lpmtool.world.render import object_mesh
+
+EYE = np.array([-0.55, 0.0, 0.7])  # roughly where the head camera is
+
+
+def one_sided_cloud(kind: str, rotation: np.ndarray, translation, scale: float = 1.0, seed: int = 1) -> np.ndarray:
+    """Surface points of `kind` at a pose, only those facing EYE and above the table, with 0.8 mm noise."""
+    rng = np.random.default_rng(seed)
+    mesh = object_mesh(catalogue().kind(kind), scale)
+    pts, nrm = _sample_surface(mesh.vertices, mesh.indices.astype(np.int64), 6000, rng)
+    pts = pts @ rotation.T + np.asarray(translation, float)
+    nrm = nrm @ rotation.T
+    seen = (np.einsum("ij,ij->i", nrm, EYE - pts) > 0) & (pts[:, 2] > 0.003)
+    return pts[seen] + rng.normal(0, 0.0008, (int(seen.sum()), 3))
+
+
+CASES = [
+    ("crackers_box", _rz(0.4), (0.10, 0.10, 0.03), 1.0),  # lying flat, as shipped
+    ("mustard_sauce_bottle", _rz(-0.7), (0.0, -0.1, 0.095), 1.0),  # standing, elliptic section
+    ("mustard_sauce_bottle", _rodrigues(np.array([np.pi / 2, 0.0, 0.0])), (0.0, -0.1, 0.029), 1.0),  # on its side
+    ("chips_can", _rz(0.3) @ _rodrigues(np.array([0.0, 0.35, 0.0])), (0.1, 0.2, 0.13), 1.0),  # leaning 20°
+    ("cube", _rodrigues(np.array([0.3, 0.2, 0.5])), (0.05, 0.0, 0.04), 1.1),  # tilted block, scaled
+    ("cup", _rz(1.0), (0.0, 0.0, 0.04), 1.05),  # open top: must not come out upside down
+    ("ball", np.eye(3), (0.0, 0.0, 0.032), 1.07),
+]
+
+
+@pytest.mark.parametrize(("kind", "rotation", "translation", "scale"), CASES,
+                         ids=[f"{c[0]}-{i}" for i, c in enumerate(CASES)])
+def test_registration_recovers_a_known_pose(kind, rotation, translation, scale):
+    points = one_sided_cloud(kind, rotation, translation, scale)
+    reg = register(points, oriented_box(points), [kind])
+    assert reg.kind == kind
+    assert np.linalg.norm(reg.translation - np.asarray(translation)) < 0.003
+    rot_err = rotation_error_deg(reg.quaternion, rotation_to_quaternion(rotation), kind)
+    assert rot_err is None or rot_err < 3.0
+    assert abs(reg.scale - scale) < 0.05
+
+
+def test_the_model_is_chosen_from_the_label_then_the_geometry():
+    assert model_kinds("chips_can", "cylinder") == ["chips_can"]
+    generic_round = model_kinds("other", "cylinder")
+    assert set(generic_round) == {"gear", "cup"}
+    assert "chips_can" in model_kinds(None, "cylinder") and "cube" not in model_kinds(None, "cylinder")
+    assert set(model_kinds(None, None)) == set(library())
+
+
+def test_the_registered_model_is_named_and_unknown_labels_pick_the_best_fit():
+    points = one_sided_cloud("master_chef_can", _rz(0.2), (0.0, 0.0, 0.0695))
+    out = Pose6Detector()([oriented_box(points)], [points], [{}])[0]
+    assert out["pose_model"] == "master_chef_can"
+    assert np.linalg.norm(out["position"] - [0.0, 0.0, 0.0695]) < 0.003
+
+
+def test_without_points_the_upright_box_pose_is_kept():
+    points = one_sided_cloud("cube", _rz(0.3), (0.0, 0.0, 0.025))
+    box = oriented_box(points)
+    out = Pose6Detector()([box])[0]
+    assert out["pose_model"] is None
+    assert np.allclose(out["position"], box.center)
+
+
+def test_rotation_errors_ignore_the_object_symmetries():
+    q = rotation_to_quaternion(_rz(0.3))
+    half_turn = rotation_to_quaternion(_rz(0.3 + np.pi))
+    spun = rotation_to_quaternion(_rz(1.7))
+    assert rotation_error_deg(half_turn, q, "crackers_box") < 1e-6  # a box's half-turn about z
+    assert rotation_error_deg(spun, q, "master_chef_can") < 1e-6  # any turn about a can's axis
+    assert rotation_error_deg(spun, q, "crackers_box") > 50
+    assert rotation_error_deg(spun, q, "ball") is None
+    flipped = rotation_to_quaternion(_rodrigues(np.array([np.pi, 0.0, 0.0])))
+    assert rotation_error_deg(flipped, [0, 0, 0, 1], "cup") > 170  # a cup upside down is wrong
+    assert rotation_error_deg(flipped, [0, 0, 0, 1], "master_chef_can") < 1e-6
+
+
+def test_the_shipped_model_library_matches_the_catalogue():
+    assert _current(LIBRARY_PATH, catalogue().digest), "rebuild: python -m lpmtool.perception.shape_models"
+    models = library()
+    assert set(models) == set(catalogue().kinds)
+    assert len(models["crackers_box"].symmetries) == 4 and len(models["cup"].symmetries) == 4
