@@ -23,7 +23,7 @@ import cv2
 import numpy as np
 
 from lpmtool.evaluation.matching import MIN_VISIBLE, SegmentationScore, match_objects, score_segmentation
-from lpmtool.evaluation.pose import PoseErrors
+from lpmtool.evaluation.pose import PoseErrors, rotation_error_rad
 from lpmtool.symbols.vocabulary import COLORS, GEOMETRIES, LABELS, OTHER_LABEL, REGIONS
 
 BOX_IOU = 0.5
@@ -141,7 +141,8 @@ class PerceptionScores:
                 self.metrics[f"{key} position error m"].append(err)
                 ok = err <= POSITION_TOL
                 if obj.has("orientation"):
-                    ye = yaw_error(obj.get("orientation"), t)
+                    ye = yaw_error(obj.get("orientation"), t) if obj.get("pose_model") is None \
+                        else rotation_error_rad(obj.get("orientation"), t)  # model-based: symmetry-aware
                     if ye is not None:
                         self.metrics["pd:6dof yaw error deg"].append(math.degrees(ye))
                         ok = ok and ye <= YAW_TOL

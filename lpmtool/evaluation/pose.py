@@ -49,6 +49,12 @@ def rotation_error_deg(perceived_q, true_q, kind: str) -> float | None:
     return min(_angle(rp.T @ rt @ s) for s in model.symmetries)
 
 
+def rotation_error_rad(perceived_q, true_object) -> float | None:
+    """`rotation_error_deg` against a true object, in radians (the ``pd:6dof`` accuracy criterion)."""
+    deg = rotation_error_deg(perceived_q, true_object.orientation, true_object.kind)
+    return None if deg is None else math.radians(deg)
+
+
 def add_s_mm(perceived_position, perceived_q, true_object) -> float:
     """ADD-S of the true kind's model (at the true scale) between the perceived and the true pose, in mm."""
     from scipy.spatial import cKDTree

@@ -35,9 +35,11 @@ COARSE_POINTS, FINE_POINTS = 120, 300
 COARSE_ITERATIONS, FINE_ITERATIONS = 10, 16
 ROBUST_START, ROBUST_END = 0.012, 0.004  # m: Tukey threshold, shrinking over the iterations
 PLANE_REACH = 0.008  # m: beyond this from the nearest model point, a point's error is that distance
-CONVERGED = 1e-5
+QUERY_EPS = 0.5  # approximate nearest neighbours (within 1.5x the true distance): about twice as fast
+CONVERGED = 5e-5  # m / rad: an update smaller than this stops the iterations
 TOP_BAND, MISSING_DISTANCE = 0.01, 0.006  # m: the band under the top that must be seen; "seen" distance
-MISSING_WEIGHT = 0.004  # m of residual per unit share of missing top surface  # m / rad: an update smaller than this stops the iterations
+MISSING_WEIGHT = 0.004  # m of residual per unit share of missing top surface
+GOOD_ENOUGH = 0.001  # m: a coarse residual below this (sensor noise level) is not worth trying other seeds
 
 
 @dataclass(frozen=True)
@@ -145,34 +147,40 @@ def _icp(model: ShapeModel, points: np.ndarray, rotation: np.ndarray, translatio
     b = -a * (rs @ translation)
     lo, hi = model.scale_range
     residual = np.inf
+    pts_model, nrm_model = model.points, model.normals
+    ncol = 7 if model.scalable else 6
     for it in range(iterations):
         tau = ROBUST_START + (ROBUST_END - ROBUST_START) * it / max(1, iterations - 1)
-        q = a * (points @ rs.T) + b
-        dist, idx = tree.query(q)
-        m, n = model.points[idx], model.normals[idx]
-        r = np.einsum("ij,ij->i", q - m, n)
+        q = points @ (a * rs).T + b
+        dist, idx = tree.query(q, eps=QUERY_EPS)
+        n = nrm_model[idx]
+        r = ((q - pts_model[idx]) * n).sum(axis=1)
         # The steps weigh points by their point-to-plane distance (Tukey; it lets a far seed slide into place),
         # but the residual that ranks seeds counts a point far from every model point by that distance
         # (otherwise an upside-down cup's rim plane "explains" the inner floor). Scene metres throughout.
-        u = np.abs(r) / a / tau
+        abs_r = np.abs(r)
+        u = abs_r / (a * tau)
         w = np.where(u < 1, (1 - u * u) ** 2, 0.0)
-        err = np.where(dist < PLANE_REACH * a, np.abs(r), dist) / a
-        residual = float(np.mean(np.minimum(err, tau)))
-        if w.sum() < 6:
+        err = np.where(dist < PLANE_REACH * a, abs_r, dist) / a
+        residual = float(np.minimum(err, tau).mean())
+        wsum = float(w.sum())
+        if wsum < 6:
             break
-        cols = [np.cross(q, n), n]
+        jac = np.empty((len(q), ncol))
+        jac[:, 0] = q[:, 1] * n[:, 2] - q[:, 2] * n[:, 1]
+        jac[:, 1] = q[:, 2] * n[:, 0] - q[:, 0] * n[:, 2]
+        jac[:, 2] = q[:, 0] * n[:, 1] - q[:, 1] * n[:, 0]
+        jac[:, 3:6] = n
         if model.scalable:
-            cols.append(np.einsum("ij,ij->i", q, n)[:, None])
-        jac = np.column_stack(cols)
+            jac[:, 6] = (q * n).sum(axis=1)
         jw = jac * w[:, None]
         h = jac.T @ jw
         # Damping: the scale is not observable on its own from a one-sided view (a cube's visible faces move
         # together with the scale and a translation along their diagonal), so each step changes it only as much
         # as the data insist; the pose parameters get a negligible ridge.
-        damp = np.full(jac.shape[1], 1e-6 * w.sum())
+        h[np.diag_indices(ncol)] += 1e-6 * wsum
         if model.scalable:
-            damp[6] = h[6, 6]
-        h += np.diag(damp)
+            h[6, 6] *= 2.0
         x = np.linalg.solve(h, -(jw.T @ r))
         r_inc = _rodrigues(x[:3])
         grow = 1.0 + (float(np.clip(x[6], -0.05, 0.05)) if model.scalable else 0.0)
@@ -180,7 +188,7 @@ def _icp(model: ShapeModel, points: np.ndarray, rotation: np.ndarray, translatio
         grow, a = new_a / a, new_a
         rs = r_inc @ rs
         b = grow * (r_inc @ b) + x[3:6]
-        if np.linalg.norm(x[:3]) < CONVERGED and np.linalg.norm(x[3:6]) < CONVERGED:
+        if float(x[:6] @ x[:6]) < CONVERGED * CONVERGED:
             break
     u_, _, vt = np.linalg.svd(rs)  # keep it a rotation
     rs = u_ @ vt
@@ -231,6 +239,8 @@ def register(points: np.ndarray, box: OrientedBox, kinds: Sequence[str],
         res += MISSING_WEIGHT * _missing_top(model, r, t, s, scene_tree, top)
         if best is None or res < best[0]:
             best = (res, kind, r, t, s)
+        if res < GOOD_ENOUGH:  # the seeds come best-explained first: a fit this close ends the search
+            break
     assert best is not None, "register() needs at least one model kind"
     _, kind, r, t, s = best
     r, t, s, res = _icp(models[kind], _subsample(points, FINE_POINTS), r, t, s, FINE_ITERATIONS)
