@@ -18,7 +18,8 @@ from lpmtool.corpus.sufficiency import perceive, redundant, sufficient
 from lpmtool.errors import BadInput
 from lpmtool.language import parse_phrases
 
-# text -> (root Γ^P, root constraints), each worked out by hand from the guide and the fixture.
+# text -> (root Γ^P, root constraints), each worked out by hand from the guide and the fixture, in the paper's
+# 124-symbol space (nouns are geometry classes there).
 HAND_CHECKED = {
     # the paper's "pick up the ball" form: one root symbol, the pose conditioned on the identifying geometry
     "pick up the red ball": (["gd:sphere|cd:red", "pd:6dof|cd:red"], ["constraint:pick(o3)"]),
@@ -74,23 +75,56 @@ HAND_CHECKED = {
 }
 
 
-@pytest.mark.parametrize("text", list(HAND_CHECKED))
-def test_hand_checked_examples(text):
-    root, constraints = HAND_CHECKED[text]
-    a = annotate(text, FIXTURE)
+# The full 160-symbol space: nouns name their kinds ("cup" a cup, "cube" a cube, "gear" a gear, "box" a boxed
+# product, "ball" any ball).
+HAND_CHECKED_FULL = {
+    "pick up the leftmost blue gear": (["ld:gear|cd:blue", "pd:6dof|cd:blue"], ["constraint:pick(o1)"]),
+    "pick up the smallest gear": (["bd:non_oriented", "pd:6dof|ld:gear"], ["constraint:pick(o6)"]),
+    # a crackers box is a red cuboid but not a cube: "the red cube" is the big red cube alone
+    "pick up the red cube": (["ld:cube|cd:red", "pd:6dof|cd:red"], ["constraint:pick(o7)"]),
+    "pick up all the cubes": (["pd:6dof|ld:cube"], ["constraint:pick(o2)", "constraint:pick(o7)",
+                                                    "constraint:pick(o8)"]),
+    "pick up the box": (["pd:6dof|ld:crackers_box", "pd:6dof|ld:pudding_box"], ["constraint:pick(o4)"]),
+    # "ball" is any ball: the soccer ball too
+    "pick up all the balls": (["pd:6dof|gd:sphere"], ["constraint:pick(o3)", "constraint:pick(o9)"]),
+    "put the red ball in the green cup": (
+        ["gd:sphere|cd:red", "ld:cup|cd:green", "pd:3dof|cd:green", "pd:6dof|cd:red"],
+        ["constraint:place(o3,in,o5)"]),
+    "pick up the cube on your left": (["rd:left", "pd:6dof|ld:cube"], ["constraint:pick(o2)"]),
+    # a region inside a relative clause means the same as without "that is"
+    "pick up the cube that is on your left": (["rd:left", "pd:6dof|ld:cube"], ["constraint:pick(o2)"]),
+    "pick up the cup near the crackers box": (["pd:3dof|ld:crackers_box", "pd:6dof|ld:cup"],
+                                              ["constraint:pick(o5)"]),
+}
+
+
+@pytest.mark.parametrize("space, text", [("paper", t) for t in HAND_CHECKED] + [("full", t) for t in HAND_CHECKED_FULL])
+def test_hand_checked_examples(space, text):
+    root, constraints = (HAND_CHECKED if space == "paper" else HAND_CHECKED_FULL)[text]
+    a = annotate(text, FIXTURE, space)
     assert a.root_perceptual == root
     assert a.constraints == constraints
     assert a.task["/"] == constraints
 
 
-@pytest.mark.parametrize("text", list(HAND_CHECKED))
-def test_root_perception_is_sufficient_and_minimal(text):
-    views = views_of(FIXTURE)
-    actions = interpret(parse_phrases(text))["/"]
-    root = annotate(text, FIXTURE).root_perceptual
+@pytest.mark.parametrize("space, text", [("paper", t) for t in HAND_CHECKED] + [("full", t) for t in HAND_CHECKED_FULL])
+def test_root_perception_is_sufficient_and_minimal(space, text):
+    views = views_of(FIXTURE, space)
+    actions = interpret(parse_phrases(text), space)["/"]
+    root = annotate(text, FIXTURE, space).root_perceptual
     ok, why = sufficient(actions, views, root)
     assert ok, why
     assert redundant(actions, views, root) == []
+
+
+@pytest.mark.parametrize("text,why", [
+    ("pick up the gear", "ambiguous: it matches o1, o6"),
+    ("pick up the white cup", "matches no object"),
+    ("pick up the gear near the soccer ball", "matches no object"),
+])
+def test_full_space_references(text, why):
+    with pytest.raises(Unresolved, match=why):
+        annotate(text, FIXTURE)
 
 
 @pytest.mark.parametrize("text,why", [
@@ -102,14 +136,15 @@ def test_root_perception_is_sufficient_and_minimal(text):
 ])
 def test_ambiguous_or_empty_references_are_refused(text, why):
     with pytest.raises(Unresolved, match=why):
-        annotate(text, FIXTURE)
+        annotate(text, FIXTURE, "paper")
 
 
-@pytest.mark.parametrize("text", ["pick up the box", "put the blue cube on your left", "put up the ball",
-                                  "pick up the ball near your left", "pick up all cubes"])
-def test_phrases_outside_the_guide_are_bad_input(text):
+@pytest.mark.parametrize("space, text", [("paper", "pick up the box"), ("full", "put the blue cube on your left"),
+                                         ("full", "put up the ball"), ("full", "pick up the ball near your left"),
+                                         ("full", "pick up all cubes")])
+def test_phrases_outside_the_guide_are_bad_input(space, text):
     with pytest.raises(BadInput, match="gives no meaning"):
-        annotate(text, FIXTURE)
+        annotate(text, FIXTURE, space)
 
 
 def test_every_node_is_annotated_in_both_spaces():
@@ -120,7 +155,7 @@ def test_every_node_is_annotated_in_both_spaces():
 
 
 def test_node_maps_of_a_relational_np():
-    a = annotate("pick up the cup near the crackers box", FIXTURE)
+    a = annotate("pick up the cup near the crackers box", FIXTURE, "paper")
     assert a.task == {
         "/": ["constraint:pick(o5)"], "/0": ["constraint:pick(o5)"], "/0/1": [],
         "/0/2": ["object:o5"],
@@ -137,7 +172,7 @@ def test_node_maps_of_a_relational_np():
 
 
 def test_per_node_perception_of_a_superlative():
-    a = annotate("pick up the leftmost blue gear", FIXTURE)
+    a = annotate("pick up the leftmost blue gear", FIXTURE, "paper")
     assert a.perceptual["/0/2"] == ["gd:cylinder|cd:blue", "pd:3dof|cd:blue"]   # positions of every blue object
     assert a.perceptual["/0/1"] == []
 

@@ -102,7 +102,9 @@ def test_inference_reproduces_the_stored_outputs(sg):
     """Regression on stored outputs: `tests/fixtures/sg_expected_outputs.json` holds the groundings and scores
     of the fixture model (trained as in the `sg` fixture) on 30 held-out instructions at beam widths 1 and 4,
     made by the engine before its speed work (commit 13877fe). Faster inference must give the same nodes and
-    the same scores (to float rounding). Regenerate it only when a change is meant to change the model."""
+    the same scores (to float rounding). Regenerate it only when a change is meant to change the model. (The
+    scores were regenerated once since, when Γ^S gained the four object-kind labels `label:cup|gear|cube|ball`:
+    four more constant candidates change the fitted weights slightly; every stored node map stayed the same.)"""
     import json
     from pathlib import Path
 

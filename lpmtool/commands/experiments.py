@@ -23,13 +23,16 @@ def register(app: typer.Typer) -> None:
         dask: str = typer.Option(None, "--dask", metavar="SCHEDULER_ADDRESS", help="Run the sweeps on a Dask "
                                  "cluster (joblib's dask backend), e.g. tcp://10.0.0.5:8786."),
         seed: int = typer.Option(0, "--seed", help="Every random draw derives from it."),
+        space: str = typer.Option("both", "--space", help="Perceptual space: full (160 symbols, nouns name their "
+                                  "kinds), paper (the paper's 124) or both (full in OUT, paper in OUT/paper124)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Run the paper's three experiments on the shipped corpus and write results/ beside the paper's numbers.
 
         Writes table1-3 (.csv, .md), exp1_accuracy.csv, figure4.png, summary.md and results.json, each file
         atomically (an interrupted run leaves the previous files intact). The default is the paper's protocol
-        (15 trials per training fraction 0.2-0.9, leave-one-out, 3 timed repeats).
+        (15 trials per training fraction 0.2-0.9, leave-one-out, 3 timed repeats), run in the full 160-symbol
+        space and again in the paper's 124-symbol space (OUT/paper124/, summarised in OUT/summary.md).
         """
         from lpmtool.errors import BadInput
         from lpmtool.experiments import EvalSettings, load_toolkit, run_eval, write_results
@@ -43,21 +46,58 @@ def register(app: typer.Typer) -> None:
             raise BadInput(f"--out {out}: cannot create the folder ({exc.strerror})") from exc
         if not os.access(out, os.W_OK):
             raise BadInput(f"--out {out}: folder is not writable")
+        if space not in ("full", "paper", "both"):
+            raise BadInput(f"--space must be full, paper or both, not {space!r}")
         settings = EvalSettings.quick_run(seed) if quick else EvalSettings.full(seed)
-        toolkit = load_toolkit()  # env LPMTOOL_TOOLKIT=module:callable plugs in another stack
+        custom = bool(os.environ.get("LPMTOOL_TOOLKIT"))  # env LPMTOOL_TOOLKIT=module:callable: another stack
+        spaces = ["full"] if custom else (["full", "paper"] if space == "both" else [space])
+        runs = {}
+        for sp in spaces:
+            toolkit = load_toolkit(space=sp)
+            if as_json:
+                runs[sp] = run_eval(toolkit, settings, jobs=jobs, dask_address=dask,
+                                    with_scaling=with_scaling and sp == spaces[0], reporter=Reporter())
+            else:
+                if len(spaces) > 1:
+                    typer.echo(f"perceptual space: {sp} ({_SPACE_SIZE[sp]} symbols)")
+                with RichReporter() as reporter:
+                    runs[sp] = run_eval(toolkit, settings, jobs=jobs, dask_address=dask,
+                                        with_scaling=with_scaling and sp == spaces[0], reporter=reporter)
+        main = runs[spaces[0]]
+        paths = write_results(main, out)
+        if "paper" in runs and len(runs) > 1:
+            paths += write_results(runs["paper"], out / "paper124")
+            paths.append(_append_space_section(out / "summary.md", runs))
         if as_json:
-            results = run_eval(toolkit, settings, jobs=jobs, dask_address=dask, with_scaling=with_scaling,
-                               reporter=Reporter())
-        else:
-            with RichReporter() as reporter:
-                results = run_eval(toolkit, settings, jobs=jobs, dask_address=dask, with_scaling=with_scaling,
-                                   reporter=reporter)
-        paths = write_results(results, out)
-        if as_json:
-            emit_json({"out": str(out), "files": [p.name for p in paths], "headline": results.headline(),
-                       "wall_time_s": results.wall_time_s})
+            emit_json({"out": str(out), "files": [str(p.relative_to(out)) for p in paths],
+                       "headline": main.headline(), "wall_time_s": sum(r.wall_time_s for r in runs.values()),
+                       "spaces": {sp: r.headline() for sp, r in runs.items()}})
             return
-        _print_report(results, out)
+        for sp, r in runs.items():
+            if len(runs) > 1:
+                typer.echo(f"perceptual space: {sp} ({_SPACE_SIZE[sp]} symbols)")
+            _print_report(r, out if sp == spaces[0] else out / "paper124")
+
+
+_SPACE_SIZE = {"full": 160, "paper": 124}
+
+
+def _append_space_section(summary: Path, runs: dict) -> Path:  # noqa: ANN001
+    """summary.md of the full space, with the same headline measured in the paper's 124-symbol space."""
+    from lpmtool.atomic import atomic_write_text
+
+    rows = ["", "## Both perceptual spaces", "",
+            "The same protocol in the full space (160 symbols: nouns name their kinds, `ld:cup|gear|cube|ball`) "
+            "and in the paper's 124-symbol space (nouns are geometry classes; tables in `paper124/`).", "",
+            "| headline | full (160) | paper (124) | paper's paper |", "|---|---|---|---|"]
+    h = {sp: r.headline() for sp, r in runs.items()}
+    for key, name, fmt, theirs in (("perception_ratio", "perception ratio T4/(T1+T2)", "{:.2f}", "4.19"),
+                                   ("sg_ratio", "per-phrase SG ratio T5/T3", "{:.2f}", "9.30"),
+                                   ("lpm_loo_accuracy", "LPM held-out accuracy", "{:.1%}", "84%"),
+                                   ("sg_accuracy_adaptive", "SG accuracy on Υ*", "{:.1%}", "66%"),
+                                   ("sg_accuracy_complete", "SG accuracy on Υ", "{:.1%}", "63%")):
+        rows.append(f"| {name} | {fmt.format(h['full'][key])} | {fmt.format(h['paper'][key])} | {theirs} |")
+    return atomic_write_text(summary, summary.read_text(encoding="utf-8") + "\n".join(rows) + "\n")
 
 
 def _print_report(results, out: Path) -> None:  # noqa: ANN001

@@ -90,29 +90,37 @@ def reduce_symbols(symbols: Iterable[str]) -> list[str]:
     return sorted(out, key=lambda n: order[n])
 
 
-def condition(d: Description) -> str | None:
-    """The element that identifies a description's objects, to condition poses on (None = every object)."""
+def conditions(d: Description) -> list[str | None]:
+    """The elements that identify a description's objects, to condition poses on (None = every object): the
+    colour if said (the cheap detector), else the label (each label of "box"), else the geometry."""
     kind, value = d.cls
     if d.color is not None:
-        return f"cd:{d.color}"
+        return [f"cd:{d.color}"]
     if kind == "label":
-        return f"ld:{value}"
+        return [f"ld:{value}"]
+    if kind == "labels":
+        return [f"ld:{v}" for v in value]  # type: ignore[union-attr]
     if kind == "geometry":
-        return f"gd:{value}"
-    return None
+        return [f"gd:{value}"]
+    return [None]
 
 
-def pose(d: Description, dof: str) -> str:
-    c = condition(d)
-    return f"pd:{dof}" if c is None else f"pd:{dof}|{c}"
+def condition(d: Description) -> str | None:
+    """The one identifying element of a description whose class is not a set of labels."""
+    return conditions(d)[0]
+
+
+def pose(d: Description, dof: str) -> list[str]:
+    return [f"pd:{dof}" if c is None else f"pd:{dof}|{c}" for c in conditions(d)]
 
 
 def identification(d: Description) -> list[str]:
     kind, value = d.cls
-    fam = {"geometry": "gd", "label": "ld"}.get(kind)
+    fam = {"geometry": "gd", "label": "ld", "labels": "ld"}.get(kind)
+    values = value if kind == "labels" else (value,)
     if d.color is not None:
-        return [f"{fam}:{value}|cd:{d.color}"] if fam else [f"cd:{d.color}"]
-    return [f"{fam}:{value}"] if fam else []
+        return [f"{fam}:{v}|cd:{d.color}" for v in values] if fam else [f"cd:{d.color}"]  # type: ignore[union-attr]
+    return [f"{fam}:{v}" for v in values] if fam else []  # type: ignore[union-attr]
 
 
 def _own_perceptual(m: Meaning, p: Phrase) -> list[str]:
@@ -122,27 +130,28 @@ def _own_perceptual(m: Meaning, p: Phrase) -> list[str]:
     if isinstance(m, Relation):
         if isinstance(m.landmark, Region):
             return [f"rd:{m.landmark.value}"]
-        return [pose(m.landmark, LANDMARK_POSE)]  # (an NP's on/in adds boxes at the NP: a goal needs none)
+        return pose(m.landmark, LANDMARK_POSE)  # (an NP's on/in adds boxes at the NP: a goal needs none)
     if isinstance(m, Description):
         if p.children and p.words == [("all", "DT")]:
             return []
         out = identification(m) if not p.children else []
         if m.superlative is not None:
-            out.append(BOX if SUPERLATIVES[m.superlative][0] == "volume" else pose(m, LANDMARK_POSE))
+            out += [BOX] if SUPERLATIVES[m.superlative][0] == "volume" else pose(m, LANDMARK_POSE)
         for rel in m.relations[-1:] if p.children else ():
             if not isinstance(rel.landmark, Region):
-                out.append(pose(m.head, LANDMARK_POSE))
+                out += pose(m.head, LANDMARK_POSE)
                 if rel.relation in ("on", "in"):
                     out.append(BOX)
         return out
     if isinstance(m, tuple) and p.type == "VP" and p.words[0][0] in ("pick", "put"):
-        return [pose(a.target, PICK_POSE) for a in m]
+        return [s for a in m for s in pose(a.target, PICK_POSE)]
     return []
 
 
-def perceptual_nodes(phrases: Phrase, meanings: dict[str, Meaning] | None = None) -> dict[str, list[str]]:
-    """Γ^P of every node (independent of the scene)."""
-    meanings = meanings if meanings is not None else interpret(phrases)
+def perceptual_nodes(phrases: Phrase, meanings: dict[str, Meaning] | None = None, space: str = "full"
+                     ) -> dict[str, list[str]]:
+    """Γ^P of every node (independent of the scene), in the perceptual `space`."""
+    meanings = meanings if meanings is not None else interpret(phrases, space)
     out: dict[str, list[str]] = {}
 
     def visit(p: Phrase) -> list[str]:
@@ -160,10 +169,10 @@ def _objects(vs: Sequence[View]) -> list[str]:
     return [f"object:{v.id}" for v in vs]
 
 
-def task_nodes(phrases: Phrase, views: Sequence[View], meanings: dict[str, Meaning] | None = None
-               ) -> dict[str, list[str]]:
+def task_nodes(phrases: Phrase, views: Sequence[View], meanings: dict[str, Meaning] | None = None,
+               space: str = "full") -> dict[str, list[str]]:
     """Γ^S of every node in a scene (`Unresolved` if the instruction does not resolve in it)."""
-    meanings = meanings if meanings is not None else interpret(phrases)
+    meanings = meanings if meanings is not None else interpret(phrases, space)
     root_constraints = constraints(meanings["/"], views)  # type: ignore[arg-type]
     maximal = _maximal_nps(phrases)
     out: dict[str, list[str]] = {}
@@ -193,12 +202,13 @@ def _maximal_nps(phrases: Phrase) -> set[str]:
 
 # -- both ------------------------------------------------------------------------------------------------
 
-def annotate(phrases: Phrase | str, objects: Iterable[object]) -> Annotation:
-    """Gold Γ^P and Γ^S node maps of an instruction (text or phrase tree) in a scene (`TrueObject`s)."""
+def annotate(phrases: Phrase | str, objects: Iterable[object], space: str = "full") -> Annotation:
+    """Gold Γ^P and Γ^S node maps of an instruction (text or phrase tree) in a scene (`TrueObject`s), in the
+    perceptual `space` (``full``: nouns name their kinds; ``paper``: the paper's 124 symbols)."""
     if isinstance(phrases, str):
         phrases = parse_phrases(phrases)
-    meanings = interpret(phrases)
-    views = objects if _are_views(objects) else views_of(objects)
+    meanings = interpret(phrases, space)
+    views = objects if _are_views(objects) else views_of(objects, space)
     return Annotation(perceptual_nodes(phrases, meanings), task_nodes(phrases, list(views), meanings))
 
 
@@ -206,5 +216,5 @@ def _are_views(objects: Iterable[object]) -> bool:
     return isinstance(objects, list) and bool(objects) and all(isinstance(o, View) for o in objects)
 
 
-__all__ = ["Annotation", "Pick", "Place", "annotate", "condition", "identification", "perceptual_nodes", "pose",
+__all__ = ["Annotation", "Pick", "Place", "annotate", "condition", "conditions", "identification", "perceptual_nodes", "pose",
            "reduce_symbols", "task_nodes"]

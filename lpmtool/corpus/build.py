@@ -58,3 +58,41 @@ def build_corpus(out: str | Path | None = None, *, seed: int = 0, n_scenes: int 
             world.write_spec(spec, root / "scenes")
     write_corpus(root, built.instructions, built.gold)
     return load_corpus(root, annotators=[], reparse=True)
+
+
+def reannotate_corpus(root: str | Path | None = None, *, space: str = "full") -> Corpus:
+    """Annotate the committed instructions again with the gold annotator (their texts and trees kept) and write
+    the gold file: what a guide change needs. Each instruction must still resolve to its constraints and its
+    root Γ^P must be sufficient and minimal in its scene; the first that is not is a `BadInput` naming it."""
+    import json
+
+    from lpmtool import world
+    from lpmtool.corpus.annotator import annotate
+    from lpmtool.corpus.meaning import interpret
+    from lpmtool.corpus.records import GoldRecord, InstructionRecord
+    from lpmtool.corpus.resolve import Unresolved, views_of
+    from lpmtool.corpus.sufficiency import redundant, sufficient
+    from lpmtool.language import parse_phrases
+
+    root = Path(root) if root is not None else corpus_dir()
+    path = root / INSTRUCTIONS_FILE
+    records = [InstructionRecord.from_json(json.loads(line), f"{path}:{i}")
+               for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1) if line.strip()]
+    gold = []
+    for rec in records:
+        phrases = parse_phrases(rec.text)
+        views = views_of(world.get_ground_truth(rec.scene).objects, space)
+        try:
+            a = annotate(phrases, views, space)
+        except Unresolved as exc:
+            raise BadInput(f"{rec.id} ({rec.text!r}) no longer resolves in {rec.scene}: {exc}") from exc
+        actions = interpret(phrases, space)["/"]
+        ok, why = sufficient(actions, views, a.root_perceptual)  # type: ignore[arg-type]
+        extra = redundant(actions, views, a.root_perceptual)  # type: ignore[arg-type]
+        if not ok or extra:
+            raise BadInput(f"{rec.id} ({rec.text!r}): root Γ^P {a.root_perceptual} is "
+                           + (f"not sufficient ({why})" if not ok else f"not minimal ({extra})"))
+        gold.append(GoldRecord(rec.id, "perceptual", a.perceptual))
+        gold.append(GoldRecord(rec.id, "task", a.task))
+    write_corpus(root, records, gold)
+    return load_corpus(root, annotators=[], reparse=True)

@@ -58,6 +58,11 @@ REGION_PHRASES = {"left": (("on", "your", "left"), ("on", "the", "left")),
                   "center": (("in", "the", "middle"),)}
 TEMPLATE_WEIGHTS = {"pick": 3, "pick_region": 2, "pick_near": 2, "pick_that_near": 1.5, "put": 3,
                     "pick_put_same": 2, "pick_pick": 1.5, "pick_all": 1.5, "pick_put_rel": 1, "put_rel": 1}
+#: Constructions the first corpus never showed, generated for the production models' training data and the
+#: generalization benchmark (`generated_corpus(..., extended=True)`): a region or a superlative landmark inside a
+#: relative clause, a relative clause in the first of two commands.
+EXTENDED_TEMPLATE_WEIGHTS = {**TEMPLATE_WEIGHTS, "pick_that_region": 1.5, "pick_that_sup": 1.5,
+                             "pick_rel_put": 1.5}
 NP_STYLE_WEIGHTS = {"plain": 3.0, "colour": 3.0, "superlative": 2.0}
 ATTEMPTS_PER_SCENE = 1500
 RELATIONAL_NPS_PER_OBJECT = 3
@@ -298,16 +303,23 @@ def _relational_nps(o: object, scene: _Scene, unique: dict[str, list[tuple[str, 
                     kind: str) -> list[tuple[str, ...]]:
     bases = [np_ for np_ in simple_nps(o) if not any(w in SUPERLATIVES for w in np_)]
     out = []
-    if kind == "region":
+    if kind in ("region", "that_region"):
+        rel = ("that", "is") if kind == "that_region" else ()
         for np_ in bases:
             for pp in REGION_PHRASES[o.region]:  # type: ignore[attr-defined]
-                out.append((*np_, *pp))
+                out.append((*np_, *rel, *pp))
     else:
         lms = [lm for lm in scene.visible if lm is not o and unique.get(str(lm.id))]  # type: ignore[attr-defined]
         lms.sort(key=lambda lm: planar_distance(scene.view_by_id[str(o.id)], scene.view_by_id[str(lm.id)]) or 9)  # type: ignore[attr-defined]
         for lm in lms[:4]:
-            lm_np = rng.choice([n for n in unique[str(lm.id)] if not any(w in SUPERLATIVES for w in n)]
-                               or unique[str(lm.id)])  # type: ignore[attr-defined]
+            names = unique[str(lm.id)]  # type: ignore[attr-defined]
+            sup = [n for n in names if any(w in SUPERLATIVES for w in n)]
+            if kind == "that_sup":
+                if not sup:
+                    continue
+                lm_np = rng.choice(sup)
+            else:
+                lm_np = rng.choice([n for n in names if n not in sup] or names)
             for np_ in bases:
                 out.append((*np_, "near", *lm_np) if kind == "near" else (*np_, "that", "is", "near", *lm_np))
     rng.shuffle(out)
@@ -320,7 +332,7 @@ def _relational_nps(o: object, scene: _Scene, unique: dict[str, list[tuple[str, 
     return valid
 
 
-def _plural_phrases(scene: _Scene) -> list[tuple[tuple[str, ...], list[str]]]:
+def _plural_phrases(scene: _Scene, extended: bool = False) -> list[tuple[tuple[str, ...], list[str]]]:
     out = []
     for value, (plural,) in PLURAL_NOUNS.items():
         for colour in [None, *sorted({o.color for o in scene.objects})]:  # type: ignore[attr-defined]
@@ -329,14 +341,15 @@ def _plural_phrases(scene: _Scene) -> list[tuple[tuple[str, ...], list[str]]]:
             if colour:
                 out.append((words, []))
         for region, pps in REGION_PHRASES.items():
-            if value == "any":
+            if value == "any" or extended:
                 out.append((("all", "the", plural, *pps[0]), [region]))
     return [(w, r) for w, r in out]
 
 
 def sample_candidates(scene: _Scene, rng: random.Random, seen: set[str], attempts: int = ATTEMPTS_PER_SCENE,
-                      limit: int = CANDIDATES_PER_SCENE) -> list[Candidate]:
-    """Validated candidates for one scene (texts in `seen` are skipped)."""
+                      limit: int = CANDIDATES_PER_SCENE, extended: bool = False) -> list[Candidate]:
+    """Validated candidates for one scene (texts in `seen` are skipped); `extended` adds the constructions of
+    `EXTENDED_TEMPLATE_WEIGHTS` (and plurals with a region for every plural noun)."""
     unique = {str(o.id): _unique_nps(o, scene) for o in scene.visible}  # type: ignore[attr-defined]
     movable = [o for o in scene.visible if unique[str(o.id)]]  # type: ignore[attr-defined]
     if len(movable) < 2:
@@ -366,12 +379,13 @@ def sample_candidates(scene: _Scene, rng: random.Random, seen: set[str], attempt
         return "near"
 
     plurals = []
-    for phrase, _ in _plural_phrases(scene):
+    for phrase, _ in _plural_phrases(scene, extended):
         c = validate_candidate(" ".join(("pick", "up", *phrase)), None, scene, "pick_all")
         if c is not None and len(c.annotation.constraints) >= 2:
             plurals.append(phrase)
-    templates = list(TEMPLATE_WEIGHTS)
-    weights = [TEMPLATE_WEIGHTS[t] for t in templates]
+    table = EXTENDED_TEMPLATE_WEIGHTS if extended else TEMPLATE_WEIGHTS
+    templates = list(table)
+    weights = [table[t] for t in templates]
     out: list[Candidate] = []
     local: set[str] = set()
     for _ in range(attempts):
@@ -382,8 +396,9 @@ def sample_candidates(scene: _Scene, rng: random.Random, seen: set[str], attempt
         intended: list[str] | None
         if t == "pick":
             words, intended = ("pick", "up", *np_of(o1)), [f"constraint:pick({o1.id})"]
-        elif t in ("pick_region", "pick_near", "pick_that_near"):
-            kind = {"pick_region": "region", "pick_near": "near", "pick_that_near": "that"}[t]
+        elif t in ("pick_region", "pick_near", "pick_that_near", "pick_that_region", "pick_that_sup"):
+            kind = {"pick_region": "region", "pick_near": "near", "pick_that_near": "that",
+                    "pick_that_region": "that_region", "pick_that_sup": "that_sup"}[t]
             options = rel_nps(o1, kind)
             if not options:
                 continue
@@ -404,6 +419,14 @@ def sample_candidates(scene: _Scene, rng: random.Random, seen: set[str], attempt
                 continue
             phrase = rng.choice(plurals)
             words, intended = ("pick", "up", *phrase), None
+        elif t == "pick_rel_put":
+            o3 = rng.choice([o for o in movable if o is not o1 and o is not o2])
+            options = rel_nps(o1, rng.choice(["that", "that_region"]))
+            if not options:
+                continue
+            rel = place_relation(o3)
+            words = ("pick", "up", *rng.choice(options), "and", "put", *np_of(o2), rel, *np_of(o3))
+            intended = [f"constraint:pick({o1.id})", f"constraint:place({o2.id},{rel},{o3.id})"]
         elif t in ("pick_put_rel", "put_rel"):
             o3 = rng.choice([o for o in movable if o is not o1 and o is not o2])
             options = rel_nps(o2, rng.choice(["near", "that", "region"]))

@@ -10,15 +10,19 @@ from __future__ import annotations
 
 from typing import Final
 
-#: Nouns (one or more NN/NNS words) -> (class kind, value, plural). Class kinds: "geometry" (a gd value: what
-#: perception's geometry detector can tell), "label" (an ld value: a YCB class), "any" (every object).
-NOUNS: Final[dict[tuple[str, ...], tuple[str, str | None, bool]]] = {
-    ("cube",): ("geometry", "cuboid", False),
-    ("block",): ("geometry", "cuboid", False),
-    ("cubes",): ("geometry", "cuboid", True),
-    ("gear",): ("geometry", "cylinder", False),
-    ("cup",): ("geometry", "cylinder", False),
-    ("cups",): ("geometry", "cylinder", True),
+#: Nouns (one or more NN/NNS words) -> (class kind, value, plural), in the full perceptual space. Class kinds:
+#: "geometry" (a gd value: what perception's geometry detector can tell), "label" (an ld value: a YCB class or
+#: an object kind), "labels" (a tuple of ld values: "box" is any boxed product), "any" (every object).
+#: Nouns name their objects: "cup" is a cup (not a can, a bottle or a gear), "cube"/"block" a cube (not the
+#: crackers box), "gear" a gear, "ball" any ball (a sphere: the soccer ball too), "cylinder" any cylinder.
+NOUNS: Final[dict[tuple[str, ...], tuple[str, str | tuple[str, ...] | None, bool]]] = {
+    ("cube",): ("label", "cube", False),
+    ("block",): ("label", "cube", False),
+    ("cubes",): ("label", "cube", True),
+    ("gear",): ("label", "gear", False),
+    ("cup",): ("label", "cup", False),
+    ("cups",): ("label", "cup", True),
+    ("box",): ("labels", ("crackers_box", "pudding_box"), False),
     ("cylinder",): ("geometry", "cylinder", False),
     ("ball",): ("geometry", "sphere", False),
     ("balls",): ("geometry", "sphere", True),
@@ -35,15 +39,33 @@ NOUNS: Final[dict[tuple[str, ...], tuple[str, str | None, bool]]] = {
     ("sugar", "packet"): ("label", "sugar_packet", False),
 }
 
+#: The paper's 124-symbol space has no kinds among its labels, so there a noun is a geometry class (the rule
+#: the first corpus was annotated by) and a bare "box" means nothing.
+NOUNS_PAPER: Final[dict[tuple[str, ...], tuple[str, str | tuple[str, ...] | None, bool]]] = {
+    **{k: v for k, v in NOUNS.items() if k != ("box",)},
+    ("cube",): ("geometry", "cuboid", False),
+    ("block",): ("geometry", "cuboid", False),
+    ("cubes",): ("geometry", "cuboid", True),
+    ("gear",): ("geometry", "cylinder", False),
+    ("cup",): ("geometry", "cylinder", False),
+    ("cups",): ("geometry", "cylinder", True),
+}
+
+
+def nouns(space: str = "full") -> dict[tuple[str, ...], tuple[str, str | tuple[str, ...] | None, bool]]:
+    """The noun table of a perceptual space (`NOUNS` or `NOUNS_PAPER`)."""
+    return NOUNS_PAPER if space == "paper" else NOUNS
+
+
 #: The noun a generator uses for an object of each catalogue kind (first = preferred; label kinds by label).
 KIND_NOUNS: Final[dict[str, tuple[tuple[str, ...], ...]]] = {
     "cube": (("cube",), ("block",)),
     "gear": (("gear",), ("cylinder",)),
     "cup": (("cup",), ("cylinder",)),
     "ball": (("ball",),),
-    "crackers_box": (("crackers", "box"), ("cheezit", "box")),
+    "crackers_box": (("crackers", "box"), ("cheezit", "box"), ("box",)),
     "chips_can": (("chips", "can"),),
-    "pudding_box": (("pudding", "box"),),
+    "pudding_box": (("pudding", "box"), ("box",)),
     "master_chef_can": (("master", "chef", "can"),),
     "bleach_cleanser": (("bleach", "cleanser"),),
     "soccer_ball": (("soccer", "ball"), ("ball",)),

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-from lpmtool.corpus.guide import NOUNS, REGIONS, RELATIONS, SUPERLATIVES
+from lpmtool.corpus.guide import REGIONS, RELATIONS, SUPERLATIVES, nouns
 from lpmtool.errors import BadInput
 from lpmtool.language import Phrase
 from lpmtool.symbols.vocabulary import COLORS
@@ -44,13 +44,14 @@ class Relation:
 class Description:
     """An NP that denotes objects: ``the leftmost blue gear``, ``all the cubes``, ``the cube near the ball``.
 
-    `cls` is (kind, value): ("geometry", "cuboid"), ("label", "crackers_box") or ("any", None).
+    `cls` is (kind, value): ("geometry", "cuboid"), ("label", "crackers_box"), ("labels", ("crackers_box",
+    "pudding_box")) or ("any", None), from the noun table of the perceptual space (`guide.nouns`).
     """
 
     det: str  # "the" | "all"
     plural: bool
     color: str | None
-    cls: tuple[str, str | None]
+    cls: tuple[str, str | tuple[str, ...] | None]
     superlative: str | None = None
     relations: tuple[Relation, ...] = ()
     text: str = field(default="", compare=False)
@@ -82,17 +83,19 @@ def _bad(phrase: Phrase, why: str) -> BadInput:
     return BadInput(f"the annotation guide gives no meaning to {phrase.type} {phrase.text!r}: {why}")
 
 
-def interpret(phrases: Phrase) -> dict[str, Meaning]:
-    """Meaning of every phrase node, by address (root ``/`` holds the tuple of actions)."""
+def interpret(phrases: Phrase, space: str = "full") -> dict[str, Meaning]:
+    """Meaning of every phrase node, by address (root ``/`` holds the tuple of actions), with the nouns of the
+    perceptual `space` (``full`` or ``paper``)."""
     out: dict[str, Meaning] = {}
-    root = _meaning(phrases, out, top=True)
+    root = _meaning(phrases, out, top=True, table=nouns(space))
     if not isinstance(root, tuple):
         raise _bad(phrases, "an instruction is a command (pick up ... / put ... near ...)")
     return out
 
 
-def _meaning(p: Phrase, out: dict[str, Meaning], top: bool = False) -> Meaning:
-    kids = [_meaning(c, out) for c in p.children]
+def _meaning(p: Phrase, out: dict[str, Meaning], top: bool = False, table: dict | None = None) -> Meaning:
+    table = table if table is not None else nouns()
+    kids = [_meaning(c, out, table=table) for c in p.children]
     words = [w for w, _ in p.words]
     tags = [t for _, t in p.words]
     m: Meaning
@@ -114,7 +117,7 @@ def _meaning(p: Phrase, out: dict[str, Meaning], top: bool = False) -> Meaning:
     elif p.type == "VP":
         m = _vp(p, words, kids)
     elif p.type == "NP":
-        m = _np(p, words, tags, kids)
+        m = _np(p, words, tags, kids, table)
     else:
         raise _bad(p, f"unknown phrase type {p.type}")
     out[p.address] = m
@@ -139,7 +142,7 @@ def _vp(p: Phrase, words: list[str], kids: list[Meaning]) -> Meaning:
     raise _bad(p, "commands are 'pick up NP', 'put NP near|in|on NP', 'VP and VP'")
 
 
-def _np(p: Phrase, words: list[str], tags: list[str], kids: list[Meaning]) -> Meaning:
+def _np(p: Phrase, words: list[str], tags: list[str], kids: list[Meaning], table: dict) -> Meaning:
     if not kids:
         if len(words) == 2 and (words[0], words[1]) in REGIONS:
             return Region(REGIONS[(words[0], words[1])], p.text)
@@ -152,9 +155,9 @@ def _np(p: Phrase, words: list[str], tags: list[str], kids: list[Meaning]) -> Me
         if rest_tags and rest_tags[0] == "JJ":
             color, rest, rest_tags = rest[0], rest[1:], rest_tags[1:]
         noun = tuple(rest)
-        if noun not in NOUNS:
+        if noun not in table:
             raise _bad(p, f"{' '.join(noun)!r} is not an object noun of the guide")
-        kind, value, plural = NOUNS[noun]
+        kind, value, plural = table[noun]
         if det == "all" and not plural:
             raise _bad(p, "'all' takes a plural noun ('all the cubes')")
         if plural and superlative:

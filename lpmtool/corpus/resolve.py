@@ -6,7 +6,8 @@ is not known never matches (the SG model cannot use what perception did not comp
 relation whose measure is unknown for a candidate cannot be decided (`Unresolved`).
 
 Definitions (corpus/GUIDE.md, docs/CONTRACTS.md "Frames"): left = +y, near the robot = small x; a noun's class
-is a geometry (cube/block = cuboid, gear/cup/cylinder = cylinder, ball = sphere), a YCB label, or any object;
+names its objects (cup, gear, cube/block: the kind's label; ball: a sphere; cylinder: a cylinder; box: a
+crackers or pudding box; `guide.NOUNS`; in the paper's space a geometry class), a YCB label, or any object;
 "A near B" = the distance between the centres of A and B on the table plane is at most `NEAR_M`;
 "A on B" = A rests on B's top; "A in B" = A's centre is inside B's box; a region PP = the object's region.
 """
@@ -20,7 +21,7 @@ from dataclasses import dataclass
 from lpmtool.corpus.guide import NEAR_M, ON_M, SUPERLATIVES
 from lpmtool.corpus.meaning import Action, Description, Pick, Place, Region, Relation
 from lpmtool.errors import BadInput
-from lpmtool.symbols.vocabulary import OTHER_LABEL
+from lpmtool.symbols.vocabulary import label_of
 
 Box = tuple[tuple[float, float, float], tuple[float, float, float]]
 
@@ -44,14 +45,15 @@ class View:
     aabb: Box | None = None
 
 
-def views_of(objects: Iterable[object]) -> list[View]:
-    """Full-knowledge views of ground-truth objects (anything with the `TrueObject` fields)."""
+def views_of(objects: Iterable[object], space: str = "full") -> list[View]:
+    """Full-knowledge views of ground-truth objects (anything with the `TrueObject` fields); labels as in the
+    perceptual `space` (in the paper's, a cup's label is ``other``)."""
     out = []
     for o in objects:
         ext = tuple(o.extent)
         volume = float(ext[0] * ext[1] * ext[2])
         aabb = getattr(o, "aabb", None)
-        out.append(View(id=str(o.id), color=o.color, geometry=o.geometry, label=o.label or OTHER_LABEL,
+        out.append(View(id=str(o.id), color=o.color, geometry=o.geometry, label=label_of(o.label, getattr(o, "kind", ""), space),
                         region=o.region, position=tuple(float(v) for v in o.position), pose6=True,
                         volume=volume, aabb=(tuple(aabb[0]), tuple(aabb[1])) if aabb is not None else None))
     return out
@@ -69,6 +71,8 @@ def class_match(d: Description, v: View) -> bool:
         return v.geometry == value
     if kind == "label":
         return v.label == value
+    if kind == "labels":
+        return v.label in value  # type: ignore[operator]
     return True
 
 

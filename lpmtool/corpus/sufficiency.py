@@ -84,10 +84,37 @@ def sufficient(actions: Sequence[Action], truth: Sequence[View], symbols: Iterab
     return True, ""
 
 
+def _disjuncts(actions: Sequence[Action]) -> set[str]:
+    """``ld:v`` for every label of a disjunctive noun said ("box": a crackers box or a pudding box)."""
+    from lpmtool.corpus.meaning import Description, Relation
+
+    out: set[str] = set()
+
+    def visit(d: Description) -> None:
+        if d.cls[0] == "labels":
+            out.update(f"ld:{v}" for v in d.cls[1])  # type: ignore[union-attr]
+        for r in d.relations:
+            if isinstance(r, Relation) and isinstance(r.landmark, Description):
+                visit(r.landmark)
+
+    for a in actions:
+        visit(a.target)
+        if isinstance(a, Place):
+            visit(a.landmark)
+    return out
+
+
 def redundant(actions: Sequence[Action], truth: Sequence[View], symbols: Sequence[str]) -> list[str]:
-    """The symbols of a sufficient configuration that could be dropped and leave it sufficient (should be [])."""
+    """The symbols of a sufficient configuration that could be dropped and leave it sufficient (should be []).
+
+    A symbol serving one disjunct of a disjunctive noun ("the box": ``pd:6dof|ld:pudding_box`` beside
+    ``pd:6dof|ld:crackers_box``) is necessary in the scenes that hold that disjunct; Γ^P depends on the words
+    only, so it is never counted redundant here."""
+    keep = _disjuncts(actions)
     out = []
     for i, s in enumerate(symbols):
+        if any(part in keep for part in s.split("|")):
+            continue
         ok, _ = sufficient(actions, truth, [*symbols[:i], *symbols[i + 1:]])
         if ok:
             out.append(s)

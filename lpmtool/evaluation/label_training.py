@@ -3,7 +3,7 @@
 Generated scenes (`lpmtool.world.generate_spec`, seeds from `TRAIN_SEED_BASE` on, far from the corpus scenes'
 seeds; specs identical to a corpus arrangement are skipped) are rendered and segmented by the pipeline's own
 segmentation; each candidate matched to a visible true object (pixel overlap) gives one crop with the object's
-label (``other`` for gears, blocks, balls, cups). Ground truth is used only for these training labels.
+label (the YCB label, or the kind for gears, cubes, balls and cups: `label_of`). Ground truth is used only for these training labels.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 from lpmtool.evaluation.matching import MIN_VISIBLE, match_objects
 from lpmtool.perception.label import LabelClassifier, crops, default_model_path
 from lpmtool.perception.segmentation import segment
-from lpmtool.symbols.vocabulary import OTHER_LABEL
+from lpmtool.symbols.vocabulary import label_of
 from lpmtool.world_model import PerceivedObject, WorldModel
 
 TRAIN_SEED_BASE = 100_000
@@ -76,7 +76,7 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0,
                 and truth[matches[o.id]].visible_pixels >= MIN_VISIBLE]
         if keep:
             all_crops.append(crops(obs.rgb, [o.pixels for o, _ in keep]))
-            labels.extend((t.label or OTHER_LABEL) for _, t in keep)
+            labels.extend(label_of(t.label, t.kind) for _, t in keep)
         used += 1
         if progress:
             print(f"\rrendered {used}/{n_scenes} training scenes, {len(labels)} crops", end="", file=sys.stderr)

@@ -24,12 +24,12 @@ import numpy as np
 
 from lpmtool.evaluation.matching import MIN_VISIBLE, SegmentationScore, match_objects, score_segmentation
 from lpmtool.evaluation.pose import PoseErrors, rotation_error_rad
-from lpmtool.symbols.vocabulary import COLORS, GEOMETRIES, LABELS, OTHER_LABEL, REGIONS
+from lpmtool.symbols.vocabulary import ALL_LABELS, COLORS, GEOMETRIES, OTHER_LABEL, REGIONS, label_of
 
 BOX_IOU = 0.5
 POSITION_TOL = 0.03
 YAW_TOL = math.radians(15)
-DISCRETE = {"color": ("cd", COLORS), "geometry": ("gd", GEOMETRIES), "label": ("ld", (*LABELS, OTHER_LABEL)),
+DISCRETE = {"color": ("cd", COLORS), "geometry": ("gd", GEOMETRIES), "label": ("ld", (*ALL_LABELS, OTHER_LABEL)),
             "region": ("rd", REGIONS)}
 
 
@@ -117,7 +117,7 @@ class PerceptionScores:
             t = truth.get(matches.get(obj.id, ""))
             if t is None:
                 continue
-            true_values = {"color": t.color, "geometry": t.geometry, "label": t.label or OTHER_LABEL,
+            true_values = {"color": t.color, "geometry": t.geometry, "label": label_of(t.label, t.kind),
                            "region": t.region}
             for prop, value in true_values.items():
                 if obj.has(prop):

@@ -48,9 +48,11 @@ class LPMFactory:
     """Builds an unfitted `LanguagePerceptionModel` for a seed (picklable, for joblib/Dask workers)."""
 
     beam_width: int = 4
+    space: str = "full"
 
     def __call__(self, seed: int) -> Any:
-        return _model_class("LanguagePerceptionModel", "lpm")(beam_width=self.beam_width, random_state=seed)
+        return _model_class("LanguagePerceptionModel", "lpm")(beam_width=self.beam_width, random_state=seed,
+                                                              space=self.space)
 
 
 @dataclass(frozen=True)
@@ -79,9 +81,13 @@ class RealToolkit:
     corpus_path : folder of the corpus (default `lpmtool.paths.corpus_dir()`).
     min_instructions : fewer instructions than this is a bad corpus for the experiments (the sweeps need
         at least a few to train and a few to test).
+    space : the perceptual space, ``full`` (160 symbols: the corpus's gold) or ``paper`` (the paper's 124: the
+        gold annotator re-annotates the same instructions with the paper's nouns, and perception reports cups,
+        gears, cubes and balls as label ``other``).
     """
 
-    def __init__(self, corpus_path: str | None = None, *, min_instructions: int = 10) -> None:
+    def __init__(self, corpus_path: str | None = None, *, min_instructions: int = 10, space: str = "full") -> None:
+        self.space = space
         self.corpus_path = corpus_path
         self.min_instructions = min_instructions
         self._instructions: list[Any] | None = None
@@ -93,6 +99,8 @@ class RealToolkit:
             from lpmtool.corpus import load_corpus
 
             self._instructions = list(load_corpus(self.corpus_path).instructions)
+            if self.space != "full":
+                self._instructions = in_space(self._instructions, self.space, self.ground_truth)
         return self._instructions
 
     def scenes(self) -> list[str]:
@@ -140,7 +148,7 @@ class RealToolkit:
         if self._pipeline is None:
             from lpmtool.perception import Pipeline
 
-            self._pipeline = Pipeline()
+            self._pipeline = Pipeline(space=self.space)
         return self._pipeline
 
     def perceive(self, observation: Any, configuration: Any) -> Any:
@@ -169,7 +177,7 @@ class RealToolkit:
 
     # -- models -----------------------------------------------------------------------------------------------
     def lpm_factory(self) -> Any:
-        return LPMFactory()
+        return LPMFactory(space=self.space)
 
     def sg_factory(self) -> Any:
         return SGFactory()
@@ -186,6 +194,23 @@ class RealToolkit:
         _ = self.pipeline.label_model  # loaded (or trained, on a fresh checkout) now, not after the sweeps
         for scene in sorted({i.scene for i in self.instructions()}):
             self.observation(scene)  # renders (cached) now: a broken scene fails before the long work
+
+
+def in_space(instructions: Sequence[Any], space: str, ground_truth: Any) -> list[Any]:
+    """The instructions with gold node maps re-made by the gold annotator in another perceptual space (texts,
+    trees and scenes unchanged; annotators' corrections, made in the full space, do not carry over)."""
+    from dataclasses import replace
+
+    from lpmtool.corpus.annotator import annotate
+
+    out = []
+    truths: dict[str, Any] = {}
+    for ins in instructions:
+        if ins.scene not in truths:
+            truths[ins.scene] = ground_truth(ins.scene).objects
+        a = annotate(ins.phrases, truths[ins.scene], space)
+        out.append(replace(ins, perceptual=a.perceptual, task=a.task))
+    return out
 
 
 def check_toolkit(toolkit: Toolkit, min_instructions: int = 10) -> None:
@@ -207,7 +232,7 @@ def check_toolkit(toolkit: Toolkit, min_instructions: int = 10) -> None:
 TOOLKIT_ENV = "LPMTOOL_TOOLKIT"
 
 
-def load_toolkit(spec: str | None = None) -> Toolkit:
+def load_toolkit(spec: str | None = None, *, space: str = "full") -> Toolkit:
     """The toolkit named by ``module:callable`` (argument, else env ``LPMTOOL_TOOLKIT``), else `RealToolkit()`.
 
     This is the extension point for running the experiments on another perception stack or corpus without
@@ -215,7 +240,7 @@ def load_toolkit(spec: str | None = None) -> Toolkit:
     """
     spec = spec or os.environ.get(TOOLKIT_ENV)
     if not spec:
-        return RealToolkit()
+        return RealToolkit(space=space)
     module_name, _, attr = spec.partition(":")
     if not attr:
         raise BadInput(f"{TOOLKIT_ENV}={spec!r}: expected 'module:callable'")

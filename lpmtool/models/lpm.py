@@ -30,14 +30,15 @@ _ATTRS = ("name", "family", "element", "condition", "element_family", "condition
 _TOKEN_ATTRS: tuple[str, ...] = ()  # the family is a leaf-only token (`_Structure.value_tokens`)
 
 
-@lru_cache(maxsize=1)
-def perceptual_symbol_space() -> SymbolSpace:
-    """Γ^P as a DCG symbol space (the same for every phrase).
+@lru_cache(maxsize=2)
+def perceptual_symbol_space(space: str = "full") -> SymbolSpace:
+    """Γ^P of a perceptual space (``full``, 160 symbols, or ``paper``, 124) as a DCG symbol space (the same for
+    every phrase).
 
     No generic match pairs: the LPM's child-grounding tokens are the structured ones of `_Structure`.
     """
     cols: dict[str, list[str | None]] = {a: [] for a in _ATTRS}
-    for s in perceptual_space():
+    for s in perceptual_space(space):
         c = s.condition
         cols["name"].append(s.name)
         cols["family"].append(s.family)
@@ -47,7 +48,7 @@ def perceptual_symbol_space() -> SymbolSpace:
         cols["condition_family"].append(c.family if c else None)
         cols["element_value"].append(s.element.value)
         cols["condition_value"].append(c.value if c else None)
-    return SymbolSpace(names=[s.name for s in perceptual_space()], attributes=cols,
+    return SymbolSpace(names=[s.name for s in perceptual_space(space)], attributes=cols,
                        token_attributes=_TOKEN_ATTRS, value_slots=("element_value", "condition_value"))
 
 
@@ -290,9 +291,9 @@ class _Structure:
         return out
 
 
-@lru_cache(maxsize=1)
-def _structure() -> _Structure:
-    return _Structure(perceptual_symbol_space())
+@lru_cache(maxsize=2)
+def _structure(space: str = "full") -> _Structure:
+    return _Structure(perceptual_symbol_space(space))
 
 
 class _PerceptualDomain:
@@ -305,11 +306,14 @@ class _PerceptualDomain:
     lexicon_factory = ExplainingLexicon
     static_cacheable = True
 
+    def __init__(self, symbols: str = "full") -> None:
+        self.symbols = symbols  # the perceptual space: "full" or "paper"
+
     def space(self, context: Any) -> SymbolSpace:
-        return perceptual_symbol_space()
+        return perceptual_symbol_space(self.symbols)
 
     def static_tokens(self, space, words, lexicon, expected, spelled, phrase=None) -> np.ndarray:
-        st = _structure()
+        st = _structure(self.symbols)
         leaf = phrase is None or not phrase.children
         return st.value_tokens(leaf), st.lexical_tokens(space, words, lexicon, spelled)
 
@@ -327,7 +331,7 @@ class _PerceptualDomain:
                     head = gidx
                     break
             rows.append((c.type, np.asarray(idx, dtype=np.int64), np.asarray(head, dtype=np.int64)))
-        return _structure().tokens(rows)
+        return _structure(self.symbols).tokens(rows)
 
 
 class LanguagePerceptionModel:
@@ -338,6 +342,7 @@ class LanguagePerceptionModel:
     beam_width : beam of the DCG search (h2sl's default 4).
     C : inverse regularisation strength of the log-linear factor (scikit-learn's `C`, passed through).
     random_state : seed of the solver.
+    space : the perceptual space it infers in: ``full`` (160 symbols, with the object kinds) or ``paper`` (124).
 
     Examples
     --------
@@ -348,9 +353,10 @@ class LanguagePerceptionModel:
 
     KIND = "lpm"
     #: version of the LPM's features: a model file trained with other features is refused, not misread
-    FEATURES = 3
+    FEATURES = 4
 
-    def __init__(self, *, beam_width: int = 4, C: float = 30.0, random_state: int = 0) -> None:
+    def __init__(self, *, beam_width: int = 4, C: float = 30.0, random_state: int = 0, space: str = "full") -> None:
+        self.space = space
         self.beam_width = beam_width
         self.C = C
         self.random_state = random_state
@@ -359,7 +365,7 @@ class LanguagePerceptionModel:
         """Train on corpus instructions (their ``.phrases`` and ``.perceptual`` node maps)."""
         t0 = time.perf_counter()
         examples = [Example(i.phrases, None, i.perceptual) for i in instructions]
-        self.dcg_ = DCG(_PerceptualDomain(), beam_width=self.beam_width, C=self.C,
+        self.dcg_ = DCG(_PerceptualDomain(self.space), beam_width=self.beam_width, C=self.C,
                         random_state=self.random_state).fit(examples)
         self.features_version_ = self.FEATURES
         self.training_time_s_ = time.perf_counter() - t0

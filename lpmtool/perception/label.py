@@ -2,8 +2,9 @@
 
 The crop is the candidate's pixel bounding box, padded to a square around its centre, with every pixel that is
 not the candidate's set to black (so neighbours and the table do not leak into the label), resized to 32×32.
-The network (scikit-learn ``MLPClassifier``) gives a distribution over the 8 YCB labels plus ``other`` (gears,
-blocks, balls, cups). All candidates of an observation go through one ``predict_proba`` call.
+The network (scikit-learn ``MLPClassifier``) gives a distribution over the 8 YCB labels, the 4 object kinds
+(cup, gear, cube, ball) and ``other``. In the paper's 124-symbol space the kinds are not labels: `__call__`
+with ``space="paper"`` reports them as ``other`` (their scores summed into it). All candidates of an observation go through one ``predict_proba`` call.
 
 Training data comes from rendered scenes (`lpmtool.evaluation.label_training`); this module only knows crops and
 their labels. The fitted model is saved with joblib together with its metadata.
@@ -24,9 +25,9 @@ import numpy as np
 
 from lpmtool import paths
 from lpmtool.errors import BadInput
-from lpmtool.symbols.vocabulary import LABELS, OTHER_LABEL
+from lpmtool.symbols.vocabulary import ALL_LABELS, OTHER_LABEL, labels
 
-CLASSES: tuple[str, ...] = (*LABELS, OTHER_LABEL)
+CLASSES: tuple[str, ...] = (*ALL_LABELS, OTHER_LABEL)
 CROP_SIZE = 32
 MODEL_FILE = "label_mlp.joblib"
 
@@ -120,11 +121,18 @@ class LabelClassifier:
                 out[:, CLASSES.index(c)] = proba[:, j]
         return out
 
-    def __call__(self, rgb: np.ndarray, pixel_sets: Sequence[np.ndarray]) -> list[dict]:
-        """One ``{"label": str, "label_scores": {class: p}}`` per candidate, in one batch."""
+    def __call__(self, rgb: np.ndarray, pixel_sets: Sequence[np.ndarray], space: str = "full") -> list[dict]:
+        """One ``{"label": str, "label_scores": {class: p}}`` per candidate, in one batch (classes of `space`)."""
         proba = self.predict_proba(crops(rgb, pixel_sets))
-        return [{"label": CLASSES[int(np.argmax(row))],
-                 "label_scores": {c: round(float(v), 4) for c, v in zip(CLASSES, row, strict=True)}}
+        classes = CLASSES
+        if space != "full":
+            kept = [*labels(space), OTHER_LABEL]
+            idx = [CLASSES.index(c) for c in kept]
+            other = proba.sum(axis=1) - proba[:, idx[:-1]].sum(axis=1)
+            proba = np.concatenate([proba[:, idx[:-1]], other[:, None]], axis=1)
+            classes = tuple(kept)
+        return [{"label": classes[int(np.argmax(row))],
+                 "label_scores": {c: round(float(v), 4) for c, v in zip(classes, row, strict=True)}}
                 for row in proba]
 
     def save(self, path: Path) -> Path:
@@ -145,7 +153,14 @@ class LabelClassifier:
             obj.model_, obj.classes_, obj.metadata = blob["model"], tuple(blob["classes"]), dict(blob["metadata"])
         except (OSError, KeyError, TypeError, ValueError, EOFError) as exc:
             raise BadInput(f"{path}: not a label model ({exc}); retrain with `lpmtool perception train`") from exc
+        if not set(ALL_LABELS) <= set(obj.classes_):
+            raise StaleLabelModel(f"{path}: a label model without the object kinds ({', '.join(sorted(set(ALL_LABELS) - set(obj.classes_)))}); "
+                                  "retrain with `lpmtool perception train`")
         return obj
+
+
+class StaleLabelModel(BadInput):
+    """A saved label model trained before the current classes (the object kinds)."""
 
 
 def default_model_path() -> Path:
@@ -156,8 +171,12 @@ def load_or_train(path: Path | None = None) -> LabelClassifier:
     """The saved label model; trained (and saved) first when the file is missing, saying so on stderr."""
     path = Path(path) if path is not None else default_model_path()
     if path.exists():
-        return LabelClassifier.load(path)
-    print(f"lpmtool: no label model at {path}; training it now (`lpmtool perception train`)...", file=sys.stderr)
+        try:
+            return LabelClassifier.load(path)
+        except StaleLabelModel as exc:
+            print(f"lpmtool: {exc}: training it now...", file=sys.stderr)
+    else:
+        print(f"lpmtool: no label model at {path}; training it now (`lpmtool perception train`)...", file=sys.stderr)
     from lpmtool.evaluation.label_training import train_label_model
 
     model, _ = train_label_model(path=path)

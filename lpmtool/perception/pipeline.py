@@ -82,14 +82,17 @@ class Pipeline:
     ----------
     label_model : a fitted `LabelClassifier`; when None the saved model is loaded (or trained) the first time
         a label element runs.
+    space : the perceptual space, ``full`` (160 symbols, the default) or ``paper`` (124): which label values
+        exist (in the paper's, cups, gears, cubes and balls are ``other``) and what "complete" runs.
     """
 
     def __init__(self, label_model: LabelClassifier | None = None, *,
-                 segmentation_params: dict[str, float] | None = None) -> None:
+                 segmentation_params: dict[str, float] | None = None, space: str = "full") -> None:
         from lpmtool.o3d import open3d
 
         open3d()  # import Open3D (seconds, once per process) here, not inside the first perceive's timing
         self._label_model = label_model
+        self.space = space
         self.segmentation_params = segmentation_params
         self.color = ColorDetector()
         self.geometry = GeometryDetector()
@@ -111,7 +114,7 @@ class Pipeline:
         units: dict[str, Callable[[list[Candidate]], list[dict]]] = {
             "color": lambda cs: self.color(run.rgb, [c.pixels for c in cs]),
             "geometry": lambda cs: self.geometry([c.local for c in cs]),
-            "label": lambda cs: self.label_model(run.rgb, [c.pixels for c in cs]),
+            "label": lambda cs: self.label_model(run.rgb, [c.pixels for c in cs], space=self.space),
             "region": lambda cs: self.region([c.local for c in cs], seg.table.y_range, [_extent(c) for c in cs]),
             "aabb": lambda cs: self.aabb([c.local for c in cs], [_extent(c) for c in cs]),
             "obb": lambda cs: self.obb([_oriented(c) for c in cs]),
@@ -146,7 +149,7 @@ class Pipeline:
     def perceive(self, observation: Observation,
                  configuration: str | Sequence[PerceptualSymbol | str]) -> WorldModel:
         """The world model of `observation` under `configuration` (``"complete"`` or perceptual symbols)."""
-        symbols = _configuration(configuration)
+        symbols = _configuration(configuration, self.space)
         started = time.perf_counter()
         seg = segment(observation, self.segmentation_params)
         seg_s = time.perf_counter() - started
@@ -239,10 +242,11 @@ def _oriented(c: Candidate):
     return box
 
 
-def _configuration(configuration: str | Sequence[PerceptualSymbol | str]) -> list[PerceptualSymbol]:
+def _configuration(configuration: str | Sequence[PerceptualSymbol | str], space: str = "full"
+                   ) -> list[PerceptualSymbol]:
     if isinstance(configuration, str):
         if configuration == "complete":
-            return complete_configuration()
+            return complete_configuration(space)
         return parse_symbols(configuration)
     out: dict[str, PerceptualSymbol] = {}
     for s in configuration:

@@ -8,6 +8,7 @@ from lpmtool.symbols.perceptual import (
     PerceptualSymbol,
     complete_configuration,
     conditional_symbols,
+    families,
     independent_symbols,
     parse_symbol,
     parse_symbols,
@@ -18,5 +19,5 @@ from lpmtool.symbols.perceptual import (
 from lpmtool.symbols.task import TaskSymbol, constant_symbols, parse_task_symbol, task_space
 
 __all__ = ["CONDITIONAL_FAMILIES", "DESCRIBING_FAMILIES", "FAMILIES", "Element", "PerceptualSymbol", "TaskSymbol", "complete_configuration",
-           "conditional_symbols", "constant_symbols", "independent_symbols", "parse_symbol", "parse_symbols",
+           "conditional_symbols", "constant_symbols", "families", "independent_symbols", "parse_symbol", "parse_symbols",
            "parse_task_symbol", "perceptual_space", "selecting", "symbol_names", "task_space"]

@@ -1,4 +1,9 @@
-"""The perceptual symbol space Γ^P (eq. 9–18): 24 independent and 100 conditionally dependent symbols.
+"""The perceptual symbol space Γ^P (eq. 9–18), in two sizes.
+
+``full`` (the default): 28 independent and 132 conditionally dependent symbols, 160 in all: the paper's label
+family plus the object kinds ``ld:{cup,gear,cube,ball}``, so that "cup" means a cup, not any cylinder.
+``paper``: the paper's 24 independent and 100 conditional symbols, 124 in all, kept for the paper-protocol
+tables. Every function that depends on the size takes ``space``; names never change between the two.
 
 Names are fixed by ARCHITECTURE.md: an element is ``<family>:<value>`` (``cd:blue``, ``gd:sphere``,
 ``ld:crackers_box``, ``bd:oriented``, ``rd:left``, ``pd:6dof``); a conditional symbol ``A|B`` means "run element
@@ -13,13 +18,13 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 from lpmtool.errors import BadInput, did_you_mean
-from lpmtool.symbols.vocabulary import BBOXES, COLORS, GEOMETRIES, LABELS, POSES, REGIONS
+from lpmtool.symbols.vocabulary import ALL_LABELS, BBOXES, COLORS, GEOMETRIES, LABELS, POSES, REGIONS, labels
 
-#: family prefix -> (property name in the world model, values)
+#: family prefix -> (property name in the world model, values) in the full space (`families(space)`: either)
 FAMILIES: dict[str, tuple[str, tuple[str, ...]]] = {
     "cd": ("color", COLORS),
     "gd": ("geometry", GEOMETRIES),
-    "ld": ("label", LABELS),
+    "ld": ("label", ALL_LABELS),
     "bd": ("bbox", BBOXES),
     "rd": ("region", REGIONS),
     "pd": ("pose", POSES),
@@ -66,38 +71,48 @@ class PerceptualSymbol:
         return self.name
 
 
-def _elements() -> list[Element]:
-    return [Element(f, v) for f, (_, values) in FAMILIES.items() for v in values]
+def families(space: str = "full") -> dict[str, tuple[str, tuple[str, ...]]]:
+    """`FAMILIES` with the label values of `space`."""
+    return {**FAMILIES, "ld": ("label", labels(space))}
 
 
-@lru_cache(maxsize=1)
-def independent_symbols() -> tuple[PerceptualSymbol, ...]:
-    return tuple(PerceptualSymbol(e) for e in _elements())
+assert LABELS == labels("paper")
 
 
-@lru_cache(maxsize=1)
-def conditional_symbols() -> tuple[PerceptualSymbol, ...]:
+def _elements(space: str) -> list[Element]:
+    return [Element(f, v) for f, (_, values) in families(space).items() for v in values]
+
+
+@lru_cache(maxsize=2)
+def independent_symbols(space: str = "full") -> tuple[PerceptualSymbol, ...]:
+    return tuple(PerceptualSymbol(e) for e in _elements(space))
+
+
+@lru_cache(maxsize=2)
+def conditional_symbols(space: str = "full") -> tuple[PerceptualSymbol, ...]:
+    fams = families(space)
     out = []
     for fam, cond in CONDITIONAL_FAMILIES:
-        for a in FAMILIES[fam][1]:
-            for b in FAMILIES[cond][1]:
+        for a in fams[fam][1]:
+            for b in fams[cond][1]:
                 out.append(PerceptualSymbol(Element(fam, a), Element(cond, b)))
     return tuple(out)
 
 
-@lru_cache(maxsize=1)
-def perceptual_space() -> tuple[PerceptualSymbol, ...]:
-    """All 124 symbols in a fixed order: independents by family, then conditionals by family."""
-    return independent_symbols() + conditional_symbols()
+@lru_cache(maxsize=2)
+def perceptual_space(space: str = "full") -> tuple[PerceptualSymbol, ...]:
+    """All symbols of a space (160 full, 124 paper) in a fixed order: independents by family, then conditionals
+    by family."""
+    return independent_symbols(space) + conditional_symbols(space)
 
 
-@lru_cache(maxsize=1)
-def _by_name() -> dict[str, PerceptualSymbol]:
-    return {s.name: s for s in perceptual_space()}
+@lru_cache(maxsize=2)
+def _by_name(space: str = "full") -> dict[str, PerceptualSymbol]:
+    return {s.name: s for s in perceptual_space(space)}
 
 
-def symbol_names() -> list[str]:
-    return [s.name for s in perceptual_space()]
+def symbol_names(space: str = "full") -> list[str]:
+    return [s.name for s in perceptual_space(space)]
 
 
 def parse_symbol(name: str) -> PerceptualSymbol:
@@ -145,6 +160,6 @@ def selecting(symbols: Sequence[PerceptualSymbol]) -> list[PerceptualSymbol]:
     return identifying or list(symbols)
 
 
-def complete_configuration() -> list[PerceptualSymbol]:
-    """Every element on every candidate: the 24 independent symbols (the baseline, T4)."""
-    return list(independent_symbols())
+def complete_configuration(space: str = "full") -> list[PerceptualSymbol]:
+    """Every element on every candidate: the space's independent symbols (28 full, 24 paper; the baseline, T4)."""
+    return list(independent_symbols(space))

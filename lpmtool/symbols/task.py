@@ -14,7 +14,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from lpmtool.errors import BadInput, did_you_mean
-from lpmtool.symbols.vocabulary import COLORS, GEOMETRIES, LABELS, REGIONS, RELATIONS
+from lpmtool.symbols.vocabulary import ALL_LABELS, COLORS, GEOMETRIES, REGIONS, RELATIONS
 
 PLACE_RELATIONS = ("near", "in", "on")
 KINDS = ("object", "label", "color", "geometry", "region", "relation", "constraint")
@@ -50,7 +50,7 @@ class TaskSymbol:
 
 def constant_symbols() -> list[str]:
     """The part of Γ^S that does not depend on the world model."""
-    return ([f"label:{v}" for v in LABELS] + [f"color:{v}" for v in COLORS]
+    return ([f"label:{v}" for v in ALL_LABELS] + [f"color:{v}" for v in COLORS]
             + [f"geometry:{v}" for v in GEOMETRIES] + [f"region:{v}" for v in REGIONS]
             + [f"relation:{v}" for v in RELATIONS])
 
