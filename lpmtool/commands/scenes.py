@@ -20,18 +20,23 @@ def register(app: typer.Typer) -> None:
                                  "specs bit for bit.", show_default=False),
         out: Path = typer.Option(None, "--out", help="Directory for the specs (default: the scenes directory).",
                                  file_okay=False, show_default=False),
+        clutter: bool = typer.Option(False, "--clutter", help="Generate the clutter piles clutter01..clutter05 "
+                                     "instead (15-20 objects dropped in random orientations, settled by "
+                                     "physics; default seed 4242)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
-        """Generate the 10 arrangements scene01..scene10 (complexities 15, 16, 17, 18, 20, twice each)."""
+        """Generate the 10 arrangements scene01..scene10 (complexities 15, 16, 17, 18, 20, twice each), or with
+        --clutter the settled piles clutter01..clutter05."""
         from lpmtool.world import DEFAULT_SEED, generate_scenes, write_spec
+        from lpmtool.world.generate import CLUTTER_SEED, generate_clutter_scenes
 
-        base = DEFAULT_SEED if seed is None else seed
+        base = (CLUTTER_SEED if clutter else DEFAULT_SEED) if seed is None else seed
         if base < 0:
             from lpmtool.errors import BadInput
 
             raise BadInput(f"--seed must be non-negative, got {base}")
         start = time.perf_counter()
-        specs = generate_scenes(base)
+        specs = generate_clutter_scenes(base) if clutter else generate_scenes(base)
         paths = [write_spec(s, out) for s in specs]
         elapsed = time.perf_counter() - start
         if as_json:

@@ -74,8 +74,9 @@ class Pose6Detector:
             return [{"position": b.center.copy(), "orientation": yaw_quaternion(b.yaw), "pose_model": None}
                     for b in boxes]
         hints = hints or [{}] * len(boxes)
+        every = list(library())
         out = []
         for box, points, hint in zip(boxes, local_point_sets, hints, strict=True):
-            reg = register(points, box, model_kinds(hint.get("label"), hint.get("geometry")))
+            reg = register(points, box, model_kinds(hint.get("label"), hint.get("geometry")), fallback=every)
             out.append({"position": reg.translation, "orientation": reg.quaternion, "pose_model": reg.kind})
         return out

@@ -30,7 +30,7 @@ import numpy as np
 from lpmtool.perception.bbox import OrientedBox
 from lpmtool.perception.shape_models import ShapeModel, axis_rotations, library
 
-SEEDS = 3
+SEEDS = 4
 COARSE_POINTS, FINE_POINTS = 120, 300
 COARSE_ITERATIONS, FINE_ITERATIONS = 10, 16
 ROBUST_START, ROBUST_END = 0.012, 0.004  # m: Tukey threshold, shrinking over the iterations
@@ -39,6 +39,8 @@ QUERY_EPS = 0.5  # approximate nearest neighbours (within 1.5x the true distance
 CONVERGED = 5e-5  # m / rad: an update smaller than this stops the iterations
 TOP_BAND, MISSING_DISTANCE = 0.01, 0.006  # m: the band under the top that must be seen; "seen" distance
 MISSING_WEIGHT = 0.004  # m of residual per unit share of missing top surface
+REFIT_RESIDUAL = 0.002  # m: a final residual above this tries the fallback kinds too
+PCA_SEED_PENALTY = 0.05  # seeds from the principal axes rank after equally good upright-box seeds
 GOOD_ENOUGH = 0.001  # m: a coarse residual below this (sensor noise level) is not worth trying other seeds
 
 
@@ -210,38 +212,67 @@ def _missing_top(model: ShapeModel, rotation: np.ndarray, translation: np.ndarra
     return float(np.mean(~np.isfinite(dist)))
 
 
+def _pca_frame(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rotation with the points' principal axes as columns, right-handed; extents along them; box centre)."""
+    sample = points[:: max(1, len(points) // 600)]
+    mean = sample.mean(axis=0)
+    _, vecs = np.linalg.eigh(np.cov((sample - mean).T))
+    frame = vecs[:, ::-1].copy()  # major axis first
+    if np.linalg.det(frame) < 0:
+        frame[:, 2] = -frame[:, 2]
+    local = points @ frame
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    return frame, hi - lo, frame @ (0.5 * (lo + hi))
+
+
 def register(points: np.ndarray, box: OrientedBox, kinds: Sequence[str],
-             models: dict[str, ShapeModel] | None = None) -> Registration:
-    """The best registration of any of `kinds` to `points` (table frame), seeded by `box`."""
-    models = models or library()
-    points = np.asarray(points, float)
-    yaw_rot = _rz(box.yaw)
-    top = float(points[:, 2].max())
-    centre_xy = box.center[:2]
-    seeds = []
-    for kind in kinds:
-        model = models[kind]
-        for rot in seed_rotations(model):
-            mismatch, scale = _seed_score(model, rot, box.extent)
-            seeds.append((mismatch, kind, rot, scale))
-    seeds.sort(key=lambda s: s[0])
-    coarse = _subsample(points, COARSE_POINTS)
+             models: dict[str, ShapeModel] | None = None, fallback: Sequence[str] = ()) -> Registration:
+    """The best registration of any of `kinds` to `points` (table frame), seeded by `box`.
+
+    When the best fit is still poor (residual above `REFIT_RESIDUAL`: a wrong label, or an object lying in
+    a way the box does not show) the `fallback` kinds are tried too and the lowest residual wins.
+    """
     from scipy.spatial import cKDTree
 
+    models = models or library()
+    points = np.asarray(points, float)
+    top = float(points[:, 2].max())
     scene_tree = cKDTree(points)
-    best = None
-    for _, kind, rot, scale in seeds[:SEEDS]:
-        model = models[kind]
-        rotation = yaw_rot @ rot
-        height = float((np.abs(rot) @ model.extent)[2]) * scale
-        t0 = np.array([centre_xy[0], centre_xy[1], top - height / 2])
-        r, t, s, res = _icp(model, coarse, rotation, t0, scale, COARSE_ITERATIONS)
-        res += MISSING_WEIGHT * _missing_top(model, r, t, s, scene_tree, top)
-        if best is None or res < best[0]:
-            best = (res, kind, r, t, s)
-        if res < GOOD_ENOUGH:  # the seeds come best-explained first: a fit this close ends the search
-            break
-    assert best is not None, "register() needs at least one model kind"
-    _, kind, r, t, s = best
-    r, t, s, res = _icp(models[kind], _subsample(points, FINE_POINTS), r, t, s, FINE_ITERATIONS)
+    pca_rot, pca_extent, pca_centre = _pca_frame(points)
+    # seed frames: the upright box (objects standing or lying flat) and the points' principal axes (leaning)
+    frames = [(_rz(box.yaw), box.extent, None), (pca_rot, pca_extent, pca_centre)]
+    coarse = _subsample(points, COARSE_POINTS)
+    fine = _subsample(points, FINE_POINTS)
+
+    def fit(kind_list: Sequence[str]) -> tuple[float, str, np.ndarray, np.ndarray, float]:
+        seeds = []
+        for kind in kind_list:
+            model = models[kind]
+            for rot in seed_rotations(model):
+                for f, (frame, extent, centre) in enumerate(frames):
+                    mismatch, scale = _seed_score(model, rot, extent)
+                    seeds.append((mismatch + PCA_SEED_PENALTY * f, kind, frame @ rot, scale, centre, rot))
+        seeds.sort(key=lambda s: s[0])
+        best = None
+        for _, kind, rotation, scale, centre, rot in seeds[:SEEDS]:
+            model = models[kind]
+            if centre is None:  # upright box: its footprint centre, the top at the points' top
+                height = float((np.abs(rot) @ model.extent)[2]) * scale
+                centre = np.array([box.center[0], box.center[1], top - height / 2])
+            r, t, s, res = _icp(model, coarse, rotation, centre, scale, COARSE_ITERATIONS)
+            res += MISSING_WEIGHT * _missing_top(model, r, t, s, scene_tree, top)
+            if best is None or res < best[0]:
+                best = (res, kind, r, t, s)
+            if res < GOOD_ENOUGH:  # the seeds come best-explained first: a fit this close ends the search
+                break
+        assert best is not None, "register() needs at least one model kind"
+        _, kind, r, t, s = best
+        r, t, s, res = _icp(models[kind], fine, r, t, s, FINE_ITERATIONS)
+        return res + MISSING_WEIGHT * _missing_top(models[kind], r, t, s, scene_tree, top), kind, r, t, s
+
+    best = fit(kinds)
+    others = [k for k in fallback if k not in kinds]
+    if best[0] > REFIT_RESIDUAL and others:
+        best = min(best, fit(others), key=lambda b: b[0])
+    res, kind, r, t, s = best
     return Registration(kind=kind, rotation=r, translation=t, scale=s, residual=res)

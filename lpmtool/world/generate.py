@@ -12,7 +12,8 @@ after `MAX_ROUNDS` an object still hidden is marked ``occluded`` in the spec.
 from __future__ import annotations
 
 import math
-from collections import Counter
+from collections import Counter, defaultdict
+from dataclasses import replace
 
 import numpy as np
 
@@ -209,3 +210,110 @@ def generate_scenes(seed: int = DEFAULT_SEED) -> list[SceneSpec]:
     """The 10 arrangements ``scene01``..``scene10`` (complexities `SCENE_COMPLEXITIES`)."""
     return [generate_spec(n, seed * 100 + i, scene_id=f"scene{i:02d}")
             for i, n in enumerate(SCENE_COMPLEXITIES, start=1)]
+
+
+# -- clutter: piles settled by physics (`lpmtool scenes generate --clutter`) ---------------------------------------
+
+#: World complexities of the committed clutter scenes clutter01..clutter05
+CLUTTER_COMPLEXITIES = (15, 16, 17, 18, 20)
+CLUTTER_SEED = 4242
+DROP_SETTLE_STEPS = 960  # 4 s of 1/240 s: objects dropped from up to ~0.5 m come to rest
+PILE_SPREAD = 0.07  # m: standard deviation of the drop points around a pile's centre
+CLUTTER_ROUNDS = 6  # re-drops of objects that fell off the table or stay hidden
+
+
+def _random_quaternion(rng: np.random.Generator) -> tuple[float, float, float, float]:
+    """Uniform over rotations (Shoemake)."""
+    u1, u2, u3 = rng.random(3)
+    a, b = math.sqrt(1 - u1), math.sqrt(u1)
+    return (a * math.sin(2 * math.pi * u2), a * math.cos(2 * math.pi * u2), b * math.sin(2 * math.pi * u3),
+            b * math.cos(2 * math.pi * u3))
+
+
+def _settle_piles(spec: SceneSpec) -> list[tuple[np.ndarray, tuple[float, float, float, float]]]:
+    """Drop the spec's objects from their (z, orientation) and let physics settle them: the resting poses."""
+    from lpmtool.world.render import _Scene
+
+    with _Scene(spec) as scene:
+        for _ in range(DROP_SETTLE_STEPS):
+            scene.pb.stepSimulation(physicsClientId=scene.client)
+        return scene.poses()
+
+
+def _drop(obj: ObjectSpec, x: float, y: float, z: float, rng: np.random.Generator) -> ObjectSpec:
+    return ObjectSpec(obj.id, obj.kind, obj.color, round(x, 4), round(y, 4), 0.0, obj.scale,
+                      z=round(z, 4), orientation=_random_quaternion(rng))
+
+
+def generate_clutter_spec(n_objects: int, seed: int, scene_id: str | None = None) -> SceneSpec:
+    """A clutter scene: `n_objects` (the generator's usual mix) dropped in random orientations onto 2–3 piles
+    and settled by PyBullet, so that objects lie on their sides, lean, touch and stack where the physics allows.
+
+    The spec stores every object's settled pose (``z`` and ``orientation``; touching is allowed between
+    settled objects). Objects that fall off the table, or show fewer than `TARGET_VISIBLE_PIXELS` in the
+    render, are dropped again elsewhere (up to `CLUTTER_ROUNDS` times; still hidden ones are marked
+    ``occluded``). Deterministic per seed.
+    """
+    from lpmtool.world.render import render
+
+    if not MIN_OBJECTS <= n_objects <= 25:
+        raise BadInput(f"a clutter scene holds {MIN_OBJECTS} to 25 objects, not {n_objects}")
+    rng = np.random.default_rng(seed)
+    cat = catalogue()
+    table = table_for(n_objects)
+    half = np.array(table) / 2
+    kinds = composition(n_objects, rng)
+    n_piles = int(rng.integers(2, 4))
+    piles = rng.uniform(-(half - 0.17), half - 0.17, size=(n_piles, 2))
+    objects: list[ObjectSpec] = []
+    height: dict[int, float] = defaultdict(float)
+    for i, (kind, color) in enumerate(kinds):
+        lo, hi = cat.kind(kind).scale_range
+        scale = round(float(rng.uniform(lo, hi)), 3) if hi > lo else 1.0
+        proto = ObjectSpec(f"o{i + 1}", kind, color, 0.0, 0.0, 0.0, scale)
+        pile = int(rng.integers(n_piles))
+        x, y = np.clip(piles[pile] + rng.normal(0, PILE_SPREAD, 2), -(half - 0.06), half - 0.06)
+        reach = 0.5 * float(np.linalg.norm(proto.size))
+        height[pile] += reach  # objects of a pile fall one above the other, never starting inside each other
+        objects.append(_drop(proto, float(x), float(y), height[pile] + 0.01, rng))
+        height[pile] += reach + 0.01
+    scene_id = scene_id or f"clutter{n_objects}-s{seed}"
+    spec = SceneSpec(id=scene_id, table_size=table, objects=tuple(objects), seed=seed,
+                     description="clutter: " + _describe(kinds))
+    target = TARGET_VISIBLE_PIXELS
+    for _ in range(CLUTTER_ROUNDS):
+        settled = _settled(spec, _settle_piles(spec))
+        _, truth = render(settled)
+        poses = [(np.asarray(t.position), t.orientation) for t in truth.objects]
+        settled = _settled(settled, poses)  # what the render's own settling made of it (the stored pose)
+        off = [i for i, (p, _) in enumerate(poses) if p[2] < 0 or np.any(np.abs(p[:2]) > half - 0.01)]
+        hidden = [i for i, t in enumerate(truth.objects) if t.visible_pixels < target]
+        redo = sorted(set(off) | set(hidden))
+        if not redo:
+            return parse_spec(settled.to_dict(), scene_id)
+        objects = list(settled.objects)
+        for i in redo:  # dropped again on open table, from a little above the piles
+            x, y = rng.uniform(-(half - 0.08), half - 0.08)
+            objects[i] = _drop(objects[i], float(x), float(y), 0.12, rng)
+        spec = settled.with_objects(objects)
+    settled = _settled(spec, _settle_piles(spec))
+    _, truth = render(settled)
+    settled = _settled(settled, [(np.asarray(t.position), t.orientation) for t in truth.objects])
+    objects = [replace(o, occluded=t.visible_pixels < MIN_VISIBLE_PIXELS)
+               for o, t in zip(settled.objects, truth.objects, strict=True)]
+    return parse_spec(settled.with_objects(objects).to_dict(), scene_id)
+
+
+def _settled(spec: SceneSpec, poses) -> SceneSpec:
+    objects = []
+    for o, (pos, quat) in zip(spec.objects, poses, strict=True):
+        objects.append(replace(o, x=round(float(pos[0]), 4), y=round(float(pos[1]), 4),
+                               z=round(max(float(pos[2]), 0.001), 5),
+                               orientation=tuple(round(float(q), 6) for q in quat)))
+    return spec.with_objects(objects)
+
+
+def generate_clutter_scenes(seed: int = CLUTTER_SEED) -> list[SceneSpec]:
+    """The clutter arrangements ``clutter01``.. (complexities `CLUTTER_COMPLEXITIES`)."""
+    return [generate_clutter_spec(n, seed * 100 + i, scene_id=f"clutter{i:02d}")
+            for i, n in enumerate(CLUTTER_COMPLEXITIES, start=1)]

@@ -221,9 +221,10 @@ class _Scene:
         else:  # round: cans, gears, cups
             collision = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=float(ext[0] / 2), height=float(ext[2]),
                                                 physicsClientId=c)
-        body = pb.createMultiBody(kind.mass, collision, visual,
-                                  basePosition=[obj.x, obj.y, float(mesh.extent[2] / 2) + DROP],
-                                  baseOrientation=_quat_yaw(obj.yaw), physicsClientId=c)
+        z = obj.z if obj.z is not None else float(mesh.extent[2] / 2) + DROP
+        quat = obj.orientation if obj.orientation is not None else _quat_yaw(obj.yaw)
+        body = pb.createMultiBody(kind.mass, collision, visual, basePosition=[obj.x, obj.y, z],
+                                  baseOrientation=quat, physicsClientId=c)
         pb.changeVisualShape(body, -1, textureUniqueId=self._texture(kind, obj.color),
                              rgbaColor=[1, 1, 1, 1], physicsClientId=c)
         pb.changeDynamics(body, -1, lateralFriction=0.8, spinningFriction=0.002,

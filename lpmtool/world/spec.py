@@ -37,6 +37,10 @@ class ObjectSpec:
     yaw: float = 0.0  # radians about +z
     scale: float = 1.0
     occluded: bool = False  # the generator could not make it visible (>= MIN_VISIBLE_PIXELS) in the render
+    # A full pose (clutter scenes, `scenes generate --clutter`): the centre's height and the orientation
+    # (quaternion x, y, z, w) the object is put down with, as physics settled it; `yaw` is then ignored.
+    z: float | None = None
+    orientation: tuple[float, float, float, float] | None = None
 
     @property
     def kind_entry(self) -> Kind:
@@ -64,6 +68,10 @@ class ObjectSpec:
         d: dict[str, Any] = {"id": self.id, "kind": self.kind, "color": self.color,
                              "position": [round(self.x, 4), round(self.y, 4)], "yaw": round(self.yaw, 4),
                              "scale": round(self.scale, 4)}
+        if self.z is not None:
+            d["z"] = round(self.z, 5)
+        if self.orientation is not None:
+            d["orientation"] = [round(q, 6) for q in self.orientation]
         if self.occluded:
             d["occluded"] = True
         return d
@@ -177,7 +185,7 @@ def parse_spec(raw: Any, where: str = "<spec>") -> SceneSpec:
         if not isinstance(o, dict):
             raise fail(at, "expected an object")
         for key in o:
-            if key not in {"id", "kind", "color", "position", "yaw", "scale", "occluded"}:
+            if key not in {"id", "kind", "color", "position", "yaw", "scale", "occluded", "z", "orientation"}:
                 raise fail(f"{at}.{key}", "unknown field")
         for key in ("id", "kind", "position"):
             if key not in o:
@@ -210,8 +218,24 @@ def parse_spec(raw: Any, where: str = "<spec>") -> SceneSpec:
         occluded = o.get("occluded", False)
         if not isinstance(occluded, bool):
             raise fail(f"{at}.occluded", f"expected true or false, got {occluded!r}")
-        obj = ObjectSpec(id=oid, kind=kind_name, color=color, x=x, y=y, yaw=yaw, scale=scale, occluded=occluded)
-        fp = obj.footprint()
+        z = o.get("z")
+        if z is not None:
+            z = _number(z, f"{at}.z", fail)
+            if not 0 < z < 2:
+                raise fail(f"{at}.z", f"expected a height above the table in (0, 2) m, got {z}")
+        quat = o.get("orientation")
+        if quat is not None:
+            quat = _vector(quat, 4, f"{at}.orientation", fail)
+            norm = float(np.linalg.norm(quat))
+            if abs(norm - 1) > 1e-3:
+                raise fail(f"{at}.orientation", f"expected a unit quaternion [x, y, z, w], got norm {norm:.4f}")
+            quat = tuple(q / norm for q in quat)
+        if (z is None) != (quat is None):
+            raise fail(at, "give both 'z' and 'orientation' (a settled pose) or neither")
+        obj = ObjectSpec(id=oid, kind=kind_name, color=color, x=x, y=y, yaw=yaw, scale=scale, occluded=occluded,
+                         z=z, orientation=quat)
+        # a settled pose (lying, leaning) has no upright footprint: its centre must be on the table
+        fp = obj.footprint() if quat is None else np.array([[x, y]])
         if np.any(np.abs(fp) > half + 1e-6):
             raise fail(f"{at}.position", f"{oid} ({kind_name}) at ({x}, {y}) is off the table "
                        f"(|x| <= {half[0]}, |y| <= {half[1]} for its whole outline)")
@@ -223,6 +247,8 @@ def parse_spec(raw: Any, where: str = "<spec>") -> SceneSpec:
     for i, a in enumerate(objects):
         near = np.linalg.norm(centres[:i] - centres[i], axis=1) <= reach[:i] + reach[i]  # bounding circles meet
         for j in np.flatnonzero(near):
+            if a.z is not None and objects[j].z is not None:
+                continue  # settled by physics (a pile): touching and stacking are allowed
             if polygons_overlap(footprints[i], footprints[j]):
                 raise fail(f"objects[{i}].position", f"{a.id} overlaps {objects[j].id}")
     colours = {k: {o.color for o in objects if o.kind == k} for k in ("gear", "cup")}
