@@ -32,30 +32,39 @@ def print_world_model(wm) -> None:
 def register(app: typer.Typer) -> None:
     @app.command("perceive")
     def perceive(
-        scene: str = typer.Argument(..., help="Scene id (e.g. scene01)."),
+        scene: str = typer.Argument(..., help="Scene id (e.g. scene01), or an observation folder (rgb.png, "
+                                    "depth.png, camera.json)."),
         complete: bool = typer.Option(False, "--complete", help="Run all 24 elements on every candidate (Υ)."),
         symbols: str = typer.Option(None, "--symbols", help="Comma-separated perceptual symbols, e.g. "
                                     "'pd:6dof|gd:sphere,cd:blue' (adaptive, Υ*)."),
+        noise: str = typer.Option("none", "--noise", help="Depth-noise model applied to the frame first: none, "
+                                  "kinect or realsense."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the depth noise."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
-        """Perceive a scene's RGB-D observation under a configuration and print the world model and timings."""
+        """Perceive a scene's (or a folder's) RGB-D observation under a configuration; print the world model
+        and timings."""
         from lpmtool.errors import BadInput
+        from lpmtool.world.noise import check_noise_model
 
         if complete == (symbols is not None):
             raise BadInput("give exactly one of --complete or --symbols S1,S2,...")
+        check_noise_model(noise)
         from lpmtool.symbols import parse_symbols
 
         configuration: Any = "complete" if complete else parse_symbols(symbols)
         if not complete and not configuration:
             raise BadInput("--symbols holds no perceptual symbol")
-        from lpmtool import world
+        from lpmtool.observation_io import load_observation
         from lpmtool.perception import Pipeline
 
-        obs = world.get_observation(scene)
+        obs, _, note = load_observation(scene, noise=noise, seed=seed)
         wm = Pipeline().perceive(obs, configuration)
         if as_json:
-            emit_json(wm.to_dict())
+            emit_json({**wm.to_dict(), "note": note})
         else:
+            if note:
+                typer.echo(f"note: {note}")
             print_world_model(wm)
 
     perception_app = typer.Typer(help="Train and evaluate the perception elements.", no_args_is_help=True)
@@ -83,12 +92,35 @@ def register(app: typer.Typer) -> None:
     def evaluate(
         scenes: str = typer.Option(None, "--scenes", help="Comma-separated scene ids (default: the corpus "
                                    "scenes)."),
+        noise: str = typer.Option("none", "--noise", help="Also perceive each render through a depth-noise "
+                                  "model (kinect or realsense) and show clean and noisy side by side."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the depth noise."),
+        repeats: int = typer.Option(3, "--repeats", min=1, help="Timed complete runs per scene and condition "
+                                    "(with --noise)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Per-element accuracy (precision/recall per symbol) and segmentation figures against ground truth."""
+        from lpmtool.world.noise import check_noise_model
+
+        check_noise_model(noise)
+        ids = [s.strip() for s in scenes.split(",") if s.strip()] if scenes else None
+        if ids:
+            from lpmtool.world import load_spec
+
+            for sid in ids:
+                load_spec(sid)  # unknown scene -> exit 2 before any work
+        if noise != "none":
+            from lpmtool.evaluation.noise import evaluate_under_noise
+
+            out = evaluate_under_noise(ids, noise=noise, seed=seed, repeats=repeats)
+            if as_json:  # the noisy figures at the top level, the clean ones beside them
+                emit_json({**out["noisy"], "noise": noise, "seed": seed, "clean": out["clean"],
+                           "timing": out["timing"]})
+                return
+            print_side_by_side(out)
+            return
         from lpmtool.evaluation.perception import evaluate as run
 
-        ids = [s.strip() for s in scenes.split(",") if s.strip()] if scenes else None
         out = run(ids)
         if as_json:
             emit_json(out)
@@ -116,3 +148,38 @@ def print_scores(out: dict) -> None:
             typer.echo(f"{name:<28}{'':>10}{'':>8}{s['n']:>9}{s['accuracy']:>10.3f}")
     for k, v in out.get("metrics", {}).items():
         typer.echo(f"  {k}: mean {v['mean']:.4f}, median {v['median']:.4f}")
+
+
+def print_side_by_side(out: dict) -> None:
+    """The clean and noisy figures of `evaluation.noise.evaluate_under_noise` in two columns."""
+    clean, noisy, name = out["clean"], out["noisy"], out["noise"]
+    rows: list[tuple[str, str, str]] = []
+
+    def seg(t: dict) -> str:
+        s = t["segmentation"]
+        return f"{s['found']}/{s['visible']} ({s['rates']['found']:.1%})"
+
+    rows.append(("objects found", seg(clean), seg(noisy)))
+    for k in ("merged", "split", "spurious"):
+        rows.append((k, str(clean["segmentation"][k]), str(noisy["segmentation"][k])))
+    for fam, (c, n) in {f: (clean["families"].get(f), noisy["families"].get(f))
+                        for f in ("cd", "gd", "ld", "rd", "bd", "pd")}.items():
+        if c or n:
+            rows.append((f"{fam} accuracy", f"{c['accuracy']:.3f}" if c else "-", f"{n['accuracy']:.3f}" if n else "-"))
+    for k in sorted(set(clean.get("metrics", {})) | set(noisy.get("metrics", {}))):
+        c, n = clean["metrics"].get(k), noisy["metrics"].get(k)
+        rows.append((f"{k} (median)", f"{c['median']:.4f}" if c else "-", f"{n['median']:.4f}" if n else "-"))
+    timing = out["timing"]
+    ms = timing["complete_ms"]
+    rows.append(("complete perception, ms (median of scenes)", f"{ms['clean']['median']:.1f}",
+                 f"{ms['noisy']['median']:.1f}"))
+    ratio = timing["ratio"]
+    rows.append(("  noisy / clean (sum of scene medians)", "", f"{ratio:.2f}x" if ratio else "-"))
+    for key in sorted(set(timing["filters_ms"]["clean"]) | set(timing["filters_ms"]["noisy"])):
+        c, n = timing["filters_ms"]["clean"].get(key), timing["filters_ms"]["noisy"].get(key)
+        rows.append((f"  filter {key.removesuffix('_s')}, ms", "-" if c is None else f"{c:.2f}",
+                     "-" if n is None else f"{n:.2f}"))
+    width = max(len(r[0]) for r in rows) + 2
+    typer.echo(f"{'':<{width}}{'clean':>16}{name + ' (seed ' + str(out['seed']) + ')':>22}")
+    for label, c, n in rows:
+        typer.echo(f"{label:<{width}}{c:>16}{n:>22}")

@@ -66,27 +66,45 @@ def register(app: typer.Typer) -> None:
         scene: str = typer.Argument(None, help="Scene id (scene03) or path to a spec file.", show_default=False),
         all_: bool = typer.Option(False, "--all", help="Render every scene."),
         force: bool = typer.Option(False, "--force", help="Render again even if the cache is current."),
+        save: Path = typer.Option(None, "--save", help="Also write the observation as a folder (rgb.png, "
+                                  "depth.png 16-bit, camera.json; see docs/PERCEPTION.md); with --all, one "
+                                  "folder per scene inside it.", file_okay=False, show_default=False),
+        noise: str = typer.Option("none", "--noise", help="Depth-noise model of the saved frame: none, kinect "
+                                  "or realsense (docs/WORLD.md)."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the depth noise."),
+        no_transform: bool = typer.Option(False, "--no-transform", help="Leave camera_to_robot out of "
+                                          "camera.json (as for a sensor of unknown mounting)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
-        """Render scenes into the cache (.cache/renders); prints the time each took."""
+        """Render scenes into the cache (.cache/renders); prints the time each took. --save writes the frame
+        as an observation folder that `perceive`, `ground` and `shell` read like a real sensor's."""
         from lpmtool.errors import BadInput
         from lpmtool.world import list_scenes, load_spec
         from lpmtool.world.cache import ensure_rendered, render_path
+        from lpmtool.world.noise import check_noise_model
 
         if all_ == (scene is not None):
             raise BadInput("give a SCENE or --all (not both)")
+        check_noise_model(noise)
+        if save is None and (noise != "none" or no_transform):
+            raise BadInput("--noise and --no-transform apply to the frame written by --save DIR")
         ids = list_scenes() if all_ else [scene]
+        specs = [load_spec(sid) for sid in ids]  # every id checked before any work
         rows = []
-        for sid in ids:
-            spec = load_spec(sid)
+        for spec in specs:
             cached = render_path(spec).exists() and not force
             start = time.perf_counter()
             path = ensure_rendered(spec, force=force)
-            rows.append({"id": spec.id, "complexity": spec.complexity, "path": str(path), "cached": cached,
-                         "seconds": round(time.perf_counter() - start, 3)})
+            row = {"id": spec.id, "complexity": spec.complexity, "path": str(path), "cached": cached,
+                   "seconds": round(time.perf_counter() - start, 3)}
+            if save is not None:
+                row["saved"] = str(_save_frame(spec, save / spec.id if all_ else save, noise, seed,
+                                               not no_transform))
+            rows.append(row)
             if not as_json:
-                note = "cached" if cached else f"{rows[-1]['seconds']:.2f} s"
-                typer.echo(f"{spec.id}  {spec.complexity:3d} objects  {note}  {path}")
+                note = "cached" if cached else f"{row['seconds']:.2f} s"
+                saved = f"  -> {row['saved']}" if "saved" in row else ""
+                typer.echo(f"{spec.id}  {spec.complexity:3d} objects  {note}  {path}{saved}")
         if as_json:
             emit_json({"renders": rows})
 
@@ -136,3 +154,15 @@ def register(app: typer.Typer) -> None:
         console.print(table)
 
     app.add_typer(scenes_app, name="scenes")
+
+
+def _save_frame(spec, folder: Path, noise: str, seed: int, with_transform: bool) -> Path:
+    """Write the scene's (cached) frame, with `noise` applied, as an observation folder."""
+    from lpmtool.observation_io import RENDER_DEPTH_SCALE, SENSOR_DEPTH_SCALE, save_observation
+    from lpmtool.world import get_observation
+    from lpmtool.world.noise import apply_noise
+
+    observation = apply_noise(get_observation(spec), noise, seed)
+    return save_observation(observation, folder, scene=spec.id, with_transform=with_transform,
+                            depth_scale=RENDER_DEPTH_SCALE if noise == "none" else SENSOR_DEPTH_SCALE,
+                            noise=None if noise == "none" else {"model": noise, "seed": seed})

@@ -25,7 +25,8 @@ observation, with no meaning beyond that.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import time
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -50,6 +51,16 @@ SEGMENTATION_PARAMS: dict[str, float] = {
     "extent_margin": 0.01,
     "link_distance": 0.012,       # neighbouring pixels closer than this in 3-D are linked
     "min_pixels": 30,             # components smaller than this are speckle
+    # depth conditioning (`condition_depth`), for sensor frames; a no-op on exact renders
+    "smooth_above": 0.0005,       # edge-preserving smoothing runs when the table's height noise exceeds this
+    "smooth_median": 5,           # median filter: pixel window (0 = none)
+    "smooth_diameter": 5,         # bilateral filter: pixel window
+    "smooth_range": 0.01,         # bilateral filter: depth difference (m) that halves a neighbour's weight ~
+    "smooth_space": 2.0,          # bilateral filter: spatial sigma (pixels)
+    "flying_jump": 0.02,          # a pixel this far (× depth in m, at least at 0.5 m) from both neighbours on
+                                  # a row or column, and between them, is a flying pixel
+    "fill_passes": 3,             # holes up to 2 × this many pixels across are filled (farthest neighbour)
+    "noise_heights": 5.0,         # object points are at least this many table-noise sigmas above the plane
 }
 
 
@@ -69,6 +80,7 @@ class TablePlane:
     x_range: tuple[float, float]
     y_range: tuple[float, float]
     inliers: int
+    noise: float = 0.0  # robust standard deviation (m) of the table points' heights: the sensor's axial noise
 
     def to_table(self, points: np.ndarray) -> np.ndarray:
         """World-frame points (N, 3) in the table frame."""
@@ -98,6 +110,8 @@ class Segmentation:
     candidates: list[Candidate]
     cloud: PointCloud  # the points above the table (before clustering and speckle removal)
     shape: tuple[int, int]
+    filter_timings: dict[str, float] = field(default_factory=dict)  # seconds per depth filter (`condition_depth`)
+    depth: np.ndarray | None = field(default=None, repr=False)  # the depth after `condition_depth`
 
 
 def _horizontal_surface(z: np.ndarray, params: dict[str, float]) -> float:
@@ -166,7 +180,81 @@ def fit_table(cloud: PointCloud, params: dict[str, float] | None = None) -> Tabl
     xr = tuple(float(v) for v in np.percentile(local[on_table, 0], [q, 100 - q]))
     yr = tuple(float(v) for v in np.percentile(local[on_table, 1], [q, 100 - q]))
     return TablePlane(normal=normal, offset=offset, origin=origin, rotation=rotation, x_range=xr, y_range=yr,
-                      inliers=int(on_table.sum()))
+                      inliers=int(on_table.sum()), noise=_height_noise(local[:, 2], p))
+
+
+def _height_noise(heights: np.ndarray, p: dict[str, float]) -> float:
+    """Robust standard deviation (1.4826 · MAD) of table heights within ``crop_half_height`` of the plane."""
+    h = heights[np.abs(heights) < p["crop_half_height"]]
+    return float(1.4826 * np.median(np.abs(h - np.median(h)))) if len(h) else 0.0
+
+
+def condition_depth(observation: Observation, noise: float,
+                    params: dict[str, float] | None = None) -> tuple[np.ndarray, dict[str, float]]:
+    """The depth perception segments, and what each filter cost (seconds): what a sensor pipeline does.
+
+    - *flying pixels* (always): a pixel lying between its two neighbours on a row or a column, more than
+      ``flying_jump`` (relative to depth) from both, is a mixed return at a depth edge (the veil behind
+      silhouettes) and becomes a hole. Exact renders have none, bar a few grazing-angle pixels.
+    - *smoothing* (only when the table's height noise exceeds ``smooth_above``, i.e. on a sensor's frame, never on
+      an exact render): an edge-preserving bilateral filter (OpenCV, 5×5, range 1 cm), which averages depth
+      within a surface but not across a depth edge, and ignores holes (they are kept as holes). On the Kinect
+      model it brings the axial noise from ≈ 3.0 mm to ≈ 1.1 mm (robust σ over the frame).
+    - *hole filling* (always; nothing to do on an exact render but the flying pixels): a hole pixel with a
+      valid 8-neighbour takes the farthest such neighbour's depth, ``fill_passes`` times, so holes up to
+      2 × ``fill_passes`` pixels across close (dark print on a box, a dropped edge pixel) and wider ones (an
+      occlusion shadow) stay open. Farthest, not nearest or an average, so that filling never grows a
+      foreground object over its background (librealsense's hole-filling filter, mode "farthest from around").
+    """
+    import cv2
+
+    p = {**SEGMENTATION_PARAMS, **(params or {})}
+    timings: dict[str, float] = {}
+    started = time.perf_counter()
+    depth = np.asarray(observation.depth, dtype=np.float32)
+    flying = _flying_pixels(depth, p["flying_jump"])
+    if flying.any():
+        depth = depth.copy()
+        depth[flying] = np.nan
+    timings["flying_filter_s"] = time.perf_counter() - started
+    started = time.perf_counter()
+    holes = ~(depth > 0)
+    if holes.any() and p["fill_passes"] > 0:
+        depth = depth.copy() if depth is observation.depth else depth
+        kernel = np.ones((3, 3), np.uint8)
+        for _ in range(int(p["fill_passes"])):
+            farthest = cv2.dilate(np.where(holes, np.float32(0), depth), kernel)
+            take = holes & (farthest > 0)
+            if not take.any():
+                break
+            depth[take] = farthest[take]
+            holes &= ~take
+    timings["hole_filling_s"] = time.perf_counter() - started
+    if noise > p["smooth_above"]:
+        started = time.perf_counter()
+        holes = ~(depth > 0)
+        if p["smooth_median"]:  # holes count as far: an edge next to a hole never grows into it
+            depth = cv2.medianBlur(np.where(holes, np.float32(1e3), depth), int(p["smooth_median"]))
+        if p["smooth_diameter"]:
+            depth = cv2.bilateralFilter(np.where(holes, np.float32(0), depth), int(p["smooth_diameter"]),
+                                        p["smooth_range"], p["smooth_space"])
+        depth[holes] = np.nan
+        timings["smoothing_s"] = time.perf_counter() - started
+    return depth, timings
+
+
+def _flying_pixels(depth: np.ndarray, jump: float) -> np.ndarray:
+    """Pixels between their two row (or column) neighbours and more than ``jump · max(z, 0.5)`` from both."""
+    out = np.zeros(depth.shape, dtype=bool)
+    with np.errstate(invalid="ignore"):  # NaN neighbours compare False: a pixel next to a hole is kept
+        limit = np.float32(jump) * np.maximum(depth, np.float32(0.5))
+        da, db = depth[:, 1:-1] - depth[:, :-2], depth[:, 2:] - depth[:, 1:-1]
+        lim = limit[:, 1:-1]
+        out[:, 1:-1] = (np.abs(da) > lim) & (np.abs(db) > lim) & (da * db > 0)
+        da, db = depth[1:-1] - depth[:-2], depth[2:] - depth[1:-1]
+        lim = limit[1:-1]
+        out[1:-1] |= (np.abs(da) > lim) & (np.abs(db) > lim) & (da * db > 0)
+    return out
 
 
 def _components(depth: np.ndarray, intrinsics: np.ndarray, pixels: np.ndarray, link: float) -> np.ndarray:
@@ -256,6 +344,14 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     step = int(p["sample_stride"])
     grid = (np.arange(0, h, step)[:, None] * w + np.arange(0, w, step)[None, :]).ravel()
     table = fit_table(back_project(observation, grid), p)
+    depth, filter_timings = condition_depth(observation, table.noise, p)
+    if depth is not observation.depth:
+        observation = replace(observation, depth=depth)
+    if "smoothing_s" in filter_timings:  # the height threshold follows the noise left after smoothing
+        started = time.perf_counter()
+        heights = table.to_table(back_project(observation, grid).points)[:, 2]
+        p["min_height"] = max(p["min_height"], p["noise_heights"] * _height_noise(heights, p))
+        filter_timings["smoothing_s"] += time.perf_counter() - started
     idx = _above_table(observation, table, p)
     points = points_at(observation, idx)
     local = table.to_table(points)
@@ -277,7 +373,8 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
             candidates.append(Candidate(id=f"c{k}", pixels=by_label[0][a:b], points=by_label[1][a:b],
                                         local=by_label[2][a:b]))
     cloud = PointCloud(points=points, pixels=idx, shape=(h, w))
-    return Segmentation(table=table, candidates=candidates, cloud=cloud, shape=(h, w))
+    return Segmentation(table=table, candidates=candidates, cloud=cloud, shape=(h, w),
+                        filter_timings=filter_timings, depth=depth)
 
 
 _RAY_COMPONENTS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
