@@ -280,8 +280,8 @@ def estimate_table_frame(observation: Observation, stride: int = 4) -> np.ndarra
     up_image = np.array([0.0, -1.0, 0.0])
     x_axis = up_image - (up_image @ normal) * normal
     if np.linalg.norm(x_axis) < 0.2:
-        raise BadInput("no table in view: the dominant plane faces the camera head-on (cannot tell the robot's "
-                       "side); give camera_to_robot in camera.json")
+        raise BadInput("no table in view: the dominant plane is seen edge-on (cannot tell the robot's side); "
+                       "give camera_to_robot in camera.json")
     x_axis /= np.linalg.norm(x_axis)
     y_axis = np.cross(normal, x_axis)
     rotation = np.stack([x_axis, y_axis, normal])  # rows: robot axes in optical coordinates
