@@ -124,3 +124,31 @@ def test_a_noisy_scene_still_grounds_a_corpus_instruction(instruction):
 
     assert result.status == "grounded"
     assert sorted(to_true(c) for c in result.constraints) == expected
+
+
+class _FakeToolkit:
+    space = "full"
+
+    def __init__(self, observation):
+        self._observation = observation
+
+    def observation(self, scene):
+        return self._observation
+
+    def scenes(self):
+        return ["scene01"]
+
+
+def test_eval_toolkit_with_noise_changes_only_the_observations(scene01):
+    import pickle
+
+    from lpmtool.evaluation.noise import NoisyToolkit
+    from lpmtool.experiments.settings import EvalSettings
+
+    assert EvalSettings.from_dict({**EvalSettings().to_dict(), "noise": "kinect"}).noise == "kinect"
+    toolkit = pickle.loads(pickle.dumps(NoisyToolkit(_FakeToolkit(scene01), "kinect", 5)))
+    assert toolkit.scenes() == ["scene01"] and toolkit.space == "full"
+    assert np.array_equal(toolkit.observation("scene01").depth, apply_noise(scene01, "kinect", 5).depth,
+                          equal_nan=True)
+    with pytest.raises(BadInput):
+        NoisyToolkit(_FakeToolkit(scene01), "kinekt")

@@ -63,3 +63,27 @@ def evaluate_under_noise(scene_ids: list[str] | None = None, noise: str = "kinec
         "filters_ms": {c: {k: 1e3 * statistics.median(v) for k, v in f.items()} for c, f in filters.items()},
     }
     return out
+
+
+class NoisyToolkit:
+    """An experiments toolkit whose observations pass through a depth-noise model (``lpmtool eval --noise``).
+
+    Everything else (corpus, ground truth, perception, models) is the wrapped toolkit's: only `observation`
+    changes, so every experiment (and the SG model's training world models) sees what the sensor would give.
+    """
+
+    def __init__(self, toolkit, noise: str, seed: int = 0) -> None:  # noqa: ANN001 - any Toolkit
+        from lpmtool.world.noise import check_noise_model
+
+        check_noise_model(noise)
+        self.toolkit, self.noise, self.noise_seed = toolkit, noise, seed
+
+    def observation(self, scene):  # noqa: ANN001, ANN201
+        from lpmtool.world.noise import apply_noise
+
+        return apply_noise(self.toolkit.observation(scene), self.noise, self.noise_seed)
+
+    def __getattr__(self, name: str):  # noqa: ANN204
+        if name in ("toolkit", "noise", "noise_seed") or name.startswith("__"):
+            raise AttributeError(name)  # not set yet (unpickling): never recurse
+        return getattr(self.toolkit, name)

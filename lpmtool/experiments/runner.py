@@ -149,6 +149,10 @@ def run_eval(toolkit: Toolkit, settings: EvalSettings | None = None, *, jobs: in
     reporter = reporter or Reporter()
     start = time.perf_counter()
     toolkit.check()  # corpus, scenes, models: one clear line before any long work
+    if settings.noise != "none":  # every observation through the depth-noise model (lpmtool.world.noise)
+        from lpmtool.evaluation.noise import NoisyToolkit
+
+        toolkit = NoisyToolkit(toolkit, settings.noise, settings.seed)
     instructions = toolkit.instructions()
     results = EvalResults(settings=settings, jobs=jobs)
     stage = _Stages(results.stage_seconds)

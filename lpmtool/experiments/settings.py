@@ -23,6 +23,8 @@ class EvalSettings:
     timed_per_scene : instructions per scene in experiments 2 and 3 (None = all; quick: a few).
     seed : every random draw derives from it.
     scaling_sizes, scaling_instructions, scaling_repeats : the `--scaling` study.
+    noise : depth-noise model of every observation (`lpmtool.world.noise`: none, kinect, realsense), seeded by
+        ``seed``.
     """
 
     fractions: tuple[float, ...] = PAPER_FRACTIONS
@@ -36,6 +38,7 @@ class EvalSettings:
     scaling_sizes: tuple[int, ...] = SCALING_SIZES
     scaling_instructions: int = 5
     scaling_repeats: int = 3
+    noise: str = "none"
     extra: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
