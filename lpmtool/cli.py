@@ -26,7 +26,7 @@ _EXIT = (click.exceptions.Exit, typer.Exit)
 _ABORT = (click.exceptions.Abort, typer.Abort)
 
 
-COMMAND_MODULES = ("grammar", "scenes", "perception", "corpus", "models", "annotate", "experiments")
+COMMAND_MODULES = ("grammar", "scenes", "perception", "corpus", "models", "annotate", "experiments", "execute")
 
 app = typer.Typer(
     name="lpmtool",

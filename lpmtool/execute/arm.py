@@ -1,0 +1,272 @@
+"""A Franka Panda (``pybullet_data/franka_panda/panda.urdf``) with a suction cup, carrying out a plan in PyBullet.
+
+The table is the scene's own: the same building, physics settings and 240 settling steps as the render, so the
+objects start where the camera saw them. The arm stands on a mobile base behind the table's near edge: a
+fixed Panda there cannot reach both the near and the far edge of the 0.7 × 1.0 m table with the tool pointing
+down (measured: 2–9 cm IK errors), so before each reach the base drives (in 5 mm steps, the held object
+following) to `REACH` behind the target, along the table edge.
+
+Why suction, not the parallel gripper: the Panda's fingers open 8 cm, and the crackers box (16 × 21 cm), the
+sugar packet, the soccer ball (14 cm) and the master chef can (10.2 cm) are wider; a top-down suction cup
+takes every catalogue object by the top face the camera sees, which is also what the perceived box gives
+best. The cup is the closed fingertips: it seals on whatever body is within `SEAL_DISTANCE` of a fingertip
+(the simulator's contact query: it is physics, not planning) and holds it by a fixed constraint; lifting it
+needs the seal to be on an object, not on the table.
+
+The arm reads nothing but the plan; `Run.snapshots` records every body's pose at the checkpoints (start,
+after each lift, end) for the judge, who compares them with the ground truth afterwards.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lpmtool.execute.plan import APPROACH, LIFT, Step
+
+TIME_STEP = 1.0 / 240.0
+HOME = (0.0, -0.4, 0.0, -2.4, 0.0, 2.0, 0.785)
+ARM_JOINTS = tuple(range(7))
+FINGERS = (9, 10)
+TIP_LINK = 11  # panda_grasptarget; the fingertips are 7 mm further along the tool axis
+TIP_OFFSET = 0.007
+REACH = 0.55  # m the base stands behind (in -x) the point it reaches for
+BASE_X_MAX = -0.45  # m: the base never goes under the table (near edge at x = -0.35, base radius ~0.1 m)
+SEAL_DISTANCE = 0.012  # m between a fingertip and a surface for the suction cup to seal
+STEP_CM = 0.02  # m between the waypoints of a straight tool motion
+SUBSTEPS = 4  # physics steps per waypoint (2 cm in 1/60 s: 1.2 m/s at most)
+IK_ROUNDS = 4
+SETTLE_AFTER_RELEASE = 240
+TRAVEL_HEIGHT = 0.30  # m: the empty tool travels above every catalogue object (the tallest is 0.25 m)
+FRAME_EVERY = 16  # simulation steps between GIF frames
+FRAME_SIZE = (256, 192)
+
+
+@dataclass
+class Run:
+    """What happened: per step an outcome, the poses of every scene body at the checkpoints, frames."""
+
+    outcomes: list[dict] = field(default_factory=list)
+    snapshots: dict[str, list[tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)  # name -> per body
+    frames: list[np.ndarray] = field(default_factory=list)
+    steps: int = 0
+    seconds: float = 0.0
+
+
+class Arm:
+    """The scene of `spec` with the Panda beside it; `run(plan)` executes the steps. Close it (or use `with`)."""
+
+    def __init__(self, spec, *, record_frames: bool = False) -> None:
+        import pybullet_data
+
+        from lpmtool.world.render import _Scene
+
+        self.scene = _Scene(spec).__enter__()
+        self.scene.settle()
+        self.pb, self.client = self.scene.pb, self.scene.client
+        pb, c = self.pb, self.client
+        pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
+        self.base = np.array([-0.6, 0.0, 0.0])
+        self.robot = pb.loadURDF("franka_panda/panda.urdf", self.base.tolist(), useFixedBase=True,
+                                 physicsClientId=c)
+        for j, q in zip(ARM_JOINTS, HOME, strict=True):
+            pb.resetJointState(self.robot, j, q, physicsClientId=c)
+        for j in FINGERS:  # closed fingertips: the suction cup
+            pb.resetJointState(self.robot, j, 0.0, physicsClientId=c)
+            pb.setJointMotorControl2(self.robot, j, pb.POSITION_CONTROL, targetPosition=0.0, force=50,
+                                     physicsClientId=c)
+        self._hold(list(HOME))
+        self.down = pb.getQuaternionFromEuler([np.pi, 0.0, 0.0])
+        self.record_frames = record_frames
+        self.bodies = list(self.scene.bodies)
+        self.grip: tuple[int, int] | None = None  # (constraint id, body)
+        self.run_state = Run()
+
+    def close(self) -> None:
+        self.scene.close()
+
+    def __enter__(self) -> Arm:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- low level ----------------------------------------------------------------------------------------
+    def _hold(self, q: list[float]) -> None:
+        self.pb.setJointMotorControlArray(self.robot, list(ARM_JOINTS), self.pb.POSITION_CONTROL, targetPositions=q,
+                                          forces=[240.0] * 7, positionGains=[0.08] * 7, physicsClientId=self.client)
+
+    def _step(self, n: int = 1) -> None:
+        for _ in range(n):
+            self.pb.stepSimulation(physicsClientId=self.client)
+            self.run_state.steps += 1
+            if self.record_frames and self.run_state.steps % FRAME_EVERY == 0:
+                self.run_state.frames.append(self._frame())
+
+    def tip(self) -> np.ndarray:
+        pos = self.pb.getLinkState(self.robot, TIP_LINK, computeForwardKinematics=1, physicsClientId=self.client)[4]
+        return np.asarray(pos) - np.array([0.0, 0.0, TIP_OFFSET])
+
+    def _joints(self) -> list[float]:
+        return [s[0] for s in self.pb.getJointStates(self.robot, list(ARM_JOINTS), physicsClientId=self.client)]
+
+    def _ik(self, target: np.ndarray) -> list[float]:
+        goal = (np.asarray(target) + [0.0, 0.0, TIP_OFFSET]).tolist()
+        q = self.pb.calculateInverseKinematics(self.robot, TIP_LINK, goal, self.down, maxNumIterations=100,
+                                               residualThreshold=1e-5, physicsClientId=self.client)
+        return list(q[:7])
+
+    def _set_joints(self, q: list[float]) -> None:
+        for j, v in zip(ARM_JOINTS, q, strict=True):
+            self.pb.resetJointState(self.robot, j, v, physicsClientId=self.client)
+        self._hold(q)
+
+    def _solve(self, target: np.ndarray) -> list[float]:
+        """IK for the tool at `target`, pointing down. calculateInverseKinematics starts from the current joint
+        state, so asking again from its own answer converges where one call does not (far reaches)."""
+        saved = self._joints()
+        q = saved
+        for _ in range(IK_ROUNDS):
+            q = self._ik(target)
+            self._set_joints(q)
+            if np.linalg.norm(self.tip() - target) < 0.001:
+                break
+        self._set_joints(saved)
+        return q
+
+    def _move_tip(self, target: np.ndarray) -> float:
+        """Move the tool to `target`: joint-space interpolation, the joints set kinematically each physics step
+        (the arm is stiff and exact; objects it touches are pushed by the contacts), the final error."""
+        start = np.asarray(self._joints())
+        goal = np.asarray(self._solve(target))
+        for i in range(1, SUBSTEPS + 1):
+            self._set_joints(list(start + (goal - start) * i / SUBSTEPS))
+            self._step()
+        return float(np.linalg.norm(self.tip() - target))
+
+    def line(self, target: np.ndarray, stop=None) -> tuple[float, bool]:
+        """Straight tool motion to `target` in `STEP_CM` waypoints; `stop()` True ends it early."""
+        start = self.tip()
+        n = max(1, int(np.ceil(np.linalg.norm(target - start) / STEP_CM)))
+        for i in range(1, n + 1):
+            err = self._move_tip(start + (target - start) * i / n)
+            if stop is not None and stop():
+                return err, True
+        return err, False
+
+    def drive_base(self, xy: np.ndarray) -> None:
+        """Drive the mobile base to stand `REACH` behind `xy` (the held object moves with the arm)."""
+        goal = np.array([min(BASE_X_MAX, float(xy[0]) - REACH), float(np.clip(xy[1], -0.6, 0.6)), 0.0])
+        delta = goal - self.base
+        n = int(np.ceil(np.linalg.norm(delta) / 0.005))
+        for _ in range(n):
+            self.base = self.base + delta / n
+            self.pb.resetBasePositionAndOrientation(self.robot, self.base.tolist(), [0, 0, 0, 1],
+                                                    physicsClientId=self.client)
+            self._step()
+
+    def _sealed_body(self) -> int | None:
+        """The scene body a fingertip touches (within `SEAL_DISTANCE`), nearest first; None if only air/table."""
+        best, best_d = None, SEAL_DISTANCE
+        for body in self.bodies:
+            for link in FINGERS:
+                pts = self.pb.getClosestPoints(self.robot, body, SEAL_DISTANCE, linkIndexA=link,
+                                               physicsClientId=self.client)
+                for p in pts:
+                    if p[8] < best_d:
+                        best, best_d = body, p[8]
+        return best
+
+    def _attach(self, body: int) -> None:
+        pb, c = self.pb, self.client
+        link = pb.getLinkState(self.robot, TIP_LINK, computeForwardKinematics=1, physicsClientId=c)
+        tip_pos, tip_orn = link[4], link[5]
+        body_pos, body_orn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+        inv_pos, inv_orn = pb.invertTransform(tip_pos, tip_orn)
+        rel_pos, rel_orn = pb.multiplyTransforms(inv_pos, inv_orn, body_pos, body_orn)
+        cid = pb.createConstraint(self.robot, TIP_LINK, body, -1, pb.JOINT_FIXED, [0, 0, 0], rel_pos, [0, 0, 0],
+                                  parentFrameOrientation=rel_orn, physicsClientId=c)
+        pb.changeConstraint(cid, maxForce=300, physicsClientId=c)
+        self.grip = (cid, body)
+
+    def _release(self) -> None:
+        if self.grip is not None:
+            self.pb.removeConstraint(self.grip[0], physicsClientId=self.client)
+            self.grip = None
+
+    def snapshot(self, name: str) -> None:
+        self.run_state.snapshots[name] = [
+            tuple(np.asarray(v, float) for v in self.pb.getAABB(b, physicsClientId=self.client)) for b in self.bodies]
+
+    def _frame(self) -> np.ndarray:
+        pb = self.pb
+        w, h = FRAME_SIZE
+        view = pb.computeViewMatrix([-1.05, -0.75, 0.85], [-0.05, 0.0, 0.05], [0, 0, 1], physicsClientId=self.client)
+        proj = pb.computeProjectionMatrixFOV(55, w / h, 0.1, 6.0, physicsClientId=self.client)
+        _, _, rgba, _, _ = pb.getCameraImage(w, h, view, proj, renderer=pb.ER_TINY_RENDERER,
+                                             physicsClientId=self.client)
+        return np.asarray(rgba, np.uint8).reshape(h, w, 4)[:, :, :3].copy()
+
+    # -- the steps ----------------------------------------------------------------------------------------
+    def travel(self, goal: np.ndarray, clearance: float) -> float:
+        """Rise to `clearance` (tool height), drive the base, move over `goal` and go down to it; the error."""
+        tip = self.tip()
+        self.line(np.array([tip[0], tip[1], max(tip[2], clearance)]))
+        self.drive_base(goal[:2])
+        self.line(np.array([goal[0], goal[1], max(clearance, goal[2])]))
+        err, _ = self.line(goal)
+        return err
+
+    def pick(self, step: Step) -> dict:
+        grasp = np.asarray(step.grasp, float)
+        above = grasp + [0.0, 0.0, APPROACH]
+        self.down = self.pb.getQuaternionFromEuler([np.pi, 0.0, step.tool_yaw])
+        err = self.travel(above, TRAVEL_HEIGHT)
+        if err > 0.02:
+            return {"step": "pick", "referent": step.referent, "ok": False,
+                    "reason": f"the arm cannot reach above {step.referent} (tool {err * 100:.1f} cm off)"}
+        _, sealed = self.line(grasp - [0.0, 0.0, 0.03], stop=lambda: self._sealed_body() is not None)
+        body = self._sealed_body()
+        if not sealed or body is None:
+            self.line(above)
+            return {"step": "pick", "referent": step.referent, "ok": False,
+                    "reason": f"grasp failed: the suction cup found no object at the top of {step.referent} "
+                              f"(went down to {self.tip()[2]:.3f} m)"}
+        self._attach(body)
+        self._step(20)
+        self.line(self.tip() + [0.0, 0.0, LIFT])
+        self._step(60)
+        return {"step": "pick", "referent": step.referent, "ok": True, "body": body}
+
+    def place(self, step: Step) -> dict:
+        if self.grip is None:
+            return {"step": "place", "referent": step.referent, "ok": False, "reason": "nothing is held"}
+        target = np.asarray(step.target, float)
+        self.down = self.pb.getQuaternionFromEuler([np.pi, 0.0, step.tool_yaw])
+        err = self.travel(target, step.carry_height or TRAVEL_HEIGHT)
+        self._step(20)
+        self._release()
+        self.line(self.tip() + [0.0, 0.0, APPROACH])
+        self._step(SETTLE_AFTER_RELEASE)
+        out = {"step": "place", "referent": step.referent, "ok": err < 0.02}
+        if err >= 0.02:
+            out["reason"] = f"the arm could not reach the release point (tool {err * 100:.1f} cm off)"
+        return out
+
+    def run(self, steps: list[Step]) -> Run:
+        """Carry out `steps`; a step that fails ends the run (later steps depend on it)."""
+        started = time.perf_counter()
+        self.snapshot("start")
+        for i, step in enumerate(steps):
+            outcome = self.pick(step) if step.action == "pick" else self.place(step)
+            outcome["constraint"] = step.constraint
+            self.run_state.outcomes.append(outcome)
+            self.snapshot(f"after:{i}")
+            if not outcome["ok"]:
+                break
+        self._step(60)  # a picked object stays held, lifted
+        self.snapshot("end")
+        self.run_state.seconds = time.perf_counter() - started
+        return self.run_state
