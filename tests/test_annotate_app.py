@@ -48,8 +48,10 @@ async def test_annotate_a_node_by_keys_quit_reopen(corpus):
     assert saved[("fx01-02", "task")]["reviewed"] is True
 
     app2 = _app(corpus)
-    async with app2.run_test(size=SIZE) as pilot:
-        await pilot.press("n", "j", "j", "j")
+    async with app2.run_test(size=SIZE) as pilot:  # resumed where alice left: instruction, node and tab
+        assert (app2.iid, app2.address, app2.space) == ("fx01-02", "/0/2", "task")
+        assert "resumed at fx01-02 /0/2" in _status(app2)
+        await pilot.press("t")
         assert "cd:red" in app2.query_one("#symbols", SymbolList).selected
         assert str(app2.query_one("#progress").render()) == "1/6 reviewed"
         await pilot.press("q")

@@ -19,15 +19,16 @@ from pathlib import Path
 from typing import Any
 
 from rich.text import Text
-from textual import on, work
+from textual import events, on, work
 from textual.app import App, ComposeResult
-from textual.containers import Horizontal, Vertical
+from textual.containers import Horizontal, Vertical, VerticalScroll
 from textual.css.query import NoMatches
+from textual.keys import key_to_character
 from textual.widgets import DataTable, Footer, Static, Tab, Tabs, Tree
 
 from lpmtool.annotate.keys import bindings
-from lpmtool.annotate.screens import ErrorScreen, HelpScreen
-from lpmtool.annotate.widgets import InstructionList, PhraseTree, SymbolFilter, SymbolList
+from lpmtool.annotate.screens import ConfirmQuitScreen, ErrorScreen, HelpScreen
+from lpmtool.annotate.widgets import InstructionList, ObjectTable, PhraseTree, SymbolFilter, SymbolList
 from lpmtool.annotate_core.scene import OBJECT_COLUMNS, SceneSource, WorldScenes
 from lpmtool.annotate_core.session import FILTERS, AnnotationSession, Edit, Suggester, open_session
 from lpmtool.errors import BadInput
@@ -35,6 +36,9 @@ from lpmtool.errors import BadInput
 FILTER_ORDER = tuple(FILTERS)
 PICTURE_SIZE = (40, 11)  # cells (width, lines) of the scene picture
 OBJECT_WIDTHS = (4, 20, 7, 8, 6, 17)
+MIN_SIZE = (100, 30)  # below this the app shows how big the terminal must be
+SCENE_HEIGHT = (12, 24)  # the scene panel's lines: the least, and the most (a 20-object table and its header)
+RESUME_EVERY_S = 3.0  # how often the resume point is written when it moved (and always on quit)
 
 
 def _natural(oid: str) -> tuple:
@@ -81,6 +85,9 @@ class AnnotateApp(App[int]):
         self._names: dict[str, list[str]] = {"perceptual": [], "task": []}
         self._highlight: dict[str, str | None] = {}
         self._frozen = False  # see _open_session
+        self.exit_message: str | None = None  # said on stderr after the app ends (unsaved edits left behind)
+        self._resume_saved: tuple[str, str, str] | None = None
+        self._too_small = False
 
     # -- layout ------------------------------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -95,7 +102,8 @@ class AnnotateApp(App[int]):
                 yield Static("", id="text")
                 yield PhraseTree("", id="tree")
                 yield Static("", id="suggestion")
-                yield Static("", id="problems")
+                with VerticalScroll(id="problems-box"):
+                    yield Static("", id="problems")
             with Vertical(id="right"):
                 yield SymbolFilter(placeholder="/ filter · Enter toggles · Esc back", id="symfilter")
                 # one list under two tabs: switching swaps its rows (no relayout, no focus change)
@@ -103,8 +111,9 @@ class AnnotateApp(App[int]):
                 yield SymbolList("perceptual", id="symbols")
         with Horizontal(id="scene"):
             yield Static("", id="picture")
-            yield DataTable(id="objects", cursor_type="none", zebra_stripes=True)
+            yield ObjectTable(id="objects", cursor_type="none", zebra_stripes=True)
         yield Static("", id="status")
+        yield Static("", id="too-small")
         yield Footer()
 
     def on_mount(self) -> None:
@@ -133,7 +142,61 @@ class AnnotateApp(App[int]):
         self.apply_filter("all")
         self.query_one("#tabs", Tabs).can_focus = False
         self.set_focus(self.query_one("#symbols", SymbolList))
-        self._set_message("ready: F1 or ? shows the keys")
+        resumed = self._resume()
+        self._set_message(f"{resumed}F1 or ? shows the keys")
+        self.set_interval(RESUME_EVERY_S, self._save_resume_point)
+        self._check_size(self.size.width, self.size.height)
+
+    def _resume(self) -> str:
+        """Reopen where this annotator left: instruction, node and tab (``annotators/<name>.resume.json``)."""
+        point = self.session.resume_point()
+        if point is None:
+            return "ready: "
+        idx, address, space = point
+        self._goto(idx)
+        if address != self.address:
+            self.address = address
+            self._move_tree_cursor(address)
+        if space != self.space:
+            self._switch_to(space)
+        else:
+            self._sync_node()
+        self._resume_saved = (self.iid, self.address, self.space)
+        return f"resumed at {self.iid} {self.address} ({'Γ^S' if space == 'task' else 'Γ^P'}): "
+
+    def _save_resume_point(self) -> None:
+        if self.session is None or self.current is None:
+            return
+        point = (self.iid, self.address, self.space)
+        if point != self._resume_saved and self.session.save_resume_point(*point):
+            self._resume_saved = point
+
+    # -- terminal size ----------------------------------------------------------------------------------------
+    def on_resize(self, event: events.Resize) -> None:
+        self._check_size(event.size.width, event.size.height)
+
+    def _check_size(self, width: int, height: int) -> None:
+        """Below `MIN_SIZE`, one message says how big the terminal must be; above it the scene panel grows with
+        the height (up to a 20-object table) and the instruction list with the width (CSS)."""
+        small = width < MIN_SIZE[0] or height < MIN_SIZE[1]
+        if small:
+            self._put("#too-small", Text.assemble(
+                ("lpmtool annotate needs a terminal of at least ", "bold"), (f"{MIN_SIZE[0]}×{MIN_SIZE[1]}", "bold"),
+                f"\nthis one is {width}×{height}: enlarge the window (or reduce the font size).\n"
+                "Everything is saved; q quits."))
+        main = self.screen_stack[0] if self.screen_stack else None
+        if main is None:
+            return
+        if small != self._too_small:
+            self._too_small = small
+            main.set_class(small, "-too-small")
+        try:
+            scene = main.query_one("#scene")
+        except NoMatches:
+            return
+        lines = max(SCENE_HEIGHT[0], min(SCENE_HEIGHT[1], height - 30))
+        if scene.styles.height is None or scene.styles.height.value != lines:
+            scene.styles.height = lines
 
     def _open_session(self) -> tuple[AnnotationSession, Any]:
         """Load the suggesters (the trained LPM) and open the session with the cyclic garbage collector off,
@@ -282,10 +345,20 @@ class AnnotateApp(App[int]):
     def _matches(self, name: str) -> bool:
         return all(term in name for term in self.symbol_query.split())
 
+    def _filtered(self, names: Sequence[str]) -> list[str]:
+        """The names the filter keeps, an exact match first (``relation:near`` before ``relation:nearest``),
+        then the names that start with the query, then the rest, each in space order."""
+        if not self.symbol_query:
+            return list(names)
+        query = self.symbol_query
+        kept = [n for n in names if self._matches(n)]
+        return sorted(kept, key=lambda n: 0 if n == query or n.split(":", 1)[-1] == query else
+                      (1 if n.startswith(query) or n.split(":", 1)[-1].startswith(query) else 2))
+
     def _build_perceptual_list(self) -> None:
         from lpmtool.symbols import symbol_names
 
-        self._names["perceptual"] = [n for n in symbol_names() if self._matches(n)]
+        self._names["perceptual"] = self._filtered(symbol_names())
         self._show_list("perceptual")
 
     def _task_names(self, scene: str) -> list[str] | None:
@@ -299,7 +372,7 @@ class AnnotateApp(App[int]):
             return
         self._task_scene = scene
         names = self._task_names(scene)
-        self._names["task"] = [n for n in (names or []) if self._matches(n)]
+        self._names["task"] = self._filtered(names or [])
         self._show_list("task")
 
     def _show_list(self, space: str) -> None:
@@ -345,8 +418,10 @@ class AnnotateApp(App[int]):
             line.append("  (a accepts)", style="dim")
         self._put("#suggestion", line)
         problems = s.problems(self.iid)
-        self._put("#problems",
-            Text("⚠ " + "\n⚠ ".join(problems), style="bold red") if problems else "")
+        content = Text("⚠ " + "\n⚠ ".join(problems), style="bold red") if problems else Text("")
+        if self._static_cache.get("#problems") != content.markup:  # a scrolled box: its height follows the text
+            self._static_cache["#problems"] = content.markup
+            self.query_one("#problems", Static).update(content)
 
     @on(Tabs.TabActivated, "#tabs")
     def _tab_activated(self, event: Tabs.TabActivated) -> None:
@@ -369,10 +444,20 @@ class AnnotateApp(App[int]):
 
     @on(SymbolFilter.Changed, "#symfilter")
     def _filter_changed(self, event: SymbolFilter.Changed) -> None:
+        """Every change of the filter puts the highlight on its first match (the exact match when there is
+        one): a highlight left on the previous filter's symbol made Enter toggle a symbol the annotator did not
+        mean."""
         self.symbol_query = event.value.strip()
+        self._highlight.clear()
+        self._active_list().highlighted = None
         self._build_perceptual_list()
         if self._task_scene is not None:
             self._ensure_task_list(self._task_scene, force=True)
+        lst = self._active_list()
+        if lst.names and lst.highlighted != 0:
+            lst.highlighted = 0
+            lst.scroll_to(y=0, animate=False)
+            lst.refresh()
 
     @on(SymbolFilter.Leave)
     def _filter_leave(self) -> None:
@@ -452,9 +537,9 @@ class AnnotateApp(App[int]):
         close them), and not before a corpus is open."""
         if action in ("quit", "help"):
             return True
-        if self.session is None or isinstance(self.screen, (HelpScreen, ErrorScreen)):
+        if self.session is None or isinstance(self.screen, (HelpScreen, ErrorScreen, ConfirmQuitScreen)):
             return False
-        return True
+        return not self._too_small
 
     def action_next_instruction(self) -> None:
         self._step_instruction(1)
@@ -505,6 +590,38 @@ class AnnotateApp(App[int]):
     def action_clear_node(self) -> None:
         self._edit(lambda s: s.clear_node(self.iid, self.space, self.address))
 
+    def action_clear_instruction(self) -> None:
+        self._edit(lambda s: s.clear_instruction(self.iid))
+
+    def action_carry_up(self) -> None:
+        self._edit(lambda s: s.carry_up(self.iid, self.space, self.address))
+
+    def action_pick_objects(self) -> None:
+        """Focus the object table: ↑/↓ move, Space/Enter toggle ``object:<id>`` on the node (Γ^S), Esc back."""
+        table = self.query_one("#objects", ObjectTable)
+        if not table.row_count:
+            self._set_message("no objects for this scene (yet)")
+            return
+        if self.space != "task":
+            self._switch_to("task")
+        table.cursor_type = "row"
+        table.can_focus = True
+        self.set_focus(table)
+        self._set_message("object table: ↑/↓ move, Space/Enter toggles the object on the node, Esc back")
+
+    @on(ObjectTable.Toggle)
+    def _object_toggle(self, event: ObjectTable.Toggle) -> None:
+        if self.space != "task":
+            self._switch_to("task")
+        self._edit(lambda s: s.toggle(self.iid, "task", self.address, f"object:{event.object_id}"))
+
+    @on(ObjectTable.Leave)
+    def _object_leave(self) -> None:
+        table = self.query_one("#objects", ObjectTable)
+        table.cursor_type = "none"
+        table.can_focus = False
+        self.set_focus(self._active_list())
+
     def action_mark_reviewed(self) -> None:
         self._edit(lambda s: s.mark_reviewed(self.iid))
 
@@ -551,13 +668,36 @@ class AnnotateApp(App[int]):
             self.push_screen(HelpScreen())
 
     async def action_quit(self) -> None:
+        """Quit; with edits that are not on disk (a failed save), retry once and then ask (`ConfirmQuitScreen`)
+        instead of dropping them."""
+        if isinstance(self.screen, ConfirmQuitScreen):
+            return  # the question is on screen: it has its own keys
+        s = self.session
+        if s is not None and s.pending and not s.flush():
+            self.push_screen(ConfirmQuitScreen(s.pending, s.status.error), self._quit_answer)
+            return
+        self._leave(2 if self.error else 0)
+
+    def _quit_answer(self, answer: str | None) -> None:
+        s = self.session
+        if answer == "saved":
+            self._leave(0)
+        elif answer == "discard":
+            self.exit_message = (f"quit with {s.pending} unsaved edit(s) left out of {s.log_path} "
+                                 f"({s.status.error})")
+            self._leave(1)
+        else:
+            self._set_message(f"{s.pending} edit(s) still unsaved: they are retried on the next edit, or press q")
+
+    def _leave(self, code: int) -> None:
         self._close()
-        code = 2 if self.error else 0
         self.exit(code, return_code=code)
 
     def _close(self) -> None:
         if self.session is not None:
-            self.session.flush()
+            if self.session.log.lock.held:
+                self._save_resume_point()
+                self.session.flush()
             self.session.log.release()
         if self._frozen:
             self._frozen = False
@@ -599,6 +739,27 @@ class AnnotateApp(App[int]):
             objects, picture, error = [], None, f"{type(exc).__name__}: {exc}"
         self.call_from_thread(self._scene_loaded, scene, objects, picture, error)
 
+    async def on_event(self, event: events.Event) -> None:
+        """Escape followed quickly by a key reaches Textual as one ``alt+<key>`` (the terminal sends ESC and the
+        key as one escape sequence): handle it as the Escape and then the key, so that the key is never lost."""
+        if isinstance(event, events.Key) and event.key.startswith("alt+") and not event.is_forwarded:
+            rest = event.key[4:]
+            char = key_to_character(rest)
+            if char is not None and char.isprintable() and "+" not in rest:
+                self._escape_now()
+                await super().on_event(events.Key(rest, char))
+                return
+        await super().on_event(event)
+
+    def _escape_now(self) -> None:
+        """What Escape does, at once (not after the keys already queued)."""
+        if isinstance(self.screen, (HelpScreen, ConfirmQuitScreen)):
+            self.screen.dismiss(None if isinstance(self.screen, HelpScreen) else "stay")
+        elif isinstance(self.focused, SymbolFilter):
+            self.set_focus(self._active_list())
+        elif isinstance(self.focused, ObjectTable):
+            self._object_leave()
+
     def _scene_loaded(self, scene: str, objects: list, picture: list | None, error: str | None) -> None:
         if scene != self._shown_scene:
             return
@@ -613,7 +774,7 @@ class AnnotateApp(App[int]):
         table = self.query_one("#objects", DataTable)
         table.clear()
         for obj in objects:
-            table.add_row(*obj.row())
+            table.add_row(*obj.row(), key=obj.id)
         if self._task_names(scene) is None and objects:
             self._task_scene = None
         if self.current is not None and self.session.instructions[self.current].scene == scene:

@@ -34,6 +34,12 @@ KEYS: tuple[Key, ...] = (
     Key("accept-instruction", "A", "f3", "accept_instruction", "Accept all",
         "Replace every node of both spaces by the suggestion"),
     Key("clear-node", "x", "f4", "clear_node", "Clear", "Remove every symbol of the node in this tab"),
+    Key("clear-instruction", "X", "ctrl+x", "clear_instruction", "Clear all",
+        "Remove every symbol of every node of the instruction, in both spaces (one undo brings them back)"),
+    Key("carry-up", "c", "ctrl+b", "carry_up", "Copy up",
+        "Set the node's symbols in this tab to those of its child phrases together (build a tree bottom-up)"),
+    Key("pick-objects", "o", "ctrl+o", "pick_objects", "Objects",
+        "Choose the node's objects in the object table: ↑/↓, Space/Enter toggles object:<id>, Esc back"),
     Key("mark-reviewed", "r", "f5", "mark_reviewed", "Reviewed", "Mark the instruction reviewed (again: unmark)"),
     Key("next-unreviewed", "u", "f6", "next_unreviewed", "Unreviewed", "Jump to the next instruction not reviewed"),
     Key("undo", "z", "ctrl+z", "undo", "Undo", "Undo the last edit (it is saved, like every edit)"),
@@ -45,8 +51,15 @@ KEYS: tuple[Key, ...] = (
         "Cycle the instruction filter: all, not reviewed, changed, disagreements, low confidence"),
     Key("suggestion-source", "s", "f9", "cycle_source", "Source", "Switch the suggestion source (rules / model)"),
     Key("help", "question_mark", "f1", "help", "Help", "Show every key"),
-    Key("quit", "q", "ctrl+q", "quit", "Quit", "Quit (everything is already saved)"),
+    Key("quit", "q", "ctrl+q", "quit", "Quit",
+        "Quit (everything is already saved; if a save failed, asks first); Ctrl+C too"),
 )
+
+#: the Footer shows these (in this order: help and quit first, so that they are visible from 100 columns); the
+#: others are in the help screen and work all the same
+FOOTER = ("help", "quit", "next-instruction", "prev-instruction", "next-node", "prev-node", "accept-node",
+          "clear-node", "clear-instruction", "carry-up", "pick-objects", "mark-reviewed", "undo", "focus-filter",
+          "switch-tab", "suggestion-source")
 
 
 #: mnemonics that never occur in a symbol name, so they can be priority bindings too: typed quickly after each
@@ -57,11 +70,14 @@ NEVER_TYPED = ("slash", "question_mark")
 def bindings() -> list[Binding]:
     """The app's `Binding`s: the mnemonic (shown) and the priority alias (hidden from the Footer) per action."""
     out = []
-    for k in KEYS:
-        out.append(Binding(k.key, k.action, k.description, id=k.id, tooltip=k.tooltip,
+    by_id = {k.id: k for k in KEYS}
+    for k in [by_id[i] for i in FOOTER] + [k for k in KEYS if k.id not in FOOTER]:
+        out.append(Binding(k.key, k.action, k.description, id=k.id, tooltip=k.tooltip, show=k.id in FOOTER,
                            priority=k.key in NEVER_TYPED))
         out.append(Binding(k.alias, k.action, k.description, show=False, priority=True, id=f"{k.id}-alias",
                            tooltip=k.tooltip))
+    # Ctrl+C quits like q (Textual's default only says how to quit), asking first when edits are unsaved
+    out.append(Binding("ctrl+c", "quit", "Quit", show=False, priority=True, id="quit-ctrl-c", tooltip="Quit"))
     return out
 
 

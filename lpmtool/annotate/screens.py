@@ -80,3 +80,49 @@ class ErrorScreen(Screen[None]):
 
     def action_leave(self) -> None:
         self.app.exit(2, return_code=2)
+
+
+class ConfirmQuitScreen(ModalScreen[str]):
+    """Asked when q (or Ctrl+C) comes while edits are not on disk (the last save failed): retry, leave them
+    (the app then exits with code 1 and says how many were lost), or go back to annotating."""
+
+    BINDINGS = [
+        Binding("r,enter", "answer('retry')", "Retry saving", id="confirm-retry", tooltip="Write the edits again"),
+        Binding("d", "answer('discard')", "Quit, losing them", id="confirm-discard",
+                tooltip="Quit without the unsaved edits (exit code 1)"),
+        Binding("escape,q", "answer('stay')", "Back", id="confirm-stay", tooltip="Back to annotating"),
+    ]
+    DEFAULT_CSS = """
+    ConfirmQuitScreen { align: center middle; }
+    ConfirmQuitScreen > Static { width: 80; border: thick $error; padding: 1 2; background: $surface; }
+    """
+
+    def __init__(self, pending: int, error: str | None) -> None:
+        super().__init__()
+        self.pending = pending
+        self.error = error
+
+    def compose(self) -> ComposeResult:
+        yield Static(self._text(), id="confirm-message")
+        yield Footer()
+
+    def _text(self) -> Text:
+        text = Text()
+        text.append(f"{self.pending} edit(s) are not saved\n\n", style="bold red")
+        text.append(f"{self.error or 'the last save failed'}\n\n")
+        text.append("r  retry saving (then quit)\nd  quit and lose them (exit code 1)\nEsc  back to annotating",
+                    style="bold")
+        return text
+
+    def update(self, pending: int, error: str | None) -> None:
+        self.pending, self.error = pending, error
+        self.query_one("#confirm-message", Static).update(self._text())
+
+    def action_answer(self, answer: str) -> None:
+        if answer == "retry":
+            session = self.app.session
+            if not session.flush():
+                self.update(session.pending, session.status.error)
+                return
+            answer = "saved"
+        self.dismiss(answer)

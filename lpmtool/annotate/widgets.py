@@ -1,5 +1,5 @@
-"""The app's widgets: the checkable symbol list, the symbol filter box, the virtualised instruction list and the
-parse tree."""
+"""The app's widgets: the checkable symbol list, the symbol filter box, the virtualised instruction list, the
+parse tree and the object table."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from textual.geometry import Region, Size
 from textual.message import Message
 from textual.scroll_view import ScrollView
 from textual.strip import Strip
-from textual.widgets import Input, Tree
+from textual.widgets import DataTable, Input, Tree
 
 
 def set_rows_without_layout(view: ScrollView, rows: int) -> None:
@@ -332,3 +332,31 @@ class PhraseTree(Tree):
             layout = False
             self._scroll_update(self.virtual_size)  # the scrollbar's thumb and the scroll limits
         return super().refresh(*regions, repaint=repaint, layout=layout, recompose=recompose)
+
+
+class ObjectTable(DataTable):
+    """The scene's object table (every object; it scrolls). With `o` it takes the focus and a row cursor: Space or
+    Enter asks the app to toggle ``object:<id>`` of the row on the node (`Toggle`), Escape gives the focus back
+    (`Leave`), so objects are chosen where their ids, kinds and colours are shown instead of by typing names."""
+
+    BINDINGS = [
+        Binding("space,enter", "toggle_object", "Toggle object", show=False),
+        Binding("escape", "leave", "Back", show=False),
+    ]
+
+    class Toggle(Message):
+        def __init__(self, object_id: str) -> None:
+            super().__init__()
+            self.object_id = object_id
+
+    class Leave(Message):
+        pass
+
+    def action_toggle_object(self) -> None:
+        if self.cursor_type == "row" and self.row_count:
+            key = self.coordinate_to_cell_key(self.cursor_coordinate).row_key
+            if key.value is not None:
+                self.post_message(self.Toggle(str(key.value)))
+
+    def action_leave(self) -> None:
+        self.post_message(self.Leave())

@@ -313,6 +313,18 @@ class AnnotationSession:
                         for sp in spaces)
         return self._do(Edit(f"cleared every node of {iid} ({', '.join(spaces)})", changes))
 
+    def carry_up(self, iid: str, space: str, address: str) -> Edit:
+        """Set the node's symbols to those of its child phrases together, in child order (the usual start for a
+        parent: the guide's parents mostly hold what their children ground to); a leaf phrase is refused."""
+        try:
+            phrase = self.instruction(iid).phrases.find(address)
+        except KeyError:
+            raise BadInput(f"{iid}: no phrase at address {address!r}") from None
+        if not phrase.children:
+            raise BadInput(f"{address} has no child phrase to copy from")
+        syms = [s for child in phrase.children for s in self.symbols(iid, space, child.address)]
+        return self.set_node(iid, space, address, syms, f"copied the child phrases' symbols up to {address}")
+
     def accept_node(self, iid: str, space: str, address: str, source: int = 0) -> Edit:
         sug = self.suggestion(iid, space, source)
         if sug is None:

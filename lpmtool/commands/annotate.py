@@ -30,8 +30,10 @@ def annotate(
     Every edit is saved at once to CORPUS_DIR/annotators/NAME.jsonl; a second annotate on the same file is
     refused; an invalid corpus shows `file:line: what is wrong`.
     """
+    from lpmtool.errors import BadInput, WorkFailed
+
+    _check_annotator_file(corpus_dir, annotator)  # before the TUI: one line and exit 2, not a screen
     from lpmtool.annotate import create_app
-    from lpmtool.errors import BadInput
 
     kwargs = {}
     if objects is not None:
@@ -46,8 +48,32 @@ def annotate(
     code = app.run()
     if app.error:
         raise BadInput(app.error)
+    if app.exit_message:
+        raise WorkFailed(app.exit_message)
     if code:
         raise typer.Exit(code)
+
+
+def _check_annotator_file(corpus_dir: Path | None, annotator: str | None) -> None:
+    """`BadInput` when the annotator file cannot be written (read-only, immutable or full folder) or another
+    annotate holds it: the writer lock is taken and given back, which creates and writes the lock file."""
+    import getpass
+
+    from lpmtool.annotate_core.session import _default_annotator
+    from lpmtool.corpus.store import AnnotatorLog, unwritable_message
+    from lpmtool.paths import corpus_dir as default_corpus_dir
+
+    path = corpus_dir or default_corpus_dir()
+    if not (path / "instructions.jsonl").exists():
+        return  # open_session says what is wrong
+    log = AnnotatorLog(path, annotator or _default_annotator(getpass))
+    try:
+        log.lock.acquire()
+    except OSError as exc:
+        from lpmtool.errors import BadInput
+
+        raise BadInput(unwritable_message(log.path, exc)) from None
+    log.lock.release()
 
 
 def agree(
