@@ -60,6 +60,7 @@ SEGMENTATION_PARAMS: dict[str, float] = {
     "flying_jump": 0.02,          # a pixel this far (× depth in m, at least at 0.5 m) from both neighbours on
                                   # a row or column, and between them, is a flying pixel
     "fill_passes": 3,             # holes up to 2 × this many pixels across are filled (farthest neighbour)
+    "edge_erosion": 1,            # on a sensor's frame, candidates lose this many boundary rings (ragged edges)
     "noise_heights": 5.0,         # object points are at least this many table-noise sigmas above the plane
 }
 
@@ -358,6 +359,10 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     candidates: list[Candidate] = []
     if len(idx):
         labels = _components(depth, observation.camera.intrinsics, idx, p["link_distance"])
+        if "smoothing_s" in filter_timings and p["edge_erosion"]:
+            started = time.perf_counter()
+            labels = _erode_boundaries(labels, idx, (h, w), int(p["edge_erosion"]))
+            filter_timings["edge_erosion_s"] = time.perf_counter() - started
         labelled = np.flatnonzero(labels >= 0)
         # a stable sort of small integers is a radix sort in NumPy: linear in the pixels; one gather then puts
         # every component's pixels side by side, in raster order, and each candidate is a slice of them
@@ -375,6 +380,23 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     cloud = PointCloud(points=points, pixels=idx, shape=(h, w))
     return Segmentation(table=table, candidates=candidates, cloud=cloud, shape=(h, w),
                         filter_timings=filter_timings, depth=depth)
+
+
+def _erode_boundaries(labels: np.ndarray, idx: np.ndarray, shape: tuple[int, int], rings: int) -> np.ndarray:
+    """`labels` with the pixels on each component's image boundary (a 4-neighbour outside it) set to −1."""
+    h, w = shape
+    image = np.full(h * w, -1, dtype=np.int32)
+    image[idx] = labels
+    image = image.reshape(h, w)
+    for _ in range(rings):
+        inside = image >= 0
+        edge = np.zeros_like(inside)
+        edge[:, 1:] |= image[:, 1:] != image[:, :-1]
+        edge[:, :-1] |= image[:, 1:] != image[:, :-1]
+        edge[1:] |= image[1:] != image[:-1]
+        edge[:-1] |= image[1:] != image[:-1]
+        image = np.where(edge & inside, -1, image)
+    return image.ravel()[idx].astype(labels.dtype)
 
 
 _RAY_COMPONENTS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
