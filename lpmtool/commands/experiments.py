@@ -25,6 +25,8 @@ def register(app: typer.Typer) -> None:
         seed: int = typer.Option(0, "--seed", help="Every random draw derives from it."),
         space: str = typer.Option("both", "--space", help="Perceptual space: full (160 symbols, nouns name their "
                                   "kinds), paper (the paper's 124) or both (full in OUT, paper in OUT/paper124)."),
+        noise: str = typer.Option("none", "--noise", help="Depth-noise model of every observation: none, kinect "
+                                  "or realsense (docs/WORLD.md); compare with a clean run in another --out."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Run the paper's three experiments on the shipped corpus and write results/ beside the paper's numbers.
@@ -49,6 +51,13 @@ def register(app: typer.Typer) -> None:
         if space not in ("full", "paper", "both"):
             raise BadInput(f"--space must be full, paper or both, not {space!r}")
         settings = EvalSettings.quick_run(seed) if quick else EvalSettings.full(seed)
+        if noise != "none":
+            import dataclasses
+
+            from lpmtool.world.noise import check_noise_model
+
+            check_noise_model(noise)
+            settings = dataclasses.replace(settings, noise=noise)
         custom = bool(os.environ.get("LPMTOOL_TOOLKIT"))  # env LPMTOOL_TOOLKIT=module:callable: another stack
         spaces = ["full"] if custom else (["full", "paper"] if space == "both" else [space])
         runs = {}
