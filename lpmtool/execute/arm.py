@@ -9,9 +9,11 @@ following) to `REACH` behind the target, along the table edge.
 Why suction, not the parallel gripper: the Panda's fingers open 8 cm, and the crackers box (16 × 21 cm), the
 sugar packet, the soccer ball (14 cm) and the master chef can (10.2 cm) are wider; a top-down suction cup
 takes every catalogue object by the top face the camera sees, which is also what the perceived box gives
-best. The cup is the closed fingertips: it seals on whatever body is within `SEAL_DISTANCE` of a fingertip
-(the simulator's contact query: it is physics, not planning) and holds it by a fixed constraint; lifting it
-needs the seal to be on an object, not on the table.
+best. The cup sits at the end of a `ROD_LENGTH` rod held between the closed fingertips, so that the 21 cm wide
+hand stays above the neighbours of a small object; it seals on whatever body is within `SEAL_DISTANCE` of the
+rod's end (the simulator's contact query: it is physics, not planning) and holds it by a fixed constraint;
+lifting needs the seal to be on an object, not on the table. The arm is kinematic (joints set each physics
+step along a joint-space interpolation between IK solutions): exact and fast; what it touches is pushed.
 
 The arm reads nothing but the plan; `Run.snapshots` records every body's pose at the checkpoints (start,
 after each lift, end) for the judge, who compares them with the ground truth afterwards.
@@ -31,7 +33,8 @@ HOME = (0.0, -0.4, 0.0, -2.4, 0.0, 2.0, 0.785)
 ARM_JOINTS = tuple(range(7))
 FINGERS = (9, 10)
 TIP_LINK = 11  # panda_grasptarget; the fingertips are 7 mm further along the tool axis
-TIP_OFFSET = 0.007
+ROD_LENGTH = 0.14  # m: the suction rod, from between the fingertips to the cup
+ROD_RADIUS = 0.012
 REACH = 0.55  # m the base stands behind (in -x) the point it reaches for
 BASE_X_MAX = -0.45  # m: the base never goes under the table (near edge at x = -0.35, base radius ~0.1 m)
 SEAL_DISTANCE = 0.012  # m between a fingertip and a surface for the suction cup to seal
@@ -79,6 +82,14 @@ class Arm:
                                      physicsClientId=c)
         self._hold(list(HOME))
         self.down = pb.getQuaternionFromEuler([np.pi, 0.0, 0.0])
+        # the suction rod: a kinematic body that follows the tool every step (it collides with the scene)
+        self.rod = pb.createMultiBody(
+            0, pb.createCollisionShape(pb.GEOM_CYLINDER, radius=ROD_RADIUS, height=ROD_LENGTH, physicsClientId=c),
+            pb.createVisualShape(pb.GEOM_CYLINDER, radius=ROD_RADIUS, length=ROD_LENGTH,
+                                 rgbaColor=[0.25, 0.25, 0.28, 1], physicsClientId=c), physicsClientId=c)
+        for link in range(-1, pb.getNumJoints(self.robot, physicsClientId=c)):
+            pb.setCollisionFilterPair(self.rod, self.robot, -1, link, 0, physicsClientId=c)
+        self._place_rod()
         self.record_frames = record_frames
         self.bodies = list(self.scene.bodies)
         self.grip: tuple[int, int] | None = None  # (constraint id, body)
@@ -105,15 +116,28 @@ class Arm:
             if self.record_frames and self.run_state.steps % FRAME_EVERY == 0:
                 self.run_state.frames.append(self._frame())
 
+    def _tool_frame(self) -> tuple[np.ndarray, np.ndarray]:
+        link = self.pb.getLinkState(self.robot, TIP_LINK, computeForwardKinematics=1, physicsClientId=self.client)
+        rot = np.asarray(self.pb.getMatrixFromQuaternion(link[5]), float).reshape(3, 3)
+        return np.asarray(link[4], float), rot
+
     def tip(self) -> np.ndarray:
-        pos = self.pb.getLinkState(self.robot, TIP_LINK, computeForwardKinematics=1, physicsClientId=self.client)[4]
-        return np.asarray(pos) - np.array([0.0, 0.0, TIP_OFFSET])
+        """The suction cup: the end of the rod."""
+        pos, rot = self._tool_frame()
+        return pos + rot[:, 2] * ROD_LENGTH
+
+    def _place_rod(self) -> None:
+        link = self.pb.getLinkState(self.robot, TIP_LINK, computeForwardKinematics=1, physicsClientId=self.client)
+        rot = np.asarray(self.pb.getMatrixFromQuaternion(link[5]), float).reshape(3, 3)
+        centre = np.asarray(link[4], float) + rot[:, 2] * ROD_LENGTH / 2
+        self.pb.resetBasePositionAndOrientation(self.rod, centre.tolist(), link[5], physicsClientId=self.client)
 
     def _joints(self) -> list[float]:
         return [s[0] for s in self.pb.getJointStates(self.robot, list(ARM_JOINTS), physicsClientId=self.client)]
 
     def _ik(self, target: np.ndarray) -> list[float]:
-        goal = (np.asarray(target) + [0.0, 0.0, TIP_OFFSET]).tolist()
+        down = np.asarray(self.pb.getMatrixFromQuaternion(self.down), float).reshape(3, 3)[:, 2]
+        goal = (np.asarray(target) - down * ROD_LENGTH).tolist()
         q = self.pb.calculateInverseKinematics(self.robot, TIP_LINK, goal, self.down, maxNumIterations=100,
                                                residualThreshold=1e-5, physicsClientId=self.client)
         return list(q[:7])
@@ -122,6 +146,7 @@ class Arm:
         for j, v in zip(ARM_JOINTS, q, strict=True):
             self.pb.resetJointState(self.robot, j, v, physicsClientId=self.client)
         self._hold(q)
+        self._place_rod()
 
     def _solve(self, target: np.ndarray) -> list[float]:
         """IK for the tool at `target`, pointing down. calculateInverseKinematics starts from the current joint
@@ -165,18 +190,19 @@ class Arm:
             self.base = self.base + delta / n
             self.pb.resetBasePositionAndOrientation(self.robot, self.base.tolist(), [0, 0, 0, 1],
                                                     physicsClientId=self.client)
+            self._place_rod()
             self._step()
 
     def _sealed_body(self) -> int | None:
-        """The scene body a fingertip touches (within `SEAL_DISTANCE`), nearest first; None if only air/table."""
+        """The scene body the suction cup (the rod's lower end) touches within `SEAL_DISTANCE`; None if only
+        air or the table."""
+        tip = self.tip()
         best, best_d = None, SEAL_DISTANCE
         for body in self.bodies:
-            for link in FINGERS:
-                pts = self.pb.getClosestPoints(self.robot, body, SEAL_DISTANCE, linkIndexA=link,
-                                               physicsClientId=self.client)
-                for p in pts:
-                    if p[8] < best_d:
-                        best, best_d = body, p[8]
+            for p in self.pb.getClosestPoints(self.rod, body, SEAL_DISTANCE, physicsClientId=self.client):
+                near_cup = np.linalg.norm(np.asarray(p[5]) - tip) < ROD_RADIUS + SEAL_DISTANCE
+                if near_cup and p[8] < best_d:
+                    best, best_d = body, p[8]
         return best
 
     def _attach(self, body: int) -> None:

@@ -8,7 +8,8 @@ put back where it was taken: the cup holds one object at a time):
 - ``near``: beside the landmark, `NEAR_GAP` from its footprint, on the side facing where the referent came from
   (turned in 45° steps away from any other perceived object's footprint), lowered to just above the table;
 - ``on``: above the landmark's centre, released just above its top;
-- ``in``: above the landmark's centre (a cup), released just above its rim, so the object drops inside.
+- ``in``: above the landmark's centre (a cup); an object narrower than the cup's opening is lowered into it and
+  released halfway down, a wider one just above the rim (it will not go in: the judge says so).
 
 Everything comes from the perceived properties: ``position`` (``pd:6dof``/``pd:3dof``), else the centre of
 ``obb`` or ``aabb``; the top from the box (or the position plus the registered model's half height); footprints
@@ -31,6 +32,8 @@ NEAR_GAP = 0.06  # m between the landmark's and the placed object's footprints f
 RELEASE_CLEARANCE = 0.015  # m above the support surface where the object is released
 CARRY_CLEARANCE = 0.03  # m between a carried object's bottom and the tallest thing it passes over
 TALLEST = 0.25  # m: the tallest catalogue object (objects the world model leaves out are passed over too)
+CUP_WALLS = 0.014  # m: both walls of a cup plus play
+IN_DEPTH = 0.5  # "in": the object's bottom is released at this fraction of the cup's height
 MAX_GRASP_WIDTH = 0.30  # m: wider referents do not fit the suction cup's workspace (refused)
 MAX_HEIGHT = 0.40  # m: taller referents cannot be lifted 15 cm inside the arm's reach
 _PICK = re.compile(r"^constraint:pick\(([^,()]+)\)$")
@@ -171,8 +174,9 @@ def plan(world_model, constraints: list[str]) -> list[Step]:
             target = _near_target(ref, land, others, offset)
         else:
             target = np.array([land.centre[0], land.centre[1], land.top + offset + RELEASE_CLEARANCE])
-            if relation == "in":
-                target[2] = land.top + offset + RELEASE_CLEARANCE
+            if relation == "in" and 2 * float(max(ref.half_size)) < 2 * float(min(land.half_size)) - CUP_WALLS:
+                # it fits through the rim: lowered into the cup, released halfway down
+                target[2] = IN_DEPTH * land.top + offset
         carry = CARRY_CLEARANCE + offset + max([TALLEST] + [o.top for o in others] + [land.top])
         steps.append(Step("place", ref_id, target=target, relation=relation, landmark=land_id, constraint=text,
                           carry_height=carry,
