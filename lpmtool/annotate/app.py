@@ -88,6 +88,7 @@ class AnnotateApp(App[int]):
         self.exit_message: str | None = None  # said on stderr after the app ends (unsaved edits left behind)
         self._resume_saved: tuple[str, str, str] | None = None
         self._too_small = False
+        self._scene_rows = 0  # objects in the table: the scene panel grows to show them all when there is room
 
     # -- layout ------------------------------------------------------------------------------------------------
     def compose(self) -> ComposeResult:
@@ -194,7 +195,9 @@ class AnnotateApp(App[int]):
             scene = main.query_one("#scene")
         except NoMatches:
             return
-        lines = max(SCENE_HEIGHT[0], min(SCENE_HEIGHT[1], height - 30))
+        # the table's rows and header and the panel's border; at least the picture's height
+        wanted = max(SCENE_HEIGHT[0], min(SCENE_HEIGHT[1], self._scene_rows + 2))
+        lines = max(SCENE_HEIGHT[0], min(wanted, height - 25))  # the rest: the tree of an 11-node parse
         if scene.styles.height is None or scene.styles.height.value != lines:
             scene.styles.height = lines
 
@@ -775,6 +778,9 @@ class AnnotateApp(App[int]):
         table.clear()
         for obj in objects:
             table.add_row(*obj.row(), key=obj.id)
+        if len(objects) != self._scene_rows:
+            self._scene_rows = len(objects)
+            self._check_size(self.size.width, self.size.height)
         if self._task_names(scene) is None and objects:
             self._task_scene = None
         if self.current is not None and self.session.instructions[self.current].scene == scene:
