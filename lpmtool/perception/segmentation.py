@@ -53,9 +53,9 @@ SEGMENTATION_PARAMS: dict[str, float] = {
     "min_pixels": 30,             # components smaller than this are speckle
     # depth conditioning (`condition_depth`), for sensor frames; a no-op on exact renders
     "smooth_above": 0.0005,       # edge-preserving smoothing runs when the table's height noise exceeds this
-    "smooth_median": 5,           # median filter: pixel window (0 = none)
+    "smooth_median": 3,           # median filter: pixel window (0 = none)
     "smooth_diameter": 5,         # bilateral filter: pixel window
-    "smooth_range": 0.01,         # bilateral filter: depth difference (m) that halves a neighbour's weight ~
+    "smooth_range": 0.003,        # bilateral filter: depth difference (m) that halves a neighbour's weight ~
     "smooth_space": 2.0,          # bilateral filter: spatial sigma (pixels)
     "flying_jump": 0.02,          # a pixel this far (× depth in m, at least at 0.5 m) from both neighbours on
                                   # a row or column, and between them, is a flying pixel
@@ -197,15 +197,20 @@ def condition_depth(observation: Observation, noise: float,
     - *flying pixels* (always): a pixel lying between its two neighbours on a row or a column, more than
       ``flying_jump`` (relative to depth) from both, is a mixed return at a depth edge (the veil behind
       silhouettes) and becomes a hole. Exact renders have none, bar a few grazing-angle pixels.
-    - *smoothing* (only when the table's height noise exceeds ``smooth_above``, i.e. on a sensor's frame, never on
-      an exact render): an edge-preserving bilateral filter (OpenCV, 5×5, range 1 cm), which averages depth
-      within a surface but not across a depth edge, and ignores holes (they are kept as holes). On the Kinect
-      model it brings the axial noise from ≈ 3.0 mm to ≈ 1.1 mm (robust σ over the frame).
     - *hole filling* (always; nothing to do on an exact render but the flying pixels): a hole pixel with a
       valid 8-neighbour takes the farthest such neighbour's depth, ``fill_passes`` times, so holes up to
       2 × ``fill_passes`` pixels across close (dark print on a box, a dropped edge pixel) and wider ones (an
       occlusion shadow) stay open. Farthest, not nearest or an average, so that filling never grows a
       foreground object over its background (librealsense's hole-filling filter, mode "farthest from around").
+    - *smoothing* (only when the table's height noise exceeds ``smooth_above``, i.e. on a sensor's frame, never on
+      an exact render), after the filling: a 3×3 median (holes count as far, so an edge never grows into a
+      hole), then an edge-preserving bilateral filter (OpenCV, 5×5, range 3 mm: it averages within a surface,
+      little across a crease, not across a depth edge; holes are ignored and kept). On the corpus scenes this
+      set (against 5×5 median, range 1 cm, no median, 7×7) gave the best geometry under the Kinect model:
+      stronger smoothing rounds the edges of small cubes into cylinders.
+
+    `segment` then raises the object height threshold to ``noise_heights`` times the table noise left after
+    smoothing, and, on a noisy frame, erodes each candidate by ``edge_erosion`` rings (`_erode_boundaries`).
     """
     import cv2
 
