@@ -429,7 +429,13 @@ class AnnotateApp(App[int]):
     @on(Tabs.TabActivated, "#tabs")
     def _tab_activated(self, event: Tabs.TabActivated) -> None:
         space = "task" if event.tab.id == "tab-task" else "perceptual"
-        if space != self.space:  # a click on the tab (the key switches at once, below)
+        try:
+            active = self.query_one("#tabs", Tabs).active
+        except NoMatches:  # arrived after the annotation screen was gone
+            return
+        # a click on the tab (the key switches at once, below); an event left over from a switch that a later
+        # key (or the resume) already undid is stale and ignored, or two quick `t` would end on the wrong tab
+        if space != self.space and event.tab.id == active:
             self._switch_to(space)
 
     def _switch_to(self, space: str) -> None:
