@@ -88,6 +88,13 @@ class Grounder:
         from lpmtool.perception import Pipeline
 
         self.log = log or (lambda msg: print(f"lpmtool: {msg}", file=sys.stderr))
+        self.beam_width = beam_width
+        self._observations: dict[str, Any] = {}
+        if isinstance(models, tuple):  # (lpm, sg) already in memory: `Grounder.of`
+            self.lpm, self.sg = models
+            self.load_s = 0.0
+            self.pipeline = Pipeline()
+            return
         folder = Path(models) if models is not None else paths.models_dir()
         if not (folder / LPM_FILE).exists() or not (folder / SG_FILE).exists():
             if not train_if_missing:
@@ -101,27 +108,31 @@ class Grounder:
         self.lpm = LanguagePerceptionModel.load(folder / LPM_FILE)
         self.sg = SymbolGroundingModel.load(folder / SG_FILE)
         self.load_s = time.perf_counter() - t0
-        self.beam_width = beam_width
         self.pipeline = Pipeline()
-        self._observations: dict[str, Any] = {}
 
-    def observation(self, scene: str) -> Any:
-        """The observation of a scene id (rendered once per process, then from the render cache)."""
+    @classmethod
+    def of(cls, lpm: Any, sg: Any, *, beam_width: int | None = None) -> Grounder:
+        """A grounder on models already in memory (experiments, benchmarks)."""
+        return cls((lpm, sg), beam_width=beam_width)  # type: ignore[arg-type]
+
+    def observation(self, scene: str | Path) -> Any:
+        """The observation of a scene id or spec path (rendered once per process, then from the render cache)."""
         from lpmtool.world import get_observation, load_spec
 
-        if scene not in self._observations:
-            load_spec(scene)  # unknown scene -> BadInput before any work
-            self._observations[scene] = get_observation(scene)
-        return self._observations[scene]
+        key = str(scene)
+        if key not in self._observations:
+            spec = load_spec(scene)  # unknown scene -> BadInput before any work
+            self._observations[key] = get_observation(spec)
+        return self._observations[key]
 
-    def ground(self, scene: str | Any, text: str | Phrase, *, complete: bool = False) -> GroundResult:
+    def ground(self, scene: str | Path | Any, text: str | Phrase, *, complete: bool = False) -> GroundResult:
         """Ground `text` in the observation of `scene` (a scene id or an `Observation`)."""
         from lpmtool.world_model import WorldModel
 
         phrases = text if isinstance(text, Phrase) else parse_phrases(text)
-        scene_id = scene if isinstance(scene, str) else None
+        scene_id = str(scene) if isinstance(scene, str | Path) else None
         t0 = time.perf_counter()
-        observation = self.observation(scene) if isinstance(scene, str) else scene
+        observation = self.observation(scene) if isinstance(scene, str | Path) else scene
         observation_s = time.perf_counter() - t0
 
         t_start = time.perf_counter()

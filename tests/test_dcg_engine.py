@@ -53,7 +53,7 @@ def test_training_then_inference_recovers_the_annotations(tiny, lpm):
         inf = lpm.infer(ins.phrases)
         assert sorted(inf.root) == sorted(ins.perceptual["/"]), ins.text
         assert {a: sorted(v) for a, v in inf.nodes.items()} == {a: sorted(v) for a, v in ins.perceptual.items()}
-        assert set(inf.space_size.values()) == {124}
+        assert set(inf.space_size.values()) == {160}  # the full perceptual space
         assert set(inf.per_phrase_s) == set(ins.phrases.addresses())
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import typer
@@ -27,6 +28,9 @@ def register(app: typer.Typer) -> None:
                                   "kinds), paper (the paper's 124) or both (full in OUT, paper in OUT/paper124)."),
         noise: str = typer.Option("none", "--noise", help="Depth-noise model of every observation: none, kinect "
                                   "or realsense (docs/WORLD.md); compare with a clean run in another --out."),
+        generalization: bool = typer.Option(True, "--generalization/--no-generalization",
+                                            help="Also run the generalization benchmark (constructions held out "
+                                            "of training, scenes never trained on; generalization.md)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Run the paper's three experiments on the shipped corpus and write results/ beside the paper's numbers.
@@ -77,11 +81,25 @@ def register(app: typer.Typer) -> None:
         if "paper" in runs and len(runs) > 1:
             paths += write_results(runs["paper"], out / "paper124")
             paths.append(_append_space_section(out / "summary.md", runs))
+        gen = None
+        if generalization and not custom:
+            from lpmtool.experiments.generalization import BENCH_SCENES, run_generalization
+
+            say = (lambda m: None) if as_json else (lambda m: print(f"lpmtool: {m}", file=sys.stderr, flush=True))
+            gen = run_generalization(bench_scenes=BENCH_SCENES // 3 if quick else BENCH_SCENES,
+                                     train_scenes=30 if quick else None, progress=say)
+            paths += _write_generalization(out, gen)
         if as_json:
             emit_json({"out": str(out), "files": [str(p.relative_to(out)) for p in paths],
                        "headline": main.headline(), "wall_time_s": sum(r.wall_time_s for r in runs.values()),
-                       "spaces": {sp: r.headline() for sp, r in runs.items()}})
+                       "spaces": {sp: r.headline() for sp, r in runs.items()},
+                       "generalization": None if gen is None else {
+                           "adaptive": gen.overall("adaptive"), "complete": gen.overall("complete"),
+                           "table": gen.table()}})
             return
+        if gen is not None:
+            typer.echo("generalization (constructions held out of training, unseen scenes):")
+            typer.echo(gen.markdown())
         for sp, r in runs.items():
             if len(runs) > 1:
                 typer.echo(f"perceptual space: {sp} ({_SPACE_SIZE[sp]} symbols)")
@@ -89,6 +107,27 @@ def register(app: typer.Typer) -> None:
 
 
 _SPACE_SIZE = {"full": 160, "paper": 124}
+
+
+def _write_generalization(out: Path, gen) -> list[Path]:  # noqa: ANN001
+    """generalization.md / .json, and its table appended to summary.md."""
+    import json
+
+    from lpmtool.atomic import atomic_write_text
+
+    text = ("# Generalization\n\nModels trained on the shipped corpus plus the generated training corpus without "
+            f"the held-out construction types ({', '.join(gen.held_out)}; {gen.train_instructions} instructions), "
+            "tested through the whole chain on generated instructions over scenes no model trained on. "
+            "`reference:nothing` / `reference:ambiguous`: a singular definite that matches nothing / several "
+            "objects (right = that status; for ambiguous, every offered alternative re-checked to ground to "
+            f"exactly its candidate: {gen.alternatives_ok}/{gen.alternatives_checked}).\n\n" + gen.markdown() + "\n")
+    summary = out / "summary.md"
+    written = [atomic_write_text(out / "generalization.md", text),
+               atomic_write_text(out / "generalization.json", json.dumps(gen.to_dict(), indent=1) + "\n")]
+    if summary.exists():
+        written.append(atomic_write_text(summary, summary.read_text(encoding="utf-8") + "\n## Generalization\n\n"
+                                         + gen.markdown() + "\n"))
+    return written
 
 
 def _append_space_section(summary: Path, runs: dict) -> Path:  # noqa: ANN001

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -34,22 +35,29 @@ def register(app: typer.Typer) -> None:
                                      help="World models the SG model trains on: complete, adaptive or both."),
         C: float = typer.Option(None, "--C", help="Inverse regularisation strength of both models' log-linear "
                                 "factors (default: each model's own, see docs/MODELS.md)."),
+        generated: int = typer.Option(None, "--generated", min=0, help="Generated scenes whose gold instructions "
+                                      "are added to the shipped corpus (default 90, about 1,200 instructions; "
+                                      "0 = the shipped 100 alone)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
-        """Train the language-perception model and the symbol grounding model on the committed corpus.
+        """Train the language-perception model and the symbol grounding model on the shipped corpus plus a
+        generated gold corpus (built once and cached in .cache/generated/: the generator and the gold annotator
+        over generated scenes, with constructions the 100 never show and absent or ambiguous references).
 
         The SG model learns on world models from complete perception of the corpus scenes plus, by default, the
         adaptive world model of each instruction under its gold configuration (object ids mapped from the
         annotations' true ids by pixel overlap). The perception label model is trained first if missing.
         """
         from lpmtool.errors import BadInput
-        from lpmtool.models.training import train_models
+        from lpmtool.models.training import GENERATED_SCENES, train_models
 
         if sg_world not in ("complete", "adaptive", "both"):
             raise BadInput(f"--sg-world must be complete, adaptive or both, not {sg_world!r}")
         folder = _use_models_dir(models)
         _ensure_label_model()
-        summary = train_models(folder, sg_world=sg_world, C=C)
+        summary = train_models(folder, sg_world=sg_world, C=C,
+                               generated_scenes=GENERATED_SCENES if generated is None else generated,
+                               progress=None if as_json else _progress_line)
         if as_json:
             emit_json(summary)
             return
@@ -93,6 +101,10 @@ def register(app: typer.Typer) -> None:
             emit_json(result.to_json())
             return
         _print_result(result)
+
+
+def _progress_line(message: str) -> None:
+    print(f"lpmtool: {message}", file=sys.stderr, flush=True)
 
 
 def _print_result(result) -> None:

@@ -479,7 +479,8 @@ def _scene_rng(seed: int, scene_id: str) -> random.Random:
 
 
 def build(scenes: Sequence[tuple[str, Sequence[object], float]], per_scene: int, seed: int,
-          progress: Callable[[str], None] | None = None, candidates_per_scene: int | None = None) -> BuiltCorpus:
+          progress: Callable[[str], None] | None = None, candidates_per_scene: int | None = None,
+          extended: bool = False) -> BuiltCorpus:
     """Instructions and gold for `scenes` ((scene id, ground-truth objects, table width) each), `per_scene` each.
 
     Ids are ``<scene>-NN`` in the order chosen. Texts are unique across the corpus. `candidates_per_scene`
@@ -494,7 +495,7 @@ def build(scenes: Sequence[tuple[str, Sequence[object], float]], per_scene: int,
     for scene_id, objects, width in scenes:
         rng = _scene_rng(seed, scene_id)
         scene = _Scene(scene_id, objects, width)
-        cands = sample_candidates(scene, rng, seen, limit=max(limit, per_scene))
+        cands = sample_candidates(scene, rng, seen, limit=max(limit, per_scene), extended=extended)
         chosen = select(cands, per_scene, coverage, rng, n_total)
         if len(chosen) < per_scene:
             raise WorkFailed(f"scene {scene_id}: only {len(chosen)} unambiguous instructions found, "

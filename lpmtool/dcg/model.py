@@ -62,9 +62,14 @@ class DCG:
     """The engine. Parameters are stored as given (scikit-learn style); learned state ends in ``_``."""
 
     def __init__(self, domain: Domain, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0,
-                 max_iter: int = 100, inert_negative_rate: float = 0.25) -> None:
+                 max_iter: int = 100, inert_negative_rate: float = 0.25,
+                 negative_budget: int | None = None) -> None:
         if beam_width < 1:
             raise ValueError("beam_width must be at least 1")
+        #: at most this many negative (phrase, candidate) rows per phrase of an example, drawn uniformly and
+        #: importance-weighted (the loss keeps its expectation); None keeps them all. Large training sets
+        #: (the production models' thousand instructions) need it to stay in memory.
+        self.negative_budget = negative_budget
         self.domain = domain
         self.beam_width = beam_width
         self.C = C
@@ -236,7 +241,20 @@ class DCG:
                 w = weigh(space, child_idx, y, rng) if weigh else np.ones(len(space))
                 evidence = (static[:, n_attr:] != PAD) & ~np.isin(static[:, n_attr:], space.no_evidence_tokens)
                 inert = ~evidence.any(axis=1) & (ctoks[:, static.shape[1]:] == PAD).all(axis=1)
-                rows.append((ptoks, ctoks, static.shape[1], y, w * self._inert_weights(inert, y, rng)))
+                w = w * self._inert_weights(inert, y, rng)
+                # rows subsampled away (weight 0) are dropped now, not after every example is built: the
+                # factor drops them anyway, and with a thousand instructions they would be most of the memory
+                keep = (w > 0) | y
+                budget = getattr(self, "negative_budget", None)
+                if budget is not None:
+                    neg = np.flatnonzero(keep & ~y)
+                    if neg.size > budget:
+                        chosen = rng.choice(neg, size=budget, replace=False)
+                        keep[neg] = False
+                        keep[chosen] = True
+                        w = w.copy()
+                        w[chosen] *= neg.size / budget
+                rows.append((ptoks, ctoks[keep], static.shape[1], y[keep], w[keep]))
                 words_of.append([w for w, _ in p.words])
         self.token_lexicon_ = TokenLexicon().fit(
             (words, _common_tokens(ctoks[y])) for words, (_, ctoks, _, y, _) in zip(words_of, rows, strict=True)

@@ -386,10 +386,12 @@ class SymbolGroundingModel:
 
     KIND = "sg"
 
-    def __init__(self, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0) -> None:
+    def __init__(self, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0,
+                 negative_budget: int | None = None) -> None:
         self.beam_width = beam_width
         self.C = C
         self.random_state = random_state
+        self.negative_budget = negative_budget  # see `DCG`: per phrase, for large training sets
 
     def fit(self, examples: Sequence[tuple[Phrase, WorldModel, dict[str, list[str]]]]) -> SymbolGroundingModel:
         """Train on `(phrases, world_model, task_nodes)` whose object ids are the world model's ids."""
@@ -397,7 +399,8 @@ class SymbolGroundingModel:
         exs = [Example(p, wm, nodes) for p, wm, nodes in examples]
         self.semantics_ = learn_semantics(examples)
         self.dcg_ = DCG(_GroundingDomain(self.semantics_), beam_width=self.beam_width, C=self.C,
-                        random_state=self.random_state).fit(exs)
+                        random_state=self.random_state,
+                        negative_budget=getattr(self, "negative_budget", None)).fit(exs)
         self.training_time_s_ = time.perf_counter() - t0
         return self
 

@@ -52,16 +52,17 @@ def to_world_ids(nodes: dict[str, list[str]], true_to_world: dict[str, str]) -> 
     return out
 
 
-def world_to_true(world_model: WorldModel, scene: str) -> dict[str, str]:
-    """Candidate id -> true object id for a world model of a corpus scene (training and evaluation only)."""
+def world_to_true(world_model: WorldModel, scene: Any) -> dict[str, str]:
+    """Candidate id -> true object id for a world model of a scene (id or spec path; training and evaluation
+    only)."""
     from lpmtool.evaluation.matching import match_objects
     from lpmtool.world import get_ground_truth
 
     return match_objects(world_model, get_ground_truth(scene))
 
 
-def sg_examples(instructions: Sequence[Any], *, sg_world: str = "complete", pipeline: Any = None
-                ) -> list[tuple[Phrase, WorldModel, dict[str, list[str]]]]:
+def sg_examples(instructions: Sequence[Any], *, sg_world: str = "complete", pipeline: Any = None,
+                progress: Any = None) -> list[tuple[Phrase, WorldModel, dict[str, list[str]]]]:
     """(phrases, world model, task nodes in world-model ids) for each instruction (and world model)."""
     if sg_world not in ("complete", "adaptive", "both"):
         raise ValueError(f"sg_world must be complete, adaptive or both, not {sg_world!r}")
@@ -73,39 +74,70 @@ def sg_examples(instructions: Sequence[Any], *, sg_world: str = "complete", pipe
     out = []
     for ins in instructions:
         obs = None
+        scene = getattr(ins, "spec", None) or ins.scene  # generated corpora carry their scene's spec path
         if sg_world in ("complete", "both"):
-            if ins.scene not in complete:
-                obs = get_observation(ins.scene)
+            if scene not in complete:
+                obs = get_observation(scene)
                 wm = pipeline.perceive(obs, "complete")
-                complete[ins.scene] = (wm, world_to_true(wm, ins.scene))
-            wm, mapping = complete[ins.scene]
+                complete[scene] = (wm, world_to_true(wm, scene))
+            wm, mapping = complete[scene]
             out.append((ins.phrases, wm, to_world_ids(ins.task, {t: c for c, t in mapping.items()})))
         if sg_world in ("adaptive", "both"):
-            obs = obs or get_observation(ins.scene)
+            obs = obs or get_observation(scene)
             wm = pipeline.perceive(obs, ins.root_perceptual)
-            mapping = world_to_true(wm, ins.scene)
+            mapping = world_to_true(wm, scene)
             out.append((ins.phrases, wm, to_world_ids(ins.task, {t: c for c, t in mapping.items()})))
+        if progress is not None and len(out) % 200 < (2 if sg_world == "both" else 1):
+            progress(f"SG training world models: {len(out)} ({ins.id})")
     return out
 
 
-def train_models(models_dir: Path, *, corpus: Any = None, sg_world: str = "both", beam_width: int = 4,
-                 C: float | None = None, random_state: int = 0) -> dict[str, Any]:
-    """Train the LPM and the SG model on the corpus and save them in `models_dir`; returns a summary.
+#: Generated scenes whose gold instructions the production models add to the shipped corpus (~13 each: 10 from
+#: the generator with the extended templates, 2-3 reference cases; `lpmtool.corpus.generated`).
+GENERATED_SCENES = 100
+#: Negative rows kept per phrase when the SG trains on the production set (importance-weighted; `DCG`): the
+#: thousand instructions' world models would otherwise need ~15 GB.
+SG_NEGATIVE_BUDGET = 120
 
+
+def production_instructions(corpus: Any = None, *, generated_scenes: int = GENERATED_SCENES,
+                            exclude_types: tuple[str, ...] = (), progress: Any = None) -> list[Any]:
+    """The shipped corpus plus the generated training corpus (instructions of `exclude_types` left out)."""
+    from lpmtool.corpus import load_corpus
+    from lpmtool.corpus.generated import generated_corpus
+
+    corpus = corpus or load_corpus()
+    ins = list(corpus.instructions)
+    if generated_scenes:
+        gen = generated_corpus("train", n_scenes=generated_scenes, progress=progress).instructions
+        ins += [g for g in gen if not set(g.types) & set(exclude_types)]
+    return ins
+
+
+def train_models(models_dir: Path, *, corpus: Any = None, sg_world: str = "both", beam_width: int = 4,
+                 C: float | None = None, random_state: int = 0, generated_scenes: int = GENERATED_SCENES,
+                 exclude_types: tuple[str, ...] = (), progress: Any = None) -> dict[str, Any]:
+    """Train the LPM and the SG model and save them in `models_dir`; returns a summary.
+
+    The production models learn from the shipped corpus plus `generated_scenes` scenes of the generated gold
+    corpus (built once and cached; 0 = the shipped corpus alone, what the paper-protocol experiments use).
     `C` overrides both models' regularisation; by default each keeps its own (they differ: the LPM's is tuned
     for small training sets, see docs/MODELS.md).
     """
-    from lpmtool.corpus import load_corpus
-
-    corpus = corpus or load_corpus()
-    ins = corpus.instructions
+    if corpus is not None and not generated_scenes:
+        ins = list(corpus.instructions)
+    else:
+        ins = production_instructions(corpus, generated_scenes=generated_scenes, exclude_types=exclude_types,
+                                      progress=progress)
     reg = {} if C is None else {"C": C}
     lpm = LanguagePerceptionModel(beam_width=beam_width, random_state=random_state, **reg).fit(ins)
     lpm_path = lpm.save(Path(models_dir) / LPM_FILE)
     t0 = time.perf_counter()
-    examples = sg_examples(ins, sg_world=sg_world)
+    examples = sg_examples(ins, sg_world=sg_world, progress=progress)
     perceive_s = time.perf_counter() - t0
-    sg = SymbolGroundingModel(beam_width=beam_width, random_state=random_state, **reg).fit(examples)
+    budget = SG_NEGATIVE_BUDGET if len(ins) > 200 else None
+    sg = SymbolGroundingModel(beam_width=beam_width, random_state=random_state, negative_budget=budget,
+                              **reg).fit(examples)
     sg.sg_world_ = sg_world
     sg_path = sg.save(Path(models_dir) / SG_FILE)
     return {

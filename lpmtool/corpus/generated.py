@@ -1,0 +1,319 @@
+"""Generated gold corpora: the production models' extra training data, and the generalization benchmark.
+
+The shipped corpus is the paper's 100 instructions; models trained on it learn its phrasing (every relative
+clause says "near"), not what the words mean. `generated_corpus` runs the corpus generator
+(`lpmtool.corpus.generate`, with the extended templates: regions and superlative landmarks inside relative
+clauses, a relative clause in the first of two commands, plurals with regions, bare "box") and the gold
+annotator over freshly generated scenes, and adds *reference cases*: instructions whose singular definite
+matches nothing ("pick up the gear" with no gear on the table) or several objects ("pick up the cup" with two
+cups), gold-annotated with what each phrase matches and no constraint, so that the SG model learns that "the
+X" grounds to the X's there are, not to the nearest fit.
+
+Two corpora, on disjoint scene seeds (and disjoint from the corpus scenes and the label network's training
+scenes): ``train`` (what `lpmtool train` adds to the shipped corpus) and ``bench`` (the generalization
+benchmark's test instructions, on scenes no model trained on). Both are deterministic for their seed and
+cached under ``.cache/generated/`` (the scenes' specs beside them), keyed by `VERSION`.
+
+`construction_types` names the constructions of an instruction from its parse alone; the benchmark holds whole
+types out of the training data (`HELD_OUT`).
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from lpmtool.language import Phrase, parse_phrases
+
+#: Bump when the guide, the generator or the reference cases change: cached corpora are rebuilt.
+VERSION = 1
+#: Scene-seed bases (the corpus scenes are hand-seeded; the label network trains on 100_000 + ...).
+SEEDS = {"train": 3, "bench": 5}
+OBJECTS_RANGE = (10, 20)
+#: Construction types the benchmark holds out of training (whole types unseen).
+HELD_OUT = ("region_in_relative", "superlative_in_relative", "plural_kind_region", "bare_box",
+            "two_step_relative")
+#: Reference cases per scene and purpose (pick-up ones; a place with such a landmark may come on top).
+REFERENCE_CASES = {"train": {"nothing": 1, "ambiguous": 1}, "bench": {"nothing": 2, "ambiguous": 2}}
+
+
+@dataclass
+class GeneratedInstruction:
+    """One generated instruction with its gold node maps (true object ids of its scene)."""
+
+    id: str
+    scene: str
+    spec: Path
+    text: str
+    perceptual: dict[str, list[str]]
+    task: dict[str, list[str]]
+    status: str = "grounded"  # grounded | ambiguous | nothing: what the reference semantics should say
+    template: str = ""
+    types: tuple[str, ...] = ()
+    _phrases: Phrase | None = field(default=None, repr=False)
+
+    @property
+    def phrases(self) -> Phrase:
+        if self._phrases is None:
+            self._phrases = parse_phrases(self.text)
+        return self._phrases
+
+    @property
+    def root_perceptual(self) -> list[str]:
+        return list(self.perceptual.get("/", []))
+
+    @property
+    def constraints(self) -> list[str]:
+        return [s for s in self.task.get("/", []) if s.startswith("constraint:")]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"id": self.id, "scene": self.scene, "text": self.text, "perceptual": self.perceptual,
+                "task": self.task, "status": self.status, "template": self.template, "types": list(self.types)}
+
+
+# -- construction types ------------------------------------------------------------------------------------
+
+def construction_types(phrases: Phrase) -> tuple[str, ...]:
+    """The constructions an instruction uses, read from its parse (sorted names)."""
+    from lpmtool.corpus.guide import REGIONS
+
+    out: set[str] = set()
+
+    def region_np(p: Phrase) -> bool:
+        return p.type == "NP" and not p.children and tuple(w for w, _ in p.words) in REGIONS
+
+    def inside(p: Phrase, kind: str) -> list[Phrase]:
+        return [q for q in p.walk() if q.type == kind]
+
+    for p in phrases.walk():
+        tags = [t for _, t in p.words]
+        words = [w for w, _ in p.words]
+        if p.type == "SBAR":
+            out.add("relative")
+            if any(region_np(q) for q in p.walk()):
+                out.add("region_in_relative")
+            if any("JJS" in [t for _, t in q.words] for q in p.walk()):
+                out.add("superlative_in_relative")
+        if p.type == "NP" and not p.children:
+            if "JJS" in tags:
+                out.add("superlative")
+            if words[-1:] == ["box"] and len([t for t in tags if t in ("NN", "NNS")]) == 1:
+                out.add("bare_box")
+            if tags[-1:] == ["NNS"]:
+                out.add("plural")
+        if p.type == "NP" and p.children and p.children[0].type == "NP":
+            pp = [c for c in p.children if c.type == "PP"]
+            if pp and any(region_np(q) for q in pp[0].walk()):
+                out.add("region")
+                head = p.children[0]
+                while head.children and head.children[0].type == "NP":
+                    head = head.children[0]
+                nouns = [w for w, t in head.words if t == "NNS"]
+                if nouns and nouns != ["objects"]:
+                    out.add("plural_kind_region")
+            elif pp:
+                out.add("near_np")
+        if p.type == "VP" and p.words and p.words[0][0] == "put":
+            out.add("place")
+        if p.type == "VP" and [w for w, _ in p.words] == ["and"]:
+            out.add("two_step")
+            if inside(p.children[0], "SBAR"):
+                out.add("two_step_relative")
+    return tuple(sorted(out))
+
+
+def primary_type(types: Sequence[str], status: str = "grounded") -> str:
+    """The one type an instruction is reported under: its reference status if not grounded, else its first
+    held-out type, else the most specific seen one."""
+    if status != "grounded":
+        return f"reference:{status}"
+    for t in HELD_OUT:
+        if t in types:
+            return t
+    for t in ("relative", "two_step", "region", "near_np", "plural", "superlative", "place"):
+        if t in types:
+            return f"seen:{t}"
+    return "seen:simple"
+
+
+# -- reference cases ---------------------------------------------------------------------------------------
+
+def lenient_task_nodes(phrases: Phrase, views: Sequence[Any], meanings: dict[str, Any]) -> dict[str, list[str]]:
+    """Γ^S of an instruction whose references do not all resolve: every object phrase grounds to what its words
+    match (none, or several for a singular), and no command grounds to a constraint."""
+    from lpmtool.corpus.meaning import Description, Region, Relation
+    from lpmtool.corpus.resolve import Unresolved, matches
+
+    out: dict[str, list[str]] = {}
+    for p in phrases.walk():
+        m = meanings[p.address]
+        try:
+            if isinstance(m, Region):
+                out[p.address] = [f"region:{m.value}"]
+            elif isinstance(m, Relation):
+                lm = m.landmark
+                ground = ([f"region:{lm.value}"] if isinstance(lm, Region)
+                          else [f"object:{v.id}" for v in matches(lm, views)])
+                out[p.address] = ground + [f"relation:{m.relation}"]
+            elif isinstance(m, Description):
+                out[p.address] = [f"object:{v.id}" for v in matches(m, views)]
+            else:
+                out[p.address] = []
+        except Unresolved:
+            out[p.address] = []
+    return {a: out[a] for a in phrases.addresses()}
+
+
+def _reference_cases(objects: Sequence[Any], rng: random.Random, seen: set[str], wanted: dict[str, int]
+                     ) -> list[tuple[str, str, dict, dict]]:
+    """(text, status, perceptual nodes, task nodes) of absent and ambiguous singular definites in a scene."""
+    from lpmtool.corpus.annotator import perceptual_nodes
+    from lpmtool.corpus.guide import NOUNS
+    from lpmtool.corpus.meaning import interpret
+    from lpmtool.corpus.resolve import Unresolved, matches, referents, views_of
+    from lpmtool.errors import BadInput
+    from lpmtool.symbols.vocabulary import COLORS
+
+    views = views_of(objects)
+    singular = [n for n, (_, _, plural) in NOUNS.items() if not plural and n != ("object",)]
+    nps = [("the", *n) for n in singular] + [("the", c, *n) for n in singular if len(n) == 1 for c in COLORS]
+    rng.shuffle(nps)
+    found: dict[str, list[tuple[str, str, dict, dict]]] = {"nothing": [], "ambiguous": []}
+    unique = []
+    for np_ in nps:
+        text = " ".join(("pick", "up", *np_))
+        try:
+            phrases = parse_phrases(text)
+            meanings = interpret(phrases)
+        except BadInput:
+            continue
+        target = meanings["/"][0].target
+        n = len(matches(target, views))
+        status = "nothing" if n == 0 else "ambiguous" if n > 1 else None
+        if status is None:
+            unique.append(np_)
+            continue
+        if text in seen or len(found[status]) >= wanted[status]:
+            continue
+        found[status].append((text, status, perceptual_nodes(phrases, meanings),
+                              lenient_task_nodes(phrases, views, meanings)))
+    # a place whose landmark is ambiguous or absent: "put <a unique object> in the cup" with two cups / none
+    if unique and rng.random() < 0.5:
+        for status in ("ambiguous", "nothing"):
+            for np_ in nps:
+                text = " ".join(("put", *rng.choice(unique), "near", *np_))
+                try:
+                    phrases = parse_phrases(text)
+                    meanings = interpret(phrases)
+                    lm = meanings["/"][0].landmark
+                    referents(meanings["/"][0].target, views)
+                except (BadInput, Unresolved):
+                    continue
+                n = len(matches(lm, views))
+                if (status == "nothing") != (n == 0) or (status == "ambiguous" and n < 2) or text in seen:
+                    continue
+                found[status].append((text, status, perceptual_nodes(phrases, meanings),
+                                      lenient_task_nodes(phrases, views, meanings)))
+                break
+    return found["nothing"] + found["ambiguous"]
+
+
+# -- building and caching ----------------------------------------------------------------------------------
+
+@dataclass
+class GeneratedCorpus:
+    purpose: str
+    instructions: list[GeneratedInstruction]
+    root: Path
+    build_s: float = 0.0
+
+    def scene_spec(self, scene: str) -> Path:
+        return self.root / "scenes" / f"{scene}.json"
+
+
+def corpus_root(purpose: str) -> Path:
+    from lpmtool.paths import cache_dir
+
+    return cache_dir() / "generated" / f"{purpose}-v{VERSION}"
+
+
+def generated_corpus(purpose: str = "train", *, n_scenes: int = 100, per_scene: int = 10,
+                     progress: Callable[[str], None] | None = None) -> GeneratedCorpus:
+    """The generated corpus for `purpose` (``train`` or ``bench``) over its first `n_scenes` scenes.
+
+    Scenes are drawn in a fixed order (an arrangement where the generator cannot find `per_scene`
+    unambiguous instructions is skipped); each scene's instructions are cached on their own, so a larger
+    `n_scenes` reuses what a smaller one built. Texts are unique across the corpus (the first scene keeps one).
+    """
+    if purpose not in SEEDS:
+        raise ValueError(f"purpose must be one of {', '.join(SEEDS)}, not {purpose!r}")
+    root = corpus_root(purpose)
+    started = time.perf_counter()
+    out: list[GeneratedInstruction] = []
+    seen: set[str] = set()
+    made = attempt = 0
+    while made < n_scenes:
+        attempt += 1
+        scene = _scene(purpose, root, attempt, per_scene)
+        if scene is None:
+            continue
+        made += 1
+        for ins in scene:
+            if ins.text not in seen:
+                seen.add(ins.text)
+                out.append(ins)
+        if progress is not None and made % 10 == 0:
+            progress(f"generated {purpose} corpus: {made}/{n_scenes} scenes, {len(out)} instructions")
+    return GeneratedCorpus(purpose, out, root, time.perf_counter() - started)
+
+
+def _scene(purpose: str, root: Path, attempt: int, per_scene: int) -> list[GeneratedInstruction] | None:
+    """The instructions of one scene draw (None: the draw was skipped), from the cache or built."""
+    from lpmtool.atomic import atomic_write_text
+
+    index = root / f"k{per_scene}" / f"{purpose}{attempt:04d}.jsonl"
+    if not index.exists():
+        built = _build_scene(purpose, root, attempt, per_scene)
+        atomic_write_text(index, "".join(json.dumps(i.to_json()) + "\n" for i in built or []))
+    lines = index.read_text(encoding="utf-8").splitlines()
+    if not lines:
+        return None
+    out = []
+    for line in lines:
+        r = json.loads(line)
+        out.append(GeneratedInstruction(r["id"], r["scene"], root / "scenes" / f"{r['scene']}.json", r["text"],
+                                        r["perceptual"], r["task"], r["status"], r["template"], tuple(r["types"])))
+    return out
+
+
+def _build_scene(purpose: str, root: Path, attempt: int, per_scene: int) -> list[GeneratedInstruction] | None:
+    from lpmtool import world
+    from lpmtool.corpus.generate import build
+    from lpmtool.errors import WorkFailed
+
+    seed = SEEDS[purpose]
+    rng = random.Random(seed * 1_000_003 + attempt)
+    n_obj = rng.randint(*OBJECTS_RANGE)
+    spec = world.generate_spec(n_obj, seed=seed * 100_000 + attempt, scene_id=f"{purpose}{attempt:04d}")
+    truth = world.get_ground_truth(spec)
+    try:
+        built = build([(spec.id, truth.objects, float(spec.table_size[1]))], per_scene, seed * 7 + attempt,
+                      extended=True)
+    except WorkFailed:
+        return None  # too few unambiguous instructions in this arrangement
+    path = world.write_spec(spec, root / "scenes")
+    gold = {(g.instruction, g.space): g.nodes for g in built.gold}
+    out = [GeneratedInstruction(rec.id, spec.id, path, rec.text, gold[(rec.id, "perceptual")],
+                                gold[(rec.id, "task")], "grounded", rec.template or "",
+                                construction_types(parse_phrases(rec.text))) for rec in built.instructions]
+    seen = {i.text for i in out}
+    for k, (text, status, perceptual, task) in enumerate(_reference_cases(truth.objects, rng, seen,
+                                                                           REFERENCE_CASES[purpose])):
+        out.append(GeneratedInstruction(f"{spec.id}-r{k + 1}", spec.id, path, text, perceptual, task, status,
+                                        f"reference_{status}", construction_types(parse_phrases(text))))
+    return out

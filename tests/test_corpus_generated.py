@@ -1,0 +1,44 @@
+"""The generated gold corpora: construction types read from the parse, reference cases annotated leniently."""
+
+from __future__ import annotations
+
+import pytest
+from corpus_fixtures import FIXTURE
+
+from lpmtool.corpus.generated import construction_types, lenient_task_nodes, primary_type
+from lpmtool.corpus.meaning import interpret
+from lpmtool.corpus.resolve import views_of
+from lpmtool.language import parse_phrases
+
+
+@pytest.mark.parametrize("text, types", [
+    ("pick up the cube that is on your left", {"relative", "region_in_relative"}),
+    ("pick up the cube that is near the leftmost ball", {"relative", "superlative", "superlative_in_relative"}),
+    ("pick up all the cubes on your left", {"plural", "region", "plural_kind_region"}),
+    ("pick up all the objects on your left", {"plural", "region"}),
+    ("pick up the red box", {"bare_box"}),
+    ("pick up the crackers box", set()),
+    ("pick up the cube that is near the ball and put the cup near the box",
+     {"relative", "two_step", "two_step_relative", "place", "bare_box"}),
+    ("pick up the ball and put the cube that is near the cup near the gear", {"relative", "two_step", "place"}),
+    ("put the chips can near the gear", {"place"}),
+])
+def test_construction_types_come_from_the_parse(text, types):
+    assert set(construction_types(parse_phrases(text))) == types
+
+
+def test_primary_type_prefers_held_out_then_reference_status():
+    types = construction_types(parse_phrases("pick up the cube that is on your left"))
+    assert primary_type(types) == "region_in_relative"
+    assert primary_type(types, "nothing") == "reference:nothing"
+    assert primary_type(construction_types(parse_phrases("pick up the ball"))) == "seen:simple"
+
+
+def test_lenient_nodes_ground_each_phrase_to_its_matches_and_no_constraint():
+    phrases = parse_phrases("put the yellow cube near the gear")  # two gears in the fixture: o1, o6
+    nodes = lenient_task_nodes(phrases, views_of(FIXTURE), interpret(phrases))
+    assert nodes["/"] == [] and nodes["/0"] == []
+    assert nodes["/0/1"] == ["object:o8"]
+    assert nodes["/0/2"] == ["object:o1", "object:o6", "relation:near"]
+    phrases = parse_phrases("pick up the white cup")
+    assert lenient_task_nodes(phrases, views_of(FIXTURE), interpret(phrases))["/0/2"] == []
