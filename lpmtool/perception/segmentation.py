@@ -227,12 +227,12 @@ def condition_depth(observation: Observation, noise: float,
     holes = ~(depth > 0)
     if holes.any() and p["fill_passes"] > 0:
         depth = depth.copy() if depth is observation.depth else depth
+        # pass by pass, not one wide max filter: a hole takes its nearest ring's farthest depth, so a hole just
+        # inside an object is filled from the object, not from the background a few pixels beyond its edge
         kernel = np.ones((3, 3), np.uint8)
         for _ in range(int(p["fill_passes"])):
             farthest = cv2.dilate(np.where(holes, np.float32(0), depth), kernel)
             take = holes & (farthest > 0)
-            if not take.any():
-                break
             depth[take] = farthest[take]
             holes &= ~take
     timings["hole_filling_s"] = time.perf_counter() - started
@@ -390,9 +390,10 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
 def _erode_boundaries(labels: np.ndarray, idx: np.ndarray, shape: tuple[int, int], rings: int) -> np.ndarray:
     """`labels` with the pixels on each component's image boundary (a 4-neighbour outside it) set to −1."""
     h, w = shape
-    image = np.full(h * w, -1, dtype=np.int32)
-    image[idx] = labels
-    image = image.reshape(h, w)
+    r0, r1 = int(idx[0]) // w, int(idx[-1]) // w + 1  # idx is sorted: only the rows that hold candidates
+    image = np.full((r1 - r0) * w, -1, dtype=np.int32)
+    image[idx - r0 * w] = labels
+    image = image.reshape(r1 - r0, w)
     for _ in range(rings):
         inside = image >= 0
         edge = np.zeros_like(inside)
@@ -401,7 +402,7 @@ def _erode_boundaries(labels: np.ndarray, idx: np.ndarray, shape: tuple[int, int
         edge[1:] |= image[1:] != image[:-1]
         edge[:-1] |= image[1:] != image[:-1]
         image = np.where(edge & inside, -1, image)
-    return image.ravel()[idx].astype(labels.dtype)
+    return image.ravel()[idx - r0 * w].astype(labels.dtype)
 
 
 _RAY_COMPONENTS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
