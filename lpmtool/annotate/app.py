@@ -616,13 +616,14 @@ class AnnotateApp(App[int]):
         table.cursor_type = "row"
         table.can_focus = True
         self.set_focus(table)
-        self._set_message("object table: ↑/↓ move, Space/Enter toggles the object on the node, Esc back")
+        self._set_message("object table: ↑/↓ or the object's number, Space/Enter toggles object:<id>, p "
+                          "constraint:pick(<id>); j/k change the node; Esc back")
 
     @on(ObjectTable.Toggle)
     def _object_toggle(self, event: ObjectTable.Toggle) -> None:
         if self.space != "task":
             self._switch_to("task")
-        self._edit(lambda s: s.toggle(self.iid, "task", self.address, f"object:{event.object_id}"))
+        self._edit(lambda s: s.toggle(self.iid, "task", self.address, event.symbol))
 
     @on(ObjectTable.Leave)
     def _object_leave(self) -> None:

@@ -335,28 +335,63 @@ class PhraseTree(Tree):
 
 
 class ObjectTable(DataTable):
-    """The scene's object table (every object; it scrolls). With `o` it takes the focus and a row cursor: Space or
-    Enter asks the app to toggle ``object:<id>`` of the row on the node (`Toggle`), Escape gives the focus back
-    (`Leave`), so objects are chosen where their ids, kinds and colours are shown instead of by typing names."""
+    """The scene's object table (every object; it scrolls). With `o` it takes the focus and a row cursor, so that
+    objects are chosen where their ids, kinds and colours are shown instead of by typing symbol names:
+
+    - digits jump to an object by its number (``1`` ``5`` typed within a second: o15);
+    - Space or Enter asks the app to toggle ``object:<id>`` of the row on the node, ``p`` to toggle
+      ``constraint:pick(<id>)`` (`Toggle`);
+    - Escape gives the focus back (`Leave`). The app's node keys (j/k, c, x, t, ...) keep working meanwhile.
+    """
 
     BINDINGS = [
         Binding("space,enter", "toggle_object", "Toggle object", show=False),
+        Binding("p", "toggle_pick", "Toggle pick constraint", show=False),
         Binding("escape", "leave", "Back", show=False),
     ]
+    TYPE_AHEAD_S = 1.0
 
     class Toggle(Message):
-        def __init__(self, object_id: str) -> None:
+        def __init__(self, symbol: str) -> None:
             super().__init__()
-            self.object_id = object_id
+            self.symbol = symbol
 
     class Leave(Message):
         pass
 
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._typed = ""
+        self._typed_at = 0.0
+
+    def _row_object(self) -> str | None:
+        if self.cursor_type != "row" or not self.row_count:
+            return None
+        key = self.coordinate_to_cell_key(self.cursor_coordinate).row_key
+        return None if key.value is None else str(key.value)
+
     def action_toggle_object(self) -> None:
-        if self.cursor_type == "row" and self.row_count:
-            key = self.coordinate_to_cell_key(self.cursor_coordinate).row_key
-            if key.value is not None:
-                self.post_message(self.Toggle(str(key.value)))
+        if (oid := self._row_object()) is not None:
+            self.post_message(self.Toggle(f"object:{oid}"))
+
+    def action_toggle_pick(self) -> None:
+        if (oid := self._row_object()) is not None:
+            self.post_message(self.Toggle(f"constraint:pick({oid})"))
 
     def action_leave(self) -> None:
         self.post_message(self.Leave())
+
+    def on_key(self, event: events.Key) -> None:
+        if self.cursor_type != "row" or not (event.character or "").isdigit():
+            return
+        import time
+
+        now = time.monotonic()
+        typed = (self._typed if now - self._typed_at < self.TYPE_AHEAD_S else "") + event.character
+        self._typed, self._typed_at = typed, now
+        for index, row in enumerate(self.ordered_rows):
+            if row.key.value is not None and str(row.key.value).lstrip("o") == typed:
+                self.move_cursor(row=index)
+                break
+        event.stop()
+        event.prevent_default()
