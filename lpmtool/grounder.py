@@ -50,9 +50,15 @@ class GroundResult:
     symbol_space_size: int
     timings: dict[str, Any]
     true_ids: dict[str, str | None] = field(default_factory=dict)
+    referents: dict[str, list[str]] = field(default_factory=dict)  # object phrase address -> object ids
 
     def true_id(self, object_id: str) -> str | None:
         return self.true_ids.get(object_id)
+
+    def referents_of_target(self) -> list[str]:
+        """The objects the first command's target phrase grounded to."""
+        ops = object_phrases(self.phrases)
+        return list(self.referents.get(ops[0].address, [])) if ops else []
 
     def to_json(self) -> dict[str, Any]:
         objects = []
@@ -168,7 +174,7 @@ class Grounder:
             perceptual_symbols=list(symbols), world_model=world_model, status=resolution.status,
             constraints=resolution.constraints, message=message, clarification=resolution.clarification,
             candidates=resolution.candidates, alternatives=resolution.alternatives, nodes=grounding.nodes,
-            symbol_space_size=grounding.space_size, timings=timings)
+            symbol_space_size=grounding.space_size, timings=timings, referents=resolution.referents)
         if scene_id is not None:
             result.true_ids = true_ids(world_model, scene_id)
         return result

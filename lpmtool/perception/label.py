@@ -105,7 +105,8 @@ class LabelClassifier:
         self.model_.fit(features(x), y)
         self.classes_ = tuple(str(c) for c in self.model_.classes_)
         self.metadata = {**self.metadata, "train_crops": int(len(labels)), "fit_s": time.perf_counter() - started,
-                         "classes": list(self.classes_), "random_state": self.random_state,
+                         "classes": list(self.classes_), "label_space": list(CLASSES),
+                         "random_state": self.random_state,
                          "hidden_layer_sizes": list(self.hidden_layer_sizes), "epochs": int(self.model_.n_iter_)}
         return self
 
@@ -153,9 +154,9 @@ class LabelClassifier:
             obj.model_, obj.classes_, obj.metadata = blob["model"], tuple(blob["classes"]), dict(blob["metadata"])
         except (OSError, KeyError, TypeError, ValueError, EOFError) as exc:
             raise BadInput(f"{path}: not a label model ({exc}); retrain with `lpmtool perception train`") from exc
-        if not set(ALL_LABELS) <= set(obj.classes_):
-            raise StaleLabelModel(f"{path}: a label model without the object kinds ({', '.join(sorted(set(ALL_LABELS) - set(obj.classes_)))}); "
-                                  "retrain with `lpmtool perception train`")
+        if not set(ALL_LABELS) <= set(obj.metadata.get("label_space", ())):
+            raise StaleLabelModel(f"{path}: a label model trained before the object kinds (cup, gear, cube, ball) "
+                                  "were labels; retrain with `lpmtool perception train`")
         return obj
 
 
