@@ -281,3 +281,22 @@ def test_rewritten_files_follow_the_umask(tmp_path):
         assert oct(atomic_write_text(tmp_path / "new.md", "z\n").stat().st_mode & 0o777) == "0o640"
     finally:
         os.umask(old)
+
+
+def test_corpus_load_moves_a_bad_line_aside_with_a_notice(tmp_path, caplog):
+    corpus = tmp_path / "corpus"
+    shutil.copytree(FIXTURE, corpus)
+    objects = scenes(corpus).scene_objects
+    s, _ = open_session(corpus, "alice", scene_objects=objects)
+    s.toggle("fx01-01", "perceptual", "/", "cd:green")
+    s.toggle("fx01-02", "perceptual", "/", "cd:green")
+    s.log.release()
+    path = corpus / "annotators" / "alice.jsonl"
+    first, second = path.read_text().splitlines()
+    path.write_text(f'{first}\n{{"instruction": "fx01-0\n{second}\n')  # the file the issue found after a full disk
+    with caplog.at_level("WARNING", logger="lpmtool.corpus"):
+        merged = load_corpus(corpus, scene_objects=objects)  # corpus validate / stats load this way
+    assert "cd:green" in merged["fx01-02"].perceptual["/"]
+    assert "alice.jsonl: moved line 2 (bad JSON" in caplog.text and "alice.jsonl.rejected" in caplog.text
+    assert (corpus / "annotators" / "alice.jsonl.rejected").read_text() == '{"instruction": "fx01-0\n'
+    assert path.read_text() == f"{first}\n{second}\n"

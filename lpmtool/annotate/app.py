@@ -165,12 +165,26 @@ class AnnotateApp(App[int]):
         self._resume_saved = (self.iid, self.address, self.space)
         return f"resumed at {self.iid} {self.address} ({'Γ^S' if space == 'task' else 'Γ^P'}): "
 
-    def _save_resume_point(self) -> None:
+    def _save_resume_point(self, *, now: bool = False) -> None:
+        """Write the resume point when it moved: in a thread while annotating (an fsync must not stall a key),
+        at once when quitting."""
         if self.session is None or self.current is None:
             return
         point = (self.iid, self.address, self.space)
-        if point != self._resume_saved and self.session.save_resume_point(*point):
+        if point == self._resume_saved:
+            return
+        if now:
+            self._write_resume_point(point)
+        else:
+            self._write_resume_point_in_thread(point)
+
+    def _write_resume_point(self, point: tuple[str, str, str]) -> None:
+        if self.session.save_resume_point(*point):
             self._resume_saved = point
+
+    @work(thread=True, exclusive=True, group="resume")
+    def _write_resume_point_in_thread(self, point: tuple[str, str, str]) -> None:
+        self._write_resume_point(point)
 
     # -- terminal size ----------------------------------------------------------------------------------------
     def on_resize(self, event: events.Resize) -> None:
@@ -706,7 +720,7 @@ class AnnotateApp(App[int]):
     def _close(self) -> None:
         if self.session is not None:
             if self.session.log.lock.held:
-                self._save_resume_point()
+                self._save_resume_point(now=True)
                 self.session.flush()
             self.session.log.release()
         if self._frozen:
