@@ -27,8 +27,9 @@ def keys_table() -> Table:
 
 
 HELP_NOTES = (
-    "Every edit is written to your annotator file at once (one fsynced line); the status line says saved. "
-    "Undo and redo are saved edits too. The suggestion is the rule-based annotator's pre-annotation (gold), or "
+    "Every edit is written to your annotator file at once (one fsynced line, whole or not at all); the status line "
+    "says saved, or UNSAVED when the disk refused it (the edit is kept and retried; q asks before leaving it). "
+    "Undo and redo are saved edits too. Reopening resumes at the same instruction, node and tab. The suggestion is the rule-based annotator's pre-annotation (gold), or "
     "the trained LPM when one exists (s switches). Γ^P: the 124 perceptual symbols; Γ^S: the task symbols of "
     "the scene's objects (ids as in the picture and the object table)."
 )
