@@ -300,3 +300,18 @@ def test_corpus_load_moves_a_bad_line_aside_with_a_notice(tmp_path, caplog):
     assert "alice.jsonl: moved line 2 (bad JSON" in caplog.text and "alice.jsonl.rejected" in caplog.text
     assert (corpus / "annotators" / "alice.jsonl.rejected").read_text() == '{"instruction": "fx01-0\n'
     assert path.read_text() == f"{first}\n{second}\n"
+
+
+def test_an_immutable_annotator_file_is_one_line_and_exit_2(tmp_path, capsys):
+    corpus = tmp_path / "corpus"
+    shutil.copytree(FIXTURE, corpus)
+    with AnnotatorLog(corpus, "alice") as log:
+        log.record("fx01-01", "perceptual", {"/": []}, reviewed=False)
+    if subprocess.run(["chattr", "+i", str(log.path)], capture_output=True).returncode != 0:
+        pytest.skip("chattr +i is not allowed here")
+    try:
+        assert main(["annotate", str(corpus), "--annotator", "alice"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "cannot write" in err and "Operation not permitted" in err
+    finally:
+        subprocess.run(["chattr", "-i", str(log.path)], capture_output=True)

@@ -58,6 +58,7 @@ def _check_annotator_file(corpus_dir: Path | None, annotator: str | None) -> Non
     """`BadInput` when the annotator file cannot be written (read-only, immutable or full folder) or another
     annotate holds it: the writer lock is taken and given back, which creates and writes the lock file."""
     import getpass
+    import os
 
     from lpmtool.annotate_core.session import _default_annotator
     from lpmtool.corpus.store import AnnotatorLog, unwritable_message
@@ -69,7 +70,10 @@ def _check_annotator_file(corpus_dir: Path | None, annotator: str | None) -> Non
     log = AnnotatorLog(path, annotator or _default_annotator(getpass))
     try:
         log.lock.acquire()
+        if log.path.exists():  # (repairs wait for the TUI, which shows what they moved)
+            os.close(os.open(log.path, os.O_WRONLY | os.O_APPEND))
     except OSError as exc:
+        log.lock.release()
         from lpmtool.errors import BadInput
 
         raise BadInput(unwritable_message(log.path, exc)) from None

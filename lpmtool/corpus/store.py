@@ -152,6 +152,8 @@ class AnnotatorLog:
         except OSError as exc:
             raise BadInput(unwritable_message(self.path, exc)) from None
         try:
+            if self.path.exists():  # an immutable or read-only file in a writable folder: say so now
+                os.close(os.open(self.path, os.O_WRONLY | os.O_APPEND))
             self.repaired = repair_log(self.path) or self.repaired
             self._good_size = self._size()
         except OSError as exc:
