@@ -42,6 +42,8 @@ STEP_CM = 0.02  # m between the waypoints of a straight tool motion
 SUBSTEPS = 4  # physics steps per waypoint (2 cm in 1/60 s: 1.2 m/s at most)
 IK_ROUNDS = 4
 SETTLE_AFTER_RELEASE = 240
+TOUCH_LOW_ENOUGH = 0.02  # m above the release point: touching a neighbour lower than this is fine
+MAX_RETRIES = 3  # further release points tried when the held object touches something on the way down
 TRAVEL_HEIGHT = 0.30  # m: the empty tool travels above every catalogue object (the tallest is 0.25 m)
 FRAME_EVERY = 16  # simulation steps between GIF frames
 FRAME_SIZE = (256, 192)
@@ -245,6 +247,25 @@ class Arm:
         err, _ = self.line(goal)
         return err
 
+    def _touching(self) -> bool:
+        """Whether the held object is in contact with another scene object (the table does not count)."""
+        if self.grip is None:
+            return False
+        held = self.grip[1]
+        return any(p[2] in self._others(held) for p in self.pb.getContactPoints(bodyA=held,
+                                                                                 physicsClientId=self.client))
+
+    def _others(self, held: int) -> set[int]:
+        return {b for b in self.bodies if b != held}
+
+    def _lower(self, target: np.ndarray, clearance: float) -> tuple[float, bool]:
+        """Travel over `target` at `clearance` and lower to it, stopping if the held object touches something."""
+        tip = self.tip()
+        self.line(np.array([tip[0], tip[1], max(tip[2], clearance)]))
+        self.drive_base(target[:2])
+        self.line(np.array([target[0], target[1], max(clearance, target[2])]))
+        return self.line(target, stop=self._touching)
+
     def pick(self, step: Step) -> dict:
         grasp = np.asarray(step.grasp, float)
         above = grasp + [0.0, 0.0, APPROACH]
@@ -271,12 +292,28 @@ class Arm:
             return {"step": "place", "referent": step.referent, "ok": False, "reason": "nothing is held"}
         target = np.asarray(step.target, float)
         self.down = self.pb.getQuaternionFromEuler([np.pi, 0.0, step.tool_yaw])
-        err = self.travel(target, step.carry_height or TRAVEL_HEIGHT)
+        clearance = step.carry_height or TRAVEL_HEIGHT
+        retries = 0
+        first = (target, step.tool_yaw)
+        for alternative in [*step.alternatives[:MAX_RETRIES], first]:
+            # lower the held object; if it touches an object well above the release point (touch sensing: an
+            # object the world model does not hold), lift it and try the next spot
+            err, touched = self._lower(target, clearance)
+            if not touched or self.tip()[2] - target[2] < TOUCH_LOW_ENOUGH or not step.alternatives:
+                err = 0.0 if touched else err  # touching down on a neighbour's foot, or on the landmark (on, in)
+                break
+            retries += 1
+            self.line(np.array([self.tip()[0], self.tip()[1], clearance]))
+            target = np.asarray(alternative[0], float)
+            self.down = self.pb.getQuaternionFromEuler([np.pi, 0.0, alternative[1]])
+        else:  # every spot touched something: back to the best one, released where it touches
+            err, touched = self._lower(target, clearance)
+            err = 0.0 if touched else err
         self._step(20)
         self._release()
         self.line(self.tip() + [0.0, 0.0, APPROACH])
         self._step(SETTLE_AFTER_RELEASE)
-        out = {"step": "place", "referent": step.referent, "ok": err < 0.02}
+        out = {"step": "place", "referent": step.referent, "ok": err < 0.02, "retries": retries}
         if err >= 0.02:
             out["reason"] = f"the arm could not reach the release point (tool {err * 100:.1f} cm off)"
         return out

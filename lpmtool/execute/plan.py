@@ -6,7 +6,9 @@ followed by carrying it to the landmark and releasing it (an object still held f
 put back where it was taken: the cup holds one object at a time):
 
 - ``near``: beside the landmark, `NEAR_GAP` from its footprint, on the side facing where the referent came from
-  (turned in 45° steps away from any other perceived object's footprint), lowered to just above the table;
+  (turned in 45° steps away from any other perceived object's footprint), lowered to just above the table; the
+  other 45° directions are kept as alternatives: if the held object touches something on the way down (an
+  object the world model does not hold, as in an adaptive Υ*), the arm lifts it and tries the next one;
 - ``on``: above the landmark's centre, released just above its top;
 - ``in``: above the landmark's centre (a cup); an object narrower than the cup's opening is lowered into it and
   released halfway down, a wider one just above the rim (it will not go in: the judge says so).
@@ -28,8 +30,8 @@ import numpy as np
 
 LIFT = 0.15  # m the object is lifted by a pick
 APPROACH = 0.08  # m above the grasp point where the descent starts
-NEAR_GAP = 0.06  # m between the landmark's and the placed object's footprints for "near"
-RELEASE_CLEARANCE = 0.015  # m above the support surface where the object is released
+NEAR_GAP = 0.04  # m between the landmark's and the placed object's footprints for "near"
+RELEASE_CLEARANCE = 0.008  # m above the support surface where the object is released
 CARRY_CLEARANCE = 0.03  # m between a carried object's bottom and the tallest thing it passes over
 TALLEST = 0.25  # m: the tallest catalogue object (objects the world model leaves out are passed over too)
 CUP_WALLS = 0.014  # m: both walls of a cup plus play
@@ -54,6 +56,9 @@ class Footprint:
     half_size: np.ndarray  # (2,) half extents of the footprint along x, y (axis-aligned)
     radius: float  # m: bounding radius of the footprint
     is_cup: bool
+    yaw: float = 0.0  # rad: direction of the footprint's long side
+    half_long: float = 0.0  # m: half extents along and across the long side
+    half_short: float = 0.0
 
 
 @dataclass
@@ -68,6 +73,7 @@ class Step:
     landmark: str | None = None
     carry_height: float | None = None  # place: the tool's travel height, the held object clear of everything
     tool_yaw: float = 0.0  # rad about z of the tool; the Panda hand is 21 cm wide along yaw + 90°
+    alternatives: list[tuple[np.ndarray, float]] = field(default_factory=list)  # near: (point, tool yaw), in order
     constraint: str = ""
     notes: list[str] = field(default_factory=list)
 
@@ -90,10 +96,13 @@ def footprint(world_model, object_id: str) -> Footprint:
     except KeyError:
         raise PlanError(f"{object_id} is not in the world model") from None
     centre = top = half = None
+    yaw, own = 0.0, None
     if obj.has("obb"):
         c, ext, rot = (np.asarray(v, float) for v in obj.get("obb"))
         corners = np.abs(rot[:2, :2]) @ (ext[:2] / 2)
         centre, top, half = c, float(c[2] + ext[2] / 2), corners
+        yaw = math.atan2(rot[1, 0], rot[0, 0]) if ext[0] >= ext[1] else math.atan2(rot[1, 1], rot[0, 1])
+        own = (float(max(ext[:2])) / 2, float(min(ext[:2])) / 2)
     elif obj.has("aabb"):
         lo, hi = (np.asarray(v, float) for v in obj.get("aabb"))
         centre, top, half = (lo + hi) / 2, float(hi[2]), (hi[:2] - lo[:2]) / 2
@@ -105,8 +114,9 @@ def footprint(world_model, object_id: str) -> Footprint:
     if centre is None:
         raise PlanError(f"the world model has no position or box for {object_id}: nothing to plan with")
     is_cup = obj.get("pose_model") == "cup" or obj.get("label") == "cup"
+    own = own or (float(max(half)), float(min(half)))
     return Footprint(id=object_id, centre=centre, top=top, half_size=half, radius=float(np.linalg.norm(half)),
-                     is_cup=is_cup)
+                     is_cup=is_cup, yaw=yaw, half_long=own[0], half_short=own[1])
 
 
 def grasp_point(fp: Footprint) -> np.ndarray:
@@ -117,30 +127,33 @@ def grasp_point(fp: Footprint) -> np.ndarray:
     return point
 
 
-def _near_target(ref: Footprint, land: Footprint, others: list[Footprint], grasp_offset: float) -> np.ndarray:
+def _near_targets(ref: Footprint, land: Footprint, others: list[Footprint], grasp_offset: float,
+                  ) -> list[tuple[np.ndarray, float]]:
+    """Release points beside the landmark with their tool yaws, best first: the referent's own side first, then
+    turning away from it in 45° steps; points clear of every other perceived footprint (and on the table)
+    before the others. The tool turns the held object's long side across the line to the landmark (it was
+    grasped with the tool at yaw 0), so only its short half-width needs room."""
     away = ref.centre[:2] - land.centre[:2]
     base = math.atan2(away[1], away[0]) if np.linalg.norm(away) > 1e-6 else math.pi
-    dist = land.radius * 0.8 + ref.radius * 0.8 + NEAR_GAP
-    best, best_clear = None, -np.inf
-    for k in (0, 1, -1, 2, -2, 3, -3, 4):  # the referent's own side first, then turning away from it
+    elongated = ref.half_long > 1.25 * ref.half_short
+    reach = ref.half_short if elongated else ref.radius * 0.8
+    dist = land.radius * 0.8 + reach + NEAR_GAP
+    scored = []
+    for rank, k in enumerate((0, 1, -1, 2, -2, 3, -3, 4)):
         a = base + k * math.pi / 4
         xy = land.centre[:2] + dist * np.array([math.cos(a), math.sin(a)])
-        clear = min((float(np.linalg.norm(xy - o.centre[:2])) - o.radius - ref.radius * 0.8 for o in others),
+        clear = min((float(np.linalg.norm(xy - o.centre[:2])) - o.radius - reach for o in others),
                     default=np.inf)
-        clear = min(clear, 0.34 - abs(xy[0]), 0.49 - abs(xy[1]))  # stay on the (0.7 x 1.0 m) table
-        if clear > 0.01:
-            best = xy
-            break
-        if clear > best_clear:
-            best, best_clear = xy, clear
-    return np.array([best[0], best[1], grasp_offset + RELEASE_CLEARANCE])
+        clear = min(clear, 0.34 - abs(xy[0]) - reach, 0.49 - abs(xy[1]) - reach)  # on the 0.7 x 1.0 m table
+        yaw = _wrap(a + math.pi / 2 - ref.yaw) if elongated else _wrap(a)
+        scored.append((clear <= 0.01, rank if clear > 0.01 else -clear, xy, yaw))
+    scored.sort(key=lambda t: (t[0], t[1]))
+    return [(np.array([xy[0], xy[1], grasp_offset + RELEASE_CLEARANCE]), yaw) for _, _, xy, yaw in scored]
 
 
-def _yaw_towards(src: np.ndarray, dst: np.ndarray) -> float:
-    """Tool yaw that turns the hand's wide side across the line src -> dst (so it does not hit dst)."""
-    d = np.asarray(dst[:2], float) - np.asarray(src[:2], float)
-    a = math.atan2(d[1], d[0]) if np.linalg.norm(d) > 1e-6 else 0.0
-    return (a + math.pi / 2) % math.pi - math.pi / 2
+def _wrap(angle: float) -> float:
+    """An angle modulo pi in [-pi/2, pi/2) (the tool and the objects are symmetric under a half-turn)."""
+    return (angle + math.pi / 2) % math.pi - math.pi / 2
 
 
 def plan(world_model, constraints: list[str]) -> list[Step]:
@@ -170,16 +183,18 @@ def plan(world_model, constraints: list[str]) -> list[Step]:
         offset = float(grasp[2]) - max(0.0, float(ref.centre[2]) - (ref.top - float(ref.centre[2])))
         others = [footprint(world_model, o.id) for o in world_model.objects if o.id not in (ref_id, land_id)
                   and (o.has("position") or o.has("obb") or o.has("aabb"))]
+        yaw = 0.0
         if relation == "near":
-            target = _near_target(ref, land, others, offset)
+            alternatives = _near_targets(ref, land, others, offset)
+            target, yaw = alternatives[0]
         else:
+            alternatives = []
             target = np.array([land.centre[0], land.centre[1], land.top + offset + RELEASE_CLEARANCE])
             if relation == "in" and 2 * float(max(ref.half_size)) < 2 * float(min(land.half_size)) - CUP_WALLS:
                 # it fits through the rim: lowered into the cup, released halfway down
                 target[2] = IN_DEPTH * land.top + offset
         carry = CARRY_CLEARANCE + offset + max([TALLEST] + [o.top for o in others] + [land.top])
         steps.append(Step("place", ref_id, target=target, relation=relation, landmark=land_id, constraint=text,
-                          carry_height=carry,
-                          tool_yaw=_yaw_towards(target, land.centre) if relation == "near" else 0.0))
+                          carry_height=carry, alternatives=alternatives[1:], tool_yaw=yaw))
         held = None
     return steps
