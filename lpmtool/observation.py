@@ -19,6 +19,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: Perception's depth resolution (m): TUM RGB-D's unit (5000 per metre), finer than any consumer sensor's. Depth is
+#: snapped to it before segmentation (`snap_depth`) and saved renders are written in it, so a frame read back
+#: from disk is perceived exactly like the render in memory.
+DEPTH_UNIT = 0.0002
+
+
+def snap_depth(depth: np.ndarray, unit: float = DEPTH_UNIT) -> np.ndarray:
+    """`depth` (m, NaN = none) rounded to whole `unit`s, float32, computed as a 16-bit PNG reader does (NaN kept).
+
+    Idempotent, and equal bit for bit to ``uint16_units * float32(unit)`` for the units ``rint(depth / unit)``.
+    """
+    with np.errstate(invalid="ignore"):
+        units = np.rint(np.asarray(depth, dtype=np.float64) / unit)
+    return units.astype(np.float32) * np.float32(unit)
+
 
 @dataclass(frozen=True)
 class Camera:

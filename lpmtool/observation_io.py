@@ -39,11 +39,12 @@ from typing import Any
 import numpy as np
 
 from lpmtool.errors import BadInput
-from lpmtool.observation import Camera, Observation
+from lpmtool.observation import DEPTH_UNIT, Camera, Observation
 
 RGB_FILE, DEPTH_FILE, CAMERA_FILE = "rgb.png", "depth.png", "camera.json"
-#: the depth unit of saved simulator renders: TUM RGB-D's 5000 units per metre (0.2 mm; at most 13.1 m)
-RENDER_DEPTH_SCALE = 0.0002
+#: the depth unit of saved simulator renders: TUM RGB-D's 5000 units per metre (0.2 mm; at most 13.1 m), which is
+#: perception's own resolution (`lpmtool.observation.DEPTH_UNIT`): a saved render is perceived like the original
+RENDER_DEPTH_SCALE = DEPTH_UNIT
 #: the depth unit of saved noisy renders: millimetres, as Kinect (OpenNI) and RealSense drivers write them
 SENSOR_DEPTH_SCALE = 0.001
 REQUIRED_KEYS = ("width", "height", "fx", "fy", "cx", "cy", "depth_scale")

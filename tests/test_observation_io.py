@@ -36,7 +36,7 @@ def _copy(folder, tmp_path):
     return out
 
 
-def _same_world_model(a, b, position_tol: float) -> None:
+def _same_world_model(a, b, position_tol: float, min_overlap: float = 0.99) -> None:
     assert [o.id for o in a.objects] == [o.id for o in b.objects]
     for x, y in zip(a.objects, b.objects, strict=True):
         for key in ("color", "geometry", "region"):
@@ -45,7 +45,7 @@ def _same_world_model(a, b, position_tol: float) -> None:
         for corner_a, corner_b in zip(x.get("aabb"), y.get("aabb"), strict=True):
             assert np.abs(np.asarray(corner_a) - np.asarray(corner_b)).max() <= position_tol, x.id
         overlap = len(np.intersect1d(x.pixels, y.pixels)) / len(np.union1d(x.pixels, y.pixels))
-        assert overlap > 0.99, x.id
+        assert overlap >= min_overlap, x.id
 
 
 def test_files_are_what_sensors_write(folder):
@@ -66,8 +66,11 @@ def test_round_trip_equals_the_render_up_to_quantization(folder, scene01):
     diff = np.abs(loaded.depth.astype(np.float64) - scene01.depth)
     assert np.nanmax(diff) <= 0.0002 / 2 + 1e-6  # half the 0.2 mm unit
     assert np.allclose(loaded.camera.extrinsics, scene01.camera.extrinsics, atol=1e-9)
+    # perception snaps depth to the 0.2 mm unit the render was saved in: the same world model, pixel for pixel
     pipeline = Pipeline()
-    _same_world_model(pipeline.perceive(scene01, NO_LEARNING), pipeline.perceive(loaded, NO_LEARNING), 0.001)
+    a, b = pipeline.perceive(scene01, "complete"), pipeline.perceive(loaded, "complete")
+    _same_world_model(a, b, 1e-9, min_overlap=1.0)
+    assert [o.get("label") for o in a.objects] == [o.get("label") for o in b.objects]
 
 
 def test_without_camera_to_robot_the_frame_is_estimated_and_said(tmp_path, scene01):

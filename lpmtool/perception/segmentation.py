@@ -31,7 +31,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from lpmtool.errors import WorkFailed
-from lpmtool.observation import Observation
+from lpmtool.observation import Observation, snap_depth
 from lpmtool.perception.cloud import PointCloud, back_project, camera_rays, points_at, validate_observation
 
 #: Tunables of segmentation, as data (metres unless said otherwise).
@@ -194,6 +194,7 @@ def condition_depth(observation: Observation, noise: float,
                     params: dict[str, float] | None = None) -> tuple[np.ndarray, dict[str, float]]:
     """The depth perception segments, and what each filter cost (seconds): what a sensor pipeline does.
 
+
     - *flying pixels* (always): a pixel lying between its two neighbours on a row or a column, more than
       ``flying_jump`` (relative to depth) from both, is a mixed return at a depth edge (the veil behind
       silhouettes) and becomes a hole. Exact renders have none, bar a few grazing-angle pixels.
@@ -217,16 +218,13 @@ def condition_depth(observation: Observation, noise: float,
     p = {**SEGMENTATION_PARAMS, **(params or {})}
     timings: dict[str, float] = {}
     started = time.perf_counter()
-    depth = np.asarray(observation.depth, dtype=np.float32)
+    depth = np.array(observation.depth, dtype=np.float32)  # a copy: the filters write into it
     flying = _flying_pixels(depth, p["flying_jump"])
-    if flying.any():
-        depth = depth.copy()
-        depth[flying] = np.nan
+    depth[flying] = np.nan
     timings["flying_filter_s"] = time.perf_counter() - started
     started = time.perf_counter()
     holes = ~(depth > 0)
     if holes.any() and p["fill_passes"] > 0:
-        depth = depth.copy() if depth is observation.depth else depth
         # pass by pass, not one wide max filter: a hole takes its nearest ring's farthest depth, so a hole just
         # inside an object is filled from the object, not from the background a few pixels beyond its edge
         kernel = np.ones((3, 3), np.uint8)
@@ -345,14 +343,19 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     """
     p = {**SEGMENTATION_PARAMS, **(params or {})}
     validate_observation(observation)
-    depth = np.asarray(observation.depth)
+    # Depth snapped to DEPTH_UNIT (0.2 mm), the unit saved renders are written in: a frame read back from disk
+    # is then segmented exactly like the render in memory (thresholds would otherwise flip borderline pixels).
+    started = time.perf_counter()
+    observation = replace(observation, depth=snap_depth(observation.depth))
+    snap_s = time.perf_counter() - started
+    depth = observation.depth
     h, w = depth.shape
     step = int(p["sample_stride"])
     grid = (np.arange(0, h, step)[:, None] * w + np.arange(0, w, step)[None, :]).ravel()
     table = fit_table(back_project(observation, grid), p)
     depth, filter_timings = condition_depth(observation, table.noise, p)
-    if depth is not observation.depth:
-        observation = replace(observation, depth=depth)
+    filter_timings = {"snap_s": snap_s, **filter_timings}
+    observation = replace(observation, depth=depth)
     if "smoothing_s" in filter_timings:  # the height threshold follows the noise left after smoothing
         started = time.perf_counter()
         heights = table.to_table(back_project(observation, grid).points)[:, 2]
