@@ -283,11 +283,6 @@ class Semantics:
         mismatches, unknown, any_prop = self._mismatches(words, arrays)
         return mismatches == 0, unknown, any_prop
 
-    def relaxed(self, words: list[str], arrays: dict[str, np.ndarray]) -> np.ndarray:
-        """When no object matches every property (perception got one wrong), the objects that miss the fewest."""
-        mismatches = self._mismatches(words, arrays)[0]
-        return mismatches == mismatches.min() if mismatches.size else np.zeros(0, dtype=bool)
-
     def describe(self, words: list[str], arrays: dict[str, np.ndarray]) -> list[np.ndarray]:
         """Per-object token columns for a phrase's own words."""
         n = arrays["x"].size
@@ -295,10 +290,9 @@ class Semantics:
         sups = [self.superlatives_[w] for w in words if w in self.superlatives_]
         cols = []
         if any_prop:
+            # (No fallback to the objects that miss fewest properties when none matches: "the gear" with no
+            # gear on the table means nothing, not the nearest fit; reference semantics then says so.)
             cols.append(np.where(ok & ~unknown, _T["d:match"], np.where(ok, _T["d:unknown"], _T["d:mismatch"])))
-            if not ok.any() and n:
-                ok = self.relaxed(words, arrays)
-                cols.append(np.where(ok, _T["d:relaxed"], PAD))
         selected = ok.copy()
         if sups:
             key, largest = sups[0]
@@ -319,4 +313,4 @@ class Semantics:
 
 _T = {s: np.uint64(token(s)) for s in ("d:match", "d:unknown", "d:mismatch", "d:sup:win", "d:sup:unknown",
                                       "d:sup:lose", "d:sel", "d:notsel", "d:sel:0", "d:sel:1", "d:sel:2",
-                                      "d:sel:3", "d:relaxed")}
+                                      "d:sel:3")}

@@ -61,6 +61,14 @@ def world_to_true(world_model: WorldModel, scene: Any) -> dict[str, str]:
     return match_objects(world_model, get_ground_truth(scene))
 
 
+def _lean(world_model: WorldModel) -> WorldModel:
+    """The world model without perception's per-object pixels and points (matched already; the SG reads only
+    properties): a thousand training world models would otherwise hold gigabytes of them."""
+    for o in world_model.objects:
+        o.pixels = o.points = None
+    return world_model
+
+
 def sg_examples(instructions: Sequence[Any], *, sg_world: str = "complete", pipeline: Any = None,
                 progress: Any = None) -> list[tuple[Phrase, WorldModel, dict[str, list[str]]]]:
     """(phrases, world model, task nodes in world-model ids) for each instruction (and world model)."""
@@ -79,14 +87,15 @@ def sg_examples(instructions: Sequence[Any], *, sg_world: str = "complete", pipe
             if scene not in complete:
                 obs = get_observation(scene)
                 wm = pipeline.perceive(obs, "complete")
-                complete[scene] = (wm, world_to_true(wm, scene))
+                mapping = world_to_true(wm, scene)  # (needs the pixels: before `_lean`)
+                complete[scene] = (_lean(wm), mapping)
             wm, mapping = complete[scene]
             out.append((ins.phrases, wm, to_world_ids(ins.task, {t: c for c, t in mapping.items()})))
         if sg_world in ("adaptive", "both"):
             obs = obs or get_observation(scene)
             wm = pipeline.perceive(obs, ins.root_perceptual)
             mapping = world_to_true(wm, scene)
-            out.append((ins.phrases, wm, to_world_ids(ins.task, {t: c for c, t in mapping.items()})))
+            out.append((ins.phrases, _lean(wm), to_world_ids(ins.task, {t: c for c, t in mapping.items()})))
         if progress is not None and len(out) % 200 < (2 if sg_world == "both" else 1):
             progress(f"SG training world models: {len(out)} ({ins.id})")
     return out
