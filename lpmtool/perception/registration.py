@@ -30,9 +30,9 @@ import numpy as np
 from lpmtool.perception.bbox import OrientedBox
 from lpmtool.perception.shape_models import ShapeModel, axis_rotations, library
 
-SEEDS = 4
-COARSE_POINTS, FINE_POINTS = 120, 300
-COARSE_ITERATIONS, FINE_ITERATIONS = 10, 16
+SEEDS = 3
+COARSE_POINTS, FINE_POINTS = 60, 150
+COARSE_ITERATIONS, FINE_ITERATIONS = 6, 8
 ROBUST_START, ROBUST_END = 0.012, 0.004  # m: Tukey threshold, shrinking over the iterations
 PLANE_REACH = 0.008  # m: beyond this from the nearest model point, a point's error is that distance
 QUERY_EPS = 0.5  # approximate nearest neighbours (within 1.5x the true distance): about twice as fast
@@ -41,6 +41,8 @@ TOP_BAND, MISSING_DISTANCE = 0.01, 0.006  # m: the band under the top that must 
 MISSING_WEIGHT = 0.004  # m of residual per unit share of missing top surface
 REFIT_RESIDUAL = 0.002  # m: a final residual above this tries the fallback kinds too
 PCA_SEED_PENALTY = 0.05  # seeds from the principal axes rank after equally good upright-box seeds
+MISSING_STRIDE = 3  # every 3rd model point is enough to see missing top surface
+SCENE_TREE_POINTS = 1500  # at most about this many points answer "is this model point seen?"
 GOOD_ENOUGH = 0.001  # m: a coarse residual below this (sensor noise level) is not worth trying other seeds
 
 
@@ -203,8 +205,8 @@ def _missing_top(model: ShapeModel, rotation: np.ndarray, translation: np.ndarra
     """Share of the placed model's upward faces near the points' top that no point shows. Point-to-scene
     residuals cannot see missing surface: an upside-down cup explains a cup's visible points as well as an
     upright one, but its closed bottom would face the camera where the scene shows the opening."""
-    placed = scale * (model.points @ rotation.T) + translation
-    up = (model.normals @ rotation.T)[:, 2]
+    placed = scale * (model.points[::MISSING_STRIDE] @ rotation.T) + translation
+    up = (model.normals[::MISSING_STRIDE] @ rotation.T)[:, 2]
     sel = (np.abs(up) > 0.8) & (placed[:, 2] > top - TOP_BAND)
     if sel.sum() < 5:
         return 0.0
@@ -237,7 +239,7 @@ def register(points: np.ndarray, box: OrientedBox, kinds: Sequence[str],
     models = models or library()
     points = np.asarray(points, float)
     top = float(points[:, 2].max())
-    scene_tree = cKDTree(points)
+    scene_tree = cKDTree(points[:: max(1, len(points) // SCENE_TREE_POINTS)])
     pca_rot, pca_extent, pca_centre = _pca_frame(points)
     # seed frames: the upright box (objects standing or lying flat) and the points' principal axes (leaning)
     frames = [(_rz(box.yaw), box.extent, None), (pca_rot, pca_extent, pca_centre)]
