@@ -315,3 +315,59 @@ def test_an_immutable_annotator_file_is_one_line_and_exit_2(tmp_path, capsys):
         assert err.count("\n") == 1 and "cannot write" in err and "Operation not permitted" in err
     finally:
         subprocess.run(["chattr", "-i", str(log.path)], capture_output=True)
+
+
+def _read_until(fd: int, marker: bytes | None, timeout: float) -> bytes:
+    import select
+
+    out, end = b"", time.monotonic() + timeout
+    while time.monotonic() < end:
+        ready, _, _ = select.select([fd], [], [], 0.1)
+        if ready:
+            try:
+                data = os.read(fd, 65536)
+            except OSError:  # the child closed the terminal
+                break
+            if not data:
+                break
+            out += data
+            if marker is not None and marker in out:
+                break
+    return out
+
+
+def test_sigint_to_the_tui_in_a_terminal_exits_130_and_keeps_the_edits(tmp_path):
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    corpus = tmp_path / "corpus"
+    shutil.copytree(FIXTURE, corpus)
+    args = [str(Path(sys.executable).with_name("lpmtool")), "annotate", str(corpus), "--annotator", "alice",
+            "--objects", str(corpus / "objects.json")]
+    pid, fd = pty.fork()
+    if pid == 0:  # the child: lpmtool annotate in a 120x36 terminal
+        fcntl.ioctl(0, termios.TIOCSWINSZ, struct.pack("HHHH", 36, 120, 0, 0))
+        os.environ.update(TERM="xterm-256color", COLUMNS="120", LINES="36")  # (pytest's own size is 80 wide)
+        os.execv(args[0], args)
+    try:
+        assert b"pick up the blue cube" in _read_until(fd, b"pick up the blue cube", 60)  # fx01-01 shown
+        os.write(fd, b"x")  # clear / of fx01-01: saved at once
+        log = corpus / "annotators" / "alice.jsonl"
+        for _ in range(200):
+            _read_until(fd, None, 0.1)  # keep the terminal drained
+            if log.exists() and log.stat().st_size:
+                break
+        os.kill(pid, signal.SIGINT)
+        tail = _read_until(fd, None, 30)
+    finally:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if not done:
+            os.kill(pid, signal.SIGKILL)
+            _, status = os.waitpid(pid, 0)
+        os.close(fd)
+    assert os.waitstatus_to_exitcode(status) == 130
+    assert b"lpmtool: interrupted" in tail and b"Traceback" not in tail
+    assert latest(corpus, "alice")[("fx01-01", "perceptual")]["nodes"]["/"] == []
+    assert AnnotatorLog(corpus, "alice").acquire().release() is None  # the lock died with the app

@@ -11,8 +11,11 @@ session, which saves it at once; the status line says so.
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import gc
 import re
+import signal
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -143,6 +146,7 @@ class AnnotateApp(App[int]):
         self.apply_filter("all")
         self.query_one("#tabs", Tabs).can_focus = False
         self.set_focus(self.query_one("#symbols", SymbolList))
+        self._catch_sigint()
         resumed = self._resume()
         self._set_message(f"{resumed}F1 or ? shows the keys")
         self.set_interval(RESUME_EVERY_S, self._save_resume_point)
@@ -164,6 +168,27 @@ class AnnotateApp(App[int]):
             self._sync_node()
         self._resume_saved = (self.iid, self.address, self.space)
         return f"resumed at {self.iid} {self.address} ({'Γ^S' if space == 'task' else 'Γ^P'}): "
+
+    def _catch_sigint(self) -> None:
+        """SIGINT (``kill -INT``, or Ctrl-C where the terminal still sends it as a signal) ends the app like a
+        quit that cannot ask: pending edits get one more try, the resume point is written, and the command says
+        ``lpmtool: interrupted`` and exits with 130 (asyncio's own handler made it a silent exit 0)."""
+        with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):  # not the main thread, Windows
+            asyncio.get_running_loop().add_signal_handler(signal.SIGINT, self._interrupted)
+            self._sigint = True
+
+    def _interrupted(self) -> None:
+        s = self.session
+        if s is not None and s.pending and not s.flush():
+            self.exit_message = (f"interrupted with {s.pending} unsaved edit(s) left out of {s.log_path} "
+                                 f"({s.status.error})")
+        self._leave(130)
+
+    def _release_sigint(self) -> None:
+        if getattr(self, "_sigint", False):
+            self._sigint = False
+            with contextlib.suppress(Exception):
+                asyncio.get_running_loop().remove_signal_handler(signal.SIGINT)
 
     def _save_resume_point(self, *, now: bool = False) -> None:
         """Write the resume point when it moved: in a thread while annotating (an fsync must not stall a key),
@@ -718,6 +743,7 @@ class AnnotateApp(App[int]):
         self.exit(code, return_code=code)
 
     def _close(self) -> None:
+        self._release_sigint()
         if self.session is not None:
             if self.session.log.lock.held:
                 self._save_resume_point(now=True)

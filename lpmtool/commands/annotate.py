@@ -48,6 +48,10 @@ def annotate(
     code = app.run()
     if app.error:
         raise BadInput(app.error)
+    if code == 130:  # SIGINT: the command line says "interrupted" (and what was lost, if anything)
+        if app.exit_message:
+            typer.echo(f"lpmtool: {app.exit_message}", err=True)
+        raise typer.Exit(130)
     if app.exit_message:
         raise WorkFailed(app.exit_message)
     if code:
