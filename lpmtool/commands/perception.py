@@ -148,6 +148,12 @@ def print_scores(out: dict) -> None:
             typer.echo(f"{name:<28}{'':>10}{'':>8}{s['n']:>9}{s['accuracy']:>10.3f}")
     for k, v in out.get("metrics", {}).items():
         typer.echo(f"  {k}: mean {v['mean']:.4f}, median {v['median']:.4f}")
+    pose = out.get("pose")
+    if pose and pose["translation_mm"]["n"]:
+        t, r = pose["translation_mm"], pose["rotation_deg"]
+        rot = "-" if r["median"] is None else f"median {r['median']:.2f}°, p90 {r['p90']:.2f}° (n={r['n']})"
+        typer.echo(f"pose (pd:6dof, symmetry-aware): translation median {t['median']:.2f} mm, p90 {t['p90']:.2f} mm "
+                   f"(n={t['n']}); rotation {rot}")
 
 
 def print_side_by_side(out: dict) -> None:
