@@ -96,3 +96,12 @@ def test_no_motion_without_a_grounded_constraint(tiny):
     out = execute(grounder, "scene01", "pick up the cube")
     assert out["success"] is False and out["timings"]["simulation_s"] == 0.0
     assert "does not move" in out["checks"][0]["reason"] and "which cube" in out["checks"][0]["reason"]
+
+
+def test_execute_rejects_an_unknown_scene_or_bad_text_with_exit_2(capsys):
+    from lpmtool.cli import main
+
+    assert main(["execute", "scene99", "pick up the cube"]) == 2
+    assert "unknown scene" in capsys.readouterr().err
+    assert main(["execute", "scene01", "pick up the flurble"]) == 2
+    assert "flurble" in capsys.readouterr().err
