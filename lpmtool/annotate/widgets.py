@@ -383,15 +383,24 @@ class ObjectTable(DataTable):
 
     def on_key(self, event: events.Key) -> None:
         if self.cursor_type != "row" or not (event.character or "").isdigit():
+            self._typed = ""  # any other key ends a number
             return
         import time
 
         now = time.monotonic()
         typed = (self._typed if now - self._typed_at < self.TYPE_AHEAD_S else "") + event.character
-        self._typed, self._typed_at = typed, now
-        for index, row in enumerate(self.ordered_rows):
-            if row.key.value is not None and str(row.key.value).lstrip("o") == typed:
+        # "1" then "5" is o15 when there is one; otherwise the new digit starts a new number
+        for attempt in dict.fromkeys((typed, event.character)):
+            index = self._row_of_number(attempt)
+            if index is not None:
+                self._typed, self._typed_at = attempt, now
                 self.move_cursor(row=index)
                 break
         event.stop()
         event.prevent_default()
+
+    def _row_of_number(self, number: str) -> int | None:
+        for index, row in enumerate(self.ordered_rows):
+            if row.key.value is not None and str(row.key.value).lstrip("o") == number:
+                return index
+        return None
