@@ -23,6 +23,9 @@ def keys_table() -> Table:
         table.add_row(key_label(k.key), key_label(k.alias), k.description, k.tooltip)
     table.add_row("Esc", "", "Leave filter", "From the symbol filter box back to the symbol list")
     table.add_row("↑ ↓", "", "Move", "In the filter box: move the symbol highlight; Enter toggles it")
+    table.add_row("0-9", "", "Object number", "In the object table (o): go to the object (1 5 within a second: o15)")
+    table.add_row("Space Enter p", "", "Toggle object",
+                  "In the object table: object:<id> (Space/Enter) or constraint:pick(<id>) (p) on the node")
     return table
 
 
