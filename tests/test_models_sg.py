@@ -104,7 +104,8 @@ def test_inference_reproduces_the_stored_outputs(sg):
     made by the engine before its speed work (commit 13877fe). Faster inference must give the same nodes and
     the same scores (to float rounding). Regenerate it only when a change is meant to change the model. (The
     scores were regenerated once since, when Γ^S gained the four object-kind labels `label:cup|gear|cube|ball`:
-    four more constant candidates change the fitted weights slightly; every stored node map stayed the same.)"""
+    four more constant candidates change the fitted weights slightly; every stored node map stayed the same; and
+    again when constants a child expressed got their own membership tokens, `c:in@<type>`.)"""
     import json
     from pathlib import Path
 

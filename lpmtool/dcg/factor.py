@@ -70,6 +70,7 @@ class LogLinearFactor:
             raise ValueError("training needs both expressed and unexpressed (phrase, candidate) examples")
         flat, count = np.concatenate(hashes), np.concatenate(counts)
         key, w_all = np.concatenate(keys), np.concatenate(ws)
+        del hashes, counts, keys, ys  # the per-group pieces (as much again as the concatenations)
         _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
         weight = np.bincount(inverse.ravel(), weights=w_all)
         starts = np.concatenate([[0], np.cumsum(count)])

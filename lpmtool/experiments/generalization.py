@@ -91,7 +91,8 @@ def _mean(xs: list[bool]) -> float:
 def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | None = None,
                        progress: Callable[[str], None] | None = None) -> GeneralizationResults:
     """Train on everything but the held-out types, test on the benchmark corpus in both modes."""
-    from lpmtool.corpus.generated import HELD_OUT, generated_corpus, primary_type
+    from lpmtool import paths
+    from lpmtool.corpus.generated import HELD_OUT, VERSION, generated_corpus, primary_type
     from lpmtool.grounder import Grounder
     from lpmtool.models.lpm import LanguagePerceptionModel
     from lpmtool.models.sg import SymbolGroundingModel
@@ -105,12 +106,22 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
     say = progress or (lambda m: None)
     res = GeneralizationResults(held_out=HELD_OUT)
     t0 = time.perf_counter()
-    train = production_instructions(generated_scenes=train_scenes or GENERATED_SCENES, exclude_types=HELD_OUT,
-                                    progress=say)
+    scenes = train_scenes or GENERATED_SCENES
+    train = production_instructions(generated_scenes=scenes, exclude_types=HELD_OUT, progress=say)
     res.train_instructions = len(train)
-    say(f"generalization: training on {len(train)} instructions without {', '.join(HELD_OUT)}")
-    lpm = LanguagePerceptionModel().fit(train)
-    sg = SymbolGroundingModel(negative_budget=SG_NEGATIVE_BUDGET).fit(sg_examples(train, sg_world="both", progress=say))
+    # the benchmark's models are trained once per corpus version and size, then reused (like the label network)
+    folder = paths.models_dir() / "generalization" / (f"v{VERSION}-n{scenes}-{len(train)}-lpm{LanguagePerceptionModel"
+                                                      f".FEATURES}-sg{SymbolGroundingModel.FEATURES}")
+    if (folder / "lpm.joblib").exists() and (folder / "sg.joblib").exists():
+        lpm, sg = LanguagePerceptionModel.load(folder / "lpm.joblib"), SymbolGroundingModel.load(folder / "sg.joblib")
+        say(f"generalization: models trained without {', '.join(HELD_OUT)} loaded from {folder}")
+    else:
+        say(f"generalization: training on {len(train)} instructions without {', '.join(HELD_OUT)}")
+        lpm = LanguagePerceptionModel().fit(train)
+        sg = SymbolGroundingModel(negative_budget=SG_NEGATIVE_BUDGET).fit(
+            sg_examples(train, sg_world="both", progress=say))
+        lpm.save(folder / "lpm.joblib")
+        sg.save(folder / "sg.joblib")
     res.train_s = time.perf_counter() - t0
     bench = generated_corpus("bench", n_scenes=bench_scenes, progress=say).instructions
     grounder = Grounder.of(lpm, sg)

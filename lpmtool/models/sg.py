@@ -81,6 +81,7 @@ def _membership_tokens(types: tuple[str, ...]) -> dict[str, np.ndarray]:
     place = ["place:a_in_child", "place:b_in_child"] + [f"place:{x}_in@{t}" for t in types for x in "ab"]
     return {
         "object": row(["o:in_child"] + [f"o:in@{t}" for t in types]),
+        "const": row(["c:in_child"] + [f"c:in@{t}" for t in types]),
         "pick": row(["pick:a_in_child"] + [f"pick:a_in@{t}" for t in types]),
         "pick_not": row(["pick:a_not_in_child"] + [""] * len(types)),
         "place": row(place),
@@ -208,6 +209,16 @@ class _GroundingDomain:
         out[:n, :static.shape[1]] = static
         out[:n, static.shape[1]:obj_width] = np.concatenate(blocks, axis=1)
         out[ex["pick_rows"], :in_any.shape[1]] = np.where(in_any, tok["pick"], tok["pick_not"])
+        # constants (regions, relations, ...) a child expressed: "is on your left" (VP -> VBZ PP) passes its
+        # PP's region and relation up as "is near the ball" passes its landmark and relation, whatever the kind
+        nc = ex["pick_rows"].start - n
+        if nc:
+            c_in = np.zeros((nc, in_any.shape[1]), dtype=bool)
+            for j, (_, idx) in enumerate(children, start=1):
+                sel = idx[(idx >= n) & (idx < n + nc)] - n
+                c_in[sel, j] = True
+            c_in[:, 0] = c_in[:, 1:].any(axis=1)
+            out[n:n + nc, :in_any.shape[1]] = np.where(c_in, tok["const"], PAD)
         # places: per membership column, the first argument's then the second's
         places = out[ex["place_rows"]]
         places[:, :k] = ex["pair"]
@@ -385,6 +396,8 @@ class SymbolGroundingModel:
     """
 
     KIND = "sg"
+    #: version of the SG's features (part of cached models' keys: `lpmtool.experiments.generalization`)
+    FEATURES = 2
 
     def __init__(self, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0,
                  negative_budget: int | None = None) -> None:

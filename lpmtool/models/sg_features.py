@@ -188,6 +188,7 @@ class Semantics:
         second = self._property_pass(shared, {w: m[0] for w, m in first.items() if len(m) == 1})
         self.properties_ = {w: (second.get(w, []) if len(m) > 1 else m) for w, m in first.items()}
         self.properties_ = {w: m for w, m in self.properties_.items() if m}
+        self.properties_.update(self._disjunctive(shared))
         # superlatives
         hits: dict[tuple[str, str, bool], int] = defaultdict(int)
         seen1: dict[str, int] = defaultdict(int)
@@ -217,6 +218,37 @@ class Semantics:
             above = [d for d in neg if d > hi]
             self.near_m_ = (hi + min(above)) / 2 if above else hi * 1.1
         return self
+
+    def _disjunctive(self, shared: list[tuple[set[str], set[tuple[str, int]]]], most: int = 3
+                     ) -> dict[str, list[tuple[str, int]]]:
+        """Words that mean one of a few values of a property ("box": a crackers box or a pudding box).
+
+        For a word without a meaning, the phrases where no other word means anything of a property: if at most
+        `most` values of that property, each seen `min_count` times, account for `min_fraction` of them, the
+        word means any of those values (matching takes the union)."""
+        from collections import Counter, defaultdict
+
+        out: dict[str, list[tuple[str, int]]] = {}
+        words_seen = {w for words, _ in shared for w in words}
+        for w in sorted(words_seen - set(self.properties_)):
+            per_slot: dict[str, Counter] = defaultdict(Counter)
+            totals: Counter = Counter()
+            for words, values in shared:
+                if w not in words:
+                    continue
+                for slot in WORD_SLOTS:
+                    if any(s == slot for x in words if x != w for s, _ in self.properties_.get(x, [])):
+                        continue
+                    totals[slot] += 1
+                    for s, v in values:
+                        if s == slot:
+                            per_slot[slot][v] += 1
+            for slot, counts in per_slot.items():
+                top = [(v, c) for v, c in counts.most_common(most) if c >= self.min_count]
+                if len(top) >= 2 and sum(c for _, c in top) >= self.min_fraction * totals[slot]:
+                    out[w] = [(slot, v) for v, _ in sorted(top)]
+                    break
+        return out
 
     def _property_pass(self, shared: list[tuple[set[str], set[tuple[str, int]]]],
                        explains: dict[str, tuple[str, int]]) -> dict[str, list[tuple[str, int]]]:

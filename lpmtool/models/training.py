@@ -106,7 +106,7 @@ def sg_examples(instructions: Sequence[Any], *, sg_world: str = "complete", pipe
 GENERATED_SCENES = 100
 #: Negative rows kept per phrase when the SG trains on the production set (importance-weighted; `DCG`): the
 #: thousand instructions' world models would otherwise need ~15 GB.
-SG_NEGATIVE_BUDGET = 120
+SG_NEGATIVE_BUDGET = 50
 
 
 def production_instructions(corpus: Any = None, *, generated_scenes: int = GENERATED_SCENES,
