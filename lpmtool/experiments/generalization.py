@@ -110,8 +110,8 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
     train = production_instructions(generated_scenes=scenes, exclude_types=HELD_OUT, progress=say)
     res.train_instructions = len(train)
     # the benchmark's models are trained once per corpus version and size, then reused (like the label network)
-    folder = paths.models_dir() / "generalization" / (f"v{VERSION}-n{scenes}-{len(train)}-lpm{LanguagePerceptionModel"
-                                                      f".FEATURES}-sg{SymbolGroundingModel.FEATURES}")
+    versions = f"lpm{LanguagePerceptionModel.FEATURES}-sg{SymbolGroundingModel.FEATURES}"
+    folder = paths.models_dir() / "generalization" / f"v{VERSION}-n{scenes}-{len(train)}-{versions}"
     if (folder / "lpm.joblib").exists() and (folder / "sg.joblib").exists():
         lpm, sg = LanguagePerceptionModel.load(folder / "lpm.joblib"), SymbolGroundingModel.load(folder / "sg.joblib")
         say(f"generalization: models trained without {', '.join(HELD_OUT)} loaded from {folder}")
