@@ -60,7 +60,8 @@ SEGMENTATION_PARAMS: dict[str, float] = {
     "flying_jump": 0.02,          # a pixel this far (× depth in m, at least at 0.5 m) from both neighbours on
                                   # a row or column, and between them, is a flying pixel
     "fill_passes": 3,             # holes up to 2 × this many pixels across are filled (farthest neighbour)
-    "edge_erosion": 1,            # on a sensor's frame, candidates lose this many boundary rings (ragged edges)
+    "rim_passes": 2,              # on a sensor's frame, rim pixels coloured like the table leave a candidate
+                                  # (this many passes: the lateral jitter reaches about 2 px)
     "noise_heights": 5.0,         # object points are at least this many table-noise sigmas above the plane
 }
 
@@ -211,7 +212,8 @@ def condition_depth(observation: Observation, noise: float,
       stronger smoothing rounds the edges of small cubes into cylinders.
 
     `segment` then raises the object height threshold to ``noise_heights`` times the table noise left after
-    smoothing, and, on a noisy frame, erodes each candidate by ``edge_erosion`` rings (`_erode_boundaries`).
+    smoothing, and, on a noisy frame, drops the rim pixels of each candidate that are coloured like the table
+    (`_drop_table_coloured_rim`, ``rim_passes`` times): depth edges jitter, the colour edges do not.
     """
     import cv2
 
@@ -358,8 +360,11 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     observation = replace(observation, depth=depth)
     if "smoothing_s" in filter_timings:  # the height threshold follows the noise left after smoothing
         started = time.perf_counter()
-        heights = table.to_table(back_project(observation, grid).points)[:, 2]
+        sample = back_project(observation, grid)
+        heights = table.to_table(sample.points)[:, 2]
         p["min_height"] = max(p["min_height"], p["noise_heights"] * _height_noise(heights, p))
+        on_table = sample.pixels[np.abs(heights) < p["table_tolerance"]]
+        table_rgb = np.median(np.asarray(observation.rgb).reshape(-1, 3)[on_table], axis=0)
         filter_timings["smoothing_s"] += time.perf_counter() - started
     idx = _above_table(observation, table, p)
     points = points_at(observation, idx)
@@ -367,10 +372,11 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     candidates: list[Candidate] = []
     if len(idx):
         labels = _components(depth, observation.camera.intrinsics, idx, p["link_distance"])
-        if "smoothing_s" in filter_timings and p["edge_erosion"]:
+        if "smoothing_s" in filter_timings and p["rim_passes"]:
             started = time.perf_counter()
-            labels = _erode_boundaries(labels, idx, (h, w), int(p["edge_erosion"]))
-            filter_timings["edge_erosion_s"] = time.perf_counter() - started
+            for _ in range(int(p["rim_passes"])):
+                labels = _drop_table_coloured_rim(labels, idx, (h, w), observation.rgb, table_rgb)
+            filter_timings["rim_colour_s"] = time.perf_counter() - started
         labelled = np.flatnonzero(labels >= 0)
         # a stable sort of small integers is a radix sort in NumPy: linear in the pixels; one gather then puts
         # every component's pixels side by side, in raster order, and each candidate is a slice of them
@@ -390,22 +396,35 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
                         filter_timings=filter_timings, depth=depth)
 
 
-def _erode_boundaries(labels: np.ndarray, idx: np.ndarray, shape: tuple[int, int], rings: int) -> np.ndarray:
-    """`labels` with the pixels on each component's image boundary (a 4-neighbour outside it) set to −1."""
+def _drop_table_coloured_rim(labels: np.ndarray, idx: np.ndarray, shape: tuple[int, int], rgb: np.ndarray,
+                             table_rgb: np.ndarray) -> np.ndarray:
+    """`labels` without the rim pixels (a 4-neighbour outside the component) whose colour is nearer the table's
+    than the mean colour of their component's inner pixels: background that took an object's depth."""
     h, w = shape
-    r0, r1 = int(idx[0]) // w, int(idx[-1]) // w + 1  # idx is sorted: only the rows that hold candidates
+    r0, r1 = int(idx[0]) // w, int(idx[-1]) // w + 1
     image = np.full((r1 - r0) * w, -1, dtype=np.int32)
-    image[idx - r0 * w] = labels
+    local = idx - r0 * w
+    image[local] = labels
     image = image.reshape(r1 - r0, w)
-    for _ in range(rings):
-        inside = image >= 0
-        edge = np.zeros_like(inside)
-        edge[:, 1:] |= image[:, 1:] != image[:, :-1]
-        edge[:, :-1] |= image[:, 1:] != image[:, :-1]
-        edge[1:] |= image[1:] != image[:-1]
-        edge[:-1] |= image[1:] != image[:-1]
-        image = np.where(edge & inside, -1, image)
-    return image.ravel()[idx - r0 * w].astype(labels.dtype)
+    edge = np.zeros(image.shape, dtype=bool)
+    edge[:, 1:] |= image[:, 1:] != image[:, :-1]
+    edge[:, :-1] |= image[:, 1:] != image[:, :-1]
+    edge[1:] |= image[1:] != image[:-1]
+    edge[:-1] |= image[1:] != image[:-1]
+    rim = edge.ravel()[local] & (labels >= 0)
+    colour = np.asarray(rgb, dtype=np.float32).reshape(-1, 3)[idx]
+    inner = ~rim & (labels >= 0)
+    n = int(labels.max()) + 1 if len(labels) and labels.max() >= 0 else 0
+    count = np.bincount(labels[inner], minlength=n).astype(np.float32)
+    mean = np.stack([np.bincount(labels[inner], weights=colour[inner, c], minlength=n) for c in range(3)], 1)
+    mean /= np.maximum(count, 1)[:, None]
+    at = np.flatnonzero(rim)
+    own = mean[labels[at]]
+    d_own = np.sum((colour[at] - own) ** 2, axis=1)
+    d_table = np.sum((colour[at] - np.asarray(table_rgb, dtype=np.float32)) ** 2, axis=1)
+    out = labels.copy()
+    out[at[(d_table < d_own) & (count[labels[at]] > 0)]] = -1
+    return out
 
 
 _RAY_COMPONENTS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
