@@ -161,7 +161,27 @@ def resolve(phrases: Phrase, nodes: dict[str, list[str]], root_constraints: Sequ
     if not kept:
         return Resolution("nothing", [], "the grounding model found no planning constraint for these referents",
                           referents=referents)
+    for vp, verb, target in _commands(phrases, ops):
+        mine = [c for c in kept if parse_task_symbol(c).value == verb
+                and parse_task_symbol(c).args[0] in referents.get(target, [])]
+        if not mine:  # a command without its constraint: say so rather than answer half of the instruction
+            return Resolution("nothing", [], f"the grounding model found no {verb} constraint for {vp.text!r}",
+                              phrase=vp.text, referents=referents)
     return Resolution("grounded", kept, referents=referents)
+
+
+def _commands(phrases: Phrase, ops: list[ObjectPhrase]) -> list[tuple[Phrase, str, str]]:
+    """(command VP, ``pick`` | ``place``, the address of the object phrase it moves) for each command."""
+    addresses = {o.address for o in ops}
+    out = []
+    for p in phrases.walk():
+        words = [w for w, _ in p.words]
+        if p.type != "VP" or words[:1] not in (["pick"], ["put"]):
+            continue
+        target = next((c.address for c in p.children if c.address in addresses), None)
+        if target is not None:
+            out.append((p, "pick" if words[0] == "pick" else "place", target))
+    return out
 
 
 # -- clarifying questions --------------------------------------------------------------------------------

@@ -101,3 +101,12 @@ def test_an_adaptive_world_model_says_what_it_lacks():
     assert r.status == "nothing"
     assert r.message == ("nothing in the world model matches 'the leftmost white cup'; the world model lacks the "
                          "position of c1, c2 and the colour of c1, c2, which 'the leftmost white cup' needs")
+
+
+def test_a_command_without_its_constraint_is_not_half_answered():
+    phrases = parse_phrases("pick up the green cup and put the green cup near the white cup")
+    nodes = {o.address: ["object:c3"] if o.text == "the green cup" else ["object:c1"]
+             for o in object_phrases(phrases)}
+    r = resolve(phrases, nodes, ["constraint:pick(c3)"], WM)
+    assert r.status == "nothing" and r.constraints == []
+    assert r.message == "the grounding model found no place constraint for 'put the green cup near the white cup'"
