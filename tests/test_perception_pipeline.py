@@ -93,7 +93,7 @@ def test_adaptive_single_referent_keeps_only_the_positives(observation, label_mo
     wm = Pipeline(label_model=label_model).perceive(observation, ["pd:6dof|gd:sphere"])
     assert len(wm.objects) == 2
     for o in wm.objects:
-        assert set(o.properties) == {"geometry", "geometry_scores", "position", "orientation"}
+        assert set(o.properties) == {"geometry", "geometry_scores", "position", "orientation", "pose_model"}
         assert o.provenance["position"] == "pd:6dof|gd:sphere"
     assert set(wm.timings) == {"total_s", "segmentation_s", "geometry_s", "pose_s"}
     assert wm.timings["total_s"] >= wm.timings["segmentation_s"] > 0

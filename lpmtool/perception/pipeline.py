@@ -120,9 +120,34 @@ class Pipeline:
             "obb": lambda cs: self.obb([_oriented(c) for c in cs]),
             "pose3": lambda cs: self.pose3([c.local for c in cs], [_extent(c) for c in cs]),
             "pose6": lambda cs: self.pose6([_oriented(c) for c in cs], [c.local for c in cs],
-                                           [_pose_hint(run, c) for c in cs]),
+                                           self._pose_hints(run, cs)),
         }
         return units[name]
+
+    def _pose_hints(self, run: _Run, cands: list[Candidate]) -> list[dict]:
+        """Label and geometry of each candidate for `pd:6dof`'s choice of model: this run's results where the
+        configuration computed them, else computed here (one batch each, kept in the candidate's cache, not in
+        the world model). Both elements answer a candidate independently of its batch, so a candidate's pose
+        is the same whatever else the configuration runs: complete equals the union of configurations."""
+        index = {id(c): i for i, c in enumerate(run.segmentation.candidates)}
+        hints: list[dict] = []
+        missing: dict[str, list[int]] = {"label": [], "geometry": []}
+        for k, c in enumerate(cands):
+            hint = {}
+            for unit in ("label", "geometry"):
+                props = run.results.get(unit, {}).get(index[id(c)]) or c.cache.get(f"pose_{unit}")
+                if props is None:
+                    missing[unit].append(k)
+                else:
+                    hint[unit] = props[unit]
+            hints.append(hint)
+        for unit, ks in missing.items():
+            if ks:
+                out = self._unit(unit, run)([cands[k] for k in ks])
+                for k, props in zip(ks, out, strict=True):
+                    cands[k].cache[f"pose_{unit}"] = props
+                    hints[k][unit] = props[unit]
+        return hints
 
     def _execute(self, run: _Run, wanted: dict[str, set[int]]) -> None:
         cands = run.segmentation.candidates
@@ -214,17 +239,6 @@ class Pipeline:
     def _asked_positive(self, run: _Run, symbol: PerceptualSymbol, unit: str, i: int) -> bool:
         element = symbol.element if unit_of(symbol.element) == unit else symbol.condition
         return element is not None and self._positive(run, element, i)
-
-
-def _pose_hint(run: _Run, c: Candidate) -> dict:
-    """What this run perceived of the candidate's label and geometry: `pd:6dof` picks its model from it."""
-    i = run.segmentation.candidates.index(c)
-    hint = {}
-    for unit in ("label", "geometry"):
-        props = run.results.get(unit, {}).get(i)
-        if props is not None:
-            hint[unit] = props[unit]
-    return hint
 
 
 def _extent(c: Candidate):
