@@ -71,9 +71,12 @@ def main() -> None:
     def box_pose(boxes, points=None, hints=None):
         return box_only(boxes)
 
+    hints = grounder.pipeline._pose_hints
     results = {}
     for name, detector in (("box pose (before)", box_pose), ("registration (after)", registered)):
         grounder.pipeline.pose6 = detector
+        # the box pose needs no label or geometry to choose a model
+        grounder.pipeline._pose_hints = hints if detector is registered else (lambda run, cs: [{}] * len(cs))
         measure(grounder, instructions[:5], 1)  # warm-up of this variant
         results[name] = r = measure(grounder, instructions, args.repeats)
         print(f"{name:22s} T1 {r['t1_ms']:.1f} ms  T2 {r['t2_ms']:.1f} ms  T4 {r['t4_ms']:.1f} ms  "
