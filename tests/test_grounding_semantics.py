@@ -31,7 +31,7 @@ def _small_label_model():
     from lpmtool.world import get_observation
 
     x, y = [], []
-    for scene in SCENES:
+    for scene in [f"scene{i:02d}" for i in range(1, 11)]:  # every corpus scene: a few hundred crops
         obs, truth = get_observation(scene), get_ground_truth(scene)
         wm = _candidates_world_model(obs)
         by_id = {o.id: o for o in truth.objects}
@@ -39,7 +39,7 @@ def _small_label_model():
             t = by_id[true]
             x.append(crops(obs.rgb, [wm.object(cand).pixels])[0])
             y.append(label_of(t.label, t.kind))
-    return LabelClassifier(hidden_layer_sizes=(64,), max_iter=300).fit(np.stack(x), y)
+    return LabelClassifier(hidden_layer_sizes=(128, 64), max_iter=300).fit(np.stack(x), y)
 
 
 @pytest.fixture(scope="module")

@@ -39,7 +39,9 @@ OBJECTS_RANGE = (10, 20)
 HELD_OUT = ("region_in_relative", "superlative_in_relative", "plural_kind_region", "bare_box",
             "two_step_relative")
 #: Reference cases per scene and purpose (pick-up ones; a place with such a landmark may come on top).
-REFERENCE_CASES = {"train": {"nothing": 1, "ambiguous": 1}, "bench": {"nothing": 2, "ambiguous": 2}}
+#: (More ambiguous ones in training: the SG must learn that "the X" grounds to every X there is, against a
+#: thousand instructions where the X is one object.)
+REFERENCE_CASES = {"train": {"nothing": 1, "ambiguous": 2}, "bench": {"nothing": 3, "ambiguous": 3}}
 
 
 @dataclass
@@ -248,7 +250,8 @@ def generated_corpus(purpose: str = "train", *, n_scenes: int = 100, per_scene: 
 
     Scenes are drawn in a fixed order (an arrangement where the generator cannot find `per_scene`
     unambiguous instructions is skipped); each scene's instructions are cached on their own, so a larger
-    `n_scenes` reuses what a smaller one built. Texts are unique across the corpus (the first scene keeps one).
+    `n_scenes` reuses what a smaller one built. Grounded texts are unique across the corpus (the first scene
+    keeps one); a reference case ("pick up the cup" where there are two) may recur in other scenes.
     """
     if purpose not in SEEDS:
         raise ValueError(f"purpose must be one of {', '.join(SEEDS)}, not {purpose!r}")
@@ -264,8 +267,9 @@ def generated_corpus(purpose: str = "train", *, n_scenes: int = 100, per_scene: 
             continue
         made += 1
         for ins in scene:
-            if ins.text not in seen:
-                seen.add(ins.text)
+            key = ins.text if ins.status == "grounded" else (ins.scene, ins.text)  # a reference case per scene
+            if key not in seen:
+                seen.add(key)
                 out.append(ins)
         if progress is not None and made % 10 == 0:
             progress(f"generated {purpose} corpus: {made}/{n_scenes} scenes, {len(out)} instructions")
@@ -286,9 +290,29 @@ def _scene(purpose: str, root: Path, attempt: int, per_scene: int) -> list[Gener
     out = []
     for line in lines:
         r = json.loads(line)
+        if r["status"] != "grounded":
+            continue  # reference cases are made afresh below (cheap, and their counts may change)
         out.append(GeneratedInstruction(r["id"], r["scene"], root / "scenes" / f"{r['scene']}.json", r["text"],
                                         r["perceptual"], r["task"], r["status"], r["template"], tuple(r["types"])))
-    return out
+    return out + _scene_references(purpose, attempt, out)
+
+
+def _scene_references(purpose: str, attempt: int, grounded: list[GeneratedInstruction]
+                      ) -> list[GeneratedInstruction]:
+    """The reference cases of one scene draw (from its cached render's ground truth; seeded by the draw)."""
+    from lpmtool import world
+
+    if not grounded:
+        return []
+    spec_path = grounded[0].spec
+    truth = world.get_ground_truth(spec_path)
+    rng = random.Random(SEEDS[purpose] * 7_000_003 + attempt)
+    seen = {i.text for i in grounded}
+    scene = grounded[0].scene
+    return [GeneratedInstruction(f"{scene}-r{k + 1}", scene, spec_path, text, perceptual, task, status,
+                                 f"reference_{status}", construction_types(parse_phrases(text)))
+            for k, (text, status, perceptual, task) in enumerate(
+                _reference_cases(truth.objects, rng, seen, REFERENCE_CASES[purpose]))]
 
 
 def _build_scene(purpose: str, root: Path, attempt: int, per_scene: int) -> list[GeneratedInstruction] | None:
@@ -311,9 +335,4 @@ def _build_scene(purpose: str, root: Path, attempt: int, per_scene: int) -> list
     out = [GeneratedInstruction(rec.id, spec.id, path, rec.text, gold[(rec.id, "perceptual")],
                                 gold[(rec.id, "task")], "grounded", rec.template or "",
                                 construction_types(parse_phrases(rec.text))) for rec in built.instructions]
-    seen = {i.text for i in out}
-    for k, (text, status, perceptual, task) in enumerate(_reference_cases(truth.objects, rng, seen,
-                                                                           REFERENCE_CASES[purpose])):
-        out.append(GeneratedInstruction(f"{spec.id}-r{k + 1}", spec.id, path, text, perceptual, task, status,
-                                        f"reference_{status}", construction_types(parse_phrases(text))))
-    return out
+    return out  # (the reference cases are added on load: `_scene_references`)
