@@ -51,6 +51,7 @@ SEGMENTATION_PARAMS: dict[str, float] = {
     "extent_margin": 0.01,
     "link_distance": 0.012,       # neighbouring pixels closer than this in 3-D are linked
     "min_pixels": 30,             # components smaller than this are speckle
+    "noisy_min_pixels": 60,       # on a sensor's frame (smoothing ran): shadows and holes chip off bigger bits
     # depth conditioning (`condition_depth`), for sensor frames; a no-op on exact renders
     "smooth_above": 0.0005,       # edge-preserving smoothing runs when the table's height noise exceeds this
     "smooth_median": 3,           # median filter: pixel window (0 = none)
@@ -377,6 +378,7 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
             for _ in range(int(p["rim_passes"])):
                 labels = _drop_table_coloured_rim(labels, idx, (h, w), observation.rgb, table_rgb)
             filter_timings["rim_colour_s"] = time.perf_counter() - started
+        min_pixels = p["min_pixels"] if "smoothing_s" not in filter_timings else p["noisy_min_pixels"]
         labelled = np.flatnonzero(labels >= 0)
         # a stable sort of small integers is a radix sort in NumPy: linear in the pixels; one gather then puts
         # every component's pixels side by side, in raster order, and each candidate is a slice of them
@@ -384,7 +386,7 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
         order = labelled[np.argsort(small, kind="stable")]
         ends = np.cumsum(np.bincount(labels[labelled]))
         spans = [(int(a), int(b)) for a, b in zip(np.r_[0, ends[:-1]], ends, strict=True)
-                 if b - a >= p["min_pixels"]]
+                 if b - a >= min_pixels]
         by_label = idx[order], points[order], local[order]
         # idx is sorted, so each span's first element is its component's first pixel in raster order
         spans.sort(key=lambda span: int(by_label[0][span[0]]))
