@@ -259,8 +259,9 @@ class DCG:
         self.token_lexicon_ = TokenLexicon().fit(
             (words, _common_tokens(ctoks[y])) for words, (_, ctoks, _, y, _) in zip(words_of, rows, strict=True)
             if y.any())
-        rows = [(ptoks, self._asked(ctoks, words), split, y, w)
-                for words, (ptoks, ctoks, split, y, w) in zip(words_of, rows, strict=True)]
+        for i, words in enumerate(words_of):  # in place: the old token block is freed as each row is rewritten
+            ptoks, ctoks, split, y, w = rows[i]
+            rows[i] = (ptoks, self._asked(ctoks, words), split, y, w)
         self.factor_ = LogLinearFactor(C=self.C, max_iter=self.max_iter, random_state=self.random_state).fit(rows)
         self.n_instructions_ = len(examples)
         self.training_time_s_ = time.perf_counter() - t0
