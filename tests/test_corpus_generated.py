@@ -34,10 +34,11 @@ def test_primary_type_prefers_held_out_then_reference_status():
     assert primary_type(construction_types(parse_phrases("pick up the ball"))) == "seen:simple"
 
 
-def test_lenient_nodes_ground_each_phrase_to_its_matches_and_no_constraint():
+def test_lenient_nodes_ground_each_phrase_to_its_matches_and_each_command_per_match():
     phrases = parse_phrases("put the yellow cube near the gear")  # two gears in the fixture: o1, o6
     nodes = lenient_task_nodes(phrases, views_of(FIXTURE), interpret(phrases))
-    assert nodes["/"] == [] and nodes["/0"] == []
+    # one constraint per match, as for a plural: the reference semantics, not the SG, calls it ambiguous
+    assert nodes["/"] == nodes["/0"] == ["constraint:place(o8,near,o1)", "constraint:place(o8,near,o6)"]
     assert nodes["/0/1"] == ["object:o8"]
     assert nodes["/0/2"] == ["object:o1", "object:o6", "relation:near"]
     phrases = parse_phrases("pick up the white cup")

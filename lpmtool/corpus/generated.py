@@ -146,10 +146,28 @@ def primary_type(types: Sequence[str], status: str = "grounded") -> str:
 # -- reference cases ---------------------------------------------------------------------------------------
 
 def lenient_task_nodes(phrases: Phrase, views: Sequence[Any], meanings: dict[str, Any]) -> dict[str, list[str]]:
-    """Γ^S of an instruction whose references do not all resolve: every object phrase grounds to what its words
-    match (none, or several for a singular), and no command grounds to a constraint."""
-    from lpmtool.corpus.meaning import Description, Region, Relation
+    """Γ^S of an instruction whose references do not all resolve, as the SG model should ground it: every object
+    phrase grounds to what its words match (none, or several for a singular) and every command to one constraint
+    per match, as for a plural; the reference semantics (`lpmtool.reference`), not the SG, then says that "the
+    cup" fits two cups. (Teaching the SG an empty root instead made it drop constraints it should keep.)"""
+    from lpmtool.corpus.meaning import Description, Pick, Place, Region, Relation
     from lpmtool.corpus.resolve import Unresolved, matches
+
+    def found(d: Description) -> list[Any]:
+        try:
+            return matches(d, views)
+        except Unresolved:
+            return []
+
+    def constraints(actions: Sequence[Any]) -> list[str]:
+        cs: list[str] = []
+        for a in actions:
+            if isinstance(a, Pick):
+                cs += [f"constraint:pick({v.id})" for v in found(a.target)]
+            elif isinstance(a, Place):
+                cs += [f"constraint:place({v.id},{a.relation},{lm.id})" for v in found(a.target)
+                       for lm in found(a.landmark) if lm.id != v.id]
+        return list(dict.fromkeys(cs))
 
     out: dict[str, list[str]] = {}
     for p in phrases.walk():
@@ -164,6 +182,8 @@ def lenient_task_nodes(phrases: Phrase, views: Sequence[Any], meanings: dict[str
                 out[p.address] = ground + [f"relation:{m.relation}"]
             elif isinstance(m, Description):
                 out[p.address] = [f"object:{v.id}" for v in matches(m, views)]
+            elif isinstance(m, tuple):
+                out[p.address] = constraints(m)
             else:
                 out[p.address] = []
         except Unresolved:
