@@ -108,7 +108,9 @@ def test_a_noisy_scene_still_grounds_a_corpus_instruction(instruction):
     import json
     import re
 
-    from lpmtool.grounder import Grounder, true_ids
+    from chain_support import small_grounder
+
+    from lpmtool.grounder import true_ids
     from lpmtool.paths import corpus_dir
 
     text = next(json.loads(line)["text"] for line in (corpus_dir() / "instructions.jsonl").open()
@@ -116,7 +118,8 @@ def test_a_noisy_scene_still_grounds_a_corpus_instruction(instruction):
     gold = next(json.loads(line) for line in (corpus_dir() / "gold.jsonl").open()
                 if json.loads(line)["instruction"] == instruction and json.loads(line)["space"] == "task")
     expected = sorted(s for s in gold["nodes"]["/"] if s.startswith("constraint:"))
-    result = Grounder().ground(apply_noise(world.get_observation("scene01"), "kinect", 0), text)
+    # a CI-sized chain (`Grounder()` would train the production models on a fresh checkout: many minutes)
+    result = small_grounder().ground(apply_noise(world.get_observation("scene01"), "kinect", 0), text)
     ids = true_ids(result.world_model, "scene01")
 
     def to_true(c: str) -> str:
