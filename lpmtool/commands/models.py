@@ -70,9 +70,13 @@ def register(app: typer.Typer) -> None:
 
     @app.command("ground")
     def ground(
-        scene: str = typer.Argument(..., help="Scene id, e.g. scene01."),
+        scene: str = typer.Argument(..., help="Scene id (e.g. scene01), or a folder with rgb.png, depth.png and "
+                                    "camera.json (a real sensor's frame, or `lpmtool scenes render --save`)."),
         text: str = typer.Argument(..., help='The instruction, e.g. "pick up the leftmost blue gear".'),
         complete: bool = typer.Option(False, "--complete", help="Complete perception (T4, T5) instead of adaptive."),
+        noise: str = typer.Option("none", "--noise", help="Depth-noise model on the observation: none, kinect or "
+                                  "realsense (seeded by --seed)."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the depth-noise model."),
         beam: int = typer.Option(None, "--beam", min=1, help="Beam width of both models (default: as trained, 4)."),
         models: Path = typer.Option(None, "--models", help="Models folder (default: models/ or $LPMTOOL_MODELS)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
@@ -86,17 +90,25 @@ def register(app: typer.Typer) -> None:
         evaluator matches them to: c11 (o12). Without trained models it trains them first (saying so).
         """
         t_import = time.perf_counter()
-        from lpmtool.grounder import Grounder
+        from lpmtool.grounder import Grounder, true_ids
         from lpmtool.language import parse_phrases
-        from lpmtool.world import load_spec
+        from lpmtool.observation_io import load_observation
 
         import_s = time.perf_counter() - t_import
-        load_spec(scene)  # unknown scene -> BadInput before any work
+        t0 = time.perf_counter()
+        observation, scene_id, note = load_observation(scene, noise, seed)  # bad scene/folder -> BadInput first
+        observation_s = time.perf_counter() - t0
         phrases = parse_phrases(text)
         folder = _use_models_dir(models)
         grounder = Grounder(folder, beam_width=beam)
-        result = grounder.ground(scene, phrases, complete=complete)
+        result = grounder.ground(observation, phrases, complete=complete)
+        result.scene = scene_id
+        if scene_id is not None:  # a simulated scene: ground-truth ids for display
+            result.true_ids = true_ids(result.world_model, scene_id)
         result.timings["import_s"] = import_s
+        result.timings["observation_s"] = observation_s
+        if note:
+            print(f"lpmtool: note: {note}", file=sys.stderr)
         if as_json:
             emit_json(result.to_json())
             return
