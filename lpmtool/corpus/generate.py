@@ -39,7 +39,7 @@ from lpmtool.corpus.guide import (
     PLURAL_NOUNS,
     SUPERLATIVES,
 )
-from lpmtool.corpus.meaning import Description, Meaning, Pick, Place, Region, interpret
+from lpmtool.corpus.meaning import Description, Meaning, Pick, Place, Region, descriptions, interpret
 from lpmtool.corpus.records import GoldRecord, InstructionRecord
 from lpmtool.corpus.resolve import (
     Unresolved,
@@ -207,27 +207,11 @@ class _Scene:
                         and not getattr(o, "occluded", False)]
 
 
-def _descriptions(actions: Sequence[Pick | Place]) -> list[Description]:
-    out: list[Description] = []
-
-    def add(d: Description) -> None:
-        out.append(d)
-        for r in d.relations:
-            if isinstance(r.landmark, Description):
-                add(r.landmark)
-
-    for a in actions:
-        add(a.target)
-        if isinstance(a, Place):
-            add(a.landmark)
-    return out
-
-
 def robust(actions: Sequence[Pick | Place], scene: _Scene) -> str | None:
     """None if every description is clear of the guide's thresholds by the generator's margins, else why not."""
     from lpmtool.corpus.resolve import matches, referents
 
-    for d in _descriptions(actions):
+    for d in descriptions(actions):
         found = referents(d, scene.views)
         for v in found:
             o = scene.by_id[v.id]

@@ -178,3 +178,20 @@ def _np(p: Phrase, words: list[str], tags: list[str], kids: list[Meaning], table
             raise _bad(p, "say 'all the cubes near the ball' as 'all' + 'the cubes near the ball'")
         return replace(head, relations=head.relations + (kids[1],), text=p.text)
     raise _bad(p, "an object phrase is 'the [superlative] [colour] noun', 'all the ...', or one with a PP")
+
+
+def descriptions(actions: tuple[Action, ...] | list[Action]) -> list[Description]:
+    """Every object description of a command, landmarks (of places and of relations) included, in order."""
+    out: list[Description] = []
+
+    def add(d: Description) -> None:
+        out.append(d)
+        for r in d.relations:
+            if isinstance(r.landmark, Description):
+                add(r.landmark)
+
+    for a in actions:
+        add(a.target)
+        if isinstance(a, Place):
+            add(a.landmark)
+    return out

@@ -86,22 +86,10 @@ def sufficient(actions: Sequence[Action], truth: Sequence[View], symbols: Iterab
 
 def _disjuncts(actions: Sequence[Action]) -> set[str]:
     """``ld:v`` for every label of a disjunctive noun said ("box": a crackers box or a pudding box)."""
-    from lpmtool.corpus.meaning import Description, Relation
+    from lpmtool.corpus.meaning import descriptions
 
-    out: set[str] = set()
-
-    def visit(d: Description) -> None:
-        if d.cls[0] == "labels":
-            out.update(f"ld:{v}" for v in d.cls[1])  # type: ignore[union-attr]
-        for r in d.relations:
-            if isinstance(r, Relation) and isinstance(r.landmark, Description):
-                visit(r.landmark)
-
-    for a in actions:
-        visit(a.target)
-        if isinstance(a, Place):
-            visit(a.landmark)
-    return out
+    return {f"ld:{v}" for d in descriptions(list(actions)) if d.cls[0] == "labels"
+            for v in d.cls[1]}  # type: ignore[union-attr]
 
 
 def redundant(actions: Sequence[Action], truth: Sequence[View], symbols: Sequence[str]) -> list[str]:
