@@ -170,3 +170,11 @@ def test_parse_json_prints_the_tree(capsys):
     assert main(["parse", "pick up the ball", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["bracketed"] == "(S (VP (VB pick) (PRT (RP up)) (NP (DT the) (NN ball))))"
+
+
+def test_relative_clause_wrappers_are_the_sbar_its_s_and_the_is_vp():
+    from lpmtool.language import is_relative_wrapper
+
+    phrases = parse_phrases("pick up the cube that is on your left and put the cube near the ball")
+    wrappers = sorted((p.type, p.text) for p in phrases.walk() if is_relative_wrapper(p))
+    assert wrappers == [("S", "is on your left"), ("SBAR", "that is on your left"), ("VP", "is on your left")]

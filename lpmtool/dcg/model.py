@@ -232,6 +232,8 @@ class DCG:
         weigh = getattr(self.domain, "training_weights", None)
         for ex, space, gold in prepared:
             for p in ex.phrases.bottom_up():
+                if self._passes_through(p):
+                    continue  # its groundings are its children's (the domain says so): nothing to learn
                 static, ok, n_attr = self._static_plain(space, p)
                 grand = [(f"{c.type}>{g.type}", gold[g.address]) for c in p.children for g in c.children]
                 ptoks, ctoks = self._rows(space, p, static, ok, [gold[c.address] for c in p.children], grand)
@@ -267,6 +269,23 @@ class DCG:
         self.training_time_s_ = time.perf_counter() - t0
         return self
 
+    def _passes_through(self, phrase: Phrase) -> bool:
+        """Does the domain define this phrase's groundings as the union of its children's (`passes_through`)?"""
+        hook = getattr(self.domain, "passes_through", None)
+        return bool(hook is not None and phrase.children and hook(phrase))
+
+    @staticmethod
+    def _union_of_children(phrase: Phrase, beams: dict[str, list[Solution]], width: int) -> list[Solution]:
+        """The best child combinations, each expressing the union of its children's groundings."""
+        child_beams = [beams[c.address] for c in phrase.children]
+        out = []
+        for score, choice in child_combinations(child_beams, width):
+            chosen = [b[i] for b, i in zip(child_beams, choice, strict=True)]
+            expressed = tuple(sorted({i for s in chosen for i in s.expressed}))
+            out.append(Solution(score, expressed, choice, tuple(s.expressed for s in chosen)))
+        out.sort(key=lambda s: (-s.score, s.expressed, s.children))
+        return out[:width]
+
     # ---- inference ------------------------------------------------------------------------------------------
     def infer(self, phrases: Phrase, context: Any = None, *, beam_width: int | None = None) -> Inference:
         """Bottom-up beam search; the root's best solution, traced back to every node."""
@@ -280,6 +299,10 @@ class DCG:
         uses_grand = self._uses_grandchildren()
         for p in phrases.bottom_up():
             t0 = time.perf_counter()
+            if self._passes_through(p):
+                beams[p.address] = self._union_of_children(p, beams, width)
+                per_phrase[p.address] = time.perf_counter() - t0
+                continue
             if not hasattr(self, "_static_cache"):
                 self._static_cache = {}
             static, ok = self._static(space, p)

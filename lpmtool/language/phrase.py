@@ -97,3 +97,16 @@ def phrase_tree(tree: nltk.Tree) -> Phrase:
 
 def _is_preterminal(t: nltk.Tree) -> bool:
     return len(t) == 1 and not isinstance(t[0], nltk.Tree)
+
+
+def is_relative_wrapper(p: Phrase) -> bool:
+    """A relative clause's own nodes: its SBAR, its S and its ``VP -> VBZ PP`` ("that is on your left").
+
+    The annotation guide defines each as meaning exactly what its children mean ("the cube that is near the
+    ball" means "the cube near the ball"), in both spaces, so the models pass their children's groundings
+    through them instead of learning the copy from the corpus's few relative clauses."""
+    if p.type == "SBAR":
+        return True
+    if p.type == "S":
+        return p.address != "/"
+    return p.type == "VP" and [w for w, _ in p.words] == ["is"] and len(p.children) == 1

@@ -19,7 +19,7 @@ from lpmtool.dcg import io as model_io
 from lpmtool.dcg.hashing import PAD, mix, token
 from lpmtool.dcg.lexicon import ExplainingLexicon
 from lpmtool.errors import BadInput
-from lpmtool.language import Phrase
+from lpmtool.language import Phrase, is_relative_wrapper
 from lpmtool.symbols import perceptual_space
 
 _ATTRS = ("name", "family", "element", "condition", "element_family", "condition_family", "element_value",
@@ -312,6 +312,11 @@ class _PerceptualDomain:
     def space(self, context: Any) -> SymbolSpace:
         return perceptual_symbol_space(self.symbols)
 
+    @staticmethod
+    def passes_through(phrase: Phrase) -> bool:
+        """Relative-clause nodes need what their children need (guide §4: the union, already reduced)."""
+        return is_relative_wrapper(phrase)
+
     def static_tokens(self, space, words, lexicon, expected, spelled, phrase=None) -> np.ndarray:
         st = _structure(self.symbols)
         leaf = phrase is None or not phrase.children
@@ -353,7 +358,7 @@ class LanguagePerceptionModel:
 
     KIND = "lpm"
     #: version of the LPM's features: a model file trained with other features is refused, not misread
-    FEATURES = 4
+    FEATURES = 5
 
     def __init__(self, *, beam_width: int = 4, C: float = 30.0, random_state: int = 0, space: str = "full") -> None:
         self.space = space

@@ -38,7 +38,7 @@ import numpy as np
 from lpmtool.dcg import DCG, Example, SymbolSpace
 from lpmtool.dcg import io as model_io
 from lpmtool.dcg.hashing import PAD, token
-from lpmtool.language import Phrase
+from lpmtool.language import Phrase, is_relative_wrapper
 from lpmtool.models.sg_features import (
     DIRECTIONS,
     PROPERTIES,
@@ -159,6 +159,11 @@ class _GroundingDomain:
 
     def space(self, context: WorldModel) -> SymbolSpace:
         return grounding_space(context)
+
+    @staticmethod
+    def passes_through(phrase: Phrase) -> bool:
+        """Relative-clause nodes ground to what their children ground to (`is_relative_wrapper`)."""
+        return is_relative_wrapper(phrase)
 
     @staticmethod
     def _child_objects(space: SymbolSpace, children: list[tuple[Phrase, np.ndarray]]) -> list[tuple[str, np.ndarray]]:
@@ -397,7 +402,7 @@ class SymbolGroundingModel:
 
     KIND = "sg"
     #: version of the SG's features (part of cached models' keys: `lpmtool.experiments.generalization`)
-    FEATURES = 2
+    FEATURES = 3
 
     def __init__(self, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0,
                  negative_budget: int | None = None) -> None:
