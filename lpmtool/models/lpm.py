@@ -335,7 +335,9 @@ class _PerceptualDomain:
                 if g.type == c.type:
                     head = gidx
                     break
-            rows.append((c.type, np.asarray(idx, dtype=np.int64), np.asarray(head, dtype=np.int64)))
+            # a relative clause modifies its NP as a PP does (guide §2): its symbols are copied up the same way
+            ctype = "PP" if c.type == "SBAR" else c.type
+            rows.append((ctype, np.asarray(idx, dtype=np.int64), np.asarray(head, dtype=np.int64)))
         return _structure(self.symbols).tokens(rows)
 
 
@@ -358,7 +360,7 @@ class LanguagePerceptionModel:
 
     KIND = "lpm"
     #: version of the LPM's features: a model file trained with other features is refused, not misread
-    FEATURES = 5
+    FEATURES = 6
 
     def __init__(self, *, beam_width: int = 4, C: float = 30.0, random_state: int = 0, space: str = "full") -> None:
         self.space = space

@@ -172,7 +172,8 @@ class _GroundingDomain:
         for c, idx in children:
             mask = np.zeros(n, dtype=bool)
             mask[idx[idx < n]] = True
-            out.append((c.type, mask))
+            # a relative clause modifies its NP as a PP does (guide §2): the same tokens for its objects
+            out.append(("PP" if c.type == "SBAR" else c.type, mask))
         return out
 
     def context_tokens(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
@@ -402,7 +403,7 @@ class SymbolGroundingModel:
 
     KIND = "sg"
     #: version of the SG's features (part of cached models' keys: `lpmtool.experiments.generalization`)
-    FEATURES = 3
+    FEATURES = 4
 
     def __init__(self, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0,
                  negative_budget: int | None = None) -> None:
