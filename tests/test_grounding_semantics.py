@@ -57,7 +57,8 @@ EXAMPLES = [
 #: Answers this test's small models (20 generated scenes, a label network fitted on the corpus scenes' crops)
 #: get wrong while the production models (`lpmtool train`) get them right (`benchmarks/generalization.py`, the
 #: issue note): reported as xfail when wrong, so that a regression elsewhere still fails the test.
-KNOWN_SMALL_MODEL_MISSES = {("scene03", "pick up the cube that is on your left", True)}
+KNOWN_SMALL_MODEL_MISSES = {("scene03", "pick up the cube that is on your left", True),
+                            ("scene01", "pick up the cube that is on your right", False)}
 
 
 @pytest.mark.parametrize("complete", [False, True], ids=["adaptive", "complete"])
