@@ -10,9 +10,10 @@ from lpmtool.evaluation.pose import rotation_error_deg
 from lpmtool.perception.bbox import oriented_box
 from lpmtool.perception.pose import Pose6Detector, model_kinds
 from lpmtool.perception.registration import _rodrigues, _rz, register, rotation_to_quaternion
-from lpmtool.perception.shape_models import LIBRARY_PATH, _current, _sample_surface, library
+from lpmtool.perception.shape_models import library
 from lpmtool.world.catalogue import catalogue
 from lpmtool.world.render import object_mesh
+from lpmtool.world.shape_library import current, sample_surface
 
 EYE = np.array([-0.55, 0.0, 0.7])  # roughly where the head camera is
 
@@ -21,7 +22,7 @@ def one_sided_cloud(kind: str, rotation: np.ndarray, translation, scale: float =
     """Surface points of `kind` at a pose, only those facing EYE and above the table, with 0.8 mm noise."""
     rng = np.random.default_rng(seed)
     mesh = object_mesh(catalogue().kind(kind), scale)
-    pts, nrm = _sample_surface(mesh.vertices, mesh.indices.astype(np.int64), 6000, rng)
+    pts, nrm = sample_surface(mesh.vertices, mesh.indices.astype(np.int64), 6000, rng)
     pts = pts @ rotation.T + np.asarray(translation, float)
     nrm = nrm @ rotation.T
     seen = (np.einsum("ij,ij->i", nrm, EYE - pts) > 0) & (pts[:, 2] > 0.003)
@@ -88,7 +89,18 @@ def test_rotation_errors_ignore_the_object_symmetries():
 
 
 def test_the_shipped_model_library_matches_the_catalogue():
-    assert _current(LIBRARY_PATH, catalogue().digest), "rebuild: python -m lpmtool.perception.shape_models"
+    assert current(), "rebuild: python -m lpmtool.world.shape_library"
     models = library()
     assert set(models) == set(catalogue().kinds)
     assert len(models["crackers_box"].symmetries) == 4 and len(models["cup"].symmetries) == 4
+
+
+def test_perception_never_imports_the_world_or_the_simulator():
+    import subprocess
+    import sys
+
+    code = ("import sys, lpmtool.perception, lpmtool.perception.pose, lpmtool.perception.registration; "
+            "lpmtool.perception.shape_models.library(); "
+            "print([m for m in sys.modules if m.startswith(('lpmtool.world.', 'pybullet', 'textual'))])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

@@ -1,9 +1,9 @@
 """The model library of `pd:6dof`: one sampled surface point cloud per catalogue kind, perception data.
 
-Built once from the catalogue's procedural meshes (`lpmtool.world.render.object_mesh` at scale 1: pure
-geometry, no simulator) and shipped as ``lpmtool/data/shape_models.npz``; when that file is missing or was
-built from another catalogue (its digest is stored in it), the library is rebuilt into the cache
-(``.cache/shape_models-<digest>.npz``) with a message on stderr. Perception only ever loads the file.
+Built once from the catalogue's procedural meshes by `lpmtool.world.shape_library` (``python -m
+lpmtool.world.shape_library``) and shipped as ``lpmtool/data/shape_models.npz``; perception only loads that
+file and imports nothing of `lpmtool.world` (a test checks that the shipped file matches the catalogue's
+digest, stored in it).
 
 Each model holds, in the object's own frame (centred on its bounding box, as the simulator's bodies are):
 
@@ -11,7 +11,7 @@ Each model holds, in the object's own frame (centred on its bounding box, as the
   included: it is what the camera sees);
 - ``extent`` (3,): the bounding box at scale 1; ``scale_range``: the scales an instance may take;
 - ``symmetries``: the proper rotations among the 24 that permute the box axes which map the surface onto itself
-  (within `SYMMETRY_TOL`), found numerically at build time; registration seeds one rotation per class;
+  (within `shape_library.SYMMETRY_TOL`), found numerically at build time; registration seeds one rotation per class;
 - ``spherical``: balls (no rotation is observable);
 - ``axial``: True for bodies of revolution with a round section, cups and gears (the gear's 12 teeth, 2 mm deep,
   are ignored): their rotation about the model z axis is not observable, so pose errors ignore it.
@@ -20,20 +20,17 @@ Each model holds, in the object's own frame (centred on its bounding box, as the
 from __future__ import annotations
 
 import itertools
-import sys
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from lpmtool.paths import DATA_DIR, cache_dir
+from lpmtool.errors import BadInput
+from lpmtool.paths import DATA_DIR
 
 LIBRARY_PATH = DATA_DIR / "shape_models.npz"
-LIBRARY_VERSION = 1  # bump when the sampling or the stored fields change
-POINTS_PER_MODEL = 1500
-SYMMETRY_TOL = 0.003  # m: 98th percentile of the nearest-neighbour distances under which a rotation is a symmetry
-SAMPLE_SEED = 0
+LIBRARY_VERSION = 2  # bump when the sampling or the stored fields change
 
 
 @dataclass(frozen=True)
@@ -68,99 +65,26 @@ def axis_rotations() -> np.ndarray:
     return np.array(out)
 
 
-def _sample_surface(vertices: np.ndarray, indices: np.ndarray, n: int, rng: np.random.Generator,
-                    ) -> tuple[np.ndarray, np.ndarray]:
-    a, b, c = (vertices[indices[:, k]] for k in range(3))
-    cross = np.cross(b - a, c - a)
-    area = 0.5 * np.linalg.norm(cross, axis=1)
-    keep = area > 1e-12
-    a, b, c, cross, area = a[keep], b[keep], c[keep], cross[keep], area[keep]
-    tri = rng.choice(len(area), size=n, p=area / area.sum())
-    r1, r2 = rng.random(n), rng.random(n)
-    s = np.sqrt(r1)
-    w = np.stack([1 - s, s * (1 - r2), s * r2], 1)
-    pts = w[:, :1] * a[tri] + w[:, 1:2] * b[tri] + w[:, 2:] * c[tri]
-    nrm = cross[tri] / np.linalg.norm(cross[tri], axis=1, keepdims=True)
-    return pts, nrm
-
-
-def _symmetries(points: np.ndarray, dense: np.ndarray) -> np.ndarray:
-    """The axis rotations under which `points` land on the (densely sampled) surface again."""
-    from scipy.spatial import cKDTree
-
-    tree = cKDTree(dense)
-    found = [r for r in axis_rotations() if float(np.quantile(tree.query(points @ r.T)[0], 0.98)) < SYMMETRY_TOL]
-    return np.array(found)
-
-
-def build_library() -> dict[str, np.ndarray]:
-    """Sample every catalogue kind's mesh (deterministic): the arrays stored in the library file."""
-    from lpmtool.world.catalogue import catalogue
-    from lpmtool.world.render import object_mesh
-
-    cat = catalogue()
-    rng = np.random.default_rng(SAMPLE_SEED)
-    arrays: dict[str, np.ndarray] = {"version": np.array(LIBRARY_VERSION), "digest": np.array(cat.digest),
-                                     "kinds": np.array(list(cat.kinds))}
-    for name, kind in cat.kinds.items():
-        mesh = object_mesh(kind, 1.0)
-        tri = mesh.indices.astype(np.int64)
-        pts, nrm = _sample_surface(mesh.vertices, tri, POINTS_PER_MODEL, rng)
-        dense, _ = _sample_surface(mesh.vertices, tri, 40 * POINTS_PER_MODEL, rng)
-        round_section = abs(kind.size[0] - kind.size[1]) < 1e-9
-        axial = kind.shape in ("gear", "cup") or (kind.shape == "revolution" and round_section)
-        arrays[f"{name}/points"] = pts.astype(np.float32)
-        arrays[f"{name}/normals"] = nrm.astype(np.float32)
-        arrays[f"{name}/extent"] = mesh.extent
-        arrays[f"{name}/scale_range"] = np.asarray(kind.scale_range, float)
-        arrays[f"{name}/symmetries"] = _symmetries(pts, dense)
-        arrays[f"{name}/axial"] = np.array(axial)
-        arrays[f"{name}/spherical"] = np.array(kind.shape == "sphere")
-    return arrays
-
-
-def write_library(path: Path = LIBRARY_PATH) -> Path:
-    """Build the library and write it to `path` (the shipped file by default)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **build_library())
-    tmp.replace(path)
-    return path
-
-
-def _current(path: Path, digest: str) -> bool:
-    if not path.exists():
-        return False
-    with np.load(path) as f:
-        return int(f["version"]) == LIBRARY_VERSION and str(f["digest"]) == digest
-
-
 @lru_cache(maxsize=1)
-def library() -> dict[str, ShapeModel]:
-    """The model of every catalogue kind, loaded once per process (rebuilt into the cache when stale)."""
-    from lpmtool.world.catalogue import catalogue
-
-    cat = catalogue()
-    path = LIBRARY_PATH
-    if not _current(path, cat.digest):
-        path = cache_dir() / f"shape_models-{cat.digest[:12]}.npz"
-        if not _current(path, cat.digest):
-            print(f"lpmtool: {LIBRARY_PATH.name} is missing or stale; building the pose model library "
-                  f"into {path}", file=sys.stderr)
-            write_library(path)
+def library(path: Path = LIBRARY_PATH) -> dict[str, ShapeModel]:
+    """The model of every catalogue kind, loaded once per process from the shipped file."""
+    try:
+        f = np.load(path)
+    except OSError as exc:
+        raise BadInput(f"{path}: the pose model library is missing ({exc}); rebuild it with "
+                       "`python -m lpmtool.world.shape_library`") from exc
     out = {}
-    with np.load(path) as f:
+    with f:
+        if int(f["version"]) != LIBRARY_VERSION:
+            raise BadInput(f"{path}: pose model library version {int(f['version'])}, expected {LIBRARY_VERSION}; "
+                           "rebuild it with `python -m lpmtool.world.shape_library`")
         for name in f["kinds"]:
             name = str(name)
-            kind = cat.kind(name)
+            label = str(f[f"{name}/label"])
             out[name] = ShapeModel(
-                kind=name, label=kind.label, geometry=kind.geometry,
+                kind=name, label=label or None, geometry=str(f[f"{name}/geometry"]),
                 points=f[f"{name}/points"].astype(np.float64), normals=f[f"{name}/normals"].astype(np.float64),
                 extent=f[f"{name}/extent"], scale_range=tuple(float(v) for v in f[f"{name}/scale_range"]),
                 symmetries=f[f"{name}/symmetries"], axial=bool(f[f"{name}/axial"]),
                 spherical=bool(f[f"{name}/spherical"]))
     return out
-
-
-if __name__ == "__main__":  # python -m lpmtool.perception.shape_models: rebuild the shipped file
-    print(write_library())
