@@ -3,8 +3,7 @@ parse tree and the object table."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 
 from rich.segment import Segment
 from rich.text import Text
@@ -14,7 +13,9 @@ from textual.geometry import Region, Size
 from textual.message import Message
 from textual.scroll_view import ScrollView
 from textual.strip import Strip
-from textual.widgets import DataTable, Input, Tree
+from textual.widgets import DataTable
+
+from lpmtool.annotate.compat import KeyInterceptInput, LayoutFreeTree, scroll_update
 
 
 def set_rows_without_layout(view: ScrollView, rows: int) -> None:
@@ -28,7 +29,7 @@ def set_rows_without_layout(view: ScrollView, rows: int) -> None:
     if size != view.virtual_size:
         view.set_reactive(ScrollView.virtual_size, size)
         if view.is_mounted:
-            view._scroll_update(size)
+            scroll_update(view, size)
     view.refresh()
 
 
@@ -173,7 +174,7 @@ class SymbolList(ScrollView, can_focus=True):
             self.post_message(self.ToggleRequested(self, self.names[row]))
 
 
-class SymbolFilter(Input):
+class SymbolFilter(KeyInterceptInput):
     """The type-to-filter box. Escape leaves it (back to the symbol list); Enter toggles the highlighted
     symbol; Up/Down move the list's highlight, so an annotator can filter, pick and toggle without leaving it."""
 
@@ -188,23 +189,16 @@ class SymbolFilter(Input):
     class ToggleHighlighted(Message):
         pass
 
-    async def _on_key(self, event: events.Key) -> None:
+    def intercept_key(self, event: events.Key) -> bool:
         if event.key == "escape":
-            event.stop()
-            event.prevent_default()
             self.post_message(self.Leave())
-            return
-        if event.key in ("up", "down"):
-            event.stop()
-            event.prevent_default()
+        elif event.key in ("up", "down"):
             self.post_message(self.Move(-1 if event.key == "up" else 1))
-            return
-        if event.key == "enter":
-            event.stop()
-            event.prevent_default()
+        elif event.key == "enter":
             self.post_message(self.ToggleHighlighted())
-            return
-        await super()._on_key(event)
+        else:
+            return False
+        return True
 
 
 class InstructionList(ScrollView, can_focus=True):
@@ -292,46 +286,19 @@ class InstructionList(ScrollView, can_focus=True):
         self.move_to(int(self.scroll_offset.y) + event.y)
 
 
-class PhraseTree(Tree):
+class PhraseTree(LayoutFreeTree):
     """Textual's `Tree` for the instruction's parse tree, without the screen re-layout its content changes ask for.
 
     Showing another instruction replaces every node, and `Tree` then asks for a layout of the whole screen (its
     line cache is invalidated, its virtual size changes), which repaints every widget: about half of the cost of
     ``n``/``p``. The tree's box never depends on its content here -- its height and width come from the app's
     CSS and its scrollbars are fixed (vertical always, horizontal never; long labels are cut at the edge) -- so
-    those layouts are turned into repaints of the tree alone, with the scrollbar updated; any other layout
-    request goes through.
+    those layouts are turned into repaints of the tree alone (`lpmtool.annotate.compat.LayoutFreeTree`).
     """
 
     DEFAULT_CSS = """
     PhraseTree { overflow-y: scroll; overflow-x: hidden; }
     """
-
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self._content_changing = 0
-
-    @contextmanager
-    def _content_change(self) -> Iterator[None]:
-        self._content_changing += 1
-        try:
-            yield
-        finally:
-            self._content_changing -= 1
-
-    def _invalidate(self) -> None:
-        with self._content_change():
-            super()._invalidate()
-
-    def _build(self) -> None:
-        with self._content_change():
-            super()._build()
-
-    def refresh(self, *regions: Region, repaint: bool = True, layout: bool = False, recompose: bool = False):
-        if layout and self._content_changing and not recompose and self.is_mounted:
-            layout = False
-            self._scroll_update(self.virtual_size)  # the scrollbar's thumb and the scroll limits
-        return super().refresh(*regions, repaint=repaint, layout=layout, recompose=recompose)
 
 
 class ObjectTable(DataTable):
