@@ -6,6 +6,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -79,6 +80,9 @@ def register(app: typer.Typer) -> None:
         seed: int = typer.Option(0, "--seed", help="Seed of the depth-noise model."),
         beam: int = typer.Option(None, "--beam", min=1, help="Beam width of both models (default: as trained, 4)."),
         models: Path = typer.Option(None, "--models", help="Models folder (default: models/ or $LPMTOOL_MODELS)."),
+        png: Path = typer.Option(None, "--png", help="Also draw the answer on the scene: every world-model object "
+                                 "outlined and labelled c11 (o12), the referent highlighted, a place as an arrow "
+                                 "to its landmark (a PNG of the observation's size)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Parse, infer the perceptual symbols (LPM, T1), perceive adaptively (T2) or completely (T4), ground
@@ -109,17 +113,24 @@ def register(app: typer.Typer) -> None:
         result.timings["observation_s"] = observation_s
         if note:
             print(f"lpmtool: note: {note}", file=sys.stderr)
+        picture = None
+        if png is not None:
+            from lpmtool import picture as drawing
+
+            picture = drawing.save(result, observation, png)
         if as_json:
-            emit_json(result.to_json())
+            emit_json(result.to_json() | ({"png": str(picture)} if picture else {}))
             return
-        _print_result(result)
+        print_result(result)
+        if picture:
+            typer.echo(f"picture       {picture}")
 
 
 def _progress_line(message: str) -> None:
     print(f"lpmtool: {message}", file=sys.stderr, flush=True)
 
 
-def _print_result(result) -> None:
+def print_result(result: Any) -> None:
     """The text form of a `GroundResult` (ids as ``c11 (o12)``, with the pose where one was computed)."""
     import numpy as np
 
@@ -162,5 +173,6 @@ def _print_result(result) -> None:
     typer.echo(f"timings       T1 {t['t1_s'] * 1e3:.1f} ms, {perc_key.upper()} "
                f"{t[f'{perc_key}_s'] * 1e3:.1f} ms, {sg_key.upper()} {t[f'{sg_key}_s'] * 1e3:.1f} ms "
                f"({t[f'{sg_key}_per_phrase_s'] * 1e3:.2f} ms per phrase), end to end "
-               f"{t['end_to_end_s'] * 1e3:.0f} ms; import {t.get('import_s', 0) * 1e3:.0f} ms, "
-               f"model load {t['load_s'] * 1e3:.0f} ms")
+               f"{t['end_to_end_s'] * 1e3:.0f} ms" + (
+                   f"; import {t['import_s'] * 1e3:.0f} ms, model load {t['load_s'] * 1e3:.0f} ms"
+                   if "import_s" in t else ""))
