@@ -102,6 +102,30 @@ def test_noisy_segmentation_finds_the_objects(scene01, truth01):
     assert score["found"] == score["visible"] and score["merged"] == 0 and score["spurious"] == 0
 
 
+def test_noisy_cubes_stay_cuboids_and_exact_renders_keep_their_fits():
+    """Noise puts a few points outside a cube's faces; the sides' densest bands still find the faces (before
+    the robust estimates, scene02's orange cubes o9 and o14 were cylinders under this noise)."""
+    from lpmtool.evaluation.matching import match_objects
+    from lpmtool.perception.geometry import GeometryDetector
+    from lpmtool.world_model import PerceivedObject, WorldModel
+
+    clean, truth = world.get_observation("scene02"), world.get_ground_truth("scene02")
+    kinds = {t.id: t.kind for t in truth.objects}
+    det = GeometryDetector()
+    for obs in (clean, apply_noise(clean, "kinect", 0)):
+        seg = segment(obs)
+        wm = WorldModel("scene02", [PerceivedObject(id=c.id, pixels=c.pixels, points=c.points)
+                                    for c in seg.candidates], [], candidates=len(seg.candidates))
+        match = match_objects(wm, truth)
+        cubes = [c for c in seg.candidates if kinds.get(match.get(c.id)) == "cube"]
+        assert len(cubes) == 4
+        got = det([c.local for c in cubes], noise=seg.table.noise)
+        assert [g["geometry"] for g in got] == ["cuboid"] * 4
+        if obs is clean:  # an exact render has no table noise: the robust estimates do not run
+            assert np.array_equal(det.supports([c.local for c in cubes], noise=seg.table.noise),
+                                  det.supports([c.local for c in cubes]))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("instruction", ["scene01-02", "scene01-06"])
 def test_a_noisy_scene_still_grounds_a_corpus_instruction(instruction):

@@ -17,6 +17,22 @@ points' footprint fills the model's top face (a disk fills 79% of its square: th
 from a flat block; an open cup's rim still outlines its whole disk). The
 candidate's ``geometry`` is the best-supported model; ``geometry_scores`` are the supports normalised to sum 1.
 
+On a sensor's frame (``noise``, the table's height noise measured by segmentation, above ``noisy_above``; never
+on an exact render, so the clean answers are unchanged) three estimates that read extremes become robust ones:
+
+- the *cuboid's faces*: depth noise on the side faces and the lateral jitter at silhouettes put a few points
+  2-10 mm outside a box, and the minimum-area rectangle's sides go through those extremes, so the box's own
+  faces then miss their points. Each side of the rectangle moves inwards (at most ``edge_search``) to the
+  densest band of footprint points (``edge_band`` wide), where the face is; the footprint's fill is still
+  measured against the rectangle of all points (a disk must not fill its shrunken box);
+- the *top height* is the ``noisy_top_percentile`` of the heights instead of their maximum (noise spreads the top
+  face about its height: the maximum sits 1-2 mm above it);
+- the *standing cylinder's side* starts ``noisy_side_depth`` tolerances below the top instead of 2 (smoothing
+  rounds a flat gear's upper edge; with 2 tolerances only a handful of points, of 160, were left for the circle).
+
+Measured (``lpmtool perception eval --noise kinect``; and on 12 generated scenes that took no part in the choice
+of these settings): see docs/PERCEPTION.md.
+
 Whichever ``gd:*`` element runs, the three models are fitted and compared (once per candidate, shared by all
 ``gd:*`` symbols): ``gd:sphere`` is positive exactly when the sphere is the best-supported model, so an adaptive
 configuration with only ``gd:sphere`` gives the same answer as the complete pipeline.
@@ -40,6 +56,13 @@ GEOMETRY_PARAMS: dict[str, float] = {
     "width_ratio": (0.38, 0.62),  # radius / visible width of a sphere or cylinder (its silhouette is 2r wide)
     "min_top_fraction": 0.12,  # coverage counts only when at least this fraction of points is on the top face
     "inner_ratio": 0.7,       # an open cylinder's inner wall lies between this fraction of the radius and the rim
+    # on a sensor's frame only (see the module docstring)
+    "noisy_above": 0.0005,    # table height noise (m) above which the frame is a sensor's (as in segmentation)
+    "noisy_top_percentile": 99.0,  # the top height: this percentile of the heights, not their maximum
+    "noisy_side_depth": 1.0,  # a standing cylinder's side: points this many tolerances below the top
+    "edge_search": 0.006,     # a cuboid side moves inwards at most this far to its densest band of points
+    "edge_band": 0.001,       # half-width of that band
+    "edge_step": 0.0005,      # step of the search
 }
 
 
@@ -85,6 +108,26 @@ def _hull_area(xy: np.ndarray) -> float:
     if len(xy) < 3:
         return 0.0
     return float(cv2.contourArea(cv2.convexHull(xy.astype(np.float32))))
+
+
+def _densest_sides(outline: np.ndarray, rect: tuple, params: dict[str, float]) -> tuple:
+    """`rect` (OpenCV ``((cx, cy), (w, h), angle)``, the minimum-area rectangle of `outline`) with each side
+    moved inwards, by at most ``edge_search``, to the band of ``edge_band`` holding the most outline points
+    (ties: the outermost band): the position of a box face whose extremes are noise."""
+    (cx, cy), _, angle = rect
+    th = np.radians(angle)
+    rot = np.array([[np.cos(th), np.sin(th)], [-np.sin(th), np.cos(th)]])
+    local = (outline.astype(np.float64) - (cx, cy)) @ rot.T
+    offsets = np.arange(0.0, params["edge_search"] + 1e-9, params["edge_step"])
+    lo, hi = np.zeros(2), np.zeros(2)
+    for axis in (0, 1):
+        for sign, out in ((-1.0, lo), (1.0, hi)):
+            x = sign * local[:, axis]
+            bands = x.max() - offsets
+            counts = (np.abs(x[None, :] - bands[:, None]) < params["edge_band"]).sum(1)
+            out[axis] = sign * bands[int(np.argmax(counts))]
+    centre = np.array([cx, cy]) + 0.5 * (lo + hi) @ rot
+    return (float(centre[0]), float(centre[1])), (float(hi[0] - lo[0]), float(hi[1] - lo[1])), angle
 
 
 def _fill(hull_area: float, face_area: float) -> float:
@@ -216,7 +259,7 @@ class GeometryDetector:
         width = np.maximum(w, h)
         t1, z = tol[:, None], pts[..., 2]
         # standing: axis = z, cap = the top face
-        side = valid & (z < top[:, None] - 2 * t1)
+        side = valid & (z < top[:, None] - b["side_depth"][:, None] * t1)
         c, r, found = self._circles(
             pts[..., :2], side, tol,
             lambda c, r, rows: (r >= lo * width[rows, None] - t1[rows]) & (r <= hi * width[rows, None] + t1[rows]),
@@ -263,11 +306,11 @@ class GeometryDetector:
 
     def _cuboids(self, b: dict) -> np.ndarray:
         pts, valid, n, tol, top = b["P"], b["V"], b["n"], b["tol"], b["top"]
-        theta = np.radians(b["rect_angle"])
+        theta = np.radians(b["box_angle"])  # the rectangle, or on a sensor's frame its densest sides
         cos, sin = np.cos(theta), np.sin(theta)
         rot = np.stack([np.stack([cos, sin], -1), np.stack([-sin, cos], -1)], 1)  # table -> box, (K, 2, 2)
-        local = np.einsum("kij,knj->kni", rot, pts[..., :2] - b["rect_centre"][:, None])
-        half = np.stack([b["rect_w"], b["rect_h"]], -1)[:, None] / 2
+        local = np.einsum("kij,knj->kni", rot, pts[..., :2] - b["box_centre"][:, None])
+        half = np.stack([b["box_w"], b["box_h"]], -1)[:, None] / 2
         t1, z = tol[:, None], pts[..., 2]
         d = np.minimum(np.min(np.abs(np.abs(local) - half), axis=-1), np.abs(z - top[:, None]))
         support = ((d < t1) & valid).sum(1) / n
@@ -277,52 +320,62 @@ class GeometryDetector:
         return np.where(flat_top, support * fill, support)
 
     # -- element ----------------------------------------------------------------------------------------
-    def _batch(self, sets: list[np.ndarray]) -> dict:
+    def _batch(self, sets: list[np.ndarray], noise: float = 0.0) -> dict:
         n_max = int(self.params["max_points"])
+        noisy = noise > self.params["noisy_above"]
         k = len(sets)
         pts = np.zeros((k, n_max, 3))
         valid = np.zeros((k, n_max), bool)
-        out = {key: np.zeros(k) for key in ("n", "tol", "top", "hull", "rect_w", "rect_h", "rect_angle")}
+        out = {key: np.zeros(k) for key in ("n", "tol", "top", "hull", "rect_w", "rect_h", "rect_angle",
+                                            "box_w", "box_h", "box_angle")}
         out["rect_centre"] = np.zeros((k, 2))
+        out["box_centre"] = np.zeros((k, 2))
         for i, full in enumerate(sets):
             p = _subsample(full, n_max)
             pts[i, : len(p)] = p
             pts[i, len(p):] = p[0]
             valid[i, : len(p)] = True
             outline = _subsample(full[:, :2], int(self.params["outline_points"])).astype(np.float32)
-            (cx, cy), (w, h), ang = cv2.minAreaRect(outline)
+            rect = cv2.minAreaRect(outline)
+            (cx, cy), (w, h), ang = rect
+            box = _densest_sides(outline, rect, self.params) if noisy else rect
             size = float(np.max(p.max(0) - p.min(0)))
             out["n"][i] = len(p)
             out["tol"][i] = self.params["tolerance"] + self.params["tolerance_rel"] * size
-            out["top"][i] = float(p[:, 2].max())
+            out["top"][i] = (float(np.percentile(full[:, 2], self.params["noisy_top_percentile"])) if noisy
+                             else float(p[:, 2].max()))
             out["hull"][i] = _hull_area(outline)
             out["rect_w"][i], out["rect_h"][i], out["rect_angle"][i] = w, h, ang
             out["rect_centre"][i] = (cx, cy)
+            out["box_w"][i], out["box_h"][i], out["box_angle"][i] = box[1][0], box[1][1], box[2]
+            out["box_centre"][i] = box[0]
         out["n"] = out["n"].astype(np.int64)
+        out["side_depth"] = np.full(k, self.params["noisy_side_depth"] if noisy else 2.0)
         out.update(P=pts, V=valid, width=np.maximum(out["rect_w"], out["rect_h"]))
         return out
 
-    def supports(self, local_point_sets) -> np.ndarray:
-        """(K, 3) support of sphere, cylinder, cuboid (the order of `GEOMETRIES`) per candidate."""
+    def supports(self, local_point_sets, noise: float = 0.0) -> np.ndarray:
+        """(K, 3) support of sphere, cylinder, cuboid (the order of `GEOMETRIES`) per candidate; `noise` is the
+        frame's table height noise (m), which switches on the robust estimates of a sensor's frame."""
         sets = [np.asarray(p, dtype=np.float64) for p in local_point_sets]
         if not sets:
             return np.zeros((0, 3))
-        b = self._batch(sets)
+        b = self._batch(sets, noise)
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.stack([self._spheres(b), self._cylinders(b), self._cuboids(b)], axis=1)
 
-    def classify(self, local_points: np.ndarray) -> dict:
+    def classify(self, local_points: np.ndarray, noise: float = 0.0) -> dict:
         """``{"geometry": best model, "geometry_scores": {model: normalised support}}`` of one candidate."""
-        return self([local_points])[0]
+        return self([local_points], noise)[0]
 
-    def __call__(self, local_point_sets) -> list[dict]:
+    def __call__(self, local_point_sets, noise: float = 0.0) -> list[dict]:
         sets = [np.asarray(p, dtype=np.float64) for p in local_point_sets]
         out: list[dict] = [{} for _ in sets]
         fit = [i for i, p in enumerate(sets) if len(p) >= 8]
         for i in set(range(len(sets))) - set(fit):  # too few points to tell: the most generic model
             out[i] = {"geometry": "cuboid", "geometry_scores": dict.fromkeys(GEOMETRIES, round(1 / 3, 4))}
         if fit:
-            for i, row in zip(fit, self.supports([sets[i] for i in fit]), strict=True):
+            for i, row in zip(fit, self.supports([sets[i] for i in fit], noise), strict=True):
                 total = float(row.sum())
                 best = GEOMETRIES[int(np.argmax(row))] if total > 0 else "cuboid"  # ties: the listed order
                 scores = {g: round(float(v) / total, 4) if total > 0 else round(1 / 3, 4)

@@ -113,8 +113,9 @@ class Pipeline:
         seg = run.segmentation
         units: dict[str, Callable[[list[Candidate]], list[dict]]] = {
             "color": lambda cs: self.color(run.rgb, [c.pixels for c in cs]),
-            "geometry": lambda cs: self.geometry([c.local for c in cs]),
-            "label": lambda cs: self.label_model(run.rgb, [c.pixels for c in cs], space=self.space),
+            "geometry": lambda cs: self.geometry([c.local for c in cs], noise=seg.table.noise),
+            "label": lambda cs: self.label_model(run.rgb, [c.pixels for c in cs], space=self.space,
+                                                 local_points=[c.local for c in cs]),
             "region": lambda cs: self.region([c.local for c in cs], seg.table.y_range, [_extent(c) for c in cs]),
             "aabb": lambda cs: self.aabb([c.local for c in cs], [_extent(c) for c in cs]),
             "obb": lambda cs: self.obb([_oriented(c) for c in cs]),
