@@ -26,7 +26,8 @@ _EXIT = (click.exceptions.Exit, typer.Exit)
 _ABORT = (click.exceptions.Abort, typer.Abort)
 
 
-COMMAND_MODULES = ("grammar", "scenes", "perception", "corpus", "models", "annotate", "experiments", "execute")
+COMMAND_MODULES = ("grammar", "scenes", "perception", "corpus", "models", "annotate", "experiments", "execute",
+                   "shell")
 
 app = typer.Typer(
     name="lpmtool",

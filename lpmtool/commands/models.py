@@ -130,9 +130,12 @@ def _progress_line(message: str) -> None:
     print(f"lpmtool: {message}", file=sys.stderr, flush=True)
 
 
-def print_result(result: Any) -> None:
-    """The text form of a `GroundResult` (ids as ``c11 (o12)``, with the pose where one was computed)."""
+def print_result(result: Any, echo: Any = None) -> None:
+    """The text form of a `GroundResult` (ids as ``c11 (o12)``, with the pose where one was computed), one line
+    at a time through `echo` (default: stdout)."""
     import numpy as np
+
+    echo = echo or typer.echo
 
     t = result.timings
     complete = result.mode == "complete"
@@ -143,9 +146,9 @@ def print_result(result: Any) -> None:
         true = result.true_id(object_id)
         return f"{object_id} ({true})" if true else object_id
 
-    typer.echo(f"instruction   {result.text}")
-    typer.echo(f"Γ^P (LPM)     {', '.join(result.perceptual_symbols) or '(none)'}")
-    typer.echo(f"world model   {result.mode}: {len(wm.objects)} of {wm.candidates} candidates; "
+    echo(f"instruction   {result.text}")
+    echo(f"Γ^P (LPM)     {', '.join(result.perceptual_symbols) or '(none)'}")
+    echo(f"world model   {result.mode}: {len(wm.objects)} of {wm.candidates} candidates; "
                f"Γ^S has {result.symbol_space_size} symbols")
     for o in wm.objects:
         props = [f"{k}={o.properties[k]}" for k in ("color", "geometry", "label", "region") if k in o.properties]
@@ -153,8 +156,8 @@ def print_result(result: Any) -> None:
             props.append("at (" + ", ".join(f"{v:+.3f}" for v in np.asarray(o.properties["position"])) + ") m")
         if "orientation" in o.properties:
             props.append("q=(" + ", ".join(f"{v:+.2f}" for v in np.asarray(o.properties["orientation"])) + ")")
-        typer.echo(f"  {named(o.id):<12} {', '.join(props)}")
-    typer.echo(f"status        {result.status}")
+        echo(f"  {named(o.id):<12} {', '.join(props)}")
+    echo(f"status        {result.status}")
     shown = []
     for c in result.constraints:
         for o in wm.objects:  # annotate every id in the constraint with its true id
@@ -163,14 +166,14 @@ def print_result(result: Any) -> None:
                 c = c.replace(f"({o.id},", f"({o.id}={true},").replace(f",{o.id})", f",{o.id}={true})")
                 c = c.replace(f"({o.id})", f"({o.id}={true})")
         shown.append(c)
-    typer.echo(f"constraints   {', '.join(shown) or '(none)'}")
+    echo(f"constraints   {', '.join(shown) or '(none)'}")
     if result.candidates:
-        typer.echo(f"candidates    {', '.join(named(c) for c in result.candidates)}")
+        echo(f"candidates    {', '.join(named(c) for c in result.candidates)}")
     if result.clarification:
-        typer.echo(f"question      {result.clarification}")
+        echo(f"question      {result.clarification}")
     if result.message:
-        typer.echo(f"              {result.message}")
-    typer.echo(f"timings       T1 {t['t1_s'] * 1e3:.1f} ms, {perc_key.upper()} "
+        echo(f"              {result.message}")
+    echo(f"timings       T1 {t['t1_s'] * 1e3:.1f} ms, {perc_key.upper()} "
                f"{t[f'{perc_key}_s'] * 1e3:.1f} ms, {sg_key.upper()} {t[f'{sg_key}_s'] * 1e3:.1f} ms "
                f"({t[f'{sg_key}_per_phrase_s'] * 1e3:.2f} ms per phrase), end to end "
                f"{t['end_to_end_s'] * 1e3:.0f} ms" + (
