@@ -31,6 +31,9 @@ def register(app: typer.Typer) -> None:
         generalization: bool = typer.Option(True, "--generalization/--no-generalization",
                                             help="Also run the generalization benchmark (constructions held out "
                                             "of training, scenes never trained on; generalization.md)."),
+        execution: bool = typer.Option(True, "--execution/--no-execution",
+                                       help="Also carry out the timed instructions with the simulated arm, "
+                                       "adaptive and complete (Table 4: table4.md, table4_frames.png)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Run the paper's three experiments on the shipped corpus and write results/ beside the paper's numbers.
@@ -69,13 +72,16 @@ def register(app: typer.Typer) -> None:
             toolkit = load_toolkit(space=sp)
             if as_json:
                 runs[sp] = run_eval(toolkit, settings, jobs=jobs, dask_address=dask,
-                                    with_scaling=with_scaling and sp == spaces[0], reporter=Reporter())
+                                    with_scaling=with_scaling and sp == spaces[0],
+                                    with_execution=execution and not custom and sp == spaces[0], reporter=Reporter())
             else:
                 if len(spaces) > 1:
                     typer.echo(f"perceptual space: {sp} ({_SPACE_SIZE[sp]} symbols)")
                 with RichReporter() as reporter:
                     runs[sp] = run_eval(toolkit, settings, jobs=jobs, dask_address=dask,
-                                        with_scaling=with_scaling and sp == spaces[0], reporter=reporter)
+                                        with_scaling=with_scaling and sp == spaces[0],
+                                        with_execution=execution and not custom and sp == spaces[0],
+                                        reporter=reporter)
         main = runs[spaces[0]]
         paths = write_results(main, out)
         if "paper" in runs and len(runs) > 1:
@@ -164,6 +170,9 @@ def _print_report(results, out: Path) -> None:  # noqa: ANN001
     if "adaptive_growth" in h:
         table.add_row("growth adaptive / complete (scaling)", f"{h['adaptive_growth']:.2f}× / "
                       f"{h['complete_growth']:.2f}×", "—")
+    if "task_success_adaptive" in h:
+        table.add_row("task success adaptive / complete (Table 4)", f"{100 * h['task_success_adaptive']:.0f}% / "
+                      f"{100 * h['task_success_complete']:.0f}%", "—")
     console = Console()
     console.print(table)
     console.print(f"results in {out}/ (table1-3.md/.csv, figure4.png, summary.md, results.json)")

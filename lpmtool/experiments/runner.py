@@ -24,6 +24,7 @@ from lpmtool.atomic import atomic_write_bytes
 from lpmtool.experiments import exp1_lpm_accuracy as exp1
 from lpmtool.experiments import exp2_perception as exp2
 from lpmtool.experiments import exp3_grounding as exp3
+from lpmtool.experiments import exp4_task_success as exp4
 from lpmtool.experiments import figures, paper, scaling, tables
 from lpmtool.experiments.machine import machine_info
 from lpmtool.experiments.parallel import Executor
@@ -47,6 +48,8 @@ class EvalResults:
     perception: list[exp2.PerceptionRecord] = field(default_factory=list)
     grounding: list[exp3.GroundingRecord] = field(default_factory=list)
     scaling: list[scaling.ScalingRecord] = field(default_factory=list)
+    execution: list[exp4.TaskRecord] = field(default_factory=list)  # Table 4 (`with_execution`)
+    execution_frames: bytes | None = None  # PNG strip of the arm at work (not in results.json)
     machine: dict[str, Any] = field(default_factory=machine_info)
     stage_seconds: dict[str, float] = field(default_factory=dict)
     wall_time_s: float = 0.0
@@ -67,6 +70,9 @@ class EvalResults:
     def table3(self) -> pd.DataFrame:
         return tables.table3(self.perception, self.grounding)
 
+    def table4(self) -> pd.DataFrame:
+        return exp4.table4(self.execution)
+
     def scaling_table(self) -> pd.DataFrame:
         return scaling.scaling_table(self.scaling)
 
@@ -86,6 +92,8 @@ class EvalResults:
             st = self.scaling_table()
             out["adaptive_growth"] = scaling.growth(st, "T1T2_s")
             out["complete_growth"] = scaling.growth(st, "T4_s")
+        if self.execution:
+            out.update(exp4.headline(self.execution))
         return out
 
     # -- serialisation ----------------------------------------------------------------------------------------
@@ -100,6 +108,7 @@ class EvalResults:
             "exp2": [r.to_dict() for r in self.perception],
             "exp3": [r.to_dict() for r in self.grounding],
             "scaling": [r.to_dict() for r in self.scaling],
+            "exp4": [r.to_dict() for r in self.execution],
         }
 
     @classmethod
@@ -111,6 +120,7 @@ class EvalResults:
             perception=[exp2.PerceptionRecord.from_dict(r) for r in d["exp2"]],
             grounding=[exp3.GroundingRecord.from_dict(r) for r in d["exp3"]],
             scaling=[scaling.ScalingRecord.from_dict(r) for r in d.get("scaling", [])],
+            execution=[exp4.TaskRecord.from_dict(r) for r in d.get("exp4", [])],
             machine=d.get("machine", {}), stage_seconds=d.get("stage_seconds", {}),
             wall_time_s=d.get("wall_time_s", 0.0), backend=d.get("backend", "?"), jobs=d.get("jobs", 1),
             notes=d.get("notes", []))
@@ -142,9 +152,9 @@ class _Stages:
 
 
 def run_eval(toolkit: Toolkit, settings: EvalSettings | None = None, *, jobs: int = 1,
-             dask_address: str | None = None, with_scaling: bool = False,
+             dask_address: str | None = None, with_scaling: bool = False, with_execution: bool = False,
              reporter: Reporter | None = None) -> EvalResults:
-    """Run experiments 1-3 (and the scaling study) on `toolkit` and return the raw results."""
+    """Run experiments 1-3 (and the scaling study, and Table 4's task success) on `toolkit`; the raw results."""
     settings = settings or EvalSettings.full()
     reporter = reporter or Reporter()
     start = time.perf_counter()
@@ -196,6 +206,16 @@ def run_eval(toolkit: Toolkit, settings: EvalSettings | None = None, *, jobs: in
                     toolkit, instructions, lpm, sg, sizes=settings.scaling_sizes,
                     per_world=settings.scaling_instructions, repeats=settings.scaling_repeats,
                     seed=settings.seed, reporter=reporter)
+        task_runner = exp4.task_runner_for(toolkit) if with_execution else None
+        if with_execution and task_runner is None:
+            results.notes.append("Table 4 not run: this toolkit cannot carry out instructions")
+        if task_runner is not None:
+            with stage("exp4_execution"):  # sequential, in this process: time per instruction is measured
+                results.execution = exp4.run_task_success(timed_instructions, task_runner, reporter=reporter)
+                shown = exp4.frames_instruction(results.execution, timed_instructions)
+                if shown is not None and hasattr(task_runner, "frames"):
+                    results.execution_frames = task_runner.frames(shown.scene, shown.text)
+                    results.notes.append(f"table4_frames.png: {shown.id} ({shown.text!r}), adaptive perception")
     results.wall_time_s = round(time.perf_counter() - start, 2)
     return results
 
@@ -229,6 +249,12 @@ def render_files(results: EvalResults) -> dict[str, bytes]:
         st = results.scaling_table()
         files["scaling.csv"] = st.to_csv(index=False).encode()
         files["scaling.png"] = figures.png_bytes(figures.scaling_figure(st))
+    if results.execution:
+        t4 = results.table4()
+        files["table4.csv"] = t4.to_csv(index=False).encode()
+        files["table4.md"] = exp4.table4_markdown(t4, results.execution).encode()
+    if results.execution_frames:
+        files["table4_frames.png"] = results.execution_frames
     files["summary.md"] = summary_markdown(results).encode()
     files["results.json"] = (json.dumps(results.to_dict(), indent=1, default=_json_default) + "\n").encode()
     return files
@@ -289,6 +315,13 @@ def summary_markdown(results: EvalResults) -> str:
                   f"{_status(h['adaptive_growth'], TARGETS['adaptive_growth'], higher_is_better=False)} |",
                   f"| complete T4 growth, {min(s.scaling_sizes)}→{max(s.scaling_sizes)} objects | "
                   f"{h['complete_growth']:.2f}× | — | grows | |"]
+    if results.execution:
+        gap = h["task_success_complete"] - h["task_success_adaptive"]
+        lines += [f"| task success, adaptive (Table 4) | {100 * h['task_success_adaptive']:.0f}% | — | "
+                  f"≥ {100 * exp4.TARGET_SUCCESS:.0f}% | {_status(h['task_success_adaptive'], exp4.TARGET_SUCCESS)} |",
+                  f"| task success, complete (Table 4) | {100 * h['task_success_complete']:.0f}% | — | adaptive ≤ "
+                  f"{100 * exp4.MAX_GAP:.0f} points below | "
+                  f"{'meets target' if gap <= exp4.MAX_GAP + 1e-9 else 'adaptive too far below'} |"]
     if results.grounding:
         adaptive_ok = h["sg_accuracy_adaptive"] >= h["sg_accuracy_complete"]
         lines += ["", f"SG accuracy adaptive {'is not below' if adaptive_ok else 'is BELOW'} complete."]
@@ -302,6 +335,11 @@ def summary_markdown(results: EvalResults) -> str:
         f"{results.backend}, jobs {results.jobs}",
         "- Stages (s): " + ", ".join(f"{k} {v:.1f}" for k, v in results.stage_seconds.items()),
         f"- Paper's machine: {paper.MACHINE}",
+    ]
+    if results.execution:
+        lines += ["", "## Table 4 (beyond the paper): task success", "",
+                  exp4.table4_markdown(results.table4()).rstrip()]
+    lines += [
         "", "## Method notes", "",
         "- T1: the instruction's held-out LPM's `predict` wall time; T2/T4: the pipeline's own `total_s` "
         "(point cloud + segmentation + elements); T3/T5: the SG model's `per_phrase_s`.",
