@@ -33,7 +33,7 @@ from lpmtool.annotate.keys import bindings
 from lpmtool.annotate.screens import ConfirmQuitScreen, ErrorScreen, HelpScreen
 from lpmtool.annotate.widgets import InstructionList, ObjectTable, PhraseTree, SymbolFilter, SymbolList
 from lpmtool.annotate_core.scene import OBJECT_COLUMNS, SceneSource, WorldScenes
-from lpmtool.annotate_core.session import FILTERS, AnnotationSession, Edit, Suggester, open_session
+from lpmtool.annotate_core.session import FILTERS, ORDERS, AnnotationSession, Edit, Suggester, open_session
 from lpmtool.errors import BadInput
 
 FILTER_ORDER = tuple(FILTERS)
@@ -58,8 +58,10 @@ class AnnotateApp(App[int]):
 
     def __init__(self, corpus_dir: str | Path | None = None, annotator: str | None = None, *, blank: bool = False,
                  scenes: SceneSource | None = None, scene_objects: Callable[[str], frozenset[str]] | None = None,
-                 suggesters: Sequence[Suggester] | None = None) -> None:
+                 suggesters: Sequence[Suggester] | None = None, order: str = "corpus") -> None:
         super().__init__()
+        if order not in ORDERS:
+            raise BadInput(f"unknown instruction order {order!r} (use one of {', '.join(ORDERS)})")
         # no sliding tab underline or smooth scrolling: every frame of an animation is a full repaint, and an
         # annotator pressing keys wants the end state at once
         self.animation_level = "none"
@@ -72,6 +74,8 @@ class AnnotateApp(App[int]):
         self.session: AnnotationSession | None = None
         self.error: str | None = None
         self.filter_id = "all"
+        self.order = order  # instruction order (ORDERS): the list, n/p and u follow it
+        self._all_in_order: list[int] | None = None  # every instruction in `order` (for u), once computed
         self.rows: list[int] = []
         self._row_pos: dict[int, int] = {}
         self._static_cache: dict[str, str] = {}
@@ -91,6 +95,7 @@ class AnnotateApp(App[int]):
         self.exit_message: str | None = None  # said on stderr after the app ends (unsaved edits left behind)
         self._resume_saved: tuple[str, str, str] | None = None
         self._too_small = False
+        self._shown_at_open: int | None = None
         self._scene_rows = 0  # objects in the table: the scene panel grows to show them all when there is room
 
     # -- layout ------------------------------------------------------------------------------------------------
@@ -143,11 +148,13 @@ class AnnotateApp(App[int]):
         if notes:
             self.notify("\n".join(notes), title="annotator file", severity="warning", timeout=8)
         self._build_perceptual_list()
-        self.apply_filter("all")
+        # a new annotator in uncertainty order starts at the least confident instruction, once it is known
+        self.apply_filter("all", first=self.order != "corpus" and s.resume_point() is None)
         self.query_one("#tabs", Tabs).can_focus = False
         self.set_focus(self.query_one("#symbols", SymbolList))
         self._catch_sigint()
         resumed = self._resume()
+        self._shown_at_open = self.current
         self._set_message(f"{resumed}F1 or ? shows the keys")
         self.set_interval(RESUME_EVERY_S, self._save_resume_point)
         self._check_size(self.size.width, self.size.height)
@@ -275,23 +282,35 @@ class AnnotateApp(App[int]):
         text.no_wrap, text.overflow = True, "ellipsis"
         return text
 
-    def apply_filter(self, filter_id: str) -> None:
+    def apply_filter(self, filter_id: str, *, first: bool = False) -> None:
+        """Show the instructions `filter_id` keeps, in the app's order, staying on the current one if it is
+        among them (`first`: on the first row)."""
         s = self.session
-        if filter_id == "lowconf" and s.has_confidence() and not self._confidence_ready:
+        order = self.order
+        needs_confidence = filter_id == "lowconf" or order == "uncertainty"
+        computing = needs_confidence and s.has_confidence() and not self._confidence_ready
+        if computing:
             # the model infers every distinct text once (~50 ms each): in a thread, the keys stay live
-            self._put("#filter-label", Text("list: computing model confidence …", style="yellow"))
-            self._compute_confidence()
-            return
+            self._compute_confidence(filter_id, first)
+            if filter_id == "lowconf" or self.rows:  # what is shown stays until the confidences are in
+                self._put("#filter-label", Text("list: computing model confidence …", style="yellow"))
+                return
+            order = "corpus"  # opening: nothing shown yet, so corpus order meanwhile
         self.filter_id = filter_id
-        self.rows = s.matching(filter_id)
+        self.rows = s.ordered(s.matching(filter_id), order)
         self._row_pos = {idx: pos for pos, idx in enumerate(self.rows)}
         olist = self.query_one("#instructions", InstructionList)
         label = Text.assemble("list: ", (FILTERS[filter_id], "bold"), f" ({len(self.rows)})  f/F8 changes")
-        if filter_id == "lowconf" and not s.has_confidence():
-            label.append("\nno trained model: no confidences", style="yellow")
+        if self.order != "corpus":
+            label.append(f"\n{ORDERS[self.order]}", style="bold")
+            label.append(" (computing model confidence …)" if computing else "  O/F10 changes",
+                         style="yellow" if computing else "")
+        if needs_confidence and not s.has_confidence():
+            label.append("\nno trained model: no confidences" + (" (corpus order)" if self.order != "corpus"
+                                                                   else ""), style="yellow")
         self._put("#filter-label", label)
         if self.rows:
-            pos = self._row_pos.get(self.current, 0)
+            pos = 0 if first else self._row_pos.get(self.current, 0)
             olist.set_rows(self.rows, pos)
             self.show_instruction(self.rows[pos])
         else:
@@ -683,7 +702,9 @@ class AnnotateApp(App[int]):
     def action_next_unreviewed(self) -> None:
         if self.session is None or self.current is None:
             return
-        nxt = self.session.next_unreviewed(self.current)
+        if self.order != "corpus" and self._all_in_order is None:
+            self._all_in_order = self.session.ordered(range(len(self.session)), self.order)
+        nxt = self.session.next_unreviewed(self.current, self._all_in_order)
         if nxt is None:
             self._set_message("every instruction is reviewed")
             return
@@ -702,6 +723,17 @@ class AnnotateApp(App[int]):
             return
         nxt = FILTER_ORDER[(FILTER_ORDER.index(self.filter_id) + 1) % len(FILTER_ORDER)]
         self.apply_filter(nxt)
+
+    def action_cycle_order(self) -> None:
+        """Switch the instruction order (`ORDERS`: corpus order, least model confidence first)."""
+        if self.session is None:
+            return
+        names = tuple(ORDERS)
+        self.order = names[(names.index(self.order) + 1) % len(names)]
+        self._all_in_order = None
+        self.apply_filter(self.filter_id)
+        if self.order == "corpus" or self._confidence_ready or not self.session.has_confidence():
+            self._set_message(f"instruction order: {ORDERS[self.order]}")
 
     def action_cycle_source(self) -> None:
         if self.session is None:
@@ -767,17 +799,20 @@ class AnnotateApp(App[int]):
         self.call_after_refresh(self._load_scene, scene)
 
     @work(thread=True, exclusive=True, group="confidence")
-    def _compute_confidence(self) -> None:
+    def _compute_confidence(self, filter_id: str, first: bool = False) -> None:
         self.session.matching("lowconf")  # fills the suggester's per-text cache
         self._confidence_ready = True
-        self.call_from_thread(self._confidence_computed)
+        self.call_from_thread(self._confidence_computed, filter_id, first)
 
-    def _confidence_computed(self) -> None:
+    def _confidence_computed(self, filter_id: str, first: bool = False) -> None:
         try:
             self.query_one("#instructions", InstructionList)
         except NoMatches:  # computed after the app left the annotation screen
             return
-        self.apply_filter("lowconf")
+        # (to the first row only if the annotator has not moved meanwhile)
+        self.apply_filter(filter_id, first=first and self.current == self._shown_at_open)
+        if self.order != "corpus":
+            self._set_message(f"instruction order: {ORDERS[self.order]}")
 
     @work(thread=True, exclusive=True, group="scene")
     def _load_scene(self, scene: str) -> None:

@@ -49,6 +49,8 @@ KEYS: tuple[Key, ...] = (
     Key("switch-tab", "t", "f7", "switch_tab", "Γ^P/Γ^S", "Switch between the Γ^P and Γ^S tabs"),
     Key("cycle-filter", "f", "f8", "cycle_filter", "List filter",
         "Cycle the instruction filter: all, not reviewed, changed, disagreements, low confidence"),
+    Key("cycle-order", "O", "f10", "cycle_order", "Order",
+        "Switch the instruction order: corpus order, least model confidence first (active learning)"),
     Key("suggestion-source", "s", "f9", "cycle_source", "Source", "Switch the suggestion source (rules / model)"),
     Key("help", "question_mark", "f1", "help", "Help", "Show every key"),
     Key("quit", "q", "ctrl+q", "quit", "Quit",

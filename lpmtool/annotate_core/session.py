@@ -29,6 +29,11 @@ FILTERS: dict[str, str] = {
     "lowconf": "low model confidence",
 }
 LOW_CONFIDENCE = 0.6
+#: instruction order id -> what the annotator reads (``lpmtool annotate --order``, the O key)
+ORDERS: dict[str, str] = {
+    "corpus": "corpus order",
+    "uncertainty": "least model confidence first",
+}
 
 Key = tuple[str, str]  # (instruction id, space)
 
@@ -243,10 +248,29 @@ class AnnotationSession:
             return out
         raise BadInput(f"unknown filter {filter_id!r} (use one of {', '.join(FILTERS)})")
 
-    def next_unreviewed(self, after: int) -> int | None:
-        n = len(self.instructions)
-        for k in range(1, n + 1):
-            j = (after + k) % n
+    def ordered(self, rows: Iterable[int], order: str) -> list[int]:
+        """Instruction indices in an order of `ORDERS`: ``corpus`` as given; ``uncertainty`` by rising model
+        confidence (the least confident first: labelling those teaches a model most; active learning,
+        measured in ``benchmarks/active_learning.py``), instructions without a confidence last, in corpus order."""
+        if order == "corpus":
+            return list(rows)
+        if order == "uncertainty":
+            def key(n: int) -> tuple[bool, float, int]:
+                c = self.confidence(self.instructions[n].id)
+                return c is None, 0.0 if c is None else c, n
+
+            return sorted(rows, key=key)
+        raise BadInput(f"unknown instruction order {order!r} (use one of {', '.join(ORDERS)})")
+
+    def next_unreviewed(self, after: int, sequence: Sequence[int] | None = None) -> int | None:
+        """The first instruction after index `after` that is not reviewed, going round `sequence` (instruction
+        indices in the order shown; default: corpus order)."""
+        seq = list(range(len(self.instructions))) if sequence is None else list(sequence)
+        if not seq:
+            return None
+        start = seq.index(after) if after in seq else -1
+        for k in range(1, len(seq) + 1):
+            j = seq[(start + k) % len(seq)]
             if self.instructions[j].id not in self._reviewed:
                 return j
         return None

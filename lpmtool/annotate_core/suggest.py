@@ -22,6 +22,13 @@ from typing import Any
 from lpmtool.annotate_core.session import GoldSuggester, Suggester
 
 
+def confidence(score: float, nodes: int) -> float:
+    """A DCG inference's confidence: the geometric mean over its `nodes` phrase nodes of the probability of the
+    best joint assignment, from its total log-probability `score` (1 = certain). The TUI's LPM suggestions and
+    ``benchmarks/active_learning.py`` (of the SG being trained) use this one definition."""
+    return math.exp(min(0.0, float(score)) / max(1, nodes))
+
+
 class ModelSuggester:
     """The trained language–perception model's per-node Γ^P, cached by instruction text."""
 
@@ -55,8 +62,7 @@ class ModelSuggester:
         inf = self._infer(instruction)
         if inf is None:
             return None
-        n = max(1, len(inf.nodes))
-        return math.exp(min(0.0, float(inf.score)) / n)
+        return confidence(inf.score, len(inf.nodes))
 
 
 def default_suggesters(models_dir: str | Path | None = None) -> list[Suggester]:

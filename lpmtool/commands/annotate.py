@@ -24,14 +24,20 @@ def annotate(
     objects: Path | None = typer.Option(None, "--objects",
                                         help="A JSON file scene -> [{id, kind, color, geometry, region, position}] "
                                              "to use instead of rendering the scenes (no picture then)."),
+    order: str = typer.Option("corpus", "--order",
+                              help="Instruction order: corpus, or uncertainty (the trained LPM's least confident "
+                                   "first, active learning; O or F10 switches in the app)."),
 ) -> None:
     """Review and correct the Γ^P and Γ^S groundings of every parse node, by keyboard (F1 or ? lists the keys).
 
     Every edit is saved at once to CORPUS_DIR/annotators/NAME.jsonl; a second annotate on the same file is
     refused; an invalid corpus shows `file:line: what is wrong`.
     """
+    from lpmtool.annotate_core.session import ORDERS
     from lpmtool.errors import BadInput, WorkFailed
 
+    if order not in ORDERS:
+        raise BadInput(f"--order {order!r}: use one of {', '.join(ORDERS)}")
     _check_annotator_file(corpus_dir, annotator)  # before the TUI: one line and exit 2, not a screen
     from lpmtool.annotate import create_app
 
@@ -44,7 +50,7 @@ def annotate(
         except (OSError, ValueError, KeyError) as exc:
             raise BadInput(f"{objects}: not a scene objects file ({exc})") from None
         kwargs = {"scenes": scenes, "scene_objects": scenes.scene_objects}
-    app = create_app(corpus_dir, annotator, blank=blank, **kwargs)
+    app = create_app(corpus_dir, annotator, blank=blank, order=order, **kwargs)
     code = app.run()
     if app.error:
         raise BadInput(app.error)
