@@ -128,3 +128,29 @@ if results.scaling:
     display(Image(png_bytes(scaling_figure(scaling), dpi=90)))
 else:
     display(Markdown("_No scaling study in these results._"))
+
+# %% [markdown]
+# ## Beyond the paper: Table 4 — from grounding to action
+#
+# Each timed instruction is grounded by the production models, carried out by a simulated Franka Panda with a
+# suction cup (planning from the world model only) and judged by the simulator's ground truth: success when the
+# constraints equal the gold ones and every check passes; failures by kind (perception, grounding, grasp,
+# place). Shown when the results include it (`lpmtool eval`, unless `--no-execution`); the frames are
+# `table4_frames.png` beside `results.json`.
+
+# %%
+if results.execution:
+    from lpmtool.experiments.exp4_task_success import table4_markdown
+
+    t4 = results.table4()
+    display(styled(t4, {"success_rate": "{:.0%}", "success_rate_ci": "± {:.0%}", "seconds": "{:.2f}",
+                        "seconds_ci": "± {:.2f}", "grounding_s": "{:.2f}", "planning_s": "{:.3f}",
+                        "simulation_s": "{:.2f}", "success_when_grounded": "{:.0%}"}))
+    failures = table4_markdown(t4, results.execution).partition("Failures:")[2]
+    display(Markdown("**Failures**" + (failures or "\n\nnone")))
+    frames = Path(source).parent / "table4_frames.png" if Path(source).suffix == ".json" else None
+    if frames is not None and frames.exists():
+        display(Markdown(next((n for n in results.notes if n.startswith("table4_frames.png")), "")))
+        display(Image(frames.read_bytes()))
+else:
+    display(Markdown("_No Table 4 in these results._"))

@@ -46,3 +46,30 @@ def test_report_notebook_runs_the_quick_protocol_itself(tmp_path, monkeypatch):
     outputs = _execute(NOTEBOOKS / "experiments.py", tmp_path)
     assert not [o for o in outputs if o.get("output_type") == "error"]
     assert "run now (quick protocol)" in _text(outputs)
+
+
+def test_report_notebook_shows_table4_and_the_frames(tmp_path, monkeypatch):
+    from test_experiments_table4 import ArmToolkit
+
+    results = run_eval(ArmToolkit((4, 5)), EvalSettings.quick_run(), jobs=1, with_execution=True)
+    results.execution_frames = _png()
+    results.notes.append("table4_frames.png: scene01-01 ('pick up the red ball'), adaptive perception")
+    write_results(results, tmp_path)
+    monkeypatch.setenv("LPMTOOL_RESULTS", str(tmp_path / "results.json"))
+    outputs = _execute(NOTEBOOKS / "experiments.py", tmp_path)
+    assert not [o for o in outputs if o.get("output_type") == "error"]
+    text = _text(outputs)
+    assert "success_rate" in text and "failures_grasp" in text and "**grasp**" in text
+    assert "table4_frames.png: scene01-01" in text
+    images = [o for o in outputs if "image/png" in o.get("data", {})]
+    assert len(images) == 2  # Figure 4 and the frames (no scaling study in these results)
+
+
+def _png() -> bytes:
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.new("RGB", (64, 16), (200, 120, 40)).save(buf, format="PNG")
+    return buf.getvalue()
