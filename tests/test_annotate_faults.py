@@ -37,13 +37,19 @@ def _mount_tmpfs(where: Path, options: str) -> bool:
                           capture_output=True).returncode == 0
 
 
-@pytest.fixture
-def small_disk(tmp_path):
-    """An 8 MB tmpfs (a disk that really fills up), or None where mounting is refused."""
+@pytest.fixture(params=["tmpfs", "simulated-ENOSPC"])
+def small_disk(request, tmp_path):
+    """An 8 MB tmpfs (a disk that really fills up), or None: the simulated ENOSPC. Both run where mounting is
+    allowed (root, as here and in CI); elsewhere the tmpfs case is skipped and the simulated one still runs."""
+    if request.param != "tmpfs":
+        yield None
+        return
     where = tmp_path / "disk"
     where.mkdir()
     mounted = _mount_tmpfs(where, "size=8m")
-    yield where if mounted else None
+    if not mounted:
+        pytest.skip("no tmpfs can be mounted here: the simulated ENOSPC case covers the disk-full path")
+    yield where
     if mounted:
         subprocess.run(["umount", "-l", str(where)], capture_output=True)
 
