@@ -33,7 +33,15 @@ def corpus_dir() -> Path:
 
 
 def models_dir() -> Path:
-    return Path(os.environ.get("LPMTOOL_MODELS", project_root() / "models"))
+    """Trained models: ``$LPMTOOL_MODELS``, else ``models/``, filled from the shipped models on first use."""
+    env = os.environ.get("LPMTOOL_MODELS")
+    if env:
+        return Path(env)
+    from lpmtool import shipped
+
+    folder = project_root() / "models"
+    shipped.seed(folder)  # a fresh clone: copy lpmtool/data/models/ (says so); else nothing
+    return folder
 
 
 def cache_dir() -> Path:

@@ -22,10 +22,18 @@ def _use_models_dir(models: Path | None) -> Path:
 
 
 def _ensure_label_model() -> None:
-    from lpmtool.perception.label import default_model_path, load_or_train
+    """Load the label network, training it first when it is missing or stale (`load_or_train` says so)."""
+    from lpmtool.perception.label import load_or_train
 
-    if not default_model_path().exists():
-        load_or_train()
+    load_or_train()
+
+
+def _note_if_stale(folder: Path) -> None:
+    from lpmtool.shipped import staleness_note
+
+    note = staleness_note(folder)
+    if note:
+        print(f"lpmtool: note: {note}", file=sys.stderr)
 
 
 def register(app: typer.Typer) -> None:
@@ -39,6 +47,10 @@ def register(app: typer.Typer) -> None:
         generated: int = typer.Option(None, "--generated", min=0, help="Generated scenes whose gold instructions "
                                       "are added to the shipped corpus (default 90, about 1,200 instructions; "
                                       "0 = the shipped 100 alone)."),
+        ship: bool = typer.Option(False, "--ship", help="After training, copy the models into the package "
+                                  "(lpmtool/data/models/, with fingerprint.json): what a fresh clone starts from."),
+        ship_only: bool = typer.Option(False, "--ship-only", help="Ship the models the folder already holds "
+                                       "(no training; refused when they are stale)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Train the language-perception model and the symbol grounding model on the shipped corpus plus a
@@ -54,11 +66,24 @@ def register(app: typer.Typer) -> None:
 
         if sg_world not in ("complete", "adaptive", "both"):
             raise BadInput(f"--sg-world must be complete, adaptive or both, not {sg_world!r}")
+        from lpmtool import shipped
+
+        if (ship or ship_only) and (sg_world != "both" or C is not None or generated is not None):
+            raise BadInput("--ship ships the production models: leave --sg-world, --C and --generated at their "
+                           "defaults")
         folder = _use_models_dir(models)
+        if ship_only:
+            shipped.ship(folder, log=None if as_json else _progress_line)
+            if as_json:
+                emit_json({"shipped": str(shipped.SHIPPED_DIR), "files": list(shipped.MODEL_FILES)})
+            return
         _ensure_label_model()
         summary = train_models(folder, sg_world=sg_world, C=C,
                                generated_scenes=GENERATED_SCENES if generated is None else generated,
                                progress=None if as_json else _progress_line)
+        shipped.write_fingerprint(folder, sg_world=sg_world, C=C, generated_scenes=generated)
+        if ship:
+            summary["shipped"] = str(shipped.ship(folder, log=None if as_json else _progress_line).parent)
         if as_json:
             emit_json(summary)
             return
@@ -104,6 +129,7 @@ def register(app: typer.Typer) -> None:
         observation_s = time.perf_counter() - t0
         phrases = parse_phrases(text)
         folder = _use_models_dir(models)
+        _note_if_stale(folder)
         grounder = Grounder(folder, beam_width=beam)
         result = grounder.ground(observation, phrases, complete=complete)
         result.scene = scene_id

@@ -241,13 +241,15 @@ def register(app: typer.Typer) -> None:
         code is 2 if any line was bad.
         """
         from lpmtool import paths
-        from lpmtool.commands.models import _use_models_dir
+        from lpmtool.commands.models import _note_if_stale, _use_models_dir
         from lpmtool.grounder import Grounder
         from lpmtool.world.noise import check_noise_model
 
         check_noise_model(noise)
         session = Session(None, scene=scene, complete=complete, as_json=as_json, noise=noise, seed=seed)
-        session.grounder = Grounder(_use_models_dir(models), beam_width=beam)  # after the scene: bad input first
+        folder = _use_models_dir(models)
+        _note_if_stale(folder)
+        session.grounder = Grounder(folder, beam_width=beam)  # after the scene: bad input first
         interactive = sys.stdin.isatty() and sys.stdout.isatty()
         if interactive:
             print("lpmtool shell: one instruction per line; :help for the session commands, :quit to end",

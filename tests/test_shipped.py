@@ -1,0 +1,135 @@
+"""The shipped models (`lpmtool.shipped`): first use copies them, the fingerprint notices a stale corpus or
+feature code, shipping refuses stale models; and retraining is deterministic.
+
+A full retrain of the production models takes minutes, too slow for the suite; instead a tiny configuration
+(the LPM on 30 corpus instructions) is trained twice and must give identical weights and files (the SG
+model's determinism is tested in test_models_sg)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import warnings
+
+import numpy as np
+import pytest
+
+from lpmtool import paths, shipped
+from lpmtool.errors import BadInput
+
+
+@pytest.fixture
+def corpus_copy(tmp_path, monkeypatch):
+    folder = tmp_path / "corpus"
+    folder.mkdir()
+    for name in shipped.DATA_FILES:
+        shutil.copyfile(paths.corpus_dir() / name, folder / name)
+    monkeypatch.setenv("LPMTOOL_CORPUS", str(folder))
+    return folder
+
+
+@pytest.fixture
+def fake_shipped(tmp_path, monkeypatch):
+    folder = tmp_path / "shipped"
+    folder.mkdir()
+    for i, name in enumerate(shipped.MODEL_FILES):
+        (folder / name).write_bytes(bytes([i]) * 1000)
+    monkeypatch.setattr(shipped, "SHIPPED_DIR", folder)
+    shipped.write_fingerprint(folder)
+    return folder
+
+
+def test_the_fingerprint_is_stable_and_a_fresh_record_is_current(tmp_path, corpus_copy):
+    assert shipped.fingerprint() == shipped.fingerprint()
+    shipped.write_fingerprint(tmp_path)
+    assert shipped.stale_reasons(tmp_path) == []
+    assert shipped.staleness_note(tmp_path) is None
+
+
+def test_a_changed_corpus_makes_the_models_stale(tmp_path, corpus_copy):
+    shipped.write_fingerprint(tmp_path)
+    gold = corpus_copy / "gold.jsonl"
+    gold.write_text(gold.read_text().replace("pick up", "pick up", 1) + "\n")
+    reasons = shipped.stale_reasons(tmp_path)
+    assert reasons == ["the corpus (corpus/instructions.jsonl, gold.jsonl)"]
+    note = shipped.staleness_note(tmp_path)
+    assert "stale" in note and "lpmtool train" in note and "\n" not in note
+
+
+def test_changed_constants_and_feature_code_are_named(tmp_path, corpus_copy):
+    shipped.write_fingerprint(tmp_path)
+    record = json.loads((tmp_path / shipped.FINGERPRINT_FILE).read_text())
+    record["constants"]["models/training.py:GENERATED_SCENES"] = "7"
+    record["feature_code"] = "0" * 64
+    (tmp_path / shipped.FINGERPRINT_FILE).write_text(json.dumps(record))
+    reasons = shipped.stale_reasons(tmp_path)
+    assert any(r.startswith("the feature code (") for r in reasons)
+    assert any(r.startswith("models/training.py:GENERATED_SCENES (7 -> ") for r in reasons)
+
+
+def test_a_folder_without_a_fingerprint_is_not_judged(tmp_path):
+    assert shipped.stale_reasons(tmp_path) is None and shipped.staleness_note(tmp_path) is None
+
+
+def test_first_use_copies_the_shipped_models_once_and_says_so(tmp_path, fake_shipped):
+    said = []
+    target = tmp_path / "models"
+    assert shipped.seed(target, log=said.append)
+    assert len(said) == 1 and "first use" in said[0] and "lpmtool train" in said[0]
+    for name in (*shipped.MODEL_FILES, shipped.FINGERPRINT_FILE):
+        assert (target / name).read_bytes() == (fake_shipped / name).read_bytes()
+    (target / "lpm.joblib").write_bytes(b"retrained here")
+    assert not shipped.seed(target, log=said.append)  # a folder with models of its own is left alone
+    assert (target / "lpm.joblib").read_bytes() == b"retrained here" and len(said) == 1
+
+
+def test_models_dir_seeds_only_the_default_folder(tmp_path, fake_shipped, monkeypatch):
+    monkeypatch.setenv("LPMTOOL_MODELS", str(tmp_path / "elsewhere"))
+    assert paths.models_dir() == tmp_path / "elsewhere" and not (tmp_path / "elsewhere").exists()
+    monkeypatch.delenv("LPMTOOL_MODELS")
+    monkeypatch.setenv("LPMTOOL_ROOT", str(tmp_path))
+    assert paths.models_dir() == tmp_path / "models"
+    assert (tmp_path / "models" / "sg.joblib").exists()
+
+
+def test_ship_refuses_missing_or_stale_models(tmp_path, fake_shipped, corpus_copy):
+    with pytest.raises(BadInput, match="run `lpmtool train` first"):
+        shipped.ship(tmp_path / "empty")
+    trained = tmp_path / "trained"
+    shipped.seed(trained, log=lambda m: None)
+    shipped.write_fingerprint(trained)
+    (corpus_copy / "gold.jsonl").write_text("changed\n")
+    with pytest.raises(BadInput, match="stale"):
+        shipped.ship(trained)
+
+
+def test_the_shipped_models_are_current_with_the_corpus():
+    """The models in lpmtool/data/models were trained on this corpus, grammar and training constants; a change
+    of the feature code since is reported (retrain and `lpmtool train --ship`)."""
+    if not shipped.shipped_available():
+        pytest.skip("no models shipped in lpmtool/data/models")
+    reasons = shipped.stale_reasons(shipped.SHIPPED_DIR)
+    assert reasons is not None, "the shipped models have no fingerprint.json"
+    code = [r for r in reasons if r.startswith("the feature code")]
+    assert [r for r in reasons if r not in code] == []
+    if code:
+        warnings.warn(f"shipped models: {code[0]} changed since they were trained; retrain and ship them "
+                      "(`lpmtool train --ship`)", stacklevel=1)
+    record = json.loads((shipped.SHIPPED_DIR / shipped.FINGERPRINT_FILE).read_text())
+    for name, digest in record["files"].items():
+        assert shipped._sha256(shipped.SHIPPED_DIR / name) == digest, f"{name} is not the file fingerprinted"
+
+
+@pytest.mark.slow
+def test_retraining_a_tiny_configuration_is_deterministic(tmp_path):
+    from lpmtool.corpus import load_corpus
+    from lpmtool.models.lpm import LanguagePerceptionModel
+
+    instructions = [i for i in load_corpus().instructions if i.scene in ("scene01", "scene02", "scene03")]
+    one = LanguagePerceptionModel(random_state=0).fit(instructions)
+    two = LanguagePerceptionModel(random_state=0).fit(instructions)
+    assert np.array_equal(one.dcg_.factor_.coef_, two.dcg_.factor_.coef_)
+    assert one.dcg_.factor_.intercept_ == two.dcg_.factor_.intercept_
+    assert np.array_equal(one.dcg_.factor_.vocabulary_, two.dcg_.factor_.vocabulary_)
+    for ins in instructions[:5]:
+        assert one.predict(ins.phrases) == two.predict(ins.phrases)
