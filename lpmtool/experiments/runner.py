@@ -21,6 +21,7 @@ from typing import Any
 import pandas as pd
 
 from lpmtool.atomic import atomic_write_bytes
+from lpmtool.experiments import bounds as ratio_bounds
 from lpmtool.experiments import exp1_lpm_accuracy as exp1
 from lpmtool.experiments import exp2_perception as exp2
 from lpmtool.experiments import exp3_grounding as exp3
@@ -56,6 +57,7 @@ class EvalResults:
     backend: str = "sequential"
     jobs: int = 1
     notes: list[str] = field(default_factory=list)
+    bounds: dict[str, float] = field(default_factory=dict)  # `ratio_bounds.Bounds.to_dict`
 
     # -- tables and figures (rebuilt from the records) --------------------------------------------------------
     def accuracy_table(self) -> pd.DataFrame:
@@ -109,6 +111,7 @@ class EvalResults:
             "exp3": [r.to_dict() for r in self.grounding],
             "scaling": [r.to_dict() for r in self.scaling],
             "exp4": [r.to_dict() for r in self.execution],
+            "bounds": self.bounds,
         }
 
     @classmethod
@@ -123,7 +126,7 @@ class EvalResults:
             execution=[exp4.TaskRecord.from_dict(r) for r in d.get("exp4", [])],
             machine=d.get("machine", {}), stage_seconds=d.get("stage_seconds", {}),
             wall_time_s=d.get("wall_time_s", 0.0), backend=d.get("backend", "?"), jobs=d.get("jobs", 1),
-            notes=d.get("notes", []))
+            notes=d.get("notes", []), bounds=d.get("bounds", {}))
 
     @classmethod
     def load(cls, path: str | Path) -> EvalResults:
@@ -196,6 +199,9 @@ def run_eval(toolkit: Toolkit, settings: EvalSettings | None = None, *, jobs: in
             results.grounding = exp3.run_grounding(timed_instructions, models, run.adaptive, run.complete,
                                                    run.ground_truths, toolkit, repeats=settings.repeats,
                                                    reporter=reporter)
+        if results.perception and results.grounding:
+            results.bounds = ratio_bounds.corpus_bounds(results.perception, results.grounding, run.complete,
+                                                        results.headline()).to_dict()
         if with_scaling:
             with stage("scaling"):
                 lpm = lpm_factory(settings.seed)
@@ -327,6 +333,10 @@ def summary_markdown(results: EvalResults) -> str:
         lines += ["", f"SG accuracy adaptive {'is not below' if adaptive_ok else 'is BELOW'} complete."]
     lines += [
         "", f"Instructions: {len(results.perception)}; scenes: {len({r.scene for r in results.perception})}.",
+    ]
+    if results.bounds:
+        lines += ["", *ratio_bounds.bounds_markdown(ratio_bounds.Bounds.from_dict(results.bounds))]
+    lines += [
         "", "## Machine", "",
         f"- CPU: {m.get('cpu', '?')}, {m.get('cores', '?')} cores ({m.get('usable_cores', '?')} usable)",
         f"- Python {m.get('python', '?')} on {m.get('platform', '?')}",

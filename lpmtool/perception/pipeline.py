@@ -67,6 +67,7 @@ class _Run:
     results: dict[str, dict[int, dict]] = field(default_factory=dict)  # unit -> candidate index -> properties
     askers: dict[tuple[str, int], list[PerceptualSymbol]] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    unit_timings: dict[str, float] = field(default_factory=dict)  # unit -> seconds
 
     def ask(self, unit: str, indices, symbol: PerceptualSymbol) -> None:
         for i in indices:
@@ -159,7 +160,9 @@ class Pipeline:
             key = TIMING_KEY[unit]
             started = time.perf_counter()
             out = self._unit(unit, run)([cands[i] for i in todo]) if todo else []
-            run.timings[key] = run.timings.get(key, 0.0) + time.perf_counter() - started
+            elapsed = time.perf_counter() - started
+            run.timings[key] = run.timings.get(key, 0.0) + elapsed
+            run.unit_timings[unit] = run.unit_timings.get(unit, 0.0) + elapsed
             run.results.setdefault(unit, {}).update(zip(todo, out, strict=True))
 
     # -- positives -------------------------------------------------------------------------------------
@@ -199,6 +202,12 @@ class Pipeline:
         self._execute(run, wanted)
         objects = self._world_objects(run, symbols)
         run.timings["total_s"] = time.perf_counter() - started
+        # bbox_s and pose_s each time two units; where both ran (complete perception) the split is kept too,
+        # as unit_<unit>_s (`lpmtool.experiments.bounds` costs a configuration's units from it)
+        for key in set(TIMING_KEY.values()):
+            ran = [u for u in UNIT_ORDER if TIMING_KEY[u] == key and u in run.unit_timings]
+            if len(ran) > 1:
+                run.timings.update({f"unit_{u}_s": run.unit_timings[u] for u in ran})
         names = ["complete"] if isinstance(configuration, str) and configuration == "complete" else \
             [s.name for s in symbols]
         timings = {"total_s": run.timings.pop("total_s"), "segmentation_s": run.timings.pop("segmentation_s"),
