@@ -51,7 +51,67 @@ def _register_all() -> None:
         module.register(app)
 
 
+def unwrap_paragraphs(text: str | None) -> str | None:
+    """A docstring's paragraphs each on one line, so that help re-wraps them to the terminal's width.
+
+    Typer's Rich help keeps the single newlines of a docstring's later paragraphs, which then break mid-sentence
+    at the source's line length. Lines that start with a list marker or an indent stay on their own line.
+    """
+    if not text:
+        return text
+    import inspect
+
+    paragraphs = []
+    for paragraph in inspect.cleandoc(text).split("\n\n"):
+        lines = paragraph.splitlines()
+        joined = lines[:1]
+        for line in lines[1:]:
+            if line.startswith((" ", "-", "*", "\b")) or joined[-1].startswith("\b"):
+                joined.append(line)
+            else:
+                joined[-1] += " " + line.strip()
+        paragraphs.append("\n".join(joined))
+    return "\n\n".join(paragraphs)
+
+
+def _tidy_help(typer_app: typer.Typer) -> None:
+    """Unwrapped help texts for every command and group (see `unwrap_paragraphs`)."""
+    for info in typer_app.registered_commands:
+        if info.help:
+            info.help = unwrap_paragraphs(info.help)
+        elif info.callback is not None and info.callback.__doc__:
+            info.callback.__doc__ = unwrap_paragraphs(info.callback.__doc__)
+    for group in typer_app.registered_groups:
+        if group.help:
+            group.help = unwrap_paragraphs(group.help)
+        if group.typer_instance is not None:
+            info = group.typer_instance.info
+            if isinstance(info.help, str):
+                info.help = unwrap_paragraphs(info.help)
+            _tidy_help(group.typer_instance)
+
+
+def _flags_without_metavar() -> None:
+    """``--quick`` in help, not ``--quick <bool>``: a flag takes no value, so it shows no type (Typer >= 0.29
+    prints the type of every option; a flag's reads as if it wanted an argument)."""
+    from typer.core import TyperOption
+
+    display = TyperOption.display_type_rich
+    if getattr(display, "_lpmtool", False):
+        return
+
+    def display_type_rich(self, ctx):  # noqa: ANN001, ANN202 - Typer's own signature
+        if self.is_flag and self.metavar is None:
+            return None
+        return display(self, ctx)
+
+    display_type_rich._lpmtool = True
+    TyperOption.display_type_rich = display_type_rich
+
+
 _register_all()
+_tidy_help(app)
+_flags_without_metavar()
 
 
 def main(argv: list[str] | None = None) -> int:

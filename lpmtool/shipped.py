@@ -138,7 +138,7 @@ def seed(folder: Path, log: Any = None) -> bool:
 
     log = log or (lambda message: print(f"lpmtool: {message}", file=sys.stderr, flush=True))
     info = _shipped_info()
-    log(f"first use: {_display(folder)} has no trained models; copying the shipped ones ({info}) from "
+    log(f"first use: {_display(folder)}/ has no trained models; copying the shipped ones ({info}) from "
         f"{_display(SHIPPED_DIR)} (`lpmtool train` retrains them)")
     for name in (*MODEL_FILES, FINGERPRINT_FILE):
         if (SHIPPED_DIR / name).exists():

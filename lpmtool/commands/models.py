@@ -116,7 +116,8 @@ def register(app: typer.Typer) -> None:
         Status: grounded (the constraints), ambiguous (the candidates and a clarifying question whose every
         alternative grounds to exactly one of them) or nothing (which phrase matches nothing). Objects are
         printed with their world-model id and, in a simulated scene, the ground-truth id the perception
-        evaluator matches them to: c11 (o12). Without trained models it trains them first (saying so).
+        evaluator matches them to: c11 (o12). On first use it copies the shipped trained models into models/
+        (saying so); it notes when they are stale against the corpus or the feature code.
         """
         t_import = time.perf_counter()
         from lpmtool.grounder import Grounder, true_ids
