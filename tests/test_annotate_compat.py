@@ -101,3 +101,18 @@ async def test_the_compat_widgets_behave_as_their_docstrings_say(monkeypatch):
         box.focus()
         await pilot.press("a", "b", "escape", "c", "enter")
         assert box.value == "abc" and box.taken == ["escape", "enter"]
+
+
+def test_files_are_rewritten_only_through_the_packages_atomic_helper():
+    """The annotation code replaces files (the resume point, a repaired log) only through `lpmtool.atomic`
+    (via `lpmtool.corpus.store`): no temp-file-and-rename of its own."""
+    own = {"mkstemp", "NamedTemporaryFile", "replace", "rename", "fsync"}
+    paths = [*ANNOTATE.glob("*.py"), *(ANNOTATE.parent / "annotate_core").glob("*.py"),
+             ANNOTATE.parent / "commands" / "annotate.py"]
+    found = []
+    for path in paths:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if (isinstance(node, ast.Attribute) and node.attr in own and isinstance(node.value, ast.Name)
+                    and node.value.id in ("os", "tempfile", "shutil")):
+                found.append(f"{path.name}:{node.lineno}: {node.value.id}.{node.attr}")
+    assert not found, "write files through lpmtool.atomic instead: " + ", ".join(found)
