@@ -114,12 +114,29 @@ _tidy_help(app)
 _flags_without_metavar()
 
 
+#: Commands that can run for minutes: off a terminal they say what they do at least every 10 s.
+LONG_COMMANDS = ("eval", "train", "perception", "execute", "corpus", "scenes", "agree")
+
+
+def _heartbeat(args: list[str]):  # noqa: ANN202 - a context manager
+    """`lpmtool.heartbeat.Heartbeat` around a long command when stderr is not a terminal."""
+    import contextlib
+
+    command = next((a for a in args if not a.startswith("-")), None)
+    if command not in LONG_COMMANDS or "--help" in args or "-h" in args or sys.stderr.isatty():
+        return contextlib.nullcontext()
+    from lpmtool.heartbeat import Heartbeat
+
+    return Heartbeat(command)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns (and exits with) the exit code."""
     try:
         # without standalone mode, Typer *returns* the code of `typer.Exit(code)` -- and 130 for a Ctrl-C it
         # caught as KeyboardInterrupt -- instead of raising it
-        result = app(args=argv, standalone_mode=False)
+        with _heartbeat(sys.argv[1:] if argv is None else argv):
+            result = app(args=argv, standalone_mode=False)
         code = result if isinstance(result, int) and not isinstance(result, bool) else 0
         if code == 130:
             print("lpmtool: interrupted", file=sys.stderr)

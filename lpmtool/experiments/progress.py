@@ -2,6 +2,12 @@
 
 `Reporter.task(description, total)` returns a context manager yielding an ``advance()`` callable. The CLI uses
 `RichReporter` (rich progress bars on stderr); library calls, notebooks and tests use the silent default.
+
+When stderr is not a terminal (a log file, CI, a notebook cell running the CLI) there are no live bars, and a
+long command would stay silent for minutes between its task lines; `lpmtool.heartbeat.Heartbeat` (entered by ``lpmtool`` around
+long commands) then writes a line whenever nothing was written on stdout or stderr for `HEARTBEAT_S` seconds,
+saying which task is running and how far it is (tasks of any reporter record themselves in
+`lpmtool.heartbeat.current_tasks`).
 """
 
 from __future__ import annotations
@@ -11,6 +17,8 @@ import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
+from lpmtool.heartbeat import _tracked
+
 Advance = Callable[[int], None]
 
 
@@ -19,7 +27,8 @@ class Reporter:
 
     @contextlib.contextmanager
     def task(self, description: str, total: int) -> Iterator[Advance]:
-        yield lambda n=1: None
+        with _tracked(description, total) as entry:
+            yield lambda n=1: entry.__setitem__(1, entry[1] + n)
 
     def note(self, message: str) -> None:
         """A one-line status message (ignored when silent)."""
@@ -54,16 +63,22 @@ class RichReporter(Reporter):
 
     @contextlib.contextmanager
     def task(self, description: str, total: int) -> Iterator[Advance]:
-        if not self.console.is_terminal:  # a log file: one line per finished task instead of live bars
-            start = time.perf_counter()
-            yield lambda n=1: None
-            self.console.print(f"{description}: {total} done in {time.perf_counter() - start:.1f} s")
-            return
-        task_id = self.progress.add_task(description, total=max(total, 1))
-        try:
-            yield lambda n=1: self.progress.advance(task_id, n)
-        finally:
-            self.progress.update(task_id, completed=max(total, 1))
+        with _tracked(description, total) as entry:
+            if not self.console.is_terminal:  # a log file: a line per finished task (and `Heartbeat` lines)
+                start = time.perf_counter()
+                yield lambda n=1: entry.__setitem__(1, entry[1] + n)
+                self.console.print(f"{description}: {total} done in {time.perf_counter() - start:.1f} s")
+                return
+            task_id = self.progress.add_task(description, total=max(total, 1))
+
+            def advance(n: int = 1) -> None:
+                entry[1] += n
+                self.progress.advance(task_id, n)
+
+            try:
+                yield advance
+            finally:
+                self.progress.update(task_id, completed=max(total, 1))
 
     def note(self, message: str) -> None:
         self.progress.console.print(message)
