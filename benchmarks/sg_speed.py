@@ -6,14 +6,21 @@ instruction; the summary gives the median and the mean over instructions and the
 are perceived once per instruction (adaptive, from the LPM's symbols) and per scene (complete) before timing,
 so perception is not part of it.
 
+Before/after, side by side in one process: `--baseline DIR` names a copy of another commit's package
+(``git archive <commit> lpmtool | tar -x -C DIR``). Both sides load the same model files and ground the same
+world models, in alternating rounds (`--rounds`), and the outputs are compared (nodes equal, scores to 1e-12).
+
     .venv/bin/python benchmarks/sg_speed.py                  # scene05, 15 repeats, per-instruction lines
     .venv/bin/python benchmarks/sg_speed.py --scene all -r 5 # the whole corpus (~2 min)
+    .venv/bin/python benchmarks/sg_speed.py --scene all -r 5 --baseline /tmp/base
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import statistics
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -30,45 +37,106 @@ def _cpu_median(call: Callable[[], object], repeats: int) -> float:
     return statistics.median(times)
 
 
+def _load_package(root: str | None):
+    """Import `lpmtool` from `root` (None: the installed one), dropping any copy imported before."""
+    for name in [m for m in sys.modules if m == "lpmtool" or m.startswith("lpmtool.")]:
+        del sys.modules[name]
+    while sys.path and sys.path[0].startswith("baseline:"):
+        sys.path.pop(0)
+    if root is not None:
+        sys.path.insert(0, root)
+    importlib.invalidate_caches()
+    lpmtool = importlib.import_module("lpmtool")
+    if root is not None:
+        sys.path.pop(0)
+    return lpmtool
+
+
+def _models(models: Path):
+    from lpmtool.models import LanguagePerceptionModel, SymbolGroundingModel
+
+    return LanguagePerceptionModel.load(models / "lpm.joblib"), SymbolGroundingModel.load(models / "sg.joblib")
+
+
+def _measure(lpm, sg, cases, repeats: int, verbose: bool) -> dict[str, list]:
+    t1, t3, t5, outs = [], [], [], []
+    for ins, adaptive, full in cases:
+        n_phrases = len(list(ins.phrases.walk()))
+        t1.append(_cpu_median(lambda ins=ins: lpm.predict(ins.phrases), repeats))
+        t3.append(_cpu_median(lambda ins=ins, wm=adaptive: sg.ground(ins.phrases, wm), repeats) / n_phrases)
+        t5.append(_cpu_median(lambda ins=ins, wm=full: sg.ground(ins.phrases, wm), repeats) / n_phrases)
+        outs.append([(i.nodes, i.score) for i in (lpm.infer(ins.phrases), sg.dcg_.infer(ins.phrases, adaptive),
+                                                  sg.dcg_.infer(ins.phrases, full))])
+        if verbose:
+            print(f"{ins.id}  Υ* {len(adaptive.objects):2d} / Υ {len(full.objects):2d} objects  "
+                  f"T1 {t1[-1] * 1e3:5.2f} ms  T3 {t3[-1] * 1e3:6.2f}  T5 {t5[-1] * 1e3:6.2f} ms/phrase")
+    return {"T1": t1, "T3": t3, "T5": t5, "outputs": outs}
+
+
+def _line(label: str, r: dict[str, list]) -> str:
+    med = {k: statistics.median(r[k]) * 1e3 for k in ("T1", "T3", "T5")}
+    mean3, mean5 = statistics.mean(r["T3"]) * 1e3, statistics.mean(r["T5"]) * 1e3
+    return (f"{label}T1 median {med['T1']:.2f} ms/instruction | T3 median {med['T3']:.3f} ms/phrase | "
+            f"T5 median {med['T5']:.3f} ms/phrase | T5/T3 of medians {med['T5'] / med['T3']:.2f} | "
+            f"means T3 {mean3:.3f} / T5 {mean5:.3f} -> {mean5 / mean3:.2f}")
+
+
+def _same(a: list, b: list) -> tuple[bool, float]:
+    worst, nodes_equal = 0.0, True
+    for xa, xb in zip(a, b, strict=True):
+        for (na, sa), (nb, sb) in zip(xa, xb, strict=True):
+            nodes_equal &= na == nb
+            worst = max(worst, abs(sa - sb) / max(abs(sa), 1e-300))
+    return nodes_equal, worst
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scene", default="scene05", help="a scene id, or 'all'")
     parser.add_argument("-r", "--repeats", type=int, default=15)
     parser.add_argument("--models", type=Path, default=None, help="folder with lpm.joblib and sg.joblib")
+    parser.add_argument("--baseline", default=None, help="folder holding another commit's lpmtool package")
+    parser.add_argument("--rounds", type=int, default=2, help="alternating rounds with --baseline")
     args = parser.parse_args()
 
     from lpmtool import paths
     from lpmtool.corpus import load_corpus
-    from lpmtool.models import LanguagePerceptionModel, SymbolGroundingModel
     from lpmtool.perception.pipeline import Pipeline
     from lpmtool.world import get_observation
 
     models = args.models or paths.models_dir()
-    lpm = LanguagePerceptionModel.load(models / "lpm.joblib")
-    sg = SymbolGroundingModel.load(models / "sg.joblib")
+    lpm, sg = _models(models)
     pipeline = Pipeline()
     instructions = [i for i in load_corpus().instructions if args.scene in ("all", i.scene)]
     complete: dict[str, object] = {}
-    t1, t3, t5 = [], [], []
+    cases = []
     for ins in instructions:
         obs = get_observation(ins.scene)
         if ins.scene not in complete:
             complete[ins.scene] = pipeline.perceive(obs, "complete")
-        full = complete[ins.scene]
-        adaptive = pipeline.perceive(obs, lpm.predict(ins.phrases))
-        n_phrases = len(list(ins.phrases.walk()))
-        t1.append(_cpu_median(lambda ins=ins: lpm.predict(ins.phrases), args.repeats))
-        t3.append(_cpu_median(lambda ins=ins, wm=adaptive: sg.ground(ins.phrases, wm), args.repeats) / n_phrases)
-        t5.append(_cpu_median(lambda ins=ins, wm=full: sg.ground(ins.phrases, wm), args.repeats) / n_phrases)
-        if args.scene != "all":
-            print(f"{ins.id}  Υ* {len(adaptive.objects):2d} / Υ {len(full.objects):2d} objects  "
-                  f"T1 {t1[-1] * 1e3:5.2f} ms  T3 {t3[-1] * 1e3:6.2f}  T5 {t5[-1] * 1e3:6.2f} ms/phrase")
-    med = {k: statistics.median(v) * 1e3 for k, v in (("T1", t1), ("T3", t3), ("T5", t5))}
-    mean3, mean5 = statistics.mean(t3) * 1e3, statistics.mean(t5) * 1e3
-    print(f"[{args.scene}: {len(instructions)} instructions, {args.repeats} repeats, CPU time] "
-          f"T1 median {med['T1']:.2f} ms/instruction | T3 median {med['T3']:.2f} ms/phrase | "
-          f"T5 median {med['T5']:.2f} ms/phrase | T5/T3 of medians {med['T5'] / med['T3']:.2f} | "
-          f"means T3 {mean3:.2f} / T5 {mean5:.2f} -> {mean5 / mean3:.2f}")
+        cases.append((ins, pipeline.perceive(obs, lpm.predict(ins.phrases)), complete[ins.scene]))
+    if args.baseline is None:
+        r = _measure(lpm, sg, cases, args.repeats, args.scene != "all")
+        print(_line(f"[{args.scene}: {len(instructions)} instructions, {args.repeats} repeats, CPU time] ", r))
+        return
+    # side by side: each round measures the baseline package, then this one (same files, same world models)
+    runs: dict[str, list[dict[str, list]]] = {"baseline": [], "current": []}
+    for _ in range(args.rounds):
+        for side, root in (("baseline", str(Path(args.baseline).resolve())), ("current", None)):
+            _load_package(root)
+            runs[side].append(_measure(*_models(models), cases, args.repeats, False))
+    print(f"[{args.scene}: {len(instructions)} instructions, {args.repeats} repeats, {args.rounds} alternating "
+          "rounds, CPU time; per instruction the median over rounds]")
+    merged = {}
+    for side, rs in runs.items():
+        merged[side] = {k: [statistics.median(v) for v in zip(*(r[k] for r in rs), strict=True)]
+                        for k in ("T1", "T3", "T5")}
+        print(_line(f"{side:9s} ", merged[side]))
+    for k in ("T1", "T3", "T5"):
+        print(f"speed-up {k} (median of per-instruction ratios): "
+              f"{statistics.median(b / c for b, c in zip(merged['baseline'][k], merged['current'][k], strict=True)):.2f}×")
+    nodes_equal, worst = _same(runs["baseline"][0]["outputs"], runs["current"][0]["outputs"])
+    print(f"outputs: nodes {'identical' if nodes_equal else 'DIFFER'}; largest relative score difference {worst:.1e}")
 
 
 if __name__ == "__main__":

@@ -102,10 +102,13 @@ class DCG:
         summaries = [(c.type, self._summaries(space, c, i)) for c, i in children]
         if ptok_cache is None:
             ptoks = phrase_tokens(self.domain.phrase_templates, phrase, summaries)
-        else:  # within one inference: the same phrase under child solutions with the same summaries
-            key = (phrase.address, tuple((t, tuple(x)) for t, x in summaries))
+        else:  # the same phrase (its words, type and children's) under children with the same summaries:
+            # the templates read nothing else, so the memo lives for the process (`_phrase_key`)
+            key = (_phrase_key(phrase), tuple((t, tuple(x)) for t, x in summaries))
             ptoks = ptok_cache.get(key)
             if ptoks is None:
+                if len(ptok_cache) > 8192:
+                    ptok_cache.clear()
                 ptoks = ptok_cache[key] = phrase_tokens(self.domain.phrase_templates, phrase, summaries)
         sources = [(c.type, i) for c, i in children]
         if getattr(self.domain, "grandchild_matches", False) and grand_idx:
@@ -200,6 +203,7 @@ class DCG:
         state = dict(self.__dict__)
         state.pop("_static_cache", None)  # per-process memos, not part of the model
         state.pop("_lexical_cache", None)
+        state.pop("_phrase_token_cache", None)
         return state
 
     # ---- training -------------------------------------------------------------------------------------------
@@ -294,7 +298,7 @@ class DCG:
         space = self.domain.space(context)
         beams: dict[str, list[Solution]] = {}
         per_phrase: dict[str, float] = {}
-        ptok_cache: dict = {}
+        ptok_cache: dict = self.__dict__.setdefault("_phrase_token_cache", {})
         match_memo: dict = {}
         uses_grand = self._uses_grandchildren()
         for p in phrases.bottom_up():
@@ -376,6 +380,12 @@ class DCG:
         return Inference(nodes=ordered, root=ordered[phrases.address], score=best.score,
                          per_phrase_s=per_phrase, space_size={a: len(space) for a in ordered},
                          total_s=time.perf_counter() - t_start)
+
+
+def _phrase_key(phrase: Phrase) -> tuple:
+    """What the phrase templates (`lpmtool.dcg.features`) read of a phrase: its type and words, its children's
+    types and words."""
+    return (phrase.type, tuple(phrase.words), tuple((c.type, tuple(c.words)) for c in phrase.children))
 
 
 _ASKED_ALL = np.uint64(token("asked:all"))

@@ -69,35 +69,52 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
     """`k_best_assignments` for every row of a (combinations, candidates) log-odds matrix, with the numpy
     work done once for all rows (the same results, row by row).
 
-    Every subset's score comes from one array pass per flip position: costs are accumulated in position
-    order, adding 0.0 where a subset leaves the position out (x + 0.0 == x, costs are >= 0), so each is the
-    float `sum(...)` gives. A row's options are then ranked by score alone (a stable sort: equal scores keep
-    their order); only a row with equal scores among its k + 1 best needs the full key of `k_best_assignments`
-    (score, number of flips, flipped indices), built for that row then."""
+    The per-candidate work (|log-odds|, the base log-probability, the m least confident decisions) is three
+    array passes over every row; what remains is per row and tiny (2^m ≤ 16 subsets of m ≤ 4 flips at the
+    default beam), so it runs on Python floats rather than through a dozen small numpy calls. A subset's score
+    accumulates its flip costs in position order, adding 0.0 where it leaves the position out (x + 0.0 == x,
+    costs are >= 0), so each is the float `sum(...)` gives. A row's options are ranked by score alone (a
+    stable sort: equal scores keep their order); only a row with equal scores among its k + 1 best needs the
+    full key of `k_best_assignments` (score, number of flips, flipped indices), built for that row then."""
     log_odds = np.atleast_2d(np.asarray(log_odds, dtype=float))
     rows, n = log_odds.shape
     cost = np.abs(log_odds)
-    base = (-np.logaddexp(0.0, -cost)).sum(axis=1)
+    base = (-np.logaddexp(0.0, -cost)).sum(axis=1).tolist()
     m = min(k, n, 8)
-    weakest = np.argsort(cost, axis=1, kind="stable")[:, :m] if m else np.zeros((rows, 0), dtype=np.int64)
-    wcost = np.take_along_axis(cost, weakest, axis=1)
-    subsets, mask = _flip_subsets(m)
-    acc = np.zeros((rows, len(subsets)))
-    for i in range(m):
-        acc = acc + np.where(mask[:, i], wcost[:, i:i + 1], 0.0)
-    scores = (base[:, None] - acc).tolist()
-    weakest_l = weakest.tolist()
-    on_rows = [set(np.flatnonzero(row).tolist()) for row in log_odds > 0]
+    subsets, _ = _flip_subsets(m)
+    members = _subset_members(m)
+    if m:
+        weakest = np.argsort(cost, axis=1, kind="stable")[:, :m]
+        wcost_l = np.take_along_axis(cost, weakest, axis=1).tolist()
+        weakest_l = weakest.tolist()
+    else:
+        weakest_l = wcost_l = [[] for _ in range(rows)]
+    on_rows: list[list[int]] = [[] for _ in range(rows)]
+    for r, c in zip(*(a.tolist() for a in np.nonzero(log_odds > 0)), strict=True):
+        on_rows[r].append(c)
     options = range(len(subsets))
     out = []
     for r in range(rows):
-        wk, sc = weakest_l[r], scores[r]
+        wk, wc, b = weakest_l[r], wcost_l[r], base[r]
+        sc = []
+        for member in members:
+            acc = 0.0
+            for i in range(m):
+                acc = acc + (wc[i] if member[i] else 0.0)
+            sc.append(b - acc)
         order = sorted(options, key=sc.__getitem__, reverse=True)[:k + 1]
         if len({sc[s] for s in order}) < len(order):  # equal scores near the top: the full key decides
             order = sorted(options, key=lambda s: (-sc[s], len(subsets[s]), tuple(wk[i] for i in subsets[s])))
-        out.append([(sc[s], tuple(sorted(on_rows[r].symmetric_difference(wk[i] for i in subsets[s]))))
+        on = set(on_rows[r])
+        out.append([(sc[s], tuple(sorted(on.symmetric_difference([wk[i] for i in subsets[s]]))))
                     for s in order[:k]])
     return out
+
+
+@functools.lru_cache(maxsize=16)
+def _subset_members(m: int) -> tuple[tuple[bool, ...], ...]:
+    """Per subset of `_flip_subsets(m)`, whether it holds each flip position."""
+    return tuple(tuple(i in pos for i in range(m)) for pos in _flip_subsets(m)[0])
 
 
 @functools.lru_cache(maxsize=16)
