@@ -15,7 +15,13 @@ from pathlib import Path
 import numpy as np
 
 from lpmtool.evaluation.matching import MIN_VISIBLE, match_objects
-from lpmtool.perception.label import LabelClassifier, crops, default_model_path
+from lpmtool.perception.label import (
+    SHAPE_FEATURES,
+    LabelClassifier,
+    crops,
+    default_model_path,
+    shape_features,
+)
 from lpmtool.perception.segmentation import segment
 from lpmtool.symbols.vocabulary import label_of
 from lpmtool.world_model import PerceivedObject, WorldModel
@@ -25,10 +31,12 @@ DEFAULT_SCENES = 80
 OBJECTS_RANGE = (8, 24)
 
 
-def _candidates_world_model(observation) -> WorldModel:
+def _candidates_world_model(observation) -> tuple[WorldModel, dict[str, np.ndarray]]:
+    """The segmentation's candidates as a world model (for matching), and each one's table-frame points."""
     seg = segment(observation)
     objs = [PerceivedObject(id=c.id, pixels=c.pixels, points=c.points) for c in seg.candidates]
-    return WorldModel(scene_id=observation.scene_id, objects=objs, configuration=[], candidates=len(objs))
+    local = {c.id: c.local for c in seg.candidates}
+    return WorldModel(scene_id=observation.scene_id, objects=objs, configuration=[], candidates=len(objs)), local
 
 
 def _corpus_arrangements() -> set[tuple]:
@@ -52,13 +60,13 @@ def _render(spec):
 
 
 def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0,
-                   progress: bool = False) -> tuple[np.ndarray, list[str], dict]:
-    """(crops, labels, info) from `n_scenes` generated scenes; deterministic per `seed`."""
+                   progress: bool = False) -> tuple[np.ndarray, np.ndarray, list[str], dict]:
+    """(crops, shape features, labels, info) from `n_scenes` generated scenes; deterministic per `seed`."""
     from lpmtool import world
 
     rng = np.random.default_rng(seed)
     avoid = _corpus_arrangements()
-    all_crops, labels = [], []
+    all_crops, all_shapes, labels = [], [], []
     started = time.perf_counter()
     used = 0
     k = 0
@@ -69,13 +77,14 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0,
         if tuple((o.kind, round(o.x, 3), round(o.y, 3)) for o in spec.objects) in avoid:
             continue
         obs, gt = _render(spec)
-        wm = _candidates_world_model(obs)
+        wm, local = _candidates_world_model(obs)
         matches = match_objects(wm, gt)
         truth = {t.id: t for t in gt.objects}
         keep = [(o, truth[matches[o.id]]) for o in wm.objects if o.id in matches
                 and truth[matches[o.id]].visible_pixels >= MIN_VISIBLE]
         if keep:
             all_crops.append(crops(obs.rgb, [o.pixels for o, _ in keep]))
+            all_shapes.append(shape_features([local[o.id] for o, _ in keep]))
             labels.extend(label_of(t.label, t.kind) for _, t in keep)
         used += 1
         if progress:
@@ -83,10 +92,11 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0,
     if progress:
         print(file=sys.stderr)
     x = np.concatenate(all_crops) if all_crops else np.zeros((0, 32, 32, 3), np.uint8)
+    shapes = np.concatenate(all_shapes) if all_shapes else np.zeros((0, SHAPE_FEATURES), np.float32)
     info = {"scenes": n_scenes, "seed": seed, "seed_base": TRAIN_SEED_BASE, "crops": len(labels),
             "render_s": time.perf_counter() - started,
             "class_counts": {c: labels.count(c) for c in sorted(set(labels))}}
-    return x, labels, info
+    return x, shapes, labels, info
 
 
 def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = DEFAULT_SCENES,
@@ -95,7 +105,7 @@ def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = D
 
     `classifier_params` go to `LabelClassifier` (tests use a tiny network; the default is the paper's)."""
     extra = dict(classifier_params or {})
-    x, y, info = training_crops(n_scenes, seed, progress=progress)
+    x, sh, y, info = training_crops(n_scenes, seed, progress=progress)
     if len(y) == 0:
         from lpmtool.errors import WorkFailed
 
@@ -107,10 +117,10 @@ def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = D
     if progress:
         print(f"fitting the label network on {len(tr)} crops, checking on {len(te)} held out...",
               file=sys.stderr)
-    held = LabelClassifier(random_state=seed, **extra).fit(x[tr], list(y_arr[tr]))
+    held = LabelClassifier(random_state=seed, **extra).fit(x[tr], list(y_arr[tr]), shapes=sh[tr])
     from lpmtool.perception.label import CLASSES
 
-    pred = np.array([CLASSES[i] for i in held.predict_proba(x[te]).argmax(1)]) if len(te) else np.array([])
+    pred = np.array([CLASSES[i] for i in held.predict_proba(x[te], sh[te]).argmax(1)]) if len(te) else np.array([])
     info["heldout_accuracy"] = float((pred == y_arr[te]).mean()) if len(te) else None
     info["heldout_crops"] = int(len(te))
     if progress:
@@ -119,7 +129,7 @@ def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = D
               file=sys.stderr)
     model = LabelClassifier(random_state=seed, **extra)
     model.metadata = {"training": info}
-    model.fit(x, y)
+    model.fit(x, y, shapes=sh)
     info["fit_s"] = model.metadata["fit_s"]
     path = Path(path) if path is not None else default_model_path()
     model.save(path)

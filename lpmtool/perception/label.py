@@ -1,7 +1,11 @@
-"""Label elements ``ld:*``: a 4-layer MLP (256-128-64-32) on a 32×32 RGB crop of each candidate.
+"""Label elements ``ld:*``: a 4-layer MLP (256-128-64-32) on a 32×32 RGB crop of each candidate and its size.
 
 The crop is the candidate's pixel bounding box, padded to a square around its centre, with every pixel that is
 not the candidate's set to black (so neighbours and the table do not leak into the label), resized to 32×32.
+A crop has no scale (a 5 cm cube and a 20 cm crackers box fill the same 32×32), so the network also gets the
+candidate's metric size from its points in the table frame (`shape_features`: the two horizontal extents along
+the principal axes and the height, robust percentiles, in decimetres): what a person uses to tell a red cube
+from a red box.
 The network (scikit-learn ``MLPClassifier``) gives a distribution over the 8 YCB labels, the 4 object kinds
 (cup, gear, cube, ball) and ``other``. In the paper's 124-symbol space the kinds are not labels: `__call__`
 with ``space="paper"`` reports them as ``other`` (their scores summed into it). All candidates of an observation go through one ``predict_proba`` call.
@@ -64,8 +68,39 @@ def _blas_controller():
     return ThreadpoolController()
 
 
-def features(crop_batch: np.ndarray) -> np.ndarray:
-    return crop_batch.reshape(len(crop_batch), -1).astype(np.float32) / 255.0
+#: Bump when the network's input changes: a saved model of another version is stale (retrained on load).
+FEATURES = 2
+SHAPE_FEATURES = 3
+#: Weight of the size features against the 3,072 pixel features at the input (so that the first layer's
+#: initialisation does not drown them).
+SHAPE_WEIGHT = 4.0
+
+
+def shape_features(local_points: Sequence[np.ndarray]) -> np.ndarray:
+    """(N, 3) float32: horizontal extents along the principal axes (major, minor) and height, in decimetres.
+
+    `local_points` are each candidate's points in the table frame (z up from the table); the 2nd-98th
+    percentiles make one flying pixel irrelevant."""
+    out = np.zeros((len(local_points), SHAPE_FEATURES), dtype=np.float32)
+    for i, pts in enumerate(local_points):
+        pts = np.asarray(pts, dtype=np.float64)
+        if len(pts) < 3:
+            continue
+        xy = pts[:, :2] - pts[:, :2].mean(axis=0)
+        _, vecs = np.linalg.eigh(xy.T @ xy)
+        proj = xy @ vecs  # columns: minor, major axis
+        lo, hi = np.percentile(proj, [2, 98], axis=0)
+        minor, major = hi - lo
+        height = np.percentile(pts[:, 2], 98)
+        out[i] = (major * 10, minor * 10, max(height, 0.0) * 10)
+    return out
+
+
+def features(crop_batch: np.ndarray, shapes: np.ndarray | None = None) -> np.ndarray:
+    x = crop_batch.reshape(len(crop_batch), -1).astype(np.float32) / 255.0
+    if shapes is None:
+        return x
+    return np.concatenate([x, SHAPE_WEIGHT * np.minimum(np.asarray(shapes, np.float32), 5.0)], axis=1)
 
 
 class LabelClassifier:
@@ -86,8 +121,10 @@ class LabelClassifier:
         self.alpha = alpha
         self.metadata: dict[str, Any] = {}
 
-    def fit(self, crop_batch: np.ndarray, labels: Sequence[str], augment: bool = True) -> LabelClassifier:
-        """Learn from (N, 32, 32, 3) uint8 crops and their labels (values of `CLASSES`)."""
+    def fit(self, crop_batch: np.ndarray, labels: Sequence[str], augment: bool = True,
+            shapes: np.ndarray | None = None) -> LabelClassifier:
+        """Learn from (N, 32, 32, 3) uint8 crops (and their (N, 3) `shape_features`, when given: the model then
+        needs them to predict) and their labels (values of `CLASSES`)."""
         from sklearn.neural_network import MLPClassifier
 
         unknown = sorted(set(labels) - set(CLASSES))
@@ -96,35 +133,49 @@ class LabelClassifier:
         if len(crop_batch) != len(labels) or len(labels) == 0:
             raise BadInput("fit needs as many crops as labels, and at least one")
         x, y = np.asarray(crop_batch), np.asarray(labels)
+        sh = None if shapes is None else np.asarray(shapes, np.float32)
         if augment:  # a mirrored object is the same object seen from the other side
             x, y = np.concatenate([x, x[:, :, ::-1]]), np.concatenate([y, y])
+            sh = None if sh is None else np.concatenate([sh, sh])
+        self.uses_shape = sh is not None
         started = time.perf_counter()
         self.model_ = MLPClassifier(hidden_layer_sizes=self.hidden_layer_sizes, random_state=self.random_state,
                                     max_iter=self.max_iter, alpha=self.alpha, early_stopping=len(y) >= 50,
                                     n_iter_no_change=15)
-        self.model_.fit(features(x), y)
+        self.model_.fit(features(x, sh), y)
         self.classes_ = tuple(str(c) for c in self.model_.classes_)
         self.metadata = {**self.metadata, "train_crops": int(len(labels)), "fit_s": time.perf_counter() - started,
                          "classes": list(self.classes_), "label_space": list(CLASSES),
-                         "random_state": self.random_state,
+                         "random_state": self.random_state, "features": FEATURES if sh is not None else 1,
                          "hidden_layer_sizes": list(self.hidden_layer_sizes), "epochs": int(self.model_.n_iter_)}
         return self
 
-    def predict_proba(self, crop_batch: np.ndarray) -> np.ndarray:
-        """(N, len(CLASSES)) probabilities in the order of `CLASSES` (classes unseen in training get 0)."""
+    uses_shape = False
+
+    def predict_proba(self, crop_batch: np.ndarray, shapes: np.ndarray | None = None) -> np.ndarray:
+        """(N, len(CLASSES)) probabilities in the order of `CLASSES` (classes unseen in training get 0).
+
+        `shapes` (the candidates' `shape_features`) are needed by a model fitted with them, ignored otherwise."""
         if not hasattr(self, "model_"):
             raise RuntimeError("LabelClassifier is not fitted")
+        if self.uses_shape and shapes is None:
+            raise ValueError("this label model needs the candidates' shape_features")
         out = np.zeros((len(crop_batch), len(CLASSES)))
         if len(crop_batch):
             with _blas_controller().limit(limits=1, user_api="blas"):
-                proba = self.model_.predict_proba(features(np.asarray(crop_batch)))
+                proba = self.model_.predict_proba(features(np.asarray(crop_batch),
+                                                           shapes if self.uses_shape else None))
             for j, c in enumerate(self.classes_):
                 out[:, CLASSES.index(c)] = proba[:, j]
         return out
 
-    def __call__(self, rgb: np.ndarray, pixel_sets: Sequence[np.ndarray], space: str = "full") -> list[dict]:
-        """One ``{"label": str, "label_scores": {class: p}}`` per candidate, in one batch (classes of `space`)."""
-        proba = self.predict_proba(crops(rgb, pixel_sets))
+    def __call__(self, rgb: np.ndarray, pixel_sets: Sequence[np.ndarray], space: str = "full",
+                 local_points: Sequence[np.ndarray] | None = None) -> list[dict]:
+        """One ``{"label": str, "label_scores": {class: p}}`` per candidate, in one batch (classes of `space`).
+
+        `local_points`: each candidate's points in the table frame (for the size features)."""
+        shapes = shape_features(local_points) if self.uses_shape and local_points is not None else None
+        proba = self.predict_proba(crops(rgb, pixel_sets), shapes)
         classes = CLASSES
         if space != "full":
             kept = [*labels(space), OTHER_LABEL]
@@ -141,6 +192,7 @@ class LabelClassifier:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(path.suffix + ".tmp")
         joblib.dump({"model": self.model_, "classes": self.classes_, "metadata": self.metadata,
+                     "uses_shape": self.uses_shape,
                      "params": {"hidden_layer_sizes": self.hidden_layer_sizes, "random_state": self.random_state,
                                 "max_iter": self.max_iter, "alpha": self.alpha}}, tmp)
         tmp.replace(path)
@@ -152,6 +204,7 @@ class LabelClassifier:
             blob = joblib.load(path)
             obj = cls(**blob["params"])
             obj.model_, obj.classes_, obj.metadata = blob["model"], tuple(blob["classes"]), dict(blob["metadata"])
+            obj.uses_shape = bool(blob.get("uses_shape", False))
         except (OSError, KeyError, TypeError, ValueError, EOFError) as exc:
             raise BadInput(f"{path}: not a label model ({exc}); retrain with `lpmtool perception train`") from exc
         if not set(ALL_LABELS) <= set(obj.metadata.get("label_space", ())):
