@@ -1,5 +1,7 @@
 """Atomic, durable file writes: the package's one helper, shared by the corpus store (annotations, compacted
-logs) and the experiments (result tables and figures).
+logs), the experiments (result tables and figures), the render and texture caches, the observation folders,
+the shipped models and the pictures. (The model files of `lpmtool.dcg.io` and `lpmtool.perception.label`
+still write their own temporary file and rename it.)
 
 An interrupted run (Ctrl-C, a crash, kill -9, a full disk) never leaves a half-written file: each file is written
 to a temporary file in the same directory, flushed and fsynced, then renamed over the target (``os.replace`` is
@@ -43,23 +45,36 @@ def new_file_mode(path: str | os.PathLike[str]) -> int:
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
     """Write `data` to `path` atomically (temp file + fsync + rename), with the mode of `new_file_mode`."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    mode = new_file_mode(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    return atomic_write_files({path: data})[0]
+
+
+def atomic_write_files(files: dict[str | os.PathLike[str], bytes]) -> list[Path]:
+    """Write several files so that none changes unless every one could be written: each goes to a temporary
+    file beside its target first (fsynced); only when all are on disk are they renamed over their targets.
+    A failure before the renames (a full disk) leaves every target as it was. Returns the paths."""
+    temps: list[tuple[str, Path]] = []
     try:
-        with os.fdopen(fd, "wb") as fh:
-            os.fchmod(fh.fileno(), mode)
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        for target, data in files.items():
+            path = Path(target)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            mode = new_file_mode(path)
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+            temps.append((tmp, path))
+            with os.fdopen(fd, "wb") as fh:
+                os.fchmod(fh.fileno(), mode)
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        for tmp, path in temps:
+            os.replace(tmp, path)
     except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
+        for tmp, _ in temps:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
         raise
-    fsync_dir(path.parent)
-    return path
+    for directory in {path.parent for _, path in temps}:
+        fsync_dir(directory)
+    return [path for _, path in temps]
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:

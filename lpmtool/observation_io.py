@@ -18,8 +18,9 @@ on the image's bottom side (+x = the image's up direction projected on the plane
 is the middle of the visible table's extent. Commands say so in their output.
 
 Reading validates everything and raises `BadInput` (exit 2) naming the file and what is wrong (8-bit depth,
-size mismatch, missing or incomplete ``camera.json``, all-zero depth, no table in view); writing goes to a
-temporary folder first, so a failed write leaves nothing half-written.
+size mismatch, missing or incomplete ``camera.json``, all-zero depth, no table in view); writing puts all three
+files on disk beside their targets before any is renamed into place (`lpmtool.atomic.atomic_write_files`), so a
+failed write leaves the folder as it was.
 
 `load_observation(scene_or_folder, noise, seed)` is the one entry point the commands use: a scene id (or a
 scene spec file) gives the cached simulator render, a folder gives the frame on disk; both can get the
@@ -28,10 +29,9 @@ depth-noise model of `lpmtool.world.noise`.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
-import os
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -91,21 +91,23 @@ def save_observation(observation: Observation, folder: str | Path, *, depth_scal
         meta["scene"] = scene
     if noise is not None:
         meta["noise"] = noise
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = folder.parent / f".{folder.name}.{os.getpid()}.tmp"
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
+    from lpmtool.atomic import atomic_write_files
+
+    bgr = cv2.cvtColor(np.ascontiguousarray(observation.rgb[:, :, :3]), cv2.COLOR_RGB2BGR)
+    ok_rgb, rgb_png = cv2.imencode(".png", bgr)
+    ok_depth, depth_png = cv2.imencode(".png", units.astype(np.uint16))
+    if not (ok_rgb and ok_depth):
+        raise OSError(f"{folder}: could not encode the PNG files")
+    # all three on disk before any is renamed into place: a failed write leaves the folder as it was
+    existed = folder.exists()
     try:
-        bgr = cv2.cvtColor(np.ascontiguousarray(observation.rgb[:, :, :3]), cv2.COLOR_RGB2BGR)
-        if not cv2.imwrite(str(tmp / RGB_FILE), bgr) or not cv2.imwrite(str(tmp / DEPTH_FILE),
-                                                                         units.astype(np.uint16)):
-            raise OSError(f"{folder}: could not write the PNG files")
-        (tmp / CAMERA_FILE).write_text(json.dumps(meta, indent=2) + "\n")
-        folder.mkdir(exist_ok=True)
-        for name in (RGB_FILE, DEPTH_FILE, CAMERA_FILE):  # each file appears whole (rename)
-            os.replace(tmp / name, folder / name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        atomic_write_files({folder / RGB_FILE: rgb_png.tobytes(), folder / DEPTH_FILE: depth_png.tobytes(),
+                            folder / CAMERA_FILE: (json.dumps(meta, indent=2) + "\n").encode("utf-8")})
+    except BaseException:
+        if not existed:
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # the (empty) folder this call made
+        raise
     return folder
 
 

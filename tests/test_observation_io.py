@@ -158,13 +158,20 @@ def test_nan_depth_is_bad_input(scene01):
 
 
 def test_a_failed_write_leaves_nothing(tmp_path, scene01, monkeypatch):
+    import os
+
+    from lpmtool import atomic
+
     calls = []
+    real_fsync = os.fsync
 
-    def failing(path, image):
-        calls.append(path)
-        return len(calls) < 2  # rgb.png is written, depth.png fails
+    def full_disk_on_the_second_file(fd):
+        calls.append(fd)
+        if len(calls) == 2:  # rgb.png is on disk, depth.png fails
+            raise OSError(28, "No space left on device")
+        return real_fsync(fd)
 
-    monkeypatch.setattr(cv2, "imwrite", failing)
+    monkeypatch.setattr(atomic.os, "fsync", full_disk_on_the_second_file)
     with pytest.raises(OSError):
         save_observation(scene01, tmp_path / "frame")
     assert list(tmp_path.iterdir()) == []

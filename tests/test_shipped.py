@@ -133,3 +133,29 @@ def test_retraining_a_tiny_configuration_is_deterministic(tmp_path):
     assert np.array_equal(one.dcg_.factor_.vocabulary_, two.dcg_.factor_.vocabulary_)
     for ins in instructions[:5]:
         assert one.predict(ins.phrases) == two.predict(ins.phrases)
+
+
+def test_atomic_write_files_changes_nothing_unless_every_file_is_written(tmp_path, monkeypatch):
+    import os
+
+    from lpmtool import atomic
+
+    (tmp_path / "a").write_bytes(b"old a")
+    (tmp_path / "b").write_bytes(b"old b")
+    real_fsync = os.fsync
+    calls = []
+
+    def full_disk_on_the_second(fd):
+        calls.append(fd)
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device")
+        return real_fsync(fd)
+
+    monkeypatch.setattr(atomic.os, "fsync", full_disk_on_the_second)
+    with pytest.raises(OSError, match="No space"):
+        atomic.atomic_write_files({tmp_path / "a": b"new a", tmp_path / "b": b"new b"})
+    assert (tmp_path / "a").read_bytes() == b"old a" and (tmp_path / "b").read_bytes() == b"old b"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]  # no temporary file left
+    monkeypatch.setattr(atomic.os, "fsync", real_fsync)
+    atomic.atomic_write_files({tmp_path / "a": b"new a", tmp_path / "b": b"new b"})
+    assert (tmp_path / "a").read_bytes() == b"new a" and (tmp_path / "b").read_bytes() == b"new b"

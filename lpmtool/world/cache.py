@@ -11,7 +11,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
 import zipfile
 from pathlib import Path
 
@@ -42,10 +41,9 @@ def save(path: Path, observation: Observation, truth: GroundTruth) -> None:
         buffer, rgb=observation.rgb, depth=observation.depth, intrinsics=cam.intrinsics,
         extrinsics=cam.extrinsics, near_far=np.array([cam.near, cam.far]), instance_mask=truth.instance_mask,
         objects=np.array(json.dumps([o.to_dict() for o in truth.objects])))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_bytes(buffer.getvalue())
-    tmp.replace(path)
+    from lpmtool.atomic import atomic_write_bytes
+
+    atomic_write_bytes(path, buffer.getvalue())
 
 
 def _load(path: Path, scene_id: str, with_truth: bool) -> tuple[Observation, GroundTruth | None]:

@@ -73,11 +73,13 @@ def build_library() -> dict[str, np.ndarray]:
 
 def write_library(path: Path = LIBRARY_PATH) -> Path:
     """Build the library and write it to `path` (the shipped file by default)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez_compressed(tmp, **build_library())
-    tmp.replace(path)
-    return path
+    import io
+
+    from lpmtool.atomic import atomic_write_bytes
+
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **build_library())
+    return atomic_write_bytes(path, buffer.getvalue())
 
 
 def current(path: Path = LIBRARY_PATH, digest: str | None = None) -> bool:

@@ -10,7 +10,6 @@ Images are RGB uint8; `texture_file` writes them as PNG into the cache for `pybu
 from __future__ import annotations
 
 import hashlib
-import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -285,8 +284,10 @@ def texture_file(kind: Kind, color: str) -> Path:
     key = hashlib.sha256(f"{catalogue().digest}/{TEXTURE_VERSION}/{kind.name}/{color}".encode()).hexdigest()[:12]
     path = cache_dir() / "textures" / f"{kind.name}-{color}-{key}.png"
     if not path.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.png")
-        cv2.imwrite(str(tmp), cv2.cvtColor(paint(kind, color), cv2.COLOR_RGB2BGR))
-        tmp.replace(path)
+        from lpmtool.atomic import atomic_write_bytes
+
+        ok, png = cv2.imencode(".png", cv2.cvtColor(paint(kind, color), cv2.COLOR_RGB2BGR))
+        if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
+            raise OSError(f"{path}: could not encode the texture")
+        atomic_write_bytes(path, png.tobytes())
     return path
