@@ -171,10 +171,10 @@ def test_the_pipeline_cannot_reach_ground_truth():
     params = list(inspect.signature(Pipeline.perceive).parameters)
     assert params == ["self", "observation", "configuration"]
     assert set(Observation.__dataclass_fields__) == {"scene_id", "rgb", "depth", "camera"}
-    # no perception module imports the world (where ground truth lives) nor the simulator
+    # no perception module imports the world (where ground truth lives) nor the simulator, nor the TUI's Textual
     code = ("import sys; import lpmtool.perception, lpmtool.perception.pipeline; "
             "print(any(m == 'pybullet' or m == 'lpmtool.world' or m.startswith('lpmtool.world.') or m.startswith('lpmtool.evaluation') "
-            "for m in sys.modules))")
+            "or m == 'textual' or m.startswith('textual.') for m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
     root = Path(__file__).resolve().parents[1] / "lpmtool" / "perception"

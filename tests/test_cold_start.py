@@ -1,0 +1,31 @@
+"""What a cold `lpmtool ground` imports: only what the chain needs (no NLTK taggers and corpus readers, no
+Dash/plotly of Open3D's viewer, no Textual, no simulator); NLTK stays whole for code that asks for more."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+UNWANTED = ("nltk.tag", "nltk.chunk", "nltk.classify", "nltk.corpus", "dash", "plotly", "flask", "textual",
+            "pybullet", "lpmtool.experiments", "lpmtool.annotate")
+
+
+def _modules_after(code: str) -> set[str]:
+    out = subprocess.run([sys.executable, "-c", code + "; import sys; print('\\n'.join(sys.modules))"],
+                         capture_output=True, text=True, check=True).stdout
+    return set(out.split())
+
+
+def test_the_ground_command_imports_only_the_chain():
+    loaded = _modules_after("import lpmtool.cli, lpmtool.commands.models, lpmtool.grounder, lpmtool.observation_io, "
+                            "lpmtool.perception, lpmtool.picture; from lpmtool.o3d import open3d; open3d()")
+    assert "nltk.grammar" in loaded and "open3d" in loaded
+    bad = sorted(m for m in loaded if m in UNWANTED or m.startswith(tuple(u + "." for u in UNWANTED)))
+    assert bad == []
+
+
+def test_nltk_is_whole_when_asked_for():
+    code = ("import lpmtool.language, nltk; from nltk.metrics.agreement import AnnotationTask; "
+            "assert nltk.word_tokenize and nltk.Tree is nltk.tree.Tree and nltk.CFG is nltk.grammar.CFG; "
+            "assert lpmtool.language.parse_phrases('pick up the green cup').text == 'pick up the green cup'")
+    assert "nltk.tag" in _modules_after(code)
