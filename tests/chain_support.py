@@ -24,7 +24,7 @@ def _small_label_model():
     x, y = [], []
     for scene in [f"scene{i:02d}" for i in range(1, 11)]:  # every corpus scene: a few hundred crops
         obs, truth = get_observation(scene), get_ground_truth(scene)
-        wm = _candidates_world_model(obs)
+        wm, _ = _candidates_world_model(obs)  # (and the table-frame points, unused: a crops-only net)
         by_id = {o.id: o for o in truth.objects}
         for cand, true in match_objects(wm, truth).items():
             t = by_id[true]
