@@ -182,6 +182,91 @@ class LogLinearFactor:
         values[real] = weight
         return values.reshape(n, k).sum(axis=1)
 
+    def phrase_scores(self, lexical_tokens: np.ndarray, static: np.ndarray,
+                      groups: list[tuple[np.ndarray, np.ndarray, list[int]]], asked: np.ndarray,
+                      asked_tokens: np.ndarray, lexical: tuple[np.ndarray, np.ndarray] | None = None
+                      ) -> tuple[tuple[np.ndarray, np.ndarray], list[np.ndarray]]:
+        """Every score of one phrase in one pass: what `lexical_part`, `structural_part` and the engine's
+        "asked" column gave, call by call, with the distinct tokens found once for the static tokens and every
+        group of combinations.
+
+        `groups`: (structural phrase tokens, the group's candidate token rows stacked (m·n, K) with a PAD
+        placeholder for the "asked" column, each member's placeholder column). `asked`: the tokens the words
+        ask for; `asked_tokens`: the (all, most, missing) column tokens. `lexical`: a memoised
+        (lexical part, per-candidate asked count of the static tokens), or None to compute it here.
+
+        The asked column of a row takes its token from the count of asked tokens among the row's tokens and
+        the static ones (graded as `model._asked_column`), and its weight from the same table as the row's
+        other tokens. Every token's weight is the column sum of its conjunctions with the phrase tokens, and
+        every row sums the same (n, K) layout as before, so the scores are those of the separate calls.
+        Returns ((lexical part, static asked count), [(m, n) structural parts per group]).
+        """
+        n = static.shape[0]
+        segments = ([static] if lexical is None else []) + [g[1] for g in groups]
+        flat = np.concatenate([a.ravel() for a in segments]) if len(segments) > 1 else segments[0].ravel()
+        pos = np.flatnonzero(flat)  # PAD is 0
+        present = flat[pos]
+        slot = (present & _SLOT_MASK).astype(np.intp)
+        owner = np.zeros(_SLOTS, dtype=np.uint64)  # 0: free (real tokens are never 0)
+        owner[slot] = present  # one writer per slot wins
+        used = np.flatnonzero(owner)
+        slot_index = np.zeros(_SLOTS, dtype=np.intp)
+        slot_index[used] = np.arange(used.size)
+        idx = slot_index[slot]
+        collided = np.flatnonzero(owner[slot] != present)
+        extra = np.zeros(0, dtype=np.uint64)
+        if collided.size:
+            extra, inverse = np.unique(present[collided], return_inverse=True)
+            idx[collided] = used.size + inverse
+        distinct = np.concatenate([owner[used], extra, asked_tokens])
+        ptoks = ([lexical_tokens] if lexical is None else []) + [g[0] for g in groups]
+        table_all = self.weights(mix(np.concatenate(ptoks)[:, None], distinct[None, :]))
+        tables, at = [], 0
+        for p in ptoks:
+            tables.append(table_all[at:at + p.size].sum(axis=0))
+            at += p.size
+        sizes = [a.size for a in segments]
+        starts = np.cumsum([0, *sizes])
+        cuts = np.searchsorted(pos, starts).tolist()
+        values = np.zeros(flat.size)
+        for t, a, b in zip(tables, cuts[:-1], cuts[1:], strict=True):
+            values[pos[a:b]] = t[idx[a:b]]
+        hits = None
+        if asked.size:
+            hits = np.zeros(flat.size, dtype=bool)
+            hits[pos] = _member(distinct, asked)[idx]
+        seg = 0
+        if lexical is None:
+            ks = static.shape[1]
+            part = values[:n * ks].reshape(n, ks).sum(axis=1) if ks else np.zeros(n)
+            count = hits[:n * ks].reshape(n, ks).sum(axis=1) if hits is not None and ks else np.zeros(n, np.int64)
+            lexical = (self.intercept_ + part, count)
+            seg = 1
+        lexical_part, static_count = lexical
+        out = []
+        for (_, stacked, widths), table in zip(groups, tables[seg:], strict=True):
+            a, b = int(starts[seg]), int(starts[seg + 1])
+            rows, k = stacked.shape
+            vals = values[a:b].reshape(rows, k)
+            if asked.size:
+                count = hits[a:b].reshape(rows, k).sum(axis=1) + np.tile(static_count, rows // n)
+                share = count / asked.size
+                code = np.where(share >= 1.0, 0, np.where(share >= 0.5, 1, 2))
+                weight = table[distinct.size - asked_tokens.size + code]
+                col = np.repeat(np.asarray(widths, dtype=np.intp), n)
+                vals[np.arange(rows), col] = weight
+            out.append(vals.sum(axis=1).reshape(rows // n, n))
+            seg += 1
+        return (lexical_part, static_count), out
+
     def _token_weights(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
         """Per distinct candidate token, the summed weight of its conjunctions with every phrase token."""
         return self.weights(mix(phrase_tokens[:, None], candidate_tokens[None, :])).sum(axis=0)
+
+
+def _member(values: np.ndarray, wanted: np.ndarray) -> np.ndarray:
+    """``np.isin(values, wanted)`` for a handful of wanted tokens (equality tests, no sort)."""
+    hit = np.zeros(values.shape, dtype=bool)
+    for t in wanted.tolist():
+        hit |= values == np.uint64(t)
+    return hit

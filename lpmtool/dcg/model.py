@@ -312,13 +312,10 @@ class DCG:
             static, ok = self._static(space, p)
             child_beams = [beams[c.address] for c in p.children]
             found: list[Solution] = []
-            # the words × static tokens part and the static tokens' "asked" count do not depend on the children
-            lexical_part = None
             asked = self.token_lexicon_.expected([w for w, _ in p.words])
-            asked_static = _asked_count(static, asked)
             combos = child_combinations(child_beams, width)
             rows = []
-            seen: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}  # combinations with the same child groundings
+            seen: dict[tuple, tuple] = {}  # combinations with the same child groundings
             for _, choice in combos:
                 chosen = [b[i] for b, i in zip(child_beams, choice, strict=True)]
                 key = tuple(s.expressed for s in chosen)
@@ -331,35 +328,52 @@ class DCG:
                              for c, s in zip(p.children, chosen, strict=True)
                              for g, e in zip(c.children, s.children_expressed, strict=True)]
                     ptoks, parts = self._combination(space, p, ok, child_idx, grand, ptok_cache, match_memo)
-                    # over all the candidate's tokens, as in training (`_asked`): one count over the blocks
-                    # copied side by side (a per-entry count, so the same as summing per block)
+                    # the blocks side by side and a PAD placeholder for the "asked" column, which the scoring
+                    # fills from the count of asked tokens over all the candidate's tokens, as in training
+                    # (`_asked`)
                     dynamic = np.concatenate([*parts, np.zeros((len(space), 1), dtype=np.uint64)], axis=1)
-                    count = asked_static + _asked_count(dynamic[:, :-1], asked)
-                    dynamic[:, -1:] = _asked_column(count, asked)
-                    hit = seen[key] = (ptoks, dynamic)
-                ptoks, dynamic = hit
-                if lexical_part is None:
-                    lexical_part = self._lexical_part(ptoks[0], static)
-                rows.append((ptoks[1], dynamic, chosen))
-            # one vectorised scoring of every combination that shares the structural phrase tokens (the LPM's
-            # always do; the SG's when the children's summaries agree)
-            log_odds = np.empty((len(rows), len(space)))
-            groups: dict[bytes, list[int]] = {}
-            for r, (stoks, _, _) in enumerate(rows):
-                groups.setdefault(stoks.tobytes(), []).append(r)
+                    hit = seen[key] = (ptoks, dynamic, len(seen))
+                rows.append((hit[0][1], hit[1], chosen, hit[2]))
+            # one scoring pass for the phrase: the words × static tokens part once, and every distinct
+            # combination grouped with those sharing its structural phrase tokens (the LPM's always do; the
+            # SG's when the children's summaries agree)
             n = len(space)
+            distinct_rows = {}
+            for stoks, dynamic, _, d in rows:
+                distinct_rows.setdefault(d, (stoks, dynamic))
+            groups: dict[bytes, list[int]] = {}
+            for d, (stoks, _) in distinct_rows.items():
+                groups.setdefault(stoks.tobytes(), []).append(d)
+            scoring = []
             for members in groups.values():
-                width_k = max(rows[r][1].shape[1] for r in members)
-                if len(members) == 1:
-                    stacked = rows[members[0]][1]
+                blocks = [distinct_rows[d][1] for d in members]
+                width_k = max(b.shape[1] for b in blocks)
+                if len(blocks) == 1:
+                    stacked = blocks[0]
                 else:
-                    stacked = np.zeros((len(members) * n, width_k), dtype=np.uint64)
-                    for j, r in enumerate(members):
-                        block = rows[r][1]
+                    stacked = np.zeros((len(blocks) * n, width_k), dtype=np.uint64)
+                    for j, block in enumerate(blocks):
                         stacked[j * n:(j + 1) * n, :block.shape[1]] = block
-                part = self.factor_.structural_part(rows[members[0]][0], stacked).reshape(len(members), n)
-                log_odds[members] = lexical_part[None, :] + part
-            for (combo_score, choice), (_, _, chosen), assignments in zip(
+                scoring.append((distinct_rows[members[0]][0], stacked, [b.shape[1] - 1 for b in blocks]))
+            lexical_tokens = next(iter(seen.values()))[0][0]
+            memo_key = None
+            lexical = None
+            if getattr(self.domain, "static_cacheable", False):
+                memo = self.__dict__.setdefault("_lexical_cache", {})
+                memo_key = (lexical_tokens.tobytes(), static.tobytes(), asked.tobytes())
+                lexical = memo.get(memo_key)
+            lexical, parts = self.factor_.phrase_scores(lexical_tokens, static, scoring, asked, _ASKED_TOKENS,
+                                                        lexical)
+            if memo_key is not None and memo_key not in memo:
+                if len(memo) > 4096:
+                    memo.clear()
+                memo[memo_key] = lexical
+            score_of = {}
+            for members, part in zip(groups.values(), parts, strict=True):
+                for j, d in enumerate(members):
+                    score_of[d] = lexical[0] + part[j]
+            log_odds = np.stack([score_of[r[3]] for r in rows]) if len(rows) > 1 else score_of[rows[0][3]][None, :]
+            for (combo_score, choice), (_, _, chosen, _), assignments in zip(
                     combos, rows, k_best_assignments_batch(log_odds, width), strict=True):
                 children_expressed = tuple(s.expressed for s in chosen)
                 for score, expressed in assignments:
@@ -392,6 +406,8 @@ _ASKED_ALL = np.uint64(token("asked:all"))
 
 _ASKED_MISSING = np.uint64(token("asked:missing"))
 _ASKED_MOST = np.uint64(token("asked:most"))
+#: the asked column's tokens in the order `LogLinearFactor.phrase_scores` grades them: all, most, missing
+_ASKED_TOKENS = np.array([_ASKED_ALL, _ASKED_MOST, _ASKED_MISSING], dtype=np.uint64)
 
 
 def _asked_count(ctoks: np.ndarray, asked: np.ndarray) -> np.ndarray:
