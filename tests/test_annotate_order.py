@@ -80,7 +80,7 @@ async def test_the_app_opens_at_the_least_confident_and_O_switches_the_order(cor
         ids = [i.id for i in app.session.instructions]
         assert [ids[n] for n in app.rows] == UNCERTAINTY_ORDER
         assert app.iid == "fx02-02"  # a new annotator starts at the least confident instruction
-        assert "least model confidence first" in str(app.query_one("#filter-label").render())
+        assert "order: least confident first" in str(app.query_one("#filter-label").render())
         await pilot.press("n")
         assert app.iid == "fx01-02"
         await pilot.press("r", "u")  # reviewed; the next unreviewed in this order
@@ -107,3 +107,24 @@ def test_an_unknown_order_is_one_line_and_exit_2(corpus, capsys):
     assert main(["annotate", str(corpus), "--annotator", "alice", "--order", "sideways"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--order 'sideways': use one of corpus, uncertainty" in err
+
+
+@pytest.mark.asyncio
+async def test_the_filter_key_while_confidences_are_computed_moves_on_from_the_one_asked_for(corpus):
+    import time
+
+    class SlowLPM(FakeLPM):
+        def infer(self, phrases):
+            time.sleep(0.1)
+            return super().infer(phrases)
+
+    app = create_app(corpus, "alice", **app_kwargs(corpus), suggesters=[GoldSuggester(), ModelSuggester(SlowLPM())])
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("f", "f", "f", "f")  # ... -> low confidence: computed in a thread
+        assert app.filter_id == "lowconf"
+        await pilot.press("f")  # meanwhile: on to "all", not to "low confidence" again
+        assert app.filter_id == "all"
+        await app.workers.wait_for_complete()
+        await pilot.pause()
+        assert app.filter_id == "all" and len(app.rows) == 6  # the late result does not bring the old filter back
+        await pilot.press("q")

@@ -291,8 +291,9 @@ class AnnotateApp(App[int]):
         computing = needs_confidence and s.has_confidence() and not self._confidence_ready
         if computing:
             # the model infers every distinct text once (~50 ms each): in a thread, the keys stay live
-            self._compute_confidence(filter_id, first)
+            self._compute_confidence(first)
             if filter_id == "lowconf" or self.rows:  # what is shown stays until the confidences are in
+                self.filter_id = filter_id  # (so that f meanwhile cycles on from here, and this is what is shown)
                 self._put("#filter-label", Text("list: computing model confidence …", style="yellow"))
                 return
             order = "corpus"  # opening: nothing shown yet, so corpus order meanwhile
@@ -301,13 +302,16 @@ class AnnotateApp(App[int]):
         self._row_pos = {idx: pos for pos, idx in enumerate(self.rows)}
         olist = self.query_one("#instructions", InstructionList)
         label = Text.assemble("list: ", (FILTERS[filter_id], "bold"), f" ({len(self.rows)})  f/F8 changes")
-        if self.order != "corpus":
-            label.append(f"\n{ORDERS[self.order]}", style="bold")
-            label.append(" (computing model confidence …)" if computing else "  O/F10 changes",
-                         style="yellow" if computing else "")
         if needs_confidence and not s.has_confidence():
-            label.append("\nno trained model: no confidences" + (" (corpus order)" if self.order != "corpus"
+            label.append("\nno trained model: no confidences" + (", corpus order" if self.order != "corpus"
                                                                    else ""), style="yellow")
+        elif computing:
+            label.append("\norder: computing model confidence …", style="yellow")
+        elif self.order != "corpus":
+            label.append("\norder: ")
+            label.append(ORDERS[self.order].replace("least model confidence", "least confident"), style="bold")
+            label.append(" · O")
+        label.no_wrap, label.overflow = True, "ellipsis"
         self._put("#filter-label", label)
         if self.rows:
             pos = 0 if first else self._row_pos.get(self.current, 0)
@@ -799,18 +803,18 @@ class AnnotateApp(App[int]):
         self.call_after_refresh(self._load_scene, scene)
 
     @work(thread=True, exclusive=True, group="confidence")
-    def _compute_confidence(self, filter_id: str, first: bool = False) -> None:
+    def _compute_confidence(self, first: bool = False) -> None:
         self.session.matching("lowconf")  # fills the suggester's per-text cache
         self._confidence_ready = True
-        self.call_from_thread(self._confidence_computed, filter_id, first)
+        self.call_from_thread(self._confidence_computed, first)
 
-    def _confidence_computed(self, filter_id: str, first: bool = False) -> None:
+    def _confidence_computed(self, first: bool = False) -> None:
         try:
             self.query_one("#instructions", InstructionList)
         except NoMatches:  # computed after the app left the annotation screen
             return
         # (to the first row only if the annotator has not moved meanwhile)
-        self.apply_filter(filter_id, first=first and self.current == self._shown_at_open)
+        self.apply_filter(self.filter_id, first=first and self.current == self._shown_at_open)
         if self.order != "corpus":
             self._set_message(f"instruction order: {ORDERS[self.order]}")
 
