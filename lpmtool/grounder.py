@@ -209,7 +209,8 @@ def true_ids(world_model: Any, scene: str) -> dict[str, str | None]:
 
 
 def _ensure_label_model() -> None:
-    from lpmtool.perception.label import default_model_path, load_or_train
+    from lpmtool.evaluation.label_training import load_or_train  # perception only loads; training renders
+    from lpmtool.perception.label import default_model_path
 
     if not default_model_path().exists():
         load_or_train()

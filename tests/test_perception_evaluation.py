@@ -99,9 +99,10 @@ def test_corpus_scenes_meet_the_segmentation_colour_and_geometry_targets():
     assert out["families"]["rd"]["accuracy"] >= 0.90
 
 
-def test_a_missing_label_model_is_trained_on_first_use(tmp_path, monkeypatch, capsys):
+def test_a_missing_label_model_is_trained_on_first_use_by_the_training_module(tmp_path, monkeypatch, capsys):
     import lpmtool.evaluation.label_training as training
     from lpmtool.perception import label
+    from lpmtool.perception.pipeline import Pipeline
 
     calls = []
 
@@ -110,9 +111,16 @@ def test_a_missing_label_model_is_trained_on_first_use(tmp_path, monkeypatch, ca
         return "model", {}
 
     monkeypatch.setattr(training, "train_label_model", fake_train)
-    assert label.load_or_train(tmp_path / "label_mlp.joblib") == "model"
+    assert training.load_or_train(tmp_path / "label_mlp.joblib") == "model"
     assert calls == [tmp_path / "label_mlp.joblib"]
     assert "training it now" in capsys.readouterr().err
+    # perception itself only loads: a missing file is bad input that says how to train it
+    with pytest.raises(label.MissingLabelModel, match="lpmtool perception train"):
+        label.load_label_model(tmp_path / "label_mlp.joblib")
+    monkeypatch.setenv("LPMTOOL_MODELS", str(tmp_path / "empty"))
+    with pytest.raises(label.MissingLabelModel):
+        _ = Pipeline().label_model
+    assert calls == [tmp_path / "label_mlp.joblib"]
 
 
 @pytest.mark.slow

@@ -95,12 +95,35 @@ def test_the_shipped_model_library_matches_the_catalogue():
     assert len(models["crackers_box"].symmetries) == 4 and len(models["cup"].symmetries) == 4
 
 
-def test_perception_never_imports_the_world_or_the_simulator():
+def test_perception_never_imports_the_world_the_simulator_or_the_evaluation():
+    """Every perception module, the model library and the label model loaded: nothing of lpmtool.world (the
+    simulator), lpmtool.evaluation (training renders scenes), PyBullet or Textual (issue 15: no import cycle)."""
     import subprocess
     import sys
 
-    code = ("import sys, lpmtool.perception, lpmtool.perception.pose, lpmtool.perception.registration; "
-            "lpmtool.perception.shape_models.library(); "
-            "print([m for m in sys.modules if m.startswith(('lpmtool.world.', 'pybullet', 'textual'))])")
+    code = ("import sys, pkgutil, importlib, lpmtool.perception as p; "
+            "[importlib.import_module(m.name) for m in pkgutil.iter_modules(p.__path__, 'lpmtool.perception.')]; "
+            "p.shape_models.library(); p.Pipeline().label_model; "
+            "print([m for m in sys.modules if m in ('lpmtool.world', 'lpmtool.evaluation') "
+            "or m.startswith(('lpmtool.world.', 'lpmtool.evaluation.', 'pybullet', 'textual'))])")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_no_perception_module_imports_the_world_or_the_evaluation_even_inside_a_function():
+    """Statically, so a lazy import (the old label module trained through lpmtool.evaluation on first use)
+    counts too: the evaluation and the training call into perception, never the reverse."""
+    import ast
+    from pathlib import Path
+
+    import lpmtool.perception
+
+    banned = ("lpmtool.evaluation", "lpmtool.world", "lpmtool.experiments", "lpmtool.models", "pybullet", "textual")
+    found = []
+    for path in sorted(Path(lpmtool.perception.__path__[0]).glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([node.module] if isinstance(node, ast.ImportFrom) and node.module else
+                     [a.name for a in node.names] if isinstance(node, ast.Import) else [])
+            found += [f"{path.name}: {n}" for n in names if n.split(".")[0] in ("pybullet", "textual")
+                      or any(n == b or n.startswith(b + ".") for b in banned)]
+    assert found == []

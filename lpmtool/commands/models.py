@@ -23,7 +23,7 @@ def _use_models_dir(models: Path | None) -> Path:
 
 def _ensure_label_model() -> None:
     """Load the label network, training it first when it is missing or stale (`load_or_train` says so)."""
-    from lpmtool.perception.label import load_or_train
+    from lpmtool.evaluation.label_training import load_or_train
 
     load_or_train()
 

@@ -18,8 +18,11 @@ from lpmtool.evaluation.matching import MIN_VISIBLE, match_objects
 from lpmtool.perception.label import (
     SHAPE_FEATURES,
     LabelClassifier,
+    MissingLabelModel,
+    StaleLabelModel,
     crops,
     default_model_path,
+    load_label_model,
     shape_features,
 )
 from lpmtool.perception.segmentation import segment
@@ -135,3 +138,18 @@ def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = D
     model.save(path)
     info["path"] = str(path)
     return model, info
+
+
+def load_or_train(path: Path | None = None) -> LabelClassifier:
+    """The saved label model; trained (and saved) first when the file is missing or stale, saying so on stderr.
+
+    The one place a missing label model gets trained: perception itself only loads (`load_label_model`)."""
+    path = Path(path) if path is not None else default_model_path()
+    try:
+        return load_label_model(path)
+    except MissingLabelModel:
+        print(f"lpmtool: no label model at {path}; training it now (`lpmtool perception train`)...", file=sys.stderr)
+    except StaleLabelModel as exc:
+        print(f"lpmtool: {exc}: training it now...", file=sys.stderr)
+    model, _ = train_label_model(path=path)
+    return model

@@ -10,13 +10,13 @@ The network (scikit-learn ``MLPClassifier``) gives a distribution over the 8 YCB
 (cup, gear, cube, ball) and ``other``. In the paper's 124-symbol space the kinds are not labels: `__call__`
 with ``space="paper"`` reports them as ``other`` (their scores summed into it). All candidates of an observation go through one ``predict_proba`` call.
 
-Training data comes from rendered scenes (`lpmtool.evaluation.label_training`); this module only knows crops and
-their labels. The fitted model is saved with joblib together with its metadata.
+Training data comes from rendered scenes (`lpmtool.evaluation.label_training`, which calls into this module, never
+the reverse); this module only knows crops and their labels, and perception only loads a fitted model
+(`load_label_model`) or is handed one. The fitted model is saved with joblib together with its metadata.
 """
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Sequence
 from functools import lru_cache
@@ -217,21 +217,19 @@ class StaleLabelModel(BadInput):
     """A saved label model trained before the current classes (the object kinds)."""
 
 
+class MissingLabelModel(BadInput):
+    """No saved label model where one was expected."""
+
+
 def default_model_path() -> Path:
     return paths.models_dir() / MODEL_FILE
 
 
-def load_or_train(path: Path | None = None) -> LabelClassifier:
-    """The saved label model; trained (and saved) first when the file is missing, saying so on stderr."""
+def load_label_model(path: Path | None = None) -> LabelClassifier:
+    """The saved label model (default `default_model_path()`). Perception only loads it: training renders
+    scenes in the simulator, which is `lpmtool.evaluation.label_training`'s work (``lpmtool perception train``;
+    its ``load_or_train`` trains a missing model first), never perception's."""
     path = Path(path) if path is not None else default_model_path()
-    if path.exists():
-        try:
-            return LabelClassifier.load(path)
-        except StaleLabelModel as exc:
-            print(f"lpmtool: {exc}: training it now...", file=sys.stderr)
-    else:
-        print(f"lpmtool: no label model at {path}; training it now (`lpmtool perception train`)...", file=sys.stderr)
-    from lpmtool.evaluation.label_training import train_label_model
-
-    model, _ = train_label_model(path=path)
-    return model
+    if not path.exists():
+        raise MissingLabelModel(f"no label model at {path}; train it with `lpmtool perception train`")
+    return LabelClassifier.load(path)

@@ -34,7 +34,7 @@ from lpmtool.observation import Observation
 from lpmtool.perception.bbox import AxisAlignedBoxDetector, OrientedBoxDetector, oriented_box, point_extent
 from lpmtool.perception.color import ColorDetector
 from lpmtool.perception.geometry import GeometryDetector
-from lpmtool.perception.label import LabelClassifier, load_or_train
+from lpmtool.perception.label import LabelClassifier, load_label_model
 from lpmtool.perception.pose import Pose3Detector, Pose6Detector
 from lpmtool.perception.region import RegionDetector
 from lpmtool.perception.segmentation import Candidate, Segmentation, segment
@@ -81,8 +81,8 @@ class Pipeline:
 
     Parameters
     ----------
-    label_model : a fitted `LabelClassifier`; when None the saved model is loaded (or trained) the first time
-        a label element runs.
+    label_model : a fitted `LabelClassifier`; when None the saved model is loaded the first time a label element
+        runs (perception never trains it: a missing file is bad input naming ``lpmtool perception train``).
     space : the perceptual space, ``full`` (160 symbols, the default) or ``paper`` (124): which label values
         exist (in the paper's, cups, gears, cubes and balls are ``other``) and what "complete" runs.
     """
@@ -106,7 +106,7 @@ class Pipeline:
     @property
     def label_model(self) -> LabelClassifier:
         if self._label_model is None:
-            self._label_model = load_or_train()
+            self._label_model = load_label_model()
         return self._label_model
 
     # -- units: each runs one computation on a batch of candidates ----------------------------------------
