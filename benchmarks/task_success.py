@@ -3,8 +3,9 @@
     .venv/bin/python benchmarks/task_success.py [--modes adaptive,complete] [--limit N] [--scenes s1,s2]
                                                 [--json results/task_success.json]
 
-Each instruction is grounded by `Grounder` (as `lpmtool ground`), carried out by the simulated Panda
-(`lpmtool.execute`), and judged by the ground truth. It succeeds when its constraints, mapped to true ids by the
+The same measurement as Table 4 of ``lpmtool eval`` (`lpmtool.experiments.exp4_task_success`, whose `classify`
+this uses), with a line per instruction and subsets. Each instruction is grounded by `Grounder` (as `lpmtool
+ground`), carried out by the simulated Panda (`lpmtool.execute`), and judged by the ground truth. It succeeds when its constraints, mapped to true ids by the
 perception matching, equal the gold root constraints AND every check passes. Failures are named by kind:
 
 - ``perception``: a gold referent or landmark has no candidate in the world model (not segmented, or left out of
@@ -20,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 import time
 from collections import Counter
@@ -32,46 +32,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from lpmtool.corpus import load_corpus  # noqa: E402
 from lpmtool.execute.run import execute  # noqa: E402
+from lpmtool.experiments.exp4_task_success import classify  # noqa: E402
 from lpmtool.grounder import Grounder  # noqa: E402
-
-_IDS = re.compile(r"\(([^()]*)\)")
-
-
-def to_true(constraint: str, true_ids: dict) -> str:
-    """A constraint with world-model ids replaced by the matched true ids (None -> '?')."""
-    def swap(m: re.Match) -> str:
-        parts = m.group(1).split(",")
-        return "(" + ",".join(str(true_ids.get(p, p) or "?") if p.startswith("c") else p for p in parts) + ")"
-
-    return _IDS.sub(swap, constraint)
-
-
-def objects_of(constraints: list[str]) -> set[str]:
-    out = set()
-    for c in constraints:
-        m = _IDS.search(c)
-        if m:
-            parts = m.group(1).split(",")
-            out.update(p for p in parts if p not in ("near", "in", "on"))
-    return out
-
-
-def classify(out: dict, gold: list[str]) -> tuple[bool, str | None, str]:
-    """(success, failure kind or None, reason)."""
-    true_ids = out.get("true_ids", {})
-    mapped = [to_true(c, true_ids) for c in out["constraints"]]
-    if sorted(mapped) != sorted(gold):
-        perceived = {v for v in true_ids.values() if v}
-        missing = objects_of(gold) - perceived
-        if missing:
-            return False, "perception", f"gold objects {sorted(missing)} not in the world model"
-        if out["status"] != "grounded" or not out["constraints"]:
-            return False, "grounding", f"status {out['status']}: {out['checks'][0]['reason']}"
-        return False, "grounding", f"constraints {mapped} != gold {gold}"
-    failed = [c for c in out["checks"] if not c["ok"]]
-    if failed:
-        return False, failed[0].get("kind", "place"), f"{failed[0]['check']}: {failed[0]['reason']}"
-    return True, None, ""
 
 
 def main() -> None:

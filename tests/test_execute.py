@@ -105,3 +105,73 @@ def test_execute_rejects_an_unknown_scene_or_bad_text_with_exit_2(capsys):
     assert "unknown scene" in capsys.readouterr().err
     assert main(["execute", "scene01", "pick up the flurble"]) == 2
     assert "flurble" in capsys.readouterr().err
+
+
+# -- the planner on hand-made world models (no simulator) ---------------------------------------------------------
+def _wm(*objects):
+    from lpmtool.world_model import PerceivedObject, WorldModel
+
+    return WorldModel("hand-made", [PerceivedObject(i, dict(p)) for i, p in objects], ["pd:3dof"])
+
+
+def test_a_position_only_object_takes_its_size_from_its_model():
+    from lpmtool.execute.plan import footprint
+
+    # pd:3dof + ld: a master chef can (10.2 cm across, 13.9 cm tall) whose centre perception put at 7 cm
+    can = footprint(_wm(("c1", {"position": [0.0, 0.0, 0.0695], "label": "master_chef_can"})), "c1")
+    assert can.source == "model" and can.round
+    assert can.half_long == pytest.approx(0.051, abs=0.003) and can.top == pytest.approx(0.139, abs=0.003)
+    # pd:6dof registered a lying sugar packet (its model 17.5 cm long along y): turned by 90 degrees, its long
+    # side lies along x
+    from scipy.spatial.transform import Rotation
+
+    def packet(yaw_deg):
+        q = Rotation.from_euler("z", yaw_deg, degrees=True).as_quat()
+        wm = _wm(("c2", {"position": [0.1, 0.1, 0.019], "orientation": q, "pose_model": "sugar_packet"}))
+        return footprint(wm, "c2")
+
+    turned, straight = packet(90), packet(0)
+    assert turned.source == "model" and not turned.round
+    assert turned.half_long == pytest.approx(0.0875, abs=0.002) and turned.half_short == pytest.approx(0.0445,
+                                                                                                        abs=0.002)
+    assert turned.half_size[0] > 1.5 * turned.half_size[1] and straight.half_size[1] > 1.5 * straight.half_size[0]
+    # nothing but a position: a guess, said so
+    assert footprint(_wm(("c3", {"position": [0.0, 0.2, 0.02]})), "c3").source == "guess"
+
+
+def test_near_release_points_keep_clear_of_every_perceived_object():
+    from lpmtool.execute.plan import CLEAR, footprint
+
+    cube = {"position": [-0.2, 0.0, 0.025], "label": "cube"}
+    wm = _wm(("c1", cube), ("c2", {"position": [0.0, 0.0, 0.0695], "label": "master_chef_can"}),
+             ("c3", {"position": [-0.1, 0.0, 0.0695], "label": "master_chef_can"}),  # on the cube's own side
+             ("c4", {"position": [0.0, -0.12, 0.0695], "label": "master_chef_can"}))
+    place = plan(wm, ["constraint:place(c1,near,c2)"])[1]
+    held = footprint(wm, "c1")
+    for point in [place.target] + [p for p, _ in place.alternatives[:5]]:
+        spot = held.outline(point)
+        assert spot.clearance(footprint(wm, "c2").outline()) < 0.10  # near the landmark
+    spot = held.outline(place.target)
+    for other in ("c3", "c4"):
+        assert spot.clearance(footprint(wm, other).outline()) >= CLEAR - 1e-3
+    assert place.held_radius > 0
+
+
+def test_an_object_that_cannot_go_into_the_cup_is_said_so():
+    wm = _wm(("c1", {"obb": [np.array([0.0, 0.2, 0.04]), np.array([0.08, 0.08, 0.08]), np.eye(3)]}),
+             ("c2", {"obb": [np.array([0.0, -0.1, 0.04]), np.array([0.07, 0.07, 0.08]), np.eye(3)],
+                     "label": "cup"}))
+    place = plan(wm, ["constraint:place(c1,in,c2)"])[1]
+    assert place.notes and "does not fit" in place.notes[0]
+
+
+def test_a_kept_scene_starts_each_run_as_a_fresh_build(tiny):
+    from lpmtool.execute import arm
+
+    spec, wm, ids = tiny
+    constraints = [f"constraint:place({ids['o1']},on,{ids['o2']})"]
+    arm._kept.clear()
+    fresh = execute_constraints(spec, wm, constraints, {c: t for t, c in ids.items()})
+    again = execute_constraints(spec, wm, constraints, {c: t for t, c in ids.items()})  # the kept, restored scene
+    assert fresh["simulated_steps"] == again["simulated_steps"]
+    assert [c["reason"] for c in fresh["checks"]] == [c["reason"] for c in again["checks"]]

@@ -107,6 +107,8 @@ def judge(steps, run, true_index: dict[str, int | None], names: list[str]) -> li
                 continue
             involved.add(land)
             ok, why = relation_holds(step.relation, snap[ref], snap[land])
+            if not ok and step.notes:
+                why += " (" + "; ".join(step.notes) + ")"
             checks.append({"check": label, "ok": ok, "kind": "place",
                            "reason": f"{names[ref]} {step.relation} {names[land]}: {why}"})
     start, end = run.snapshots["start"], run.snapshots["end"]

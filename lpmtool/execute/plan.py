@@ -5,19 +5,23 @@ A constraint ``constraint:pick(c3)`` becomes: approach above the object, descend
 followed by carrying it to the landmark and releasing it (an object still held from an earlier pick is first
 put back where it was taken: the cup holds one object at a time):
 
-- ``near``: beside the landmark, `NEAR_GAP` from its footprint, on the side facing where the referent came from
-  (turned in 45° steps away from any other perceived object's footprint), lowered to just above the table; the
-  other 45° directions are kept as alternatives: if the held object touches something on the way down (an
-  object the world model does not hold, as in an adaptive Υ*), the arm lifts it and tries the next one;
+- ``near``: beside the landmark, 3 cm from its outline (6 or 9 cm when that ring is crowded), in one of 16
+  directions starting from the side facing where the referent came from, the held object's long side across
+  the line to the landmark; release points whose outline keeps `CLEAR` from every other perceived outline come
+  first, the rest are alternatives: if the held object touches something on the way down (an object the world
+  model does not hold, as in an adaptive Υ*), the arm lifts it and tries the next one clear of what it touched;
 - ``on``: above the landmark's centre, released just above its top;
 - ``in``: above the landmark's centre (a cup); an object narrower than the cup's opening is lowered into it and
   released halfway down, a wider one just above the rim (it will not go in: the judge says so).
 
 Everything comes from the perceived properties: ``position`` (``pd:6dof``/``pd:3dof``), else the centre of
-``obb`` or ``aabb``; the top from the box (or the position plus the registered model's half height); footprints
-from the boxes. The grasp point is the top of the object above its centre; for an open cup (``pose_model`` or
-label ``cup``) a point on the rim, since the centre is over the opening. A referent wider than
-`MAX_GRASP_WIDTH` or taller than the arm can lift over the table is refused with the reason.
+``obb`` or ``aabb``; the top and the outline from the box, else from the object's model (the registered
+``pose_model`` turned by the perceived ``orientation``, or the catalogue kind of its ``label``: perception's
+shape library), else a guess (a 6 cm disc, the top at twice the centre's height). The grasp point is the top of
+the object above its centre; for an open cup (``pose_model`` or label ``cup``) a point on the rim, since the
+centre is over the opening. A referent wider than `MAX_GRASP_WIDTH` or taller than the arm can lift over the
+table is refused with the reason; one that cannot go into a cup is released over the rim, with a note saying
+why.
 """
 
 from __future__ import annotations
@@ -25,12 +29,18 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 LIFT = 0.15  # m the object is lifted by a pick
 APPROACH = 0.08  # m above the grasp point where the descent starts
-NEAR_GAP = 0.04  # m between the landmark's and the placed object's footprints for "near"
+NEAR_GAPS = (0.03, 0.06, 0.09)  # m between the landmark's and the placed object's outlines for "near" (the
+# judge allows 15 cm): the nearest ring first, further ones when it is crowded
+CLEAR = 0.015  # m a release point's outline keeps from every other perceived outline
+TABLE_HALF = (0.35, 0.50)  # m: half the table's size (0.7 x 1.0 m)
+GUESS = 0.03  # m: radius of an object known by its position only
+ENOUGH_SPOTS = 12  # clear release points after which further (farther) rings are not searched
 RELEASE_CLEARANCE = 0.008  # m above the support surface where the object is released
 CARRY_CLEARANCE = 0.03  # m between a carried object's bottom and the tallest thing it passes over
 TALLEST = 0.25  # m: the tallest catalogue object (objects the world model leaves out are passed over too)
@@ -48,7 +58,8 @@ class PlanError(Exception):
 
 @dataclass(frozen=True)
 class Footprint:
-    """What the planner knows of one perceived object."""
+    """What the planner knows of one perceived object: where it is, how tall, and its outline on the table (an
+    oriented rectangle, or a circle for a round object or one whose yaw is unknown)."""
 
     id: str
     centre: np.ndarray  # (3,) table frame
@@ -59,6 +70,52 @@ class Footprint:
     yaw: float = 0.0  # rad: direction of the footprint's long side
     half_long: float = 0.0  # m: half extents along and across the long side
     half_short: float = 0.0
+    round: bool = False  # the outline is a circle of radius `half_long`
+    source: str = "box"  # where the outline comes from: box | model | guess
+
+    def outline(self, xy: np.ndarray | None = None, yaw: float | None = None) -> Outline:
+        """The outline, here or moved to `xy` and turned to `yaw`."""
+        c = self.centre[:2] if xy is None else np.asarray(xy, float)[:2]
+        return Outline(c, self.yaw if yaw is None else yaw, self.half_long, self.half_short, self.round)
+
+
+_ANGLES = np.linspace(0.0, 2 * math.pi, 32, endpoint=False)
+_CIRCLE = np.stack([np.cos(_ANGLES), np.sin(_ANGLES)], axis=1)
+_SQUARE = _CIRCLE / np.abs(_CIRCLE).max(axis=1, keepdims=True)  # the unit square's perimeter, corners included
+
+
+@dataclass(frozen=True)
+class Outline:
+    """A footprint on the table: an oriented rectangle (centre, yaw, half extents), or a circle."""
+
+    centre: np.ndarray
+    yaw: float
+    half_long: float
+    half_short: float
+    round: bool
+
+    def sdf(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance of (N, 2) points to the outline (negative inside)."""
+        d = points - self.centre
+        if self.round:
+            return np.sqrt((d * d).sum(axis=1)) - self.half_long
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        qx = np.abs(c * d[:, 0] + s * d[:, 1]) - self.half_long
+        qy = np.abs(c * d[:, 1] - s * d[:, 0]) - self.half_short
+        outside = np.sqrt(np.maximum(qx, 0.0) ** 2 + np.maximum(qy, 0.0) ** 2)
+        return outside + np.minimum(np.maximum(qx, qy), 0.0)
+
+    @cached_property
+    def edge(self) -> np.ndarray:
+        """32 points around the outline (corners included)."""
+        if self.round:
+            return self.centre + self.half_long * _CIRCLE
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return self.centre + (_SQUARE * [self.half_long, self.half_short]) @ np.array([[c, s], [-s, c]])
+
+    def clearance(self, other: Outline) -> float:
+        """The gap between two outlines (negative: they overlap), to within a few millimetres."""
+        return float(min(other.sdf(self.edge).min(), self.sdf(other.edge).min()))
 
 
 @dataclass
@@ -74,6 +131,7 @@ class Step:
     carry_height: float | None = None  # place: the tool's travel height, the held object clear of everything
     tool_yaw: float = 0.0  # rad about z of the tool; the Panda hand is 21 cm wide along yaw + 90°
     alternatives: list[tuple[np.ndarray, float]] = field(default_factory=list)  # near: (point, tool yaw), in order
+    held_radius: float = 0.0  # place: the held object's bounding radius (an alternative keeps it from a touch)
     constraint: str = ""
     notes: list[str] = field(default_factory=list)
 
@@ -90,11 +148,17 @@ def parse_constraint(text: str) -> tuple[str, str, str | None, str | None]:
 
 
 def footprint(world_model, object_id: str) -> Footprint:
-    """The planner's view of a perceived object (PlanError when the world model lacks what it needs)."""
+    """The planner's view of a perceived object (PlanError when the world model lacks what it needs).
+
+    From the oriented box (``bd:oriented``) or the axis-aligned one when perceived (but a registered model
+    before an axis-aligned box); else from the position and the object's model (the registered ``pose_model``, else the one catalogue kind of its ``label``: perception's
+    shape library, `lpmtool.perception.shape_models`), turned by the perceived orientation; else a guess (a
+    6 cm disc, the top at twice the centre's height)."""
     try:
         obj = world_model.object(object_id)
     except KeyError:
         raise PlanError(f"{object_id} is not in the world model") from None
+    is_cup = obj.get("pose_model") == "cup" or obj.get("label") == "cup"
     centre = top = half = None
     yaw, own = 0.0, None
     if obj.has("obb"):
@@ -103,20 +167,73 @@ def footprint(world_model, object_id: str) -> Footprint:
         centre, top, half = c, float(c[2] + ext[2] / 2), corners
         yaw = math.atan2(rot[1, 0], rot[0, 0]) if ext[0] >= ext[1] else math.atan2(rot[1, 1], rot[0, 1])
         own = (float(max(ext[:2])) / 2, float(min(ext[:2])) / 2)
-    elif obj.has("aabb"):
+    elif obj.has("aabb") and not (obj.has("position") and obj.has("orientation") and obj.get("pose_model")):
+        # (an axis-aligned box loses the yaw: a registered model, turned by its orientation, outlines better)
         lo, hi = (np.asarray(v, float) for v in obj.get("aabb"))
         centre, top, half = (lo + hi) / 2, float(hi[2]), (hi[:2] - lo[:2]) / 2
     if obj.has("position"):
         pos = np.asarray(obj.get("position"), float)
-        if top is None:  # a position only (pd:3dof rests the centre at half the height): the top is twice it
-            top, half = float(2 * pos[2]), np.array([0.03, 0.03])
+        if top is None:
+            modelled = _model_footprint(obj, pos)
+            if modelled is not None:
+                return Footprint(id=object_id, centre=pos, is_cup=is_cup, source="model", **modelled)
+            # a position only (pd:3dof rests the centre at half the height): the top is twice it
+            return Footprint(id=object_id, centre=pos, top=float(2 * pos[2]), half_size=np.array([GUESS, GUESS]),
+                             radius=GUESS, is_cup=is_cup, half_long=GUESS, half_short=GUESS, round=True,
+                             source="guess")
         centre = pos
     if centre is None:
         raise PlanError(f"the world model has no position or box for {object_id}: nothing to plan with")
-    is_cup = obj.get("pose_model") == "cup" or obj.get("label") == "cup"
     own = own or (float(max(half)), float(min(half)))
-    return Footprint(id=object_id, centre=centre, top=top, half_size=half, radius=float(np.linalg.norm(half)),
+    return Footprint(id=object_id, centre=centre, top=top, half_size=half, radius=float(np.linalg.norm(own)),
                      is_cup=is_cup, yaw=yaw, half_long=own[0], half_short=own[1])
+
+
+def _model_footprint(obj, position: np.ndarray) -> dict | None:
+    """Top and outline of a positioned object from its model: the registered ``pose_model`` turned by the
+    perceived ``orientation``, else the model of its ``label`` (yaw unknown: the circle around it). The scale
+    is the one that rests the model's centre at the perceived height (clipped to the kind's range)."""
+    from lpmtool.perception.shape_models import library
+
+    models = library()
+    kind = obj.get("pose_model") if obj.has("pose_model") else None
+    rotation = None
+    if kind in models and obj.has("orientation"):
+        from scipy.spatial.transform import Rotation
+
+        rotation = Rotation.from_quat(np.asarray(obj.get("orientation"), float)).as_matrix()
+    else:
+        label = obj.get("label") if obj.has("label") else None
+        kinds = [k for k, m in models.items() if label is not None and m.label == label]
+        if len(kinds) != 1:
+            return None
+        kind = kinds[0]
+    model = models[kind]
+    half = np.asarray(model.extent, float) / 2
+    r = np.eye(3) if rotation is None else rotation
+    half_z = float(np.abs(r[2]) @ half)  # the rotated model's half height
+    lo, hi = model.scale_range
+    scale = float(np.clip(position[2] / half_z, lo, hi)) if half_z > 1e-6 else 1.0
+    top = float(position[2] + scale * half_z)
+    upright_axis = rotation is not None and abs(r[2, 2]) > 0.9
+    if model.spherical or (model.axial and (rotation is None or upright_axis)):
+        radius = scale * float(half[0])
+        return {"top": top, "half_size": np.array([radius, radius]), "radius": radius, "yaw": 0.0,
+                "half_long": radius, "half_short": radius, "round": True}
+    if rotation is None:  # yaw unknown: the circle around the upright model
+        radius = scale * float(np.linalg.norm(half[:2]))
+        return {"top": top, "half_size": np.array([radius, radius]), "radius": radius, "yaw": 0.0,
+                "half_long": radius, "half_short": radius, "round": True}
+    # the two most horizontal model axes make the footprint's sides
+    axes = sorted(range(3), key=lambda i: abs(r[2, i]))[:2]
+    sides = [(scale * half[i] * float(np.linalg.norm(r[:2, i])), r[:2, i]) for i in axes]
+    sides.sort(key=lambda t: -t[0])
+    (half_long, along), (half_short, _) = sides
+    yaw = math.atan2(along[1], along[0])
+    aligned = np.abs(np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])) @ [half_long,
+                                                                                                   half_short]
+    return {"top": top, "half_size": aligned, "radius": float(math.hypot(half_long, half_short)), "yaw": yaw,
+            "half_long": half_long, "half_short": half_short, "round": False}
 
 
 def grasp_point(fp: Footprint) -> np.ndarray:
@@ -129,26 +246,53 @@ def grasp_point(fp: Footprint) -> np.ndarray:
 
 def _near_targets(ref: Footprint, land: Footprint, others: list[Footprint], grasp_offset: float,
                   ) -> list[tuple[np.ndarray, float]]:
-    """Release points beside the landmark with their tool yaws, best first: the referent's own side first, then
-    turning away from it in 45° steps; points clear of every other perceived footprint (and on the table)
-    before the others. The tool turns the held object's long side across the line to the landmark (it was
-    grasped with the tool at yaw 0), so only its short half-width needs room."""
+    """Release points beside the landmark with their tool yaws, best first.
+
+    Candidates: `NEAR_GAPS` from the landmark's outline, in 16 directions starting from the referent's own side,
+    the held object's long side across the line to the landmark (then along it). Those whose outline keeps
+    `CLEAR` from every other perceived outline and stays on the table come first (the nearest ring, then the
+    direction), then the rest by how little they overlap. The held object was grasped with the tool at yaw 0,
+    so turning the tool by t turns the object's outline by t."""
     away = ref.centre[:2] - land.centre[:2]
     base = math.atan2(away[1], away[0]) if np.linalg.norm(away) > 1e-6 else math.pi
-    elongated = ref.half_long > 1.25 * ref.half_short
-    reach = ref.half_short if elongated else ref.radius * 0.8
-    dist = land.radius * 0.8 + reach + NEAR_GAP
-    scored = []
-    for rank, k in enumerate((0, 1, -1, 2, -2, 3, -3, 4)):
-        a = base + k * math.pi / 4
-        xy = land.centre[:2] + dist * np.array([math.cos(a), math.sin(a)])
-        clear = min((float(np.linalg.norm(xy - o.centre[:2])) - o.radius - reach for o in others),
-                    default=np.inf)
-        clear = min(clear, 0.34 - abs(xy[0]) - reach, 0.49 - abs(xy[1]) - reach)  # on the 0.7 x 1.0 m table
-        yaw = _wrap(a + math.pi / 2 - ref.yaw) if elongated else _wrap(a)
-        scored.append((clear <= 0.01, rank if clear > 0.01 else -clear, xy, yaw))
-    scored.sort(key=lambda t: (t[0], t[1]))
-    return [(np.array([xy[0], xy[1], grasp_offset + RELEASE_CLEARANCE]), yaw) for _, _, xy, yaw in scored]
+    elongated = ref.half_long > 1.25 * ref.half_short  # (for a squarer one, one yaw is as good as the other)
+    landmark = land.outline()
+    obstacles = [(o.outline(), o.radius) for o in others]
+    clear_of_all, crowded = [], []
+    order = [0] + [k * sign for k in range(1, 9) for sign in (1, -1)][:15]
+    for ring, gap in enumerate(NEAR_GAPS):
+        if len(clear_of_all) >= ENOUGH_SPOTS:
+            break
+        for rank, k in enumerate(order):
+            a = base + k * math.pi / 8
+            u = np.array([math.cos(a), math.sin(a)])
+            yaws = [ref.yaw] if ref.round else [a + math.pi / 2, a] if elongated else [a + math.pi / 2]
+            for turn, object_yaw in enumerate(yaws):
+                dist = land.half_long + ref.half_long + gap
+                for _ in range(2):  # the centre distance that leaves `gap` to the landmark's outline
+                    held = ref.outline(land.centre[:2] + dist * u, object_yaw)
+                    dist += gap - held.clearance(landmark)
+                held = ref.outline(land.centre[:2] + dist * u, object_yaw)
+                edge = held.edge
+                margin = min([_clearance_bound(held, ref.radius, o, r) for o, r in obstacles]
+                             + [float(np.min(TABLE_HALF[0] - np.abs(edge[:, 0]))),
+                                float(np.min(TABLE_HALF[1] - np.abs(edge[:, 1])))])
+                point = np.array([*held.centre, grasp_offset + RELEASE_CLEARANCE])
+                tool_yaw = _wrap(a) if ref.round else _wrap(object_yaw - ref.yaw)  # a round one: the hand across
+                if margin >= CLEAR:
+                    clear_of_all.append(((ring, rank, turn), point, tool_yaw))
+                else:
+                    crowded.append((-margin, point, tool_yaw))
+    clear_of_all.sort(key=lambda t: t[0])
+    crowded.sort(key=lambda t: t[0])
+    return [(p, y) for _, p, y in clear_of_all + crowded]
+
+
+def _clearance_bound(held: Outline, held_radius: float, other: Outline, other_radius: float) -> float:
+    """The clearance between two outlines; for two far apart, the cheaper gap between their bounding circles
+    (never more than the clearance, and far above `CLEAR` then)."""
+    apart = float(np.linalg.norm(held.centre - other.centre)) - held_radius - other_radius
+    return apart if apart > 2 * CLEAR else held.clearance(other)
 
 
 def _wrap(angle: float) -> float:
@@ -183,18 +327,24 @@ def plan(world_model, constraints: list[str]) -> list[Step]:
         offset = float(grasp[2]) - max(0.0, float(ref.centre[2]) - (ref.top - float(ref.centre[2])))
         others = [footprint(world_model, o.id) for o in world_model.objects if o.id not in (ref_id, land_id)
                   and (o.has("position") or o.has("obb") or o.has("aabb"))]
-        yaw = 0.0
+        yaw, notes = 0.0, []
         if relation == "near":
             alternatives = _near_targets(ref, land, others, offset)
             target, yaw = alternatives[0]
         else:
             alternatives = []
             target = np.array([land.centre[0], land.centre[1], land.top + offset + RELEASE_CLEARANCE])
-            if relation == "in" and 2 * float(max(ref.half_size)) < 2 * float(min(land.half_size)) - CUP_WALLS:
-                # it fits through the rim: lowered into the cup, released halfway down
-                target[2] = IN_DEPTH * land.top + offset
+            if relation == "in":
+                across = 2 * (ref.half_long if ref.round else math.hypot(ref.half_long, ref.half_short))
+                opening = 2 * float(min(land.half_size)) - CUP_WALLS
+                if across < opening:  # it fits through the rim: lowered into the cup, released halfway down
+                    target[2] = IN_DEPTH * land.top + offset
+                else:
+                    notes.append(f"{ref_id} ({100 * across:.1f} cm across) does not fit through the "
+                                 f"{100 * opening:.1f} cm opening of {land_id}: released over the rim")
         carry = CARRY_CLEARANCE + offset + max([TALLEST] + [o.top for o in others] + [land.top])
         steps.append(Step("place", ref_id, target=target, relation=relation, landmark=land_id, constraint=text,
-                          carry_height=carry, alternatives=alternatives[1:], tool_yaw=yaw))
+                          carry_height=carry, alternatives=alternatives[1:], tool_yaw=yaw,
+                          held_radius=ref.radius, notes=notes))
         held = None
     return steps

@@ -59,6 +59,8 @@ def _step_dict(step) -> dict[str, Any]:
     if step.target is not None:
         d["target"] = [round(float(v), 4) for v in step.target]
         d["relation"], d["landmark"] = step.relation, step.landmark
+    if step.notes:
+        d["notes"] = list(step.notes)
     return d
 
 

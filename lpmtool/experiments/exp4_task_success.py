@@ -135,7 +135,7 @@ class GrounderRunner:
 
         return execute(self.grounder, scene, text, complete=complete)
 
-    def frames(self, scene: str, text: str, *, count: int = 4) -> bytes | None:
+    def frames(self, scene: str, text: str, *, count: int = 5) -> bytes | None:
         """A strip of `count` frames of the arm carrying out `text` in `scene` (adaptive perception), as PNG
         bytes; None when the instruction does not reach the arm."""
         import io
@@ -154,13 +154,16 @@ class GrounderRunner:
             steps = plan(result.world_model, result.constraints)
         except PlanError:
             return None
-        with Arm(load_spec(scene), record_frames=True) as arm:
+        spec = load_spec(scene)
+        with Arm(spec) as arm:  # the run is deterministic: count its steps, then render only `count` of them
+            total = arm.run(steps).steps
+        at = {int(round(v)) for v in np.linspace(1, total, count)}
+        with Arm(spec, frame_steps=at) as arm:
             frames = arm.run(steps).frames
         if not frames:
             return None
-        picks = [frames[int(round(i))] for i in np.linspace(0, len(frames) - 1, count)]
         buf = io.BytesIO()
-        Image.fromarray(np.concatenate(picks, axis=1)).save(buf, format="PNG", optimize=True)
+        Image.fromarray(np.concatenate(frames, axis=1)).save(buf, format="PNG", optimize=True)
         return buf.getvalue()
 
 
