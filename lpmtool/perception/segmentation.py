@@ -230,12 +230,7 @@ def condition_depth(observation: Observation, noise: float,
     if holes.any() and p["fill_passes"] > 0:
         # pass by pass, not one wide max filter: a hole takes its nearest ring's farthest depth, so a hole just
         # inside an object is filled from the object, not from the background a few pixels beyond its edge
-        kernel = np.ones((3, 3), np.uint8)
-        for _ in range(int(p["fill_passes"])):
-            farthest = cv2.dilate(np.where(holes, np.float32(0), depth), kernel)
-            take = holes & (farthest > 0)
-            depth[take] = farthest[take]
-            holes &= ~take
+        _fill_holes(depth, holes, int(p["fill_passes"]))
     timings["hole_filling_s"] = time.perf_counter() - started
     if noise > p["smooth_above"]:
         started = time.perf_counter()
@@ -251,17 +246,62 @@ def condition_depth(observation: Observation, noise: float,
 
 
 def _flying_pixels(depth: np.ndarray, jump: float) -> np.ndarray:
-    """Pixels between their two row (or column) neighbours and more than ``jump · max(z, 0.5)`` from both."""
+    """Pixels between their two row (or column) neighbours and more than ``jump · max(z, 0.5)`` from both.
+
+    Per direction, the neighbour differences are one array (the step to the next pixel is the following
+    pixel's step from the previous one), and the limit is at least ``jump · 0.5``: only pixels whose two steps
+    both exceed that (depth edges, a few percent of the image) can be flying, and the exact test, the same
+    float32 operations as on the whole image, runs on those alone."""
     out = np.zeros(depth.shape, dtype=bool)
+    floor = np.float32(jump) * np.float32(0.5)  # the smallest limit (float32 rounding is monotone)
     with np.errstate(invalid="ignore"):  # NaN neighbours compare False: a pixel next to a hole is kept
-        limit = np.float32(jump) * np.maximum(depth, np.float32(0.5))
-        da, db = depth[:, 1:-1] - depth[:, :-2], depth[:, 2:] - depth[:, 1:-1]
-        lim = limit[:, 1:-1]
-        out[:, 1:-1] = (np.abs(da) > lim) & (np.abs(db) > lim) & (da * db > 0)
-        da, db = depth[1:-1] - depth[:-2], depth[2:] - depth[1:-1]
-        lim = limit[1:-1]
-        out[1:-1] |= (np.abs(da) > lim) & (np.abs(db) > lim) & (da * db > 0)
+        for axis in (1, 0):
+            step = np.diff(depth, axis=axis)
+            big = np.abs(step) > floor
+            both = big[:, :-1] & big[:, 1:] if axis == 1 else big[:-1] & big[1:]
+            r, c = np.nonzero(both)
+            if axis == 1:
+                c = c + 1  # the middle pixel
+                prev, nxt = depth[r, c - 1], depth[r, c + 1]
+            else:
+                r = r + 1
+                prev, nxt = depth[r - 1, c], depth[r + 1, c]
+            mid = depth[r, c]
+            lim = np.float32(jump) * np.maximum(mid, np.float32(0.5))
+            da, db = mid - prev, nxt - mid
+            flying = (np.abs(da) > lim) & (np.abs(db) > lim) & (da * db > 0)
+            out[r[flying], c[flying]] = True
     return out
+
+
+def _fill_holes(depth: np.ndarray, holes: np.ndarray, passes: int) -> None:
+    """In place: each pass, every hole pixel with a valid 8-neighbour takes the farthest such neighbour's depth
+    (what a 3×3 dilation of the depth with holes as 0 gives at the holes; pixels off the image are no
+    neighbours), all pixels of a pass reading the depth before it. Sparse: the work is per hole pixel, and an
+    exact render has a few dozen."""
+    h, w = depth.shape
+    todo = np.flatnonzero(holes)
+    flat = depth.ravel()
+    valid = ~holes.ravel()
+    r0, c0 = np.divmod(todo, w)
+    for _ in range(passes):
+        if not todo.size:
+            break
+        farthest = np.zeros(todo.size, dtype=np.float32)
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                if dr == 0 and dc == 0:
+                    continue
+                r, c = r0 + dr, c0 + dc
+                inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+                at = np.where(inside, r * w + c, 0)
+                value = np.where(inside & valid[at], flat[at], np.float32(0))
+                farthest = np.maximum(farthest, value)
+        take = farthest > 0
+        flat[todo[take]] = farthest[take]
+        valid[todo[take]] = True
+        holes.ravel()[todo[take]] = False
+        todo, r0, c0 = todo[~take], r0[~take], c0[~take]
 
 
 def _components(depth: np.ndarray, intrinsics: np.ndarray, pixels: np.ndarray, link: float) -> np.ndarray:
