@@ -251,8 +251,8 @@ def _near_targets(ref: Footprint, land: Footprint, others: list[Footprint], gras
     Candidates: `NEAR_GAPS` from the landmark's outline, in 16 directions starting from the referent's own side,
     the held object's long side across the line to the landmark (then along it). Those whose outline keeps
     `CLEAR` from every other perceived outline and stays on the table come first (the nearest ring, then the
-    direction), then the rest by how little they overlap. The held object was grasped with the tool at yaw 0,
-    so turning the tool by t turns the object's outline by t."""
+    direction), then the rest by how little they overlap. The held object was grasped with the hand along its
+    long side (`pick_yaw`), so turning the tool by t turns the object's outline by t."""
     away = ref.centre[:2] - land.centre[:2]
     base = math.atan2(away[1], away[0]) if np.linalg.norm(away) > 1e-6 else math.pi
     elongated = ref.half_long > 1.25 * ref.half_short  # (for a squarer one, one yaw is as good as the other)
@@ -278,7 +278,9 @@ def _near_targets(ref: Footprint, land: Footprint, others: list[Footprint], gras
                              + [float(np.min(TABLE_HALF[0] - np.abs(edge[:, 0]))),
                                 float(np.min(TABLE_HALF[1] - np.abs(edge[:, 1])))])
                 point = np.array([*held.centre, grasp_offset + RELEASE_CLEARANCE])
-                tool_yaw = _wrap(a) if ref.round else _wrap(object_yaw - ref.yaw)  # a round one: the hand across
+                # the object was grasped with the hand along its long side (`pick_yaw`): turning the tool turns
+                # both, and "across" puts the hand across the line to the landmark too, never reaching over it
+                tool_yaw = _wrap(a) if ref.round else _wrap(object_yaw - math.pi / 2)
                 if margin >= CLEAR:
                     clear_of_all.append(((ring, rank, turn), point, tool_yaw))
                 else:
@@ -295,6 +297,12 @@ def _clearance_bound(held: Outline, held_radius: float, other: Outline, other_ra
     return apart if apart > 2 * CLEAR else held.clearance(other)
 
 
+def pick_yaw(fp: Footprint) -> float:
+    """The tool's yaw for taking an object: the 21 cm wide hand (wide along the tool's yaw + 90°) along the
+    object's long side, over the object rather than its neighbours."""
+    return 0.0 if fp.round else _wrap(fp.yaw - math.pi / 2)
+
+
 def _wrap(angle: float) -> float:
     """An angle modulo pi in [-pi/2, pi/2) (the tool and the objects are symmetric under a half-turn)."""
     return (angle + math.pi / 2) % math.pi - math.pi / 2
@@ -308,9 +316,9 @@ def plan(world_model, constraints: list[str]) -> list[Step]:
         action, ref_id, relation, land_id = parse_constraint(text)
         ref = footprint(world_model, ref_id)
         if held is not None and held != ref_id:  # the suction cup holds one object: put the last one back
-            back = next(s.grasp for s in reversed(steps) if s.action == "pick" and s.referent == held)
-            steps.append(Step("place", held, target=back + [0.0, 0.0, RELEASE_CLEARANCE],
-                              carry_height=float(back[2]) + CARRY_CLEARANCE))
+            took = next(s for s in reversed(steps) if s.action == "pick" and s.referent == held)
+            steps.append(Step("place", held, target=took.grasp + [0.0, 0.0, RELEASE_CLEARANCE],
+                              carry_height=float(took.grasp[2]) + CARRY_CLEARANCE, tool_yaw=took.tool_yaw))
             held = None
         if held != ref_id:
             if 2 * ref.radius / math.sqrt(2) > MAX_GRASP_WIDTH:
@@ -318,16 +326,18 @@ def plan(world_model, constraints: list[str]) -> list[Step]:
                                 f"suction cup handles up to {MAX_GRASP_WIDTH:.2f} m)")
             if ref.top > MAX_HEIGHT:
                 raise PlanError(f"{ref_id} is too tall to lift ({ref.top:.2f} m)")
-            steps.append(Step("pick", ref_id, grasp=grasp_point(ref), constraint=text if action == "pick" else ""))
+            steps.append(Step("pick", ref_id, grasp=grasp_point(ref), constraint=text if action == "pick" else "",
+                              tool_yaw=pick_yaw(ref)))
             held = ref_id
         if action == "pick":
             continue
         land = footprint(world_model, land_id)
-        grasp = next(s.grasp for s in reversed(steps) if s.action == "pick" and s.referent == ref_id)
+        took = next(s for s in reversed(steps) if s.action == "pick" and s.referent == ref_id)
+        grasp = took.grasp
         offset = float(grasp[2]) - max(0.0, float(ref.centre[2]) - (ref.top - float(ref.centre[2])))
         others = [footprint(world_model, o.id) for o in world_model.objects if o.id not in (ref_id, land_id)
                   and (o.has("position") or o.has("obb") or o.has("aabb"))]
-        yaw, notes = 0.0, []
+        yaw, notes = took.tool_yaw, []  # on, in: the object keeps the yaw it was taken with
         if relation == "near":
             alternatives = _near_targets(ref, land, others, offset)
             target, yaw = alternatives[0]
