@@ -28,11 +28,11 @@ HAND_CHECKED = {
     "pick up the leftmost blue gear": (["gd:cylinder|cd:blue", "pd:6dof|cd:blue"], ["constraint:pick(o1)"]),
     "pick up the rightmost blue gear": (["gd:cylinder|cd:blue", "pd:6dof|cd:blue"], ["constraint:pick(o6)"]),
     # smallest box volume among cylinders: o6 (0.7-scaled gear)
-    "pick up the smallest gear": (["bd:non_oriented", "pd:6dof|gd:cylinder"], ["constraint:pick(o6)"]),
+    "pick up the smallest gear": (["bd:oriented", "pd:6dof|gd:cylinder"], ["constraint:pick(o6)"]),
     "pick up the crackers box": (["pd:6dof|ld:crackers_box"], ["constraint:pick(o4)"]),
     "pick up the cheezit box": (["pd:6dof|ld:crackers_box"], ["constraint:pick(o4)"]),
     # red objects: ball 2.2e-4, cube 3.4e-4, crackers box 2.0e-3 m^3
-    "pick up the biggest red object": (["bd:non_oriented", "pd:6dof|cd:red"], ["constraint:pick(o4)"]),
+    "pick up the biggest red object": (["bd:oriented", "pd:6dof|cd:red"], ["constraint:pick(o4)"]),
     "pick up the blue cube": (["gd:cuboid|cd:blue", "pd:6dof|cd:blue"], ["constraint:pick(o2)"]),
     # cuboids on the left third (y > 1/6): only o2
     "pick up the cube on your left": (["rd:left", "pd:6dof|gd:cuboid"], ["constraint:pick(o2)"]),
@@ -79,7 +79,7 @@ HAND_CHECKED = {
 # product, "ball" any ball).
 HAND_CHECKED_FULL = {
     "pick up the leftmost blue gear": (["ld:gear|cd:blue", "pd:6dof|cd:blue"], ["constraint:pick(o1)"]),
-    "pick up the smallest gear": (["bd:non_oriented", "pd:6dof|ld:gear"], ["constraint:pick(o6)"]),
+    "pick up the smallest gear": (["bd:oriented", "pd:6dof|ld:gear"], ["constraint:pick(o6)"]),
     # a crackers box is a red cuboid but not a cube: "the red cube" is the big red cube alone
     "pick up the red cube": (["ld:cube|cd:red", "pd:6dof|cd:red"], ["constraint:pick(o7)"]),
     "pick up all the cubes": (["pd:6dof|ld:cube"], ["constraint:pick(o2)", "constraint:pick(o7)",

@@ -16,7 +16,8 @@ when an NP matches no object or several where one is meant.
 - the condition that identifies the description (for poses): ``cd:c`` if there is a colour (the cheap
   detector), else ``ld:L``, else ``gd:g``, else none (an independent pose);
 - a positional superlative or a ``near`` relation needs positions of every candidate: ``pd:3dof|<condition>``;
-  a size superlative needs boxes: ``bd:non_oriented`` (no conditional box family exists); ``on``/``in`` between
+  a size superlative needs oriented boxes: ``bd:oriented`` (an object's size is its own box's volume, which an
+  axis-aligned box overstates for an object turned on the table; no conditional box family exists); ``on``/``in`` between
   objects need boxes and positions;
 - a region PP -> ``rd:<region>``; a landmark -> its identification + ``pd:3dof|<condition>``;
 - picking or moving an object -> ``pd:6dof|<condition>``.
@@ -43,6 +44,7 @@ from lpmtool.symbols import perceptual_space
 PICK_POSE = "6dof"
 LANDMARK_POSE = "3dof"
 BOX = "bd:non_oriented"
+SIZE_BOX = "bd:oriented"
 
 
 @dataclass(frozen=True)
@@ -136,7 +138,7 @@ def _own_perceptual(m: Meaning, p: Phrase) -> list[str]:
             return []
         out = identification(m) if not p.children else []
         if m.superlative is not None:
-            out += [BOX] if SUPERLATIVES[m.superlative][0] == "volume" else pose(m, LANDMARK_POSE)
+            out += [SIZE_BOX] if SUPERLATIVES[m.superlative][0] == "volume" else pose(m, LANDMARK_POSE)
         for rel in m.relations[-1:] if p.children else ():
             if not isinstance(rel.landmark, Region):
                 out += pose(m.head, LANDMARK_POSE)

@@ -31,7 +31,7 @@ from typing import Any
 from lpmtool.language import Phrase, parse_phrases
 
 #: Bump when the guide, the generator or the reference cases change: cached corpora are rebuilt.
-VERSION = 1
+VERSION = 2
 #: Scene-seed bases (the corpus scenes are hand-seeded; the label network trains on 100_000 + ...).
 SEEDS = {"train": 3, "bench": 5}
 OBJECTS_RANGE = (10, 20)

@@ -345,6 +345,7 @@ def learn_semantics(examples: Sequence[tuple[Phrase, WorldModel, dict[str, list[
     """Fit the description semantics (`Semantics`) on the gold object groundings of the NPs."""
     samples = []
     near: list[tuple[float, bool]] = []
+    ordering: set[str] = set()
     for phrases, wm, nodes in examples:
         index = {oid: i for i, oid in enumerate(wm.ids)}
         arrays = object_arrays(wm)
@@ -363,6 +364,7 @@ def learn_semantics(examples: Sequence[tuple[Phrase, WorldModel, dict[str, list[
                 continue
             gold = objects(p.address)
             words = [w for w, _ in p.words]
+            ordering.update(w for w, t in p.words if t == "JJS")
             if words and gold.any():
                 samples.append((words, arrays, gold))
             if len(p.children) == 2 and p.children[0].type == "NP":
@@ -376,7 +378,7 @@ def learn_semantics(examples: Sequence[tuple[Phrase, WorldModel, dict[str, list[
                             if d.size:
                                 near.append((float(np.nanmin(d)) if not np.isnan(d).all() else np.inf,
                                              bool(gold[i])))
-    return Semantics().fit(samples, near)
+    return Semantics().fit(samples, near, ordering)
 
 
 @dataclass
@@ -403,7 +405,7 @@ class SymbolGroundingModel:
 
     KIND = "sg"
     #: version of the SG's features (part of cached models' keys: `lpmtool.experiments.generalization`)
-    FEATURES = 4
+    FEATURES = 5
 
     def __init__(self, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0,
                  negative_budget: int | None = None) -> None:

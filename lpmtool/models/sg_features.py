@@ -44,9 +44,9 @@ def object_arrays(world_model: WorldModel) -> dict[str, np.ndarray]:
             c, ext, rot = (np.asarray(v, dtype=float) for v in o.get("obb"))
             half = np.abs(rot.reshape(3, 3)) @ (ext / 2)
             lo[i], hi[i] = c - half, c + half
-        if o.has("aabb"):  # the axis-aligned box first (what `bd:non_oriented` gives Υ*): Υ and Υ* agree
-            size[i] = float(np.prod(hi[i] - lo[i]))
-        elif o.size is not None:
+        # an object's size: its own (oriented) box's volume, what a size superlative's `bd:oriented` gives Υ*
+        # (an axis-aligned box overstates an object turned on the table); the axis-aligned one otherwise
+        if o.size is not None:
             size[i] = o.size
         for p in PROPERTIES:
             v = o.get(p)
@@ -166,9 +166,11 @@ class Semantics:
 
     # -- learning
     def fit(self, samples: list[tuple[list[str], dict[str, np.ndarray], np.ndarray]],
-            near: list[tuple[float, bool]]) -> Semantics:
+            near: list[tuple[float, bool]], ordering: set[str] | None = None) -> Semantics:
         """`samples`: (own words of an NP, its world model's object arrays, gold object mask) for NPs with
-        gold objects; `near`: (distance of an object of the inner NP to the landmark, is it a referent)."""
+        gold objects; `near`: (distance of an object of the inner NP to the landmark, is it a referent);
+        `ordering`: the words that may be superlatives (the parser's JJS words; None: any word), so that a
+        noun that happens to pick the nearest of its kind ("can") does not become one."""
         from collections import defaultdict
 
         shared = []
@@ -196,6 +198,8 @@ class Semantics:
             if gold.sum() != 1:
                 continue
             for w in set(words):
+                if ordering is not None and w not in ordering:
+                    continue
                 others = [x for x in words if x != w]
                 described = self.matches(others, arrays)[0]
                 if described.sum() < 2 or not described[gold].all():
