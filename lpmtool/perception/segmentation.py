@@ -134,17 +134,33 @@ def _horizontal_surface(z: np.ndarray, params: dict[str, float]) -> float:
 
 def fit_table(cloud: PointCloud, params: dict[str, float] | None = None) -> TablePlane:
     """The table plane (RANSAC + least squares) and frame; `WorkFailed` when there is no table-like plane."""
+    pts = cloud.points
+    return _fit_table(pts[:, 2], lambda rows: pts[rows], {**SEGMENTATION_PARAMS, **(params or {})})
+
+
+def _fit_table_sample(observation: Observation, pixels: np.ndarray, p: dict[str, float]) -> TablePlane:
+    """`fit_table` on the back-projection of `pixels`, computing the full points of the few the plane is fitted
+    on only: the heights of all of them are the z component of `points_at` (the same float64 operations), and
+    the chosen rows are back-projected by `points_at` itself."""
+    d = np.asarray(observation.depth).ravel()[pixels]
+    with np.errstate(invalid="ignore"):
+        pixels = pixels[(d > 0) & (d < observation.camera.far * 0.999)]
+    centre, rays = camera_rays(observation.camera)
+    heights = centre[2] + np.asarray(observation.depth).ravel()[pixels].astype(np.float64) * rays[pixels, 2]
+    return _fit_table(heights, lambda rows: points_at(observation, pixels[rows]), p)
+
+
+def _fit_table(heights: np.ndarray, points_of, p: dict[str, float]) -> TablePlane:
+    """The fit on sample points given by their world heights and a function from sample rows to their points."""
     from lpmtool.o3d import open3d
 
-    p = {**SEGMENTATION_PARAMS, **(params or {})}
-    pts = cloud.points
-    if len(pts) < 100:
+    if len(heights) < 100:
         raise WorkFailed("no table found: fewer than 100 valid depth points")
-    sample = pts
-    level = _horizontal_surface(sample[:, 2], p)
-    near = sample[np.abs(sample[:, 2] - level) < p["crop_half_height"]]
-    if len(near) > p["ransac_points"]:
-        near = near[:: int(np.ceil(len(near) / p["ransac_points"]))]
+    level = _horizontal_surface(heights, p)
+    rows = np.flatnonzero(np.abs(heights - level) < p["crop_half_height"])
+    if len(rows) > p["ransac_points"]:
+        rows = rows[:: int(np.ceil(len(rows) / p["ransac_points"]))]
+    near = points_of(rows)
     if len(near) < 50:
         raise WorkFailed("no table found: no horizontal surface with enough points")
     o3d = open3d()
@@ -395,7 +411,7 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     h, w = depth.shape
     step = int(p["sample_stride"])
     grid = (np.arange(0, h, step)[:, None] * w + np.arange(0, w, step)[None, :]).ravel()
-    table = fit_table(back_project(observation, grid), p)
+    table = _fit_table_sample(observation, grid, p)
     depth, filter_timings = condition_depth(observation, table.noise, p)
     filter_timings = {"snap_s": snap_s, **filter_timings}
     observation = replace(observation, depth=depth)
