@@ -107,7 +107,7 @@ def staleness_note(folder: Path) -> str | None:
     reasons = stale_reasons(folder)
     if not reasons:
         return None
-    return (f"the models in {_display(folder)} are stale: {'; '.join(reasons)} changed since they were trained; "
+    return (f"the models in {_display(folder)}/ are stale: {'; '.join(reasons)} changed since they were trained; "
             "run `lpmtool train` (minutes) to retrain them")
 
 

@@ -111,7 +111,8 @@ def test_the_shipped_models_are_current_with_the_corpus():
     reasons = shipped.stale_reasons(shipped.SHIPPED_DIR)
     assert reasons is not None, "the shipped models have no fingerprint.json"
     code = [r for r in reasons if r.startswith("the feature code")]
-    assert [r for r in reasons if r not in code] == []
+    stale = [r for r in reasons if r not in code]
+    assert stale == [], f"the shipped models are stale ({'; '.join(stale)}): run `lpmtool train --ship`"
     if code:
         warnings.warn(f"shipped models: {code[0]} changed since they were trained; retrain and ship them "
                       "(`lpmtool train --ship`)", stacklevel=1)
