@@ -175,3 +175,16 @@ def test_a_kept_scene_starts_each_run_as_a_fresh_build(tiny):
     again = execute_constraints(spec, wm, constraints, {c: t for t, c in ids.items()})  # the kept, restored scene
     assert fresh["simulated_steps"] == again["simulated_steps"]
     assert [c["reason"] for c in fresh["checks"]] == [c["reason"] for c in again["checks"]]
+
+
+def test_the_hand_turns_away_from_a_tall_neighbour():
+    from lpmtool.execute.plan import HAND_MARGIN, _hand, footprint, pick_yaw
+
+    gear = {"obb": [np.array([0.0, 0.0, 0.01]), np.array([0.08, 0.08, 0.02]), np.eye(3)]}
+    can = {"position": [0.0, 0.11, 0.125], "label": "chips_can"}  # 25 cm tall, 11 cm away along y
+    wm = _wm(("c1", gear), ("c2", can))
+    step = plan(wm, ["constraint:pick(c1)"])[0]
+    hand = _hand(step.grasp, step.tool_yaw)
+    assert hand.clearance(footprint(wm, "c2").outline()) >= HAND_MARGIN
+    # alone, the hand lies along the object's long side
+    assert pick_yaw(footprint(wm, "c1"), step.grasp, []) == pytest.approx(-np.pi / 2)

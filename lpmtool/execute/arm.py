@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lpmtool.execute.plan import APPROACH, LIFT, Step
+from lpmtool.execute.plan import APPROACH, LIFT, ROD_LENGTH, Step
 
 TIME_STEP = 1.0 / 240.0
 HOME = (0.0, -0.4, 0.0, -2.4, 0.0, 2.0, 0.785)
@@ -38,7 +38,6 @@ BASE_START = [-0.8, 0.0, 0.0]  # the tool starts (at home) outside the table: no
 ARM_JOINTS = tuple(range(7))
 FINGERS = (9, 10)
 TIP_LINK = 11  # panda_grasptarget; the fingertips are 7 mm further along the tool axis
-ROD_LENGTH = 0.14  # m: the suction rod, from between the fingertips to the cup
 ROD_RADIUS = 0.012
 REACH = 0.55  # m the base stands behind (in -x) the point it reaches for
 BASE_X_MAX = -0.45  # m: the base never goes under the table (near edge at x = -0.35, base radius ~0.1 m)

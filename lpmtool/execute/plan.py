@@ -40,6 +40,9 @@ NEAR_GAPS = (0.03, 0.06, 0.09)  # m between the landmark's and the placed object
 CLEAR = 0.015  # m a release point's outline keeps from every other perceived outline
 TABLE_HALF = (0.35, 0.50)  # m: half the table's size (0.7 x 1.0 m)
 GUESS = 0.03  # m: radius of an object known by its position only
+ROD_LENGTH = 0.14  # m: the suction rod, from between the Panda's fingertips to the cup
+HAND_HALF = (0.105, 0.03)  # m: half the hand's footprint, wide along the tool's yaw + 90°
+HAND_MARGIN = 0.01  # m the hand keeps from perceived objects that reach its height
 ENOUGH_SPOTS = 12  # clear release points after which further (farther) rings are not searched
 RELEASE_CLEARANCE = 0.008  # m above the support surface where the object is released
 CARRY_CLEARANCE = 0.03  # m between a carried object's bottom and the tallest thing it passes over
@@ -245,7 +248,7 @@ def grasp_point(fp: Footprint) -> np.ndarray:
 
 
 def _near_targets(ref: Footprint, land: Footprint, others: list[Footprint], grasp_offset: float,
-                  ) -> list[tuple[np.ndarray, float]]:
+                  taken_yaw: float) -> list[tuple[np.ndarray, float]]:
     """Release points beside the landmark with their tool yaws, best first.
 
     Candidates: `NEAR_GAPS` from the landmark's outline, in 16 directions starting from the referent's own side,
@@ -258,6 +261,8 @@ def _near_targets(ref: Footprint, land: Footprint, others: list[Footprint], gras
     elongated = ref.half_long > 1.25 * ref.half_short  # (for a squarer one, one yaw is as good as the other)
     landmark = land.outline()
     obstacles = [(o.outline(), o.radius) for o in others]
+    # what reaches the hand's height (the landmark included): the hand keeps clear of it too
+    tall = [o.outline() for o in (land, *others) if o.top > grasp_offset + ROD_LENGTH - HAND_MARGIN]
     clear_of_all, crowded = [], []
     order = [0] + [k * sign for k in range(1, 9) for sign in (1, -1)][:15]
     for ring, gap in enumerate(NEAR_GAPS):
@@ -274,13 +279,14 @@ def _near_targets(ref: Footprint, land: Footprint, others: list[Footprint], gras
                     dist += gap - held.clearance(landmark)
                 held = ref.outline(land.centre[:2] + dist * u, object_yaw)
                 edge = held.edge
+                # turning the tool from the yaw the object was taken with turns the object as much
+                tool_yaw = _wrap(a) if ref.round else _wrap(taken_yaw + object_yaw - ref.yaw)
+                hand = _hand(held.centre, tool_yaw)
                 margin = min([_clearance_bound(held, ref.radius, o, r) for o, r in obstacles]
+                             + [hand.clearance(o) for o in tall]
                              + [float(np.min(TABLE_HALF[0] - np.abs(edge[:, 0]))),
                                 float(np.min(TABLE_HALF[1] - np.abs(edge[:, 1])))])
                 point = np.array([*held.centre, grasp_offset + RELEASE_CLEARANCE])
-                # the object was grasped with the hand along its long side (`pick_yaw`): turning the tool turns
-                # both, and "across" puts the hand across the line to the landmark too, never reaching over it
-                tool_yaw = _wrap(a) if ref.round else _wrap(object_yaw - math.pi / 2)
                 if margin >= CLEAR:
                     clear_of_all.append(((ring, rank, turn), point, tool_yaw))
                 else:
@@ -297,10 +303,28 @@ def _clearance_bound(held: Outline, held_radius: float, other: Outline, other_ra
     return apart if apart > 2 * CLEAR else held.clearance(other)
 
 
-def pick_yaw(fp: Footprint) -> float:
-    """The tool's yaw for taking an object: the 21 cm wide hand (wide along the tool's yaw + 90°) along the
-    object's long side, over the object rather than its neighbours."""
-    return 0.0 if fp.round else _wrap(fp.yaw - math.pi / 2)
+def _hand(xy: np.ndarray, tool_yaw: float) -> Outline:
+    """The Panda hand's footprint over the suction cup at `xy`."""
+    return Outline(np.asarray(xy, float)[:2], tool_yaw + math.pi / 2, HAND_HALF[0], HAND_HALF[1], False)
+
+
+def pick_yaw(fp: Footprint, grasp: np.ndarray, around: list[Footprint]) -> float:
+    """The tool's yaw for taking an object: the 21 cm wide hand along the object's long side (over the object
+    rather than its neighbours), turned in 22.5° steps away from any perceived neighbour tall enough to reach
+    the hand (it is `ROD_LENGTH` above the cup) until it keeps clear of them all."""
+    first = 0.0 if fp.round else fp.yaw - math.pi / 2
+    tall = [o.outline() for o in around if o.top > float(grasp[2]) + ROD_LENGTH - HAND_MARGIN]
+    if not tall:
+        return _wrap(first)
+    best, best_clear = first, -np.inf
+    for k in (0, 1, -1, 2, -2, 3, -3, 4):
+        yaw = first + k * math.pi / 8
+        clear = min(_hand(grasp, yaw).clearance(o) for o in tall)
+        if clear >= HAND_MARGIN:
+            return _wrap(yaw)
+        if clear > best_clear:
+            best, best_clear = yaw, clear
+    return _wrap(best)
 
 
 def _wrap(angle: float) -> float:
@@ -326,8 +350,11 @@ def plan(world_model, constraints: list[str]) -> list[Step]:
                                 f"suction cup handles up to {MAX_GRASP_WIDTH:.2f} m)")
             if ref.top > MAX_HEIGHT:
                 raise PlanError(f"{ref_id} is too tall to lift ({ref.top:.2f} m)")
-            steps.append(Step("pick", ref_id, grasp=grasp_point(ref), constraint=text if action == "pick" else "",
-                              tool_yaw=pick_yaw(ref)))
+            grasp = grasp_point(ref)
+            around = [footprint(world_model, o.id) for o in world_model.objects if o.id != ref_id
+                      and (o.has("position") or o.has("obb") or o.has("aabb"))]
+            steps.append(Step("pick", ref_id, grasp=grasp, constraint=text if action == "pick" else "",
+                              tool_yaw=pick_yaw(ref, grasp, around)))
             held = ref_id
         if action == "pick":
             continue
@@ -339,7 +366,7 @@ def plan(world_model, constraints: list[str]) -> list[Step]:
                   and (o.has("position") or o.has("obb") or o.has("aabb"))]
         yaw, notes = took.tool_yaw, []  # on, in: the object keeps the yaw it was taken with
         if relation == "near":
-            alternatives = _near_targets(ref, land, others, offset)
+            alternatives = _near_targets(ref, land, others, offset, took.tool_yaw)
             target, yaw = alternatives[0]
         else:
             alternatives = []
