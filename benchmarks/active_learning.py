@@ -177,25 +177,47 @@ def summarise(results: list[dict[str, Any]], folds: list[Fold], steps: list[int]
         for seed in range(seeds):
             rows = [r["hits"] for r in results if r["order"] == order and r["seed"] == seed]
             curves[order].append([sum(col) / n for col in zip(*rows, strict=True)])
-    target = 0.9 * full
-
-    def needed(curve: list[float]) -> int | None:
-        return next((k for k, acc in zip(steps, curve, strict=True) if acc >= target), None)
-
     cpu = {order: {"fit_cpu_s": round(sum(r["fit_cpu_s"] for r in results if r["order"] == order), 1),
                    "score_cpu_s": round(sum(r["score_cpu_s"] for r in results if r["order"] == order), 1)}
            for order in ORDERS}
-    return {
+    summary = {
         "protocol": {"folds": [f.held for f in folds], "pool_sizes": [len(f.pool) for f in folds],
                      "test_instructions": n, "steps": steps, "seeds": seeds,
                      "accuracy": "root constraints on the complete world model, as a set, vs gold"},
         "full_corpus_accuracy": full,
-        "target_accuracy": target,
         "accuracy": curves,
-        "needed_for_90pct_of_full": {order: [needed(c) for c in curves[order]] for order in ORDERS},
         "cpu": cpu,
         "timings": timings,
     }
+    return {**summary, **crossings(summary)}
+
+
+def crossings(summary: dict[str, Any]) -> dict[str, Any]:
+    """Per seed, the annotated instructions after which the accuracy first reaches 90% of the whole pool's: the
+    first measured step (None: not before the whole pool), and a linear interpolation between the measured
+    steps (the whole pool being the last point) -- an estimate, the steps being coarse."""
+    steps = summary["protocol"]["steps"]
+    full = summary["full_corpus_accuracy"]
+    target = 0.9 * full
+    xs = [*steps, min(summary["protocol"]["pool_sizes"])]
+
+    def measured(curve: list[float]) -> int | None:
+        return next((k for k, acc in zip(steps, curve, strict=True) if acc >= target), None)
+
+    def interpolated(curve: list[float]) -> float:
+        ys = [*curve, full]
+        if ys[0] >= target:
+            return float(xs[0])
+        for j in range(1, len(xs)):
+            (x0, y0), (x1, y1) = (xs[j - 1], ys[j - 1]), (xs[j], ys[j])
+            if y1 >= target > y0:
+                return round(x0 + (x1 - x0) * (target - y0) / (y1 - y0), 1)
+        return float(xs[-1])
+
+    curves = summary["accuracy"]
+    return {"target_accuracy": target,
+            "needed_for_90pct_of_full": {o: [measured(c) for c in curves[o]] for o in curves},
+            "needed_for_90pct_of_full_interpolated": {o: [interpolated(c) for c in curves[o]] for o in curves}}
 
 
 def plot(summary: dict[str, Any], path: Path) -> None:
@@ -244,6 +266,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=1, help="processes (the machine is shared: 1 or 2)")
     ap.add_argument("--figure", type=Path, default=ROOT / "docs" / "figures" / "active_learning.png")
     ap.add_argument("--json", type=Path, default=None, help="also write the numbers here")
+    ap.add_argument("--from-json", type=Path, default=None,
+                    help="redraw the figure and the summary from a run's --json file (no training)")
     args = ap.parse_args(argv)
     try:
         steps = [int(s) for s in args.steps.split(",") if s.strip()]
@@ -254,9 +278,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.seeds < 1 or args.jobs < 1 or not steps:
         print("active_learning: error: --seeds, --jobs and --steps need at least 1", file=sys.stderr)
         return 2
-    cpu0 = time.process_time()
-    summary = run(args.folds, steps, args.seeds, args.jobs)
-    summary["timings"]["main_process_cpu_s"] = round(time.process_time() - cpu0, 1)
+    if args.from_json:
+        try:
+            summary = json.loads(args.from_json.read_text())
+            summary.update(crossings(summary))
+        except (OSError, ValueError, KeyError) as exc:
+            print(f"active_learning: error: {args.from_json}: not a run's --json file ({exc})", file=sys.stderr)
+            return 2
+    else:
+        cpu0 = time.process_time()
+        summary = run(args.folds, steps, args.seeds, args.jobs)
+        summary["timings"]["main_process_cpu_s"] = round(time.process_time() - cpu0, 1)
     plot(summary, args.figure)
     text = json.dumps(summary, indent=2)
     if args.json:
@@ -269,7 +301,8 @@ def main(argv: list[str] | None = None) -> int:
     for order in ORDERS:
         print(f"{order:>12}: " + "  ".join(f"{k}:{np.median([c[j] for c in summary['accuracy'][order]]):.0%}"
                                            for j, k in enumerate(summary["protocol"]["steps"]))
-              + f"  -> needed {summary['needed_for_90pct_of_full'][order]}", file=sys.stderr)
+              + f"  -> needed {summary['needed_for_90pct_of_full'][order]} (interpolated "
+              f"{summary['needed_for_90pct_of_full_interpolated'][order]})", file=sys.stderr)
     return 0
 
 

@@ -89,4 +89,6 @@ def test_summary_reports_what_the_curve_reached(al):
     summary = al.summarise(results, [fold], [2, 5], 2, {})
     assert summary["full_corpus_accuracy"] == 1.0 and summary["target_accuracy"] == pytest.approx(0.9)
     assert summary["needed_for_90pct_of_full"] == {"uncertainty": [5, 5], "random": [None, 5]}
+    # random seed 0: 70% at 5, 100% with the whole pool of 10: 90% at 5 + 5 * (0.9 - 0.7) / 0.3
+    assert summary["needed_for_90pct_of_full_interpolated"]["random"] == [pytest.approx(8.3), 5.0]
     assert summary["accuracy"]["random"][0] == [0.5, 0.7]
