@@ -133,7 +133,11 @@ def test_label_training_from_generated_scenes_is_deterministic(tmp_path):
     a, info = train_label_model(tmp_path / "a.joblib", seed=1, n_scenes=1, progress=False, classifier_params=tiny)
     b, _ = train_label_model(tmp_path / "b.joblib", seed=1, n_scenes=1, progress=False, classifier_params=tiny)
     assert info["crops"] >= 5 and info["seed_base"] >= 100_000
+    # noise augmentation: the scene's crops as rendered and through the Kinect-like depth-noise model
+    per = info["crops_per_condition"]
+    assert set(per) == {"none", "kinect"} and sum(per.values()) == info["crops"] and per["kinect"] > 0
     x = np.random.default_rng(0).integers(0, 255, size=(5, 32, 32, 3), dtype=np.uint8)
-    assert np.array_equal(a.predict_proba(x), b.predict_proba(x))
+    sizes = np.full((5, 3), 0.5, dtype=np.float32)
+    assert np.array_equal(a.predict_proba(x, sizes), b.predict_proba(x, sizes))
     loaded = LabelClassifier.load(tmp_path / "a.joblib")
     assert loaded.metadata["training"]["scenes"] == 1

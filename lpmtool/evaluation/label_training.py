@@ -4,6 +4,14 @@ Generated scenes (`lpmtool.world.generate_spec`, seeds from `TRAIN_SEED_BASE` on
 seeds; specs identical to a corpus arrangement are skipped) are rendered and segmented by the pipeline's own
 segmentation; each candidate matched to a visible true object (pixel overlap) gives one crop with the object's
 label (the YCB label, or the kind for gears, cubes, balls and cups: `label_of`). Ground truth is used only for these training labels.
+
+Noise augmentation (`NOISE_AUGMENT`): every training scene is also segmented through the Kinect-like depth-noise
+model, so the network sees the ragged masks and noisy sizes of a sensor's frame as well as the exact ones (on the
+corpus under Kinect noise it was brittle without them: a soccer ball whose mask lost 6 % of its pixels at the rim
+went from 0.97 to 0.09). The RealSense-like model is not in the default: segmentation of its noisier frames is not
+bit-reproducible (Open3D's parallel RANSAC gives a slightly different table plane from run to run), and the
+trained network must be. The held-out split is by object, so no object is tested on a noisy copy of one of its
+training crops.
 """
 
 from __future__ import annotations
@@ -31,6 +39,9 @@ from lpmtool.world_model import PerceivedObject, WorldModel
 
 TRAIN_SEED_BASE = 100_000
 DEFAULT_SCENES = 80
+#: Depth-noise models each training scene also goes through (noise augmentation; see `training_crops`).
+NOISE_AUGMENT: tuple[str, ...] = ("kinect",)
+NOISE_SEED_BASE = 1_000
 OBJECTS_RANGE = (8, 24)
 
 
@@ -62,33 +73,49 @@ def _render(spec):
     return render(spec)
 
 
-def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0,
-                   progress: bool = False) -> tuple[np.ndarray, np.ndarray, list[str], dict]:
-    """(crops, shape features, labels, info) from `n_scenes` generated scenes; deterministic per `seed`."""
-    from lpmtool import world
+def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool = False,
+                   noise: tuple[str, ...] = NOISE_AUGMENT) -> tuple[np.ndarray, np.ndarray, list[str], np.ndarray, dict]:
+    """(crops, shape features, labels, groups, info) from `n_scenes` generated scenes; deterministic per `seed`.
 
+    Each scene is segmented as rendered and, for every model in `noise`, once more through that depth-noise model
+    (`lpmtool.world.noise`, its seed fixed by the training seed and the scene): the crops of a noisy frame have
+    the ragged masks and the shapes the noisy points a sensor gives, and the network learns from both (the RGB is
+    the same). ``groups[i]`` numbers the true object a crop shows (its clean and noisy crops share it), so a
+    held-out split by group never tests an object on a noisy copy of a training crop."""
+    from lpmtool import world
+    from lpmtool.world.noise import apply_noise, check_noise_model
+
+    for name in noise:
+        check_noise_model(name)
     rng = np.random.default_rng(seed)
     avoid = _corpus_arrangements()
-    all_crops, all_shapes, labels = [], [], []
+    all_crops, all_shapes, labels, groups = [], [], [], []
+    per_condition: dict[str, int] = {}
     started = time.perf_counter()
     used = 0
     k = 0
+    object_index: dict[tuple[int, str], int] = {}
     while used < n_scenes:
         n_obj = int(rng.integers(OBJECTS_RANGE[0], OBJECTS_RANGE[1] + 1))
         spec = world.generate_spec(n_obj, seed=TRAIN_SEED_BASE + 1000 * seed + k)
         k += 1
         if tuple((o.kind, round(o.x, 3), round(o.y, 3)) for o in spec.objects) in avoid:
             continue
-        obs, gt = _render(spec)
-        wm, local = _candidates_world_model(obs)
-        matches = match_objects(wm, gt)
+        rendered, gt = _render(spec)
         truth = {t.id: t for t in gt.objects}
-        keep = [(o, truth[matches[o.id]]) for o in wm.objects if o.id in matches
-                and truth[matches[o.id]].visible_pixels >= MIN_VISIBLE]
-        if keep:
-            all_crops.append(crops(obs.rgb, [o.pixels for o, _ in keep]))
-            all_shapes.append(shape_features([local[o.id] for o, _ in keep]))
-            labels.extend(label_of(t.label, t.kind) for _, t in keep)
+        frames = [("none", rendered)] + [(name, apply_noise(rendered, name, NOISE_SEED_BASE + 1000 * seed + used))
+                                         for name in noise]
+        for condition, obs in frames:
+            wm, local = _candidates_world_model(obs)
+            matches = match_objects(wm, gt)
+            keep = [(o, truth[matches[o.id]]) for o in wm.objects if o.id in matches
+                    and truth[matches[o.id]].visible_pixels >= MIN_VISIBLE]
+            if keep:
+                all_crops.append(crops(obs.rgb, [o.pixels for o, _ in keep]))
+                all_shapes.append(shape_features([local[o.id] for o, _ in keep]))
+                labels.extend(label_of(t.label, t.kind) for _, t in keep)
+                groups.extend(object_index.setdefault((used, t.id), len(object_index)) for _, t in keep)
+            per_condition[condition] = per_condition.get(condition, 0) + len(keep)
         used += 1
         if progress:
             print(f"\rrendered {used}/{n_scenes} training scenes, {len(labels)} crops", end="", file=sys.stderr)
@@ -97,25 +124,30 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0,
     x = np.concatenate(all_crops) if all_crops else np.zeros((0, 32, 32, 3), np.uint8)
     shapes = np.concatenate(all_shapes) if all_shapes else np.zeros((0, SHAPE_FEATURES), np.float32)
     info = {"scenes": n_scenes, "seed": seed, "seed_base": TRAIN_SEED_BASE, "crops": len(labels),
+            "noise_augment": list(noise), "crops_per_condition": per_condition,
             "render_s": time.perf_counter() - started,
             "class_counts": {c: labels.count(c) for c in sorted(set(labels))}}
-    return x, shapes, labels, info
+    return x, shapes, labels, np.asarray(groups, dtype=np.int64), info
 
 
 def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = DEFAULT_SCENES,
-                      progress: bool = True, classifier_params: dict | None = None) -> tuple[LabelClassifier, dict]:
-    """Render, extract, fit (deterministic per `seed`), hold out 20% to report accuracy, refit on all, save.
+                      progress: bool = True, classifier_params: dict | None = None,
+                      noise: tuple[str, ...] = NOISE_AUGMENT) -> tuple[LabelClassifier, dict]:
+    """Render, extract, fit (deterministic per `seed`), hold out 20% of the objects to report accuracy, refit on
+    all, save.
 
-    `classifier_params` go to `LabelClassifier` (tests use a tiny network; the default is the paper's)."""
+    `classifier_params` go to `LabelClassifier` (tests use a tiny network; the default is the paper's); `noise`:
+    the depth-noise models of the augmentation (`training_crops`; ``()`` for exact renders only)."""
     extra = dict(classifier_params or {})
-    x, sh, y, info = training_crops(n_scenes, seed, progress=progress)
+    x, sh, y, groups, info = training_crops(n_scenes, seed, progress=progress, noise=tuple(noise))
     if len(y) == 0:
         from lpmtool.errors import WorkFailed
 
         raise WorkFailed("no training crops: segmentation found no object in the training scenes")
-    order = np.random.default_rng(seed).permutation(len(y))
-    cut = int(0.8 * len(y))
-    tr, te = order[:cut], order[cut:]
+    n_groups = int(groups.max()) + 1
+    held_groups = np.random.default_rng(seed).permutation(n_groups)[int(0.8 * n_groups):]
+    is_held = np.isin(groups, held_groups)
+    tr, te = np.flatnonzero(~is_held), np.flatnonzero(is_held)
     y_arr = np.asarray(y)
     if progress:
         print(f"fitting the label network on {len(tr)} crops, checking on {len(te)} held out...",
