@@ -29,3 +29,17 @@ def test_nltk_is_whole_when_asked_for():
             "assert nltk.word_tokenize and nltk.Tree is nltk.tree.Tree and nltk.CFG is nltk.grammar.CFG; "
             "assert lpmtool.language.parse_phrases('pick up the green cup').text == 'pick up the green cup'")
     assert "nltk.tag" in _modules_after(code)
+
+
+def test_open3d_in_a_notebook_prints_no_banner_and_loads_no_dash():
+    """In Jupyter, Open3D prints "Enabling Open3D WebVisualizer" and its viewer imports Dash (whose comm target
+    Jupyter then reports missing); lpmtool's import of Open3D does neither."""
+    code = ("import builtins, sys\n"
+            "class ZMQInteractiveShell: pass\n"
+            "builtins.get_ipython = lambda: ZMQInteractiveShell()\n"
+            "from lpmtool.o3d import open3d\n"
+            "o3d = open3d()\n"
+            "assert 'dash' not in sys.modules and 'plotly' not in sys.modules\n"
+            "assert callable(o3d.visualization.draw_plotly)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "WebVisualizer" not in done.stdout + done.stderr and "Jupyter" not in done.stdout
