@@ -101,9 +101,12 @@ def test_snapshot(corpus, snap_compare, size):
 async def test_footer_shows_help_and_quit_and_the_list_grows_with_the_width(corpus, size):
     app = _app(corpus)
     async with app.run_test(size=size) as pilot:
-        await pilot.pause()
-        strips = app.screen._compositor.render_strips()
-        footer = "".join(seg.text for seg in strips[-1])
+        footer = ""
+        for _ in range(100):  # the Footer fills in after its first paint: later still on a loaded machine
+            await pilot.pause(0.02)
+            footer = "".join(seg.text for seg in app.screen._compositor.render_strips()[-1])
+            if footer.strip():
+                break
         assert footer.lstrip().startswith("? Help  q Quit")
         width = app.query_one("#left").outer_size.width
         assert width == (30 if size[0] == 100 else 35)
