@@ -188,6 +188,7 @@ def summarise(results: list[dict[str, Any]], folds: list[Fold], steps: list[int]
         "accuracy": curves,
         "cpu": cpu,
         "timings": timings,
+        "labelled": [{k: r[k] for k in ("order", "seed", "fold", "labelled")} for r in results if "labelled" in r],
     }
     return {**summary, **crossings(summary)}
 
