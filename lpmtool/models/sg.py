@@ -199,7 +199,7 @@ class _GroundingDomain:
             blocks.append(both.reshape(n, -1))
         else:
             blocks.append(lex_extremes)
-        dyn = self._landmark_tokens(ex["xy"], per_child)
+        dyn = self._landmark_tokens(ex, per_child)
         sem = getattr(self, "semantics", None)
         if sem is not None:
             dyn += described
@@ -220,9 +220,8 @@ class _GroundingDomain:
         nc = ex["pick_rows"].start - n
         if nc:
             c_in = np.zeros((nc, in_any.shape[1]), dtype=bool)
-            for j, (_, idx) in enumerate(children, start=1):
-                sel = idx[(idx >= n) & (idx < n + nc)] - n
-                c_in[sel, j] = True
+            for j, (_, idx) in enumerate(children, start=1):  # a child expresses a handful: plain Python
+                c_in[[i - n for i in idx.tolist() if n <= i < n + nc], j] = True
             c_in[:, 0] = c_in[:, 1:].any(axis=1)
             out[n:n + nc, :in_any.shape[1]] = np.where(c_in, tok["const"], PAD)
         # places: per membership column, the first argument's then the second's
@@ -260,15 +259,15 @@ class _GroundingDomain:
         n, arrays = ex["n_objects"], ex["arrays"]
         np_mask = np.zeros(n, dtype=bool)
         constraints = []
-        for c, idx in children:
-            objs = idx[idx < n]
-            names = [space.names[i] for i in idx[idx >= n].tolist()]
+        for c, idx in children:  # a child expresses a handful of symbols: plain Python until one matters
+            expressed = idx.tolist()
+            names = [space.names[i] for i in expressed if i >= n]
             rels = [s.split(":")[1] for s in names if s.startswith("relation:")]
             regions = [s.split(":")[1] for s in names if s.startswith("region:")]
             if c.type == "NP" and not rels:
-                np_mask[objs] = True
+                np_mask[[i for i in expressed if i < n]] = True
             elif rels:
-                constraints.append((rels[0], objs, regions))
+                constraints.append((rels[0], np.array([i for i in expressed if i < n], dtype=np.int64), regions))
         if not constraints or not np_mask.any():
             return []
         ok = np.ones(n, dtype=bool)
@@ -299,19 +298,25 @@ class _GroundingDomain:
                          np.where(np_mask & unknown, _tok("r:unknown"), np.where(np_mask, _tok("r:fail"), PAD)))]
 
     @staticmethod
-    def _landmark_tokens(xy: np.ndarray, per_child: list[tuple[str, np.ndarray]]) -> list[np.ndarray]:
+    def _landmark_tokens(ex: dict, per_child: list[tuple[str, np.ndarray]]) -> list[np.ndarray]:
         """For "the red object near the rightmost cube" (NP -> NP PP): among one child's objects, the one
         closest to another child's objects, and each one's distance bin to them."""
+        xy = ex["xy"]
         n = xy.shape[0]
         out = []
         some = [mask.any() for _, mask in per_child]
+        if sum(some) < 2:
+            return out
+        far = ex.get("pair_distance")
+        if far is None:  # every object to every object, once per world model (NaN: unknown, as infinitely far)
+            diff = xy[:, None, :] - xy[None, :, :]
+            d = np.sqrt(np.add.reduce(diff * diff, axis=2))  # = np.linalg.norm(diff, axis=2), its own steps
+            far = ex["pair_distance"] = np.where(np.isnan(d), np.inf, d)
         for i, (_, a_mask) in enumerate(per_child):
             for j, (tb, b_mask) in enumerate(per_child):
                 if i == j or not some[i] or not some[j]:
                     continue
-                diff = xy[:, None, :] - xy[None, b_mask, :]
-                d = np.sqrt(np.add.reduce(diff * diff, axis=2))  # = np.linalg.norm(diff, axis=2), its own steps
-                dist = np.where(np.isnan(d), np.inf, d).min(axis=1)
+                dist = far[:, b_mask].min(axis=1)
                 dist[~a_mask] = np.inf
                 closest_tok, dist_toks = _landmark_token_rows(tb)
                 closest = np.zeros(n, dtype=np.uint64)
