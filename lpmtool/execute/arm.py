@@ -5,7 +5,7 @@ objects start where the camera saw them. The built scene, with the robot loaded,
 and kept for the next run on the same scene, which restores it: the same start as a fresh build, without the
 cost of building (most of a run's time). The arm stands on a mobile base behind the table's near edge: a
 fixed Panda there cannot reach both the near and the far edge of the 0.7 × 1.0 m table with the tool pointing
-down (measured: 2–9 cm IK errors), so before each reach the base drives (in 5 mm steps, the held object
+down (measured: 2–9 cm IK errors), so before each reach the base drives (in 1 cm steps, the held object
 following) to `REACH` behind the target, along the table edge.
 
 Why suction, not the parallel gripper: the Panda's fingers open 8 cm, and the crackers box (16 × 21 cm), the
@@ -40,12 +40,16 @@ FINGERS = (9, 10)
 TIP_LINK = 11  # panda_grasptarget; the fingertips are 7 mm further along the tool axis
 ROD_RADIUS = 0.012
 REACH = 0.55  # m the base stands behind (in -x) the point it reaches for
+REACH_HIGH = 0.40  # m: ... when the tool is to work at HIGH or above
+HIGH = 0.45  # m (measured: 0.55 m ahead, the tool falls 1.4 cm short 0.50 m up, 5 cm at 0.55 m; 0.35-0.45 m
+# ahead, under 5 mm up to 0.55 m)
 BASE_X_MAX = -0.45  # m: the base never goes under the table (near edge at x = -0.35, base radius ~0.1 m)
 SEAL_DISTANCE = 0.012  # m between a fingertip and a surface for the suction cup to seal
 STEP_CM = 0.02  # m between the waypoints of a straight tool motion
 SUBSTEPS = 4  # physics steps per waypoint (2 cm in 1/60 s: 1.2 m/s at most)
 IK_ROUNDS = 4
 SETTLE_AFTER_RELEASE = 240  # physics steps at most after a release (fewer once every object is still)
+BASE_STEP = 0.01  # m the mobile base drives per physics step (2.4 m/s)
 STILL_SPEED = 0.005  # m/s: an object slower than this (and turning slower than 0.05 rad/s) is still
 TOUCH_LOW_ENOUGH = 0.02  # m above the release point: touching a neighbour lower than this is fine
 MAX_RETRIES = 5  # further release points tried when the held object touches something on the way down
@@ -171,12 +175,12 @@ class Arm:
             if self.record_frames and (n in self.frame_steps if self.frame_steps else n % FRAME_EVERY == 0):
                 self.run_state.frames.append(self._frame())
 
-    def _settle(self, most: int) -> None:
-        """Step until every scene object is still (checked every 10 steps, after 40), `most` steps at most."""
+    def _settle(self, most: int, least: int = 40) -> None:
+        """Step until every scene object is still (checked every 10 steps, after `least`), `most` at most."""
         pb, c = self.pb, self.client
         for done in range(10, most + 1, 10):
             self._step(10)
-            if done >= 40 and all(np.linalg.norm(v) < STILL_SPEED and np.linalg.norm(w) < 10 * STILL_SPEED
+            if done >= least and all(np.linalg.norm(v) < STILL_SPEED and np.linalg.norm(w) < 10 * STILL_SPEED
                                   for v, w in (pb.getBaseVelocity(b, physicsClientId=c) for b in self.bodies)):
                 return
 
@@ -250,17 +254,30 @@ class Arm:
                 return err, True
         return err, False
 
-    def drive_base(self, xy: np.ndarray) -> None:
-        """Drive the mobile base to stand `REACH` behind `xy` (the held object moves with the arm)."""
-        goal = np.array([min(BASE_X_MAX, float(xy[0]) - REACH), float(np.clip(xy[1], -0.6, 0.6)), float(self.base[2])])
+    def drive_base(self, xy: np.ndarray, height: float = 0.0, *, keep_tool: bool = False) -> None:
+        """Drive the mobile base to stand `REACH` behind `xy` (`REACH_HIGH` when the tool is to work at `height`
+        `HIGH` or more: the Panda pointing down falls centimetres short of high points at full reach). The held
+        object moves with the arm, or with `keep_tool` the arm holds the tool where it is."""
+        reach = REACH_HIGH if height >= HIGH else REACH
+        goal = np.array([min(BASE_X_MAX, float(xy[0]) - reach), float(np.clip(xy[1], -0.6, 0.6)), float(self.base[2])])
         delta = goal - self.base
-        n = int(np.ceil(np.linalg.norm(delta) / 0.005))
+        n = int(np.ceil(np.linalg.norm(delta) / BASE_STEP))
+        hold = self.tip() if keep_tool else None
         for _ in range(n):
             self.base = self.base + delta / n
             self.pb.resetBasePositionAndOrientation(self.robot, self.base.tolist(), [0, 0, 0, 1],
                                                     physicsClientId=self.client)
+            if hold is not None:
+                self._set_joints(self._solve(hold))
             self._place_rod()
             self._step()
+
+    def _rise(self, clearance: float) -> None:
+        """Up to `clearance` where the tool is (the base first stepping closer, the tool held, for a high one)."""
+        tip = self.tip()
+        if clearance >= HIGH:
+            self.drive_base(tip[:2], clearance, keep_tool=True)
+        self.line(np.array([tip[0], tip[1], max(tip[2], clearance)]))
 
     def _sealed_body(self) -> int | None:
         """The scene body the suction cup (the rod's lower end) touches within `SEAL_DISTANCE`; None if only
@@ -307,9 +324,8 @@ class Arm:
     # -- the steps ----------------------------------------------------------------------------------------
     def travel(self, goal: np.ndarray, clearance: float) -> float:
         """Rise to `clearance` (tool height), drive the base, move over `goal` and go down to it; the error."""
-        tip = self.tip()
-        self.line(np.array([tip[0], tip[1], max(tip[2], clearance)]))
-        self.drive_base(goal[:2])
+        self._rise(clearance)
+        self.drive_base(goal[:2], clearance)
         self.line(np.array([goal[0], goal[1], max(clearance, goal[2])]))
         err, _ = self.line(goal)
         return err
@@ -327,9 +343,8 @@ class Arm:
 
     def _lower(self, target: np.ndarray, clearance: float) -> tuple[float, bool]:
         """Travel over `target` at `clearance` and lower to it, stopping if the held object touches something."""
-        tip = self.tip()
-        self.line(np.array([tip[0], tip[1], max(tip[2], clearance)]))
-        self.drive_base(target[:2])
+        self._rise(clearance)
+        self.drive_base(target[:2], clearance)
         self.line(np.array([target[0], target[1], max(clearance, target[2])]))
         return self.line(target, stop=self._touching, every_step=True)
 
@@ -351,7 +366,7 @@ class Arm:
         self._attach(body)
         self._step(20)
         self.line(self.tip() + [0.0, 0.0, LIFT])
-        self._step(60)
+        self._settle(60, least=20)
         return {"step": "pick", "referent": step.referent, "ok": True, "body": body}
 
     def _touch_points(self) -> list[np.ndarray]:
@@ -388,7 +403,7 @@ class Arm:
             touches += [p[:2] for p in self._touch_points()]
             tried.append((above, target, yaw))
             retries += 1
-            self.line(np.array([self.tip()[0], self.tip()[1], clearance]))
+            self._rise(clearance)
         if not placed:  # every spot touched something: the one that touched lowest, released where it touches
             _, target, yaw = min(tried, key=lambda t: t[0])
             self.down = self.pb.getQuaternionFromEuler([np.pi, 0.0, yaw])
@@ -414,7 +429,7 @@ class Arm:
             self.snapshot(f"after:{i}")
             if not outcome["ok"]:
                 break
-        self._step(60)  # a picked object stays held, lifted
+        self._settle(60, least=20)  # a picked object stays held, lifted
         self.snapshot("end")
         self.run_state.seconds = time.perf_counter() - started
         return self.run_state

@@ -247,7 +247,7 @@ def grasp_point(fp: Footprint) -> np.ndarray:
     return point
 
 
-def _near_targets(ref: Footprint, land: Footprint, others: list[Footprint], grasp_offset: float,
+def _near_targets(ref: Footprint, land: Footprint, others: list[Footprint], grasp: np.ndarray, grasp_offset: float,
                   taken_yaw: float) -> list[tuple[np.ndarray, float]]:
     """Release points beside the landmark with their tool yaws, best first.
 
@@ -286,7 +286,12 @@ def _near_targets(ref: Footprint, land: Footprint, others: list[Footprint], gras
                              + [hand.clearance(o) for o in tall]
                              + [float(np.min(TABLE_HALF[0] - np.abs(edge[:, 0]))),
                                 float(np.min(TABLE_HALF[1] - np.abs(edge[:, 1])))])
-                point = np.array([*held.centre, grasp_offset + RELEASE_CLEARANCE])
+                # the grasp point (a cup's rim) goes where it lands with the object centred on the spot
+                turn_by = tool_yaw - taken_yaw
+                c, s = math.cos(turn_by), math.sin(turn_by)
+                off = np.asarray(grasp[:2], float) - ref.centre[:2]
+                point = np.array([*(held.centre + [c * off[0] - s * off[1], s * off[0] + c * off[1]]),
+                                  grasp_offset + RELEASE_CLEARANCE])
                 if margin >= CLEAR:
                     clear_of_all.append(((ring, rank, turn), point, tool_yaw))
                 else:
@@ -366,11 +371,12 @@ def plan(world_model, constraints: list[str]) -> list[Step]:
                   and (o.has("position") or o.has("obb") or o.has("aabb"))]
         yaw, notes = took.tool_yaw, []  # on, in: the object keeps the yaw it was taken with
         if relation == "near":
-            alternatives = _near_targets(ref, land, others, offset, took.tool_yaw)
+            alternatives = _near_targets(ref, land, others, grasp, offset, took.tool_yaw)
             target, yaw = alternatives[0]
         else:
             alternatives = []
-            target = np.array([land.centre[0], land.centre[1], land.top + offset + RELEASE_CLEARANCE])
+            centred = land.centre[:2] + (np.asarray(grasp[:2], float) - ref.centre[:2])  # the object over the centre
+            target = np.array([centred[0], centred[1], land.top + offset + RELEASE_CLEARANCE])
             if relation == "in":
                 across = 2 * (ref.half_long if ref.round else math.hypot(ref.half_long, ref.half_short))
                 opening = 2 * float(min(land.half_size)) - CUP_WALLS
