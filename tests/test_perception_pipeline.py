@@ -54,10 +54,10 @@ class Counting:
         self.inner = inner
         self.calls: list[int] = []
 
-    def __call__(self, *args):
+    def __call__(self, *args, **kwargs):
         batch = args[-1] if not isinstance(args[-1], tuple) else args[0]
         self.calls.append(len(batch))
-        return self.inner(*args)
+        return self.inner(*args, **kwargs)
 
 
 def _counting_pipeline(label_model) -> Pipeline:
