@@ -64,6 +64,8 @@ SEGMENTATION_PARAMS: dict[str, float] = {
     "rim_passes": 2,              # on a sensor's frame, rim pixels coloured like the table leave a candidate
                                   # (this many passes: the lateral jitter reaches about 2 px)
     "noise_heights": 5.0,         # object points are at least this many table-noise sigmas above the plane
+    "lazy_points": 1,             # back-project a candidate's points when an element first needs them (0: all
+                                  # pixels above the table at once, before clustering: the same points)
 }
 
 
@@ -93,28 +95,55 @@ class TablePlane:
         return points @ self.rotation + self.origin
 
 
-@dataclass
 class Candidate:
-    """One object candidate: its image pixels (flat indices) and its points (world and table frame)."""
+    """One object candidate: its image pixels (flat indices) and its points (world and table frame).
 
-    id: str
-    pixels: np.ndarray
-    points: np.ndarray  # world frame
-    local: np.ndarray  # table frame
-    cache: dict = field(default_factory=dict, repr=False)  # shared per-candidate work (e.g. the oriented box)
+    The points are back-projected when first asked for (`points_of`, the segmentation's observation and
+    table), so a configuration whose elements on a candidate read its pixels only (colour) never pays for its
+    points; they are the rows that back-projecting every pixel above the table at once gives."""
+
+    def __init__(self, id: str, pixels: np.ndarray, points: np.ndarray | None = None,
+                 local: np.ndarray | None = None, *, points_of=None) -> None:
+        self.id = id
+        self.pixels = pixels
+        self._points, self._local, self._points_of = points, local, points_of
+        self.cache: dict = {}  # shared per-candidate work (e.g. the oriented box)
+
+    @property
+    def points(self) -> np.ndarray:
+        """World-frame points (N, 3)."""
+        if self._points is None:
+            self._points, self._local = self._points_of(self.pixels)
+        return self._points
+
+    @property
+    def local(self) -> np.ndarray:
+        """Table-frame points (N, 3)."""
+        if self._local is None:
+            self._points, self._local = self._points_of(self.pixels)
+        return self._local
 
     def __len__(self) -> int:
         return len(self.pixels)
+
+    def __repr__(self) -> str:
+        return f"Candidate(id={self.id!r}, pixels={len(self.pixels)})"
 
 
 @dataclass
 class Segmentation:
     table: TablePlane
     candidates: list[Candidate]
-    cloud: PointCloud  # the points above the table (before clustering and speckle removal)
+    above: np.ndarray  # flat indices of the pixels above the table (before clustering and speckle removal)
     shape: tuple[int, int]
     filter_timings: dict[str, float] = field(default_factory=dict)  # seconds per depth filter (`condition_depth`)
     depth: np.ndarray | None = field(default=None, repr=False)  # the depth after `condition_depth`
+    points_of: object = field(default=None, repr=False)  # pixels -> (world points, table-frame points)
+
+    @property
+    def cloud(self) -> PointCloud:
+        """The points above the table (before clustering and speckle removal), back-projected on demand."""
+        return PointCloud(points=self.points_of(self.above)[0], pixels=self.above, shape=self.shape)
 
 
 def _horizontal_surface(z: np.ndarray, params: dict[str, float]) -> float:
@@ -424,8 +453,13 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
         table_rgb = np.median(np.asarray(observation.rgb).reshape(-1, 3)[on_table], axis=0)
         filter_timings["smoothing_s"] += time.perf_counter() - started
     idx = _above_table(observation, table, p)
-    points = points_at(observation, idx)
-    local = table.to_table(points)
+
+    def points_of(pixels: np.ndarray, observation: Observation = observation) -> tuple[np.ndarray, np.ndarray]:
+        points = points_at(observation, pixels)
+        return points, table.to_table(points)
+
+    lazy = bool(p["lazy_points"])
+    points, local = (None, None) if lazy else points_of(idx)
     candidates: list[Candidate] = []
     if len(idx):
         labels = _components(depth, observation.camera.intrinsics, idx, p["link_distance"])
@@ -443,14 +477,15 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
         ends = np.cumsum(np.bincount(labels[labelled]))
         spans = [(int(a), int(b)) for a, b in zip(np.r_[0, ends[:-1]], ends, strict=True)
                  if b - a >= min_pixels]
-        by_label = idx[order], points[order], local[order]
+        by_label = (idx[order], None, None) if lazy else (idx[order], points[order], local[order])
         # idx is sorted, so each span's first element is its component's first pixel in raster order
         spans.sort(key=lambda span: int(by_label[0][span[0]]))
         for k, (a, b) in enumerate(spans, start=1):
-            candidates.append(Candidate(id=f"c{k}", pixels=by_label[0][a:b], points=by_label[1][a:b],
-                                        local=by_label[2][a:b]))
-    cloud = PointCloud(points=points, pixels=idx, shape=(h, w))
-    return Segmentation(table=table, candidates=candidates, cloud=cloud, shape=(h, w),
+            if lazy:
+                candidates.append(Candidate(f"c{k}", by_label[0][a:b], points_of=points_of))
+            else:
+                candidates.append(Candidate(f"c{k}", by_label[0][a:b], by_label[1][a:b], by_label[2][a:b]))
+    return Segmentation(table=table, candidates=candidates, above=idx, shape=(h, w), points_of=points_of,
                         filter_timings=filter_timings, depth=depth)
 
 
