@@ -71,3 +71,16 @@ def test_corpus_bounds_and_the_summary_section():
     assert bounds.Bounds.from_dict(b.to_dict()) == b
     text = "\n".join(bounds.bounds_markdown(b))
     assert "| per-phrase SG T5/T3 | 1.50 |" in text and "fraction of the bound" in text
+
+
+def test_eval_writes_the_bounds_section(tmp_path):
+    from experiments_support import FakeToolkit
+
+    from lpmtool.experiments import EvalResults, EvalSettings, run_eval, write_results
+
+    tiny = EvalSettings(fractions=(0.5,), trials=2, folds=None, repeats=1)
+    res = run_eval(FakeToolkit((4, 5)), tiny, jobs=1)
+    assert res.bounds and res.bounds["sg_bound"] >= 1.0
+    write_results(res, tmp_path)
+    assert "## Ratios against their bounds" in (tmp_path / "summary.md").read_text()
+    assert EvalResults.load(tmp_path).bounds == pytest.approx(res.bounds, nan_ok=True)
