@@ -45,8 +45,9 @@ def register(app: typer.Typer) -> None:
         C: float = typer.Option(None, "--C", help="Inverse regularisation strength of both models' log-linear "
                                 "factors (default: each model's own, see docs/MODELS.md)."),
         generated: int = typer.Option(None, "--generated", min=0, help="Generated scenes whose gold instructions "
-                                      "are added to the shipped corpus (default 90, about 1,200 instructions; "
-                                      "0 = the shipped 100 alone)."),
+                                      "are added to the shipped corpus (default: GENERATED_SCENES of "
+                                      "lpmtool/models/training.py, the production models' setting; 0 = the "
+                                      "shipped 100 alone)."),
         ship: bool = typer.Option(False, "--ship", help="After training, copy the models into the package "
                                   "(lpmtool/data/models/, with fingerprint.json): what a fresh clone starts from."),
         ship_only: bool = typer.Option(False, "--ship-only", help="Ship the models the folder already holds "
@@ -59,7 +60,9 @@ def register(app: typer.Typer) -> None:
 
         The SG model learns on world models from complete perception of the corpus scenes plus, by default, the
         adaptive world model of each instruction under its gold configuration (object ids mapped from the
-        annotations' true ids by pixel overlap). The perception label model is trained first if missing.
+        annotations' true ids by pixel overlap). The perception label model is trained first if missing or
+        stale. A fingerprint.json beside the models records what they were trained from (`ground` and `shell`
+        note when the checkout has moved on); --ship also copies them into the package for fresh clones.
         """
         from lpmtool.errors import BadInput
         from lpmtool.models.training import GENERATED_SCENES, train_models
