@@ -55,7 +55,7 @@ def _small_label_model(models):
     x, y = [], []
     for scene in SCENES:
         obs, truth = get_observation(scene), get_ground_truth(scene)
-        wm = _candidates_world_model(obs)
+        wm, _ = _candidates_world_model(obs)  # (and the table-frame points, unused: a crops-only net)
         label = {o.id: o.label or "other" for o in truth.objects}
         pixels = {o.id: o.pixels for o in wm.objects}
         for cid, tid in match_objects(wm, truth).items():

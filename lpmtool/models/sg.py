@@ -351,6 +351,7 @@ def learn_semantics(examples: Sequence[tuple[Phrase, WorldModel, dict[str, list[
     samples = []
     near: list[tuple[float, bool]] = []
     ordering: set[str] = set()
+    nouns: set[str] = set()
     for phrases, wm, nodes in examples:
         index = {oid: i for i, oid in enumerate(wm.ids)}
         arrays = object_arrays(wm)
@@ -370,6 +371,7 @@ def learn_semantics(examples: Sequence[tuple[Phrase, WorldModel, dict[str, list[
             gold = objects(p.address)
             words = [w for w, _ in p.words]
             ordering.update(w for w, t in p.words if t == "JJS")
+            nouns.update(w for w, t in p.words if t in ("NN", "NNS"))
             if words and gold.any():
                 samples.append((words, arrays, gold))
             if len(p.children) == 2 and p.children[0].type == "NP":
@@ -383,7 +385,7 @@ def learn_semantics(examples: Sequence[tuple[Phrase, WorldModel, dict[str, list[
                             if d.size:
                                 near.append((float(np.nanmin(d)) if not np.isnan(d).all() else np.inf,
                                              bool(gold[i])))
-    return Semantics().fit(samples, near, ordering)
+    return Semantics().fit(samples, near, ordering, nouns)
 
 
 @dataclass
@@ -410,7 +412,7 @@ class SymbolGroundingModel:
 
     KIND = "sg"
     #: version of the SG's features (part of cached models' keys: `lpmtool.experiments.generalization`)
-    FEATURES = 5
+    FEATURES = 6
 
     def __init__(self, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0,
                  negative_budget: int | None = None) -> None:

@@ -20,6 +20,9 @@ DIRECTIONS = (("left", "y", True), ("right", "y", False), ("near", "x", False), 
 STATIC_GROUPS = (("all", ()), ("color", ("color",)), ("geometry", ("geometry",)), ("label", ("label",)),
                  ("color+geometry", ("color", "geometry")), ("color+label", ("color", "label")))
 DISTANCE_BINS = (0.08, 0.15, 0.3)
+#: A value joins a word's disjunctive meaning only when at least this share of the word's uses show it (so that
+#: a few mislabelled referents do not make "cup" mean "cup or ball").
+MEMBER_SHARE = 0.1
 
 
 def object_arrays(world_model: WorldModel) -> dict[str, np.ndarray]:
@@ -166,11 +169,13 @@ class Semantics:
 
     # -- learning
     def fit(self, samples: list[tuple[list[str], dict[str, np.ndarray], np.ndarray]],
-            near: list[tuple[float, bool]], ordering: set[str] | None = None) -> Semantics:
+            near: list[tuple[float, bool]], ordering: set[str] | None = None,
+            nouns: set[str] | None = None) -> Semantics:
         """`samples`: (own words of an NP, its world model's object arrays, gold object mask) for NPs with
         gold objects; `near`: (distance of an object of the inner NP to the landmark, is it a referent);
         `ordering`: the words that may be superlatives (the parser's JJS words; None: any word), so that a
-        noun that happens to pick the nearest of its kind ("can") does not become one."""
+        noun that happens to pick the nearest of its kind ("can") does not become one; `nouns`: the parser's
+        NN/NNS words, which the size principle may narrow to the labels they name (`_kinds`)."""
         from collections import defaultdict
 
         shared = []
@@ -191,6 +196,8 @@ class Semantics:
         self.properties_ = {w: (second.get(w, []) if len(m) > 1 else m) for w, m in first.items()}
         self.properties_ = {w: m for w, m in self.properties_.items() if m}
         self.properties_.update(self._disjunctive(shared))
+        if nouns:
+            self.properties_.update(self._kinds(samples, nouns))
         # superlatives
         hits: dict[tuple[str, str, bool], int] = defaultdict(int)
         seen1: dict[str, int] = defaultdict(int)
@@ -248,10 +255,66 @@ class Semantics:
                         if s == slot:
                             per_slot[slot][v] += 1
             for slot, counts in per_slot.items():
-                top = [(v, c) for v, c in counts.most_common(most) if c >= self.min_count]
+                top = []  # the fewest values (most seen first) that account for `min_fraction` of the phrases
+                for v, c in counts.most_common(most):
+                    if c < max(self.min_count, MEMBER_SHARE * totals[slot]):
+                        break
+                    top.append((v, c))
+                    if sum(x for _, x in top) >= self.min_fraction * totals[slot]:
+                        break
                 if len(top) >= 2 and sum(c for _, c in top) >= self.min_fraction * totals[slot]:
                     out[w] = [(slot, v) for v, _ in sorted(top)]
                     break
+        return out
+
+    def _kinds(self, samples: list[tuple[list[str], dict[str, np.ndarray], np.ndarray]], nouns: set[str],
+               most: int = 3) -> dict[str, list[tuple[str, int]]]:
+        """The size principle for nouns of a shape: "box" means the crackers box or the pudding box, not
+        every cuboid.
+
+        A noun whose learned meaning is a geometry but no label ("box": cuboid) is narrowed to the labels its
+        referents had, when the fewest labels (at most `most`, each seen `min_count` times) that account for
+        `min_fraction` of the phrases with the noun exist, and the objects of those labels do have that geometry (in `min_fraction` of
+        the training world models' objects): the smallest meaning consistent with every use is the one a
+        learner should take. A noun used for every kind of its shape keeps the geometry (more than `most`
+        labels); other words explain nothing away here ("crackers box" is a use of "box" for a crackers box).
+        """
+        from collections import Counter, defaultdict
+
+        uses: dict[str, list[frozenset[int]]] = defaultdict(list)
+        geometry_of: dict[int, Counter] = defaultdict(Counter)
+        seen_arrays: set[int] = set()
+        for words, arrays, gold in samples:
+            if id(arrays) not in seen_arrays:
+                seen_arrays.add(id(arrays))
+                for lab, geo in zip(arrays["label"].tolist(), arrays["geometry"].tolist(), strict=True):
+                    if lab != PAD and geo != PAD:
+                        geometry_of[int(lab)][int(geo)] += 1
+            labs = arrays["label"][gold]
+            labs = labs[labs != PAD]
+            if not labs.size:
+                continue
+            for w in set(words) & nouns:
+                uses[w].append(frozenset(int(v) for v in labs.tolist()))
+        out: dict[str, list[tuple[str, int]]] = {}
+        for w, used in sorted(uses.items()):
+            meaning = self.properties_.get(w, [])
+            geos = [v for slot, v in meaning if slot == "geometry"]
+            if len(geos) != 1 or any(slot == "label" for slot, _ in meaning):
+                continue
+            counts = Counter(v for u in used for v in u)
+            top: set[int] = set()  # the fewest labels (most used first) that cover `min_fraction` of the uses
+            for v, c in counts.most_common(most):
+                if c < max(self.min_count, MEMBER_SHARE * len(used)):
+                    break
+                top.add(v)
+                if sum(u <= top for u in used) >= self.min_fraction * len(used):
+                    break
+            if not top or sum(u <= top for u in used) < self.min_fraction * len(used):
+                continue
+            shaped = all(geometry_of[v][geos[0]] >= self.min_fraction * sum(geometry_of[v].values()) for v in top)
+            if shaped:
+                out[w] = [*meaning, *(("label", v) for v in sorted(top))]
         return out
 
     def _property_pass(self, shared: list[tuple[set[str], set[tuple[str, int]]]],
@@ -302,15 +365,21 @@ class Semantics:
     def _mismatches(self, words: list[str], arrays: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, bool]:
         n = arrays["x"].size
         unknown = np.zeros(n, dtype=bool)
+        # a word's values of one slot are a disjunction ("box": crackers box or pudding box); the words of a
+        # phrase are a conjunction, so each slot keeps the values every word that speaks of it allows
+        # ("crackers box": the crackers box; "chips can": the chips can, not the master chef can)
         wanted: dict[str, set[int]] = {}
         for w in words:
+            mine: dict[str, set[int]] = {}
             for slot, v in self.meanings(w):
-                wanted.setdefault(slot, set()).add(v)
+                mine.setdefault(slot, set()).add(v)
+            for slot, vs in mine.items():
+                wanted[slot] = wanted[slot] & vs if slot in wanted else vs
         mismatches = np.zeros(n, dtype=np.int64)
         for slot, vs in wanted.items():
             vals = arrays[slot]
             unk = vals == PAD
-            mismatches += ~(unk | np.isin(vals, np.array(sorted(vs), dtype=np.uint64)))
+            mismatches += ~(unk | np.isin(vals, np.array(sorted(vs), dtype=np.uint64))) if vs else ~unk
             unknown |= unk
         return mismatches, unknown, bool(wanted)
 
