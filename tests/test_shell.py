@@ -76,7 +76,8 @@ def test_png_and_json_need_an_answer_first():
 
 def test_the_command_reads_standard_input(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("LPMTOOL_MODELS", str(tmp_path))  # no staleness note about the checkout's models/
-    monkeypatch.setattr("lpmtool.grounder.Grounder", lambda *a, **k: small_grounder())
+    grounder = small_grounder()  # built before Grounder is replaced (it uses Grounder.of)
+    monkeypatch.setattr("lpmtool.grounder.Grounder", lambda *a, **k: grounder)
     monkeypatch.setattr("sys.stdin", io.StringIO("pick up the green cup\npick up the gren cup\n"
                                                  "put the green cube on the right near the biggest white cylinder\n"))
     code = main(["shell", "scene01"])
