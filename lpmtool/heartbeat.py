@@ -1,4 +1,4 @@
-"""A progress line at least every `HEARTBEAT_S` seconds while a long command runs off a terminal.
+"""A progress line at least every 10 s (after `HEARTBEAT_S` of silence) while a long command runs off a terminal.
 
 Kept apart from `lpmtool.experiments.progress` (which imports the experiments) so that the CLI can enter it
 around any long command for the cost of a thread. The reporters of `lpmtool.experiments.progress` record their
@@ -14,8 +14,10 @@ import time
 from collections.abc import Iterator
 from typing import Any, TextIO
 
-#: At most this long without a line on a non-terminal stderr during a long command.
-HEARTBEAT_S = 10.0
+#: Silence (s) on stdout and stderr after which a long command off a terminal writes a progress line: 8 s, so
+#: that with the 0.5 s polling and a loaded machine the lines still come at least every 10 s. (A Python thread:
+#: a C call that holds the GIL for longer delays it.)
+HEARTBEAT_S = 8.0
 
 #: The tasks running now, innermost last: [description, done, total, started].
 current_tasks: list[list[Any]] = []
@@ -82,7 +84,7 @@ class Heartbeat:
         return f"lpmtool: {self.label}: working ({elapsed:.0f} s)"
 
     def _run(self) -> None:
-        while not self._stop.wait(min(1.0, self.interval / 4)):
+        while not self._stop.wait(min(0.5, self.interval / 4)):
             if time.monotonic() - self.last_write >= self.interval:
                 stream = self._saved[1] if self._saved else sys.__stderr__
                 print(self.line(), file=stream, flush=True)
