@@ -14,10 +14,10 @@ import time
 from collections.abc import Iterator
 from typing import Any, TextIO
 
-#: Silence (s) on stdout and stderr after which a long command off a terminal writes a progress line: 8 s, so
+#: Silence (s) on stdout and stderr after which a long command off a terminal writes a progress line: 6 s, so
 #: that with the 0.5 s polling and a loaded machine the lines still come at least every 10 s. (A Python thread:
 #: a C call that holds the GIL for longer delays it.)
-HEARTBEAT_S = 8.0
+HEARTBEAT_S = 6.0
 
 #: The tasks running now, innermost last: [description, done, total, started].
 current_tasks: list[list[Any]] = []

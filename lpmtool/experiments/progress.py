@@ -5,7 +5,7 @@
 
 When stderr is not a terminal (a log file, CI, a notebook cell running the CLI) there are no live bars, and a
 long command would stay silent for minutes between its task lines; `lpmtool.heartbeat.Heartbeat` (entered by ``lpmtool`` around
-long commands) then writes a line whenever nothing was written on stdout or stderr for `HEARTBEAT_S` (8) seconds,
+long commands) then writes a line whenever nothing was written on stdout or stderr for `HEARTBEAT_S` (6) seconds,
 saying which task is running and how far it is (tasks of any reporter record themselves in
 `lpmtool.heartbeat.current_tasks`).
 """
