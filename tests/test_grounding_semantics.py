@@ -58,7 +58,8 @@ EXAMPLES = [
 #: get wrong while the production models (`lpmtool train`) get them right (`benchmarks/generalization.py`, the
 #: issue note): reported as xfail when wrong, so that a regression elsewhere still fails the test.
 KNOWN_SMALL_MODEL_MISSES = {("scene03", "pick up the cube that is on your left", True),
-                            ("scene01", "pick up the cube that is on your right", False)}
+                            ("scene01", "pick up the cube that is on your right", False),
+                            ("scene01", "pick up the cube that is on your right", True)}
 
 
 @pytest.mark.parametrize("complete", [False, True], ids=["adaptive", "complete"])

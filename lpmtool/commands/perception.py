@@ -72,7 +72,7 @@ def register(app: typer.Typer) -> None:
     @perception_app.command("train")
     def train(
         seed: int = typer.Option(0, "--seed", help="Seed of the training scenes and the network."),
-        scenes: int = typer.Option(80, "--scenes", min=1, help="How many generated training scenes to render."),
+        scenes: int = typer.Option(200, "--scenes", min=1, help="How many generated training scenes to render."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Train the label MLP on crops of generated scenes (never the corpus scenes) and save it to models/."""

@@ -38,7 +38,7 @@ from lpmtool.symbols.vocabulary import label_of
 from lpmtool.world_model import PerceivedObject, WorldModel
 
 TRAIN_SEED_BASE = 100_000
-DEFAULT_SCENES = 80
+DEFAULT_SCENES = 200
 #: Depth-noise models each training scene also goes through (noise augmentation; see `training_crops`).
 NOISE_AUGMENT: tuple[str, ...] = ("kinect",)
 NOISE_SEED_BASE = 1_000

@@ -412,7 +412,7 @@ class SymbolGroundingModel:
 
     KIND = "sg"
     #: version of the SG's features (part of cached models' keys: `lpmtool.experiments.generalization`)
-    FEATURES = 6
+    FEATURES = 7
 
     def __init__(self, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0,
                  negative_budget: int | None = None) -> None:

@@ -276,7 +276,8 @@ class Semantics:
         referents had, when the fewest labels (at most `most`, each seen `min_count` times) that account for
         `min_fraction` of the phrases with the noun exist, and the objects of those labels do have that geometry (in `min_fraction` of
         the training world models' objects): the smallest meaning consistent with every use is the one a
-        learner should take. A noun used for every kind of its shape keeps the geometry (more than `most`
+        learner should take. A noun that learned no meaning at all (every use of "can" says which can; a use
+        of "box" with several boxes shares no label) is given the labels of its uses by the same rule. A noun used for every kind of its shape keeps the geometry (more than `most`
         labels); other words explain nothing away here ("crackers box" is a use of "box" for a crackers box).
         """
         from collections import Counter, defaultdict
@@ -300,7 +301,7 @@ class Semantics:
         for w, used in sorted(uses.items()):
             meaning = self.properties_.get(w, [])
             geos = [v for slot, v in meaning if slot == "geometry"]
-            if len(geos) != 1 or any(slot == "label" for slot, _ in meaning):
+            if any(slot == "label" for slot, _ in meaning) or len(geos) > 1 or meaning and not geos:
                 continue
             counts = Counter(v for u in used for v in u)
             top: set[int] = set()  # the fewest labels (most used first) that cover `min_fraction` of the uses
@@ -312,7 +313,8 @@ class Semantics:
                     break
             if not top or sum(u <= top for u in used) < self.min_fraction * len(used):
                 continue
-            shaped = all(geometry_of[v][geos[0]] >= self.min_fraction * sum(geometry_of[v].values()) for v in top)
+            shaped = not geos or all(geometry_of[v][geos[0]] >= self.min_fraction * sum(geometry_of[v].values())
+                                     for v in top)
             if shaped:
                 out[w] = [*meaning, *(("label", v) for v in sorted(top))]
         return out
