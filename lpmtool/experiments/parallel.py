@@ -8,11 +8,18 @@ the same joblib calls on the cluster through joblib's ``dask`` backend; its work
 from __future__ import annotations
 
 import contextlib
+import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any
 
 from lpmtool.errors import BadInput
 from lpmtool.experiments.progress import Advance
+
+# loky reaps idle workers and, when a later batch reuses the executor, may warn that "a worker stopped while
+# some jobs were given to the executor": the jobs are resubmitted and nothing is lost, so the line is only noise
+# in eval's output (seen between the two perceptual spaces, after the sequential timing stages).
+warnings.filterwarnings("ignore", message="A worker stopped while some jobs were given to the executor",
+                        category=UserWarning)
 
 
 class Executor:
