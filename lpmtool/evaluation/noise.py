@@ -69,7 +69,8 @@ class NoisyToolkit:
     """An experiments toolkit whose observations pass through a depth-noise model (``lpmtool eval --noise``).
 
     Everything else (corpus, ground truth, perception, models) is the wrapped toolkit's: only `observation`
-    changes, so every experiment (and the SG model's training world models) sees what the sensor would give.
+    changes, so every experiment sees what the sensor would give (the SG models alone still train on the clean
+    world models, `lpmtool.experiments.runner`: trained once, tested on the sensor's).
     """
 
     def __init__(self, toolkit, noise: str, seed: int = 0) -> None:  # noqa: ANN001 - any Toolkit

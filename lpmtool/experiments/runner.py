@@ -188,7 +188,16 @@ def run_eval(toolkit: Toolkit, settings: EvalSettings | None = None, *, jobs: in
         results.held_out = [exp1.LooResult(r.instruction, r.predicted, r.gold) for r in held_out]
         del held_out  # the 100 fitted LPMs are no longer needed
         with stage("exp3_fits"):
-            examples, skipped = exp3.training_examples(instructions, toolkit, run.complete, run.ground_truths,
+            # Under a noise model the SG still learns from the clean world models: the models are trained once,
+            # on annotated data, and the sensor changes at test time (trained on noisy world models it learns
+            # their errors: Υ 90% against 93% under Kinect, docs/PERCEPTION.md).
+            train_kit, train_complete = toolkit, run.complete
+            if settings.noise != "none":
+                train_kit = toolkit.toolkit
+                train_complete = {s: train_kit.perceive(train_kit.observation(s), "complete") for s in run.complete}
+                results.notes.append(f"noise {settings.noise}: the SG models train on clean world models and are "
+                                     "tested on the noisy ones")
+            examples, skipped = exp3.training_examples(instructions, train_kit, train_complete, run.ground_truths,
                                                        reporter=reporter)
             if skipped:
                 results.notes.append(f"SG training: {skipped} (instruction, world model) pairs skipped because "
