@@ -27,7 +27,8 @@ def register(app: typer.Typer) -> None:
         space: str = typer.Option("both", "--space", help="Perceptual space: full (160 symbols, nouns name their "
                                   "kinds), paper (the paper's 124) or both (full in OUT, paper in OUT/paper124)."),
         noise: str = typer.Option("none", "--noise", help="Depth-noise model of every observation: none, kinect "
-                                  "or realsense (docs/WORLD.md); compare with a clean run in another --out."),
+                                  "or realsense (docs/WORLD.md); the first space also runs on the clean renders "
+                                  "(OUT/clean/) and summary.md puts the two side by side."),
         generalization: bool = typer.Option(True, "--generalization/--no-generalization",
                                             help="Also run the generalization benchmark (constructions held out "
                                             "of training, scenes never trained on; generalization.md)."),
@@ -43,6 +44,9 @@ def register(app: typer.Typer) -> None:
         (15 trials per training fraction 0.2-0.9, leave-one-out, 3 timed repeats), run in the full 160-symbol
         space and again in the paper's 124-symbol space (OUT/paper124/, summarised in OUT/summary.md).
         """
+        import contextlib
+        import dataclasses
+
         from lpmtool.errors import BadInput
         from lpmtool.experiments import EvalSettings, load_toolkit, run_eval, write_results
         from lpmtool.experiments.progress import Reporter, RichReporter
@@ -59,8 +63,6 @@ def register(app: typer.Typer) -> None:
             raise BadInput(f"--space must be full, paper or both, not {space!r}")
         settings = EvalSettings.quick_run(seed) if quick else EvalSettings.full(seed)
         if noise != "none":
-            import dataclasses
-
             from lpmtool.world.noise import check_noise_model
 
             check_noise_model(noise)
@@ -84,6 +86,15 @@ def register(app: typer.Typer) -> None:
                                         reporter=reporter)
         main = runs[spaces[0]]
         paths = write_results(main, out)
+        if noise != "none" and not custom:  # the same protocol on the clean renders, for the side-by-side section
+            clean_settings = dataclasses.replace(settings, noise="none")
+            if not as_json:
+                typer.echo(f"perceptual space: {spaces[0]}, clean renders (beside {noise})")
+            with (RichReporter() if not as_json else contextlib.nullcontext(Reporter())) as reporter:
+                clean = run_eval(load_toolkit(space=spaces[0]), clean_settings, jobs=jobs, dask_address=dask,
+                                 with_scaling=False, with_execution=False, reporter=reporter)
+            paths += write_results(clean, out / "clean")
+            paths.append(_append_noise_section(out / "summary.md", clean, main, noise))
         if "paper" in runs and len(runs) > 1:
             paths += write_results(runs["paper"], out / "paper124")
             paths.append(_append_space_section(out / "summary.md", runs))
@@ -145,12 +156,29 @@ def _append_space_section(summary: Path, runs: dict) -> Path:  # noqa: ANN001
             "and in the paper's 124-symbol space (nouns are geometry classes; tables in `paper124/`).", "",
             "| headline | full (160) | paper (124) | paper's paper |", "|---|---|---|---|"]
     h = {sp: r.headline() for sp, r in runs.items()}
-    for key, name, fmt, theirs in (("perception_ratio", "perception ratio T4/(T1+T2)", "{:.2f}", "4.19"),
-                                   ("sg_ratio", "per-phrase SG ratio T5/T3", "{:.2f}", "9.30"),
-                                   ("lpm_loo_accuracy", "LPM held-out accuracy", "{:.1%}", "84%"),
-                                   ("sg_accuracy_adaptive", "SG accuracy on Υ*", "{:.1%}", "66%"),
-                                   ("sg_accuracy_complete", "SG accuracy on Υ", "{:.1%}", "63%")):
+    for key, name, fmt, theirs in _HEADLINE_ROWS:
         rows.append(f"| {name} | {fmt.format(h['full'][key])} | {fmt.format(h['paper'][key])} | {theirs} |")
+    return atomic_write_text(summary, summary.read_text(encoding="utf-8") + "\n".join(rows) + "\n")
+
+
+_HEADLINE_ROWS = (("perception_ratio", "perception ratio T4/(T1+T2)", "{:.2f}", "4.19"),
+                  ("sg_ratio", "per-phrase SG ratio T5/T3", "{:.2f}", "9.30"),
+                  ("lpm_loo_accuracy", "LPM held-out accuracy", "{:.1%}", "84%"),
+                  ("sg_accuracy_adaptive", "SG accuracy on Υ*", "{:.1%}", "66%"),
+                  ("sg_accuracy_complete", "SG accuracy on Υ", "{:.1%}", "63%"))
+
+
+def _append_noise_section(summary: Path, clean, noisy, noise: str) -> Path:  # noqa: ANN001
+    """summary.md of the noisy run, with the same headline measured on the clean renders (tables in `clean/`)."""
+    from lpmtool.atomic import atomic_write_text
+
+    rows = ["", "## Clean and noisy", "",
+            f"The same protocol on the clean renders and through the {noise} depth-noise model (this folder; the "
+            "clean run's tables in `clean/`). The SG models train on clean world models in both.", "",
+            f"| headline | clean | {noise} | paper's paper |", "|---|---|---|---|"]
+    hc, hn = clean.headline(), noisy.headline()
+    for key, name, fmt, theirs in _HEADLINE_ROWS:
+        rows.append(f"| {name} | {fmt.format(hc[key])} | {fmt.format(hn[key])} | {theirs} |")
     return atomic_write_text(summary, summary.read_text(encoding="utf-8") + "\n".join(rows) + "\n")
 
 
