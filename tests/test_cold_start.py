@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 UNWANTED = ("nltk.tag", "nltk.chunk", "nltk.classify", "nltk.corpus", "dash", "plotly", "flask", "textual",
-            "pybullet", "lpmtool.experiments", "lpmtool.annotate")
+            "pybullet", "lpmtool.experiments", "lpmtool.annotate", "sklearn", "scipy")
 
 
 def _modules_after(code: str) -> set[str]:
@@ -22,6 +22,18 @@ def test_the_ground_command_imports_only_the_chain():
     assert "nltk.grammar" in loaded and "open3d" in loaded
     bad = sorted(m for m in loaded if m in UNWANTED or m.startswith(tuple(u + "." for u in UNWANTED)))
     assert bad == []
+
+
+def test_loading_and_running_the_trained_models_imports_no_scikit_learn(tmp_path):
+    """The label network predicts with numpy (`perception.label.Network`) and the DCG factors score with numpy:
+    scikit-learn and SciPy (about 1 s of imports) are for training only."""
+    code = ("import numpy as np; from lpmtool.perception.label import LabelClassifier, Network, features; "
+            "net = Network([np.ones((4, 3), np.float32), np.ones((3, 2), np.float32)], "
+            "[np.zeros(3, np.float32), np.zeros(2, np.float32)], ['a', 'b']); "
+            "assert net.predict_proba(np.ones((2, 4), np.float32)).shape == (2, 2); "
+            "from lpmtool.dcg.factor import LogLinearFactor; import lpmtool.models.sg, lpmtool.models.lpm")
+    loaded = _modules_after(code)
+    assert not [m for m in loaded if m.split(".")[0] in ("sklearn", "scipy")]
 
 
 def test_nltk_is_whole_when_asked_for():

@@ -190,9 +190,25 @@ def test_label_mlp_learns_a_toy_task_deterministically(tmp_path):
     assert np.array_equal(pa, pb)
     assert np.mean([CLASSES[i] for i in pa.argmax(1)] == np.array(yt)) > 0.9
     assert a.model_.hidden_layer_sizes == (256, 128, 64, 32)
+    assert "sklearn" not in type(a.model_).__module__  # a numpy network: predicting imports no scikit-learn
     path = a.save(tmp_path / "m.joblib")
     c = LabelClassifier.load(path)
     assert np.array_equal(c.predict_proba(xt), pa)
+
+
+@pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
+def test_the_numpy_network_predicts_exactly_what_scikit_learn_does():
+    from sklearn.neural_network import MLPClassifier
+
+    from lpmtool.perception.label import Network, features
+
+    x, y = _toy_crops(30, 0)
+    xf = features(np.asarray(x))
+    mlp = MLPClassifier(hidden_layer_sizes=(16, 8), random_state=0, max_iter=20).fit(xf, y)
+    net = Network.from_sklearn(mlp)
+    xt = features(np.asarray(_toy_crops(12, 1)[0]))
+    assert np.array_equal(net.predict_proba(xt), mlp.predict_proba(xt))
+    assert list(net.classes_) == list(mlp.classes_)
 
 
 def test_label_model_rejects_unknown_labels_and_bad_files(tmp_path):

@@ -11,8 +11,6 @@ are found without sorting.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
-from sklearn.linear_model import LogisticRegression
 
 from lpmtool.dcg.hashing import PAD, conjoin, mix
 
@@ -89,6 +87,11 @@ class LogLinearFactor:
         present[buckets] = True
         self.vocabulary_ = np.flatnonzero(present)
         cols = (np.cumsum(present) - 1)[buckets]
+        # scikit-learn and SciPy are imported here, not at module level: scoring needs only numpy, and a cold
+        # `lpmtool ground` should not pay their ~1 s of imports
+        import scipy.sparse as sp
+        from sklearn.linear_model import LogisticRegression
+
         X = sp.csr_matrix((np.ones(flat.size, dtype=np.float64), cols, indptr),
                           shape=(y_all.size, self.vocabulary_.size))
         X.sum_duplicates()

@@ -12,7 +12,9 @@ with ``space="paper"`` reports them as ``other`` (their scores summed into it). 
 
 Training data comes from rendered scenes (`lpmtool.evaluation.label_training`, which calls into this module, never
 the reverse); this module only knows crops and their labels, and perception only loads a fitted model
-(`load_label_model`) or is handed one. The fitted model is saved with joblib together with its metadata.
+(`load_label_model`) or is handed one. The fitted network is saved with joblib as plain numpy arrays (its
+weights, `Network`) together with its metadata: predicting needs numpy only, so a cold `lpmtool ground` does not
+import scikit-learn (about 1 s here) to unpickle an estimator.
 """
 
 from __future__ import annotations
@@ -66,6 +68,44 @@ def _blas_controller():
     from threadpoolctl import ThreadpoolController
 
     return ThreadpoolController()
+
+
+class Network:
+    """A fitted ``MLPClassifier``'s forward pass in numpy: the same operations in the same order as
+    scikit-learn's ``_forward_pass_fast`` (ReLU hidden layers, softmax output), so the probabilities are
+    bit-identical to ``MLPClassifier.predict_proba`` (tested), without importing scikit-learn."""
+
+    def __init__(self, coefs: Sequence[np.ndarray], intercepts: Sequence[np.ndarray], classes: Sequence[str],
+                 n_iter: int = 0) -> None:
+        self.coefs_ = [np.asarray(c) for c in coefs]
+        self.intercepts_ = [np.asarray(b) for b in intercepts]
+        self.classes_ = np.asarray(classes)
+        self.n_iter_ = int(n_iter)
+        self.hidden_layer_sizes = tuple(int(c.shape[1]) for c in self.coefs_[:-1])
+
+    @classmethod
+    def from_sklearn(cls, mlp: Any) -> Network:
+        if mlp.activation != "relu" or mlp.out_activation_ != "softmax":
+            raise ValueError(f"only ReLU/softmax networks are supported, not {mlp.activation}/{mlp.out_activation_}")
+        return cls(mlp.coefs_, mlp.intercepts_, [str(c) for c in mlp.classes_], mlp.n_iter_)
+
+    def state(self) -> dict[str, Any]:
+        return {"coefs": self.coefs_, "intercepts": self.intercepts_, "classes": [str(c) for c in self.classes_],
+                "n_iter": self.n_iter_}
+
+    def predict_proba(self, x: np.ndarray) -> np.ndarray:
+        dtype = self.coefs_[0].dtype
+        activation = np.asarray(x, dtype=dtype if x.dtype not in (np.float32, np.float64) else None)
+        last = len(self.coefs_) - 1
+        for i, (w, b) in enumerate(zip(self.coefs_, self.intercepts_, strict=True)):
+            activation = activation @ w
+            activation += b
+            if i != last:
+                np.maximum(activation, 0, out=activation)
+        tmp = activation - activation.max(axis=1)[:, np.newaxis]
+        np.exp(tmp, out=activation)
+        activation /= activation.sum(axis=1)[:, np.newaxis]
+        return activation
 
 
 #: Bump when the network's input changes: a saved model of another version is stale (retrained on load).
@@ -139,10 +179,11 @@ class LabelClassifier:
             sh = None if sh is None else np.concatenate([sh, sh])
         self.uses_shape = sh is not None
         started = time.perf_counter()
-        self.model_ = MLPClassifier(hidden_layer_sizes=self.hidden_layer_sizes, random_state=self.random_state,
-                                    max_iter=self.max_iter, alpha=self.alpha, early_stopping=len(y) >= 50,
-                                    n_iter_no_change=15)
-        self.model_.fit(features(x, sh), y)
+        mlp = MLPClassifier(hidden_layer_sizes=self.hidden_layer_sizes, random_state=self.random_state,
+                            max_iter=self.max_iter, alpha=self.alpha, early_stopping=len(y) >= 50,
+                            n_iter_no_change=15)
+        mlp.fit(features(x, sh), y)
+        self.model_ = Network.from_sklearn(mlp)
         self.classes_ = tuple(str(c) for c in self.model_.classes_)
         self.metadata = {**self.metadata, "train_crops": int(len(labels)), "fit_s": time.perf_counter() - started,
                          "classes": list(self.classes_), "label_space": list(CLASSES),
@@ -191,7 +232,7 @@ class LabelClassifier:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(path.suffix + ".tmp")
-        joblib.dump({"model": self.model_, "classes": self.classes_, "metadata": self.metadata,
+        joblib.dump({"network": self.model_.state(), "classes": self.classes_, "metadata": self.metadata,
                      "uses_shape": self.uses_shape,
                      "params": {"hidden_layer_sizes": self.hidden_layer_sizes, "random_state": self.random_state,
                                 "max_iter": self.max_iter, "alpha": self.alpha}}, tmp)
@@ -203,9 +244,14 @@ class LabelClassifier:
         try:
             blob = joblib.load(path)
             obj = cls(**blob["params"])
-            obj.model_, obj.classes_, obj.metadata = blob["model"], tuple(blob["classes"]), dict(blob["metadata"])
+            if "network" in blob:
+                net = blob["network"]
+                obj.model_ = Network(net["coefs"], net["intercepts"], net["classes"], net.get("n_iter", 0))
+            else:  # saved before the numpy network: a scikit-learn estimator (unpickling imports scikit-learn)
+                obj.model_ = Network.from_sklearn(blob["model"])
+            obj.classes_, obj.metadata = tuple(blob["classes"]), dict(blob["metadata"])
             obj.uses_shape = bool(blob.get("uses_shape", False))
-        except (OSError, KeyError, TypeError, ValueError, EOFError) as exc:
+        except (OSError, KeyError, TypeError, ValueError, EOFError, AttributeError) as exc:
             raise BadInput(f"{path}: not a label model ({exc}); retrain with `lpmtool perception train`") from exc
         if not set(ALL_LABELS) <= set(obj.metadata.get("label_space", ())):
             raise StaleLabelModel(f"{path}: a label model trained before the object kinds (cup, gear, cube, ball) "
