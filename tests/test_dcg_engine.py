@@ -191,3 +191,16 @@ def test_asked_count_equals_isin():
         ctoks = rng.choice(np.concatenate([pool, np.zeros(40, dtype=np.uint64)]), size=(30, 12))
         asked = np.unique(rng.choice(pool[:20], size=size))
         assert _asked_count(ctoks, asked).tolist() == np.isin(ctoks, asked).sum(axis=1).tolist()
+
+
+def test_batched_k_best_equals_row_by_row_on_many_ties():
+    """Rows with many equal costs (the SG's symmetric places and constants), every beam width up to 8 and rows
+    shorter than the beam: the batched k-best (parent-sum scores, full key among the options at the cutoff)
+    equals the row-by-row definition exactly."""
+    from lpmtool.dcg.search import k_best_assignments_batch
+
+    rng = np.random.default_rng(11)
+    for n in (1, 2, 3, 5, 12):
+        z = rng.choice([-2.0, -0.5, 0.5, 1.0, -1e-3, 3.25], size=(6, n))
+        for k in (1, 2, 3, 4, 6, 8):
+            assert k_best_assignments_batch(z, k) == [k_best_assignments(row, k) for row in z]

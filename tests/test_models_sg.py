@@ -172,3 +172,40 @@ def test_static_extremes_equal_a_sort_per_group():
         tokens = static_object_tokens(arrays, n)  # an empty world model too (nothing perceived)
         assert tokens.shape == (n, len(STATIC_GROUPS) * len(DIRECTIONS) + len(PROPERTIES) + 2)
         assert (tokens[:, :len(DIRECTIONS)] != 0).tolist() == got[0].T.tolist()
+
+
+def test_the_space_is_kept_per_world_model_and_rebuilt_when_it_changes(sg):
+    """`world_model_space` keeps one world model's space for later inferences on it; inference on the kept
+    space gives what a fresh one gives (same nodes, same score), and replacing or deleting a property, or adding
+    an object, rebuilds it."""
+    import copy
+
+    from lpmtool.models.sg import world_model_space
+    from lpmtool.world_model import PerceivedObject
+
+    wm = world([("green", "sphere", -0.2, 0.0, 0.05), ("red", "cylinder", 0.0, 0.42, 0.05),
+                ("blue", "cuboid", 0.2, 0.40, 0.05), ("red", "cylinder", 0.1, -0.3, 0.05)])
+    phrases = parse_phrases("put the green ball near the red gear")
+
+    def same_as_fresh() -> None:
+        got, want = sg.dcg_.infer(phrases, wm), sg.dcg_.infer(phrases, copy.deepcopy(wm))
+        assert (got.nodes, got.score) == (want.nodes, want.score)
+
+    first = sg.dcg_.infer(phrases, wm)
+    space = world_model_space(wm)
+    assert world_model_space(wm) is space
+    again = sg.dcg_.infer(phrases, wm)
+    assert (again.nodes, again.score) == (first.nodes, first.score)
+    same_as_fresh()
+    wm.objects[1].properties["color"] = "blue"  # the red gear near the ball is no longer red
+    assert world_model_space(wm) is not space
+    same_as_fresh()
+    assert sg.dcg_.infer(phrases, wm).nodes != first.nodes
+    space = world_model_space(wm)
+    del wm.objects[3].properties["geometry"]
+    assert world_model_space(wm) is not space
+    same_as_fresh()
+    space = world_model_space(wm)
+    wm.objects.append(PerceivedObject(id="c9", properties={"color": "red", "geometry": "cylinder"}))
+    assert len(world_model_space(wm)) > len(space)
+    same_as_fresh()

@@ -296,6 +296,7 @@ class DCG:
         width = beam_width or self.beam_width
         t_start = time.perf_counter()
         space = self.domain.space(context)
+        space.begin_inference()
         beams: dict[str, list[Solution]] = {}
         per_phrase: dict[str, float] = {}
         ptok_cache: dict = self.__dict__.setdefault("_phrase_token_cache", {})

@@ -82,7 +82,6 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
     base = (-np.logaddexp(0.0, -cost)).sum(axis=1).tolist()
     m = min(k, n, 8)
     subsets, _ = _flip_subsets(m)
-    members = _subset_members(m)
     if m:
         weakest = np.argsort(cost, axis=1, kind="stable")[:, :m]
         wcost_l = np.take_along_axis(cost, weakest, axis=1).tolist()
@@ -92,19 +91,25 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
     on_rows: list[list[int]] = [[] for _ in range(rows)]
     for r, c in zip(*(a.tolist() for a in np.nonzero(log_odds > 0)), strict=True):
         on_rows[r].append(c)
-    options = range(len(subsets))
+    steps = _subset_steps(m)
+    n_options = len(subsets)
+    options = range(n_options)
     out = []
     for r in range(rows):
         wk, wc, b = weakest_l[r], wcost_l[r], base[r]
-        sc = []
-        for member in members:
-            acc = 0.0
-            for i in range(m):
-                acc = acc + (wc[i] if member[i] else 0.0)
-            sc.append(b - acc)
-        order = sorted(options, key=sc.__getitem__, reverse=True)[:k + 1]
-        if len({sc[s] for s in order}) < len(order):  # equal scores near the top: the full key decides
-            order = sorted(options, key=lambda s: (-sc[s], len(subsets[s]), tuple(wk[i] for i in subsets[s])))
+        # a subset's flip costs summed in position order: its parent's sum (the subset without its last
+        # position) plus the last cost, which is the float the position-by-position loop gives
+        acc = [0.0] * n_options
+        for s, (parent, last) in steps:
+            acc[s] = acc[parent] + wc[last]
+        sc = [b - a for a in acc]
+        order = sorted(options, key=sc.__getitem__, reverse=True)
+        top = order[:k + 1]
+        if len({sc[s] for s in top}) < len(top):  # equal scores near the top: the full key decides among
+            # the options scoring at least the k-th best score (the others rank after them by any key)
+            cutoff = sc[order[min(k, n_options) - 1]]
+            order = sorted((s for s in options if sc[s] >= cutoff),
+                           key=lambda s: (-sc[s], len(subsets[s]), tuple(wk[i] for i in subsets[s])))
         on = set(on_rows[r])
         out.append([(sc[s], tuple(sorted(on.symmetric_difference([wk[i] for i in subsets[s]]))))
                     for s in order[:k]])
@@ -112,9 +117,12 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
 
 
 @functools.lru_cache(maxsize=16)
-def _subset_members(m: int) -> tuple[tuple[bool, ...], ...]:
-    """Per subset of `_flip_subsets(m)`, whether it holds each flip position."""
-    return tuple(tuple(i in pos for i in range(m)) for pos in _flip_subsets(m)[0])
+def _subset_steps(m: int) -> tuple[tuple[int, tuple[int, int]], ...]:
+    """Per non-empty subset of `_flip_subsets(m)` (by index): (its index, (its parent's index, its last
+    position)), parents before children (the parent is the subset without its last position, one smaller)."""
+    subsets = _flip_subsets(m)[0]
+    index = {pos: s for s, pos in enumerate(subsets)}
+    return tuple((s, (index[pos[:-1]], pos[-1])) for s, pos in enumerate(subsets) if pos)
 
 
 @functools.lru_cache(maxsize=16)

@@ -62,6 +62,8 @@ class SymbolSpace:
     match_pairs: tuple[tuple[str, str], ...] = ()
     value_slots: tuple[str, ...] = ()
     extra: dict[str, Any] = field(default_factory=dict)
+    #: memos of one inference (`begin_inference` empties them): lexical and spelled tokens by what decides them
+    memo: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         n = len(self.names)
@@ -80,6 +82,11 @@ class SymbolSpace:
         #: the distinct values of each value slot in this space (a phrase's expectations are split by them)
         self.slot_values = {s: np.unique(self.values[s][self.values[s] != PAD]) for s in self.value_slots}
         self._value_strings = {s: sorted({v for v in self.attributes[s] if v is not None}) for s in self.value_slots}
+        #: per value slot, each value's token and the parts of its name (what `spelled` compares words with)
+        self._value_parts = {s: [(token(v), frozenset(v.split("_"))) for v in self._value_strings[s]]
+                             for s in self.value_slots}
+        #: per value slot, the values its candidates hold (PAD included when some hold none)
+        self._slot_members = {s: frozenset(self.values[s].tolist()) for s in self.value_slots}
         self._spelled_tokens = {s: np.uint64(token(f"lex:{s}:spelled")) for s in self.value_slots}
         self._match_tokens = [np.uint64(token(f"match:{a}~{b}")) for a, b in self.match_pairs]
         self._slot_tokens = {s: [np.uint64(token(f"lex:{s}:{k}")) for k in ("match", "mismatch", "unknown",
@@ -91,6 +98,11 @@ class SymbolSpace:
 
     def __len__(self) -> int:
         return len(self.names)
+
+    def begin_inference(self) -> None:
+        """Forget the previous inference's memos (a space may be kept for several inferences on one context:
+        what depends on the words is computed again for each)."""
+        self.memo.clear()
 
     def indices(self, names: Sequence[str]) -> np.ndarray:
         """Positions of `names` in this space (names not in it are skipped)."""
@@ -146,11 +158,17 @@ class SymbolSpace:
         """(n, len(value_slots)) tokens: one of the phrase's words spells part of the candidate's value
         (``bleach`` in ``bleach_cleanser``, ``red`` in ``red``): a prior for values never seen in training."""
         ws = set(words)
+        hits = tuple(tuple(t for t, parts in self._value_parts[slot] if not ws.isdisjoint(parts))
+                     for slot in self.value_slots)
+        key = ("spelled", hits)  # the spelled values decide the tokens: memoised for the inference
+        out = self.memo.get(key)
+        if out is not None:
+            return out
         out = np.zeros((len(self.names), len(self.value_slots)), dtype=np.uint64)
-        for j, slot in enumerate(self.value_slots):
-            hit = [token(v) for v in self._value_strings[slot] if ws.intersection(v.split("_"))]
+        for j, (slot, hit) in enumerate(zip(self.value_slots, hits, strict=True)):
             if hit:
                 out[member(self.values[slot], hit), j] = self._spelled_tokens[slot]
+        self.memo[key] = out
         return out
 
     def lexical(self, expected: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -159,7 +177,19 @@ class SymbolSpace:
         `expected[slot]` holds the value hashes the phrase's words mean for that slot (empty: words say
         nothing about it). A slot with no value (0) while the words expect one is "unknown": an adaptive world
         model did not compute that property, which is different from a mismatch.
+
+        The result depends on the expected values only through those some candidate holds (per slot, and
+        whether the words expect any): memoised by them for the inference (the arrays are shared, not copied).
         """
+        key = ("lexical", tuple(None if (exp := expected.get(slot)) is None or exp.size == 0
+                                else tuple(sorted(self._slot_members[slot].intersection(exp.tolist())))
+                                for slot in self.value_slots))
+        hit = self.memo.get(key)
+        if hit is None:
+            hit = self.memo[key] = self._lexical(expected)
+        return hit
+
+    def _lexical(self, expected: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         n = len(self.names)
         out = np.zeros((n, len(self.value_slots) + 1), dtype=np.uint64)
         ok = np.ones(n, dtype=bool)

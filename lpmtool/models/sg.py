@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import functools
 import time
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -149,6 +150,39 @@ def grounding_space(world_model: WorldModel) -> SymbolSpace:
     )
 
 
+#: world model identity -> (weak reference, fingerprint, its space): see `world_model_space`
+_SPACES: dict[int, tuple[weakref.ref, tuple, SymbolSpace]] = {}
+_SPACES_KEPT = 32
+
+
+def _fingerprint(world_model: WorldModel) -> tuple:
+    """What `grounding_space` reads of a world model, by identity: each object's id and its property values'
+    identities. Replacing an object or a property value changes it (the space is rebuilt); mutating a value in
+    place (writing into a position array) does not, which no code does: perception builds new values."""
+    return tuple((o.id, id(o), tuple((k, id(v)) for k, v in o.properties.items())) for o in world_model.objects)
+
+
+def world_model_space(world_model: WorldModel) -> SymbolSpace:
+    """`grounding_space(world_model)`, built once per world model and kept for later inferences on it (the same
+    object, `_fingerprint` unchanged): everything in it depends on the world model only (names, attribute
+    tokens, the objects' static tokens, the places' pair tokens, the object-to-object distances). What depends
+    on the words (`extra["phrase_memo"]`) lives for one inference: it is emptied here, at each inference's start.
+    The last `_SPACES_KEPT` world models' spaces are kept; a space holds no reference to its world model."""
+    key = _fingerprint(world_model)
+    hit = _SPACES.get(id(world_model))
+    if hit is not None and hit[0]() is world_model and hit[1] == key:
+        space = hit[2]
+    else:
+        space = grounding_space(world_model)
+        if len(_SPACES) >= _SPACES_KEPT:
+            for k in [k for k, (ref, _, _) in _SPACES.items() if ref() is None] or [next(iter(_SPACES))]:
+                del _SPACES[k]
+        _SPACES.pop(id(world_model), None)
+        _SPACES[id(world_model)] = (weakref.ref(world_model), key, space)
+    space.extra["phrase_memo"] = {}
+    return space
+
+
 class _GroundingDomain:
     phrase_templates = ("type", "words", "pos", "rule", "child_types", "child_words", "child_groundings")
     summary_attributes = ("kind", "value", "rel")
@@ -158,7 +192,7 @@ class _GroundingDomain:
         self.semantics = semantics
 
     def space(self, context: WorldModel) -> SymbolSpace:
-        return grounding_space(context)
+        return world_model_space(context)
 
     @staticmethod
     def passes_through(phrase: Phrase) -> bool:
