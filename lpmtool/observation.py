@@ -30,9 +30,14 @@ def snap_depth(depth: np.ndarray, unit: float = DEPTH_UNIT) -> np.ndarray:
 
     Idempotent, and equal bit for bit to ``uint16_units * float32(unit)`` for the units ``rint(depth / unit)``.
     """
+    depth = np.asarray(depth)
+    units = depth.astype(np.float64)  # always a copy: the divisions below run in place in it
     with np.errstate(invalid="ignore"):
-        units = np.rint(np.asarray(depth, dtype=np.float64) / unit)
-    return units.astype(np.float32) * np.float32(unit)
+        np.divide(units, unit, out=units)
+        np.rint(units, out=units)
+    out = units.astype(np.float32)
+    out *= np.float32(unit)
+    return out
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,10 @@ Steps (all from the depth image and the camera; nothing else):
    from the camera's extrinsics). The table is the highest well-supported peak: the floor is lower, object tops
    are small. Only points within a few centimetres of that height go to RANSAC, so the floor cannot win and
    RANSAC sees a few thousand points instead of the whole image.
-2. *Plane.* Open3D ``segment_plane`` (RANSAC), refined by least squares on its inliers. Everything later is
+2. *Plane.* RANSAC (`ransac_plane`: seeded three-point hypotheses, scored by their inlier count), refined by
+   least squares on its inliers. (Open3D's ``segment_plane`` is not used: it runs its hypotheses on several
+   threads, and with the same seed and points it returns different planes from call to call; on a noisy frame
+   that changed which pixels were above the table.) Everything later is
    expressed in the *table frame*: z along the fitted normal (up), x the world x projected onto the plane, origin
    the world origin projected onto the plane. Here the table top is z = 0 in the world frame, so the two frames
    coincide to sub-millimetre; nothing assumes it.
@@ -179,10 +182,41 @@ def _fit_table_sample(observation: Observation, pixels: np.ndarray, p: dict[str,
     return _fit_table(heights, lambda rows: points_at(observation, pixels[rows]), p)
 
 
+def ransac_plane(points: np.ndarray, threshold: float, iterations: int, seed: int = 0,
+                 score_points: int = 500) -> tuple[np.ndarray, float, int]:
+    """RANSAC plane fit: (unit normal, offset, inliers) with ``normal · x + offset = 0`` the plane through three
+    of `points` that has the most points within `threshold` of it.
+
+    `iterations` hypotheses, each through three points drawn with a generator seeded by `seed` (the same points
+    always give the same plane), all scored at once: one (S × iterations) distance matrix over an evenly strided
+    subset of at most `score_points` points (counting inliers on 500 points ranks hypotheses well enough: the
+    winner only seeds the least-squares refinement on every point, which reaches the same plane from any good one). Degenerate (collinear) triples
+    are skipped; the first best hypothesis wins. The inlier count is over all points."""
+    pts = np.asarray(points, dtype=np.float64)
+    n = len(pts)
+    if n < 3:
+        raise WorkFailed("no table found: fewer than 3 points for RANSAC")
+    triples = np.random.default_rng(seed).integers(0, n, size=(int(iterations), 3))
+    a = pts[triples[:, 0]]
+    normals = np.cross(pts[triples[:, 1]] - a, pts[triples[:, 2]] - a)
+    length = np.sqrt(np.einsum("ij,ij->i", normals, normals))
+    ok = length > 1e-12
+    if not ok.any():
+        raise WorkFailed("no table found: the RANSAC points are collinear")
+    normals = normals[ok] / length[ok, None]
+    offsets = -np.einsum("ij,ij->i", normals, a[ok])
+    sample = pts[:: max(1, -(-n // score_points))]
+    dist = normals @ sample.T  # (hypotheses, S): each row contiguous, so the count is a row sum
+    dist += offsets[:, None]
+    np.abs(dist, out=dist)
+    counts = (dist < threshold).view(np.uint8).sum(axis=1, dtype=np.int64)
+    best = int(np.argmax(counts))
+    normal, offset = normals[best], float(offsets[best])
+    return normal, offset, int(np.count_nonzero(np.abs(pts @ normal + offset) < threshold))
+
+
 def _fit_table(heights: np.ndarray, points_of, p: dict[str, float]) -> TablePlane:
     """The fit on sample points given by their world heights and a function from sample rows to their points."""
-    from lpmtool.o3d import open3d
-
     if len(heights) < 100:
         raise WorkFailed("no table found: fewer than 100 valid depth points")
     level = _horizontal_surface(heights, p)
@@ -192,15 +226,9 @@ def _fit_table(heights: np.ndarray, points_of, p: dict[str, float]) -> TablePlan
     near = points_of(rows)
     if len(near) < 50:
         raise WorkFailed("no table found: no horizontal surface with enough points")
-    o3d = open3d()
-    o3d.utility.random.seed(0)
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(near, dtype=np.float64)))
-    model, inl = pcd.segment_plane(distance_threshold=p["ransac_threshold"], ransac_n=3,
-                                   num_iterations=int(p["ransac_iterations"]))
-    if len(inl) < 50:
+    normal, offset, inliers = ransac_plane(near, p["ransac_threshold"], int(p["ransac_iterations"]))
+    if inliers < 50:
         raise WorkFailed("no table found: RANSAC found no plane")
-    normal = np.asarray(model[:3], dtype=np.float64)
-    offset = float(model[3])
     # least-squares refinement on the points near the RANSAC plane (deterministic, sub-millimetre)
     for _ in range(2):
         scale = np.linalg.norm(normal)
@@ -304,7 +332,9 @@ def _flying_pixels(depth: np.ndarray, jump: float) -> np.ndarray:
             step = np.diff(depth, axis=axis)
             big = np.abs(step) > floor
             both = big[:, :-1] & big[:, 1:] if axis == 1 else big[:-1] & big[1:]
-            r, c = np.nonzero(both)
+            # flat indices, then rows and columns: the same (raster-order) pixels as np.nonzero, which on a 2-D
+            # mask costs 15× more (0.8 ms against 0.05 on a 640×480 frame)
+            r, c = np.divmod(np.flatnonzero(both), both.shape[1])
             if axis == 1:
                 c = c + 1  # the middle pixel
                 prev, nxt = depth[r, c - 1], depth[r, c + 1]
