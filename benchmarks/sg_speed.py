@@ -13,6 +13,7 @@ world models, in alternating rounds (`--rounds`), and the outputs are compared (
     .venv/bin/python benchmarks/sg_speed.py                  # scene05, 15 repeats, per-instruction lines
     .venv/bin/python benchmarks/sg_speed.py --scene all -r 5 # the whole corpus (~2 min)
     .venv/bin/python benchmarks/sg_speed.py --scene all -r 5 --baseline /tmp/base
+    .venv/bin/python benchmarks/sg_speed.py --baseline /tmp/base --current /tmp/head  # two snapshots
 """
 
 from __future__ import annotations
@@ -97,7 +98,12 @@ def main() -> None:
     parser.add_argument("--models", type=Path, default=None, help="folder with lpm.joblib and sg.joblib")
     parser.add_argument("--baseline", default=None, help="folder holding another commit's lpmtool package")
     parser.add_argument("--rounds", type=int, default=2, help="alternating rounds with --baseline")
+    parser.add_argument("--current", default=None,
+                        help="folder holding the package to measure as 'current' (default: the installed one), "
+                             "e.g. a snapshot of committed files while the shared tree holds others' edits")
     args = parser.parse_args()
+    if args.current is not None:
+        _load_package(str(Path(args.current).resolve()))
 
     from lpmtool import paths
     from lpmtool.corpus import load_corpus
@@ -122,7 +128,8 @@ def main() -> None:
     # side by side: each round measures the baseline package, then this one (same files, same world models)
     runs: dict[str, list[dict[str, list]]] = {"baseline": [], "current": []}
     for _ in range(args.rounds):
-        for side, root in (("baseline", str(Path(args.baseline).resolve())), ("current", None)):
+        current = str(Path(args.current).resolve()) if args.current is not None else None
+        for side, root in (("baseline", str(Path(args.baseline).resolve())), ("current", current)):
             _load_package(root)
             runs[side].append(_measure(*_models(models), cases, args.repeats, False))
     print(f"[{args.scene}: {len(instructions)} instructions, {args.repeats} repeats, {args.rounds} alternating "

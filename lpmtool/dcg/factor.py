@@ -10,6 +10,8 @@ are found without sorting.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from lpmtool.dcg.hashing import PAD, conjoin, mix
@@ -20,6 +22,8 @@ N_BUCKETS = 1 << 20
 _SLOTS = 1 << 12
 _SLOT_MASK = np.uint64(_SLOTS - 1)
 _BUCKET_MASK = np.uint64(N_BUCKETS - 1)
+#: the second direct-address table's slot bits (`_distinct_tokens`): above the first's
+_SECOND_SHIFT = np.uint64(12)
 
 
 class LogLinearFactor:
@@ -207,29 +211,17 @@ class LogLinearFactor:
         n = static.shape[0]
         segments = ([static] if lexical is None else []) + [g[1] for g in groups]
         flat = np.concatenate([a.ravel() for a in segments]) if len(segments) > 1 else segments[0].ravel()
-        pos = np.flatnonzero(flat)  # PAD is 0
+        pos = (flat != PAD).nonzero()[0]  # = np.flatnonzero(flat), 3x faster through the boolean mask
         present = flat[pos]
-        slot = (present & _SLOT_MASK).astype(np.intp)
-        owner = np.zeros(_SLOTS, dtype=np.uint64)  # 0: free (real tokens are never 0)
-        owner[slot] = present  # one writer per slot wins
-        used = np.flatnonzero(owner)
-        slot_index = np.zeros(_SLOTS, dtype=np.intp)
-        slot_index[used] = np.arange(used.size)
-        idx = slot_index[slot]
-        collided = np.flatnonzero(owner[slot] != present)
-        extra = np.zeros(0, dtype=np.uint64)
-        if collided.size:
-            extra, inverse = np.unique(present[collided], return_inverse=True)
-            idx[collided] = used.size + inverse
-        distinct = np.concatenate([owner[used], extra, asked_tokens])
+        idx, distinct = _distinct_tokens(present)
+        distinct = np.concatenate([distinct, asked_tokens])
         ptoks = ([lexical_tokens] if lexical is None else []) + [g[0] for g in groups]
         table_all = self.weights(mix(np.concatenate(ptoks)[:, None], distinct[None, :]))
         tables, at = [], 0
         for p in ptoks:
             tables.append(table_all[at:at + p.size].sum(axis=0))
             at += p.size
-        sizes = [a.size for a in segments]
-        starts = np.cumsum([0, *sizes])
+        starts = [0, *itertools.accumulate(a.size for a in segments)]
         cuts = np.searchsorted(pos, starts).tolist()
         values = np.zeros(flat.size)
         for t, a, b in zip(tables, cuts[:-1], cuts[1:], strict=True):
@@ -248,11 +240,11 @@ class LogLinearFactor:
         lexical_part, static_count = lexical
         out = []
         for (_, stacked, widths), table in zip(groups, tables[seg:], strict=True):
-            a, b = int(starts[seg]), int(starts[seg + 1])
+            a, b = starts[seg], starts[seg + 1]
             rows, k = stacked.shape
             vals = values[a:b].reshape(rows, k)
             if asked.size:
-                count = hits[a:b].reshape(rows, k).sum(axis=1) + np.tile(static_count, rows // n)
+                count = np.count_nonzero(hits[a:b].reshape(rows, k), axis=1) + np.tile(static_count, rows // n)
                 share = count / asked.size
                 code = np.where(share >= 1.0, 0, np.where(share >= 0.5, 1, 2))
                 weight = table[distinct.size - asked_tokens.size + code]
@@ -265,6 +257,39 @@ class LogLinearFactor:
     def _token_weights(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
         """Per distinct candidate token, the summed weight of its conjunctions with every phrase token."""
         return self.weights(mix(phrase_tokens[:, None], candidate_tokens[None, :])).sum(axis=0)
+
+
+def _distinct_tokens(present: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct tokens of `present` (non-PAD) and each entry's position among them, without sorting them
+    all: each token claims a slot of a direct-address table by its low bits (one writer per slot wins), the
+    tokens that lost their slot claim one of a second table by higher bits, and only those that lose again (two
+    collisions, rare) are sorted. A token owns its slot in every entry or in none, so the three groups are
+    disjoint. Order: first-table tokens by slot, second-table tokens by slot, then the sorted rest."""
+    slot = (present & _SLOT_MASK).astype(np.intp)
+    owner = np.zeros(_SLOTS, dtype=np.uint64)  # 0: free (real tokens are never 0)
+    owner[slot] = present
+    used = (owner != PAD).nonzero()[0]
+    slot_index = np.zeros(_SLOTS, dtype=np.intp)
+    slot_index[used] = np.arange(used.size)
+    idx = slot_index[slot]
+    distinct = owner[used]
+    collided = (owner[slot] != present).nonzero()[0]
+    if collided.size:
+        lost = present[collided]
+        slot2 = ((lost >> _SECOND_SHIFT) & _SLOT_MASK).astype(np.intp)
+        owner2 = np.zeros(_SLOTS, dtype=np.uint64)
+        owner2[slot2] = lost
+        used2 = (owner2 != PAD).nonzero()[0]
+        slot_index[used2] = np.arange(used.size, used.size + used2.size)
+        idx[collided] = slot_index[slot2]
+        parts = [distinct, owner2[used2]]
+        again = (owner2[slot2] != lost).nonzero()[0]
+        if again.size:
+            rest, inverse = np.unique(lost[again], return_inverse=True)
+            idx[collided[again]] = used.size + used2.size + inverse
+            parts.append(rest)
+        distinct = np.concatenate(parts)
+    return idx, distinct
 
 
 def _member(values: np.ndarray, wanted: np.ndarray) -> np.ndarray:
