@@ -5,6 +5,8 @@
     .venv/bin/python benchmarks/lpm_accuracy.py --quick           # LOO on every 4th instruction (25 folds)
     .venv/bin/python benchmarks/lpm_accuracy.py --errors          # also count the missed / added root symbols
     .venv/bin/python benchmarks/lpm_accuracy.py --jobs 2          # joblib processes (same results, any --jobs)
+    .venv/bin/python benchmarks/lpm_accuracy.py --space paper     # the paper's 124 symbols (`lpmtool eval`'s
+                                                                  # paper124/: gold re-made by the annotator)
 
 The trials are exactly `lpmtool eval`'s (`exp1_lpm_accuracy.make_splits`: per fraction k and trial t a fresh
 sample of round(k·N) instructions from `SeedSequence([seed, fraction index, t])`, the model seeded with the
@@ -118,11 +120,18 @@ def main() -> None:
     ap.add_argument("--beam", type=int, default=4)
     ap.add_argument("--C", type=float, default=None)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--space", choices=("full", "paper"), default="full",
+                    help="perceptual space: full (160 symbols, the corpus's gold) or paper (124)")
     args = ap.parse_args()
-    kwargs = {"beam_width": args.beam}
+    kwargs = {"beam_width": args.beam, "space": args.space}
     if args.C is not None:
         kwargs["C"] = args.C
     ins = load_corpus().instructions
+    if args.space != "full":  # as `RealToolkit(space=...)`: the gold node maps re-made in that space
+        from lpmtool.experiments.toolkit import in_space
+        from lpmtool.world import get_ground_truth
+
+        ins = in_space(ins, args.space, get_ground_truth)
     t0 = time.perf_counter()
     report: dict = {}
     fractions = [round(k, 6) for k in args.fractions]

@@ -83,3 +83,34 @@ def test_training_the_small_model_is_deterministic(small_lpm):
     assert np.array_equal(again.dcg_.factor_.coef_, small_lpm.dcg_.factor_.coef_)
     phrases = parse_phrases("put the white soccer ball near the chips can")
     assert again.predict(phrases) == small_lpm.predict(phrases)
+
+
+def test_described_words_follow_the_head_chain_not_the_modifiers():
+    from lpmtool.models.lpm import _described_words
+
+    phrases = parse_phrases("pick up all the balls on your left")
+    obj = next(p for p in phrases.walk() if p.type == "NP")  # NP(all NP(NP(the balls) PP(on your left)))
+    assert _described_words(obj) == ["all", "the", "balls"]
+    place = parse_phrases("put the cup near the green ball")
+    pp = next(p for p in place.walk() if p.type == "PP")
+    assert _described_words(pp) == ["near", "the", "green", "ball"]
+
+
+@pytest.fixture(scope="module")
+def corpus_lpm():
+    return LanguagePerceptionModel().fit(load_corpus().instructions)
+
+
+def test_a_pose_goes_on_the_kind_the_words_mean_when_the_description_is_deeper_than_the_head(corpus_lpm):
+    # "all the Xs on your left" never occurs in the corpus: the head the engine shows the verb phrase (the NP
+    # with the region) holds only rd:left; the pose on the spheres comes from what "balls" means
+    texts = [x.text for x in load_corpus().instructions]
+    assert not any("all the" in t and (" on your " in t or " in the middle" in t) for t in texts)
+    for text, pose in [("pick up all the balls on your left", "pd:6dof|gd:sphere"),
+                       ("pick up all the cubes on your right", "pd:6dof|ld:cube")]:
+        root = corpus_lpm.predict(parse_phrases(text))
+        assert pose in root and ("rd:left" in root or "rd:right" in root), (text, root)
+    # the colour still takes the pose when the words say one (the guide's rule), and the seen case is unchanged
+    root = corpus_lpm.predict(parse_phrases("pick up all the green balls in the middle"))
+    assert "pd:6dof|cd:green" in root and "pd:6dof|gd:sphere" not in root
+    assert corpus_lpm.predict(parse_phrases("pick up all the balls")) == ["pd:6dof|gd:sphere"]

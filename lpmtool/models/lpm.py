@@ -119,6 +119,12 @@ class _Structure:
         self._label_bases: dict = {}
         self.posehead_tok = np.uint64(token("lpm:pose_on_head"))
         self.posecond_tok = np.uint64(token("lpm:pose_on_child"))
+        self.elem_value = np.asarray(space.values["element_value"], dtype=np.uint64)
+
+    def meant_head(self, meant: np.ndarray) -> np.ndarray:
+        """The identifying symbols (`cd:green`, `gd:sphere`, `ld:cup`: the ones that condition others) whose
+        value the words of a referent mean: its head, read from its words (`_PerceptualDomain.context_tokens`)."""
+        return np.flatnonzero(self.identifying & np.isin(self.elem_value, meant)).astype(np.int64)
 
     def lexical_tokens(self, space: SymbolSpace, words, lexicon, spelled: np.ndarray) -> np.ndarray:
         """(n, 3 + 2 * `_EXPLANATION_WEIGHT`) tokens of a candidate against what the phrase's own words mean (learned lexicon, or spelled):
@@ -291,6 +297,20 @@ class _Structure:
         return out
 
 
+def _described_words(phrase: Phrase) -> list[str]:
+    """The words that describe a phrase's referent: its own and those of its head chain, down through the
+    first child of its own type (NP -> NP PP, NP -> DT NP) and from a PP into its NP, so not the words of a
+    modifier ("all the balls on your left": all, the, balls)."""
+    words, node = [], phrase
+    while node is not None:
+        words += [w for w, _ in node.words]
+        nxt = next((c for c in node.children if c.type == node.type), None)
+        if nxt is None and node.type == "PP":
+            nxt = next((c for c in node.children if c.type == "NP"), None)
+        node = nxt
+    return words
+
+
 @lru_cache(maxsize=2)
 def _structure(space: str = "full") -> _Structure:
     return _Structure(perceptual_symbol_space(space))
@@ -319,12 +339,16 @@ class _PerceptualDomain:
 
     def static_tokens(self, space, words, lexicon, expected, spelled, phrase=None) -> np.ndarray:
         st = _structure(self.symbols)
+        self.lexicon_ = lexicon  # what `context_tokens` reads the referents' words with (the DCG's own lexicon)
         leaf = phrase is None or not phrase.children
         return st.value_tokens(leaf), st.lexical_tokens(space, words, lexicon, spelled)
 
     def context_tokens(self, space, phrase, children, lexical_ok, grandchildren=()) -> np.ndarray | None:
         grand = list(grandchildren)
         rows = []
+        st = _structure(self.symbols)
+        lexicon = getattr(self, "lexicon_", None)
+        lookup = None if lexicon is None else getattr(lexicon, "meaning", lexicon.meanings_.get)
         at = 0
         for c, idx in children:
             head = idx
@@ -335,10 +359,17 @@ class _PerceptualDomain:
                 if g.type == c.type:
                     head = gidx
                     break
+            # A head that expressed nothing a pose could go on: the referent's description is further down than
+            # the engine shows ("all the balls on your left": VP > NP(all) > NP(NP PP) > NP(the balls), whose
+            # head NP(NP PP) holds only rd:left). Its head is then what the words describing it mean.
+            if (st.target[np.asarray(head, dtype=np.int64)] < 0).all() and lookup is not None:
+                parts = [m for m in map(lookup, _described_words(c)) if m is not None]
+                if parts:
+                    head = st.meant_head(np.unique(np.concatenate(parts)))
             # a relative clause modifies its NP as a PP does (guide §2): its symbols are copied up the same way
             ctype = "PP" if c.type == "SBAR" else c.type
             rows.append((ctype, np.asarray(idx, dtype=np.int64), np.asarray(head, dtype=np.int64)))
-        return _structure(self.symbols).tokens(rows)
+        return st.tokens(rows)
 
 
 class LanguagePerceptionModel:
@@ -360,7 +391,7 @@ class LanguagePerceptionModel:
 
     KIND = "lpm"
     #: version of the LPM's features: a model file trained with other features is refused, not misread
-    FEATURES = 6
+    FEATURES = 7
 
     def __init__(self, *, beam_width: int = 4, C: float = 30.0, random_state: int = 0, space: str = "full") -> None:
         self.space = space
