@@ -165,9 +165,14 @@ class SymbolSpace:
         if out is not None:
             return out
         out = np.zeros((len(self.names), len(self.value_slots)), dtype=np.uint64)
+        tables = self.__dict__.setdefault("_spelled_columns", {})
         for j, (slot, hit) in enumerate(zip(self.value_slots, hits, strict=True)):
             if hit:
-                out[member(self.values[slot], hit), j] = self._spelled_tokens[slot]
+                column = tables.get((slot, hit))
+                if column is None:  # a table of the space by spelled values, kept with it
+                    column = tables[(slot, hit)] = np.where(member(self.values[slot], hit),
+                                                            self._spelled_tokens[slot], PAD)
+                out[:, j] = column
         self.memo[key] = out
         return out
 
@@ -186,33 +191,58 @@ class SymbolSpace:
                                 for slot in self.value_slots))
         hit = self.memo.get(key)
         if hit is None:
-            hit = self.memo[key] = self._lexical(expected)
+            hit = self.memo[key] = self._lexical(key[1])
         return hit
 
-    def _lexical(self, expected: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    def _lexical(self, key: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """`lexical` from its memo key: per value slot None (the words expect nothing) or the expected values
+        some candidate holds. Each slot's column comes from `_slot_column` (a table of the space)."""
         n = len(self.names)
-        out = np.zeros((n, len(self.value_slots) + 1), dtype=np.uint64)
-        ok = np.ones(n, dtype=bool)
-        supported = np.zeros(n, dtype=bool)
-        for j, slot in enumerate(self.value_slots):
-            exp = expected.get(slot)
-            vals = self.values[slot]
-            if exp is None or exp.size == 0:
-                # a value the words say nothing about (the colour of "the ball")
-                out[vals != PAD, j] = self._slot_tokens[slot][3]
-                continue
-            match = member(vals, exp.tolist())
-            unknown = vals == PAD
-            mismatch = ~match & ~unknown
-            m, mm, unk, _ = self._slot_tokens[slot]
-            out[match, j] = m
-            out[mismatch, j] = mm
-            out[unknown, j] = unk
-            ok &= ~mismatch
-            supported |= match
-        has_value = np.zeros(n, dtype=bool)
-        for slot in self.value_slots:
-            has_value |= self.values[slot] != PAD
-        # every value the candidate has is one the words mean, and it has at least one
-        out[:, -1] = np.where(ok & supported & has_value, _ALL_MATCH, np.where(~ok, _SOME_MISMATCH, PAD))
+        out = np.empty((n, len(self.value_slots) + 1), dtype=np.uint64)
+        ok = supported = None
+        for j, (slot, held) in enumerate(zip(self.value_slots, key, strict=True)):
+            column, match, fine = self._slot_column(slot, held)
+            out[:, j] = column
+            if held is not None:
+                ok = fine.copy() if ok is None else np.logical_and(ok, fine, out=ok)
+                supported = match.copy() if supported is None else np.logical_or(supported, match, out=supported)
+        if ok is None:
+            ok = np.ones(n, dtype=bool)
+            out[:, -1] = PAD  # nothing expected: nothing supported, no mismatch
+        else:
+            # every value the candidate has is one the words mean, and it has at least one
+            out[:, -1] = np.where(ok & supported & self._has_value(), _ALL_MATCH, np.where(~ok, _SOME_MISMATCH, PAD))
         return out, ok
+
+    def _slot_column(self, slot: str, held: tuple[int, ...] | None
+                     ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """One slot's lexical column when the words expect `held` of its values (None: nothing), with the
+        candidates holding one of them and those with no known mismatch: a table of the space by value subset
+        (a world model's candidates hold a handful of values per slot), kept with it. A candidate without a
+        value is "unknown", one holding an expected value a "match", one holding another a "mismatch"."""
+        tables = self.__dict__.setdefault("_slot_columns", {})
+        hit = tables.get((slot, held))
+        if hit is None:
+            vals = self.values[slot]
+            unknown = vals == PAD
+            m, mm, unk, unsupported = self._slot_tokens[slot]
+            if held is None:  # a value the words say nothing about (the colour of "the ball")
+                hit = (np.where(unknown, PAD, unsupported), None, None)
+            else:
+                match = member(vals, held)
+                hit = (np.where(unknown, unk, np.where(match, m, mm)), match, match | unknown)
+            for a in hit:
+                if a is not None:
+                    a.flags.writeable = False
+            tables[(slot, held)] = hit
+        return hit
+
+    def _has_value(self) -> np.ndarray:
+        """Candidates holding a value in some value slot (a table of the space)."""
+        has = self.__dict__.get("_has_value_mask")
+        if has is None:
+            has = np.zeros(len(self.names), dtype=bool)
+            for slot in self.value_slots:
+                has |= self.values[slot] != PAD
+            self._has_value_mask = has
+        return has

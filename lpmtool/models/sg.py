@@ -68,6 +68,8 @@ def _landmark_token_rows(landmark_type: str) -> tuple[np.uint64, np.ndarray]:
     return _tok(f"o:closest_to@{landmark_type}"), bins
 
 
+#: distance bins of a landmark (m): `np.digitize` is `searchsorted(..., side="right")` on increasing bins
+_LANDMARK_BINS = np.array((0.1, 0.2, 0.35))
 _EXTREME_LEX = np.array([token(f"o:ex:{d}:lex") for d, _, _ in DIRECTIONS], dtype=np.uint64)
 _EXTREME_CHILD = np.array([token(f"o:ex:{d}:child") for d, _, _ in DIRECTIONS], dtype=np.uint64)
 
@@ -183,6 +185,17 @@ def world_model_space(world_model: WorldModel) -> SymbolSpace:
     return space
 
 
+def _extremes(space: SymbolSpace, members: np.ndarray, tokens: np.ndarray) -> np.ndarray:
+    """`extreme_columns` of these member objects, memoised for the inference by the members (the phrases and
+    child combinations of one instruction share a few object groups: all objects, a child's referents)."""
+    key = ("extremes", members.tobytes(), int(tokens[0]))
+    hit = space.memo.get(key)
+    if hit is None:
+        ex = space.extra
+        hit = space.memo[key] = extreme_columns(ex["keys"], ex["known_keys"], members, tokens)
+    return hit
+
+
 class _GroundingDomain:
     phrase_templates = ("type", "words", "pos", "rule", "child_types", "child_words", "child_groundings")
     summary_attributes = ("kind", "value", "rel")
@@ -226,7 +239,7 @@ class _GroundingDomain:
         tok = _membership_tokens(types)
         blocks = [np.where(in_any, tok["object"], PAD)]
         if in_child.any():  # per direction: the extreme among the described objects, then among the children's
-            child_extremes = extreme_columns(ex["keys"], ex["known_keys"], in_child, _EXTREME_CHILD)
+            child_extremes = _extremes(space, in_child, _EXTREME_CHILD)
             both = np.empty((n, lex_extremes.shape[1], 2), dtype=np.uint64)  # per direction: lex, child
             both[:, :, 0] = lex_extremes
             both[:, :, 1] = child_extremes
@@ -278,7 +291,7 @@ class _GroundingDomain:
         key = (tuple(words), lex_group.tobytes())
         hit = ex["phrase_memo"].get(key)
         if hit is None:
-            lex = extreme_columns(ex["keys"], ex["known_keys"], lex_group, _EXTREME_LEX)
+            lex = _extremes(space, lex_group, _EXTREME_LEX)
             sem = getattr(self, "semantics", None)
             described = sem.describe(words, arrays) if sem is not None and words else []
             hit = ex["phrase_memo"][key] = (lex, described)
@@ -358,7 +371,7 @@ class _GroundingDomain:
                 if np.count_nonzero(finite) >= 2:
                     closest[int(np.argmin(dist))] = closest_tok
                 out.append(closest)
-                bins = np.digitize(dist, (0.1, 0.2, 0.35))
+                bins = np.searchsorted(_LANDMARK_BINS, dist, side="right")  # = np.digitize(dist, bins)
                 out.append(np.where(a_mask & finite, dist_toks[np.minimum(bins, 3)], PAD))
         return out
 

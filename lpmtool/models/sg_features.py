@@ -178,6 +178,7 @@ class Semantics:
         NN/NNS words, which the size principle may narrow to the labels they name (`_kinds`)."""
         from collections import defaultdict
 
+        self.__dict__.pop("_meanings_memo", None)  # the meanings change (`meanings`)
         shared = []
         for words, arrays, gold in samples:
             values = set()
@@ -228,6 +229,7 @@ class Semantics:
             hi = max(pos)
             above = [d for d in neg if d > hi]
             self.near_m_ = (hi + min(above)) / 2 if above else hi * 1.1
+        self.__dict__.pop("_meanings_memo", None)  # filled while the superlatives were not yet known
         return self
 
     def _disjunctive(self, shared: list[tuple[set[str], set[tuple[str, int]]]], most: int = 3
@@ -358,11 +360,24 @@ class Semantics:
     def meanings(self, word: str) -> list[tuple[str, int]]:
         """The learned properties of a word; a word without any borrows those of a known word that shares its
         stem, one extending the other by at most two letters ("balls" and "ball")."""
-        if word in self.properties_ or word in self.superlatives_:
-            return self.properties_.get(word, [])
-        stems = [k for k in self.properties_ if min(len(k), len(word)) >= 3 and abs(len(word) - len(k)) <= 2
-                 and (word.startswith(k) or k.startswith(word))]
-        return self.properties_[min(stems, key=lambda k: (abs(len(k) - len(word)), k))] if stems else []
+        memo = self.__dict__.setdefault("_meanings_memo", {})  # a function of the fitted semantics only
+        hit = memo.get(word)
+        if hit is None:
+            if word in self.properties_ or word in self.superlatives_:
+                hit = self.properties_.get(word, [])
+            else:
+                stems = [k for k in self.properties_ if min(len(k), len(word)) >= 3
+                         and abs(len(word) - len(k)) <= 2 and (word.startswith(k) or k.startswith(word))]
+                hit = self.properties_[min(stems, key=lambda k: (abs(len(k) - len(word)), k))] if stems else []
+            if len(memo) > 4096:
+                memo.clear()
+            memo[word] = hit
+        return hit
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("_meanings_memo", None)  # a per-process memo, not part of the model
+        return state
 
     def _mismatches(self, words: list[str], arrays: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, bool]:
         n = arrays["x"].size
@@ -381,7 +396,13 @@ class Semantics:
         for slot, vs in wanted.items():
             vals = arrays[slot]
             unk = vals == PAD
-            mismatches += ~(unk | np.isin(vals, np.array(sorted(vs), dtype=np.uint64))) if vs else ~unk
+            if vs:  # a word means a handful of values: equality tests, what np.isin gives
+                held = np.zeros(n, dtype=bool)
+                for v in sorted(vs):
+                    held |= vals == np.uint64(v)
+                mismatches += ~(unk | held)
+            else:
+                mismatches += ~unk
             unknown |= unk
         return mismatches, unknown, bool(wanted)
 
