@@ -196,6 +196,40 @@ def _extremes(space: SymbolSpace, members: np.ndarray, tokens: np.ndarray) -> np
     return hit
 
 
+def _child_masks(space: SymbolSpace, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The objects and the constants a child expressed, as masks over the space's objects and constants;
+    memoised for the inference (the combinations of a phrase, and the phrases above, share children)."""
+    key = ("child", idx.tobytes())
+    hit = space.memo.get(key)
+    if hit is None:
+        ex = space.extra
+        n = ex["n_objects"]
+        nc = ex["pick_rows"].start - n
+        mask = np.zeros(n, dtype=bool)
+        const = np.zeros(nc, dtype=bool)
+        expressed = idx.tolist()  # a child expresses a handful: plain Python
+        mask[[i for i in expressed if i < n]] = True
+        const[[i - n for i in expressed if n <= i < n + nc]] = True
+        hit = space.memo[key] = (mask, const)
+    return hit
+
+
+def _context_template(space: SymbolSpace, width: int) -> np.ndarray:
+    """A (candidates, width) token matrix holding what depends on the world model only: the objects' static
+    tokens in their first columns, the places' pair tokens in theirs (a table of the space, per width)."""
+    ex = space.extra
+    templates = ex.setdefault("context_templates", {})
+    out = templates.get(width)
+    if out is None:
+        n, static = ex["n_objects"], ex["static"]
+        out = np.zeros((len(space), width), dtype=np.uint64)
+        out[:n, :static.shape[1]] = static
+        out[ex["place_rows"], :ex["pair"].shape[1]] = ex["pair"]
+        out.flags.writeable = False
+        templates[width] = out
+    return out
+
+
 class _GroundingDomain:
     phrase_templates = ("type", "words", "pos", "rule", "child_types", "child_words", "child_groundings")
     summary_attributes = ("kind", "value", "rel")
@@ -227,56 +261,55 @@ class _GroundingDomain:
                        lexical_ok: np.ndarray) -> np.ndarray:
         ex = space.extra
         n = ex["n_objects"]
-        per_child = self._child_objects(space, children)
-        types = tuple(t for t, _ in per_child)
-        # column 0: in some child; then one column per child (its phrase type)
-        in_any = np.zeros((n, 1 + len(per_child)), dtype=bool)  # written column by column (no np.stack:
-        for j, (_, mask) in enumerate(per_child, start=1):     # its Python overhead, at every combination)
+        nc = ex["pick_rows"].start - n
+        width = 1 + len(children)
+        # column 0: in some child; then one column per child (its phrase type), for objects and for constants
+        # (regions, relations, ...) a child expressed: "is on your left" (VP -> VBZ PP) passes its PP's region
+        # and relation up as "is near the ball" passes its landmark and relation, whatever the kind
+        in_any = np.empty((n, width), dtype=bool)
+        c_in = np.empty((nc, width), dtype=bool)
+        per_child = []
+        for j, (c, idx) in enumerate(children, start=1):
+            mask, const = _child_masks(space, idx)
             in_any[:, j] = mask
-        in_any[:, 0] = in_any[:, 1:].any(axis=1)
+            c_in[:, j] = const
+            # a relative clause modifies its NP as a PP does (guide §2): the same tokens for its objects
+            per_child.append(("PP" if c.type == "SBAR" else c.type, mask))
+        np.any(in_any[:, 1:], axis=1, out=in_any[:, 0])
+        np.any(c_in[:, 1:], axis=1, out=c_in[:, 0])
         in_child = in_any[:, 0]
         lex_extremes, described = self._phrase_columns(space, phrase, lexical_ok)
-        tok = _membership_tokens(types)
-        blocks = [np.where(in_any, tok["object"], PAD)]
-        if in_child.any():  # per direction: the extreme among the described objects, then among the children's
-            child_extremes = _extremes(space, in_child, _EXTREME_CHILD)
-            both = np.empty((n, lex_extremes.shape[1], 2), dtype=np.uint64)  # per direction: lex, child
-            both[:, :, 0] = lex_extremes
-            both[:, :, 1] = child_extremes
-            blocks.append(both.reshape(n, -1))
-        else:
-            blocks.append(lex_extremes)
+        tok = _membership_tokens(tuple(t for t, _ in per_child))
         dyn = self._landmark_tokens(ex, per_child)
         sem = getattr(self, "semantics", None)
         if sem is not None:
             dyn += described
             dyn += self._relation_tokens(space, sem, children)
-        if dyn:
-            blocks.append(np.array(dyn).T)  # = np.stack(dyn, axis=1), one call
+        some_child = bool(in_child.any())
+        n_ext = lex_extremes.shape[1] * (2 if some_child else 1)
         static = ex["static"]
-        obj_width = static.shape[1] + sum(b.shape[1] for b in blocks)
+        s = static.shape[1]
+        obj_width = s + width + n_ext + len(dyn)
         k = ex["pair"].shape[1]
-        place_width = k + 2 * in_any.shape[1]
-        out = np.zeros((len(space), max(obj_width, in_any.shape[1], place_width)), dtype=np.uint64)
-        # the same columns as stacking the object, pick and place blocks side by side, written in place
-        out[:n, :static.shape[1]] = static
-        out[:n, static.shape[1]:obj_width] = np.concatenate(blocks, axis=1)
-        out[ex["pick_rows"], :in_any.shape[1]] = np.where(in_any, tok["pick"], tok["pick_not"])
-        # constants (regions, relations, ...) a child expressed: "is on your left" (VP -> VBZ PP) passes its
-        # PP's region and relation up as "is near the ball" passes its landmark and relation, whatever the kind
-        nc = ex["pick_rows"].start - n
+        place_width = k + 2 * width
+        # the same columns as stacking the object, pick and place blocks side by side, written in place on a
+        # copy of the space's template (the object rows' static tokens and the places' pair tokens)
+        out = _context_template(space, max(obj_width, width, place_width)).copy()
+        out[:n, s:s + width] = np.where(in_any, tok["object"], PAD)
+        at = s + width
+        if some_child:  # per direction: the extreme among the described objects, then among the children's
+            out[:n, at:at + n_ext:2] = lex_extremes
+            out[:n, at + 1:at + n_ext:2] = _extremes(space, in_child, _EXTREME_CHILD)
+        else:
+            out[:n, at:at + n_ext] = lex_extremes
+        if dyn:
+            out[:n, at + n_ext:obj_width] = np.array(dyn).T  # = np.stack(dyn, axis=1), one call
+        out[ex["pick_rows"], :width] = np.where(in_any, tok["pick"], tok["pick_not"])
         if nc:
-            c_in = np.zeros((nc, in_any.shape[1]), dtype=bool)
-            for j, (_, idx) in enumerate(children, start=1):  # a child expresses a handful: plain Python
-                c_in[[i - n for i in idx.tolist() if n <= i < n + nc], j] = True
-            c_in[:, 0] = c_in[:, 1:].any(axis=1)
-            out[n:n + nc, :in_any.shape[1]] = np.where(c_in, tok["const"], PAD)
-        # places: per membership column, the first argument's then the second's
-        places = out[ex["place_rows"]]
-        places[:, :k] = ex["pair"]
-        # (places, 2, columns) by one gather, then per column the first argument's and the second's
+            out[n:n + nc, :width] = np.where(c_in, tok["const"], PAD)
+        # places: per membership column, the first argument's then the second's, by one gather
         pair = in_any[ex["place_ab"]].transpose(0, 2, 1).reshape(-1, place_width - k)
-        places[:, k:place_width] = np.where(pair, tok["place"], tok["place_not"])
+        out[ex["place_rows"], k:place_width] = np.where(pair, tok["place"], tok["place_not"])
         return out
 
     def _phrase_columns(self, space: SymbolSpace, phrase: Phrase, lexical_ok: np.ndarray
