@@ -84,7 +84,7 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
     subsets, _ = _flip_subsets(m)
     if m:
         weakest = np.argsort(cost, axis=1, kind="stable")[:, :m]
-        wcost_l = np.take_along_axis(cost, weakest, axis=1).tolist()
+        wcost_l = cost[np.arange(rows)[:, None], weakest].tolist()  # = np.take_along_axis, without its overhead
         weakest_l = weakest.tolist()
     else:
         weakest_l = wcost_l = [[] for _ in range(rows)]

@@ -140,9 +140,27 @@ class SymbolSpace:
                 wanted = child_values[b] = sorted(set(self.values[b][child_indices].tolist()) - {0})
             if not wanted:
                 continue
-            # PAD is not among the wanted values, so PAD never matches
-            out[member(self.values[a], wanted), j] = self._match_token(j, ctype)
+            # PAD is not among the wanted values, so PAD never matches; the candidates holding each value are a
+            # table of the space (`_rows_holding`): the rows of `member(self.values[a], wanted)`
+            rows_of = self._rows_holding(a)
+            hits = [r for v in wanted if (r := rows_of.get(v)) is not None]
+            if hits:
+                out[hits[0] if len(hits) == 1 else np.concatenate(hits), j] = self._match_token(j, ctype)
         return out
+
+    def _rows_holding(self, attr: str) -> dict[int, np.ndarray]:
+        """Attribute value -> the candidates holding it (ascending), built once per space and attribute."""
+        tables = self.__dict__.setdefault("_rows_of", {})
+        rows_of = tables.get(attr)
+        if rows_of is None:
+            vals = self.values[attr]
+            order = np.argsort(vals, kind="stable")
+            ordered = vals[order]
+            cut = np.flatnonzero(ordered[1:] != ordered[:-1]) + 1
+            rows_of = {int(v): rows for v, rows in zip(ordered[np.r_[0, cut]].tolist() if vals.size else [],
+                                                       np.split(order, cut), strict=True)}
+            tables[attr] = rows_of
+        return rows_of
 
     def _match_token(self, j: int, ctype: str) -> np.uint64:
         """The token of match pair j with a child of type `ctype`: a function of the pair's and the type's
