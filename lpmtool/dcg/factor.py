@@ -50,54 +50,37 @@ class LogLinearFactor:
         weights or None)`; candidate columns before `split` pair with the lexical phrase tokens, the rest with
         the structural ones.
 
-        A weight of 0 drops a row; weights > 1 stand for rows subsampled away (importance weighting).
+        A weight of 0 drops a row; weights > 1 stand for rows subsampled away (importance weighting). Identical
+        (features, target) rows merge into one, their weights added.
+
+        `rows` is consumed: each group is set to None once its features are taken (with a thousand training
+        instructions the groups are the largest thing alive while the solver runs). Memory: each group's
+        conjunctions are hashed, keyed and reduced to the bucket numbers (uint32) of the rows not seen before
+        (`_FitRows`); the matrix is assembled from those, in chunks (`_assemble`). The matrix, its row order and
+        the weights are those of hashing every row, concatenating and deduplicating all at once, so the
+        solver's result is the same.
         """
         self.__dict__.pop("_bucket_table", None)  # the weights change
-        hashes, counts, keys, ys, ws = [], [], [], [], []
-        for ptoks, ctoks, split, y, w in rows:
-            y = np.asarray(y, dtype=bool)
-            w = np.ones(len(y)) if w is None else np.asarray(w, dtype=float)
-            keep = w > 0
-            ctoks, y, w = ctoks[keep], y[keep], w[keep]
-            conj = np.concatenate([conjoin(ptoks[0], ctoks[:, :split]), conjoin(ptoks[1], ctoks[:, split:])], axis=1)
-            real = conj != PAD
-            hashes.append(conj[real])
-            counts.append(real.sum(axis=1))
-            # An order-independent key per row: identical (features, target) rows merge, their weights add.
-            keys.append(np.where(real, mix(conj, 0x51), np.uint64(0)).sum(axis=1, dtype=np.uint64) + y)
-            ys.append(y)
-            ws.append(w)
-        y_all = np.concatenate(ys) if ys else np.zeros(0, dtype=bool)
+        acc = _FitRows()
+        for i, group in enumerate(rows):
+            acc.add(*group)
+            rows[i] = None
+        y_all, key, w_all = acc.finish()
         if y_all.size == 0 or y_all.all() or not y_all.any():
             raise ValueError("training needs both expressed and unexpressed (phrase, candidate) examples")
-        flat, count = np.concatenate(hashes), np.concatenate(counts)
-        key, w_all = np.concatenate(keys), np.concatenate(ws)
-        del hashes, counts, keys, ys  # the per-group pieces (as much again as the concatenations)
         _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
         weight = np.bincount(inverse.ravel(), weights=w_all)
-        starts = np.concatenate([[0], np.cumsum(count)])
-        # gather the kept rows' features (vectorised: an index per feature entry)
-        lengths = count[first]
-        entry = np.repeat(starts[first] - np.concatenate([[0], np.cumsum(lengths)[:-1]]), lengths) + np.arange(
-            lengths.sum())
-        flat = flat[entry]
-        indptr = np.concatenate([[0], np.cumsum(lengths)])
+        del inverse, key
+        indices, indptr, self.vocabulary_ = acc.assemble(first)
         y_all = y_all[first]
-        ws = [weight]
-        buckets = (flat & np.uint64(N_BUCKETS - 1)).astype(np.int64)
-        # Compress to the buckets training touched (a linear-time remap, no sort): a narrow matrix for the solver
-        # and a small model file. Buckets never seen keep weight 0.
-        present = np.zeros(N_BUCKETS, dtype=bool)
-        present[buckets] = True
-        self.vocabulary_ = np.flatnonzero(present)
-        cols = (np.cumsum(present) - 1)[buckets]
         # scikit-learn and SciPy are imported here, not at module level: scoring needs only numpy, and a cold
         # `lpmtool ground` should not pay their ~1 s of imports
         import scipy.sparse as sp
         from sklearn.linear_model import LogisticRegression
 
-        X = sp.csr_matrix((np.ones(flat.size, dtype=np.float64), cols, indptr),
+        X = sp.csr_matrix((np.ones(indices.size, dtype=np.float64), indices, indptr),
                           shape=(y_all.size, self.vocabulary_.size))
+        del indices, indptr
         X.sum_duplicates()
         clf = LogisticRegression(C=self.C, solver="liblinear", max_iter=self.max_iter, tol=self.tol,
                                  random_state=self.random_state)
@@ -226,15 +209,19 @@ class LogLinearFactor:
         values = np.zeros(flat.size)
         for t, a, b in zip(tables, cuts[:-1], cuts[1:], strict=True):
             values[pos[a:b]] = t[idx[a:b]]
-        hits = None
-        if asked.size:
-            hits = np.zeros(flat.size, dtype=bool)
-            hits[pos] = _member(distinct, asked)[idx]
+        hcuts = None
+        if asked.size:  # the flat positions holding an asked token (ascending), cut by segment: a row's count
+            # of them is a bincount of their rows (what summing a boolean mask per row gave)
+            hit_at = pos[_member(distinct, asked)[idx]]
+            hcuts = np.searchsorted(hit_at, starts).tolist()
         seg = 0
         if lexical is None:
             ks = static.shape[1]
             part = values[:n * ks].reshape(n, ks).sum(axis=1) if ks else np.zeros(n)
-            count = hits[:n * ks].reshape(n, ks).sum(axis=1) if hits is not None and ks else np.zeros(n, np.int64)
+            if hcuts is not None and ks:
+                count = np.bincount(hit_at[:hcuts[1]] // ks, minlength=n)
+            else:
+                count = np.zeros(n, np.int64)
             lexical = (self.intercept_ + part, count)
             seg = 1
         lexical_part, static_count = lexical
@@ -244,7 +231,8 @@ class LogLinearFactor:
             rows, k = stacked.shape
             vals = values[a:b].reshape(rows, k)
             if asked.size:
-                count = np.count_nonzero(hits[a:b].reshape(rows, k), axis=1) + np.tile(static_count, rows // n)
+                count = (np.bincount((hit_at[hcuts[seg]:hcuts[seg + 1]] - a) // k, minlength=rows)
+                         + np.tile(static_count, rows // n))
                 share = count / asked.size
                 code = np.where(share >= 1.0, 0, np.where(share >= 0.5, 1, 2))
                 weight = table[distinct.size - asked_tokens.size + code]
@@ -298,3 +286,83 @@ def _member(values: np.ndarray, wanted: np.ndarray) -> np.ndarray:
     for t in wanted.tolist():
         hit |= values == np.uint64(t)
     return hit
+
+
+class _FitRows:
+    """`LogLinearFactor.fit`'s training rows, accumulated group by group in little memory.
+
+    Per row: its key (an order-independent hash of its features and target: identical rows share it), target
+    and weight. Features are kept only for the first row of each key (the one the deduplication keeps), and
+    only as bucket numbers (uint32: the low bits of the hashes, all the solver's columns depend on), not as
+    the (n, P·K) uint64 conjunctions of the group."""
+
+    def __init__(self) -> None:
+        self.keys: list[np.ndarray] = []
+        self.ys: list[np.ndarray] = []
+        self.ws: list[np.ndarray] = []
+        self.rows: list[np.ndarray] = []  # global numbers of the rows whose features are kept
+        self.lengths: list[np.ndarray] = []
+        self.buckets: list[np.ndarray] = []
+        self.seen: set[int] = set()
+        self.n = 0
+
+    def add(self, ptoks: tuple[np.ndarray, np.ndarray], ctoks: np.ndarray, split: int, y: np.ndarray,
+            w: np.ndarray | None) -> None:
+        y = np.asarray(y, dtype=bool)
+        w = np.ones(len(y)) if w is None else np.asarray(w, dtype=float)
+        keep = w > 0
+        ctoks, y, w = ctoks[keep], y[keep], w[keep]
+        conj = np.concatenate([conjoin(ptoks[0], ctoks[:, :split]), conjoin(ptoks[1], ctoks[:, split:])], axis=1)
+        real = conj != PAD
+        key = np.where(real, mix(conj, 0x51), np.uint64(0)).sum(axis=1, dtype=np.uint64) + y
+        # the rows whose key is new: the first of their key in this group, not seen in an earlier group
+        uniq, at = np.unique(key, return_index=True)
+        seen = self.seen
+        new = [i for k, i in zip(uniq.tolist(), at.tolist(), strict=True) if k not in seen]
+        seen.update(uniq.tolist())
+        new = np.sort(np.asarray(new, dtype=np.int64))
+        if new.size:
+            sub = real[new]
+            self.rows.append(self.n + new)
+            self.lengths.append(sub.sum(axis=1))
+            self.buckets.append((conj[new][sub] & _BUCKET_MASK).astype(np.uint32))
+        self.keys.append(key)
+        self.ys.append(y)
+        self.ws.append(w)
+        self.n += y.size
+
+    def finish(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(targets, keys, weights) of every row, in order."""
+        def cat(parts: list[np.ndarray], dtype: type) -> np.ndarray:
+            return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
+
+        out = cat(self.ys, bool), cat(self.keys, np.uint64), cat(self.ws, float)
+        self.ys = self.keys = self.ws = []
+        self.seen = set()
+        return out
+
+    def assemble(self, first: np.ndarray, chunk: int = 1 << 16) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(column indices, row pointers, vocabulary): the CSR structure of the rows `first` (the first row of
+        each distinct key, in key order), columns compressed to the buckets they touch (a linear-time remap,
+        no sort: a narrow matrix for the solver, a small model file; buckets never seen keep weight 0)."""
+        kept = np.concatenate(self.rows) if self.rows else np.zeros(0, dtype=np.int64)
+        lengths = np.concatenate(self.lengths) if self.lengths else np.zeros(0, dtype=np.int64)
+        buckets = np.concatenate(self.buckets) if self.buckets else np.zeros(0, dtype=np.uint32)
+        self.rows = self.lengths = self.buckets = []
+        # `first` are exactly the kept rows (both: each key's first occurrence), in another order
+        where = np.searchsorted(kept, first)
+        starts = np.concatenate([[0], np.cumsum(lengths)])
+        row_len = lengths[where]
+        indptr = np.concatenate([[0], np.cumsum(row_len)])
+        present = np.zeros(N_BUCKETS, dtype=bool)
+        present[buckets] = True
+        vocabulary = np.flatnonzero(present)
+        remap = (np.cumsum(present) - 1).astype(np.int32)
+        del present
+        indices = np.empty(int(indptr[-1]), dtype=np.int32)
+        for a in range(0, first.size, chunk):  # the gather in chunks: its index arrays are 8 bytes an entry
+            b = min(a + chunk, first.size)
+            ln = row_len[a:b]
+            src = np.repeat(starts[where[a:b]] - (indptr[a:b] - indptr[a]), ln) + np.arange(int(indptr[b] - indptr[a]))
+            indices[indptr[a]:indptr[b]] = remap[buckets[src]]
+        return indices, indptr, vocabulary
