@@ -116,6 +116,11 @@ class LogLinearFactor:
         state.pop("_bucket_table", None)
         return state
 
+    def release(self) -> None:
+        """Drop the per-process scoring cache (the 8 MB bucket table; rebuilt on the next scoring call): for
+        code that holds many fitted factors and is done scoring with this one (100 held-out LPMs in exp 2)."""
+        self.__dict__.pop("_bucket_table", None)
+
     def log_odds(self, phrase_tokens: tuple[np.ndarray, np.ndarray], candidate_tokens: np.ndarray,
                  split: int, *, lexical_part: np.ndarray | None = None) -> np.ndarray:
         """Log-odds of correspondence for every candidate (rows of `candidate_tokens`) at once
