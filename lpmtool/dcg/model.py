@@ -95,9 +95,12 @@ class DCG:
 
     def _combination(self, space: SymbolSpace, phrase: Phrase, lexical_ok: np.ndarray, child_idx: list[np.ndarray],
                      grand_idx: list[tuple[str, np.ndarray]] | None, ptok_cache: dict | None = None,
-                     match_memo: dict | None = None) -> tuple[tuple[np.ndarray, np.ndarray], list[np.ndarray]]:
+                     match_memo: dict | None = None, tail: int = 0
+                     ) -> tuple[tuple[np.ndarray, np.ndarray], list[np.ndarray]]:
         """`_rows` without the static columns: the phrase tokens and the blocks of match and context tokens
-        (not yet concatenated: inference appends one more column, and copies once)."""
+        (not yet concatenated: inference appends one more column, and copies once). With `tail` > 0 and a
+        domain that builds the whole matrix (`dynamic_tokens(space, phrase, children, lexical_ok, sources,
+        match_memo, tail)`), one block: the match and context tokens and `tail` PAD columns."""
         children = list(zip(phrase.children, child_idx, strict=True))
         summaries = [(c.type, self._summaries(space, c, i)) for c, i in children]
         if ptok_cache is None:
@@ -113,6 +116,9 @@ class DCG:
         sources = [(c.type, i) for c, i in children]
         if getattr(self.domain, "grandchild_matches", False) and grand_idx:
             sources += grand_idx
+        if tail:  # `_fused_dynamic`: the domain writes the match blocks, its context tokens and `tail` PAD
+            # columns into one matrix (the columns of concatenating them, without copying zeroed blocks)
+            return ptoks, [self.domain.dynamic_tokens(space, phrase, children, lexical_ok, sources, match_memo, tail)]
         parts = [space.match_tokens(sources, memo=match_memo)]
         if getattr(self.domain, "context_grandchildren", False):
             extra = self.domain.context_tokens(space, phrase, children, lexical_ok, grandchildren=grand_idx or [])
@@ -121,6 +127,11 @@ class DCG:
         if extra is not None:
             parts.append(extra)
         return ptoks, parts
+
+    def _fused_dynamic(self) -> bool:
+        """Does the domain build inference's whole dynamic token matrix itself (`dynamic_tokens`)?"""
+        return (getattr(self.domain, "dynamic_tokens", None) is not None
+                and not getattr(self.domain, "context_grandchildren", False))
 
     def _uses_grandchildren(self) -> bool:
         return bool(getattr(self.domain, "grandchild_matches", False)
@@ -302,6 +313,7 @@ class DCG:
         ptok_cache: dict = self.__dict__.setdefault("_phrase_token_cache", {})
         match_memo: dict = {}
         uses_grand = self._uses_grandchildren()
+        fused = self._fused_dynamic()
         for p in phrases.bottom_up():
             t0 = time.perf_counter()
             if self._passes_through(p):
@@ -328,11 +340,15 @@ class DCG:
                     grand = [(f"{c.type}>{g.type}", np.asarray(e, dtype=np.int64))
                              for c, s in zip(p.children, chosen, strict=True)
                              for g, e in zip(c.children, s.children_expressed, strict=True)]
-                    ptoks, parts = self._combination(space, p, ok, child_idx, grand, ptok_cache, match_memo)
+                    ptoks, parts = self._combination(space, p, ok, child_idx, grand, ptok_cache, match_memo,
+                                                     tail=int(fused))
                     # the blocks side by side and a PAD placeholder for the "asked" column, which the scoring
                     # fills from the count of asked tokens over all the candidate's tokens, as in training
                     # (`_asked`)
-                    dynamic = np.concatenate([*parts, np.zeros((len(space), 1), dtype=np.uint64)], axis=1)
+                    if fused:
+                        dynamic = parts[0]
+                    else:
+                        dynamic = np.concatenate([*parts, np.zeros((len(space), 1), dtype=np.uint64)], axis=1)
                     hit = seen[key] = (ptoks, dynamic, len(seen))
                 rows.append((hit[0][1], hit[1], chosen, hit[2]))
             # one scoring pass for the phrase: the words × static tokens part once, and every distinct

@@ -108,15 +108,18 @@ class SymbolSpace:
         """Positions of `names` in this space (names not in it are skipped)."""
         return np.array([self.index[n] for n in names if n in self.index], dtype=np.int64)
 
-    def match_tokens(self, children: Sequence[tuple[str, np.ndarray]], memo: dict | None = None) -> np.ndarray:
+    def match_tokens(self, children: Sequence[tuple[str, np.ndarray]], memo: dict | None = None,
+                     out: np.ndarray | None = None) -> np.ndarray:
         """(n, len(match_pairs) * len(children)) tokens: candidate attribute a equals attribute b of a grounding
         expressed by that child (the token names the child's phrase type: in "put NP PP" the NP's object is the
         one moved, the PP's the landmark).
 
         `memo` (a dict the caller keeps for one inference): each child's block depends on its type and expressed
-        groundings only, and the beam's combinations share children, so a block is computed once."""
+        groundings only, and the beam's combinations share children, so a block is computed once.
+        `out`: a zeroed (n, len(match_pairs) * len(children)) view to write into (the caller's wider matrix)."""
         k = len(self.match_pairs)
-        out = np.zeros((len(self.names), k * len(children)), dtype=np.uint64)
+        if out is None:
+            out = np.zeros((len(self.names), k * len(children)), dtype=np.uint64)
         for c, (ctype, child_indices) in enumerate(children):
             if child_indices.size == 0:
                 continue

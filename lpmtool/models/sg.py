@@ -214,19 +214,19 @@ def _child_masks(space: SymbolSpace, idx: np.ndarray) -> tuple[np.ndarray, np.nd
     return hit
 
 
-def _context_template(space: SymbolSpace, width: int) -> np.ndarray:
-    """A (candidates, width) token matrix holding what depends on the world model only: the objects' static
-    tokens in their first columns, the places' pair tokens in theirs (a table of the space, per width)."""
+def _context_template(space: SymbolSpace, lead: int, width: int, tail: int) -> np.ndarray:
+    """A (candidates, lead + width + tail) token matrix holding what depends on the world model only: from
+    column `lead`, the objects' static tokens, the places' pair tokens (a table of the space, per shape)."""
     ex = space.extra
     templates = ex.setdefault("context_templates", {})
-    out = templates.get(width)
+    out = templates.get((lead, width, tail))
     if out is None:
         n, static = ex["n_objects"], ex["static"]
-        out = np.zeros((len(space), width), dtype=np.uint64)
-        out[:n, :static.shape[1]] = static
-        out[ex["place_rows"], :ex["pair"].shape[1]] = ex["pair"]
+        out = np.zeros((len(space), lead + width + tail), dtype=np.uint64)
+        out[:n, lead:lead + static.shape[1]] = static
+        out[ex["place_rows"], lead:lead + ex["pair"].shape[1]] = ex["pair"]
         out.flags.writeable = False
-        templates[width] = out
+        templates[(lead, width, tail)] = out
     return out
 
 
@@ -259,6 +259,21 @@ class _GroundingDomain:
 
     def context_tokens(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
                        lexical_ok: np.ndarray) -> np.ndarray:
+        return self._context(space, phrase, children, lexical_ok, 0, 0)
+
+    def dynamic_tokens(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
+                       lexical_ok: np.ndarray, sources: list[tuple[str, np.ndarray]], match_memo: dict | None,
+                       tail: int) -> np.ndarray:
+        """Inference's whole dynamic matrix in one: the engine's match blocks (`SymbolSpace.match_tokens` of
+        `sources`), the context tokens, `tail` PAD columns; the columns of concatenating them."""
+        lead = len(space.match_pairs) * len(sources)
+        out = self._context(space, phrase, children, lexical_ok, lead, tail)
+        space.match_tokens(sources, memo=match_memo, out=out[:, :lead])
+        return out
+
+    def _context(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
+                 lexical_ok: np.ndarray, lead: int, tail: int) -> np.ndarray:
+        """The context tokens, in columns `lead` to the last but `tail` of a new matrix (zero elsewhere)."""
         ex = space.extra
         n = ex["n_objects"]
         nc = ex["pick_rows"].start - n
@@ -294,7 +309,8 @@ class _GroundingDomain:
         place_width = k + 2 * width
         # the same columns as stacking the object, pick and place blocks side by side, written in place on a
         # copy of the space's template (the object rows' static tokens and the places' pair tokens)
-        out = _context_template(space, max(obj_width, width, place_width)).copy()
+        full = _context_template(space, lead, max(obj_width, width, place_width), tail).copy()
+        out = full[:, lead:full.shape[1] - tail]
         out[:n, s:s + width] = np.where(in_any, tok["object"], PAD)
         at = s + width
         if some_child:  # per direction: the extreme among the described objects, then among the children's
@@ -310,7 +326,7 @@ class _GroundingDomain:
         # places: per membership column, the first argument's then the second's, by one gather
         pair = in_any[ex["place_ab"]].transpose(0, 2, 1).reshape(-1, place_width - k)
         out[ex["place_rows"], k:place_width] = np.where(pair, tok["place"], tok["place_not"])
-        return out
+        return full
 
     def _phrase_columns(self, space: SymbolSpace, phrase: Phrase, lexical_ok: np.ndarray
                         ) -> tuple[np.ndarray, list[np.ndarray]]:
