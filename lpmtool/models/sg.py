@@ -197,8 +197,16 @@ def _extremes(space: SymbolSpace, members: np.ndarray, tokens: np.ndarray) -> np
 
 
 def _child_masks(space: SymbolSpace, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The objects and the constants a child expressed, as masks over the space's objects and constants;
-    memoised for the inference (the combinations of a phrase, and the phrases above, share children)."""
+    """The objects and the constants a child expressed, as masks over the space's objects and constants."""
+    return _child_info(space, idx)[:2]
+
+
+def _child_info(space: SymbolSpace, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, list[int], list[str],
+                                                               list[str]]:
+    """What the context tokens read of a child's groundings: its objects and constants as masks over the
+    space's objects and constants, whether it expressed an object, its objects, the relations and the regions
+    it expressed (in expressed order). Memoised for the inference (the combinations of a phrase, and the
+    phrases above, share children)."""
     key = ("child", idx.tobytes())
     hit = space.memo.get(key)
     if hit is None:
@@ -208,9 +216,13 @@ def _child_masks(space: SymbolSpace, idx: np.ndarray) -> tuple[np.ndarray, np.nd
         mask = np.zeros(n, dtype=bool)
         const = np.zeros(nc, dtype=bool)
         expressed = idx.tolist()  # a child expresses a handful: plain Python
-        mask[[i for i in expressed if i < n]] = True
+        objects = [i for i in expressed if i < n]
+        mask[objects] = True
         const[[i - n for i in expressed if n <= i < n + nc]] = True
-        hit = space.memo[key] = (mask, const)
+        names = [space.names[i] for i in expressed if i >= n]
+        rels = [s.split(":")[1] for s in names if s.startswith("relation:")]
+        regions = [s.split(":")[1] for s in names if s.startswith("region:")]
+        hit = space.memo[key] = (mask, const, bool(objects), objects, rels, regions)
     return hit
 
 
@@ -290,8 +302,12 @@ class _GroundingDomain:
             c_in[:, j] = const
             # a relative clause modifies its NP as a PP does (guide §2): the same tokens for its objects
             per_child.append(("PP" if c.type == "SBAR" else c.type, mask))
-        np.any(in_any[:, 1:], axis=1, out=in_any[:, 0])
-        np.any(c_in[:, 1:], axis=1, out=c_in[:, 0])
+        if width == 3:  # two children (most phrases): one OR, what np.any over the columns gives
+            np.logical_or(in_any[:, 1], in_any[:, 2], out=in_any[:, 0])
+            np.logical_or(c_in[:, 1], c_in[:, 2], out=c_in[:, 0])
+        else:
+            np.any(in_any[:, 1:], axis=1, out=in_any[:, 0])
+            np.any(c_in[:, 1:], axis=1, out=c_in[:, 0])
         in_child = in_any[:, 0]
         lex_extremes, described = self._phrase_columns(space, phrase, lexical_ok)
         tok = _membership_tokens(tuple(t for t, _ in per_child))
@@ -353,19 +369,18 @@ class _GroundingDomain:
         objects (near: within the learned distance; on/in: over / inside the box) or region."""
         ex = space.extra
         n, arrays = ex["n_objects"], ex["arrays"]
+        infos = [(c.type, _child_info(space, idx)) for c, idx in children]
+        # a child expresses a handful of symbols: plain Python until one matters
+        if not any(info[4] for _, info in infos) or not any(t == "NP" and not info[4] and info[2]
+                                                              for t, info in infos):
+            return []  # no relation, or no NP's objects to relate
         np_mask = np.zeros(n, dtype=bool)
         constraints = []
-        for c, idx in children:  # a child expresses a handful of symbols: plain Python until one matters
-            expressed = idx.tolist()
-            names = [space.names[i] for i in expressed if i >= n]
-            rels = [s.split(":")[1] for s in names if s.startswith("relation:")]
-            regions = [s.split(":")[1] for s in names if s.startswith("region:")]
-            if c.type == "NP" and not rels:
-                np_mask[[i for i in expressed if i < n]] = True
+        for ctype, (_, _, _, objects, rels, regions) in infos:
+            if ctype == "NP" and not rels:
+                np_mask[objects] = True
             elif rels:
-                constraints.append((rels[0], np.array([i for i in expressed if i < n], dtype=np.int64), regions))
-        if not constraints or not np_mask.any():
-            return []
+                constraints.append((rels[0], np.array(objects, dtype=np.int64), regions))
         ok = np.ones(n, dtype=bool)
         unknown = np.zeros(n, dtype=bool)
         x, y, lo, hi = arrays["x"], arrays["y"], arrays["lo"], arrays["hi"]
@@ -400,7 +415,7 @@ class _GroundingDomain:
         xy = ex["xy"]
         n = xy.shape[0]
         out = []
-        some = [mask.any() for _, mask in per_child]
+        some = [bool(mask.any()) for _, mask in per_child]
         if sum(some) < 2:
             return out
         far = ex.get("pair_distance")
