@@ -204,13 +204,9 @@ class LogLinearFactor:
         idx, distinct = _distinct_tokens(present)
         distinct = np.concatenate([distinct, asked_tokens])
         ptoks = ([lexical_tokens] if lexical is None else []) + [g[0] for g in groups]
-        table_all = self.weights(mix(np.concatenate(ptoks)[:, None], distinct[None, :]))
-        tables, at = [], 0
-        for p in ptoks:
-            tables.append(table_all[at:at + p.size].sum(axis=0))
-            at += p.size
         starts = [0, *itertools.accumulate(a.size for a in segments)]
         cuts = np.searchsorted(pos, starts).tolist()
+        tables = self._tables(ptoks, distinct, idx, cuts[1] if lexical is None else None, asked_tokens.size)
         values = np.zeros(flat.size)
         for t, a, b in zip(tables, cuts[:-1], cuts[1:], strict=True):
             values[pos[a:b]] = t[idx[a:b]]
@@ -246,6 +242,42 @@ class LogLinearFactor:
             out.append(vals.sum(axis=1).reshape(rows // n, n))
             seg += 1
         return (lexical_part, static_count), out
+
+    def _tables(self, ptoks: list[np.ndarray], distinct: np.ndarray, idx: np.ndarray, static_end: int | None,
+                n_tail: int) -> list[np.ndarray]:
+        """Per phrase-token group, each distinct token's summed weight with the group's tokens (`phrase_scores`).
+
+        With the static tokens' entries first (`static_end`: their number; the first group is the lexical
+        one), the lexical group is weighed against the tokens of the static entries only and the structural
+        groups against those of the other entries and the `n_tail` last ones (the asked tokens): no row reads
+        the other weights, and each token's weight is the same column sum (of a (P, U) table, U >= 2: numpy
+        adds its rows in order whatever U is). A table holds 0 for the tokens it does not weigh."""
+        u = distinct.size
+        if static_end is not None and len(ptoks) > 1:
+            mine = np.zeros(u, dtype=bool)
+            mine[idx[:static_end]] = True
+            lex_cols = mine.nonzero()[0]
+            mine[:] = False
+            mine[idx[static_end:]] = True
+            mine[u - n_tail:] = True
+            struct_cols = mine.nonzero()[0]
+            if lex_cols.size >= 2 and struct_cols.size >= 2:  # (one column would be summed pairwise)
+                tables = []
+                for cols, group in ((lex_cols, ptoks[:1]), (struct_cols, ptoks[1:])):
+                    table_all = self.weights(mix(np.concatenate(group)[:, None], distinct[cols][None, :]))
+                    at = 0
+                    for p in group:
+                        t = np.zeros(u)
+                        t[cols] = table_all[at:at + p.size].sum(axis=0)
+                        tables.append(t)
+                        at += p.size
+                return tables
+        table_all = self.weights(mix(np.concatenate(ptoks)[:, None], distinct[None, :]))
+        tables, at = [], 0
+        for p in ptoks:
+            tables.append(table_all[at:at + p.size].sum(axis=0))
+            at += p.size
+        return tables
 
     def _token_weights(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
         """Per distinct candidate token, the summed weight of its conjunctions with every phrase token."""

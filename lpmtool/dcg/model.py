@@ -389,11 +389,14 @@ class DCG:
             for members, part in zip(groups.values(), parts, strict=True):
                 for j, d in enumerate(members):
                     score_of[d] = lexical[0] + part[j]
-            log_odds = np.stack([score_of[r[3]] for r in rows]) if len(rows) > 1 else score_of[rows[0][3]][None, :]
-            for (combo_score, choice), (_, _, chosen, _), assignments in zip(
-                    combos, rows, k_best_assignments_batch(log_odds, width), strict=True):
+            # the k best assignments once per distinct combination (combinations with the same child groundings
+            # have the same log-odds), in the order `seen` numbered them
+            log_odds = (np.stack([score_of[d] for d in range(len(score_of))]) if len(score_of) > 1
+                        else score_of[0][None, :])
+            best = k_best_assignments_batch(log_odds, width)
+            for (combo_score, choice), (_, _, chosen, d) in zip(combos, rows, strict=True):
                 children_expressed = tuple(s.expressed for s in chosen)
-                for score, expressed in assignments:
+                for score, expressed in best[d]:
                     found.append(Solution(combo_score + score, expressed, choice, children_expressed))
             found.sort(key=lambda s: (-s.score, s.expressed, s.children))
             beams[p.address] = found[:width]
