@@ -114,3 +114,22 @@ def test_a_pose_goes_on_the_kind_the_words_mean_when_the_description_is_deeper_t
     root = corpus_lpm.predict(parse_phrases("pick up all the green balls in the middle"))
     assert "pd:6dof|cd:green" in root and "pd:6dof|gd:sphere" not in root
     assert corpus_lpm.predict(parse_phrases("pick up all the balls")) == ["pd:6dof|gd:sphere"]
+
+
+def test_a_features_6_model_loads_and_scores_without_the_head_read_from_words(corpus_lpm, tmp_path):
+    from lpmtool.errors import BadInput
+
+    phrases = parse_phrases("pick up all the balls on your left")
+    corpus_lpm.features_version_ = 6
+    try:
+        corpus_lpm.save(tmp_path / "v6.joblib")
+        corpus_lpm.features_version_ = 5
+        corpus_lpm.save(tmp_path / "v5.joblib")
+    finally:
+        corpus_lpm.features_version_ = LanguagePerceptionModel.FEATURES
+    old = LanguagePerceptionModel.load(tmp_path / "v6.joblib")
+    assert old.dcg_.domain.head_from_words is False
+    assert "pd:6dof|gd:sphere" not in old.predict(phrases)  # what version 6 answered (a 6 model's weights)
+    assert "pd:6dof|gd:sphere" in corpus_lpm.predict(phrases)
+    with pytest.raises(BadInput, match="older features"):
+        LanguagePerceptionModel.load(tmp_path / "v5.joblib")

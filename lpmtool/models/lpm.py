@@ -325,6 +325,9 @@ class _PerceptualDomain:
     engine_lexical = False
     lexicon_factory = ExplainingLexicon
     static_cacheable = True
+    #: a head that expressed nothing a pose could go on is read from the referent's words (features 7; a
+    #: features-6 model is loaded with this off, so it scores exactly as it was trained)
+    head_from_words = True
 
     def __init__(self, symbols: str = "full") -> None:
         self.symbols = symbols  # the perceptual space: "full" or "paper"
@@ -362,7 +365,8 @@ class _PerceptualDomain:
             # A head that expressed nothing a pose could go on: the referent's description is further down than
             # the engine shows ("all the balls on your left": VP > NP(all) > NP(NP PP) > NP(the balls), whose
             # head NP(NP PP) holds only rd:left). Its head is then what the words describing it mean.
-            if (st.target[np.asarray(head, dtype=np.int64)] < 0).all() and lookup is not None:
+            if (self.head_from_words and lookup is not None
+                    and (st.target[np.asarray(head, dtype=np.int64)] < 0).all()):
                 parts = [m for m in map(lookup, _described_words(c)) if m is not None]
                 if parts:
                     head = st.meant_head(np.unique(np.concatenate(parts)))
@@ -392,6 +396,9 @@ class LanguagePerceptionModel:
     KIND = "lpm"
     #: version of the LPM's features: a model file trained with other features is refused, not misread
     FEATURES = 7
+    #: older feature versions this code still scores exactly as they were trained (7 only added the head read
+    #: from the words, `_PerceptualDomain.head_from_words`, which a 6 model runs without)
+    COMPATIBLE = {6: {"head_from_words": False}}
 
     def __init__(self, *, beam_width: int = 4, C: float = 30.0, random_state: int = 0, space: str = "full") -> None:
         self.space = space
@@ -428,6 +435,11 @@ class LanguagePerceptionModel:
     @classmethod
     def load(cls, path: str | Path) -> LanguagePerceptionModel:
         model = model_io.load(path, cls.KIND)
+        old = cls.COMPATIBLE.get(getattr(model, "features_version_", 1))
+        if old is not None:
+            for k, v in old.items():
+                setattr(model.dcg_.domain, k, v)
+            return model
         if getattr(model, "features_version_", 1) != cls.FEATURES:
             raise BadInput(f"{path}: language-perception model trained with older features "
                            f"(version {getattr(model, 'features_version_', 1)}, expected {cls.FEATURES}); "
