@@ -135,21 +135,46 @@ class SymbolSpace:
     def _match_block(self, ctype: str, child_indices: np.ndarray) -> np.ndarray:
         """One child's match columns. A child expresses a handful of groundings, so membership in their values
         is a few equality tests (what `np.isin` does for short lists, without its overhead)."""
-        out = np.zeros((len(self.names), len(self.match_pairs)), dtype=np.uint64)
+        k = len(self.match_pairs)
+        out = np.zeros(len(self.names) * k, dtype=np.uint64)
+        expressed = child_indices.tolist()
         child_values: dict[str, list[int]] = {}
+        positions, tokens, sizes = [], [], []
         for j, (a, b) in enumerate(self.match_pairs):
             wanted = child_values.get(b)
             if wanted is None:
-                wanted = child_values[b] = sorted(set(self.values[b][child_indices].tolist()) - {0})
-            if not wanted:
-                continue
+                column = self._value_list(b)
+                wanted = child_values[b] = sorted({column[i] for i in expressed} - {0})
             # PAD is not among the wanted values, so PAD never matches; the candidates holding each value are a
-            # table of the space (`_rows_holding`): the rows of `member(self.values[a], wanted)`
+            # table of the space (`_rows_holding`): the rows of `member(self.values[a], wanted)`, here as flat
+            # positions of column j, written at once for every pair (distinct values hold distinct rows)
             rows_of = self._rows_holding(a)
-            hits = [r for v in wanted if (r := rows_of.get(v)) is not None]
-            if hits:
-                out[hits[0] if len(hits) == 1 else np.concatenate(hits), j] = self._match_token(j, ctype)
-        return out
+            for v in wanted:
+                rows = rows_of.get(v)
+                if rows is not None:
+                    positions.append(self._flat_rows(a, v, j, rows))
+                    tokens.append(self._match_token(j, ctype))
+                    sizes.append(rows.size)
+        if positions:
+            out[np.concatenate(positions) if len(positions) > 1 else positions[0]] = np.repeat(
+                np.array(tokens, dtype=np.uint64), sizes)
+        return out.reshape(len(self.names), k)
+
+    def _value_list(self, attr: str) -> list[int]:
+        """An attribute's value hashes as a Python list (a child's handful of groundings index it)."""
+        lists = self.__dict__.setdefault("_value_lists", {})
+        hit = lists.get(attr)
+        if hit is None:
+            hit = lists[attr] = self.values[attr].tolist()
+        return hit
+
+    def _flat_rows(self, attr: str, value: int, j: int, rows: np.ndarray) -> np.ndarray:
+        """Flat positions of match column j in the rows holding `value` of `attr` (a table of the space)."""
+        cache = self.__dict__.setdefault("_flat_rows_of", {})
+        hit = cache.get((attr, value, j))
+        if hit is None:
+            hit = cache[(attr, value, j)] = rows * len(self.match_pairs) + j
+        return hit
 
     def _rows_holding(self, attr: str) -> dict[int, np.ndarray]:
         """Attribute value -> the candidates holding it (ascending), built once per space and attribute."""
