@@ -17,6 +17,7 @@ Time: the SG model's own ``per_phrase_s`` (Table 2 reports per-phrase ms), media
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -197,7 +198,9 @@ def _ground_timed(model: Any, phrases: Any, world_model: Any, repeats: int) -> t
     per_phrase, total = [], []
     grounding = None
     for _ in range(repeats):
-        grounding, s = timed(model.ground, phrases, world_model)
+        # a fresh WorldModel object per call, as a new observation gives: the SG keeps a world model's grounding
+        # space for later inferences on the same object, and the timing must include building it
+        grounding, s = timed(model.ground, phrases, copy.copy(world_model))
         timings = getattr(grounding, "timings", {}) or {}
         total.append(reported_seconds(timings, "total_s", s))
         n_phrases = max(len(list(phrases.walk())), 1)

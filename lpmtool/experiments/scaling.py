@@ -12,6 +12,7 @@ Timings are sequential, after a warm-up per world, median of `repeats`.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -52,7 +53,7 @@ def _per_phrase(model: Any, phrases: Any, wm: Any, repeats: int) -> tuple[Any, f
     out = []
     g = None
     for _ in range(repeats):
-        g, s = timed(model.ground, phrases, wm)
+        g, s = timed(model.ground, phrases, copy.copy(wm))  # a new object: the timing builds its grounding space
         out.append(reported_seconds(getattr(g, "timings", None), "per_phrase_s", s / n))
     return g, median(out)
 
