@@ -209,3 +209,26 @@ def test_the_space_is_kept_per_world_model_and_rebuilt_when_it_changes(sg):
     wm.objects.append(PerceivedObject(id="c9", properties={"color": "red", "geometry": "cylinder"}))
     assert len(world_model_space(wm)) > len(space)
     same_as_fresh()
+
+
+def test_small_extremes_equal_the_vectorised_definition():
+    """Inference's plain-Python extremes (`_extreme_columns_small`) equal `extreme_columns` on world models
+    with unknown positions and sizes, ties and every kind of member group."""
+    from lpmtool.dcg.hashing import PAD
+    from lpmtool.models.sg import _EXTREME_CHILD, _extreme_columns_small, grounding_space
+    from lpmtool.models.sg_features import extreme_columns
+
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 3, 6, 9):
+        wm = world([("blue", "cuboid", float(rng.choice([0.0, 0.1, 0.2])), float(rng.choice([-0.2, 0.0, 0.2])),
+                     float(rng.choice([0.04, 0.06]))) for _ in range(n)])
+        for o in wm.objects[: n // 3]:  # properties an adaptive world model did not compute
+            del o.properties["position"], o.properties["aabb"]
+        space = grounding_space(wm)
+        ex = space.extra
+        for _ in range(12):
+            members = rng.random(n) < 0.6
+            want = extreme_columns(ex["keys"], ex["known_keys"], members, _EXTREME_CHILD)
+            got = _extreme_columns_small(space, members, _EXTREME_CHILD)
+            assert got.tolist() == want.tolist()
+            assert (got != PAD).any() or (want == PAD).all()

@@ -44,7 +44,6 @@ from lpmtool.models.sg_features import (
     DIRECTIONS,
     PROPERTIES,
     Semantics,
-    extreme_columns,
     object_arrays,
     pair_tokens,
     static_object_tokens,
@@ -191,14 +190,31 @@ def _extremes(space: SymbolSpace, members: np.ndarray, tokens: np.ndarray) -> np
     key = ("extremes", members.tobytes(), int(tokens[0]))
     hit = space.memo.get(key)
     if hit is None:
-        ex = space.extra
-        hit = space.memo[key] = extreme_columns(ex["keys"], ex["known_keys"], members, tokens)
+        hit = space.memo[key] = _extreme_columns_small(space, members, tokens)
     return hit
 
 
-def _child_masks(space: SymbolSpace, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The objects and the constants a child expressed, as masks over the space's objects and constants."""
-    return _child_info(space, idx)[:2]
+def _extreme_columns_small(space: SymbolSpace, members: np.ndarray, tokens: np.ndarray) -> np.ndarray:
+    """`extreme_columns(keys, known_keys, members, tokens)` in plain Python over the members (a handful of
+    objects: a dozen numpy calls cost more): per direction the first member with the largest known key (what
+    `argmax` picks), when at least two members have one. Equal to it (`tests/test_models_sg.py`)."""
+    ex = space.extra
+    lists = ex.get("key_lists")
+    if lists is None:
+        lists = ex["key_lists"] = (ex["keys"].tolist(), ex["known_keys"].tolist())
+    keys, known = lists
+    out = np.zeros((ex["n_objects"], len(keys)), dtype=np.uint64)
+    idx = members.nonzero()[0].tolist()
+    for d, (kd, vd) in enumerate(zip(keys, known, strict=True)):
+        best, value, count = -1, 0.0, 0
+        for i in idx:
+            if vd[i]:
+                count += 1
+                if best < 0 or kd[i] > value:
+                    best, value = i, kd[i]
+        if count >= 2:
+            out[best, d] = tokens[d]
+    return out
 
 
 def _child_info(space: SymbolSpace, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, list[int], list[str],
@@ -296,8 +312,11 @@ class _GroundingDomain:
         in_any = np.empty((n, width), dtype=bool)
         c_in = np.empty((nc, width), dtype=bool)
         per_child = []
+        infos = []
         for j, (c, idx) in enumerate(children, start=1):
-            mask, const = _child_masks(space, idx)
+            info = _child_info(space, idx)
+            infos.append((c.type, info))
+            mask, const = info[0], info[1]
             in_any[:, j] = mask
             c_in[:, j] = const
             # a relative clause modifies its NP as a PP does (guide §2): the same tokens for its objects
@@ -311,11 +330,11 @@ class _GroundingDomain:
         in_child = in_any[:, 0]
         lex_extremes, described = self._phrase_columns(space, phrase, lexical_ok)
         tok = _membership_tokens(tuple(t for t, _ in per_child))
-        dyn = self._landmark_tokens(ex, per_child)
+        dyn = self._landmark_tokens(ex, per_child, [info[2] for _, info in infos])
         sem = getattr(self, "semantics", None)
         if sem is not None:
             dyn += described
-            dyn += self._relation_tokens(space, sem, children)
+            dyn += self._relation_tokens(space, sem, children, infos)
         some_child = bool(in_child.any())
         n_ext = lex_extremes.shape[1] * (2 if some_child else 1)
         static = ex["static"]
@@ -363,13 +382,14 @@ class _GroundingDomain:
         return hit
 
     @staticmethod
-    def _relation_tokens(space: SymbolSpace, sem: Semantics, children: list[tuple[Phrase, np.ndarray]]
-                         ) -> list[np.ndarray]:
+    def _relation_tokens(space: SymbolSpace, sem: Semantics, children: list[tuple[Phrase, np.ndarray]],
+                         infos: list[tuple[str, tuple]] | None = None) -> list[np.ndarray]:
         """For NP -> NP PP / NP SBAR: the inner NP's objects that stand in the PP's relation to its landmark
         objects (near: within the learned distance; on/in: over / inside the box) or region."""
         ex = space.extra
         n, arrays = ex["n_objects"], ex["arrays"]
-        infos = [(c.type, _child_info(space, idx)) for c, idx in children]
+        if infos is None:  # (phrase type, `_child_info`) per child
+            infos = [(c.type, _child_info(space, idx)) for c, idx in children]
         # a child expresses a handful of symbols: plain Python until one matters
         if not any(info[4] for _, info in infos) or not any(t == "NP" and not info[4] and info[2]
                                                               for t, info in infos):
@@ -409,13 +429,15 @@ class _GroundingDomain:
                          np.where(np_mask & unknown, _tok("r:unknown"), np.where(np_mask, _tok("r:fail"), PAD)))]
 
     @staticmethod
-    def _landmark_tokens(ex: dict, per_child: list[tuple[str, np.ndarray]]) -> list[np.ndarray]:
+    def _landmark_tokens(ex: dict, per_child: list[tuple[str, np.ndarray]], some: list[bool] | None = None
+                         ) -> list[np.ndarray]:
         """For "the red object near the rightmost cube" (NP -> NP PP): among one child's objects, the one
         closest to another child's objects, and each one's distance bin to them."""
         xy = ex["xy"]
         n = xy.shape[0]
         out = []
-        some = [bool(mask.any()) for _, mask in per_child]
+        if some is None:  # per child: did it express an object?
+            some = [bool(mask.any()) for _, mask in per_child]
         if sum(some) < 2:
             return out
         far = ex.get("pair_distance")
