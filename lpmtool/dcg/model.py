@@ -79,6 +79,15 @@ class DCG:
 
     # ---- features -------------------------------------------------------------------------------------------
     def _summaries(self, space: SymbolSpace, child: Phrase, idx: np.ndarray) -> list[str]:
+        """The summary strings of a child's groundings (memoised for the inference by the child's type and
+        groundings: a phrase's combinations, and the phrases above, share children)."""
+        key = ("summaries", child.type, idx.tobytes())
+        hit = space.memo.get(key)
+        if hit is None:
+            hit = space.memo[key] = self._summaries_of(space, child, idx)
+        return hit
+
+    def _summaries_of(self, space: SymbolSpace, child: Phrase, idx: np.ndarray) -> list[str]:
         out = set()
         for attr in self.domain.summary_attributes:
             column = space.attributes[attr]
