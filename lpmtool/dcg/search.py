@@ -88,9 +88,7 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
         weakest_l = weakest.tolist()
     else:
         weakest_l = wcost_l = [[] for _ in range(rows)]
-    on_rows: list[list[int]] = [[] for _ in range(rows)]
-    for r, c in zip(*(a.tolist() for a in np.nonzero(log_odds > 0)), strict=True):
-        on_rows[r].append(c)
+    on_rows = [row.nonzero()[0].tolist() for row in log_odds > 0]  # per row, its positive candidates
     steps = _subset_steps(m)
     n_options = len(subsets)
     options = range(n_options)
