@@ -190,6 +190,15 @@ class DCG:
             lex, ok = None, np.ones(len(space), dtype=bool)
         spelled = space.spelled(words)
         hook = getattr(self.domain, "static_tokens", None)
+        if hook is None and engine_lexical:
+            # the attribute, lexical and spelled tokens: the last two are the space's memos of this inference
+            # (alive in it, so their identities name them), and phrases meaning the same share the matrix
+            memo_key = ("static", id(lex), id(spelled))
+            hit = space.memo.get(memo_key)
+            if hit is None:
+                hit = space.memo[memo_key] = (np.concatenate([space.attribute_tokens, lex, spelled], axis=1), ok,
+                                              space.attribute_tokens.shape[1])
+            return hit
         plain, evidence = [space.attribute_tokens], []
         if engine_lexical:
             evidence += [lex, spelled]
