@@ -148,9 +148,8 @@ class SymbolSpace:
             # PAD is not among the wanted values, so PAD never matches; the candidates holding each value are a
             # table of the space (`_rows_holding`): the rows of `member(self.values[a], wanted)`, here as flat
             # positions of column j, written at once for every pair (distinct values hold distinct rows)
-            rows_of = self._rows_holding(a)
             for v in wanted:
-                rows = rows_of.get(v)
+                rows = self._rows_holding(a, v)
                 if rows is not None:
                     positions.append(self._flat_rows(a, v, j, rows))
                     tokens.append(self._match_token(j, ctype))
@@ -176,19 +175,16 @@ class SymbolSpace:
             hit = cache[(attr, value, j)] = rows * len(self.match_pairs) + j
         return hit
 
-    def _rows_holding(self, attr: str) -> dict[int, np.ndarray]:
-        """Attribute value -> the candidates holding it (ascending), built once per space and attribute."""
+    def _rows_holding(self, attr: str, value: int) -> np.ndarray | None:
+        """The candidates holding `value` of `attr` (ascending; None: none), found on first use and kept with
+        the space (a table by value, built only for the values children express)."""
         tables = self.__dict__.setdefault("_rows_of", {})
-        rows_of = tables.get(attr)
-        if rows_of is None:
-            vals = self.values[attr]
-            order = np.argsort(vals, kind="stable")
-            ordered = vals[order]
-            cut = np.flatnonzero(ordered[1:] != ordered[:-1]) + 1
-            rows_of = {int(v): rows for v, rows in zip(ordered[np.r_[0, cut]].tolist() if vals.size else [],
-                                                       np.split(order, cut), strict=True)}
-            tables[attr] = rows_of
-        return rows_of
+        key = (attr, value)
+        if key in tables:
+            return tables[key]
+        rows = np.flatnonzero(self.values[attr] == np.uint64(value))
+        tables[key] = rows = rows if rows.size else None
+        return rows
 
     def _match_token(self, j: int, ctype: str) -> np.uint64:
         """The token of match pair j with a child of type `ctype`: a function of the pair's and the type's
