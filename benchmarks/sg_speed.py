@@ -14,11 +14,17 @@ world models, in alternating rounds (`--rounds`), and the outputs are compared (
     .venv/bin/python benchmarks/sg_speed.py --scene all -r 5 # the whole corpus (~2 min)
     .venv/bin/python benchmarks/sg_speed.py --scene all -r 5 --baseline /tmp/base
     .venv/bin/python benchmarks/sg_speed.py --baseline /tmp/base --current /tmp/head  # two snapshots
+    .venv/bin/python benchmarks/sg_speed.py --cold --baseline /tmp/base  # first grounding per world model
+
+Without `--cold` the repeats ground the same world model objects, so the SG's tables kept per world model (its
+symbol space, `lpmtool.models.sg.world_model_space`) are built in the warm-up and not timed; whatever depends on
+the words is computed again at every inference.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import importlib
 import statistics
 import sys
@@ -59,13 +65,30 @@ def _models(models: Path):
     return LanguagePerceptionModel.load(models / "lpm.joblib"), SymbolGroundingModel.load(models / "sg.joblib")
 
 
-def _measure(lpm, sg, cases, repeats: int, verbose: bool) -> dict[str, list]:
+def _cpu_median_fresh(call: Callable[[object], object], wm, repeats: int) -> float:
+    """`_cpu_median` of `call(copy)` where each call gets a new deep copy of `wm` (made outside the timing):
+    the first inference on a world model, with nothing kept from earlier ones."""
+    call(copy.deepcopy(wm))
+    times = []
+    for _ in range(repeats):
+        fresh = copy.deepcopy(wm)
+        t0 = time.process_time()
+        call(fresh)
+        times.append(time.process_time() - t0)
+    return statistics.median(times)
+
+
+def _measure(lpm, sg, cases, repeats: int, verbose: bool, cold: bool = False) -> dict[str, list]:
     t1, t3, t5, outs = [], [], [], []
     for ins, adaptive, full in cases:
         n_phrases = len(list(ins.phrases.walk()))
         t1.append(_cpu_median(lambda ins=ins: lpm.predict(ins.phrases), repeats))
-        t3.append(_cpu_median(lambda ins=ins, wm=adaptive: sg.ground(ins.phrases, wm), repeats) / n_phrases)
-        t5.append(_cpu_median(lambda ins=ins, wm=full: sg.ground(ins.phrases, wm), repeats) / n_phrases)
+        if cold:
+            t3.append(_cpu_median_fresh(lambda wm, ins=ins: sg.ground(ins.phrases, wm), adaptive, repeats) / n_phrases)
+            t5.append(_cpu_median_fresh(lambda wm, ins=ins: sg.ground(ins.phrases, wm), full, repeats) / n_phrases)
+        else:
+            t3.append(_cpu_median(lambda ins=ins, wm=adaptive: sg.ground(ins.phrases, wm), repeats) / n_phrases)
+            t5.append(_cpu_median(lambda ins=ins, wm=full: sg.ground(ins.phrases, wm), repeats) / n_phrases)
         outs.append([(i.nodes, i.score) for i in (lpm.infer(ins.phrases), sg.dcg_.infer(ins.phrases, adaptive),
                                                   sg.dcg_.infer(ins.phrases, full))])
         if verbose:
@@ -101,6 +124,9 @@ def main() -> None:
     parser.add_argument("--current", default=None,
                         help="folder holding the package to measure as 'current' (default: the installed one), "
                              "e.g. a snapshot of committed files while the shared tree holds others' edits")
+    parser.add_argument("--cold", action="store_true",
+                        help="time each SG grounding on a fresh deep copy of its world model (what is kept per "
+                             "world model, the symbol space and its tables, is then built inside the timing)")
     args = parser.parse_args()
     if args.current is not None:
         _load_package(str(Path(args.current).resolve()))
@@ -122,7 +148,7 @@ def main() -> None:
             complete[ins.scene] = pipeline.perceive(obs, "complete")
         cases.append((ins, pipeline.perceive(obs, lpm.predict(ins.phrases)), complete[ins.scene]))
     if args.baseline is None:
-        r = _measure(lpm, sg, cases, args.repeats, args.scene != "all")
+        r = _measure(lpm, sg, cases, args.repeats, args.scene != "all", args.cold)
         print(_line(f"[{args.scene}: {len(instructions)} instructions, {args.repeats} repeats, CPU time] ", r))
         return
     # side by side: each round measures the baseline package, then this one (same files, same world models)
@@ -131,9 +157,10 @@ def main() -> None:
         current = str(Path(args.current).resolve()) if args.current is not None else None
         for side, root in (("baseline", str(Path(args.baseline).resolve())), ("current", current)):
             _load_package(root)
-            runs[side].append(_measure(*_models(models), cases, args.repeats, False))
+            runs[side].append(_measure(*_models(models), cases, args.repeats, False, args.cold))
     print(f"[{args.scene}: {len(instructions)} instructions, {args.repeats} repeats, {args.rounds} alternating "
-          "rounds, CPU time; per instruction the median over rounds]")
+          f"rounds, CPU time{', cold: a fresh copy of the world model per grounding' if args.cold else ''}; "
+          "per instruction the median over rounds]")
     merged = {}
     for side, rs in runs.items():
         merged[side] = {k: [statistics.median(v) for v in zip(*(r[k] for r in rs), strict=True)]
