@@ -357,7 +357,7 @@ class DCG:
                     child_idx = [np.asarray(s.expressed, dtype=np.int64) for s in chosen]
                     grand = [(f"{c.type}>{g.type}", np.asarray(e, dtype=np.int64))
                              for c, s in zip(p.children, chosen, strict=True)
-                             for g, e in zip(c.children, s.children_expressed, strict=True)]
+                             for g, e in zip(c.children, s.children_expressed, strict=True)] if uses_grand else None
                     ptoks, parts = self._combination(space, p, ok, child_idx, grand, ptok_cache, match_memo,
                                                      tail=int(fused))
                     # the blocks side by side and a PAD placeholder for the "asked" column, which the scoring

@@ -85,6 +85,13 @@ class SymbolSpace:
         #: per value slot, each value's token and the parts of its name (what `spelled` compares words with)
         self._value_parts = {s: [(token(v), frozenset(v.split("_"))) for v in self._value_strings[s]]
                              for s in self.value_slots}
+        #: name part -> (slot position, value position, value token) of the values whose name has that part
+        #: (``bleach`` -> bleach_cleanser): `spelled` looks the phrase's words up in it
+        self._spelled_index: dict[str, list[tuple[int, int, int]]] = {}
+        for j, slot in enumerate(self.value_slots):
+            for i, (t, parts) in enumerate(self._value_parts[slot]):
+                for part in parts:
+                    self._spelled_index.setdefault(part, []).append((j, i, t))
         #: per value slot, the values its candidates hold (PAD included when some hold none)
         self._slot_members = {s: frozenset(self.values[s].tolist()) for s in self.value_slots}
         self._spelled_tokens = {s: np.uint64(token(f"lex:{s}:spelled")) for s in self.value_slots}
@@ -199,9 +206,9 @@ class SymbolSpace:
     def spelled(self, words: Sequence[str]) -> np.ndarray:
         """(n, len(value_slots)) tokens: one of the phrase's words spells part of the candidate's value
         (``bleach`` in ``bleach_cleanser``, ``red`` in ``red``): a prior for values never seen in training."""
-        ws = set(words)
-        hits = tuple(tuple(t for t, parts in self._value_parts[slot] if not ws.isdisjoint(parts))
-                     for slot in self.value_slots)
+        found = sorted({e for w in set(words) for e in self._spelled_index.get(w, ())})
+        # per slot, in value order, the values one of whose name parts is a word
+        hits = tuple(tuple(t for jj, _, t in found if jj == j) for j in range(len(self.value_slots)))
         key = ("spelled", hits)  # the spelled values decide the tokens: memoised for the inference
         out = self.memo.get(key)
         if out is not None:
