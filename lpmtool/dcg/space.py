@@ -64,15 +64,20 @@ class SymbolSpace:
     extra: dict[str, Any] = field(default_factory=dict)
     #: memos of one inference (`begin_inference` empties them): lexical and spelled tokens by what decides them
     memo: dict[Any, Any] = field(default_factory=dict, repr=False, compare=False)
+    #: attribute -> its column's token hashes (`token_array(attributes[attr])`), when the caller has them
+    #: already (a model building many spaces of one layout); the others are hashed here
+    hashed: Mapping[str, np.ndarray] | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         n = len(self.names)
-        self.index = {name: i for i, name in enumerate(self.names)}
         self.values: dict[str, np.ndarray] = {}
+        hashed = self.hashed or {}
         for attr, column in self.attributes.items():
             if len(column) != n:
                 raise ValueError(f"attribute {attr!r} has {len(column)} values for {n} candidates")
-            self.values[attr] = token_array(column)
+            given = hashed.get(attr)
+            self.values[attr] = given if given is not None else token_array(column)
+        self.hashed = None  # (not kept: the values are)
         if self.token_attributes:  # one vectorised conjunction of every attribute's name with its values
             v = np.stack([self.values[attr] for attr in self.token_attributes], axis=1)
             names = np.array([token("attr:" + attr) for attr in self.token_attributes], dtype=np.uint64)
@@ -81,7 +86,7 @@ class SymbolSpace:
             self.attribute_tokens = np.zeros((n, 0), dtype=np.uint64)
         #: the distinct values of each value slot in this space (a phrase's expectations are split by them)
         self.slot_values = {s: np.unique(self.values[s][self.values[s] != PAD]) for s in self.value_slots}
-        self._value_strings = {s: sorted({v for v in self.attributes[s] if v is not None}) for s in self.value_slots}
+        self._value_strings = {s: sorted(set(self.attributes[s]) - {None}) for s in self.value_slots}
         #: per value slot, each value's token and the parts of its name (what `spelled` compares words with)
         self._value_parts = {s: [(token(v), frozenset(v.split("_"))) for v in self._value_strings[s]]
                              for s in self.value_slots}
@@ -105,6 +110,14 @@ class SymbolSpace:
 
     def __len__(self) -> int:
         return len(self.names)
+
+    @property
+    def index(self) -> dict[str, int]:
+        """Candidate name -> position (built on first use: inference needs no name lookups)."""
+        index = self.__dict__.get("_index")
+        if index is None:
+            index = self._index = {name: i for i, name in enumerate(self.names)}
+        return index
 
     def begin_inference(self) -> None:
         """Forget the previous inference's memos (a space may be kept for several inferences on one context:

@@ -38,7 +38,7 @@ import numpy as np
 
 from lpmtool.dcg import DCG, Example, SymbolSpace
 from lpmtool.dcg import io as model_io
-from lpmtool.dcg.hashing import PAD, token
+from lpmtool.dcg.hashing import PAD, token, token_array
 from lpmtool.language import Phrase, is_relative_wrapper
 from lpmtool.models.sg_features import (
     DIRECTIONS,
@@ -91,9 +91,12 @@ def _membership_tokens(types: tuple[str, ...]) -> dict[str, np.ndarray]:
     }
 
 
-def grounding_space(world_model: WorldModel) -> SymbolSpace:
-    """Γ^S of a world model as a DCG symbol space (candidate order = `task_space`)."""
-    ids = world_model.ids
+@functools.lru_cache(maxsize=64)
+def _layout(ids: tuple[str, ...]) -> dict[str, Any]:
+    """What Γ^S of a world model with these object ids is whatever the objects' properties: the names in
+    `task_space` order, the kind/value/rel columns and their token hashes, the pick and place arguments.
+    World models with the same ids share it (every Υ of a scene, an instruction's Υ* perceived again); its
+    arrays are read-only."""
     n = len(ids)
     names = task_space(ids)
     consts = constant_symbols()
@@ -109,30 +112,56 @@ def grounding_space(world_model: WorldModel) -> SymbolSpace:
     lead = np.full(n + len(consts), -1, dtype=np.int64)
     a_arr = np.concatenate([lead, np.arange(n), np.repeat(np.arange(n), n_rel * max(n - 1, 0))])
     b_arr = np.concatenate([lead, np.full(n, -1, dtype=np.int64), np.repeat(others, n_rel, axis=0).ravel()])
+    places = np.flatnonzero(b_arr >= 0)
+    out = {
+        "names": names, "kind": kind, "value": value, "rel": rel, "n_consts": len(consts),
+        "hashed": {"name": token_array(names), "kind": token_array(kind), "value": token_array(value),
+                   "rel": token_array(rel)},
+        "a": a_arr, "b": b_arr, "places": places, "place_a": a_arr[places], "place_b": b_arr[places],
+        "place_ab": np.stack([a_arr[places], b_arr[places]], axis=1),
+        "picks": np.arange(n + len(consts), 2 * n + len(consts)),
+    }
+    for v in [*out["hashed"].values(), a_arr, b_arr, places, out["place_a"], out["place_b"], out["place_ab"],
+              out["picks"]]:
+        v.flags.writeable = False
+    return out
+
+
+def grounding_space(world_model: WorldModel) -> SymbolSpace:
+    """Γ^S of a world model as a DCG symbol space (candidate order = `task_space`)."""
+    ids = tuple(world_model.ids)
+    n = len(ids)
+    lay = _layout(ids)
+    names = lay["names"]
+    m, nc = len(names), lay["n_consts"]
     props: dict[str, list[str | None]] = {}
+    hashed = dict(lay["hashed"])
     for p in PROPERTIES:
         col: list[str | None] = [None] * m
         for i, o in enumerate(world_model.objects):
             v = o.get(p)
             col[i] = str(v) if v is not None else None
         props[p] = col
+        h = np.zeros(m, dtype=np.uint64)  # = token_array(col): the objects' values, None (PAD) elsewhere
+        h[:n] = token_array(col[:n])
+        hashed[p] = h
     arrays = object_arrays(world_model)
-    places = np.flatnonzero(b_arr >= 0)
+    places = lay["places"]
     extra = {
         "n_objects": n,
         "arrays": arrays,
         "static": static_object_tokens(arrays, n),
-        "picks": np.arange(n + len(consts), 2 * n + len(consts)),
+        "picks": lay["picks"],
         "places": places,
-        "a": a_arr,
-        "b": b_arr,
-        "pair": pair_tokens(arrays, a_arr[places], b_arr[places]),
+        "a": lay["a"],
+        "b": lay["b"],
+        "pair": pair_tokens(arrays, lay["place_a"], lay["place_b"]),
         # candidate order (objects, constants, picks, places) as slices: rows are written block by block
-        "pick_rows": slice(n + len(consts), 2 * n + len(consts)),
-        "place_rows": slice(2 * n + len(consts), m),
-        "place_a": a_arr[places],
-        "place_b": b_arr[places],
-        "place_ab": np.stack([a_arr[places], b_arr[places]], axis=1),
+        "pick_rows": slice(n + nc, 2 * n + nc),
+        "place_rows": slice(2 * n + nc, m),
+        "place_a": lay["place_a"],
+        "place_b": lay["place_b"],
+        "place_ab": lay["place_ab"],
         "xy": np.stack([arrays["x"], arrays["y"]], axis=1),  # object positions (n, 2), for landmark distances
         # per direction, the coordinate signed so that the extreme is the largest, and whether it is known
         "keys": np.stack([arrays[key] if largest else -arrays[key] for _, key, largest in DIRECTIONS]
@@ -142,12 +171,13 @@ def grounding_space(world_model: WorldModel) -> SymbolSpace:
     }
     return SymbolSpace(
         names=names,
-        attributes={"name": names, "kind": kind, "value": value, "rel": rel, **props},
+        attributes={"name": names, "kind": lay["kind"], "value": lay["value"], "rel": lay["rel"], **props},
         token_attributes=("kind", "value", "rel", *PROPERTIES),
         match_pairs=(("name", "name"), ("kind", "kind"), ("value", "value"), ("rel", "value"),
                      *((p, "value") for p in PROPERTIES)),
         value_slots=(*PROPERTIES, "value"),  # "value": the constants' (region:left is spelled by "left")
         extra=extra,
+        hashed=hashed,
     )
 
 
