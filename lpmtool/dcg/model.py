@@ -385,6 +385,8 @@ class DCG:
                 width_k = max(b.shape[1] for b in blocks)
                 if len(blocks) == 1:
                     stacked = blocks[0]
+                elif all(b.shape[1] == width_k for b in blocks):
+                    stacked = np.concatenate(blocks)  # the same rows, one call
                 else:
                     stacked = np.zeros((len(blocks) * n, width_k), dtype=np.uint64)
                     for j, block in enumerate(blocks):
