@@ -65,6 +65,7 @@ class LogLinearFactor:
         for i, group in enumerate(rows):
             acc.add(*group)
             rows[i] = None
+        _trim_heap()  # the released groups are small blocks of the heap: hand them back before the big arrays
         y_all, key, w_all = acc.finish()
         if y_all.size == 0 or y_all.all() or not y_all.any():
             raise ValueError("training needs both expressed and unexpressed (phrase, candidate) examples")
@@ -82,6 +83,7 @@ class LogLinearFactor:
                           shape=(y_all.size, self.vocabulary_.size))
         del indices, indptr
         X.sum_duplicates()
+        _trim_heap()  # liblinear copies X (16 bytes an entry): not on top of the assembly's freed temporaries
         clf = LogisticRegression(C=self.C, solver="liblinear", max_iter=self.max_iter, tol=self.tol,
                                  random_state=self.random_state)
         clf.fit(X, y_all, sample_weight=weight)
@@ -323,6 +325,20 @@ def _member(values: np.ndarray, wanted: np.ndarray) -> np.ndarray:
     for t in wanted.tolist():
         hit |= values == np.uint64(t)
     return hit
+
+
+def _trim_heap() -> None:
+    """Return the heap's free memory to the system (glibc's ``malloc_trim``; nothing elsewhere).
+
+    Training frees thousands of small arrays (the groups' token blocks, their spaces' memos) that stay in the
+    process's heap; the solver's copy of the matrix would otherwise come on top of them: in the production SG
+    fit, 0.6 GB of resident memory that nothing used any more."""
+    import ctypes
+
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc
+        pass
 
 
 class _FitRows:
