@@ -232,3 +232,18 @@ def test_small_extremes_equal_the_vectorised_definition():
             got = _extreme_columns_small(space, members, _EXTREME_CHILD)
             assert got.tolist() == want.tolist()
             assert (got != PAD).any() or (want == PAD).all()
+
+
+def test_a_kept_space_is_dropped_with_its_world_model(sg):
+    """The spaces kept per world model do not outlive it: memory follows the live world models."""
+    import gc
+
+    from lpmtool.models import sg as sg_module
+
+    wm = world([("green", "sphere", -0.2, 0.0, 0.05), ("red", "cylinder", 0.0, 0.42, 0.05)])
+    sg.ground(parse_phrases("pick up the green ball"), wm)
+    key = id(wm)
+    assert key in sg_module._SPACES
+    del wm
+    gc.collect()
+    assert key not in sg_module._SPACES

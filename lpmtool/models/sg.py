@@ -183,7 +183,16 @@ def grounding_space(world_model: WorldModel) -> SymbolSpace:
 
 #: world model identity -> (weak reference, fingerprint, its space): see `world_model_space`
 _SPACES: dict[int, tuple[weakref.ref, tuple, SymbolSpace]] = {}
-_SPACES_KEPT = 32
+_SPACES_KEPT = 16
+#: at most this many context templates (one per matrix shape) are kept per space
+_TEMPLATES_KEPT = 16
+
+
+def _forget(ref: weakref.ref) -> None:
+    """A kept world model was collected: drop its space (if the entry is still that world model's)."""
+    for k, entry in list(_SPACES.items()):
+        if entry[0] is ref:
+            del _SPACES[k]
 
 
 def _fingerprint(world_model: WorldModel) -> tuple:
@@ -198,7 +207,8 @@ def world_model_space(world_model: WorldModel) -> SymbolSpace:
     object, `_fingerprint` unchanged): everything in it depends on the world model only (names, attribute
     tokens, the objects' static tokens, the places' pair tokens, the object-to-object distances). What depends
     on the words (`extra["phrase_memo"]`) lives for one inference: it is emptied here, at each inference's start.
-    The last `_SPACES_KEPT` world models' spaces are kept; a space holds no reference to its world model."""
+    The last `_SPACES_KEPT` world models' spaces are kept, and a space is dropped when its world model is
+    collected (a space holds no reference to its world model), so memory follows the live world models."""
     key = _fingerprint(world_model)
     hit = _SPACES.get(id(world_model))
     if hit is not None and hit[0]() is world_model and hit[1] == key:
@@ -209,7 +219,7 @@ def world_model_space(world_model: WorldModel) -> SymbolSpace:
             for k in [k for k, (ref, _, _) in _SPACES.items() if ref() is None] or [next(iter(_SPACES))]:
                 del _SPACES[k]
         _SPACES.pop(id(world_model), None)
-        _SPACES[id(world_model)] = (weakref.ref(world_model), key, space)
+        _SPACES[id(world_model)] = (weakref.ref(world_model, _forget), key, space)
     space.extra["phrase_memo"] = {}
     return space
 
@@ -279,6 +289,8 @@ def _context_template(space: SymbolSpace, lead: int, width: int, tail: int) -> n
     templates = ex.setdefault("context_templates", {})
     out = templates.get((lead, width, tail))
     if out is None:
+        if len(templates) >= _TEMPLATES_KEPT:  # (a template is a candidates x width matrix: bounded memory)
+            templates.clear()
         n, static = ex["n_objects"], ex["static"]
         out = np.zeros((len(space), lead + width + tail), dtype=np.uint64)
         out[:n, lead:lead + static.shape[1]] = static
