@@ -291,6 +291,12 @@ class DCG:
                         w[chosen] *= neg.size / budget
                 rows.append((ptoks, ctoks[keep], static.shape[1], y[keep], w[keep]))
                 words_of.append([w for w, _ in p.words])
+            # the example's memos and the space's lazily built tables are for inference: every training space
+            # stays alive until the factor is fitted, and kept they doubled training's peak memory
+            space.release()
+            release = getattr(self.domain, "release_space", None)
+            if release is not None:
+                release(space)
         self.token_lexicon_ = TokenLexicon().fit(
             (words, _common_tokens(ctoks[y])) for words, (_, ctoks, _, y, _) in zip(words_of, rows, strict=True)
             if y.any())

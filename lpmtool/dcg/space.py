@@ -119,6 +119,17 @@ class SymbolSpace:
             index = self._index = {name: i for i, name in enumerate(self.names)}
         return index
 
+    #: the tables a space builds on first use (`release` drops them)
+    _LAZY_TABLES = ("_index", "_slot_columns", "_has_value_mask", "_spelled_columns", "_rows_of", "_flat_rows_of",
+                    "_value_lists")
+
+    def release(self) -> None:
+        """Drop the memos and the tables built on first use (they are rebuilt when needed): for a space kept
+        alive but done with, such as training's, whose spaces all live until the factor is fitted."""
+        self.memo.clear()
+        for name in self._LAZY_TABLES:
+            self.__dict__.pop(name, None)
+
     def begin_inference(self) -> None:
         """Forget the previous inference's memos (a space may be kept for several inferences on one context:
         what depends on the words is computed again for each)."""

@@ -312,6 +312,15 @@ class _GroundingDomain:
         return world_model_space(context)
 
     @staticmethod
+    def release_space(space: SymbolSpace) -> None:
+        """Drop what the SG built in a space on first use (context templates, per-word columns, distances):
+        `DCG.fit` calls it when an example is done."""
+        ex = space.extra
+        for name in ("context_templates", "key_lists", "pair_distance"):
+            ex.pop(name, None)
+        ex["phrase_memo"] = {}
+
+    @staticmethod
     def passes_through(phrase: Phrase) -> bool:
         """Relative-clause nodes ground to what their children ground to (`is_relative_wrapper`)."""
         return is_relative_wrapper(phrase)
