@@ -108,9 +108,11 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
             cutoff = sc[order[min(k, n_options) - 1]]
             order = sorted((s for s in options if sc[s] >= cutoff),
                            key=lambda s: (-sc[s], len(subsets[s]), tuple(wk[i] for i in subsets[s])))
-        on = set(on_rows[r])
-        out.append([(sc[s], tuple(sorted(on.symmetric_difference([wk[i] for i in subsets[s]]))))
-                    for s in order[:k]])
+        on_r = on_rows[r]
+        on = set(on_r)
+        # (the empty flip set, subset 0, is the sign assignment itself: the positives, ascending already)
+        out.append([(sc[s], tuple(sorted(on.symmetric_difference([wk[i] for i in subsets[s]]))) if s
+                     else tuple(on_r)) for s in order[:k]])
     return out
 
 
