@@ -23,8 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from lpmtool.corpus import load_corpus  # noqa: E402
 from lpmtool.models.sg import SymbolGroundingModel  # noqa: E402
-from lpmtool.models.training import to_world_ids, world_to_true  # noqa: E402
 from lpmtool.symbols import parse_task_symbol  # noqa: E402
+from lpmtool.training import to_world_ids, world_to_true  # noqa: E402
 
 CACHE = Path("/tmp/lpmtool_sg_accuracy_cache.pkl")
 

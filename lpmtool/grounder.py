@@ -90,8 +90,8 @@ class Grounder:
         from lpmtool import paths
         from lpmtool.models.lpm import LanguagePerceptionModel
         from lpmtool.models.sg import SymbolGroundingModel
-        from lpmtool.models.training import LPM_FILE, SG_FILE, train_models
         from lpmtool.perception import Pipeline
+        from lpmtool.training import LPM_FILE, SG_FILE, train_models
 
         self.log = log or (lambda msg: print(f"lpmtool: {msg}", file=sys.stderr))
         self.beam_width = beam_width
@@ -199,7 +199,7 @@ class Grounder:
 
 def true_ids(world_model: Any, scene: str) -> dict[str, str | None]:
     """World-model id -> matched ground-truth id in a simulated scene (None where no object matches)."""
-    from lpmtool.models.training import world_to_true
+    from lpmtool.training import world_to_true
 
     try:
         mapping = world_to_true(world_model, scene)

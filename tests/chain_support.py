@@ -38,8 +38,8 @@ def small_grounder():
     from lpmtool.grounder import Grounder
     from lpmtool.models.lpm import LanguagePerceptionModel
     from lpmtool.models.sg import SymbolGroundingModel
-    from lpmtool.models.training import SG_NEGATIVE_BUDGET, production_instructions, sg_examples
     from lpmtool.perception import Pipeline
+    from lpmtool.training import SG_NEGATIVE_BUDGET, production_instructions, sg_examples
 
     label = _small_label_model()
     pipeline = Pipeline(label_model=label)

@@ -59,12 +59,12 @@ def test_a_changed_corpus_makes_the_models_stale(tmp_path, corpus_copy):
 def test_changed_constants_and_feature_code_are_named(tmp_path, corpus_copy):
     shipped.write_fingerprint(tmp_path)
     record = json.loads((tmp_path / shipped.FINGERPRINT_FILE).read_text())
-    record["constants"]["models/training.py:GENERATED_SCENES"] = "7"
+    record["constants"]["training.py:GENERATED_SCENES"] = "7"
     record["feature_code"] = "0" * 64
     (tmp_path / shipped.FINGERPRINT_FILE).write_text(json.dumps(record))
     reasons = shipped.stale_reasons(tmp_path)
     assert any(r.startswith("the feature code (") for r in reasons)
-    assert any(r.startswith("models/training.py:GENERATED_SCENES (7 -> ") for r in reasons)
+    assert any(r.startswith("training.py:GENERATED_SCENES (7 -> ") for r in reasons)
 
 
 def test_a_folder_without_a_fingerprint_is_not_judged(tmp_path):

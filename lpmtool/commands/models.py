@@ -46,7 +46,7 @@ def register(app: typer.Typer) -> None:
                                 "factors (default: each model's own, see docs/MODELS.md)."),
         generated: int = typer.Option(None, "--generated", min=0, help="Generated scenes whose gold instructions "
                                       "are added to the shipped corpus (default: GENERATED_SCENES of "
-                                      "lpmtool/models/training.py, the production models' setting; 0 = the "
+                                      "lpmtool/training.py, the production models' setting; 0 = the "
                                       "shipped 100 alone)."),
         ship: bool = typer.Option(False, "--ship", help="After training, copy the models into the package "
                                   "(lpmtool/data/models/, with fingerprint.json): what a fresh clone starts from."),
@@ -65,7 +65,7 @@ def register(app: typer.Typer) -> None:
         note when the checkout has moved on); --ship also copies them into the package for fresh clones.
         """
         from lpmtool.errors import BadInput
-        from lpmtool.models.training import GENERATED_SCENES, train_models
+        from lpmtool.training import GENERATED_SCENES, train_models
 
         if sg_world not in ("complete", "adaptive", "both"):
             raise BadInput(f"--sg-world must be complete, adaptive or both, not {sg_world!r}")

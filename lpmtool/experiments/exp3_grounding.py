@@ -98,7 +98,7 @@ def to_world_model_ids(task_nodes: Mapping[str, Sequence[str]], true_to_wm: Mapp
     """Gold Γ^S node map with true ids rewritten to world-model ids.
 
     A symbol about an object perception did not find makes the whole map None, or, with `drop_unfound`, is
-    dropped (the models area's policy in `lpmtool.models.training.to_world_ids`: the example then teaches the
+    dropped (the models area's policy in `lpmtool.training.to_world_ids`: the example then teaches the
     model to express nothing for a referent that is not in the world model).
     """
     out: dict[str, list[str]] = {}

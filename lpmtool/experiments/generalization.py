@@ -1,6 +1,6 @@
 """The generalization benchmark: instructions of constructions the models never saw, on scenes they never saw.
 
-Models (LPM and SG) train as the production models do (`lpmtool.models.training.production_instructions`:
+Models (LPM and SG) train as the production models do (`lpmtool.training.production_instructions`:
 the shipped corpus plus the generated training corpus) but with every instruction of a held-out construction
 type removed (`lpmtool.corpus.generated.HELD_OUT`: a region inside a relative clause, a superlative inside a
 relative clause, a plural kind with a region, a bare "box", two commands the first of which has a relative
@@ -96,7 +96,7 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
     from lpmtool.grounder import Grounder
     from lpmtool.models.lpm import LanguagePerceptionModel
     from lpmtool.models.sg import SymbolGroundingModel
-    from lpmtool.models.training import (
+    from lpmtool.training import (
         GENERATED_SCENES,
         SG_NEGATIVE_BUDGET,
         production_instructions,

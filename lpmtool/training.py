@@ -1,4 +1,8 @@
-"""Training data for the SG model and `train_models` (what `lpmtool train` runs).
+"""Training orchestration: the SG model's training data and `train_models` (what `lpmtool train` runs).
+
+It lives beside `lpmtool.grounder` (which uses the trained models), not in `lpmtool.models`: the models define
+what is learned and how it is inferred; this module decides on what data, renders and perceives scenes for it,
+and writes the files.
 
 The SG model learns groundings in world models that perception produced, so its features see what perception
 really reports (misdetected colours, missing objects, box noise), not the simulator's truth. The corpus's Γ^S
