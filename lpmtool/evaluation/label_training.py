@@ -117,9 +117,13 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
                 groups.extend(object_index.setdefault((used, t.id), len(object_index)) for _, t in keep)
             per_condition[condition] = per_condition.get(condition, 0) + len(keep)
         used += 1
-        if progress:
-            print(f"\rrendered {used}/{n_scenes} training scenes, {len(labels)} crops", end="", file=sys.stderr)
-    if progress:
+        if progress:  # one line rewritten on a terminal; off one (a log), a line every 10 scenes
+            line = f"rendered {used}/{n_scenes} training scenes, {len(labels)} crops"
+            if sys.stderr.isatty():
+                print(f"\r{line}", end="", file=sys.stderr)
+            elif used % 10 == 0 or used == n_scenes:
+                print(f"lpmtool: {line}", file=sys.stderr, flush=True)
+    if progress and sys.stderr.isatty():
         print(file=sys.stderr)
     x = np.concatenate(all_crops) if all_crops else np.zeros((0, 32, 32, 3), np.uint8)
     shapes = np.concatenate(all_shapes) if all_shapes else np.zeros((0, SHAPE_FEATURES), np.float32)
