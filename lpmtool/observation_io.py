@@ -236,13 +236,14 @@ def read_observation(folder: str | Path) -> tuple[Observation, FolderInfo]:
 def estimate_table_frame(observation: Observation, stride: int = 4) -> np.ndarray:
     """World(robot)→camera 4×4 for a frame without a known mounting, estimated from the depth alone.
 
-    The dominant plane of the back-projected pixels (Open3D RANSAC, seeded, refined by least squares) is the
+    The dominant plane of the back-projected pixels (`segmentation.ransac_plane`, seeded, refined by least
+    squares) is the
     table; +z is its normal on the camera's side; the robot is on the image's bottom side, so +x (away from the
     robot) is the image's up direction (−y of the optical frame) projected on the plane and +y = z × x (the
     robot's left, i.e. image left); the origin is the middle of the plane's visible extent (0.5–99.5th
     percentiles of its points). `BadInput` when no plane is in view.
     """
-    from lpmtool.o3d import open3d
+    from lpmtool.perception.segmentation import ransac_plane
 
     depth = np.asarray(observation.depth, dtype=np.float64)
     k = np.asarray(observation.camera.intrinsics, dtype=np.float64)
@@ -254,15 +255,10 @@ def estimate_table_frame(observation: Observation, stride: int = 4) -> np.ndarra
     pts = np.stack([(u - k[0, 2]) / k[0, 0] * z, (v - k[1, 2]) / k[1, 1] * z, z], axis=1)
     if len(pts) < 200:
         raise BadInput("no table in view: too few pixels with depth")
-    o3d = open3d()
-    o3d.utility.random.seed(0)
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(pts)))
-    model, inliers = pcd.segment_plane(distance_threshold=0.008, ransac_n=3, num_iterations=400)
-    if len(inliers) < max(200, 0.1 * len(pts)):
-        raise BadInput(f"no table in view: the largest plane holds {len(inliers)} of {len(pts)} sampled pixels")
-    normal = np.asarray(model[:3], dtype=np.float64)
-    normal /= np.linalg.norm(normal)
-    offset = float(model[3]) / np.linalg.norm(np.asarray(model[:3], dtype=np.float64))
+    # (not Open3D's segment_plane: threaded, it returns different planes for the same points from call to call)
+    normal, offset, inliers = ransac_plane(pts, 0.008, 400)
+    if inliers < max(200, 0.1 * len(pts)):
+        raise BadInput(f"no table in view: the largest plane holds {inliers} of {len(pts)} sampled pixels")
     if offset < 0:  # the camera (origin of the optical frame) must be on the +z side: normal · 0 + offset > 0
         normal, offset = -normal, -offset
     # The dominant plane may be the floor (it is, in the simulator's wide view): the table is the highest

@@ -89,9 +89,6 @@ class Pipeline:
 
     def __init__(self, label_model: LabelClassifier | None = None, *,
                  segmentation_params: dict[str, float] | None = None, space: str = "full") -> None:
-        from lpmtool.o3d import open3d
-
-        open3d()  # import Open3D (seconds, once per process) here, not inside the first perceive's timing
         self._label_model = label_model
         self.space = space
         self.segmentation_params = segmentation_params
