@@ -5,8 +5,7 @@ not the candidate's set to black (so neighbours and the table do not leak into t
 A crop has no scale (a 5 cm cube and a 20 cm crackers box fill the same 32×32), so the network also gets the
 candidate's metric size from its points in the table frame (`shape_features`: the two horizontal extents along
 the principal axes and the height, robust percentiles, in decimetres): what a person uses to tell a red cube
-from a red box; and how flat its top is (the share of its points near the top): a cube's top face against a
-ball's cap, which the crop's shading alone confused.
+from a red box.
 The network (scikit-learn ``MLPClassifier``) gives a distribution over the 8 YCB labels, the 4 object kinds
 (cup, gear, cube, ball) and ``other``. In the paper's 124-symbol space the kinds are not labels: `__call__`
 with ``space="paper"`` reports them as ``other`` (their scores summed into it). All candidates of an observation go through one ``predict_proba`` call.
@@ -110,16 +109,15 @@ class Network:
 
 
 #: Bump when the network's input changes: a saved model of another version is stale (retrained on load).
-FEATURES = 3
-SHAPE_FEATURES = 4
+FEATURES = 2
+SHAPE_FEATURES = 3
 #: Weight of the size features against the 3,072 pixel features at the input (so that the first layer's
 #: initialisation does not drown them).
 SHAPE_WEIGHT = 4.0
 
 
 def shape_features(local_points: Sequence[np.ndarray]) -> np.ndarray:
-    """(N, 4) float32: horizontal extents along the principal axes (major, minor) and height, in decimetres, and
-    5 × the share of points near the top (a flat top face, a cap or a rim: what tells a cube from a ball).
+    """(N, 3) float32: horizontal extents along the principal axes (major, minor) and height, in decimetres.
 
     `local_points` are each candidate's points in the table frame (z up from the table); the 2nd-98th
     percentiles make one flying pixel irrelevant."""
@@ -134,10 +132,7 @@ def shape_features(local_points: Sequence[np.ndarray]) -> np.ndarray:
         lo, hi = np.percentile(proj, [2, 98], axis=0)
         minor, major = hi - lo
         height = np.percentile(pts[:, 2], 98)
-        # how flat the top is: the share of points within 10% of the height (at least 5 mm) below the top. A
-        # cube or a box shows a flat top face (a large share), a ball a cap (a small one), a cup its rim
-        top = np.mean(pts[:, 2] > height - max(0.005, 0.1 * height)) if height > 0 else 0.0
-        out[i] = (major * 10, minor * 10, max(height, 0.0) * 10, 5.0 * top)
+        out[i] = (major * 10, minor * 10, max(height, 0.0) * 10)
     return out
 
 
