@@ -88,3 +88,20 @@ def test_fit_refuses_rows_of_one_class():
     rows = [(g[0], g[1], g[2], np.zeros(len(g[3]), dtype=bool), None) for g in _groups(4)]
     with pytest.raises(ValueError, match="both expressed and unexpressed"):
         LogLinearFactor().fit(rows)
+
+
+def test_only_a_few_factors_hold_their_dense_scoring_table_at_once():
+    """Code holding many fitted factors (exp 2's 100 held-out LPMs) keeps at most `TABLES_KEPT` 8 MB tables;
+    a factor whose table was dropped rebuilds the same weights when it scores again."""
+    from lpmtool.dcg import factor as F
+
+    factors = []
+    for k in range(F.TABLES_KEPT + 4):
+        f = F.LogLinearFactor()
+        f.vocabulary_, f.coef_ = np.array([3, 7 + k]), np.array([0.5, -1.0 - k])
+        factors.append(f)
+        f.weights(np.array([3], dtype=np.uint64))
+    assert sum("_bucket_table" in f.__dict__ for f in factors) == F.TABLES_KEPT
+    first = factors[0]
+    assert "_bucket_table" not in first.__dict__
+    assert first.weights(np.array([3, 7, 8], dtype=np.uint64)).tolist() == [0.5, -1.0, 0.0]

@@ -11,6 +11,8 @@ are found without sorting.
 from __future__ import annotations
 
 import itertools
+import weakref
+from collections import deque
 
 import numpy as np
 
@@ -22,6 +24,9 @@ N_BUCKETS = 1 << 20
 _SLOTS = 1 << 12
 _SLOT_MASK = np.uint64(_SLOTS - 1)
 _BUCKET_MASK = np.uint64(N_BUCKETS - 1)
+#: Factors of a process that hold their dense bucket table at one time (`_bucket_weights`), oldest first.
+TABLES_KEPT = 8
+_TABLE_HOLDERS: deque[weakref.ref] = deque()
 #: the second direct-address table's slot bits (`_distinct_tokens`): above the first's
 _SECOND_SHIFT = np.uint64(12)
 
@@ -105,23 +110,26 @@ class LogLinearFactor:
 
         The model stores the compressed `vocabulary_` and `coef_` (a small file); scoring looked each feature
         up by binary search in it, a dozen small numpy calls per scoring call. A dense table (8 MB) turns the
-        lookup into one gather; it is a per-process cache, not saved with the model (`__getstate__`)."""
+        lookup into one gather; it is a per-process cache, not saved with the model (`__getstate__`). At most
+        `TABLES_KEPT` factors of a process hold one at a time: building a table drops the oldest other one (it is
+        rebuilt if that factor scores again), so code holding many fitted models (exp 2's 100 held-out LPMs)
+        does not hold 8 MB for each."""
         table = self.__dict__.get("_bucket_table")
         if table is None:
             table = np.zeros(N_BUCKETS)
             table[self.vocabulary_] = self.coef_
             self._bucket_table = table
+            _TABLE_HOLDERS.append(weakref.ref(self))
+            while len(_TABLE_HOLDERS) > TABLES_KEPT:
+                holder = _TABLE_HOLDERS.popleft()()
+                if holder is not None and holder is not self:
+                    holder.__dict__.pop("_bucket_table", None)
         return table
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
         state.pop("_bucket_table", None)
         return state
-
-    def release(self) -> None:
-        """Drop the per-process scoring cache (the 8 MB bucket table; rebuilt on the next scoring call): for
-        code that holds many fitted factors and is done scoring with this one (100 held-out LPMs in exp 2)."""
-        self.__dict__.pop("_bucket_table", None)
 
     def log_odds(self, phrase_tokens: tuple[np.ndarray, np.ndarray], candidate_tokens: np.ndarray,
                  split: int, *, lexical_part: np.ndarray | None = None) -> np.ndarray:

@@ -101,11 +101,6 @@ def run_perception(instructions: Sequence[Any], held_out: Sequence[LooResult], t
                 t2.append(reported_seconds(adaptive.timings, "total_s", s))
                 complete, s = timed(toolkit.perceive, obs, "complete")
                 t4.append(reported_seconds(complete.timings, "total_s", s))
-            # this instruction's held-out LPM is done: free its scoring table (8 MB each; with 100 models kept
-            # it was 800 MB of the main process)
-            factor = getattr(getattr(result.model, "dcg_", None), "factor_", None)
-            if factor is not None and hasattr(factor, "release"):
-                factor.release()
             run.adaptive[inst.id] = adaptive
             run.complete.setdefault(inst.scene, complete)
             run.records.append(PerceptionRecord(
