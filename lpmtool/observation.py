@@ -25,18 +25,35 @@ import numpy as np
 DEPTH_UNIT = 0.0002
 
 
+#: `snap_depth` works through the image in blocks of this many pixels (its float64 scratch stays in the cache).
+_SNAP_BLOCK = 1 << 16
+
+
 def snap_depth(depth: np.ndarray, unit: float = DEPTH_UNIT) -> np.ndarray:
     """`depth` (m, NaN = none) rounded to whole `unit`s, float32, computed as a 16-bit PNG reader does (NaN kept).
 
-    Idempotent, and equal bit for bit to ``uint16_units * float32(unit)`` for the units ``rint(depth / unit)``.
+    Idempotent, and equal bit for bit to ``uint16_units * float32(unit)`` for the units ``rint(depth / unit)``
+    (in float64). For float32 depth and the default unit the quotient is taken as ``depth * (1 / unit)``, a
+    product instead of a division: the result is the same for every one of the 2³² float32 values (checked
+    exhaustively: both give the same float32 bits, NaN for NaN).
     """
     depth = np.asarray(depth)
-    units = depth.astype(np.float64)  # always a copy: the divisions below run in place in it
+    out = np.empty(depth.shape, dtype=np.float32)
+    src, dst = depth.reshape(-1), out.reshape(-1)
+    product = unit == DEPTH_UNIT and depth.dtype == np.float32
+    scratch = np.empty(min(_SNAP_BLOCK, src.size), dtype=np.float64)
+    step = np.float32(unit)
     with np.errstate(invalid="ignore"):
-        np.divide(units, unit, out=units)
-        np.rint(units, out=units)
-    out = units.astype(np.float32)
-    out *= np.float32(unit)
+        for start in range(0, src.size, _SNAP_BLOCK):
+            stop = min(start + _SNAP_BLOCK, src.size)
+            units = scratch[: stop - start]
+            if product:
+                np.multiply(src[start:stop], 1.0 / DEPTH_UNIT, out=units, dtype=np.float64)
+            else:
+                np.divide(src[start:stop], unit, out=units, dtype=np.float64)
+            np.rint(units, out=units)
+            # the units to float32 (exact below 2^24), times float32(unit) in float32
+            np.multiply(units, step, out=dst[start:stop], dtype=np.float32, casting="unsafe")
     return out
 
 

@@ -51,21 +51,30 @@ def validate_observation(observation: Observation) -> None:
                        f"{depth.shape}")
     if np.asarray(cam.intrinsics).shape != (3, 3) or np.asarray(cam.extrinsics).shape != (4, 4):
         raise BadInput(f"observation {observation.scene_id!r}: intrinsics must be 3×3 and extrinsics 4×4")
-    finite = np.isfinite(depth) & (depth > 0)
-    if not finite.any():
+    if not _any_valid_depth(depth):
         raise BadInput(f"observation {observation.scene_id!r}: the depth image has no valid (finite, positive) "
                        "value")
 
 
-_RAYS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+def _any_valid_depth(depth: np.ndarray) -> bool:
+    """Whether some depth is finite and positive: ``(isfinite(depth) & (depth > 0)).any()``, trying an evenly
+    strided sample of 64 pixels first (on a real frame one of them is valid) before the whole image."""
+    if depth.dtype.kind != "f":
+        return bool((np.isfinite(depth) & (depth > 0)).any())
+    flat = depth.reshape(-1)
+    with np.errstate(invalid="ignore"):  # NaN compares False
+        for probe in (flat[:: max(1, flat.size // 64)], flat):
+            if np.any((probe > 0) & (probe < np.inf)):
+                return True
+    return False
 
 
-def camera_rays(camera) -> tuple[np.ndarray, np.ndarray]:
-    """(camera centre (3,), rays (H·W, 3)) in the world frame, with ``point = centre + depth · ray``.
+_RAYS: dict[tuple, tuple[np.ndarray, np.ndarray, dict]] = {}
 
-    A ray is the world direction of a pixel scaled so that its camera-z component is 1 (depth is z-depth). The
-    rays depend only on the camera's calibration, so they are computed once per camera and reused.
-    """
+
+def _camera_entry(camera) -> tuple[np.ndarray, np.ndarray, dict]:
+    """(centre, rays, derived constants) of `camera`, computed once per calibration; at most 4 cameras are kept
+    (the oldest is dropped)."""
     k = np.asarray(camera.intrinsics, dtype=np.float64)
     ext = np.asarray(camera.extrinsics, dtype=np.float64)
     key = (camera.width, camera.height, k.tobytes(), ext.tobytes())
@@ -79,8 +88,28 @@ def camera_rays(camera) -> tuple[np.ndarray, np.ndarray]:
     centre = -rot.T @ trans
     if len(_RAYS) >= 4:
         _RAYS.pop(next(iter(_RAYS)))
-    _RAYS[key] = (centre, rays)
+    _RAYS[key] = (centre, rays, {})
+    return _RAYS[key]
+
+
+def camera_rays(camera) -> tuple[np.ndarray, np.ndarray]:
+    """(camera centre (3,), rays (H·W, 3)) in the world frame, with ``point = centre + depth · ray``.
+
+    A ray is the world direction of a pixel scaled so that its camera-z component is 1 (depth is z-depth). The
+    rays depend only on the camera's calibration, so they are computed once per camera and reused.
+    """
+    centre, rays, _ = _camera_entry(camera)
     return centre, rays
+
+
+def camera_constants(camera, name: str, make):
+    """A constant derived from `camera`'s calibration (and its rays), computed once per camera by
+    ``make(centre, rays)`` and kept beside its rays under `name` (so it goes when the camera's rays go)."""
+    centre, rays, derived = _camera_entry(camera)
+    hit = derived.get(name)
+    if hit is None:
+        hit = derived[name] = make(centre, rays)
+    return hit
 
 
 def valid_pixels(observation: Observation) -> np.ndarray:

@@ -35,7 +35,14 @@ import numpy as np
 
 from lpmtool.errors import WorkFailed
 from lpmtool.observation import Observation, snap_depth
-from lpmtool.perception.cloud import PointCloud, back_project, camera_rays, points_at, validate_observation
+from lpmtool.perception.cloud import (
+    PointCloud,
+    back_project,
+    camera_constants,
+    camera_rays,
+    points_at,
+    validate_observation,
+)
 
 #: Tunables of segmentation, as data (metres unless said otherwise).
 SEGMENTATION_PARAMS: dict[str, float] = {
@@ -170,15 +177,28 @@ def fit_table(cloud: PointCloud, params: dict[str, float] | None = None) -> Tabl
     return _fit_table(pts[:, 2], lambda rows: pts[rows], {**SEGMENTATION_PARAMS, **(params or {})})
 
 
-def _fit_table_sample(observation: Observation, pixels: np.ndarray, p: dict[str, float]) -> TablePlane:
-    """`fit_table` on the back-projection of `pixels`, computing the full points of the few the plane is fitted
-    on only: the heights of all of them are the z component of `points_at` (the same float64 operations), and
-    the chosen rows are back-projected by `points_at` itself."""
-    d = np.asarray(observation.depth).ravel()[pixels]
+def _sample_grid(camera, step: int) -> tuple[np.ndarray, np.ndarray]:
+    """Flat indices of every `step`-th pixel of every `step`-th row (raster order) and their rays' world z, kept
+    per camera."""
+    def make(centre: np.ndarray, rays: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        grid = (np.arange(0, camera.height, step)[:, None] * camera.width
+                + np.arange(0, camera.width, step)[None, :]).ravel()
+        return grid, np.ascontiguousarray(rays[grid, 2])
+
+    return camera_constants(camera, f"sample_grid:{step}", make)
+
+
+def _fit_table_sample(observation: Observation, step: int, p: dict[str, float]) -> TablePlane:
+    """`fit_table` on the back-projection of the sample grid (`_sample_grid`), computing the full points of the
+    few the plane is fitted on only: the heights of all of them are the z component of `points_at` (the same
+    float64 operations), and the chosen rows are back-projected by `points_at` itself."""
+    grid, ray_z = _sample_grid(observation.camera, step)
+    d = np.asarray(observation.depth)[::step, ::step].ravel()  # = depth.ravel()[grid]
     with np.errstate(invalid="ignore"):
-        pixels = pixels[(d > 0) & (d < observation.camera.far * 0.999)]
-    centre, rays = camera_rays(observation.camera)
-    heights = centre[2] + np.asarray(observation.depth).ravel()[pixels].astype(np.float64) * rays[pixels, 2]
+        ok = (d > 0) & (d < observation.camera.far * 0.999)
+    pixels = grid[ok]
+    centre, _ = camera_rays(observation.camera)
+    heights = centre[2] + d[ok].astype(np.float64) * ray_z[ok]
     return _fit_table(heights, lambda rows: points_at(observation, pixels[rows]), p)
 
 
@@ -198,7 +218,7 @@ def ransac_plane(points: np.ndarray, threshold: float, iterations: int, seed: in
         raise WorkFailed("no table found: fewer than 3 points for RANSAC")
     triples = np.random.default_rng(seed).integers(0, n, size=(int(iterations), 3))
     a = pts[triples[:, 0]]
-    normals = np.cross(pts[triples[:, 1]] - a, pts[triples[:, 2]] - a)
+    normals = _cross(pts[triples[:, 1]] - a, pts[triples[:, 2]] - a)
     length = np.sqrt(np.einsum("ij,ij->i", normals, normals))
     ok = length > 1e-12
     if not ok.any():
@@ -209,10 +229,19 @@ def ransac_plane(points: np.ndarray, threshold: float, iterations: int, seed: in
     dist = normals @ sample.T  # (hypotheses, S): each row contiguous, so the count is a row sum
     dist += offsets[:, None]
     np.abs(dist, out=dist)
-    counts = (dist < threshold).view(np.uint8).sum(axis=1, dtype=np.int64)
+    # row sums of a 0/1 byte matrix; 16-bit counters hold them exactly (at most `score_points` < 2^16 a row)
+    counts = (dist < threshold).view(np.uint8).sum(axis=1, dtype=np.uint16 if len(sample) < 1 << 16 else np.int64)
     best = int(np.argmax(counts))
     normal, offset = normals[best], float(offsets[best])
     return normal, offset, int(np.count_nonzero(np.abs(pts @ normal + offset) < threshold))
+
+
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``np.cross`` of 3-vectors (or rows of 3-vectors), by the same float64 products and differences, without its
+    per-call overhead."""
+    u0, u1, u2 = u[..., 0], u[..., 1], u[..., 2]
+    v0, v1, v2 = v[..., 0], v[..., 1], v[..., 2]
+    return np.stack([u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0], axis=-1)
 
 
 def _fit_table(heights: np.ndarray, points_of, p: dict[str, float]) -> TablePlane:
@@ -245,7 +274,7 @@ def _fit_table(heights: np.ndarray, points_of, p: dict[str, float]) -> TablePlan
                          "from horizontal")
     x_axis = np.array([1.0, 0.0, 0.0]) - normal[0] * normal
     x_axis /= np.linalg.norm(x_axis)
-    y_axis = np.cross(normal, x_axis)
+    y_axis = _cross(normal, x_axis)
     rotation = np.stack([x_axis, y_axis, normal])
     origin = -offset * normal  # the world origin projected onto the plane
     local = (near - origin) @ rotation.T
@@ -253,8 +282,8 @@ def _fit_table(heights: np.ndarray, points_of, p: dict[str, float]) -> TablePlan
     if on_table.sum() < 50:
         raise WorkFailed("no table found: too few points on the fitted plane")
     q = p["extent_percentile"]
-    xr = tuple(float(v) for v in np.percentile(local[on_table, 0], [q, 100 - q]))
-    yr = tuple(float(v) for v in np.percentile(local[on_table, 1], [q, 100 - q]))
+    (x0, y0), (x1, y1) = np.percentile(local[on_table, :2], [q, 100 - q], axis=0).tolist()  # per column
+    xr, yr = (x0, x1), (y0, y1)
     return TablePlane(normal=normal, offset=offset, origin=origin, rotation=rotation, x_range=xr, y_range=yr,
                       inliers=int(on_table.sum()), noise=_height_noise(local[:, 2], p))
 
@@ -265,8 +294,8 @@ def _height_noise(heights: np.ndarray, p: dict[str, float]) -> float:
     return float(1.4826 * np.median(np.abs(h - np.median(h)))) if len(h) else 0.0
 
 
-def condition_depth(observation: Observation, noise: float,
-                    params: dict[str, float] | None = None) -> tuple[np.ndarray, dict[str, float]]:
+def condition_depth(observation: Observation, noise: float, params: dict[str, float] | None = None, *,
+                    in_place: bool = False) -> tuple[np.ndarray, dict[str, float]]:
     """The depth perception segments, and what each filter cost (seconds): what a sensor pipeline does.
 
 
@@ -285,6 +314,9 @@ def condition_depth(observation: Observation, noise: float,
       set (against 5×5 median, range 1 cm, no median, 7×7) gave the best geometry under the Kinect model:
       stronger smoothing rounds the edges of small cubes into cylinders.
 
+    `in_place`: filter ``observation.depth`` itself (a float32 array the caller owns, as `segment`'s snapped
+    depth) instead of a copy.
+
     `segment` then raises the object height threshold to ``noise_heights`` times the table noise left after
     smoothing, and, on a noisy frame, drops the rim pixels of each candidate that are coloured like the table
     (`_drop_table_coloured_rim`, ``rim_passes`` times): depth edges jitter, the colour edges do not.
@@ -294,9 +326,11 @@ def condition_depth(observation: Observation, noise: float,
     p = {**SEGMENTATION_PARAMS, **(params or {})}
     timings: dict[str, float] = {}
     started = time.perf_counter()
-    depth = np.array(observation.depth, dtype=np.float32)  # a copy: the filters write into it
-    flying = _flying_pixels(depth, p["flying_jump"])
-    depth[flying] = np.nan
+    depth = np.asarray(observation.depth, dtype=np.float32)
+    if not in_place or depth is not observation.depth:
+        depth = np.array(depth)  # a copy: the filters write into it
+    for at in _flying_indices(depth, p["flying_jump"]):
+        depth.ravel()[at] = np.nan
     timings["flying_filter_s"] = time.perf_counter() - started
     started = time.perf_counter()
     holes = ~(depth > 0)
@@ -319,34 +353,46 @@ def condition_depth(observation: Observation, noise: float,
 
 
 def _flying_pixels(depth: np.ndarray, jump: float) -> np.ndarray:
-    """Pixels between their two row (or column) neighbours and more than ``jump · max(z, 0.5)`` from both.
+    """Pixels between their two row (or column) neighbours and more than ``jump · max(z, 0.5)`` from both, on a
+    float32 depth image (`_flying_indices` as a mask)."""
+    out = np.zeros(np.shape(depth), dtype=bool)
+    for at in _flying_indices(np.asarray(depth, dtype=np.float32), jump):
+        out.ravel()[at] = True
+    return out
 
-    Per direction, the neighbour differences are one array (the step to the next pixel is the following
-    pixel's step from the previous one), and the limit is at least ``jump · 0.5``: only pixels whose two steps
-    both exceed that (depth edges, a few percent of the image) can be flying, and the exact test, the same
-    float32 operations as on the whole image, runs on those alone."""
-    out = np.zeros(depth.shape, dtype=bool)
+
+def _flying_indices(depth: np.ndarray, jump: float) -> list[np.ndarray]:
+    """Flat indices of the flying pixels of the float32 `depth` (H×W, C-contiguous), on rows and on columns (a
+    pixel can be in both).
+
+    Per direction, the absolute neighbour differences are one array (``cv2.absdiff``, the float32 ``|a − b|`` in
+    one pass; the step to the next pixel is the following pixel's step from the previous one), and the limit
+    is at least ``jump · 0.5``: only pixels whose two steps both exceed that (depth edges, a few percent of the
+    image) can be flying, and the exact test, the same float32 operations as on the whole image, runs on those
+    alone. (NaN steps compare False, and the exact test is False on any NaN, so a pixel next to a hole is kept.)
+    """
+    import cv2
+
     floor = np.float32(jump) * np.float32(0.5)  # the smallest limit (float32 rounding is monotone)
-    with np.errstate(invalid="ignore"):  # NaN neighbours compare False: a pixel next to a hole is kept
-        for axis in (1, 0):
-            step = np.diff(depth, axis=axis)
-            big = np.abs(step) > floor
-            both = big[:, :-1] & big[:, 1:] if axis == 1 else big[:-1] & big[1:]
-            # flat indices, then rows and columns: the same (raster-order) pixels as np.nonzero, which on a 2-D
-            # mask costs 15× more (0.8 ms against 0.05 on a 640×480 frame)
-            r, c = np.divmod(np.flatnonzero(both), both.shape[1])
-            if axis == 1:
-                c = c + 1  # the middle pixel
-                prev, nxt = depth[r, c - 1], depth[r, c + 1]
+    h, w = depth.shape
+    flat = depth.ravel()
+    found = []
+    with np.errstate(invalid="ignore"):
+        for gap in (1, w):
+            if (w if gap == 1 else h) < 3:
+                continue
+            if gap == 1:
+                big = cv2.absdiff(depth[:, 1:], depth[:, :-1]) > floor
+                f = np.flatnonzero(big[:, :-1] & big[:, 1:])  # middle pixels, in rows of w − 2
+                mid_at = f + 2 * (f // (w - 2)) + 1
             else:
-                r = r + 1
-                prev, nxt = depth[r - 1, c], depth[r + 1, c]
-            mid = depth[r, c]
+                big = cv2.absdiff(depth[1:], depth[:-1]) > floor
+                mid_at = np.flatnonzero(big[:-1] & big[1:]) + w
+            prev, mid, nxt = flat[mid_at - gap], flat[mid_at], flat[mid_at + gap]
             lim = np.float32(jump) * np.maximum(mid, np.float32(0.5))
             da, db = mid - prev, nxt - mid
-            flying = (np.abs(da) > lim) & (np.abs(db) > lim) & (da * db > 0)
-            out[r[flying], c[flying]] = True
-    return out
+            found.append(mid_at[(np.abs(da) > lim) & (np.abs(db) > lim) & (da * db > 0)])
+    return found
 
 
 def _fill_holes(depth: np.ndarray, holes: np.ndarray, passes: int) -> None:
@@ -379,7 +425,11 @@ def _fill_holes(depth: np.ndarray, holes: np.ndarray, passes: int) -> None:
         todo, r0, c0 = todo[~take], r0[~take], c0[~take]
 
 
-def _components(depth: np.ndarray, intrinsics: np.ndarray, pixels: np.ndarray, link: float) -> np.ndarray:
+#: `_components` computes its links in blocks of this many pixels (the scratch stays in the cache).
+_LINK_BLOCK = 1 << 15
+
+
+def _components(depth: np.ndarray, camera, pixels: np.ndarray, link: float) -> np.ndarray:
     """Connected-component label of each of `pixels` (sorted flat indices; −1 = none): 4-neighbours are linked
     when their 3-D points are within `link`.
 
@@ -387,69 +437,147 @@ def _components(depth: np.ndarray, intrinsics: np.ndarray, pixels: np.ndarray, l
     normalised image coordinates ``a = (u − cx)/fx``, ``b = (v − cy)/fy``, a pixel's camera point is
     ``z·(a, b, 1)``, so between right neighbours ``Δx = Δz·a + z₂/fx``, ``Δy = Δz·b``, ``Δz`` (and symmetrically
     for down neighbours); the distance is the same in every frame. Only the rows that hold object pixels are
-    touched, in float32. Pixels with a cut link (a depth discontinuity) are set aside, the rest is labelled by
-    ``cv2.connectedComponents`` with 4-connectivity, and the set-aside pixels then take the label of a linked
-    neighbour (a few passes). A pixel with no linked labelled neighbour stays unlabelled (−1): sensor speckle.
+    touched, in float32, as one flat run of pixels (a right neighbour is the next pixel, a down neighbour the
+    pixel `w` on), block by block with the scratch in the cache; ``a``, ``b`` and ``a² + 1``, ``b² + 1`` per
+    pixel are kept per camera (`_pixel_terms`). Pixels with a cut link (a depth discontinuity) are set aside,
+    the rest is labelled by ``cv2.connectedComponents`` with 4-connectivity, and the set-aside pixels then take
+    the label of a linked neighbour (a few passes). A pixel with no linked labelled neighbour stays unlabelled
+    (−1): sensor speckle. Label numbers carry no meaning (`segment` orders candidates by their first pixel).
     """
     import cv2
 
     h, w = depth.shape
     r0 = int(pixels[0]) // w
     r1 = int(pixels[-1]) // w + 1
-    rows = r1 - r0
-    loc = pixels - r0 * w
-    valid = np.zeros(rows * w, dtype=bool)
+    start, stop = r0 * w, r1 * w
+    n = stop - start
+    loc = pixels - start
+    valid = np.zeros(n, dtype=bool)
     valid[loc] = True
-    valid = valid.reshape(rows, w)
-    k = np.asarray(intrinsics, dtype=np.float64)
-    fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
-    z = np.where(valid, depth[r0:r1], 0).astype(np.float32, copy=False)
-    a = ((np.arange(w) - cx) / fx).astype(np.float32)
-    b = ((np.arange(r0, r1) - cy) / fy).astype(np.float32)[:, None]
+    a, aa1, b, bb1, not_last, inv_fx, inv_fy = _pixel_terms(camera, h, w)
+    a, aa1, b, bb1 = a[start:stop], aa1[start:stop], b[start:stop], bb1[start:stop]
+    z = np.asarray(depth, dtype=np.float32).reshape(-1)[start:stop]
     limit = np.float32(link * link)
-    dz = z[:, 1:] - z[:, :-1]
-    dx = dz * a[:-1] + z[:, 1:] * np.float32(1.0 / fx)
-    right = dx * dx + dz * dz * (b * b + 1) < limit
-    dz = z[1:] - z[:-1]
-    dy = dz * b[:-1] + z[1:] * np.float32(1.0 / fy)
-    down = dy * dy + dz * dz * (a * a + 1) < limit
-    right &= valid[:, 1:] & valid[:, :-1]
-    down &= valid[1:] & valid[:-1]
-    broken = np.zeros((rows, w), dtype=bool)
-    cut_r = valid[:, 1:] & valid[:, :-1] & ~right
-    cut_d = valid[1:] & valid[:-1] & ~down
-    broken[:, 1:] |= cut_r
-    broken[:, :-1] |= cut_r
-    broken[1:] |= cut_d
-    broken[:-1] |= cut_d
-    _, lab = cv2.connectedComponents((valid & ~broken).view(np.uint8), connectivity=4, ltype=cv2.CV_32S)
-    return _attach(lab.ravel(), np.flatnonzero(valid & broken), right, down, w)[loc].astype(np.int64) - 1
+    right = np.empty(n - 1, dtype=bool)
+    down = np.empty(max(n - w, 0), dtype=bool)
+    size = min(_LINK_BLOCK, n)
+    t1, t2, t3 = (np.empty(size, dtype=np.float32) for _ in range(3))
+    with np.errstate(invalid="ignore", over="ignore"):
+        for s in range(0, n, size):
+            for gap, out, coef, other in ((1, right, a, bb1), (w, down, b, aa1)):
+                e = min(s + size, n - gap)
+                k = e - s
+                if k <= 0:
+                    continue
+                z2 = z[s + gap:e + gap]
+                dz = np.subtract(z2, z[s:e], out=t1[:k])
+                d = np.multiply(dz, coef[s:e], out=t2[:k])
+                d += np.multiply(z2, inv_fx if gap == 1 else inv_fy, out=t3[:k])
+                d *= d
+                dz *= dz
+                dz *= other[s:e]
+                d += dz
+                np.less(d, limit, out=out[s:e])
+    both_r = valid[1:] & valid[:-1]
+    both_r &= not_last[start:stop - 1]
+    both_d = valid[w:] & valid[:-w]
+    right &= both_r
+    down &= both_d
+    broken = np.zeros(n, dtype=bool)
+    cut = both_r > right
+    broken[1:] = cut
+    broken[:-1] |= cut
+    cut = both_d > down
+    broken[w:] |= cut
+    broken[:-w] |= cut
+    _, lab = cv2.connectedComponents((valid > broken).view(np.uint8).reshape(r1 - r0, w), connectivity=4,
+                                     ltype=cv2.CV_32S)
+    link_r = np.zeros(n, dtype=bool)
+    link_r[:-1] = right
+    link_d = np.zeros(n, dtype=bool)
+    link_d[:-w] = down
+    lab = _attach(lab.reshape(-1), np.flatnonzero(valid & broken), link_r, link_d, w)
+    out = lab[loc]
+    out -= 1
+    return out
 
 
-def _attach(lab: np.ndarray, todo: np.ndarray, right: np.ndarray, down: np.ndarray, w: int,
+def _attach(lab: np.ndarray, todo: np.ndarray, link_r: np.ndarray, link_d: np.ndarray, w: int,
             passes: int = 4) -> np.ndarray:
-    """Give the set-aside pixels `todo` (flat indices into `lab`, a flat label image, 0 = none) the label of a
-    linked labelled neighbour, trying right, left, down, up in that order; a few synchronous passes, so a pixel
-    two steps from a labelled one is reached on the second. Sparse: the work grows with the set-aside pixels
-    (object boundaries), not with the image. `right[i, j]` links (i, j)–(i, j+1), `down[i, j]` (i, j)–(i+1, j).
+    """Give the set-aside pixels `todo` (flat indices into `lab`, a flat label image of width `w`, 0 = none) the
+    label of a linked labelled neighbour, trying right, left, down, up in that order; a few synchronous passes,
+    so a pixel two steps from a labelled one is reached on the second. Sparse: the work grows with the set-aside
+    pixels (object boundaries), not with the image, and the four neighbours and links of each are looked up
+    once, then read as one (pixels × 4) table per pass. `link_r[i]` links flat pixel i to i + 1 (False on the
+    last column), `link_d[i]` links i to i + w (False on the last row).
     """
     size = lab.size
-    link_r = np.zeros(size, dtype=bool)  # padded to the image, last column / row unlinked
-    link_r.reshape(-1, w)[:, :-1] = right
-    link_d = np.zeros(size, dtype=bool)
-    link_d[: size - w] = down.ravel()
+    todo = todo[lab[todo] == 0]
+    if not todo.size:
+        return lab
+    neighbour = todo[:, None] + np.array([1, -1, w, -w])  # right, left, down, up
+    linked = np.stack([link_r[todo], link_r[todo - 1] & (todo % w > 0), link_d[todo],
+                       link_d[todo - w] & (todo >= w)], axis=1)
+    np.clip(neighbour, 0, size - 1, out=neighbour)
     for _ in range(passes):
-        todo = todo[lab[todo] == 0]
+        value = lab[neighbour]
+        take = linked & (value > 0)
+        hit = take.any(axis=1)
+        if not hit.any():
+            break  # nothing changes any more
+        rows = np.flatnonzero(hit)
+        lab[todo[rows]] = value[rows, np.argmax(take[rows], axis=1)]  # the first linked labelled neighbour
+        still = ~hit
+        todo, neighbour, linked = todo[still], neighbour[still], linked[still]
         if not todo.size:
             break
-        found = np.zeros(todo.size, dtype=lab.dtype)
-        for neighbour, linked in ((todo + 1, link_r[todo]), (todo - 1, link_r[todo - 1] & (todo % w > 0)),
-                                  (todo + w, link_d[todo]), (todo - w, link_d[todo - w] & (todo >= w))):
-            value = lab[np.clip(neighbour, 0, size - 1)]
-            take = (found == 0) & linked & (value > 0)
-            found[take] = value[take]
-        lab[todo] = found  # after every read of the pass: synchronous
     return lab
+
+
+def _pixel_terms(camera, h: int, w: int) -> tuple:
+    """Per pixel (flat, float32): ``a = (u − cx)/fx``, ``a² + 1``, ``b = (v − cy)/fy``, ``b² + 1`` (the float32
+    values `_components` computes per column and row), whether the pixel has a right neighbour; and ``1/fx``,
+    ``1/fy``: kept per camera."""
+    def make(centre: np.ndarray, rays: np.ndarray) -> tuple:
+        k = np.asarray(camera.intrinsics, dtype=np.float64)
+        fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
+        a = ((np.arange(w) - cx) / fx).astype(np.float32)
+        b = ((np.arange(h) - cy) / fy).astype(np.float32)
+        aa1, bb1 = a * a + 1, b * b + 1
+        not_last = np.ones((h, w), dtype=bool)
+        not_last[:, -1] = False
+        return (np.tile(a, h), np.tile(aa1, h), np.repeat(b, w), np.repeat(bb1, w), not_last.reshape(-1),
+                np.float32(1.0 / fx), np.float32(1.0 / fy))
+    return camera_constants(camera, "pixel_terms", make)
+
+
+def _group(labels: np.ndarray, min_pixels: float) -> tuple[np.ndarray, np.ndarray]:
+    """The components of at least `min_pixels` pixels: ``(spans, order)`` with ``order`` the positions (into
+    `labels`) of their pixels, component after component by label, each in raster order (what a stable sort of
+    the labels gives), and ``spans`` (K × 2) each component's [start, end) in ``order``.
+
+    A component's pixels, in raster order, are its runs of equal consecutive labels in order: the runs (a few per
+    row and object, not per pixel) are sorted stably by label and expanded, so no per-pixel sort.
+    """
+    n = len(labels)
+    run_start = np.flatnonzero(labels[1:] != labels[:-1])
+    run_start += 1
+    run_start = np.concatenate((np.zeros(1, dtype=run_start.dtype), run_start))
+    run_label = labels[run_start]
+    run_len = np.diff(run_start, append=n)
+    labelled = run_label >= 0
+    if not labelled.any():
+        return np.zeros((0, 2), dtype=np.int64), np.zeros(0, dtype=np.int64)
+    sizes = np.bincount(run_label[labelled], weights=run_len[labelled]).astype(np.int64)
+    big = sizes >= min_pixels
+    keep = labelled & big[np.where(labelled, run_label, 0)]
+    run_start, run_label, run_len = run_start[keep], run_label[keep], run_len[keep]
+    rank = np.argsort(run_label, kind="stable")
+    run_start, run_len = run_start[rank], run_len[rank]
+    placed = np.cumsum(run_len)
+    order = np.repeat(run_start - (placed - run_len), run_len) + np.arange(int(placed[-1]) if len(placed) else 0)
+    ends = np.cumsum(sizes[big])
+    return np.stack([ends - sizes[big], ends], axis=1), order
 
 
 def segment(observation: Observation, params: dict[str, float] | None = None) -> Segmentation:
@@ -469,14 +597,13 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     depth = observation.depth
     h, w = depth.shape
     step = int(p["sample_stride"])
-    grid = (np.arange(0, h, step)[:, None] * w + np.arange(0, w, step)[None, :]).ravel()
-    table = _fit_table_sample(observation, grid, p)
-    depth, filter_timings = condition_depth(observation, table.noise, p)
+    table = _fit_table_sample(observation, step, p)
+    depth, filter_timings = condition_depth(observation, table.noise, p, in_place=True)
     filter_timings = {"snap_s": snap_s, **filter_timings}
     observation = replace(observation, depth=depth)
     if "smoothing_s" in filter_timings:  # the height threshold follows the noise left after smoothing
         started = time.perf_counter()
-        sample = back_project(observation, grid)
+        sample = back_project(observation, _sample_grid(observation.camera, step)[0])
         heights = table.to_table(sample.points)[:, 2]
         p["min_height"] = max(p["min_height"], p["noise_heights"] * _height_noise(heights, p))
         on_table = sample.pixels[np.abs(heights) < p["table_tolerance"]]
@@ -492,24 +619,19 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     points, local = (None, None) if lazy else points_of(idx)
     candidates: list[Candidate] = []
     if len(idx):
-        labels = _components(depth, observation.camera.intrinsics, idx, p["link_distance"])
+        labels = _components(depth, observation.camera, idx, p["link_distance"])
         if "smoothing_s" in filter_timings and p["rim_passes"]:
             started = time.perf_counter()
             for _ in range(int(p["rim_passes"])):
                 labels = _drop_table_coloured_rim(labels, idx, (h, w), observation.rgb, table_rgb)
             filter_timings["rim_colour_s"] = time.perf_counter() - started
         min_pixels = p["min_pixels"] if "smoothing_s" not in filter_timings else p["noisy_min_pixels"]
-        labelled = np.flatnonzero(labels >= 0)
-        # a stable sort of small integers is a radix sort in NumPy: linear in the pixels; one gather then puts
-        # every component's pixels side by side, in raster order, and each candidate is a slice of them
-        small = labels[labelled].astype(np.int16 if labels.max() < np.iinfo(np.int16).max else np.int32)
-        order = labelled[np.argsort(small, kind="stable")]
-        ends = np.cumsum(np.bincount(labels[labelled]))
-        spans = [(int(a), int(b)) for a, b in zip(np.r_[0, ends[:-1]], ends, strict=True)
-                 if b - a >= min_pixels]
+        spans, order = _group(labels, min_pixels)
         by_label = (idx[order], None, None) if lazy else (idx[order], points[order], local[order])
-        # idx is sorted, so each span's first element is its component's first pixel in raster order
-        spans.sort(key=lambda span: int(by_label[0][span[0]]))
+        # idx is sorted, so each span's first element is its component's first pixel in raster order (the
+        # first pixels are distinct: any sort of them gives the same order)
+        first = by_label[0][spans[:, 0]]
+        spans = spans[np.argsort(first)].tolist()
         for k, (a, b) in enumerate(spans, start=1):
             if lazy:
                 candidates.append(Candidate(f"c{k}", by_label[0][a:b], points_of=points_of))
@@ -550,7 +672,15 @@ def _drop_table_coloured_rim(labels: np.ndarray, idx: np.ndarray, shape: tuple[i
     return out
 
 
-_RAY_COMPONENTS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+#: `_above_table` works through the image in blocks of this many pixels (its scratch stays in the cache).
+_ABOVE_BLOCK = 1 << 16
+
+
+def _ray_components(camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The camera's rays as three contiguous float32 columns (x, y, z), kept per camera."""
+    return camera_constants(camera, "ray_components",
+                            lambda centre, rays: tuple(np.ascontiguousarray(rays[:, i], dtype=np.float32)
+                                                       for i in range(3)))
 
 
 def _above_table(observation: Observation, table: TablePlane, p: dict[str, float]) -> np.ndarray:
@@ -559,27 +689,36 @@ def _above_table(observation: Observation, table: TablePlane, p: dict[str, float
 
     A pixel's table-frame coordinates are ``R · (centre − origin) + depth · (R · ray)``: affine in its depth,
     with slopes from the camera's rays (kept per camera as three contiguous float32 columns). The height test
-    runs on the whole image in a few float32 array operations, the extent test only on the pixels that pass it;
-    no point cloud is built for either.
+    runs on the whole image in a few float32 array operations, block by block (the same operations, with
+    their scratch in the cache), the extent test only on the pixels that pass it; no point cloud is built for
+    either.
     """
-    centre, rays = camera_rays(observation.camera)
-    key = (id(rays),)
-    comps = _RAY_COMPONENTS.get(key)
-    if comps is None:
-        comps = tuple(np.ascontiguousarray(rays[:, i], dtype=np.float32) for i in range(3))
-        if len(_RAY_COMPONENTS) >= 4:
-            _RAY_COMPONENTS.pop(next(iter(_RAY_COMPONENTS)))
-        _RAY_COMPONENTS[key] = comps
+    comps = _ray_components(observation.camera)
+    centre, _ = camera_rays(observation.camera)
     rot = table.rotation
     base = rot @ (centre - table.origin)
     depth = np.asarray(observation.depth, dtype=np.float32).ravel()
-    slope = comps[0] * np.float32(rot[2, 0])
-    slope += comps[1] * np.float32(rot[2, 1])
-    slope += comps[2] * np.float32(rot[2, 2])
+    n = depth.size
+    r0, r1, r2 = (np.float32(v) for v in rot[2])
+    b2 = np.float32(base[2])
+    lo, hi = p["min_height"], p["max_height"]
+    mask = np.empty(n, dtype=bool)
+    size = min(_ABOVE_BLOCK, n)
+    slope, term, upper = np.empty(size, np.float32), np.empty(size, np.float32), np.empty(size, bool)
     with np.errstate(invalid="ignore"):  # NaN depth (no return) compares False
-        height = depth * slope
-        height += np.float32(base[2])
-        idx = np.flatnonzero((height > p["min_height"]) & (height < p["max_height"]))
+        for start in range(0, n, _ABOVE_BLOCK):
+            stop = min(start + _ABOVE_BLOCK, n)
+            k = stop - start
+            s, t, u = slope[:k], term[:k], upper[:k]
+            np.multiply(comps[0][start:stop], r0, out=s)
+            s += np.multiply(comps[1][start:stop], r1, out=t)
+            s += np.multiply(comps[2][start:stop], r2, out=t)
+            s *= depth[start:stop]
+            s += b2
+            m = mask[start:stop]
+            np.greater(s, lo, out=m)
+            m &= np.less(s, hi, out=u)
+    idx = np.flatnonzero(mask)
     d = depth[idx]
     rays_at = [c[idx] for c in comps]
     keep = np.ones(len(idx), dtype=bool)
