@@ -105,7 +105,9 @@ def test_inference_reproduces_the_stored_outputs(sg):
     the same scores (to float rounding). Regenerate it only when a change is meant to change the model. (The
     scores were regenerated once since, when Γ^S gained the four object-kind labels `label:cup|gear|cube|ball`:
     four more constant candidates change the fitted weights slightly; every stored node map stayed the same; and
-    again when constants a child expressed got their own membership tokens, `c:in@<type>`.)"""
+    again when constants a child expressed got their own membership tokens, `c:in@<type>`; and with SG
+    features 8: order among the described objects only in phrases with a superlative word, and the lexicon
+    taking the semantics' disjunctive meanings ("box"): every stored node map stayed the same.)"""
     import json
     from pathlib import Path
 
@@ -247,3 +249,45 @@ def test_a_kept_space_is_dropped_with_its_world_model(sg):
     del wm
     gc.collect()
     assert key not in sg_module._SPACES
+
+
+def test_order_among_the_described_objects_only_with_a_superlative_word(sg):
+    """"the blue gear" is not "the leftmost blue gear": the extremes among the objects its words describe are
+    tokens of phrases with a superlative word (a JJS) only, so an order learned elsewhere cannot pick one of
+    several equal matches (which reference semantics must report as ambiguous)."""
+    from lpmtool.dcg.hashing import PAD
+    from lpmtool.models.sg import world_model_space
+
+    wm = world([("blue", "cylinder", 0.0, 0.30, 0.05), ("blue", "cylinder", 0.1, 0.10, 0.05),
+                ("red", "cylinder", 0.0, 0.42, 0.05)])
+    domain = sg.dcg_.domain
+    assert domain.ordered_only_by_superlatives
+    columns = {}
+    for text in ("pick up the blue gear", "pick up the leftmost blue gear"):
+        np_leaf = next(p for p in parse_phrases(text).walk() if p.type == "NP" and not p.children)
+        space = world_model_space(wm)
+        space.begin_inference()
+        lex, _ = domain._phrase_columns(space, np_leaf, np.ones(len(space), dtype=bool))
+        columns[text] = lex
+    assert (columns["pick up the blue gear"] == PAD).all()
+    assert (columns["pick up the leftmost blue gear"] != PAD).any()
+
+
+def test_the_lexicon_takes_the_disjunctive_meanings_of_the_semantics():
+    """A word for one of a few kinds ("box": a crackers box or a pudding box) shows no single value in nearly
+    all its uses, so the DCG's lexicon alone learns nothing for it; the SG's lexicon takes the semantics'
+    disjunction, and leaves the words it learned itself as they were."""
+    from lpmtool.dcg.hashing import token
+    from lpmtool.models.sg import _DisjunctiveLexicon
+    from lpmtool.models.sg_features import Semantics
+
+    crackers, pudding, red = token("crackers_box"), token("pudding_box"), token("red")
+    sem = Semantics()
+    sem.properties_ = {"box": [("label", crackers), ("label", pudding)], "red": [("color", red)]}
+    obs = [(["the", "red", "box"], {red, crackers}), (["the", "box"], {pudding}), (["the", "box"], {crackers}),
+           (["the", "red", "cube"], {red})]
+    lexicon = _DisjunctiveLexicon(sem).fit(obs, {"label": {crackers, pudding}, "color": {red}})
+    assert sorted(lexicon.meanings_["box"].tolist()) == sorted([crackers, pudding])
+    assert lexicon.meanings_["red"].tolist() == [red]
+    assert sorted(lexicon.expected(["the", "red", "box"])["label"].tolist()) == sorted([crackers, pudding])
+    assert lexicon.semantics is None  # not saved twice with the model

@@ -39,6 +39,7 @@ import numpy as np
 from lpmtool.dcg import DCG, Example, SymbolSpace
 from lpmtool.dcg import io as model_io
 from lpmtool.dcg.hashing import PAD, token, token_array
+from lpmtool.dcg.lexicon import Lexicon
 from lpmtool.language import Phrase, is_relative_wrapper
 from lpmtool.models.sg_features import (
     DIRECTIONS,
@@ -300,13 +301,48 @@ def _context_template(space: SymbolSpace, lead: int, width: int, tail: int) -> n
     return out
 
 
+class _DisjunctiveLexicon(Lexicon):
+    """The DCG's lexicon, with the disjunctive meanings of the description semantics where it learned none.
+
+    The lexicon learns what a word means when one value shows in nearly all its uses ("red": red, "cup": cup);
+    a word for one of a few kinds ("box": the crackers box or the pudding box; "ball": a ball or the soccer
+    ball) shows no single value often enough, so it meant nothing there, and "the box" was grounded by weights
+    learned for the word "box" inside "crackers box" and "pudding box" only. `Semantics` learns those
+    disjunctions (`Semantics._disjunctive`, `Semantics._kinds`); such a word now expects its values here too,
+    and a candidate holding one of them gets the lexicon's generic match token (any of them matches).
+    """
+
+    def __init__(self, semantics: Semantics | None = None, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        self.semantics = semantics
+
+    def fit(self, observations: Any, slot_vocabulary: dict[str, set[int]]) -> _DisjunctiveLexicon:
+        super().fit(observations, slot_vocabulary)
+        sem, self.semantics = self.semantics, None  # not kept: the model holds it already
+        for w, meaning in sorted((sem.properties_ if sem is not None else {}).items()):
+            if w not in self.meanings_ and len(meaning) > 1:
+                self.meanings_[w] = np.array(sorted({v for _, v in meaning}), dtype=np.uint64)
+        return self
+
+
 class _GroundingDomain:
     phrase_templates = ("type", "words", "pos", "rule", "child_types", "child_words", "child_groundings")
     summary_attributes = ("kind", "value", "rel")
     place_negative_rate = 0.1
 
+    #: order among the described objects (``o:ex:<direction>:lex``) only in phrases with a superlative word
+    #: (a JJS): without one, "the box" is not "the rightmost box", and an order learned from other phrases
+    #: only tips which of several equal matches wins. Models fitted before features 8 lack the attribute and
+    #: keep emitting the tokens on every phrase (their weights were learned so).
+    ordered_only_by_superlatives = False
+
     def __init__(self, semantics: Semantics | None = None) -> None:
         self.semantics = semantics
+        self.ordered_only_by_superlatives = True
+
+    def lexicon_factory(self) -> Lexicon:
+        """The DCG's lexicon (`DCG.fit`): `_DisjunctiveLexicon` over this domain's description semantics."""
+        return _DisjunctiveLexicon(self.semantics)
 
     def space(self, context: WorldModel) -> SymbolSpace:
         return world_model_space(context)
@@ -426,7 +462,10 @@ class _GroundingDomain:
         key = (tuple(words), lex_group.tobytes())
         hit = ex["phrase_memo"].get(key)
         if hit is None:
-            lex = _extremes(space, lex_group, _EXTREME_LEX)
+            if self.ordered_only_by_superlatives and not any(tag == "JJS" for _, tag in phrase.words):
+                lex = np.zeros((n, _EXTREME_LEX.size), dtype=np.uint64)
+            else:
+                lex = _extremes(space, lex_group, _EXTREME_LEX)
             sem = getattr(self, "semantics", None)
             described = sem.describe(words, arrays) if sem is not None and words else []
             hit = ex["phrase_memo"][key] = (lex, described)
@@ -596,7 +635,7 @@ class SymbolGroundingModel:
 
     KIND = "sg"
     #: version of the SG's features (part of cached models' keys: `lpmtool.experiments.generalization`)
-    FEATURES = 7
+    FEATURES = 8
 
     def __init__(self, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0,
                  negative_budget: int | None = None) -> None:

@@ -23,6 +23,12 @@ DISTANCE_BINS = (0.08, 0.15, 0.3)
 #: A value joins a word's disjunctive meaning only when at least this share of the word's uses show it (so that
 #: a few mislabelled referents do not make "cup" mean "cup or ball").
 MEMBER_SHARE = 0.1
+#: A second or third kind joins a noun's meaning ("box": the crackers box or the pudding box, about half each)
+#: only when at least this share of the noun's uses show it: below, the uses are perceived referents with a wrong
+#: label, and "cup" must not come to mean "cup or ball" (`Semantics._kinds`).
+KIND_SHARE = 0.25
+#: ... and the kinds a noun names must cover at least this share of its uses when the rest are such rare labels
+MOSTLY = 0.75
 
 
 def object_arrays(world_model: WorldModel) -> dict[str, np.ndarray]:
@@ -275,8 +281,9 @@ class Semantics:
         every cuboid.
 
         A noun whose learned meaning is a geometry but no label ("box": cuboid) is narrowed to the labels its
-        referents had, when the fewest labels (at most `most`, each seen `min_count` times) that account for
-        `min_fraction` of the phrases with the noun exist, and the objects of those labels do have that geometry (in `min_fraction` of
+        referents had, when the fewest labels (at most `most`, each seen `min_count` times, the second and third
+        in `KIND_SHARE` of the uses) that account for `min_fraction` of the phrases with the noun (`MOSTLY` when
+        the other labels are rarer than that) exist, and the objects of those labels do have that geometry (in `min_fraction` of
         the training world models' objects): the smallest meaning consistent with every use is the one a
         learner should take. A noun that learned no meaning at all (every use of "can" says which can; a use
         of "box" with several boxes shares no label) is given the labels of its uses by the same rule. A noun used for every kind of its shape keeps the geometry (more than `most`
@@ -308,12 +315,16 @@ class Semantics:
             counts = Counter(v for u in used for v in u)
             top: set[int] = set()  # the fewest labels (most used first) that cover `min_fraction` of the uses
             for v, c in counts.most_common(most):
-                if c < max(self.min_count, MEMBER_SHARE * len(used)):
+                if c < max(self.min_count, (KIND_SHARE if top else MEMBER_SHARE) * len(used)):
                     break
                 top.add(v)
                 if sum(u <= top for u in used) >= self.min_fraction * len(used):
                     break
-            if not top or sum(u <= top for u in used) < self.min_fraction * len(used):
+            covered = sum(u <= top for u in used)
+            # short of `min_fraction` only because the other labels are each too rare to be a kind the noun
+            # names (mislabelled referents: 15% of "cup"s perceived as balls), the noun means its kinds when
+            # they still cover `MOSTLY` of its uses
+            if not top or covered < MOSTLY * len(used):
                 continue
             shaped = not geos or all(geometry_of[v][geos[0]] >= self.min_fraction * sum(geometry_of[v].values())
                                      for v in top)

@@ -203,9 +203,18 @@ class LabelClassifier:
             raise ValueError("this label model needs the candidates' shape_features")
         out = np.zeros((len(crop_batch), len(CLASSES)))
         if len(crop_batch):
+            x = np.asarray(crop_batch)
+            n = len(x)
+            sh = None
+            if self.uses_shape:
+                sh = np.asarray(shapes, np.float32)
+                sh = np.concatenate([sh, sh])
+            # test-time mirroring: the network was trained on crops and their mirror images (`fit`), so a crop
+            # and its mirror are two views of one object; their mean probability, from one batch of 2N, is
+            # the label (on the 30 benchmark scenes it fixes a ball that one view calls a cube)
             with _blas_controller().limit(limits=1, user_api="blas"):
-                proba = self.model_.predict_proba(features(np.asarray(crop_batch),
-                                                           shapes if self.uses_shape else None))
+                both = self.model_.predict_proba(features(np.concatenate([x, x[:, :, ::-1]]), sh))
+            proba = (both[:n] + both[n:]) / 2
             for j, c in enumerate(self.classes_):
                 out[:, CLASSES.index(c)] = proba[:, j]
         return out
