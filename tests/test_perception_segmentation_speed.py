@@ -176,6 +176,33 @@ def test_components_equal_the_whole_row_definition():
         assert _partition(got) == _partition(_components_dense(depth, obs.camera.intrinsics, pixels, link))
 
 
+def test_flying_pixels_in_row_blocks_equal_the_whole_image_test():
+    from test_perception_filters import _depth, _flying_dense
+
+    from lpmtool.perception.segmentation import _FLY_ROWS, _flying_pixels
+
+    rng = np.random.default_rng(8)
+    for rows in (2 * _FLY_ROWS + 3, _FLY_ROWS + 1, _FLY_ROWS + 2, 3, 2):
+        depth = _depth(rng, (rows, 23))
+        assert np.array_equal(_flying_pixels(depth, 0.02), _flying_dense(depth, 0.02))
+
+
+def test_filling_the_holes_of_depth_without_a_mask_equals_the_masked_fill():
+    from test_perception_filters import _depth
+
+    from lpmtool.perception.segmentation import _fill_at, _fill_holes
+
+    rng = np.random.default_rng(9)
+    for trial in range(20):
+        depth = _depth(rng, (30 + trial, 41))
+        for passes in (1, 3):
+            a, b = depth.copy(), depth.copy()
+            holes = ~(b > 0)
+            _fill_at(a, np.flatnonzero(~(a > 0)), passes)
+            _fill_holes(b, holes, passes)
+            assert np.array_equal(a, b, equal_nan=True) and np.array_equal(holes, ~(b > 0))
+
+
 def _group_by_sort(labels: np.ndarray, min_pixels: float) -> list[list[int]]:
     labelled = np.flatnonzero(labels >= 0)
     if not len(labelled):

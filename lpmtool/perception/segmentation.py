@@ -196,9 +196,11 @@ def _fit_table_sample(observation: Observation, step: int, p: dict[str, float]) 
     d = np.asarray(observation.depth)[::step, ::step].ravel()  # = depth.ravel()[grid]
     with np.errstate(invalid="ignore"):
         ok = (d > 0) & (d < observation.camera.far * 0.999)
-    pixels = grid[ok]
     centre, _ = camera_rays(observation.camera)
-    heights = centre[2] + d[ok].astype(np.float64) * ray_z[ok]
+    if ok.all():  # an exact render: every sample has a depth
+        pixels, heights = grid, centre[2] + d.astype(np.float64) * ray_z
+    else:
+        pixels, heights = grid[ok], centre[2] + d[ok].astype(np.float64) * ray_z[ok]
     return _fit_table(heights, lambda rows: points_at(observation, pixels[rows]), p)
 
 
@@ -333,11 +335,11 @@ def condition_depth(observation: Observation, noise: float, params: dict[str, fl
         depth.ravel()[at] = np.nan
     timings["flying_filter_s"] = time.perf_counter() - started
     started = time.perf_counter()
-    holes = ~(depth > 0)
-    if holes.any() and p["fill_passes"] > 0:
+    todo = np.flatnonzero(~(depth > 0))  # holes: NaN (no return, flying) or not positive
+    if todo.size and p["fill_passes"] > 0:
         # pass by pass, not one wide max filter: a hole takes its nearest ring's farthest depth, so a hole just
         # inside an object is filled from the object, not from the background a few pixels beyond its edge
-        _fill_holes(depth, holes, int(p["fill_passes"]))
+        _fill_at(depth, todo, int(p["fill_passes"]))
     timings["hole_filling_s"] = time.perf_counter() - started
     if noise > p["smooth_above"]:
         started = time.perf_counter()
@@ -361,19 +363,24 @@ def _flying_pixels(depth: np.ndarray, jump: float) -> np.ndarray:
     return out
 
 
+#: `_flying_indices` takes the neighbour differences this many rows at a time.
+_FLY_ROWS = 128
+
+
 def _flying_indices(depth: np.ndarray, jump: float) -> list[np.ndarray]:
     """Flat indices of the flying pixels of the float32 `depth` (H×W, C-contiguous), on rows and on columns (a
     pixel can be in both).
 
     Per direction, the absolute neighbour differences are one array (``cv2.absdiff``, the float32 ``|a − b|`` in
-    one pass; the step to the next pixel is the following pixel's step from the previous one), and the limit
-    is at least ``jump · 0.5``: only pixels whose two steps both exceed that (depth edges, a few percent of the
-    image) can be flying, and the exact test, the same float32 operations as on the whole image, runs on those
-    alone. (NaN steps compare False, and the exact test is False on any NaN, so a pixel next to a hole is kept.)
+    one pass; the step to the next pixel is the following pixel's step from the previous one), made
+    `_FLY_ROWS` rows at a time into one scratch block (it stays in the cache), and the limit is at least
+    ``jump · 0.5``: only pixels whose two steps both exceed that (depth edges, a few percent of the image) can
+    be flying, and the exact test, the same float32 operations as on the whole image, runs on those alone.
+    (NaN steps compare False, and the exact test is False on any NaN, so a pixel next to a hole is kept.)
     """
     import cv2
 
-    floor = np.float32(jump) * np.float32(0.5)  # the smallest limit (float32 rounding is monotone)
+    floor = np.float32(jump) * np.float32(0.5)
     h, w = depth.shape
     flat = depth.ravel()
     found = []
@@ -381,13 +388,28 @@ def _flying_indices(depth: np.ndarray, jump: float) -> list[np.ndarray]:
         for gap in (1, w):
             if (w if gap == 1 else h) < 3:
                 continue
+            cands = []
             if gap == 1:
-                big = cv2.absdiff(depth[:, 1:], depth[:, :-1]) > floor
-                f = np.flatnonzero(big[:, :-1] & big[:, 1:])  # middle pixels, in rows of w − 2
-                mid_at = f + 2 * (f // (w - 2)) + 1
+                step = np.empty((min(_FLY_ROWS, h), w - 1), np.float32)
+                big = np.empty(step.shape, bool)
+                for r in range(0, h, _FLY_ROWS):
+                    e = min(r + _FLY_ROWS, h)
+                    s, b = step[: e - r], big[: e - r]
+                    s = cv2.absdiff(depth[r:e, 1:], depth[r:e, :-1], dst=s)
+                    np.greater(s, floor, out=b)
+                    f = np.flatnonzero(b[:, :-1] & b[:, 1:])
+                    cands.append(f + 2 * (f // (w - 2)) + 1 + r * w)
             else:
-                big = cv2.absdiff(depth[1:], depth[:-1]) > floor
-                mid_at = np.flatnonzero(big[:-1] & big[1:]) + w
+                # steps between rows i and i + 1 for i in [r - 1, e) give the middle rows [r, e)
+                step = np.empty((min(_FLY_ROWS, h) + 1, w), np.float32)
+                big = np.empty(step.shape, bool)
+                for r in range(1, h - 1, _FLY_ROWS):
+                    e = min(r + _FLY_ROWS, h - 1)
+                    s, b = step[: e - r + 1], big[: e - r + 1]
+                    s = cv2.absdiff(depth[r:e + 1], depth[r - 1:e], dst=s)
+                    np.greater(s, floor, out=b)
+                    cands.append(np.flatnonzero(b[:-1] & b[1:]) + r * w)
+            mid_at = np.concatenate(cands)
             prev, mid, nxt = flat[mid_at - gap], flat[mid_at], flat[mid_at + gap]
             lim = np.float32(jump) * np.maximum(mid, np.float32(0.5))
             da, db = mid - prev, nxt - mid
@@ -399,12 +421,18 @@ def _fill_holes(depth: np.ndarray, holes: np.ndarray, passes: int) -> None:
     """In place: each pass, every hole pixel with a valid 8-neighbour takes the farthest such neighbour's depth
     (what a 3×3 dilation of the depth with holes as 0 gives at the holes; pixels off the image are no
     neighbours), all pixels of a pass reading the depth before it. Sparse: the work is per hole pixel, and an
-    exact render has a few dozen."""
+    exact render has a few dozen. `holes` loses the filled pixels."""
+    holes.ravel()[_fill_at(depth, np.flatnonzero(holes), passes, ~holes.ravel())] = False
+
+
+def _fill_at(depth: np.ndarray, todo: np.ndarray, passes: int, valid: np.ndarray | None = None) -> np.ndarray:
+    """`_fill_holes` for the hole pixels `todo` (sorted flat indices); the flat indices filled. `valid` (flat,
+    updated) tells the pixels that have a depth; None when they are exactly those with depth > 0 (the holes
+    are all the others), which a filled pixel then is too, so no mask is kept."""
     h, w = depth.shape
-    todo = np.flatnonzero(holes)
     flat = depth.ravel()
-    valid = ~holes.ravel()
     r0, c0 = np.divmod(todo, w)
+    filled = []
     for _ in range(passes):
         if not todo.size:
             break
@@ -416,20 +444,26 @@ def _fill_holes(depth: np.ndarray, holes: np.ndarray, passes: int) -> None:
                 r, c = r0 + dr, c0 + dc
                 inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
                 at = np.where(inside, r * w + c, 0)
-                value = np.where(inside & valid[at], flat[at], np.float32(0))
+                there = flat[at]
+                with np.errstate(invalid="ignore"):
+                    has = valid[at] if valid is not None else there > 0
+                value = np.where(inside & has, there, np.float32(0))
                 farthest = np.maximum(farthest, value)
         take = farthest > 0
         flat[todo[take]] = farthest[take]
-        valid[todo[take]] = True
-        holes.ravel()[todo[take]] = False
+        if valid is not None:
+            valid[todo[take]] = True
+        filled.append(todo[take])
         todo, r0, c0 = todo[~take], r0[~take], c0[~take]
+    return np.concatenate(filled) if filled else np.zeros(0, dtype=np.intp)
 
 
 #: `_components` computes its links in blocks of this many pixels (the scratch stays in the cache).
 _LINK_BLOCK = 1 << 15
 
 
-def _components(depth: np.ndarray, camera, pixels: np.ndarray, link: float) -> np.ndarray:
+def _components(depth: np.ndarray, camera, pixels: np.ndarray, link: float,
+                mask: np.ndarray | None = None) -> np.ndarray:
     """Connected-component label of each of `pixels` (sorted flat indices; −1 = none): 4-neighbours are linked
     when their 3-D points are within `link`.
 
@@ -451,9 +485,12 @@ def _components(depth: np.ndarray, camera, pixels: np.ndarray, link: float) -> n
     r1 = int(pixels[-1]) // w + 1
     start, stop = r0 * w, r1 * w
     n = stop - start
-    loc = pixels - start
-    valid = np.zeros(n, dtype=bool)
-    valid[loc] = True
+    if mask is None:
+        loc = pixels - start
+        valid = np.zeros(n, dtype=bool)
+        valid[loc] = True
+    else:
+        valid = mask.reshape(-1)[start:stop]
     a, aa1, b, bb1, not_last, inv_fx, inv_fy = _pixel_terms(camera, h, w)
     a, aa1, b, bb1 = a[start:stop], aa1[start:stop], b[start:stop], bb1[start:stop]
     z = np.asarray(depth, dtype=np.float32).reshape(-1)[start:stop]
@@ -497,7 +534,7 @@ def _components(depth: np.ndarray, camera, pixels: np.ndarray, link: float) -> n
     link_d = np.zeros(n, dtype=bool)
     link_d[:-w] = down
     lab = _attach(lab.reshape(-1), np.flatnonzero(valid & broken), link_r, link_d, w)
-    out = lab[loc]
+    out = lab[loc] if mask is None else lab[valid]  # the pixels in order: sorted, like `valid` in raster order
     out -= 1
     return out
 
@@ -609,7 +646,7 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
         on_table = sample.pixels[np.abs(heights) < p["table_tolerance"]]
         table_rgb = np.median(np.asarray(observation.rgb).reshape(-1, 3)[on_table], axis=0)
         filter_timings["smoothing_s"] += time.perf_counter() - started
-    idx = _above_table(observation, table, p)
+    idx, above_mask = _above_table_mask(observation, table, p)
 
     def points_of(pixels: np.ndarray, observation: Observation = observation) -> tuple[np.ndarray, np.ndarray]:
         points = points_at(observation, pixels)
@@ -619,7 +656,7 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
     points, local = (None, None) if lazy else points_of(idx)
     candidates: list[Candidate] = []
     if len(idx):
-        labels = _components(depth, observation.camera, idx, p["link_distance"])
+        labels = _components(depth, observation.camera, idx, p["link_distance"], above_mask)
         if "smoothing_s" in filter_timings and p["rim_passes"]:
             started = time.perf_counter()
             for _ in range(int(p["rim_passes"])):
@@ -684,6 +721,12 @@ def _ray_components(camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _above_table(observation: Observation, table: TablePlane, p: dict[str, float]) -> np.ndarray:
+    """Flat indices (sorted) of the pixels above the table (`_above_table_mask`)."""
+    return _above_table_mask(observation, table, p)[0]
+
+
+def _above_table_mask(observation: Observation, table: TablePlane,
+                      p: dict[str, float]) -> tuple[np.ndarray, np.ndarray]:
     """Flat indices (sorted) of the pixels whose point lies above the table: between ``min_height`` and
     ``max_height`` over the plane and inside the table's extent (± ``extent_margin``).
 
@@ -691,7 +734,7 @@ def _above_table(observation: Observation, table: TablePlane, p: dict[str, float
     with slopes from the camera's rays (kept per camera as three contiguous float32 columns). The height test
     runs on the whole image in a few float32 array operations, block by block (the same operations, with
     their scratch in the cache), the extent test only on the pixels that pass it; no point cloud is built for
-    either.
+    either. Also the same pixels as an H×W mask.
     """
     comps = _ray_components(observation.camera)
     centre, _ = camera_rays(observation.camera)
@@ -730,4 +773,5 @@ def _above_table(observation: Observation, table: TablePlane, p: dict[str, float
         coord *= d
         coord += np.float32(base[axis])
         keep &= (coord > lo - m) & (coord < hi + m)
-    return idx[keep]
+    mask[idx[~keep]] = False
+    return idx[keep], mask.reshape(np.shape(observation.depth))
