@@ -178,30 +178,31 @@ def fit_table(cloud: PointCloud, params: dict[str, float] | None = None) -> Tabl
 
 
 def _sample_grid(camera, step: int) -> tuple[np.ndarray, np.ndarray]:
-    """Flat indices of every `step`-th pixel of every `step`-th row (raster order) and their rays' world z, kept
-    per camera."""
+    """Flat indices of every `step`-th pixel of every `step`-th row (raster order) and their rays (N × 3, world),
+    kept per camera."""
     def make(centre: np.ndarray, rays: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         grid = (np.arange(0, camera.height, step)[:, None] * camera.width
                 + np.arange(0, camera.width, step)[None, :]).ravel()
-        return grid, np.ascontiguousarray(rays[grid, 2])
+        return grid, np.ascontiguousarray(rays[grid])
 
     return camera_constants(camera, f"sample_grid:{step}", make)
 
 
 def _fit_table_sample(observation: Observation, step: int, p: dict[str, float]) -> TablePlane:
     """`fit_table` on the back-projection of the sample grid (`_sample_grid`), computing the full points of the
-    few the plane is fitted on only: the heights of all of them are the z component of `points_at` (the same
-    float64 operations), and the chosen rows are back-projected by `points_at` itself."""
-    grid, ray_z = _sample_grid(observation.camera, step)
+    few the plane is fitted on only: the heights of all of them are the z component of `points_at`, and the
+    chosen rows are back-projected as `points_at` does (the same float64 operations, on the grid's own copy of
+    its rays: a compact array instead of gathers all over the image's)."""
+    grid, rays = _sample_grid(observation.camera, step)
     d = np.asarray(observation.depth)[::step, ::step].ravel()  # = depth.ravel()[grid]
     with np.errstate(invalid="ignore"):
         ok = (d > 0) & (d < observation.camera.far * 0.999)
     centre, _ = camera_rays(observation.camera)
-    if ok.all():  # an exact render: every sample has a depth
-        pixels, heights = grid, centre[2] + d.astype(np.float64) * ray_z
-    else:
-        pixels, heights = grid[ok], centre[2] + d[ok].astype(np.float64) * ray_z[ok]
-    return _fit_table(heights, lambda rows: points_at(observation, pixels[rows]), p)
+    if not ok.all():  # an exact render has a depth at every sample
+        d, rays = d[ok], rays[ok]
+    z = d.astype(np.float64)
+    heights = centre[2] + z * rays[:, 2]
+    return _fit_table(heights, lambda rows: centre + z[rows][:, None] * rays[rows], p)
 
 
 def ransac_plane(points: np.ndarray, threshold: float, iterations: int, seed: int = 0,
