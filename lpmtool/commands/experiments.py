@@ -137,7 +137,10 @@ def _write_generalization(out: Path, gen) -> list[Path]:  # noqa: ANN001
             "tested through the whole chain on generated instructions over scenes no model trained on. "
             "`reference:nothing` / `reference:ambiguous`: a singular definite that matches nothing / several "
             "objects (right = that status; for ambiguous, every offered alternative re-checked to ground to "
-            f"exactly its candidate: {gen.alternatives_ok}/{gen.alternatives_checked}).\n\n" + gen.markdown() + "\n")
+            f"exactly its candidate: {gen.alternatives_ok}/{gen.alternatives_checked}). *Perfect perception*: the "
+            "same SG model and reference semantics on a world model built from the scene's ground truth (a "
+            "diagnostic of the evaluation, which no model sees): the errors left there are the language side's, "
+            "the rest are perception's.\n\n" + gen.markdown() + "\n")
     summary = out / "summary.md"
     written = [atomic_write_text(out / "generalization.md", text),
                atomic_write_text(out / "generalization.json", json.dumps(gen.to_dict(), indent=1) + "\n")]

@@ -13,6 +13,12 @@ constraints, written in true ids (the perception evaluator's matching, for scori
 an absent referent is right when the status is ``nothing``; an ambiguous one when the status is ``ambiguous``
 and every alternative the clarification offers parses and grounds, in the same world model, to exactly its
 candidate (re-checked here, not taken from the grounder's own bookkeeping).
+
+A third column, *perfect perception*, grounds the same instructions with the same SG model on a world model
+built from the scene's ground truth (every object, its true colour, geometry, label, region, position and
+box: `truth_world_model`). It is a diagnostic, for the evaluation only, which no model or detector ever sees:
+what the language side gets right when perception makes no mistake, so that a reader can tell the errors of
+the words from those of the pixels.
 """
 
 from __future__ import annotations
@@ -58,7 +64,8 @@ class GeneralizationResults:
         for t in sorted(groups, key=lambda t: (t.startswith("seen:"), t.startswith("reference:"), t)):
             g = groups[t]
             rows.append({"type": t, "held_out": t in self.held_out, "n": len(g["adaptive"]),
-                         "adaptive": _mean(g["adaptive"]), "complete": _mean(g["complete"])})
+                         "adaptive": _mean(g["adaptive"]), "complete": _mean(g["complete"]),
+                         "truth": _mean(g["truth"])})
         return rows
 
     def overall(self, mode: str, *, grounded_only: bool = False) -> float:
@@ -75,12 +82,18 @@ class GeneralizationResults:
                 "outcomes": [o.__dict__ for o in self.outcomes]}
 
     def markdown(self) -> str:
-        lines = ["| construction type | held out of training | n | adaptive | complete |", "|---|---|---|---|---|"]
+        truth = any(o.mode == "truth" for o in self.outcomes)
+        head = "| construction type | held out of training | n | adaptive | complete |"
+        lines = [head + (" perfect perception |" if truth else ""), "|---|---|---|---|---|" + ("---|" if truth else "")]
         for r in self.table():
             lines.append(f"| {r['type']} | {'yes' if r['held_out'] else 'no'} | {r['n']} | "
-                         f"{r['adaptive']:.1%} | {r['complete']:.1%} |")
+                         f"{r['adaptive']:.1%} | {r['complete']:.1%} |" + (f" {r['truth']:.1%} |" if truth else ""))
         n = len([o for o in self.outcomes if o.mode == "adaptive"])
-        lines.append(f"| **all** | | {n} | {self.overall('adaptive'):.1%} | {self.overall('complete'):.1%} |")
+        modes = ("adaptive", "complete", "truth") if truth else ("adaptive", "complete")
+        lines.append(f"| **all** | | {n} | " + " | ".join(f"{self.overall(m):.1%}" for m in modes) + " |")
+        lines.append("| **held-out types** | yes | "
+                     f"{len([o for o in self.outcomes if o.mode == 'adaptive' and o.type in self.held_out])} | "
+                     + " | ".join(f"{self.held_out_accuracy(m):.1%}" for m in modes) + " |")
         return "\n".join(lines)
 
 
@@ -125,6 +138,7 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
     res.train_s = time.perf_counter() - t0
     bench = generated_corpus("bench", n_scenes=bench_scenes, progress=say).instructions
     grounder = Grounder.of(lpm, sg)
+    truths: dict[str, Any] = {}
     t0 = time.perf_counter()
     for k, ins in enumerate(bench):
         kind = primary_type(ins.types, ins.status)
@@ -132,10 +146,55 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
             r = grounder.ground(ins.spec, ins.phrases, complete=complete)
             right, why = _score(ins, r, grounder, res)
             res.outcomes.append(Outcome(ins.id, ins.text, kind, r.mode, ins.status, r.status, right, why))
+        key = str(ins.spec)
+        if key not in truths:
+            truths[key] = truth_world_model(ins.spec)
+        r = _ground_on(grounder, ins.phrases, truths[key])
+        right, why = _score(ins, r, grounder, res, count_alternatives=False)
+        res.outcomes.append(Outcome(ins.id, ins.text, kind, "truth", ins.status, r.status, right, why))
         if (k + 1) % 50 == 0:
             say(f"generalization: {k + 1}/{len(bench)} test instructions")
     res.test_s = time.perf_counter() - t0
     return res
+
+
+def truth_world_model(scene: Any) -> Any:
+    """The world model perfect perception would give (evaluation only): every true object of `scene` with its
+    true colour, geometry, label (in the full space), region, position, oriented and axis-aligned boxes; ids
+    are the true ids."""
+    import numpy as np
+
+    from lpmtool.corpus.resolve import views_of
+    from lpmtool.world import get_ground_truth
+    from lpmtool.world_model import PerceivedObject, WorldModel
+
+    truth = get_ground_truth(scene)
+    objects = []
+    for o, v in zip(truth.objects, views_of(truth.objects), strict=True):
+        x, y, z, w = o.orientation
+        rotation = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                             [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        props: dict[str, Any] = {"color": v.color, "geometry": v.geometry, "label": v.label, "region": v.region,
+                                 "position": np.asarray(v.position, dtype=float),
+                                 # the object's own box: its volume is what "biggest" compares (`TrueObject.volume`)
+                                 "obb": (np.asarray(o.position, dtype=float), np.asarray(o.extent, dtype=float),
+                                         rotation)}
+        if v.aabb is not None:
+            props["aabb"] = tuple(np.asarray(b, dtype=float) for b in v.aabb)
+        objects.append(PerceivedObject(id=v.id, properties=props))
+    return WorldModel(scene_id=str(getattr(truth, "scene_id", "")), objects=objects, configuration=["truth"])
+
+
+def _ground_on(grounder: Any, phrases: Any, world_model: Any) -> Any:
+    """SG and reference semantics on a given world model, as `Grounder.ground` does after perception."""
+    from types import SimpleNamespace
+
+    g = grounder.sg.ground(phrases, world_model, beam_width=grounder.beam_width)
+    res = grounder.resolve(phrases, g.nodes, g.constraints, world_model)
+    return SimpleNamespace(status=res.status, constraints=res.constraints, message=res.message,
+                           candidates=res.candidates, alternatives=res.alternatives, world_model=world_model,
+                           true_id=lambda object_id: object_id)
 
 
 def _true_constraints(result: Any) -> list[str]:
@@ -150,7 +209,8 @@ def _true_constraints(result: Any) -> list[str]:
     return out
 
 
-def _score(ins: Any, r: Any, grounder: Any, res: GeneralizationResults) -> tuple[bool, str]:
+def _score(ins: Any, r: Any, grounder: Any, res: GeneralizationResults, *, count_alternatives: bool = True
+           ) -> tuple[bool, str]:
     from lpmtool.errors import BadInput
     from lpmtool.language import parse_phrases
 
@@ -163,13 +223,13 @@ def _score(ins: Any, r: Any, grounder: Any, res: GeneralizationResults) -> tuple
         return False, f"{r.status} ({r.constraints or r.message})"
     if ins.status == "ambiguous":
         for cid, text in r.alternatives.items():
-            res.alternatives_checked += 1
+            res.alternatives_checked += count_alternatives
             try:
                 parse_phrases(f"pick up {text}")
                 ok = grounder.describe(text, r.world_model) == [cid] and cid in r.candidates
             except BadInput:
                 ok = False
-            res.alternatives_ok += ok
+            res.alternatives_ok += ok and count_alternatives
             if not ok:
                 return False, f"alternative {text!r} does not ground to {cid} alone"
     return True, ""
