@@ -256,3 +256,20 @@ def test_a_frame_with_one_valid_depth_is_perceivable_and_none_is_bad_input():
     depth.ravel()[7] = np.inf
     with pytest.raises(BadInput, match="no valid"):
         validate_observation(Observation("none", obs.rgb, depth, obs.camera))
+
+
+def test_conditioning_works_on_any_memory_layout_and_leaves_the_input_alone():
+    from dataclasses import replace
+
+    from lpmtool.perception.segmentation import condition_depth
+    from lpmtool.world.noise import apply_noise
+
+    obs, _ = render(demo_scene())
+    noisy = apply_noise(obs, "kinect", 0)
+    want, _ = condition_depth(noisy, 0.0)
+    fortran = np.asfortranarray(noisy.depth)
+    for in_place in (False, True):
+        got, _ = condition_depth(replace(noisy, depth=fortran), 0.0, in_place=in_place)
+        assert np.array_equal(got, want, equal_nan=True)
+    assert np.array_equal(fortran, noisy.depth, equal_nan=True)
+    assert not np.array_equal(want, noisy.depth, equal_nan=True)  # it did filter something

@@ -317,8 +317,8 @@ def condition_depth(observation: Observation, noise: float, params: dict[str, fl
       set (against 5×5 median, range 1 cm, no median, 7×7) gave the best geometry under the Kinect model:
       stronger smoothing rounds the edges of small cubes into cylinders.
 
-    `in_place`: filter ``observation.depth`` itself (a float32 array the caller owns, as `segment`'s snapped
-    depth) instead of a copy.
+    `in_place`: filter ``observation.depth`` itself (a C-ordered, writeable float32 array the caller owns, as
+    `segment`'s snapped depth) instead of a copy; any other depth is copied all the same.
 
     `segment` then raises the object height threshold to ``noise_heights`` times the table noise left after
     smoothing, and, on a noisy frame, drops the rim pixels of each candidate that are coloured like the table
@@ -330,8 +330,8 @@ def condition_depth(observation: Observation, noise: float, params: dict[str, fl
     timings: dict[str, float] = {}
     started = time.perf_counter()
     depth = np.asarray(observation.depth, dtype=np.float32)
-    if not in_place or depth is not observation.depth:
-        depth = np.array(depth)  # a copy: the filters write into it
+    if not (in_place and depth is observation.depth and depth.flags.c_contiguous and depth.flags.writeable):
+        depth = np.array(depth, order="C")  # a copy, C-ordered (flat views): the filters write into it
     for at in _flying_indices(depth, p["flying_jump"]):
         depth.ravel()[at] = np.nan
     timings["flying_filter_s"] = time.perf_counter() - started
@@ -359,7 +359,7 @@ def _flying_pixels(depth: np.ndarray, jump: float) -> np.ndarray:
     """Pixels between their two row (or column) neighbours and more than ``jump · max(z, 0.5)`` from both, on a
     float32 depth image (`_flying_indices` as a mask)."""
     out = np.zeros(np.shape(depth), dtype=bool)
-    for at in _flying_indices(np.asarray(depth, dtype=np.float32), jump):
+    for at in _flying_indices(np.ascontiguousarray(depth, dtype=np.float32), jump):
         out.ravel()[at] = True
     return out
 
