@@ -475,9 +475,10 @@ def _components(depth: np.ndarray, camera, pixels: np.ndarray, link: float,
     touched, in float32, as one flat run of pixels (a right neighbour is the next pixel, a down neighbour the
     pixel `w` on), block by block with the scratch in the cache; ``a``, ``b`` and ``a² + 1``, ``b² + 1`` per
     pixel are kept per camera (`_pixel_terms`). Pixels with a cut link (a depth discontinuity) are set aside,
-    the rest is labelled by ``cv2.connectedComponents`` with 4-connectivity, and the set-aside pixels then take
-    the label of a linked neighbour (a few passes). A pixel with no linked labelled neighbour stays unlabelled
-    (−1): sensor speckle. Label numbers carry no meaning (`segment` orders candidates by their first pixel).
+    the rest is labelled by ``cv2.connectedComponents`` with 4-connectivity (on the columns that hold pixels,
+    with 16-bit labels where they cannot overflow), and the set-aside pixels then take the label of a linked
+    neighbour (a few passes). A pixel with no linked labelled neighbour stays unlabelled (−1): sensor speckle.
+    Label numbers carry no meaning (`segment` orders candidates by their first pixel).
     """
     import cv2
 
@@ -528,8 +529,16 @@ def _components(depth: np.ndarray, camera, pixels: np.ndarray, link: float,
     cut = both_d > down
     broken[w:] |= cut
     broken[:-w] |= cut
-    _, lab = cv2.connectedComponents((valid > broken).view(np.uint8).reshape(r1 - r0, w), connectivity=4,
-                                     ltype=cv2.CV_32S)
+    rows = r1 - r0
+    # labelled on the columns that hold pixels only (16-bit labels when they cannot overflow: a 4-connected
+    # image of N pixels has at most ⌈N/2⌉ components), then put back in full rows
+    used = np.flatnonzero(valid.reshape(rows, w).any(axis=0))
+    c0, c1 = int(used[0]), int(used[-1]) + 1
+    seeds = (valid > broken).view(np.uint8).reshape(rows, w)[:, c0:c1]
+    kind = cv2.CV_16U if rows * (c1 - c0) < 2 * np.iinfo(np.uint16).max else cv2.CV_32S
+    _, box = cv2.connectedComponents(seeds, connectivity=4, ltype=kind)
+    lab = np.zeros((rows, w), dtype=np.int32)
+    lab[:, c0:c1] = box
     link_r = np.zeros(n, dtype=bool)
     link_r[:-1] = right
     link_d = np.zeros(n, dtype=bool)
