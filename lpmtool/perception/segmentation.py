@@ -471,13 +471,12 @@ def _components(depth: np.ndarray, camera, pixels: np.ndarray, link: float,
     The link test is exact and works on the depth image itself, with no point grid: with z-depth ``z`` and the
     normalised image coordinates ``a = (u − cx)/fx``, ``b = (v − cy)/fy``, a pixel's camera point is
     ``z·(a, b, 1)``, so between right neighbours ``Δx = Δz·a + z₂/fx``, ``Δy = Δz·b``, ``Δz`` (and symmetrically
-    for down neighbours); the distance is the same in every frame. Only the rows that hold object pixels are
+    for down neighbours); the distance is the same in every frame. Only the bounding box of the pixels is
     touched, in float32, as one flat run of pixels (a right neighbour is the next pixel, a down neighbour the
-    pixel `w` on), block by block with the scratch in the cache; ``a``, ``b`` and ``a² + 1``, ``b² + 1`` per
-    pixel are kept per camera (`_pixel_terms`). Pixels with a cut link (a depth discontinuity) are set aside,
-    the rest is labelled by ``cv2.connectedComponents`` with 4-connectivity (on the columns that hold pixels,
-    with 16-bit labels where they cannot overflow), and the set-aside pixels then take the label of a linked
-    neighbour (a few passes). A pixel with no linked labelled neighbour stays unlabelled (−1): sensor speckle.
+    pixel a box row on), block by block with the scratch in the cache; ``a``, ``b`` and ``a² + 1``, ``b² + 1``
+    per column and row are kept per camera (`_pixel_terms`). Pixels with a cut link (a depth discontinuity)
+    are set aside, the rest is labelled by ``cv2.connectedComponents`` with 4-connectivity (16-bit labels where
+    they cannot overflow), and the set-aside pixels then take the label of a linked neighbour (a few passes). A pixel with no linked labelled neighbour stays unlabelled (−1): sensor speckle.
     Label numbers carry no meaning (`segment` orders candidates by their first pixel).
     """
     import cv2
@@ -485,25 +484,32 @@ def _components(depth: np.ndarray, camera, pixels: np.ndarray, link: float,
     h, w = depth.shape
     r0 = int(pixels[0]) // w
     r1 = int(pixels[-1]) // w + 1
-    start, stop = r0 * w, r1 * w
-    n = stop - start
+    rows = r1 - r0
     if mask is None:
-        loc = pixels - start
-        valid = np.zeros(n, dtype=bool)
-        valid[loc] = True
+        full = np.zeros(rows * w, dtype=bool)
+        full[pixels - r0 * w] = True
+        full = full.reshape(rows, w)
     else:
-        valid = mask.reshape(-1)[start:stop]
-    a, aa1, b, bb1, not_last, inv_fx, inv_fy = _pixel_terms(camera, h, w)
-    a, aa1, b, bb1 = a[start:stop], aa1[start:stop], b[start:stop], bb1[start:stop]
-    z = np.asarray(depth, dtype=np.float32).reshape(-1)[start:stop]
+        full = mask.reshape(h, w)[r0:r1]
+    used = np.flatnonzero(full.any(axis=0))
+    c0, c1 = int(used[0]), int(used[-1]) + 1
+    cols = c1 - c0
+    n = rows * cols
+    # the bounding box of the pixels, as one flat C-ordered run: a right neighbour is the next pixel (not across
+    # a row end), a down neighbour the pixel `cols` on
+    valid = np.ascontiguousarray(full[:, c0:c1]).reshape(-1)
+    z = np.ascontiguousarray(np.asarray(depth, dtype=np.float32)[r0:r1, c0:c1]).reshape(-1)
+    a_col, aa1_col, b_row, bb1_row, inv_fx, inv_fy = _pixel_terms(camera, h, w)
+    a, aa1 = np.tile(a_col[c0:c1], rows), np.tile(aa1_col[c0:c1], rows)
+    b, bb1 = np.repeat(b_row[r0:r1], cols), np.repeat(bb1_row[r0:r1], cols)
     limit = np.float32(link * link)
     right = np.empty(n - 1, dtype=bool)
-    down = np.empty(max(n - w, 0), dtype=bool)
+    down = np.empty(max(n - cols, 0), dtype=bool)
     size = min(_LINK_BLOCK, n)
     t1, t2, t3 = (np.empty(size, dtype=np.float32) for _ in range(3))
     with np.errstate(invalid="ignore", over="ignore"):
         for s in range(0, n, size):
-            for gap, out, coef, other in ((1, right, a, bb1), (w, down, b, aa1)):
+            for gap, out, coef, other in ((1, right, a, bb1), (cols, down, b, aa1)):
                 e = min(s + size, n - gap)
                 k = e - s
                 if k <= 0:
@@ -518,8 +524,8 @@ def _components(depth: np.ndarray, camera, pixels: np.ndarray, link: float,
                 d += dz
                 np.less(d, limit, out=out[s:e])
     both_r = valid[1:] & valid[:-1]
-    both_r &= not_last[start:stop - 1]
-    both_d = valid[w:] & valid[:-w]
+    both_r[cols - 1::cols] = False  # the last pixel of a row has no right neighbour
+    both_d = valid[cols:] & valid[:-cols]
     right &= both_r
     down &= both_d
     broken = np.zeros(n, dtype=bool)
@@ -527,24 +533,19 @@ def _components(depth: np.ndarray, camera, pixels: np.ndarray, link: float,
     broken[1:] = cut
     broken[:-1] |= cut
     cut = both_d > down
-    broken[w:] |= cut
-    broken[:-w] |= cut
-    rows = r1 - r0
-    # labelled on the columns that hold pixels only (16-bit labels when they cannot overflow: a 4-connected
-    # image of N pixels has at most ⌈N/2⌉ components), then put back in full rows
-    used = np.flatnonzero(valid.reshape(rows, w).any(axis=0))
-    c0, c1 = int(used[0]), int(used[-1]) + 1
-    seeds = (valid > broken).view(np.uint8).reshape(rows, w)[:, c0:c1]
-    kind = cv2.CV_16U if rows * (c1 - c0) < 2 * np.iinfo(np.uint16).max else cv2.CV_32S
-    _, box = cv2.connectedComponents(seeds, connectivity=4, ltype=kind)
-    lab = np.zeros((rows, w), dtype=np.int32)
-    lab[:, c0:c1] = box
+    broken[cols:] |= cut
+    broken[:-cols] |= cut
+    # 16-bit labels when they cannot overflow: a 4-connected image of N pixels has at most ⌈N/2⌉ components
+    kind = cv2.CV_16U if n < 2 * np.iinfo(np.uint16).max else cv2.CV_32S
+    _, lab = cv2.connectedComponents((valid > broken).view(np.uint8).reshape(rows, cols), connectivity=4,
+                                     ltype=kind)
+    lab = lab.reshape(-1).astype(np.int32)
     link_r = np.zeros(n, dtype=bool)
     link_r[:-1] = right
     link_d = np.zeros(n, dtype=bool)
-    link_d[:-w] = down
-    lab = _attach(lab.reshape(-1), np.flatnonzero(valid & broken), link_r, link_d, w)
-    out = lab[loc] if mask is None else lab[valid]  # the pixels in order: sorted, like `valid` in raster order
+    link_d[:-cols] = down
+    lab = _attach(lab, np.flatnonzero(valid & broken), link_r, link_d, cols)
+    out = lab[valid]  # the pixels in order: sorted, like the box in raster order
     out -= 1
     return out
 
@@ -582,19 +583,14 @@ def _attach(lab: np.ndarray, todo: np.ndarray, link_r: np.ndarray, link_d: np.nd
 
 
 def _pixel_terms(camera, h: int, w: int) -> tuple:
-    """Per pixel (flat, float32): ``a = (u − cx)/fx``, ``a² + 1``, ``b = (v − cy)/fy``, ``b² + 1`` (the float32
-    values `_components` computes per column and row), whether the pixel has a right neighbour; and ``1/fx``,
-    ``1/fy``: kept per camera."""
+    """float32 ``a = (u − cx)/fx`` and ``a² + 1`` per column, ``b = (v − cy)/fy`` and ``b² + 1`` per row (the values
+    `_components` computes), ``1/fx``, ``1/fy``: kept per camera."""
     def make(centre: np.ndarray, rays: np.ndarray) -> tuple:
         k = np.asarray(camera.intrinsics, dtype=np.float64)
         fx, fy, cx, cy = k[0, 0], k[1, 1], k[0, 2], k[1, 2]
         a = ((np.arange(w) - cx) / fx).astype(np.float32)
         b = ((np.arange(h) - cy) / fy).astype(np.float32)
-        aa1, bb1 = a * a + 1, b * b + 1
-        not_last = np.ones((h, w), dtype=bool)
-        not_last[:, -1] = False
-        return (np.tile(a, h), np.tile(aa1, h), np.repeat(b, w), np.repeat(bb1, w), not_last.reshape(-1),
-                np.float32(1.0 / fx), np.float32(1.0 / fy))
+        return a, a * a + 1, b, b * b + 1, np.float32(1.0 / fx), np.float32(1.0 / fy)
     return camera_constants(camera, "pixel_terms", make)
 
 
