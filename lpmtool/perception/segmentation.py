@@ -459,7 +459,8 @@ def _fill_at(depth: np.ndarray, todo: np.ndarray, passes: int, valid: np.ndarray
     return np.concatenate(filled) if filled else np.zeros(0, dtype=np.intp)
 
 
-#: `_components` computes its links in blocks of this many pixels (the scratch stays in the cache).
+#: `_components` computes its links in blocks of about this many pixels, whole rows (the scratch stays in the
+#: cache).
 _LINK_BLOCK = 1 << 15
 
 
@@ -473,8 +474,8 @@ def _components(depth: np.ndarray, camera, pixels: np.ndarray, link: float,
     ``z·(a, b, 1)``, so between right neighbours ``Δx = Δz·a + z₂/fx``, ``Δy = Δz·b``, ``Δz`` (and symmetrically
     for down neighbours); the distance is the same in every frame. Only the bounding box of the pixels is
     touched, in float32, as one flat run of pixels (a right neighbour is the next pixel, a down neighbour the
-    pixel a box row on), block by block with the scratch in the cache; ``a``, ``b`` and ``a² + 1``, ``b² + 1``
-    per column and row are kept per camera (`_pixel_terms`). Pixels with a cut link (a depth discontinuity)
+    pixel a box row on), in blocks of whole rows with the scratch in the cache; ``a``, ``b`` and ``a² + 1``,
+    ``b² + 1`` per column and row are kept per camera (`_pixel_terms`) and broadcast over a block. Pixels with a cut link (a depth discontinuity)
     are set aside, the rest is labelled by ``cv2.connectedComponents`` with 4-connectivity (16-bit labels where
     they cannot overflow), and the set-aside pixels then take the label of a linked neighbour (a few passes). A pixel with no linked labelled neighbour stays unlabelled (−1): sensor speckle.
     Label numbers carry no meaning (`segment` orders candidates by their first pixel).
@@ -498,31 +499,40 @@ def _components(depth: np.ndarray, camera, pixels: np.ndarray, link: float,
     # the bounding box of the pixels, as one flat C-ordered run: a right neighbour is the next pixel (not across
     # a row end), a down neighbour the pixel `cols` on
     valid = np.ascontiguousarray(full[:, c0:c1]).reshape(-1)
-    z = np.ascontiguousarray(np.asarray(depth, dtype=np.float32)[r0:r1, c0:c1]).reshape(-1)
+    # the box's depth with one spare row, so that every block of whole rows has its right and down neighbours
+    # (the pairs that leave the box are dropped below)
+    z = np.zeros(n + cols, dtype=np.float32)
+    z[:n].reshape(rows, cols)[:] = np.asarray(depth, dtype=np.float32)[r0:r1, c0:c1]
     a_col, aa1_col, b_row, bb1_row, inv_fx, inv_fy = _pixel_terms(camera, h, w)
-    a, aa1 = np.tile(a_col[c0:c1], rows), np.tile(aa1_col[c0:c1], rows)
-    b, bb1 = np.repeat(b_row[r0:r1], cols), np.repeat(bb1_row[r0:r1], cols)
+    step = max(1, _LINK_BLOCK // cols)  # rows per block
+    a, aa1 = np.tile(a_col[c0:c1], min(step, rows)), np.tile(aa1_col[c0:c1], min(step, rows))
+    b, bb1 = b_row[r0:r1, None], bb1_row[r0:r1, None]
     limit = np.float32(link * link)
-    right = np.empty(n - 1, dtype=bool)
-    down = np.empty(max(n - cols, 0), dtype=bool)
-    size = min(_LINK_BLOCK, n)
-    t1, t2, t3 = (np.empty(size, dtype=np.float32) for _ in range(3))
+    right = np.empty(n, dtype=bool)
+    down = np.empty(n, dtype=bool)
+    t1, t2, t3 = (np.empty(min(step, rows) * cols, dtype=np.float32) for _ in range(3))
     with np.errstate(invalid="ignore", over="ignore"):
-        for s in range(0, n, size):
-            for gap, out, coef, other in ((1, right, a, bb1), (cols, down, b, aa1)):
-                e = min(s + size, n - gap)
-                k = e - s
-                if k <= 0:
-                    continue
+        for i in range(0, rows, step):
+            j = min(i + step, rows)
+            s, e, k = i * cols, j * cols, (j - i) * cols
+            for gap, out in ((1, right), (cols, down)):
                 z2 = z[s + gap:e + gap]
                 dz = np.subtract(z2, z[s:e], out=t1[:k])
-                d = np.multiply(dz, coef[s:e], out=t2[:k])
-                d += np.multiply(z2, inv_fx if gap == 1 else inv_fy, out=t3[:k])
+                if gap == 1:
+                    d = np.multiply(dz, a[:k], out=t2[:k])
+                    d += np.multiply(z2, inv_fx, out=t3[:k])
+                else:
+                    d = np.multiply(dz.reshape(j - i, cols), b[i:j], out=t2[:k].reshape(j - i, cols)).reshape(-1)
+                    d += np.multiply(z2, inv_fy, out=t3[:k])
                 d *= d
                 dz *= dz
-                dz *= other[s:e]
+                if gap == 1:
+                    dz.reshape(j - i, cols)[:] *= bb1[i:j]
+                else:
+                    dz *= aa1[:k]
                 d += dz
                 np.less(d, limit, out=out[s:e])
+    right, down = right[:n - 1], down[:n - cols]
     both_r = valid[1:] & valid[:-1]
     both_r[cols - 1::cols] = False  # the last pixel of a row has no right neighbour
     both_d = valid[cols:] & valid[:-cols]
