@@ -549,13 +549,13 @@ def _components(depth: np.ndarray, camera, pixels: np.ndarray, link: float,
     kind = cv2.CV_16U if n < 2 * np.iinfo(np.uint16).max else cv2.CV_32S
     _, lab = cv2.connectedComponents((valid > broken).view(np.uint8).reshape(rows, cols), connectivity=4,
                                      ltype=kind)
-    lab = lab.reshape(-1).astype(np.int32)
+    lab = lab.reshape(-1)
     link_r = np.zeros(n, dtype=bool)
     link_r[:-1] = right
     link_d = np.zeros(n, dtype=bool)
     link_d[:-cols] = down
     lab = _attach(lab, np.flatnonzero(valid & broken), link_r, link_d, cols)
-    out = lab[valid]  # the pixels in order: sorted, like the box in raster order
+    out = lab[valid].astype(np.int32)  # the pixels in order: sorted, like the box in raster order
     out -= 1
     return out
 
