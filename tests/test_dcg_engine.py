@@ -204,3 +204,176 @@ def test_batched_k_best_equals_row_by_row_on_many_ties():
         z = rng.choice([-2.0, -0.5, 0.5, 1.0, -1e-3, 3.25], size=(6, n))
         for k in (1, 2, 3, 4, 6, 8):
             assert k_best_assignments_batch(z, k) == [k_best_assignments(row, k) for row in z]
+
+
+def test_inference_leaves_no_reference_cycle(tiny, lpm):
+    """An inference's beams and memos are freed when it returns (no reference cycle for the garbage collector
+    to find: a nested recursive trace function held them until a collection, and collections were most of the
+    garbage collector's share of inference)."""
+    import gc
+
+    lpm.infer(tiny[0].phrases)
+    gc.collect()
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        for ins in tiny:
+            lpm.infer(ins.phrases)
+        assert gc.collect() == 0
+    finally:
+        if was:
+            gc.enable()
+
+
+def test_lexicon_expected_with_space_sets_and_after_refit():
+    """`Lexicon.expected` gives the same with the space's values as arrays or as sets; its per-slot vocabulary
+    sets are rebuilt after a refit and not pickled."""
+    import pickle
+
+    from lpmtool.dcg.lexicon import Lexicon
+
+    obs = [(["red", "cube"], {1, 10}), (["red", "ball"], {1, 11}), (["blue", "cube"], {2, 10}),
+           (["blue", "ball"], {2, 11}), (["red", "cube"], {1, 10}), (["blue", "ball"], {2, 11})]
+    lex = Lexicon().fit(obs, {"colour": {1, 2}, "shape": {10}})
+    space = {"colour": np.array([1, 2], dtype=np.uint64), "shape": np.array([10, 11], dtype=np.uint64)}
+    sets = {s: frozenset(v.tolist()) for s, v in space.items()}
+    for words in (["red", "cube"], ["blue", "ball"], ["the"], []):
+        a, b, c = lex.expected(words, space), lex.expected(words, sets), lex.expected(words)
+        assert {s: v.tolist() for s, v in a.items()} == {s: v.tolist() for s, v in b.items()}
+        assert set(c) <= set(a)
+    assert lex.expected(["blue", "ball"], space)["shape"].tolist() == [11]  # the space's value
+    assert "shape" not in lex.expected(["blue", "ball"])  # not in the learned vocabulary
+    assert "_allowed_sets" not in pickle.loads(pickle.dumps(lex)).__dict__
+    lex.fit(obs, {"colour": {1, 2}, "shape": {10, 11}})
+    assert lex.expected(["blue", "ball"])["shape"].tolist() == [11]  # the refit's vocabulary
+
+
+def test_token_lexicon_expected_is_memoised_read_only_and_refit():
+    import pickle
+
+    from lpmtool.dcg.lexicon import TokenLexicon
+
+    obs = [(["pick", "the"], np.array([5, 7], dtype=np.uint64)), (["pick", "a"], np.array([5, 9], dtype=np.uint64)),
+           (["put"], np.array([8], dtype=np.uint64)), (["put", "it"], np.array([8, 3], dtype=np.uint64))]
+    lex = TokenLexicon().fit(obs)
+    got = lex.expected(["pick", "put"])
+    assert got.tolist() == [5, 8] and not got.flags.writeable
+    assert lex.expected(("pick", "put")) is got
+    assert lex.expected(["the"]).size == 0
+    assert "_expected_memo" not in pickle.loads(pickle.dumps(lex)).__dict__
+    lex.fit(obs[2:] + [(["the"], np.array([1], dtype=np.uint64)), (["a"], np.array([2], dtype=np.uint64))])
+    assert lex.expected(["pick", "put"]).tolist() == [8]  # the refit's, not the memo's
+
+
+def _sg_space(seed: int, n: int):
+    from dcg_fixtures import random_world
+
+    from lpmtool.models.sg import grounding_space
+
+    return grounding_space(random_world(np.random.default_rng(seed), n))
+
+
+def test_static_tokens_table_equals_its_parts():
+    """`SymbolSpace.static_tokens` (a table of the space by lexical expectation and spelled values) is the
+    attribute, lexical and spelled tokens side by side, read-only, and the same in a later inference."""
+    from lpmtool.dcg.hashing import token
+
+    space = _sg_space(4, 5)
+    cases = [({}, ["the", "block"]), ({"color": np.array([token("red")], dtype=np.uint64)}, ["red", "thing"]),
+             ({"color": np.array([token("red"), token("blue")], dtype=np.uint64),
+               "geometry": np.array([token("sphere")], dtype=np.uint64)}, ["red", "or", "blue", "sphere"]),
+             ({"color": np.array([token("purple")], dtype=np.uint64)}, ["purple", "left"])]
+    for expected, words in cases * 2:
+        space.begin_inference()
+        matrix, ok, n_attr = space.static_tokens(expected, words)
+        lex, ok_plain = space.lexical(expected)
+        want = np.concatenate([space.attribute_tokens, lex, space.spelled(words)], axis=1)
+        assert np.array_equal(matrix, want) and np.array_equal(ok, ok_plain)
+        assert n_attr == space.attribute_tokens.shape[1]
+        assert not matrix.flags.writeable and not ok.flags.writeable
+    space.release()
+    assert "_static_tables" not in space.__dict__
+
+
+def test_match_blocks_equal_the_plain_definition():
+    """A child's match block: candidate attribute a holds a value that attribute b has in one of the child's
+    groundings (np.isin per pair), the pair's token for the child's type; also in a second inference."""
+    space = _sg_space(7, 6)
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        space.begin_inference()
+        for size in (0, 1, 2, 4):
+            idx = np.sort(rng.choice(len(space), size=size, replace=False)).astype(np.int64)
+            for ctype in ("NP", "PP"):
+                got = space.match_tokens([(ctype, idx)])
+                want = np.zeros_like(got)
+                for j, (a, b) in enumerate(space.match_pairs):
+                    wanted = np.setdiff1d(space.values[b][idx], [0])
+                    hit = np.isin(space.values[a], wanted) & (space.values[a] != 0)
+                    want[hit, j] = space._match_token(j, ctype)
+                assert np.array_equal(got, want)
+
+
+def test_place_membership_gather_equals_the_transposed_gather():
+    from lpmtool.models.sg import _place_membership_index
+
+    space = _sg_space(3, 5)
+    ex = space.extra
+    rng = np.random.default_rng(3)
+    for width in (1, 2, 3, 4):
+        in_any = rng.random((ex["n_objects"], width)) < 0.5
+        want = in_any[ex["place_ab"]].transpose(0, 2, 1).reshape(-1, 2 * width)
+        assert np.array_equal(in_any.ravel()[_place_membership_index(ex, width)], want)
+
+
+def test_phrase_scores_take_a_group_as_stacked_rows_or_as_its_blocks():
+    """A group of combinations given as the list of its (n, K) blocks scores exactly as the blocks stacked;
+    the asked grades by table (`_asked_codes`) and the sorted membership test (`_member_sorted`) equal their
+    definitions."""
+    from lpmtool.dcg.factor import N_BUCKETS, LogLinearFactor, _asked_codes, _member_sorted
+
+    rng = np.random.default_rng(5)
+    factor = LogLinearFactor()
+    factor.vocabulary_ = np.arange(N_BUCKETS)
+    factor.coef_ = rng.normal(size=N_BUCKETS)
+    factor.intercept_ = 0.25
+    pool = np.concatenate([rng.integers(1, 2**62, 40, dtype=np.uint64), np.zeros(160, dtype=np.uint64)])
+    asked_tokens = rng.integers(1, 2**62, 3, dtype=np.uint64)
+    n = 20
+    static = rng.choice(pool, size=(n, 6))
+    lexical_tokens = np.unique(rng.integers(1, 2**62, 4, dtype=np.uint64))
+    for n_asked in (0, 1, 3, 6):
+        asked = np.unique(rng.choice(pool[:40], size=n_asked))
+        blocks = [rng.choice(pool, size=(n, 11)) for _ in range(3)]
+        ptoks = np.unique(rng.integers(1, 2**62, 5, dtype=np.uint64))
+        other = rng.choice(pool, size=(n, 9))
+        stacked = [(ptoks, np.concatenate(blocks), [10, 10, 10]), (ptoks[:3], other, [8])]
+        listed = [(ptoks, list(blocks), [10, 10, 10]), (ptoks[:3], other, [8])]
+        (l1, c1), p1 = factor.phrase_scores(lexical_tokens, static, stacked, asked, asked_tokens)
+        (l2, c2), p2 = factor.phrase_scores(lexical_tokens, static, listed, asked, asked_tokens)
+        assert l1.tobytes() == l2.tobytes() and c1.tolist() == c2.tolist()
+        assert [p.tobytes() for p in p1] == [p.tobytes() for p in p2]
+        values = rng.choice(np.concatenate([pool[:60], asked]), size=300)
+        assert _member_sorted(values, asked).tolist() == np.isin(values, asked).tolist()
+    for n_asked in (1, 2, 3, 7):
+        share = np.arange(30) / n_asked
+        want = np.where(share >= 1.0, 0, np.where(share >= 0.5, 1, 2))
+        assert _asked_codes(n_asked, 30).tolist() == want.tolist()
+
+
+def test_child_combinations_equal_the_sorted_product():
+    """The `width` best child combinations: the product's sums (as `sum` adds them), best first, equal sums in
+    lexicographic order of the choices (also with many ties)."""
+    import random
+
+    from lpmtool.dcg.search import Solution, child_combinations
+
+    rng = random.Random(0)
+    for _ in range(3000):
+        beams = [[Solution(rng.choice([-1.0, -2.0, -0.5, rng.uniform(-5, 0)]), (), ())
+                  for _ in range(rng.randint(1, 4))] for _ in range(rng.randint(0, 3))]
+        for width in (1, 2, 4, 8):
+            want = sorted(((sum(b[i].score for b, i in zip(beams, choice, strict=True)), choice)
+                           for choice in itertools.product(*[range(len(b)) for b in beams])),
+                          key=lambda c: (-c[0], c[1]))[:width] if beams else [(0.0, ())]
+            assert child_combinations(beams, width) == want

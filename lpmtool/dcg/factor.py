@@ -10,6 +10,7 @@ are found without sorting.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import weakref
 from collections import deque
@@ -196,8 +197,9 @@ class LogLinearFactor:
         group of combinations.
 
         `groups`: (structural phrase tokens, the group's candidate token rows stacked (m·n, K) with a PAD
-        placeholder for the "asked" column, each member's placeholder column). `asked`: the tokens the words
-        ask for; `asked_tokens`: the (all, most, missing) column tokens. `lexical`: a memoised
+        placeholder for the "asked" column, or the list of the m (n, K) blocks to stack, each member's
+        placeholder column). `asked`: the tokens the words ask for (sorted, distinct: `TokenLexicon.expected`);
+        `asked_tokens`: the (all, most, missing) column tokens. `lexical`: a memoised
         (lexical part, per-candidate asked count of the static tokens), or None to compute it here.
 
         The asked column of a row takes its token from the count of asked tokens among the row's tokens and
@@ -207,23 +209,37 @@ class LogLinearFactor:
         Returns ((lexical part, static asked count), [(m, n) structural parts per group]).
         """
         n = static.shape[0]
-        segments = ([static] if lexical is None else []) + [g[1] for g in groups]
-        flat = np.concatenate([a.ravel() for a in segments]) if len(segments) > 1 else segments[0].ravel()
+        # a group's rows may come as a list of (n, K) blocks of one width (its members, not stacked: the
+        # flattening below copies them once)
+        arrays = [static] if lexical is None else []
+        sizes = [static.size] if lexical is None else []
+        for g in groups:
+            if isinstance(g[1], list):
+                arrays += g[1]
+                sizes.append(sum(b.size for b in g[1]))
+            else:
+                arrays.append(g[1])
+                sizes.append(g[1].size)
+        # (axis=None: every segment flattened, in order, by one call)
+        flat = np.concatenate(arrays, axis=None) if len(arrays) > 1 else arrays[0].ravel()
         pos = (flat != PAD).nonzero()[0]  # = np.flatnonzero(flat), 3x faster through the boolean mask
         present = flat[pos]
         idx, distinct = _distinct_tokens(present)
         distinct = np.concatenate([distinct, asked_tokens])
         ptoks = ([lexical_tokens] if lexical is None else []) + [g[0] for g in groups]
-        starts = [0, *itertools.accumulate(a.size for a in segments)]
+        starts = [0, *itertools.accumulate(sizes)]
         cuts = np.searchsorted(pos, starts).tolist()
         tables = self._tables(ptoks, distinct, idx, cuts[1] if lexical is None else None, asked_tokens.size)
         values = np.zeros(flat.size)
-        for t, a, b in zip(tables, cuts[:-1], cuts[1:], strict=True):
-            values[pos[a:b]] = t[idx[a:b]]
+        if len(tables) == 1:
+            values[pos] = tables[0][idx]
+        else:
+            for t, a, b in zip(tables, cuts[:-1], cuts[1:], strict=True):
+                values[pos[a:b]] = t[idx[a:b]]
         hcuts = None
         if asked.size:  # the flat positions holding an asked token (ascending), cut by segment: a row's count
             # of them is a bincount of their rows (what summing a boolean mask per row gave)
-            hit_at = pos[_member(distinct, asked)[idx]]
+            hit_at = pos[_member_sorted(distinct, asked)[idx]]
             hcuts = np.searchsorted(hit_at, starts).tolist()
         seg = 0
         if lexical is None:
@@ -237,18 +253,22 @@ class LogLinearFactor:
             seg = 1
         lexical_part, static_count = lexical
         out = []
+        u_asked = distinct.size - asked_tokens.size
         for (_, stacked, widths), table in zip(groups, tables[seg:], strict=True):
             a, b = starts[seg], starts[seg + 1]
-            rows, k = stacked.shape
+            k = stacked[0].shape[1] if isinstance(stacked, list) else stacked.shape[1]
+            rows = (b - a) // k
             vals = values[a:b].reshape(rows, k)
             if asked.size:
-                count = (np.bincount((hit_at[hcuts[seg]:hcuts[seg + 1]] - a) // k, minlength=rows)
-                         + np.tile(static_count, rows // n))
-                share = count / asked.size
-                code = np.where(share >= 1.0, 0, np.where(share >= 0.5, 1, 2))
-                weight = table[distinct.size - asked_tokens.size + code]
-                col = np.repeat(np.asarray(widths, dtype=np.intp), n)
-                vals[np.arange(rows), col] = weight
+                count = np.bincount((hit_at[hcuts[seg]:hcuts[seg + 1]] - a) // k, minlength=rows)
+                count += static_count if rows == n else np.tile(static_count, rows // n)
+                # the graded token's weight by the count (`_asked_codes`: the grade of every possible count)
+                weight = table[u_asked + _asked_codes(asked.size, k + static.shape[1] + 1)][count]
+                if len(widths) == 1:
+                    vals[:, widths[0]] = weight
+                else:
+                    col = np.repeat(np.asarray(widths, dtype=np.intp), n)
+                    vals[np.arange(rows), col] = weight
             out.append(vals.sum(axis=1).reshape(rows // n, n))
             seg += 1
         return (lexical_part, static_count), out
@@ -325,6 +345,26 @@ def _distinct_tokens(present: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             parts.append(rest)
         distinct = np.concatenate(parts)
     return idx, distinct
+
+
+def _member_sorted(values: np.ndarray, wanted: np.ndarray) -> np.ndarray:
+    """``np.isin(values, wanted)`` for sorted distinct `wanted` tokens (`TokenLexicon.expected`'s): a few
+    equality tests for a handful, else one binary search per value (four calls whatever their number)."""
+    if wanted.size <= 2:
+        return _member(values, wanted)
+    at = np.searchsorted(wanted, values)
+    np.minimum(at, wanted.size - 1, out=at)
+    return wanted[at] == values
+
+
+@functools.lru_cache(maxsize=256)
+def _asked_codes(n_asked: int, length: int) -> np.ndarray:
+    """The asked column's grade (0: all, 1: most, 2: missing; `model._asked_column`) of every count of asked
+    tokens below `length`: the same comparisons of ``count / n_asked`` with 1 and 0.5, once per shape."""
+    share = np.arange(length) / n_asked
+    codes = np.where(share >= 1.0, 0, np.where(share >= 0.5, 1, 2))
+    codes.flags.writeable = False
+    return codes
 
 
 def _member(values: np.ndarray, wanted: np.ndarray) -> np.ndarray:

@@ -12,7 +12,7 @@ words and symbols never seen together in training (the LPM's "red chips can").
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping, Set
 
 import numpy as np
 
@@ -54,23 +54,42 @@ class Lexicon:
         self.slot_vocabulary_ = {s: np.array(sorted(v - {0}), dtype=np.uint64) for s, v in slot_vocabulary.items()}
         return self
 
-    def expected(self, words: Iterable[str], space_values: dict[str, np.ndarray] | None = None
+    def expected(self, words: Iterable[str], space_values: Mapping[str, np.ndarray | Set[int]] | None = None
                  ) -> dict[str, np.ndarray]:
-        """Slot -> value hashes the words mean that the slot can take (learned vocabulary ∪ `space_values`)."""
-        parts = [self.meanings_[w] for w in words if w in self.meanings_]
+        """Slot -> value hashes the words mean that the slot can take (learned vocabulary ∪ `space_values`:
+        per slot an array of value hashes, or a set of them such as `SymbolSpace.slot_value_sets`)."""
+        meanings = self.meanings_
+        parts = [meanings[w] for w in words if w in meanings]
         if not parts:
             return {}
         # a phrase means a handful of values: set membership in Python beats sorting arrays (union1d, isin)
         pooled = sorted(set().union(*(m.tolist() for m in parts)))
         out = {}
-        for slot, vocab in self.slot_vocabulary_.items():
-            allowed = set(vocab.tolist())
-            if space_values is not None and slot in space_values:
-                allowed.update(space_values[slot].tolist())
-            hit = [v for v in pooled if v in allowed]
+        for slot, allowed in self._allowed().items():
+            extra = space_values.get(slot) if space_values is not None else None
+            if extra is None:
+                hit = [v for v in pooled if v in allowed]
+            else:
+                if not isinstance(extra, (set, frozenset)):
+                    extra = set(extra.tolist())
+                hit = [v for v in pooled if v in allowed or v in extra]
             if hit:
                 out[slot] = np.array(hit, dtype=np.uint64)
         return out
+
+    def _allowed(self) -> dict[str, frozenset[int]]:
+        """Per slot, its learned vocabulary as a set (built on first use after `fit`, not pickled: the same for
+        every phrase, and rebuilding it per phrase was most of `expected`)."""
+        cached = self.__dict__.get("_allowed_sets")
+        if cached is None or cached[0] is not self.slot_vocabulary_:
+            cached = self._allowed_sets = (self.slot_vocabulary_,
+                                           {s: frozenset(v.tolist()) for s, v in self.slot_vocabulary_.items()})
+        return cached[1]
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("_allowed_sets", None)  # a per-process table (`_allowed`)
+        return state
 
 
 class TokenLexicon:
@@ -92,6 +111,7 @@ class TokenLexicon:
 
     def fit(self, observations: Iterable[tuple[Iterable[str], np.ndarray]]) -> TokenLexicon:
         """`observations`: (the phrase's own words, the tokens every gold grounding of the phrase carries)."""
+        self.__dict__.pop("_expected_memo", None)
         n_phrases = 0
         base: dict[int, int] = defaultdict(int)
         seen: dict[str, int] = defaultdict(int)
@@ -114,8 +134,24 @@ class TokenLexicon:
         return self
 
     def expected(self, words: Iterable[str]) -> np.ndarray:
-        parts = [self.asks_[w] for w in words if w in self.asks_]
-        return np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.uint64)
+        """The tokens the words ask for (sorted, distinct; read-only): a function of the fitted lexicon and the
+        words, memoised per distinct words for the process (phrases recur across instructions)."""
+        words = tuple(words)
+        memo = self.__dict__.setdefault("_expected_memo", {})
+        hit = memo.get(words)
+        if hit is None:
+            parts = [self.asks_[w] for w in words if w in self.asks_]
+            hit = np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.uint64)
+            hit.flags.writeable = False
+            if len(memo) > 4096:
+                memo.clear()
+            memo[words] = hit
+        return hit
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("_expected_memo", None)  # a per-process memo (`expected`)
+        return state
 
 
 class ExplainingLexicon(Lexicon):

@@ -104,19 +104,23 @@ class DCG:
 
     def _combination(self, space: SymbolSpace, phrase: Phrase, lexical_ok: np.ndarray, child_idx: list[np.ndarray],
                      grand_idx: list[tuple[str, np.ndarray]] | None, ptok_cache: dict | None = None,
-                     match_memo: dict | None = None, tail: int = 0
+                     match_memo: dict | None = None, tail: int = 0, phrase_key: tuple | None = None
                      ) -> tuple[tuple[np.ndarray, np.ndarray], list[np.ndarray]]:
         """`_rows` without the static columns: the phrase tokens and the blocks of match and context tokens
         (not yet concatenated: inference appends one more column, and copies once). With `tail` > 0 and a
         domain that builds the whole matrix (`dynamic_tokens(space, phrase, children, lexical_ok, sources,
-        match_memo, tail)`), one block: the match and context tokens and `tail` PAD columns."""
+        match_memo, tail)`), one block: the match and context tokens and `tail` PAD columns. `phrase_key`: the
+        phrase's `_phrase_key`, if the caller has it."""
         children = list(zip(phrase.children, child_idx, strict=True))
-        summaries = [(c.type, self._summaries(space, c, i)) for c, i in children]
+        if self.domain.summary_attributes:
+            summaries = [(c.type, self._summaries(space, c, i)) for c, i in children]
+        else:  # (nothing summarised: every child's summary is empty)
+            summaries = [(c.type, []) for c in phrase.children]
         if ptok_cache is None:
             ptoks = phrase_tokens(self.domain.phrase_templates, phrase, summaries)
         else:  # the same phrase (its words, type and children's) under children with the same summaries:
             # the templates read nothing else, so the memo lives for the process (`_phrase_key`)
-            key = (_phrase_key(phrase), tuple((t, tuple(x)) for t, x in summaries))
+            key = (phrase_key or _phrase_key(phrase), tuple((t, tuple(x)) for t, x in summaries))
             ptoks = ptok_cache.get(key)
             if ptoks is None:
                 if len(ptok_cache) > 8192:
@@ -128,7 +132,8 @@ class DCG:
         if tail:  # `_fused_dynamic`: the domain writes the match blocks, its context tokens and `tail` PAD
             # columns into one matrix (the columns of concatenating them, without copying zeroed blocks)
             return ptoks, [self.domain.dynamic_tokens(space, phrase, children, lexical_ok, sources, match_memo, tail)]
-        parts = [space.match_tokens(sources, memo=match_memo)]
+        # (a space without match pairs, the LPM's, has no match columns: nothing to build or concatenate)
+        parts = [space.match_tokens(sources, memo=match_memo)] if space.match_pairs else []
         if getattr(self.domain, "context_grandchildren", False):
             extra = self.domain.context_tokens(space, phrase, children, lexical_ok, grandchildren=grand_idx or [])
         else:
@@ -182,23 +187,18 @@ class DCG:
         key = (id(space), tuple(words), not phrase.children)
         if cache is not None and key in cache:
             return cache[key]
-        expected = self.lexicon_.expected(words, space.slot_values)
+        expected = self.lexicon_.expected(words, space.slot_value_sets)
         engine_lexical = getattr(self.domain, "engine_lexical", True)
+        hook = getattr(self.domain, "static_tokens", None)
+        if hook is None and engine_lexical:
+            # the attribute, lexical and spelled tokens: a table of the space by what decides them, so phrases
+            # meaning the same share the matrix (`SymbolSpace.static_tokens`)
+            return space.static_tokens(expected, words)
         if engine_lexical:
             lex, ok = space.lexical(expected)
         else:
             lex, ok = None, np.ones(len(space), dtype=bool)
         spelled = space.spelled(words)
-        hook = getattr(self.domain, "static_tokens", None)
-        if hook is None and engine_lexical:
-            # the attribute, lexical and spelled tokens: the last two are the space's memos of this inference
-            # (alive in it, so their identities name them), and phrases meaning the same share the matrix
-            memo_key = ("static", id(lex), id(spelled))
-            hit = space.memo.get(memo_key)
-            if hit is None:
-                hit = space.memo[memo_key] = (np.concatenate([space.attribute_tokens, lex, spelled], axis=1), ok,
-                                              space.attribute_tokens.shape[1])
-            return hit
         plain, evidence = [space.attribute_tokens], []
         if engine_lexical:
             evidence += [lex, spelled]
@@ -348,11 +348,11 @@ class DCG:
                 self._static_cache = {}
             static, ok = self._static(space, p)
             child_beams = [beams[c.address] for c in p.children]
-            found: list[Solution] = []
             asked = self.token_lexicon_.expected([w for w, _ in p.words])
             combos = child_combinations(child_beams, width)
             rows = []
             seen: dict[tuple, tuple] = {}  # combinations with the same child groundings
+            phrase_key = None
             for _, choice in combos:
                 chosen = [b[i] for b, i in zip(child_beams, choice, strict=True)]
                 key = tuple(s.expressed for s in chosen)
@@ -364,8 +364,10 @@ class DCG:
                     grand = [(f"{c.type}>{g.type}", np.asarray(e, dtype=np.int64))
                              for c, s in zip(p.children, chosen, strict=True)
                              for g, e in zip(c.children, s.children_expressed, strict=True)] if uses_grand else None
+                    if phrase_key is None:
+                        phrase_key = _phrase_key(p)
                     ptoks, parts = self._combination(space, p, ok, child_idx, grand, ptok_cache, match_memo,
-                                                     tail=int(fused))
+                                                     tail=int(fused), phrase_key=phrase_key)
                     # the blocks side by side and a PAD placeholder for the "asked" column, which the scoring
                     # fills from the count of asked tokens over all the candidate's tokens, as in training
                     # (`_asked`)
@@ -392,7 +394,7 @@ class DCG:
                 if len(blocks) == 1:
                     stacked = blocks[0]
                 elif all(b.shape[1] == width_k for b in blocks):
-                    stacked = np.concatenate(blocks)  # the same rows, one call
+                    stacked = blocks  # the same rows: the scoring flattens them with the rest (one copy)
                 else:
                     stacked = np.zeros((len(blocks) * n, width_k), dtype=np.uint64)
                     for j, block in enumerate(blocks):
@@ -411,35 +413,47 @@ class DCG:
                 if len(memo) > 4096:
                     memo.clear()
                 memo[memo_key] = lexical
-            score_of = {}
-            for members, part in zip(groups.values(), parts, strict=True):
-                for j, d in enumerate(members):
-                    score_of[d] = lexical[0] + part[j]
+            # the log-odds of every distinct combination, in the order `seen` numbered them (a group's rows are
+            # its members' lexical part + structural part, added for the group at once: the same sums)
+            if len(parts) == 1:
+                log_odds = lexical[0] + parts[0]  # (the one group's members are 0, 1, ... in order)
+            else:
+                log_odds = np.empty((len(distinct_rows), n))
+                for members, part in zip(groups.values(), parts, strict=True):
+                    log_odds[members] = lexical[0] + part
             # the k best assignments once per distinct combination (combinations with the same child groundings
-            # have the same log-odds), in the order `seen` numbered them
-            log_odds = (np.stack([score_of[d] for d in range(len(score_of))]) if len(score_of) > 1
-                        else score_of[0][None, :])
+            # have the same log-odds)
             best = k_best_assignments_batch(log_odds, width)
+            # candidates as plain tuples (score, expressed, choice, children's): only the beam becomes Solutions
+            found = []
             for (combo_score, choice), (_, _, chosen, d) in zip(combos, rows, strict=True):
                 children_expressed = tuple(s.expressed for s in chosen)
                 for score, expressed in best[d]:
-                    found.append(Solution(combo_score + score, expressed, choice, children_expressed))
-            found.sort(key=lambda s: (-s.score, s.expressed, s.children))
-            beams[p.address] = found[:width]
+                    found.append((combo_score + score, expressed, choice, children_expressed))
+            found.sort(key=_solution_order)
+            beams[p.address] = [Solution(*f) for f in found[:width]]
             per_phrase[p.address] = time.perf_counter() - t0
         nodes: dict[str, list[str]] = {}
 
-        def trace(p: Phrase, sol: Solution) -> None:
-            nodes[p.address] = [space.names[i] for i in sol.expressed]
-            for c, i in zip(p.children, sol.children, strict=True):
-                trace(c, beams[c.address][i])
-
+        # the root's best solution traced back to every node (a loop, not a nested recursive function: its
+        # closure would be a reference cycle holding the beams until the garbage collector ran)
         best = beams[phrases.address][0]
-        trace(phrases, best)
+        names = space.names
+        stack = [(phrases, best)]
+        while stack:
+            p, sol = stack.pop()
+            nodes[p.address] = [names[i] for i in sol.expressed]
+            stack.extend((c, beams[c.address][i]) for c, i in zip(p.children, sol.children, strict=True))
         ordered = {a: nodes[a] for a in phrases.addresses()}
         return Inference(nodes=ordered, root=ordered[phrases.address], score=best.score,
                          per_phrase_s=per_phrase, space_size={a: len(space) for a in ordered},
                          total_s=time.perf_counter() - t_start)
+
+
+def _solution_order(f: tuple) -> tuple:
+    """The beam's order of (score, expressed, choice, children's) candidates: best score first, then by the
+    expressed indices and the children's choice (a Solution's (-score, expressed, children))."""
+    return (-f[0], f[1], f[2])
 
 
 def _phrase_key(phrase: Phrase) -> tuple:

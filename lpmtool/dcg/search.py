@@ -14,6 +14,7 @@ from __future__ import annotations
 import functools
 import heapq
 import itertools
+import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,10 +35,15 @@ def child_combinations(beams: list[list[Solution]], width: int) -> list[tuple[fl
     """The `width` best combinations of one solution per child, by summed score (ties: lexicographic)."""
     if not beams:
         return [(0.0, ())]
-    ranges = [range(len(b)) for b in beams]
-    combos = [(sum(b[i].score for b, i in zip(beams, choice, strict=True)), choice) for choice in itertools.product(*ranges)]
-    combos.sort(key=lambda c: (-c[0], c[1]))
+    # the product in lexicographic order of choices, each summed as `sum` adds its scores (from 0, in child
+    # order); a stable sort by score alone, best first, keeps that order among equal sums
+    scores = itertools.product(*[[s.score for s in b] for b in beams])
+    combos = list(zip(map(sum, scores), itertools.product(*[range(len(b)) for b in beams]), strict=True))
+    combos.sort(key=_first, reverse=True)
     return combos[:width]
+
+
+_first = operator.itemgetter(0)
 
 
 def k_best_assignments(log_odds: np.ndarray, k: int) -> list[tuple[float, tuple[int, ...]]]:
@@ -79,7 +85,7 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
     log_odds = np.atleast_2d(np.asarray(log_odds, dtype=float))
     rows, n = log_odds.shape
     cost = np.abs(log_odds)
-    base = (-np.logaddexp(0.0, -cost)).sum(axis=1).tolist()
+    base = (-np.logaddexp(0.0, -cost).sum(axis=1)).tolist()  # (= the sum of the negations: rounding is symmetric)
     m = min(k, n, 8)
     subsets, _ = _flip_subsets(m)
     if m:

@@ -26,6 +26,10 @@ from lpmtool.dcg.hashing import PAD, mix, token, token_array
 
 _ALL_MATCH = np.uint64(token("lex:all_match"))
 _SOME_MISMATCH = np.uint64(token("lex:some_mismatch"))
+_NO_ROWS = np.zeros(0, dtype=np.int64)
+_NO_ROWS.flags.writeable = False
+#: at most this many static token matrices are kept per space (`SymbolSpace.static_tokens`)
+_STATIC_TABLES_KEPT = 64
 #: (match pair, child phrase type) -> match token (see `SymbolSpace._match_token`)
 _MATCH_TOKENS: dict[tuple[tuple[str, str], str], np.uint64] = {}
 
@@ -112,6 +116,14 @@ class SymbolSpace:
         return len(self.names)
 
     @property
+    def slot_value_sets(self) -> dict[str, frozenset[int]]:
+        """`slot_values` as sets (built on first use: what `Lexicon.expected` tests the words' values against)."""
+        sets = self.__dict__.get("_slot_value_sets")
+        if sets is None:
+            sets = self._slot_value_sets = {s: frozenset(v.tolist()) for s, v in self.slot_values.items()}
+        return sets
+
+    @property
     def index(self) -> dict[str, int]:
         """Candidate name -> position (built on first use: inference needs no name lookups)."""
         index = self.__dict__.get("_index")
@@ -120,8 +132,9 @@ class SymbolSpace:
         return index
 
     #: the tables a space builds on first use (`release` drops them)
-    _LAZY_TABLES = ("_index", "_slot_columns", "_has_value_mask", "_spelled_columns", "_rows_of", "_flat_rows_of",
-                    "_value_lists")
+    _LAZY_TABLES = ("_index", "_slot_value_sets", "_static_tables", "_nothing_spelled", "_slot_columns",
+                    "_has_value_mask", "_spelled_columns", "_rows_of", "_flat_rows_of", "_value_lists",
+                    "_match_positions", "_pairs_by_b")
 
     def release(self) -> None:
         """Drop the memos and the tables built on first use (they are rebuilt when needed): for a space kept
@@ -169,26 +182,52 @@ class SymbolSpace:
         k = len(self.match_pairs)
         out = np.zeros(len(self.names) * k, dtype=np.uint64)
         expressed = child_indices.tolist()
-        child_values: dict[str, list[int]] = {}
+        table = self.__dict__.get("_match_positions")
+        if table is None:
+            table = self._match_positions = {}
         positions, tokens, sizes = [], [], []
-        for j, (a, b) in enumerate(self.match_pairs):
-            wanted = child_values.get(b)
-            if wanted is None:
-                column = self._value_list(b)
-                wanted = child_values[b] = sorted({column[i] for i in expressed} - {0})
-            # PAD is not among the wanted values, so PAD never matches; the candidates holding each value are a
-            # table of the space (`_rows_holding`): the rows of `member(self.values[a], wanted)`, here as flat
+        for b, pairs in self._pairs_by_target():
+            column = self._value_list(b)
+            wanted = sorted({column[i] for i in expressed} - {0})
+            if not wanted:
+                continue
+            # PAD is not among the wanted values, so PAD never matches; the candidates holding each value are
+            # a table of the space (`_match_rows`): the rows of `member(self.values[a], wanted)`, here as flat
             # positions of column j, written at once for every pair (distinct values hold distinct rows)
-            for v in wanted:
-                rows = self._rows_holding(a, v)
-                if rows is not None:
-                    positions.append(self._flat_rows(a, v, j, rows))
-                    tokens.append(self._match_token(j, ctype))
-                    sizes.append(rows.size)
+            for j, a in pairs:
+                tok = None
+                for v in wanted:
+                    at = table.get((j, v))
+                    if at is None:
+                        at = table[(j, v)] = self._match_rows(a, v, j)
+                    if at.size:
+                        if tok is None:
+                            tok = self._match_token(j, ctype)
+                        positions.append(at)
+                        tokens.append(tok)
+                        sizes.append(at.size)
         if positions:
             out[np.concatenate(positions) if len(positions) > 1 else positions[0]] = np.repeat(
                 np.array(tokens, dtype=np.uint64), sizes)
         return out.reshape(len(self.names), k)
+
+    def _pairs_by_target(self) -> list[tuple[str, list[tuple[int, str]]]]:
+        """The match pairs grouped by the child's attribute b: (b, [(pair index j, candidate attribute a)])."""
+        grouped = self.__dict__.get("_pairs_by_b")
+        if grouped is None:
+            by: dict[str, list[tuple[int, str]]] = {}
+            for j, (a, b) in enumerate(self.match_pairs):
+                by.setdefault(b, []).append((j, a))
+            grouped = self._pairs_by_b = list(by.items())
+        return grouped
+
+    def _match_rows(self, attr: str, value: int, j: int) -> np.ndarray:
+        """Flat positions of match column j in the candidates holding `value` of `attr` (ascending; empty:
+        none), a table of the space built for the values children express."""
+        rows = self._rows_holding(attr, value)
+        if rows is None:
+            return _NO_ROWS
+        return self._flat_rows(attr, value, j, rows)
 
     def _value_list(self, attr: str) -> list[int]:
         """An attribute's value hashes as a Python list (a child's handful of groundings index it)."""
@@ -227,12 +266,25 @@ class SymbolSpace:
             t = _MATCH_TOKENS[key] = np.uint64(mix(self._match_tokens[j], token(ctype)))
         return t
 
+    def _spelled_key(self, words: Sequence[str]) -> tuple:
+        """Per slot, in value order, the values one of whose name parts is one of the words (what decides the
+        spelled tokens)."""
+        found = sorted({e for w in set(words) for e in self._spelled_index.get(w, ())})
+        if not found:  # (most phrases spell no value)
+            return self.__dict__.get("_nothing_spelled") or self.__dict__.setdefault(
+                "_nothing_spelled", ((),) * len(self.value_slots))
+        per: list[list[int]] = [[] for _ in self.value_slots]
+        for j, _, t in found:
+            per[j].append(t)
+        return tuple(map(tuple, per))
+
     def spelled(self, words: Sequence[str]) -> np.ndarray:
         """(n, len(value_slots)) tokens: one of the phrase's words spells part of the candidate's value
         (``bleach`` in ``bleach_cleanser``, ``red`` in ``red``): a prior for values never seen in training."""
-        found = sorted({e for w in set(words) for e in self._spelled_index.get(w, ())})
-        # per slot, in value order, the values one of whose name parts is a word
-        hits = tuple(tuple(t for jj, _, t in found if jj == j) for j in range(len(self.value_slots)))
+        return self._spelled(self._spelled_key(words))
+
+    def _spelled(self, hits: tuple) -> np.ndarray:
+        """`spelled` from its key (`_spelled_key`)."""
         key = ("spelled", hits)  # the spelled values decide the tokens: memoised for the inference
         out = self.memo.get(key)
         if out is not None:
@@ -249,6 +301,13 @@ class SymbolSpace:
         self.memo[key] = out
         return out
 
+    def _lexical_key(self, expected: Mapping[str, np.ndarray]) -> tuple:
+        """Per value slot, None (the words expect nothing of it) or the expected values some candidate holds:
+        what decides the lexical tokens (`lexical`)."""
+        return tuple(None if (exp := expected.get(slot)) is None or exp.size == 0
+                     else tuple(sorted(self._slot_members[slot].intersection(exp.tolist())))
+                     for slot in self.value_slots)
+
     def lexical(self, expected: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """Lexical tokens (n, len(value_slots)) and a per-candidate "no known mismatch" mask.
 
@@ -259,12 +318,34 @@ class SymbolSpace:
         The result depends on the expected values only through those some candidate holds (per slot, and
         whether the words expect any): memoised by them for the inference (the arrays are shared, not copied).
         """
-        key = ("lexical", tuple(None if (exp := expected.get(slot)) is None or exp.size == 0
-                                else tuple(sorted(self._slot_members[slot].intersection(exp.tolist())))
-                                for slot in self.value_slots))
+        return self._lexical_memo(self._lexical_key(expected))
+
+    def _lexical_memo(self, held: tuple) -> tuple[np.ndarray, np.ndarray]:
+        key = ("lexical", held)
         hit = self.memo.get(key)
         if hit is None:
-            hit = self.memo[key] = self._lexical(key[1])
+            hit = self.memo[key] = self._lexical(held)
+        return hit
+
+    def static_tokens(self, expected: Mapping[str, np.ndarray], words: Sequence[str]
+                      ) -> tuple[np.ndarray, np.ndarray, int]:
+        """The attribute, lexical and spelled tokens side by side, the "no known mismatch" mask (`lexical`) and
+        the number of attribute columns: the engine's static tokens of a phrase with these expectations and
+        words. A table of the space by what decides them (the expected values some candidate holds, the
+        spelled values; a world model's candidates hold a handful of values, so a few entries), kept with it
+        like the per-slot columns it is made of. Read-only."""
+        key = (self._lexical_key(expected), self._spelled_key(words))
+        tables = self.__dict__.setdefault("_static_tables", {})
+        hit = tables.get(key)
+        if hit is None:
+            lex, ok = self._lexical_memo(key[0])
+            matrix = np.concatenate([self.attribute_tokens, lex, self._spelled(key[1])], axis=1)
+            matrix.flags.writeable = False
+            ok = ok.view()
+            ok.flags.writeable = False
+            if len(tables) >= _STATIC_TABLES_KEPT:
+                tables.clear()
+            hit = tables[key] = (matrix, ok, self.attribute_tokens.shape[1])
         return hit
 
     def _lexical(self, key: tuple) -> tuple[np.ndarray, np.ndarray]:

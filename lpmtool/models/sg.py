@@ -283,6 +283,20 @@ def _child_info(space: SymbolSpace, idx: np.ndarray) -> tuple[np.ndarray, np.nda
     return hit
 
 
+def _place_membership_index(ex: dict, width: int) -> np.ndarray:
+    """Flat positions in an (objects, width) membership matrix of each place's (column c, first argument),
+    (column c, second argument) for c < width, per place: ``in_any.ravel()[it]`` is
+    ``in_any[place_ab].transpose(0, 2, 1).reshape(-1, 2 * width)`` by one gather (a table of the space)."""
+    tables = ex.setdefault("place_membership", {})
+    hit = tables.get(width)
+    if hit is None:
+        ab = ex["place_ab"]  # (places, 2) argument objects
+        hit = (ab[:, None, :] * width + np.arange(width)[None, :, None]).reshape(ab.shape[0], 2 * width)
+        hit.flags.writeable = False
+        tables[width] = hit
+    return hit
+
+
 def _context_template(space: SymbolSpace, lead: int, width: int, tail: int) -> np.ndarray:
     """A (candidates, lead + width + tail) token matrix holding what depends on the world model only: from
     column `lead`, the objects' static tokens, the places' pair tokens (a table of the space, per shape)."""
@@ -352,7 +366,7 @@ class _GroundingDomain:
         """Drop what the SG built in a space on first use (context templates, per-word columns, distances):
         `DCG.fit` calls it when an example is done."""
         ex = space.extra
-        for name in ("context_templates", "key_lists", "pair_distance"):
+        for name in ("context_templates", "key_lists", "pair_distance", "place_membership"):
             ex.pop(name, None)
         ex["phrase_memo"] = {}
 
@@ -408,7 +422,13 @@ class _GroundingDomain:
             c_in[:, j] = const
             # a relative clause modifies its NP as a PP does (guide §2): the same tokens for its objects
             per_child.append(("PP" if c.type == "SBAR" else c.type, mask))
-        if width == 3:  # two children (most phrases): one OR, what np.any over the columns gives
+        if width == 1:  # a leaf: in no child (np.any over no column)
+            in_any[:, 0] = False
+            c_in[:, 0] = False
+        elif width == 2:  # one child: its columns, what np.any over one column gives (a copy, not a reduction)
+            in_any[:, 0] = in_any[:, 1]
+            c_in[:, 0] = c_in[:, 1]
+        elif width == 3:  # two children: one OR
             np.logical_or(in_any[:, 1], in_any[:, 2], out=in_any[:, 0])
             np.logical_or(c_in[:, 1], c_in[:, 2], out=c_in[:, 0])
         else:
@@ -422,7 +442,7 @@ class _GroundingDomain:
         if sem is not None:
             dyn += described
             dyn += self._relation_tokens(space, sem, children, infos)
-        some_child = bool(in_child.any())
+        some_child = any(info[2] for _, info in infos)  # = in_child.any(): some child expressed an object
         n_ext = lex_extremes.shape[1] * (2 if some_child else 1)
         static = ex["static"]
         s = static.shape[1]
@@ -446,7 +466,7 @@ class _GroundingDomain:
         if nc:
             out[n:n + nc, :width] = np.where(c_in, tok["const"], PAD)
         # places: per membership column, the first argument's then the second's, by one gather
-        pair = in_any[ex["place_ab"]].transpose(0, 2, 1).reshape(-1, place_width - k)
+        pair = in_any.ravel()[_place_membership_index(ex, width)]
         out[ex["place_rows"], k:place_width] = np.where(pair, tok["place"], tok["place_not"])
         return full
 
