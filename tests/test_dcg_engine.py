@@ -377,3 +377,55 @@ def test_child_combinations_equal_the_sorted_product():
                            for choice in itertools.product(*[range(len(b)) for b in beams])),
                           key=lambda c: (-c[0], c[1]))[:width] if beams else [(0.0, ())]
             assert child_combinations(beams, width) == want
+
+
+def test_row_sums_equal_numpy_sums_bit_for_bit():
+    """`_row_sums` (column additions below 8 columns) is ``sum(axis=1)`` exactly, signed zeros included."""
+    from lpmtool.dcg.factor import _row_sums
+
+    rng = np.random.default_rng(9)
+    for k in range(0, 12):
+        v = rng.normal(size=(200, k)) * 10 ** rng.uniform(-12, 12, size=(200, k))
+        v[rng.random(v.shape) < 0.5] = 0.0
+        v[rng.random(v.shape) < 0.2] = -0.0
+        v[:3] = -0.0  # rows of negative zeros only
+        assert _row_sums(v).tobytes() == v.sum(axis=1).tobytes()
+
+
+def test_phrase_scores_with_a_read_only_static_matrix_score_as_a_writeable_one():
+    """A read-only static matrix (the SG's tables) is decomposed once and scored on its own
+    (`_static_entries`): the scores are those of scoring it with the groups, also for a matrix of a single
+    distinct token or none, and after the matrix is collected."""
+    import gc
+
+    from lpmtool.dcg.factor import _STATIC_ENTRIES, N_BUCKETS, LogLinearFactor
+
+    rng = np.random.default_rng(6)
+    factor = LogLinearFactor()
+    factor.vocabulary_ = np.arange(N_BUCKETS)
+    factor.coef_ = rng.normal(size=N_BUCKETS)
+    factor.intercept_ = -0.5
+    pool = np.concatenate([rng.integers(1, 2**62, 30, dtype=np.uint64), np.zeros(100, dtype=np.uint64)])
+    asked_tokens = rng.integers(1, 2**62, 3, dtype=np.uint64)
+    n = 15
+    lexical_tokens = np.unique(rng.integers(1, 2**62, 9, dtype=np.uint64))
+    statics = [rng.choice(pool, size=(n, 18)), rng.choice(pool, size=(n, 5)), np.zeros((n, 4), dtype=np.uint64),
+               np.where(rng.random((n, 6)) < 0.3, pool[0], np.uint64(0)), np.zeros((n, 0), dtype=np.uint64)]
+    for static in statics:
+        for n_asked in (0, 1, 4):
+            asked = np.unique(rng.choice(np.concatenate([pool[:30], static.ravel()[static.ravel() != 0]]),
+                                         size=n_asked)) if n_asked else np.zeros(0, dtype=np.uint64)
+            groups = [(np.unique(rng.integers(1, 2**62, 7, dtype=np.uint64)), rng.choice(pool, size=(2 * n, 12)),
+                       [11, 11]), (np.unique(rng.integers(1, 2**62, 3, dtype=np.uint64)),
+                                   rng.choice(pool, size=(n, 9)), [8])]
+            frozen = static.copy()
+            frozen.flags.writeable = False
+            for _ in range(2):  # (the second time from the kept decomposition)
+                (l1, c1), p1 = factor.phrase_scores(lexical_tokens, static, groups, asked, asked_tokens)
+                (l2, c2), p2 = factor.phrase_scores(lexical_tokens, frozen, groups, asked, asked_tokens)
+                assert l1.tobytes() == l2.tobytes() and c1.tolist() == c2.tolist()
+                assert [p.tobytes() for p in p1] == [p.tobytes() for p in p2]
+            key = id(frozen)
+            del frozen
+            gc.collect()
+            assert key not in _STATIC_ENTRIES or _STATIC_ENTRIES[key][0]() is not None

@@ -209,6 +209,10 @@ class LogLinearFactor:
         Returns ((lexical part, static asked count), [(m, n) structural parts per group]).
         """
         n = static.shape[0]
+        if lexical is None and groups and not static.flags.writeable:
+            # a read-only static matrix (the SG's, a table of its space) is decomposed once (`_static_entries`):
+            # its part is scored on its own, and the groups as with a memoised lexical part
+            lexical = self._static_part(lexical_tokens, static, asked)
         # a group's rows may come as a list of (n, K) blocks of one width (its members, not stacked: the
         # flattening below copies them once)
         arrays = [static] if lexical is None else []
@@ -269,9 +273,29 @@ class LogLinearFactor:
                 else:
                     col = np.repeat(np.asarray(widths, dtype=np.intp), n)
                     vals[np.arange(rows), col] = weight
-            out.append(vals.sum(axis=1).reshape(rows // n, n))
+            out.append(_row_sums(vals).reshape(rows // n, n))
             seg += 1
         return (lexical_part, static_count), out
+
+    def _static_part(self, lexical_tokens: np.ndarray, static: np.ndarray, asked: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """(intercept + the lexical part, each row's count of asked tokens) of a static token matrix: what
+        `phrase_scores` gives for its static segment, from the matrix's entries found once (`_static_entries`).
+        Each token's weight is the same column sum (a table of at least two columns), each row the same sum of
+        the same (n, K) layout."""
+        n, ks = static.shape
+        pos, idx, distinct = _static_entries(static)
+        if ks == 0:
+            return self.intercept_ + np.zeros(n), np.zeros(n, np.int64)
+        table = self.weights(mix(lexical_tokens[:, None], distinct[None, :])).sum(axis=0)
+        values = np.zeros(static.size)
+        values[pos] = table[idx]
+        part = values.reshape(n, ks).sum(axis=1)
+        if asked.size:
+            count = np.bincount(pos[_member_sorted(distinct, asked)[idx]] // ks, minlength=n)
+        else:
+            count = np.zeros(n, np.int64)
+        return self.intercept_ + part, count
 
     def _tables(self, ptoks: list[np.ndarray], distinct: np.ndarray, idx: np.ndarray, static_end: int | None,
                 n_tail: int) -> list[np.ndarray]:
@@ -345,6 +369,56 @@ def _distinct_tokens(present: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             parts.append(rest)
         distinct = np.concatenate(parts)
     return idx, distinct
+
+
+#: id of a read-only static token matrix -> (weak reference to it, its `_static_entries`)
+_STATIC_ENTRIES: dict[int, tuple[weakref.ref, tuple[np.ndarray, np.ndarray, np.ndarray]]] = {}
+_STATIC_ENTRIES_KEPT = 1024
+
+
+def _static_entries(static: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A read-only token matrix's non-PAD flat positions, each one's index among its distinct tokens, and the
+    distinct tokens (at least two: a weight table of one column would be summed pairwise, not row by row; a
+    padding token no entry points to). Kept while the matrix lives (a weak reference: the SG's static matrices
+    are tables of their spaces, scored at every phrase that shares them)."""
+    key = id(static)
+    hit = _STATIC_ENTRIES.get(key)
+    if hit is not None and hit[0]() is static:
+        return hit[1]
+    flat = static.ravel()
+    pos = (flat != PAD).nonzero()[0]
+    idx, distinct = _distinct_tokens(flat[pos])
+    if distinct.size < 2:
+        distinct = np.concatenate([distinct, np.ones(2 - distinct.size, dtype=np.uint64)])
+    entries = (pos, idx, distinct)
+    for a in entries:
+        a.flags.writeable = False
+    if len(_STATIC_ENTRIES) >= _STATIC_ENTRIES_KEPT:
+        _STATIC_ENTRIES.clear()
+
+    def forget(ref: weakref.ref, key: int = key) -> None:
+        entry = _STATIC_ENTRIES.get(key)
+        if entry is not None and entry[0] is ref:
+            del _STATIC_ENTRIES[key]
+
+    _STATIC_ENTRIES[key] = (weakref.ref(static, forget), entries)
+    return entries
+
+
+def _row_sums(vals: np.ndarray) -> np.ndarray:
+    """``vals.sum(axis=1)`` bit for bit. Below 8 columns numpy adds a row's values one after the other (to
+    +0.0): the same as adding the columns in order, a few whole-column additions instead of a reduction with
+    its per-row setup (the LPM's rows are 5 wide); from 8 columns numpy's pairwise lanes, so numpy's sum."""
+    k = vals.shape[1]
+    if k >= 8 or k == 0:
+        return vals.sum(axis=1)
+    if k == 1:
+        return vals[:, 0] + 0.0
+    acc = vals[:, 0] + vals[:, 1]
+    for j in range(2, k):
+        acc += vals[:, j]
+    acc += 0.0  # (numpy's sum starts from +0.0: a row of -0.0 sums to 0.0)
+    return acc
 
 
 def _member_sorted(values: np.ndarray, wanted: np.ndarray) -> np.ndarray:

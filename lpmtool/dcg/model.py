@@ -7,6 +7,7 @@ engine does everything else: phrase features, match and lexical tokens, the log-
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -352,7 +353,7 @@ class DCG:
             combos = child_combinations(child_beams, width)
             rows = []
             seen: dict[tuple, tuple] = {}  # combinations with the same child groundings
-            phrase_key = None
+            phrase_key = grand_labels = None
             for _, choice in combos:
                 chosen = [b[i] for b, i in zip(child_beams, choice, strict=True)]
                 key = tuple(s.expressed for s in chosen)
@@ -361,9 +362,14 @@ class DCG:
                 hit = seen.get(key)
                 if hit is None:
                     child_idx = [np.asarray(s.expressed, dtype=np.int64) for s in chosen]
-                    grand = [(f"{c.type}>{g.type}", np.asarray(e, dtype=np.int64))
-                             for c, s in zip(p.children, chosen, strict=True)
-                             for g, e in zip(c.children, s.children_expressed, strict=True)] if uses_grand else None
+                    if uses_grand:
+                        if grand_labels is None:  # (per phrase: the paths of its grandchildren)
+                            grand_labels = [[f"{c.type}>{g.type}" for g in c.children] for c in p.children]
+                        grand = [(label, np.asarray(e, dtype=np.int64))
+                                 for labels, s in zip(grand_labels, chosen, strict=True)
+                                 for label, e in zip(labels, s.children_expressed, strict=True)]
+                    else:
+                        grand = None
                     if phrase_key is None:
                         phrase_key = _phrase_key(p)
                     ptoks, parts = self._combination(space, p, ok, child_idx, grand, ptok_cache, match_memo,
@@ -374,7 +380,7 @@ class DCG:
                     if fused:
                         dynamic = parts[0]
                     else:
-                        dynamic = np.concatenate([*parts, np.zeros((len(space), 1), dtype=np.uint64)], axis=1)
+                        dynamic = np.concatenate([*parts, _pad_column(len(space))], axis=1)
                     hit = seen[key] = (ptoks, dynamic, len(seen))
                 rows.append((hit[0][1], hit[1], chosen, hit[2]))
             # one scoring pass for the phrase: the words × static tokens part once, and every distinct
@@ -448,6 +454,14 @@ class DCG:
         return Inference(nodes=ordered, root=ordered[phrases.address], score=best.score,
                          per_phrase_s=per_phrase, space_size={a: len(space) for a in ordered},
                          total_s=time.perf_counter() - t_start)
+
+
+@functools.lru_cache(maxsize=8)
+def _pad_column(n: int) -> np.ndarray:
+    """An (n, 1) PAD column (read-only): the "asked" placeholder concatenated to a combination's blocks."""
+    col = np.zeros((n, 1), dtype=np.uint64)
+    col.flags.writeable = False
+    return col
 
 
 def _solution_order(f: tuple) -> tuple:

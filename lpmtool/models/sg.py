@@ -274,9 +274,12 @@ def _child_info(space: SymbolSpace, idx: np.ndarray) -> tuple[np.ndarray, np.nda
         const = np.zeros(nc, dtype=bool)
         expressed = idx.tolist()  # a child expresses a handful: plain Python
         objects = [i for i in expressed if i < n]
-        mask[objects] = True
-        const[[i - n for i in expressed if n <= i < n + nc]] = True
-        names = [space.names[i] for i in expressed if i >= n]
+        if objects:
+            mask[objects] = True
+        constants = [i - n for i in expressed if n <= i < n + nc]
+        if constants:
+            const[constants] = True
+        names = [space.names[i] for i in expressed if i >= n] if len(objects) < len(expressed) else []
         rels = [s.split(":")[1] for s in names if s.startswith("relation:")]
         regions = [s.split(":")[1] for s in names if s.startswith("region:")]
         hit = space.memo[key] = (mask, const, bool(objects), objects, rels, regions)
