@@ -429,3 +429,31 @@ def test_phrase_scores_with_a_read_only_static_matrix_score_as_a_writeable_one()
             del frozen
             gc.collect()
             assert key not in _STATIC_ENTRIES or _STATIC_ENTRIES[key][0]() is not None
+
+
+def test_memoised_token_weights_equal_the_table_sums():
+    """The per-group token weights memoised for the process (`_memo_tables` for a handful of tokens,
+    `_group_weights` for many) are the column sums of a fresh table, bit for bit, whatever tokens were weighed
+    before; they are not pickled (and `fit` drops them with the weights they came from)."""
+    import pickle
+
+    from lpmtool.dcg.factor import N_BUCKETS, LogLinearFactor
+
+    rng = np.random.default_rng(8)
+    factor = LogLinearFactor()
+    factor.vocabulary_ = np.arange(N_BUCKETS)
+    factor.coef_ = rng.normal(size=N_BUCKETS)
+    factor.intercept_ = 0.0
+    groups = [np.unique(rng.integers(1, 2**62, size, dtype=np.uint64)) for size in (1, 3, 9, 12)]
+    pool = rng.integers(1, 2**62, 400, dtype=np.uint64)
+    for _ in range(12):
+        for u in (2, 3, 10, 40, 300):
+            distinct = rng.choice(pool, size=u, replace=False)
+            fresh = [factor.weights(mix(p[:, None], distinct[None, :])).sum(axis=0) for p in groups]
+            small = factor._memo_tables(groups, distinct)
+            large = [factor._group_weights(p, distinct) for p in groups]
+            for f, a, b in zip(fresh, small, large, strict=True):
+                assert f.tobytes() == a.tobytes() == b.tobytes()
+    state = pickle.loads(pickle.dumps(factor)).__dict__
+    assert "_weight_memo" not in state and "_sorted_weight_memo" not in state
+    assert factor.__dict__.get("_sorted_weight_memo")

@@ -28,6 +28,10 @@ _BUCKET_MASK = np.uint64(N_BUCKETS - 1)
 #: Factors of a process that hold their dense bucket table at one time (`_bucket_weights`), oldest first.
 TABLES_KEPT = 8
 _TABLE_HOLDERS: deque[weakref.ref] = deque()
+#: `_tables` memoises each token's weight per phrase-token group when a phrase has at most this many distinct
+#: tokens (`LogLinearFactor._memo_tables`), for at most `_MEMO_GROUPS` groups at a time
+_MEMO_DISTINCT = 32
+_MEMO_GROUPS = 4096
 #: the second direct-address table's slot bits (`_distinct_tokens`): above the first's
 _SECOND_SHIFT = np.uint64(12)
 
@@ -67,6 +71,8 @@ class LogLinearFactor:
         solver's result is the same.
         """
         self.__dict__.pop("_bucket_table", None)  # the weights change
+        self.__dict__.pop("_weight_memo", None)
+        self.__dict__.pop("_sorted_weight_memo", None)
         acc = _FitRows()
         for i, group in enumerate(rows):
             acc.add(*group)
@@ -130,6 +136,8 @@ class LogLinearFactor:
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
         state.pop("_bucket_table", None)
+        state.pop("_weight_memo", None)
+        state.pop("_sorted_weight_memo", None)
         return state
 
     def log_odds(self, phrase_tokens: tuple[np.ndarray, np.ndarray], candidate_tokens: np.ndarray,
@@ -287,7 +295,7 @@ class LogLinearFactor:
         pos, idx, distinct = _static_entries(static)
         if ks == 0:
             return self.intercept_ + np.zeros(n), np.zeros(n, np.int64)
-        table = self.weights(mix(lexical_tokens[:, None], distinct[None, :])).sum(axis=0)
+        table = self._group_weights(lexical_tokens, distinct)
         values = np.zeros(static.size)
         values[pos] = table[idx]
         part = values.reshape(n, ks).sum(axis=1)
@@ -326,11 +334,62 @@ class LogLinearFactor:
                         tables.append(t)
                         at += p.size
                 return tables
-        table_all = self.weights(mix(np.concatenate(ptoks)[:, None], distinct[None, :]))
-        tables, at = [], 0
+        if distinct.size <= _MEMO_DISTINCT:
+            return self._memo_tables(ptoks, distinct)
+        return [self._group_weights(p, distinct) for p in ptoks]
+
+    def _group_weights(self, ptoks: np.ndarray, distinct: np.ndarray) -> np.ndarray:
+        """Each distinct token's summed weight with the phrase tokens `ptoks` (distinct: at least two), from a
+        memo per phrase-token group of the tokens weighed so far (sorted, with their weights: one binary search
+        for all), the rest computed (a table of at least two columns: the same column sums as any other such
+        table) and merged in. A function of the weights, kept for the process (`_MEMO_GROUPS` groups)."""
+        memo = self.__dict__.get("_sorted_weight_memo")
+        if memo is None or len(memo) > _MEMO_GROUPS:
+            memo = self._sorted_weight_memo = {}
+        key = ptoks.tobytes()
+        known = memo.get(key)
+        if known is not None:
+            keys, vals = known
+            at = np.searchsorted(keys, distinct)
+            np.minimum(at, keys.size - 1, out=at)
+            hit = keys[at] == distinct
+            if hit.all():
+                return vals[at]
+            miss = distinct[~hit]
+        else:
+            miss = distinct
+        fresh = miss if miss.size >= 2 else np.concatenate([miss, miss])
+        sums = self.weights(mix(ptoks[:, None], fresh[None, :])).sum(axis=0)[:miss.size]
+        if known is None:
+            keys, vals = miss, sums
+        else:
+            keys, vals = np.concatenate([keys, miss]), np.concatenate([vals, sums])
+        order = np.argsort(keys)
+        memo[key] = keys, vals = keys[order], vals[order]
+        at = np.searchsorted(keys, distinct)
+        return vals[at]
+
+    def _memo_tables(self, ptoks: list[np.ndarray], distinct: np.ndarray) -> list[np.ndarray]:
+        """`_tables` (the single-table case) for a handful of distinct tokens (the LPM's ~10): each phrase-token
+        group's summed weight per token, memoised per group and token for the process (a function of the
+        weights; the LPM's phrase tokens and symbols recur). A weight not memoised yet is the column sum of a
+        table of at least two columns, the same float as in any other such table."""
+        memo = self.__dict__.get("_weight_memo")
+        if memo is None or len(memo) > _MEMO_GROUPS:
+            memo = self._weight_memo = {}
+        tokens = distinct.tolist()
+        tables = []
         for p in ptoks:
-            tables.append(table_all[at:at + p.size].sum(axis=0))
-            at += p.size
+            known = memo.get(key := p.tobytes())
+            if known is None:
+                known = memo[key] = {}
+            missing = [t for t in tokens if t not in known]
+            if missing:
+                if len(missing) == 1:  # (a one-column table would be summed pairwise)
+                    missing.append(missing[0])
+                sums = self.weights(mix(p[:, None], np.array(missing, dtype=np.uint64)[None, :])).sum(axis=0)
+                known.update(zip(missing, sums.tolist(), strict=True))
+            tables.append(np.array([known[t] for t in tokens]))
         return tables
 
     def _token_weights(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
