@@ -274,20 +274,28 @@ def test_order_among_the_described_objects_only_with_a_superlative_word(sg):
 
 
 def test_the_lexicon_takes_the_disjunctive_meanings_of_the_semantics():
-    """A word for one of a few kinds ("box": a crackers box or a pudding box) shows no single value in nearly
+    """A noun for one of a few kinds ("box": a crackers box or a pudding box) shows no single value in nearly
     all its uses, so the DCG's lexicon alone learns nothing for it; the SG's lexicon takes the semantics'
-    disjunction, and leaves the words it learned itself as they were."""
+    disjunction (of a noun, in one slot), and leaves the words it learned itself as they were."""
     from lpmtool.dcg.hashing import token
     from lpmtool.models.sg import _DisjunctiveLexicon
     from lpmtool.models.sg_features import Semantics
 
     crackers, pudding, red = token("crackers_box"), token("pudding_box"), token("red")
     sem = Semantics()
-    sem.properties_ = {"box": [("label", crackers), ("label", pudding)], "red": [("color", red)]}
+    white = token("white")
+    sem.properties_ = {"box": [("label", crackers), ("label", pudding)], "red": [("color", red)],
+                       "all": [("color", red), ("color", white)],  # noise of a small training set
+                       "chips": [("color", red), ("label", crackers)]}  # two slots: a conjunction
+    sem.nouns_ = frozenset({"box", "cube"})
     obs = [(["the", "red", "box"], {red, crackers}), (["the", "box"], {pudding}), (["the", "box"], {crackers}),
-           (["the", "red", "cube"], {red})]
-    lexicon = _DisjunctiveLexicon(sem).fit(obs, {"label": {crackers, pudding}, "color": {red}})
-    assert sorted(lexicon.meanings_["box"].tolist()) == sorted([crackers, pudding])
+           (["the", "red", "cube"], {red}), (["all", "the", "box"], {white}), (["all", "the", "cube"], {red})]
+    lexicon = _DisjunctiveLexicon(sem).fit(obs, {"label": {crackers, pudding}, "color": {red, white}})
+    assert sorted(lexicon.kinds_["box"][1].tolist()) == sorted([crackers, pudding])
+    assert "all" not in lexicon.kinds_ and "chips" not in lexicon.kinds_  # only a noun's kinds, in one slot
     assert lexicon.meanings_["red"].tolist() == [red]
     assert sorted(lexicon.expected(["the", "red", "box"])["label"].tolist()) == sorted([crackers, pudding])
+    assert lexicon.expected(["the", "red", "box"])["color"].tolist() == [red]
+    lexicon.meanings_["crackers"] = np.array([crackers], dtype=np.uint64)  # another word speaks of the label:
+    assert lexicon.expected(["the", "crackers", "box"])["label"].tolist() == [crackers]  # it alone decides
     assert lexicon.semantics is None  # not saved twice with the model

@@ -322,24 +322,51 @@ class _DisjunctiveLexicon(Lexicon):
     """The DCG's lexicon, with the disjunctive meanings of the description semantics where it learned none.
 
     The lexicon learns what a word means when one value shows in nearly all its uses ("red": red, "cup": cup);
-    a word for one of a few kinds ("box": the crackers box or the pudding box; "ball": a ball or the soccer
+    a noun for one of a few kinds ("box": the crackers box or the pudding box; "ball": a ball or the soccer
     ball) shows no single value often enough, so it meant nothing there, and "the box" was grounded by weights
     learned for the word "box" inside "crackers box" and "pudding box" only. `Semantics` learns those
-    disjunctions (`Semantics._disjunctive`, `Semantics._kinds`); such a word now expects its values here too,
-    and a candidate holding one of them gets the lexicon's generic match token (any of them matches).
+    disjunctions (`Semantics._disjunctive`, `Semantics._kinds`); such a noun (`kinds_`) now expects its values
+    of that slot here too, when no other word of the phrase speaks of the slot ("the red box": red, and the
+    crackers or pudding box; "the chips can": what "chips" means, as before, not also the master chef can),
+    and a candidate holding one of them gets the lexicon's generic match token.
     """
 
     def __init__(self, semantics: Semantics | None = None, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.semantics = semantics
+        self.kinds_: dict[str, tuple[str, np.ndarray]] = {}
 
     def fit(self, observations: Any, slot_vocabulary: dict[str, set[int]]) -> _DisjunctiveLexicon:
         super().fit(observations, slot_vocabulary)
         sem, self.semantics = self.semantics, None  # not kept: the model holds it already
+        nouns = getattr(sem, "nouns_", frozenset())
+        self.kinds_ = {}
         for w, meaning in sorted((sem.properties_ if sem is not None else {}).items()):
-            if w not in self.meanings_ and len(meaning) > 1:
-                self.meanings_[w] = np.array(sorted({v for _, v in meaning}), dtype=np.uint64)
+            # only a noun's kinds, values of one slot: a function word's rare "disjunction" of a small training
+            # set ("all": red or white, from a few phrases) is noise, and two slots are a conjunction
+            slots = {slot for slot, _ in meaning}
+            if w not in self.meanings_ and w in nouns and len(meaning) > 1 and len(slots) == 1:
+                self.kinds_[w] = (slots.pop(), np.array(sorted({v for _, v in meaning}), dtype=np.uint64))
         return self
+
+    def expected(self, words: Any, space_values: Any = None) -> dict[str, np.ndarray]:
+        words = list(words)
+        out = super().expected(words, space_values)
+        kinds = getattr(self, "kinds_", None)
+        if kinds:
+            for w in words:
+                hit = kinds.get(w)
+                if hit is None or hit[0] in out:
+                    continue
+                slot, values = hit
+                allowed = self._allowed().get(slot, frozenset())
+                extra = space_values.get(slot) if space_values is not None else None
+                if extra is not None and not isinstance(extra, (set, frozenset)):
+                    extra = set(extra.tolist())
+                keep = [v for v in values.tolist() if v in allowed or (extra is not None and v in extra)]
+                if keep:
+                    out[slot] = np.array(keep, dtype=np.uint64)
+        return out
 
 
 class _GroundingDomain:

@@ -185,6 +185,7 @@ class Semantics:
         from collections import defaultdict
 
         self.__dict__.pop("_meanings_memo", None)  # the meanings change (`meanings`)
+        self.nouns_ = frozenset(nouns or ())
         shared = []
         for words, arrays, gold in samples:
             values = set()
