@@ -65,17 +65,22 @@ class Lexicon:
         # a phrase means a handful of values: set membership in Python beats sorting arrays (union1d, isin)
         pooled = sorted(set().union(*(m.tolist() for m in parts)))
         out = {}
-        for slot, allowed in self._allowed().items():
-            extra = space_values.get(slot) if space_values is not None else None
-            if extra is None:
-                hit = [v for v in pooled if v in allowed]
-            else:
-                if not isinstance(extra, (set, frozenset)):
-                    extra = set(extra.tolist())
-                hit = [v for v in pooled if v in allowed or v in extra]
+        for slot in self._allowed():
+            hit = self.slot_values(slot, pooled, space_values)
             if hit:
                 out[slot] = np.array(hit, dtype=np.uint64)
         return out
+
+    def slot_values(self, slot: str, values: Iterable[int],
+                    space_values: Mapping[str, np.ndarray | Set[int]] | None = None) -> list[int]:
+        """Those of `values` that `slot` can take: its learned vocabulary ∪ the space's values of the slot."""
+        allowed = self._allowed().get(slot, frozenset())
+        extra = space_values.get(slot) if space_values is not None else None
+        if extra is None:
+            return [v for v in values if v in allowed]
+        if not isinstance(extra, (set, frozenset)):
+            extra = set(extra.tolist())
+        return [v for v in values if v in allowed or v in extra]
 
     def _allowed(self) -> dict[str, frozenset[int]]:
         """Per slot, its learned vocabulary as a set (built on first use after `fit`, not pickled: the same for

@@ -359,11 +359,7 @@ class _DisjunctiveLexicon(Lexicon):
                 if hit is None or hit[0] in out:
                     continue
                 slot, values = hit
-                allowed = self._allowed().get(slot, frozenset())
-                extra = space_values.get(slot) if space_values is not None else None
-                if extra is not None and not isinstance(extra, (set, frozenset)):
-                    extra = set(extra.tolist())
-                keep = [v for v in values.tolist() if v in allowed or (extra is not None and v in extra)]
+                keep = self.slot_values(slot, values.tolist(), space_values)
                 if keep:
                     out[slot] = np.array(keep, dtype=np.uint64)
         return out
