@@ -18,18 +18,21 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from lpmtool.evaluation.matching import MIN_VISIBLE, match_objects
 from lpmtool.perception.label import (
+    HEIGHT_SIZE,
     SHAPE_FEATURES,
     LabelClassifier,
     MissingLabelModel,
     StaleLabelModel,
     crops,
     default_model_path,
+    height_maps,
     load_label_model,
     shape_features,
 )
@@ -43,6 +46,26 @@ DEFAULT_SCENES = 200
 NOISE_AUGMENT: tuple[str, ...] = ("kinect",)
 NOISE_SEED_BASE = 1_000
 OBJECTS_RANGE = (8, 24)
+
+
+@dataclass
+class TrainingSet:
+    """The label network's examples, one row per crop (`training_crops`)."""
+
+    crops: np.ndarray  # (N, 32, 32, 3) uint8
+    shapes: np.ndarray  # (N, 3) float32 `shape_features`
+    heights: np.ndarray  # (N, 16, 16) float32 `height_maps`
+    labels: list[str]
+    groups: np.ndarray  # (N,) the true object a crop shows (its clean and noisy crops share it)
+    visible: np.ndarray  # (N,) the true object's visible pixels (how occluded it is)
+    scenes: np.ndarray  # (N,) which training scene (0, 1, ...) the crop comes from
+    info: dict = field(default_factory=dict)
+
+    def inputs(self, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(crops, shapes, heights) of `rows` (all by default): what `LabelClassifier.fit` takes."""
+        if rows is None:
+            return self.crops, self.shapes, self.heights
+        return self.crops[rows], self.shapes[rows], self.heights[rows]
 
 
 def _candidates_world_model(observation) -> tuple[WorldModel, dict[str, np.ndarray]]:
@@ -74,8 +97,10 @@ def _render(spec):
 
 
 def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool = False,
-                   noise: tuple[str, ...] = NOISE_AUGMENT) -> tuple[np.ndarray, np.ndarray, list[str], np.ndarray, dict]:
-    """(crops, shape features, labels, groups, info) from `n_scenes` generated scenes; deterministic per `seed`.
+                   noise: tuple[str, ...] = NOISE_AUGMENT, seed_base: int = TRAIN_SEED_BASE) -> TrainingSet:
+    """The crops (with their size features, height maps and labels) of `n_scenes` generated scenes, from scene
+    seed `seed_base` + 1000 `seed` on; deterministic per (`seed_base`, `seed`). A validation set is the same
+    extraction from another `seed_base`.
 
     Each scene is segmented as rendered and, for every model in `noise`, once more through that depth-noise model
     (`lpmtool.world.noise`, its seed fixed by the training seed and the scene): the crops of a noisy frame have
@@ -89,7 +114,7 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
         check_noise_model(name)
     rng = np.random.default_rng(seed)
     avoid = _corpus_arrangements()
-    all_crops, all_shapes, labels, groups = [], [], [], []
+    all_crops, all_shapes, all_heights, labels, groups, visible, scene_of = [], [], [], [], [], [], []
     per_condition: dict[str, int] = {}
     started = time.perf_counter()
     used = 0
@@ -97,7 +122,7 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
     object_index: dict[tuple[int, str], int] = {}
     while used < n_scenes:
         n_obj = int(rng.integers(OBJECTS_RANGE[0], OBJECTS_RANGE[1] + 1))
-        spec = world.generate_spec(n_obj, seed=TRAIN_SEED_BASE + 1000 * seed + k)
+        spec = world.generate_spec(n_obj, seed=seed_base + 1000 * seed + k)
         k += 1
         if tuple((o.kind, round(o.x, 3), round(o.y, 3)) for o in spec.objects) in avoid:
             continue
@@ -113,7 +138,11 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
             if keep:
                 all_crops.append(crops(obs.rgb, [o.pixels for o, _ in keep]))
                 all_shapes.append(shape_features([local[o.id] for o, _ in keep]))
+                all_heights.append(height_maps(obs.rgb.shape[1], [o.pixels for o, _ in keep],
+                                               [local[o.id] for o, _ in keep]))
                 labels.extend(label_of(t.label, t.kind) for _, t in keep)
+                visible.extend(t.visible_pixels for _, t in keep)
+                scene_of.extend([used] * len(keep))
                 groups.extend(object_index.setdefault((used, t.id), len(object_index)) for _, t in keep)
             per_condition[condition] = per_condition.get(condition, 0) + len(keep)
         used += 1
@@ -127,11 +156,14 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
         print(file=sys.stderr)
     x = np.concatenate(all_crops) if all_crops else np.zeros((0, 32, 32, 3), np.uint8)
     shapes = np.concatenate(all_shapes) if all_shapes else np.zeros((0, SHAPE_FEATURES), np.float32)
-    info = {"scenes": n_scenes, "seed": seed, "seed_base": TRAIN_SEED_BASE, "crops": len(labels),
+    heights = (np.concatenate(all_heights) if all_heights
+               else np.zeros((0, HEIGHT_SIZE, HEIGHT_SIZE), np.float32))
+    info = {"scenes": n_scenes, "seed": seed, "seed_base": seed_base, "crops": len(labels),
             "noise_augment": list(noise), "crops_per_condition": per_condition,
             "render_s": time.perf_counter() - started,
             "class_counts": {c: labels.count(c) for c in sorted(set(labels))}}
-    return x, shapes, labels, np.asarray(groups, dtype=np.int64), info
+    return TrainingSet(x, shapes, heights, labels, np.asarray(groups, dtype=np.int64),
+                       np.asarray(visible, dtype=np.int64), np.asarray(scene_of, dtype=np.int64), info)
 
 
 def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = DEFAULT_SCENES,
@@ -143,7 +175,8 @@ def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = D
     `classifier_params` go to `LabelClassifier` (tests use a tiny network; the default is the paper's); `noise`:
     the depth-noise models of the augmentation (`training_crops`; ``()`` for exact renders only)."""
     extra = dict(classifier_params or {})
-    x, sh, y, groups, info = training_crops(n_scenes, seed, progress=progress, noise=tuple(noise))
+    data = training_crops(n_scenes, seed, progress=progress, noise=tuple(noise))
+    y, groups, info = data.labels, data.groups, data.info
     if len(y) == 0:
         from lpmtool.errors import WorkFailed
 
@@ -156,10 +189,12 @@ def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = D
     if progress:
         print(f"fitting the label network on {len(tr)} crops, checking on {len(te)} held out...",
               file=sys.stderr)
-    held = LabelClassifier(random_state=seed, **extra).fit(x[tr], list(y_arr[tr]), shapes=sh[tr])
+    x, sh, hm = data.inputs(tr)
+    held = LabelClassifier(random_state=seed, **extra).fit(x, list(y_arr[tr]), shapes=sh, heights=hm)
     from lpmtool.perception.label import CLASSES
 
-    pred = np.array([CLASSES[i] for i in held.predict_proba(x[te], sh[te]).argmax(1)]) if len(te) else np.array([])
+    pred = (np.array([CLASSES[i] for i in held.predict_proba(*data.inputs(te)).argmax(1)]) if len(te)
+            else np.array([]))
     info["heldout_accuracy"] = float((pred == y_arr[te]).mean()) if len(te) else None
     info["heldout_crops"] = int(len(te))
     if progress:
@@ -168,7 +203,8 @@ def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = D
               file=sys.stderr)
     model = LabelClassifier(random_state=seed, **extra)
     model.metadata = {"training": info}
-    model.fit(x, y, shapes=sh)
+    x, sh, hm = data.inputs()
+    model.fit(x, y, shapes=sh, heights=hm)
     info["fit_s"] = model.metadata["fit_s"]
     path = Path(path) if path is not None else default_model_path()
     model.save(path)

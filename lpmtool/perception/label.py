@@ -38,16 +38,21 @@ CROP_SIZE = 32
 MODEL_FILE = "label_mlp.joblib"
 
 
+def _square_box(pixels: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Rows and columns of flat `pixels` in the square canvas centred on their bounding box, and its side."""
+    rows, cols = np.divmod(pixels, width)
+    r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
+    side = int(max(r1 - r0, c1 - c0))
+    return rows - r0 + (side - (r1 - r0)) // 2, cols - c0 + (side - (c1 - c0)) // 2, side
+
+
 def crop(rgb: np.ndarray, pixels: np.ndarray, size: int = CROP_SIZE) -> np.ndarray:
     """The masked, square, `size`×`size` RGB crop (uint8) of the candidate made of flat `pixels`."""
     h, w = rgb.shape[:2]
-    rows, cols = np.divmod(pixels, w)
-    r0, r1, c0, c1 = rows.min(), rows.max() + 1, cols.min(), cols.max() + 1
-    side = int(max(r1 - r0, c1 - c0))
+    rr, cc, side = _square_box(pixels, w)
     canvas = np.zeros((side, side, 3), dtype=np.uint8)
-    off_r = (side - (r1 - r0)) // 2
-    off_c = (side - (c1 - c0)) // 2
-    canvas[rows - r0 + off_r, cols - c0 + off_c] = rgb[rows, cols, :3]
+    rows, cols = np.divmod(pixels, w)
+    canvas[rr, cc] = rgb[rows, cols, :3]
     return cv2.resize(canvas, (size, size), interpolation=cv2.INTER_AREA)
 
 
@@ -56,6 +61,34 @@ def crops(rgb: np.ndarray, pixel_sets: Sequence[np.ndarray]) -> np.ndarray:
     if not pixel_sets:
         return np.zeros((0, CROP_SIZE, CROP_SIZE, 3), dtype=np.uint8)
     return np.stack([crop(rgb, p) for p in pixel_sets])
+
+
+#: Side of the height map (`height_map`): the candidate's shape from its depth, in the crop's frame.
+HEIGHT_SIZE = 16
+
+
+def height_map(width: int, pixels: np.ndarray, local: np.ndarray, size: int = HEIGHT_SIZE) -> np.ndarray:
+    """(size, size) float32: the candidate's height above the table in the frame of its `crop`, over its max.
+
+    The RGB crop shows colour and outline but not shape: a red cube and a red ball seen from above are both a
+    red blob. Its depth does: a ball's height map is a dome, a cube's a plateau with cliffs, a cup's a ring
+    (rim) around a lower floor, a gear's a flat disk with a toothed edge. Pixel ``pixels[i]`` (flat, image
+    `width`) is at height ``local[i, 2]`` (the candidate's table-frame points, row for row); pixels that are not
+    the candidate's are 0 (the table) like the crop's black, the map is area-resized like the crop and divided
+    by its maximum, so it carries the shape and `shape_features` the size."""
+    rr, cc, side = _square_box(pixels, width)
+    canvas = np.zeros((side, side), dtype=np.float32)
+    canvas[rr, cc] = np.maximum(np.asarray(local, dtype=np.float32)[:, 2], 0.0)
+    small = cv2.resize(canvas, (size, size), interpolation=cv2.INTER_AREA)
+    top = float(small.max())
+    return small / top if top > 1e-6 else small
+
+
+def height_maps(width: int, pixel_sets: Sequence[np.ndarray], local_points: Sequence[np.ndarray]) -> np.ndarray:
+    """(N, 16, 16) float32 `height_map` of each candidate."""
+    if not pixel_sets:
+        return np.zeros((0, HEIGHT_SIZE, HEIGHT_SIZE), dtype=np.float32)
+    return np.stack([height_map(width, p, q) for p, q in zip(pixel_sets, local_points, strict=True)])
 
 
 @lru_cache(maxsize=1)
@@ -109,7 +142,8 @@ class Network:
 
 
 #: Bump when the network's input changes: a saved model of another version is stale (retrained on load).
-FEATURES = 2
+#: 1: the crop; 2: and the size features; 3: and the height map.
+FEATURES = 3
 SHAPE_FEATURES = 3
 #: Weight of the size features against the 3,072 pixel features at the input (so that the first layer's
 #: initialisation does not drown them).
@@ -136,11 +170,21 @@ def shape_features(local_points: Sequence[np.ndarray]) -> np.ndarray:
     return out
 
 
-def features(crop_batch: np.ndarray, shapes: np.ndarray | None = None) -> np.ndarray:
+#: Weight of the height map's 256 values (each in [0, 1], like a pixel's) at the input.
+HEIGHT_WEIGHT = 1.0
+
+
+def features(crop_batch: np.ndarray, shapes: np.ndarray | None = None, heights: np.ndarray | None = None
+             ) -> np.ndarray:
+    """The network's input rows: the crop's pixels in [0, 1], then the height map's values (when given), then the
+    size features (when given)."""
     x = crop_batch.reshape(len(crop_batch), -1).astype(np.float32) / 255.0
-    if shapes is None:
-        return x
-    return np.concatenate([x, SHAPE_WEIGHT * np.minimum(np.asarray(shapes, np.float32), 5.0)], axis=1)
+    parts = [x]
+    if heights is not None:
+        parts.append(HEIGHT_WEIGHT * np.asarray(heights, np.float32).reshape(len(crop_batch), -1))
+    if shapes is not None:
+        parts.append(SHAPE_WEIGHT * np.minimum(np.asarray(shapes, np.float32), 5.0))
+    return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
 
 
 class LabelClassifier:
@@ -162,9 +206,9 @@ class LabelClassifier:
         self.metadata: dict[str, Any] = {}
 
     def fit(self, crop_batch: np.ndarray, labels: Sequence[str], augment: bool = True,
-            shapes: np.ndarray | None = None) -> LabelClassifier:
-        """Learn from (N, 32, 32, 3) uint8 crops (and their (N, 3) `shape_features`, when given: the model then
-        needs them to predict) and their labels (values of `CLASSES`)."""
+            shapes: np.ndarray | None = None, heights: np.ndarray | None = None) -> LabelClassifier:
+        """Learn from (N, 32, 32, 3) uint8 crops (and their (N, 3) `shape_features` and (N, 16, 16) `height_maps`,
+        when given: the model then needs them to predict) and their labels (values of `CLASSES`)."""
         from sklearn.neural_network import MLPClassifier
 
         unknown = sorted(set(labels) - set(CLASSES))
@@ -174,46 +218,58 @@ class LabelClassifier:
             raise BadInput("fit needs as many crops as labels, and at least one")
         x, y = np.asarray(crop_batch), np.asarray(labels)
         sh = None if shapes is None else np.asarray(shapes, np.float32)
+        hm = None if heights is None else np.asarray(heights, np.float32)
         if augment:  # a mirrored object is the same object seen from the other side
             x, y = np.concatenate([x, x[:, :, ::-1]]), np.concatenate([y, y])
             sh = None if sh is None else np.concatenate([sh, sh])
+            hm = None if hm is None else np.concatenate([hm, hm[:, :, ::-1]])
         self.uses_shape = sh is not None
+        self.uses_height = hm is not None
         started = time.perf_counter()
         mlp = MLPClassifier(hidden_layer_sizes=self.hidden_layer_sizes, random_state=self.random_state,
                             max_iter=self.max_iter, alpha=self.alpha, early_stopping=len(y) >= 50,
                             n_iter_no_change=15)
-        mlp.fit(features(x, sh), y)
+        mlp.fit(features(x, sh, hm), y)
         self.model_ = Network.from_sklearn(mlp)
         self.classes_ = tuple(str(c) for c in self.model_.classes_)
         self.metadata = {**self.metadata, "train_crops": int(len(labels)), "fit_s": time.perf_counter() - started,
                          "classes": list(self.classes_), "label_space": list(CLASSES),
-                         "random_state": self.random_state, "features": FEATURES if sh is not None else 1,
+                         "random_state": self.random_state,
+                         "features": FEATURES if hm is not None else 2 if sh is not None else 1,
                          "hidden_layer_sizes": list(self.hidden_layer_sizes), "epochs": int(self.model_.n_iter_)}
         return self
 
     uses_shape = False
+    uses_height = False
 
-    def predict_proba(self, crop_batch: np.ndarray, shapes: np.ndarray | None = None) -> np.ndarray:
+    def predict_proba(self, crop_batch: np.ndarray, shapes: np.ndarray | None = None,
+                      heights: np.ndarray | None = None) -> np.ndarray:
         """(N, len(CLASSES)) probabilities in the order of `CLASSES` (classes unseen in training get 0).
 
-        `shapes` (the candidates' `shape_features`) are needed by a model fitted with them, ignored otherwise."""
+        `shapes` (the candidates' `shape_features`) and `heights` (their `height_maps`) are needed by a model
+        fitted with them, ignored otherwise."""
         if not hasattr(self, "model_"):
             raise RuntimeError("LabelClassifier is not fitted")
         if self.uses_shape and shapes is None:
             raise ValueError("this label model needs the candidates' shape_features")
+        if self.uses_height and heights is None:
+            raise ValueError("this label model needs the candidates' height_maps")
         out = np.zeros((len(crop_batch), len(CLASSES)))
         if len(crop_batch):
             x = np.asarray(crop_batch)
             n = len(x)
-            sh = None
+            sh = hm = None
             if self.uses_shape:
                 sh = np.asarray(shapes, np.float32)
                 sh = np.concatenate([sh, sh])
+            if self.uses_height:
+                hm = np.asarray(heights, np.float32)
+                hm = np.concatenate([hm, hm[:, :, ::-1]])
             # test-time mirroring: the network was trained on crops and their mirror images (`fit`), so a crop
             # and its mirror are two views of one object; their mean probability, from one batch of 2N, is
             # the label (on the 30 benchmark scenes it fixes a ball that one view calls a cube)
             with _blas_controller().limit(limits=1, user_api="blas"):
-                both = self.model_.predict_proba(features(np.concatenate([x, x[:, :, ::-1]]), sh))
+                both = self.model_.predict_proba(features(np.concatenate([x, x[:, :, ::-1]]), sh, hm))
             proba = (both[:n] + both[n:]) / 2
             for j, c in enumerate(self.classes_):
                 out[:, CLASSES.index(c)] = proba[:, j]
@@ -223,9 +279,12 @@ class LabelClassifier:
                  local_points: Sequence[np.ndarray] | None = None) -> list[dict]:
         """One ``{"label": str, "label_scores": {class: p}}`` per candidate, in one batch (classes of `space`).
 
-        `local_points`: each candidate's points in the table frame (for the size features)."""
+        `local_points`: each candidate's points in the table frame, row for row its pixels' (for the size
+        features and the height map)."""
         shapes = shape_features(local_points) if self.uses_shape and local_points is not None else None
-        proba = self.predict_proba(crops(rgb, pixel_sets), shapes)
+        heights = (height_maps(rgb.shape[1], pixel_sets, local_points)
+                   if self.uses_height and local_points is not None else None)
+        proba = self.predict_proba(crops(rgb, pixel_sets), shapes, heights)
         classes = CLASSES
         if space != "full":
             kept = [*labels(space), OTHER_LABEL]
@@ -242,7 +301,7 @@ class LabelClassifier:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(path.suffix + ".tmp")
         joblib.dump({"network": self.model_.state(), "classes": self.classes_, "metadata": self.metadata,
-                     "uses_shape": self.uses_shape,
+                     "uses_shape": self.uses_shape, "uses_height": self.uses_height,
                      "params": {"hidden_layer_sizes": self.hidden_layer_sizes, "random_state": self.random_state,
                                 "max_iter": self.max_iter, "alpha": self.alpha}}, tmp)
         tmp.replace(path)
@@ -260,6 +319,7 @@ class LabelClassifier:
                 obj.model_ = Network.from_sklearn(blob["model"])
             obj.classes_, obj.metadata = tuple(blob["classes"]), dict(blob["metadata"])
             obj.uses_shape = bool(blob.get("uses_shape", False))
+            obj.uses_height = bool(blob.get("uses_height", False))
         except (OSError, KeyError, TypeError, ValueError, EOFError, AttributeError) as exc:
             raise BadInput(f"{path}: not a label model ({exc}); retrain with `lpmtool perception train`") from exc
         if not set(ALL_LABELS) <= set(obj.metadata.get("label_space", ())):
