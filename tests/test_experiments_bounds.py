@@ -34,8 +34,12 @@ def test_sg_bound_is_the_ratio_of_mean_space_sizes():
 def test_units_run_as_the_execution_semantics_say():
     wm = _complete(["red", "blue", "red", "green"], {})
     # A|B: B on every candidate, A on B's positives (the two red ones); an independent symbol on every one
-    assert bounds.unit_runs(["pd:6dof|cd:red"], wm) == {"color": 4, "pose6": 2}
-    assert bounds.unit_runs(["gd:cuboid|cd:blue", "rd:left"], wm) == {"color": 4, "geometry": 1, "region": 4}
+    # pd:6dof also needs label and geometry (its model choice) and reads points and the oriented box there
+    assert bounds.unit_runs(["pd:6dof|cd:red"], wm) == {"color": 4, "pose6": 2, "label": 2, "geometry": 2,
+                                                        "prep:points": 2, "prep:obb": 2}
+    # points are prepared once per candidate whichever units read them (region on all four, geometry on one)
+    assert bounds.unit_runs(["gd:cuboid|cd:blue", "rd:left"], wm) == {
+        "color": 4, "geometry": 1, "region": 4, "prep:points": 4, "prep:extent": 4}
     # no unit twice on a candidate: both conditionals' positives are one set
     assert bounds.unit_runs(["pd:6dof|cd:red", "pd:6dof|cd:blue"], wm)["pose6"] == 3
 
@@ -45,6 +49,9 @@ def test_needed_share_costs_units_per_candidate_on_the_complete_run():
     wm = _complete(["red", "blue", "red", "green"], t)
     # segmentation + colour on all four + half of pose6 (two of four candidates)
     assert bounds.needed_share(["pd:6dof|cd:red"], wm) == pytest.approx(0.2 + 0.1 + 0.2)
+    # ... + half of the label and geometry pd:6dof chooses its model by, and of the points and boxes it reads
+    t.update({"label_s": 0.04, "geometry_s": 0.02, "points_s": 0.08, "obb_s": 0.02, "total_s": 1.16})
+    assert bounds.needed_share(["pd:6dof|cd:red"], wm) == pytest.approx((0.5 + 0.08) / 1.16)
 
 
 @dataclass

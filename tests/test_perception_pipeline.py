@@ -95,8 +95,12 @@ def test_adaptive_single_referent_keeps_only_the_positives(observation, label_mo
     for o in wm.objects:
         assert set(o.properties) == {"geometry", "geometry_scores", "position", "orientation", "pose_model"}
         assert o.provenance["position"] == "pd:6dof|gd:sphere"
-    assert set(wm.timings) == {"total_s", "segmentation_s", "geometry_s", "pose_s"}
-    assert wm.timings["total_s"] >= wm.timings["segmentation_s"] > 0
+    # pd:6dof's model choice reads the label, timed as the label unit; points and oriented boxes are each
+    # prepared once and timed on their own (what `lpmtool.experiments.bounds` costs a configuration from)
+    assert set(wm.timings) == {"total_s", "segmentation_s", "geometry_s", "label_s", "points_s", "obb_s",
+                               "pose_s"}
+    assert wm.timings["total_s"] >= sum(v for k, v in wm.timings.items() if k != "total_s")
+    assert wm.timings["segmentation_s"] > 0
 
 
 def test_box_and_region_elements_describe_but_do_not_select(observation, label_model):

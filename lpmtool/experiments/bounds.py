@@ -11,7 +11,12 @@ Both ratios compare the same work on a smaller input, so each has a ceiling set 
   conditional A|B: B on every candidate, A on B's positives; no unit twice on a candidate). The work a
   configuration cannot skip is segmentation plus, per unit, complete perception's mean per-candidate cost of
   that unit times the candidates it runs on, all measured on the complete run Υ of the scene (whose objects
-  carry every property, so B's positives are known). Its share of Υ's total is what T2 could shrink to; with
+  carry every property, so B's positives are known). A unit's candidates include those of the units that
+  need it (pd:6dof chooses its model by label and geometry), and the per-candidate preparations (points,
+  extent, oriented box: timed on their own by the pipeline) are costed once per candidate that any of the
+  configuration's units reads them on. (Before 2026-12-16 the pipeline charged a preparation to whichever unit
+  needed it first and the bound ignored pd:6dof's label and geometry: that bound was optimistic, 3.16 against
+  this definition's value on the same run in docs/PERCEPTION.md.) Its share of Υ's total is what T2 could shrink to; with
   T1 = 0 the ratio could reach mean T4 / mean(share · T4): the bound.
 
 A fraction of the bound near 1 means the run is dominated by the work the symbol spaces allow it to skip; well
@@ -26,7 +31,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from lpmtool.perception.pipeline import TIMING_KEY
+from lpmtool.perception.pipeline import NEEDS, PREPARATION_TIMING_KEY, PREPARATIONS, TIMING_KEY
 from lpmtool.symbols import constant_symbols, parse_symbols
 from lpmtool.symbols.task import PLACE_RELATIONS
 
@@ -64,7 +69,12 @@ def _positive(element: Any, obj: Any) -> bool:
 
 
 def unit_runs(configuration: Sequence[str], complete: Any) -> dict[str, int]:
-    """Per unit, on how many candidates of `complete` (the complete world model Υ) the configuration runs it."""
+    """Per unit, on how many candidates of `complete` (the complete world model Υ) the configuration runs it,
+    and per preparation (``prep:points`` …), on how many candidates some unit reads it.
+
+    The units a unit needs (`NEEDS`: pd:6dof's model is chosen by label and geometry) run on its candidates
+    too; each preparation a unit reads (`PREPARATIONS`: a candidate's points, extent, oriented box) is computed
+    once per candidate, whichever unit reads it."""
     symbols = parse_symbols(list(configuration))
     every = set(range(len(complete.objects)))
     runs: dict[str, set[int]] = {}
@@ -76,7 +86,15 @@ def unit_runs(configuration: Sequence[str], complete: Any) -> dict[str, int]:
             continue
         pos = {i for i, o in enumerate(complete.objects) if _positive(s.condition, o)}
         runs.setdefault(_unit_of(s.element), set()).update(pos)
-    return {u: len(c) for u, c in runs.items()}
+    for unit, needs in NEEDS.items():
+        for need in needs:
+            if unit in runs:
+                runs.setdefault(need, set()).update(runs[unit])
+    preps: dict[str, set[int]] = {}
+    for unit, cands in runs.items():
+        for prep in PREPARATIONS[unit]:
+            preps.setdefault(f"prep:{prep}", set()).update(cands)
+    return {u: len(c) for u, c in {**runs, **preps}.items()}
 
 
 def needed_share(configuration: Sequence[str], complete: Any) -> float:
@@ -88,8 +106,11 @@ def needed_share(configuration: Sequence[str], complete: Any) -> float:
         return math.nan
     work = float(t.get("segmentation_s", 0.0))
     for unit, k in unit_runs(configuration, complete).items():
-        # a timing key that holds two units (bbox_s, pose_s) has their split as unit_<unit>_s
-        work += float(t.get(f"unit_{unit}_s", t.get(TIMING_KEY[unit], 0.0))) * k / n
+        if unit.startswith("prep:"):
+            key = PREPARATION_TIMING_KEY[unit.removeprefix("prep:")]
+        else:  # a timing key that holds two units (bbox_s, pose_s) has their split as unit_<unit>_s
+            key = f"unit_{unit}_s" if f"unit_{unit}_s" in t else TIMING_KEY[unit]
+        work += float(t.get(key, 0.0)) * k / n
     return min(work / total, 1.0)
 
 

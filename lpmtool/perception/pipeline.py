@@ -52,6 +52,17 @@ TIMING_KEY = {"color": "color_s", "geometry": "geometry_s", "label": "label_s", 
 UNIT_ORDER = ("color", "geometry", "label", "region", "aabb", "obb", "pose3", "pose6")
 #: the property whose value decides a discrete element's positives
 DISCRETE_PROPERTY = {"cd": "color", "gd": "geometry", "ld": "label", "rd": "region"}
+#: unit -> the per-candidate preparations it reads, each computed once per candidate and timed on its own
+#: (``points_s``: back-projection of the candidate's pixels; ``extent_s``; ``obb_s``: the upright oriented box),
+#: so that a unit's time is its own work whichever unit happened to need a preparation first
+PREPARATIONS: dict[str, tuple[str, ...]] = {
+    "color": (), "geometry": ("points",), "label": ("points",), "region": ("points", "extent"),
+    "aabb": ("points", "extent"), "obb": ("points", "obb"), "pose3": ("points", "extent"),
+    "pose6": ("points", "obb")}
+#: unit -> the units whose answers it needs on the same candidates (pd:6dof chooses its model by label and
+#: geometry: computed for it when the configuration did not, timed as those units)
+NEEDS: dict[str, tuple[str, ...]] = {"pose6": ("label", "geometry")}
+PREPARATION_TIMING_KEY = {"points": "points_s", "extent": "extent_s", "obb": "obb_s"}
 
 
 def unit_of(element: Element) -> str:
@@ -125,28 +136,50 @@ class Pipeline:
 
     def _pose_hints(self, run: _Run, cands: list[Candidate]) -> list[dict]:
         """Label and geometry of each candidate for `pd:6dof`'s choice of model: this run's results where the
-        configuration computed them, else computed here (one batch each, kept in the candidate's cache, not in
-        the world model). Both elements answer a candidate independently of its batch, so a candidate's pose
-        is the same whatever else the configuration runs: complete equals the union of configurations."""
+        configuration computed them, else the ones `_needs` computed (kept in the candidate's cache, not in the
+        world model). Both elements answer a candidate independently of its batch, so a candidate's pose is the
+        same whatever else the configuration runs: complete equals the union of configurations."""
         index = {id(c): i for i, c in enumerate(run.segmentation.candidates)}
         hints: list[dict] = []
-        missing: dict[str, list[int]] = {"label": [], "geometry": []}
-        for k, c in enumerate(cands):
+        for c in cands:
             hint = {}
-            for unit in ("label", "geometry"):
+            for unit in NEEDS["pose6"]:
                 props = run.results.get(unit, {}).get(index[id(c)]) or c.cache.get(f"pose_{unit}")
-                if props is None:
-                    missing[unit].append(k)
-                else:
-                    hint[unit] = props[unit]
+                if props is None:  # not computed by `_needs` (a caller of the unit alone): compute it here
+                    props = c.cache[f"pose_{unit}"] = self._unit(unit, run)([c])[0]
+                hint[unit] = props[unit]
             hints.append(hint)
-        for unit, ks in missing.items():
-            if ks:
-                out = self._unit(unit, run)([cands[k] for k in ks])
-                for k, props in zip(ks, out, strict=True):
-                    cands[k].cache[f"pose_{unit}"] = props
-                    hints[k][unit] = props[unit]
         return hints
+
+    def _time(self, run: _Run, key: str, unit: str, elapsed: float) -> None:
+        run.timings[key] = run.timings.get(key, 0.0) + elapsed
+        run.unit_timings[unit] = run.unit_timings.get(unit, 0.0) + elapsed
+
+    def _prepare(self, run: _Run, unit: str, cands: list[Candidate]) -> None:
+        """Compute (and time, each on its own) the per-candidate preparations `unit` reads."""
+        for prep in PREPARATIONS[unit]:
+            todo = [c for c in cands if not _prepared(c, prep)]
+            if todo:
+                started = time.perf_counter()
+                for c in todo:
+                    _PREPARE[prep](c)
+                self._time(run, PREPARATION_TIMING_KEY[prep], f"prep:{prep}", time.perf_counter() - started)
+
+    def _needs(self, run: _Run, unit: str, todo: list[int]) -> None:
+        """The answers of other units that `unit` needs on `todo` and this run has not computed, in one batch
+        each, timed as those units (kept in the candidates' cache, not in the world model)."""
+        cands = run.segmentation.candidates
+        for need in NEEDS.get(unit, ()):
+            have = run.results.get(need, {})
+            missing = [cands[i] for i in todo if i not in have and f"pose_{need}" not in cands[i].cache]
+            if not missing:
+                continue
+            self._prepare(run, need, missing)
+            started = time.perf_counter()
+            out = self._unit(need, run)(missing)
+            self._time(run, TIMING_KEY[need], need, time.perf_counter() - started)
+            for c, props in zip(missing, out, strict=True):
+                c.cache[f"pose_{need}"] = props
 
     def _execute(self, run: _Run, wanted: dict[str, set[int]]) -> None:
         cands = run.segmentation.candidates
@@ -154,12 +187,12 @@ class Pipeline:
             todo = sorted(wanted.get(unit, set()) - set(run.results.get(unit, {})))
             if unit not in wanted:
                 continue
-            key = TIMING_KEY[unit]
+            batch = [cands[i] for i in todo]
+            self._needs(run, unit, todo)
+            self._prepare(run, unit, batch)
             started = time.perf_counter()
-            out = self._unit(unit, run)([cands[i] for i in todo]) if todo else []
-            elapsed = time.perf_counter() - started
-            run.timings[key] = run.timings.get(key, 0.0) + elapsed
-            run.unit_timings[unit] = run.unit_timings.get(unit, 0.0) + elapsed
+            out = self._unit(unit, run)(batch) if todo else []
+            self._time(run, TIMING_KEY[unit], unit, time.perf_counter() - started)
             run.results.setdefault(unit, {}).update(zip(todo, out, strict=True))
 
     # -- positives -------------------------------------------------------------------------------------
@@ -261,6 +294,15 @@ def _oriented(c: Candidate):
     if box is None:
         box = c.cache["obb"] = oriented_box(c.local)
     return box
+
+
+def _prepared(c: Candidate, preparation: str) -> bool:
+    if preparation == "points":
+        return c._local is not None
+    return preparation in c.cache
+
+
+_PREPARE = {"points": lambda c: c.local, "extent": _extent, "obb": _oriented}
 
 
 def _configuration(configuration: str | Sequence[PerceptualSymbol | str], space: str = "full"
