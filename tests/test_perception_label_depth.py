@@ -121,3 +121,20 @@ def test_training_crops_carry_each_crops_height_map_deterministically():
     # a validation set: the same extraction from another seed base gives other scenes
     v = training_crops(1, seed=2, noise=(), seed_base=300_000)
     assert v.info["seed_base"] == 300_000 and not np.array_equal(v.crops[:5], a.crops[:5])
+
+
+def test_size_features_are_the_percentiles_numpy_gives():
+    """`shape_features` takes its robust extents from one partition, not `np.percentile`: the same floats."""
+    from lpmtool.perception.label import _percentiles, shape_features
+
+    rng = np.random.default_rng(0)
+    for n in (1, 2, 3, 7, 50, 51, 323, 2479):
+        cols = rng.normal(size=(n, 3))
+        assert np.array_equal(_percentiles(cols, (2, 98)), np.percentile(cols, [2, 98], axis=0))
+    pts = rng.normal(size=(400, 3)) * [0.05, 0.02, 0.03] + [0.3, -0.1, 0.04]
+    xy = pts[:, :2] - pts[:, :2].mean(axis=0)
+    proj = xy @ np.linalg.eigh(xy.T @ xy)[1]
+    lo, hi = np.percentile(proj, [2, 98], axis=0)
+    expected = np.array([(hi[1] - lo[1]) * 10, (hi[0] - lo[0]) * 10, np.percentile(pts[:, 2], 98) * 10], np.float32)
+    got = shape_features([pts, pts[:2]])
+    assert np.array_equal(got[0], expected) and np.array_equal(got[1], np.zeros(3, np.float32))
