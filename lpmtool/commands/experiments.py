@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from pathlib import Path
@@ -193,8 +194,16 @@ def _print_report(results, out: Path) -> None:  # noqa: ANN001
     table = Table(title=f"lpmtool eval ({results.wall_time_s:.0f} s)", show_lines=False)
     for col in ("headline", "ours", "paper"):
         table.add_column(col)
-    table.add_row("perception ratio T4/(T1+T2)", f"{h['perception_ratio']:.2f}", "4.19")
-    table.add_row("SG ratio T5/T3 (per phrase)", f"{h['sg_ratio']:.2f}", "9.30")
+    b = results.bounds or {}
+
+    def against_bound(value: float, bound: float | None) -> str:  # "2.39 (bound 2.90, 82%)"
+        if bound is None or not math.isfinite(bound) or bound <= 0:
+            return f"{value:.2f}"
+        return f"{value:.2f} (bound {bound:.2f}, {100 * value / bound:.0f}%)"
+
+    table.add_row("perception ratio T4/(T1+T2)", against_bound(h['perception_ratio'], b.get("perception_bound")),
+                  "4.19")
+    table.add_row("SG ratio T5/T3 (per phrase)", against_bound(h['sg_ratio'], b.get("sg_bound")), "9.30")
     table.add_row(f"LPM {results.settings.held_out_label} accuracy", f"{100 * h['lpm_loo_accuracy']:.0f}%", "84%")
     table.add_row("SG accuracy on Υ* / Υ", f"{100 * h['sg_accuracy_adaptive']:.0f}% / "
                   f"{100 * h['sg_accuracy_complete']:.0f}%", "66% / 63%")
