@@ -128,6 +128,33 @@ def test_batched_k_best_breaks_equal_scores_as_row_by_row():
         assert batched == [k_best_assignments(row, k) for row in z]
 
 
+def test_least_confident_decisions_of_wide_rows_are_the_stable_argsort():
+    """Rows from `_PARTITION_FROM` candidates on are partitioned, not sorted: the same indices in the same order,
+    ties (many equal costs, at and below the m-th) broken by index as the stable sort does."""
+    from lpmtool.dcg.search import _PARTITION_FROM, _least
+
+    rng = np.random.default_rng(11)
+    for n in (_PARTITION_FROM - 1, _PARTITION_FROM, 1000):
+        for rows in (1, 4):
+            for cost in (np.abs(rng.normal(0, 3, size=(rows, n))),
+                         np.abs(rng.integers(-2, 3, size=(rows, n)).astype(float))):
+                for m in (1, 4, 8):
+                    assert np.array_equal(_least(cost, m), np.argsort(cost, axis=1, kind="stable")[:, :m])
+
+
+def test_subset_scores_are_the_parent_sums_of_the_subset_steps():
+    from lpmtool.dcg.search import _flip_subsets, _subset_scorer, _subset_steps
+
+    rng = np.random.default_rng(3)
+    for m in range(6):
+        w = sorted(np.abs(rng.normal(0, 1, size=m)).tolist())
+        b = -float(rng.random() * 10)
+        acc = [0.0] * len(_flip_subsets(m)[0])
+        for s, (parent, last) in _subset_steps(m):
+            acc[s] = acc[parent] + w[last]
+        assert [x.hex() for x in _subset_scorer(m)(b, w)] == [(b - a).hex() for a in acc]
+
+
 def test_explaining_lexicon_learns_from_one_occurrence():
     from lpmtool.dcg.hashing import token
     from lpmtool.dcg.lexicon import ExplainingLexicon

@@ -133,3 +133,29 @@ def test_a_features_6_model_loads_and_scores_without_the_head_read_from_words(co
     assert "pd:6dof|gd:sphere" in corpus_lpm.predict(phrases)
     with pytest.raises(BadInput, match="older features"):
         LanguagePerceptionModel.load(tmp_path / "v5.joblib")
+
+
+def test_the_head_read_from_words_is_memoised_per_lexicon_and_equals_meant_head():
+    st = _structure()
+    lookup = _lookup({"balls": ["sphere"], "green": ["green"]})
+    lexicon = object()
+    for words in (["all", "the", "balls"], ["the", "green", "balls"], ["the", "thing"]):
+        parts = [m for m in map(lookup, words) if m is not None]
+        want = st.meant_head(np.unique(np.concatenate(parts))) if parts else None
+        got = st.head_of_words(lexicon, lookup, words)
+        assert (got is None) == (want is None) and (got is None or np.array_equal(got, want))
+        assert st.head_of_words(lexicon, lookup, words) is got  # the memo's answer
+    # another lexicon: the memo is dropped, not read with other meanings
+    other = _lookup({"balls": ["cuboid"]})
+    got = st.head_of_words(object(), other, ["all", "the", "balls"])
+    assert np.array_equal(got, st.meant_head(other("balls")))
+
+
+def test_child_structure_tokens_with_tail_columns_are_the_tokens_then_pad():
+    st = _structure()
+    children = [("NP", np.array([3, 40], dtype=np.int64), np.array([3], dtype=np.int64)),
+                ("PP", np.array([7], dtype=np.int64), np.array([7], dtype=np.int64))]
+    plain, tailed = st.tokens(children), st.tokens(children, 1)
+    assert tailed.shape == (plain.shape[0], plain.shape[1] + 1)
+    assert np.array_equal(tailed[:, :-1], plain) and not tailed[:, -1].any()
+    assert not tailed.flags.writeable and st.tokens(children, 1) is tailed

@@ -110,7 +110,8 @@ class DCG:
         """`_rows` without the static columns: the phrase tokens and the blocks of match and context tokens
         (not yet concatenated: inference appends one more column, and copies once). With `tail` > 0 and a
         domain that builds the whole matrix (`dynamic_tokens(space, phrase, children, lexical_ok, sources,
-        match_memo, tail)`), one block: the match and context tokens and `tail` PAD columns. `phrase_key`: the
+        match_memo, tail)`), one block: the match and context tokens and `tail` PAD columns; so too with a space
+        without match pairs and a domain whose `context_tokens` takes `tail` (``context_tail``). `phrase_key`: the
         phrase's `_phrase_key`, if the caller has it."""
         children = list(zip(phrase.children, child_idx, strict=True))
         if self.domain.summary_attributes:
@@ -127,6 +128,10 @@ class DCG:
                 if len(ptok_cache) > 8192:
                     ptok_cache.clear()
                 ptoks = ptok_cache[key] = phrase_tokens(self.domain.phrase_templates, phrase, summaries)
+        if tail and not space.match_pairs and getattr(self.domain, "context_tail", False):
+            # (no match columns, the LPM's space: the domain's context tokens and `tail` PAD columns, one block)
+            return ptoks, [self.domain.context_tokens(space, phrase, children, lexical_ok,
+                                                      grandchildren=grand_idx or [], tail=tail)]
         sources = [(c.type, i) for c, i in children]
         if getattr(self.domain, "grandchild_matches", False) and grand_idx:
             sources += grand_idx
@@ -338,7 +343,9 @@ class DCG:
         ptok_cache: dict = self.__dict__.setdefault("_phrase_token_cache", {})
         match_memo: dict = {}
         uses_grand = self._uses_grandchildren()
-        fused = self._fused_dynamic()
+        # one block of dynamic tokens per combination, the "asked" placeholder included: built by the domain
+        # (`dynamic_tokens`), or its context tokens alone when the space has no match pairs (``context_tail``)
+        fused = self._fused_dynamic() or (getattr(self.domain, "context_tail", False) and not space.match_pairs)
         for p in phrases.bottom_up():
             t0 = time.perf_counter()
             if self._passes_through(p):

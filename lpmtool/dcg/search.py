@@ -89,29 +89,24 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
     m = min(k, n, 8)
     subsets, _ = _flip_subsets(m)
     if m:
-        weakest = np.argsort(cost, axis=1, kind="stable")[:, :m]
+        weakest = _least(cost, m)
         wcost_l = cost[np.arange(rows)[:, None], weakest].tolist()  # = np.take_along_axis, without its overhead
         weakest_l = weakest.tolist()
     else:
         weakest_l = wcost_l = [[] for _ in range(rows)]
     on_rows = [row.nonzero()[0].tolist() for row in log_odds > 0]  # per row, its positive candidates
-    steps = _subset_steps(m)
-    n_options = len(subsets)
-    options = range(n_options)
+    scores_of = _subset_scorer(m)
+    options = range(len(subsets))
+    top_k = min(k, len(subsets))
     out = []
     for r in range(rows):
-        wk, wc, b = weakest_l[r], wcost_l[r], base[r]
-        # a subset's flip costs summed in position order: its parent's sum (the subset without its last
-        # position) plus the last cost, which is the float the position-by-position loop gives
-        acc = [0.0] * n_options
-        for s, (parent, last) in steps:
-            acc[s] = acc[parent] + wc[last]
-        sc = [b - a for a in acc]
+        wk = weakest_l[r]
+        sc = scores_of(base[r], wcost_l[r])
         order = sorted(options, key=sc.__getitem__, reverse=True)
         top = order[:k + 1]
         if len({sc[s] for s in top}) < len(top):  # equal scores near the top: the full key decides among
             # the options scoring at least the k-th best score (the others rank after them by any key)
-            cutoff = sc[order[min(k, n_options) - 1]]
+            cutoff = sc[order[top_k - 1]]
             order = sorted((s for s in options if sc[s] >= cutoff),
                            key=lambda s: (-sc[s], len(subsets[s]), tuple(wk[i] for i in subsets[s])))
         on_r = on_rows[r]
@@ -120,6 +115,47 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
         out.append([(sc[s], tuple(sorted(on.symmetric_difference([wk[i] for i in subsets[s]]))) if s
                      else tuple(on_r)) for s in order[:k]])
     return out
+
+
+#: from this many candidates a row's m least confident decisions are found by partitioning (linear) rather than
+#: by a stable argsort of the row (n log n): the SG's complete world models, hundreds to thousands of candidates
+_PARTITION_FROM = 384
+
+
+def _least(cost: np.ndarray, m: int) -> np.ndarray:
+    """Per row, the indices of its m smallest costs, smallest first, ties by index: what
+    ``np.argsort(cost, axis=1, kind="stable")[:, :m]`` gives. On wide rows without sorting them: every entry up to
+    the row's m-th smallest value (`np.partition`), ordered by (row, cost) with a stable sort of just those (the
+    ties at that value keep their index order and the first ones are taken)."""
+    rows, n = cost.shape
+    if n < _PARTITION_FROM:
+        return np.argsort(cost, axis=1, kind="stable")[:, :m]
+    threshold = np.partition(cost, m - 1, axis=1)[:, m - 1:m]
+    rr, cc = (cost <= threshold).nonzero()  # row by row, indices ascending
+    cc = cc[np.lexsort((cost[rr, cc], rr))]  # (lexsort is stable)
+    if rr.size == rows * m:  # no tie beyond the m-th: each row holds exactly its m
+        return cc.reshape(rows, m)
+    starts = np.zeros(rows, dtype=np.intp)
+    np.cumsum(np.bincount(rr, minlength=rows)[:-1], out=starts[1:])
+    return cc[starts[:, None] + np.arange(m)]
+
+
+@functools.lru_cache(maxsize=16)
+def _subset_scorer(m: int):
+    """A function (base, flip costs) -> every subset's score of `_flip_subsets(m)`, ``base`` minus the subset's
+    flip costs summed in position order from 0.0: what the loop over `_subset_steps` computed (a subset's sum
+    is its parent's plus its last cost), the same floats, written out as straight-line code for this m (no
+    per-subset loop or list indexing: the per-row work of `k_best_assignments_batch`)."""
+    subsets = _flip_subsets(m)[0]
+    lines = ["def scores(b, w):", "    a0 = 0.0"]
+    if m:
+        lines.append("    " + ", ".join(f"w{i}" for i in range(m)) + ", = w")
+    for s, (parent, last) in _subset_steps(m):
+        lines.append(f"    a{s} = a{parent} + w{last}")
+    lines.append("    return [" + ", ".join(f"b - a{s}" for s in range(len(subsets))) + "]")
+    namespace: dict = {}
+    exec("\n".join(lines), namespace)  # noqa: S102 (generated from the subsets above, no outside input)
+    return namespace["scores"]
 
 
 @functools.lru_cache(maxsize=16)

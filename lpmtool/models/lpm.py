@@ -93,6 +93,9 @@ class _Structure:
         self.identifying = np.array([f in cond_fams for f in a["element_family"]]) & ~self.joint
         #: the condition a symbol puts on its objects: its condition, or itself for an identifying element
         self.target = np.where(self.joint, self.cond, np.where(self.identifying, np.arange(n), -1))
+        self.target_list = self.target.tolist()
+        self._head_lexicon: Any = None
+        self._head_memo: dict = {}
         fams = sorted(set(a["element_family"]))
         fam_id = {f: i for i, f in enumerate(fams)}
         self.efam = np.array([fam_id[f] for f in a["element_family"]])
@@ -120,6 +123,24 @@ class _Structure:
         self.posehead_tok = np.uint64(token("lpm:pose_on_head"))
         self.posecond_tok = np.uint64(token("lpm:pose_on_child"))
         self.elem_value = np.asarray(space.values["element_value"], dtype=np.uint64)
+
+    def head_of_words(self, lexicon: Any, lookup: Any, words: list[str]) -> np.ndarray | None:
+        """`meant_head` of what `words` mean (`lookup`, the lexicon's), or None when no word means anything.
+        Memoised per lexicon and words (a function of the two; a referent's words recur across the
+        combinations, phrases and instructions)."""
+        if self._head_lexicon is not lexicon:  # (held, so no other lexicon can take its id)
+            self._head_lexicon, self._head_memo = lexicon, {}
+        memo = self._head_memo
+        key = tuple(words)
+        if key in memo:
+            return memo[key]
+        if len(memo) > 4096:
+            memo.clear()
+        parts = [m for m in map(lookup, words) if m is not None]
+        hit = memo[key] = self.meant_head(np.unique(np.concatenate(parts))) if parts else None
+        if hit is not None:
+            hit.flags.writeable = False
+        return hit
 
     def meant_head(self, meant: np.ndarray) -> np.ndarray:
         """The identifying symbols (`cd:green`, `gd:sphere`, `ld:cup`: the ones that condition others) whose
@@ -236,15 +257,16 @@ class _Structure:
         m[t[t >= 0]] = True
         return m
 
-    def tokens(self, children: list[tuple[str, np.ndarray, np.ndarray]]) -> np.ndarray:
-        """(n, 3 * len(children) + 1) tokens; children as (label, expressed indices, head referent's indices).
-        Memoised: the same child groundings recur across phrases, instructions and beam entries."""
-        key = tuple((label, idx.tobytes(), head.tobytes()) for label, idx, head in children)
+    def tokens(self, children: list[tuple[str, np.ndarray, np.ndarray]], tail: int = 0) -> np.ndarray:
+        """(n, 3 * len(children) + 1 + tail) tokens, the last `tail` columns PAD; children as (label, expressed
+        indices, head referent's indices). Memoised: the same child groundings recur across phrases,
+        instructions and beam entries."""
+        key = (tail, *((label, idx.tobytes(), head.tobytes()) for label, idx, head in children))
         hit = self._memo.get(key)
         if hit is None:
             if len(self._memo) > 1000:
                 self._memo.clear()
-            hit = self._memo[key] = self._tokens(children)
+            hit = self._memo[key] = self._tokens(children, tail)
             hit.flags.writeable = False
         return hit
 
@@ -256,15 +278,15 @@ class _Structure:
                 self.copy_tok, self.posehead_tok, self.posecond_tok))
         return b
 
-    def _tokens(self, children: list[tuple[str, np.ndarray, np.ndarray]]) -> np.ndarray:
+    def _tokens(self, children: list[tuple[str, np.ndarray, np.ndarray]], tail: int = 0) -> np.ndarray:
         n = self.n
-        out = np.zeros((n, 3 * len(children) + 1), dtype=np.uint64)
+        out = np.zeros((n, 3 * len(children) + 1 + tail), dtype=np.uint64)
         if not children:
             return out
         union = np.unique(np.concatenate([c[1] for c in children]).astype(np.int64))
         new = np.ones(n, dtype=bool)
         new[union] = False
-        out[new, -1] = mix(self.new_tok, self.key_tok[new])  # a symbol no child expressed
+        out[new, 3 * len(children)] = mix(self.new_tok, self.key_tok[new])  # a symbol no child expressed
         pose_u = np.zeros(n, dtype=bool)  # targets of the poses in the union
         pu = union[self.pose[union] & (self.cond[union] >= 0)]
         pose_u[self.cond[pu]] = True
@@ -325,6 +347,8 @@ class _PerceptualDomain:
     engine_lexical = False
     lexicon_factory = ExplainingLexicon
     static_cacheable = True
+    #: `context_tokens` appends `tail` PAD columns itself (a memoised block: inference concatenates nothing)
+    context_tail = True
     #: a head that expressed nothing a pose could go on is read from the referent's words (features 7; a
     #: features-6 model is loaded with this off, so it scores exactly as it was trained)
     head_from_words = True
@@ -346,7 +370,10 @@ class _PerceptualDomain:
         leaf = phrase is None or not phrase.children
         return st.value_tokens(leaf), st.lexical_tokens(space, words, lexicon, spelled)
 
-    def context_tokens(self, space, phrase, children, lexical_ok, grandchildren=()) -> np.ndarray | None:
+    def context_tokens(self, space, phrase, children, lexical_ok, grandchildren=(), tail: int = 0
+                       ) -> np.ndarray | None:
+        """The child-structure tokens (`_Structure.tokens`), and `tail` PAD columns after them (`DCG.infer`'s
+        "asked" placeholder: ``context_tail``)."""
         grand = list(grandchildren)
         rows = []
         st = _structure(self.symbols)
@@ -365,15 +392,16 @@ class _PerceptualDomain:
             # A head that expressed nothing a pose could go on: the referent's description is further down than
             # the engine shows ("all the balls on your left": VP > NP(all) > NP(NP PP) > NP(the balls), whose
             # head NP(NP PP) holds only rd:left). Its head is then what the words describing it mean.
+            # (a child expresses a handful of symbols: their targets tested in plain Python)
             if (self.head_from_words and lookup is not None
-                    and (st.target[np.asarray(head, dtype=np.int64)] < 0).all()):
-                parts = [m for m in map(lookup, _described_words(c)) if m is not None]
-                if parts:
-                    head = st.meant_head(np.unique(np.concatenate(parts)))
+                    and all(st.target_list[i] < 0 for i in head.tolist())):
+                words_head = st.head_of_words(lexicon, lookup, _described_words(c))
+                if words_head is not None:
+                    head = words_head
             # a relative clause modifies its NP as a PP does (guide §2): its symbols are copied up the same way
             ctype = "PP" if c.type == "SBAR" else c.type
             rows.append((ctype, np.asarray(idx, dtype=np.int64), np.asarray(head, dtype=np.int64)))
-        return st.tokens(rows)
+        return st.tokens(rows, tail)
 
 
 class LanguagePerceptionModel:
