@@ -240,7 +240,7 @@ class LogLinearFactor:
         distinct = np.concatenate([distinct, asked_tokens])
         ptoks = ([lexical_tokens] if lexical is None else []) + [g[0] for g in groups]
         starts = [0, *itertools.accumulate(sizes)]
-        cuts = np.searchsorted(pos, starts).tolist()
+        cuts = pos.searchsorted(starts).tolist()
         tables = self._tables(ptoks, distinct, idx, cuts[1] if lexical is None else None, asked_tokens.size)
         values = np.zeros(flat.size)
         if len(tables) == 1:
@@ -252,11 +252,11 @@ class LogLinearFactor:
         if asked.size:  # the flat positions holding an asked token (ascending), cut by segment: a row's count
             # of them is a bincount of their rows (what summing a boolean mask per row gave)
             hit_at = pos[_member_sorted(distinct, asked)[idx]]
-            hcuts = np.searchsorted(hit_at, starts).tolist()
+            hcuts = hit_at.searchsorted(starts).tolist()
         seg = 0
         if lexical is None:
             ks = static.shape[1]
-            part = values[:n * ks].reshape(n, ks).sum(axis=1) if ks else np.zeros(n)
+            part = np.add.reduce(values[:n * ks].reshape(n, ks), axis=1) if ks else np.zeros(n)
             if hcuts is not None and ks:
                 count = np.bincount(hit_at[:hcuts[1]] // ks, minlength=n)
             else:
@@ -298,7 +298,7 @@ class LogLinearFactor:
         table = self._group_weights(lexical_tokens, distinct)
         values = np.zeros(static.size)
         values[pos] = table[idx]
-        part = values.reshape(n, ks).sum(axis=1)
+        part = np.add.reduce(values.reshape(n, ks), axis=1)
         if asked.size:
             count = np.bincount(pos[_member_sorted(distinct, asked)[idx]] // ks, minlength=n)
         else:
@@ -330,7 +330,7 @@ class LogLinearFactor:
                     at = 0
                     for p in group:
                         t = np.zeros(u)
-                        t[cols] = table_all[at:at + p.size].sum(axis=0)
+                        t[cols] = np.add.reduce(table_all[at:at + p.size], axis=0)
                         tables.append(t)
                         at += p.size
                 return tables
@@ -350,23 +350,23 @@ class LogLinearFactor:
         known = memo.get(key)
         if known is not None:
             keys, vals = known
-            at = np.searchsorted(keys, distinct)
+            at = keys.searchsorted(distinct)
             np.minimum(at, keys.size - 1, out=at)
             hit = keys[at] == distinct
-            if hit.all():
+            if np.logical_and.reduce(hit):
                 return vals[at]
             miss = distinct[~hit]
         else:
             miss = distinct
         fresh = miss if miss.size >= 2 else np.concatenate([miss, miss])
-        sums = self.weights(mix(ptoks[:, None], fresh[None, :])).sum(axis=0)[:miss.size]
+        sums = np.add.reduce(self.weights(mix(ptoks[:, None], fresh[None, :])), axis=0)[:miss.size]
         if known is None:
             keys, vals = miss, sums
         else:
             keys, vals = np.concatenate([keys, miss]), np.concatenate([vals, sums])
-        order = np.argsort(keys)
+        order = keys.argsort()
         memo[key] = keys, vals = keys[order], vals[order]
-        at = np.searchsorted(keys, distinct)
+        at = keys.searchsorted(distinct)
         return vals[at]
 
     def _memo_tables(self, ptoks: list[np.ndarray], distinct: np.ndarray) -> list[np.ndarray]:
@@ -387,7 +387,7 @@ class LogLinearFactor:
             if missing:
                 if len(missing) == 1:  # (a one-column table would be summed pairwise)
                     missing.append(missing[0])
-                sums = self.weights(mix(p[:, None], np.array(missing, dtype=np.uint64)[None, :])).sum(axis=0)
+                sums = np.add.reduce(self.weights(mix(p[:, None], np.array(missing, dtype=np.uint64)[None, :])), axis=0)
                 known.update(zip(missing, sums.tolist(), strict=True))
             tables.append(np.array([known[t] for t in tokens]))
         return tables
@@ -470,7 +470,7 @@ def _row_sums(vals: np.ndarray) -> np.ndarray:
     its per-row setup (the LPM's rows are 5 wide); from 8 columns numpy's pairwise lanes, so numpy's sum."""
     k = vals.shape[1]
     if k >= 8 or k == 0:
-        return vals.sum(axis=1)
+        return np.add.reduce(vals, axis=1)  # (= vals.sum(axis=1), without its Python wrapper)
     if k == 1:
         return vals[:, 0] + 0.0
     acc = vals[:, 0] + vals[:, 1]
@@ -485,7 +485,7 @@ def _member_sorted(values: np.ndarray, wanted: np.ndarray) -> np.ndarray:
     equality tests for a handful, else one binary search per value (four calls whatever their number)."""
     if wanted.size <= 2:
         return _member(values, wanted)
-    at = np.searchsorted(wanted, values)
+    at = wanted.searchsorted(values)
     np.minimum(at, wanted.size - 1, out=at)
     return wanted[at] == values
 

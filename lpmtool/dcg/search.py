@@ -85,7 +85,7 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
     log_odds = np.atleast_2d(np.asarray(log_odds, dtype=float))
     rows, n = log_odds.shape
     cost = np.abs(log_odds)
-    base = (-np.logaddexp(0.0, -cost).sum(axis=1)).tolist()  # (= the sum of the negations: rounding is symmetric)
+    base = (-np.add.reduce(np.logaddexp(0.0, -cost), axis=1)).tolist()  # (= the sum of the negations: rounding is symmetric)
     m = min(k, n, 8)
     subsets, _ = _flip_subsets(m)
     if m:
@@ -129,7 +129,7 @@ def _least(cost: np.ndarray, m: int) -> np.ndarray:
     ties at that value keep their index order and the first ones are taken)."""
     rows, n = cost.shape
     if n < _PARTITION_FROM:
-        return np.argsort(cost, axis=1, kind="stable")[:, :m]
+        return cost.argsort(axis=1, kind="stable")[:, :m]
     threshold = np.partition(cost, m - 1, axis=1)[:, m - 1:m]
     rr, cc = (cost <= threshold).nonzero()  # row by row, indices ascending
     cc = cc[np.lexsort((cost[rr, cc], rr))]  # (lexsort is stable)

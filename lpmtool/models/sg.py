@@ -40,6 +40,7 @@ from lpmtool.dcg import DCG, Example, SymbolSpace
 from lpmtool.dcg import io as model_io
 from lpmtool.dcg.hashing import PAD, token, token_array
 from lpmtool.dcg.lexicon import Lexicon
+from lpmtool.dcg.space import member
 from lpmtool.language import Phrase, is_relative_wrapper
 from lpmtool.models.sg_features import (
     DIRECTIONS,
@@ -543,9 +544,8 @@ class _GroundingDomain:
         for rel, objs, regions in constraints:
             if regions:
                 vals = arrays["region"]
-                want = np.array([token(r) for r in regions], dtype=np.uint64)
                 unknown |= vals == PAD
-                ok &= np.isin(vals, want)
+                ok &= member(vals, [token(r) for r in regions])  # (= np.isin: a region or two)
             elif objs.size == 0:
                 ok[:] = False
             elif rel == "near":
@@ -593,7 +593,7 @@ class _GroundingDomain:
                 if np.count_nonzero(finite) >= 2:
                     closest[int(np.argmin(dist))] = closest_tok
                 out.append(closest)
-                bins = np.searchsorted(_LANDMARK_BINS, dist, side="right")  # = np.digitize(dist, bins)
+                bins = _LANDMARK_BINS.searchsorted(dist, side="right")  # = np.digitize(dist, bins)
                 out.append(np.where(a_mask & finite, dist_toks[np.minimum(bins, 3)], PAD))
         return out
 
