@@ -118,6 +118,13 @@ def test_training_crops_carry_each_crops_height_map_deterministically():
     assert np.array_equal(a.heights, b.heights) and np.array_equal(a.crops, b.crops)
     assert np.allclose(a.heights.reshape(n, -1).max(1), 1.0)  # every object stands above the table
     assert len(a.visible) == len(a.scenes) == n and set(a.scenes.tolist()) == {0}
+    # occlusion augmentation: partly hidden copies of some of the segmented objects, each after its frame's
+    # candidates, labelled like its object
+    assert np.array_equal(a.occluded, b.occluded) and 0 < a.occluded.sum() < n
+    assert a.info["occluded_crops"] == int(a.occluded.sum())
+    assert set(a.groups[a.occluded].tolist()) <= set(a.groups[~a.occluded].tolist())
+    plain = training_crops(1, seed=2, noise=(), occluded=0.0)
+    assert np.array_equal(plain.crops, a.crops[~a.occluded]) and not plain.occluded.any()
     # a validation set: the same extraction from another seed base gives other scenes
     v = training_crops(1, seed=2, noise=(), seed_base=300_000)
     assert v.info["seed_base"] == 300_000 and not np.array_equal(v.crops[:5], a.crops[:5])
@@ -138,3 +145,16 @@ def test_size_features_are_the_percentiles_numpy_gives():
     expected = np.array([(hi[1] - lo[1]) * 10, (hi[0] - lo[0]) * 10, np.percentile(pts[:, 2], 98) * 10], np.float32)
     got = shape_features([pts, pts[:2]])
     assert np.array_equal(got[0], expected) and np.array_equal(got[1], np.zeros(3, np.float32))
+
+
+def test_an_occluded_view_keeps_one_side_of_a_straight_edge():
+    from lpmtool.evaluation.label_training import occluded_view
+
+    pixels, _ = _disk(30, 30, 12, 0.05, "dome")
+    for seed in range(20):
+        rows = occluded_view(pixels, W, np.random.default_rng(seed), keep=(0.4, 0.8))
+        assert 0.38 * len(pixels) <= len(rows) <= 0.82 * len(pixels)
+        assert np.array_equal(rows, occluded_view(pixels, W, np.random.default_rng(seed), keep=(0.4, 0.8)))
+        # what is hidden is one connected side: the kept pixels' mean is off the centre, towards one edge
+        r, c = np.divmod(pixels[rows], W)
+        assert np.hypot(r.mean() - 30, c.mean() - 30) > 1.5

@@ -46,6 +46,12 @@ DEFAULT_SCENES = 200
 NOISE_AUGMENT: tuple[str, ...] = ("kinect",)
 NOISE_SEED_BASE = 1_000
 OBJECTS_RANGE = (8, 24)
+#: Occlusion augmentation (`occluded_view`): this fraction of the crops also gets a copy of the object with part
+#: of it hidden, keeping a fraction in `OCCLUDED_KEEP` of its pixels.
+OCCLUDED_FRACTION = 0.5
+OCCLUDED_KEEP = (0.4, 0.8)
+#: An occluded copy keeps at least this many pixels (a smaller candidate is not labelled by anyone).
+OCCLUDED_MIN_PIXELS = 40
 
 
 @dataclass
@@ -59,6 +65,7 @@ class TrainingSet:
     groups: np.ndarray  # (N,) the true object a crop shows (its clean and noisy crops share it)
     visible: np.ndarray  # (N,) the true object's visible pixels (how occluded it is)
     scenes: np.ndarray  # (N,) which training scene (0, 1, ...) the crop comes from
+    occluded: np.ndarray  # (N,) bool: an occlusion-augmented copy (`occluded_view`), not a segmented candidate
     info: dict = field(default_factory=dict)
 
     def inputs(self, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -66,6 +73,21 @@ class TrainingSet:
         if rows is None:
             return self.crops, self.shapes, self.heights
         return self.crops[rows], self.shapes[rows], self.heights[rows]
+
+
+def occluded_view(pixels: np.ndarray, width: int, rng: np.random.Generator,
+                  keep: tuple[float, float] = OCCLUDED_KEEP) -> np.ndarray:
+    """The rows of a candidate's flat `pixels` left visible when something in front hides part of it: the pixels
+    on one side of a straight edge of random direction, a fraction drawn from `keep` of them.
+
+    Partly hidden objects are where the label network errs (on a validation set, every cube and cup mistaken
+    for another kind had fewer than 60 % of a well-visible one's pixels), and the generated scenes have few of
+    them; an occluder's silhouette is, at the scale of the object, close to a straight edge."""
+    rows, cols = np.divmod(pixels, width)
+    angle = rng.uniform(0, 2 * np.pi)
+    along = rows * np.sin(angle) + cols * np.cos(angle)
+    cut = np.quantile(along, rng.uniform(*keep))
+    return np.flatnonzero(along <= cut)
 
 
 def _candidates_world_model(observation) -> tuple[WorldModel, dict[str, np.ndarray]]:
@@ -97,7 +119,8 @@ def _render(spec):
 
 
 def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool = False,
-                   noise: tuple[str, ...] = NOISE_AUGMENT, seed_base: int = TRAIN_SEED_BASE) -> TrainingSet:
+                   noise: tuple[str, ...] = NOISE_AUGMENT, seed_base: int = TRAIN_SEED_BASE,
+                   occluded: float = OCCLUDED_FRACTION) -> TrainingSet:
     """The crops (with their size features, height maps and labels) of `n_scenes` generated scenes, from scene
     seed `seed_base` + 1000 `seed` on; deterministic per (`seed_base`, `seed`). A validation set is the same
     extraction from another `seed_base`.
@@ -106,7 +129,12 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
     (`lpmtool.world.noise`, its seed fixed by the training seed and the scene): the crops of a noisy frame have
     the ragged masks and the shapes the noisy points a sensor gives, and the network learns from both (the RGB is
     the same). ``groups[i]`` numbers the true object a crop shows (its clean and noisy crops share it), so a
-    held-out split by group never tests an object on a noisy copy of a training crop."""
+    held-out split by group never tests an object on a noisy copy of a training crop.
+
+    Occlusion augmentation: a fraction `occluded` of the crops of each frame also gives a partly hidden copy of
+    its object (`occluded_view`; its crop, height map and size from the visible part only, as segmentation would
+    give them), drawn from a generator seeded by the scene; ``occluded=0`` for the segmented candidates only
+    (a validation set)."""
     from lpmtool import world
     from lpmtool.world.noise import apply_noise, check_noise_model
 
@@ -114,7 +142,7 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
         check_noise_model(name)
     rng = np.random.default_rng(seed)
     avoid = _corpus_arrangements()
-    all_crops, all_shapes, all_heights, labels, groups, visible, scene_of = [], [], [], [], [], [], []
+    all_crops, all_shapes, all_heights, labels, groups, visible, scene_of, hidden = [], [], [], [], [], [], [], []
     per_condition: dict[str, int] = {}
     started = time.perf_counter()
     used = 0
@@ -130,20 +158,27 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
         truth = {t.id: t for t in gt.objects}
         frames = [("none", rendered)] + [(name, apply_noise(rendered, name, NOISE_SEED_BASE + 1000 * seed + used))
                                          for name in noise]
+        occlusion_rng = np.random.default_rng((seed_base, seed, used))
         for condition, obs in frames:
             wm, local = _candidates_world_model(obs)
             matches = match_objects(wm, gt)
-            keep = [(o, truth[matches[o.id]]) for o in wm.objects if o.id in matches
+            keep = [(o.pixels, local[o.id], truth[matches[o.id]], False) for o in wm.objects if o.id in matches
                     and truth[matches[o.id]].visible_pixels >= MIN_VISIBLE]
+            width = obs.rgb.shape[1]
+            for pixels, pts, t, _ in list(keep):
+                if occluded and occlusion_rng.random() < occluded:
+                    rows = occluded_view(pixels, width, occlusion_rng)
+                    if len(rows) >= OCCLUDED_MIN_PIXELS:
+                        keep.append((pixels[rows], pts[rows], t, True))
             if keep:
-                all_crops.append(crops(obs.rgb, [o.pixels for o, _ in keep]))
-                all_shapes.append(shape_features([local[o.id] for o, _ in keep]))
-                all_heights.append(height_maps(obs.rgb.shape[1], [o.pixels for o, _ in keep],
-                                               [local[o.id] for o, _ in keep]))
-                labels.extend(label_of(t.label, t.kind) for _, t in keep)
-                visible.extend(t.visible_pixels for _, t in keep)
+                all_crops.append(crops(obs.rgb, [k[0] for k in keep]))
+                all_shapes.append(shape_features([k[1] for k in keep]))
+                all_heights.append(height_maps(width, [k[0] for k in keep], [k[1] for k in keep]))
+                labels.extend(label_of(t.label, t.kind) for _, _, t, _ in keep)
+                visible.extend(t.visible_pixels for _, _, t, _ in keep)
+                hidden.extend(k[3] for k in keep)
                 scene_of.extend([used] * len(keep))
-                groups.extend(object_index.setdefault((used, t.id), len(object_index)) for _, t in keep)
+                groups.extend(object_index.setdefault((used, t.id), len(object_index)) for _, _, t, _ in keep)
             per_condition[condition] = per_condition.get(condition, 0) + len(keep)
         used += 1
         if progress:  # one line rewritten on a terminal; off one (a log), a line every 10 scenes
@@ -160,10 +195,12 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
                else np.zeros((0, HEIGHT_SIZE, HEIGHT_SIZE), np.float32))
     info = {"scenes": n_scenes, "seed": seed, "seed_base": seed_base, "crops": len(labels),
             "noise_augment": list(noise), "crops_per_condition": per_condition,
+            "occluded_fraction": occluded, "occluded_crops": int(sum(hidden)),
             "render_s": time.perf_counter() - started,
             "class_counts": {c: labels.count(c) for c in sorted(set(labels))}}
     return TrainingSet(x, shapes, heights, labels, np.asarray(groups, dtype=np.int64),
-                       np.asarray(visible, dtype=np.int64), np.asarray(scene_of, dtype=np.int64), info)
+                       np.asarray(visible, dtype=np.int64), np.asarray(scene_of, dtype=np.int64),
+                       np.asarray(hidden, dtype=bool), info)
 
 
 def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = DEFAULT_SCENES,
