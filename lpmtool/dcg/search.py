@@ -15,15 +15,15 @@ import functools
 import heapq
 import itertools
 import operator
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 
-@dataclass(frozen=True)
-class Solution:
+class Solution(NamedTuple):
     """One assignment at a phrase: total log-probability (own factor + children), the expressed candidate
-    indices (sorted) and the chosen solution index of each child."""
+    indices (sorted) and the chosen solution index of each child. (Immutable; a named tuple rather than a frozen
+    dataclass: the beam builds a few per phrase, and a frozen dataclass's constructor costs a microsecond.)"""
 
     score: float
     expressed: tuple[int, ...]
