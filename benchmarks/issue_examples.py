@@ -21,7 +21,9 @@ import test_grounding_semantics as examples  # noqa: E402
 
 from lpmtool.grounder import Grounder  # noqa: E402
 
-EXTRA = [("scene05", "pick up the red gear")]  # adaptive once took the red cube for it
+EXTRA = [("scene05", "pick up the red gear"),  # adaptive once took the red cube for it
+         # the LPM's features 7 inferred no symbol for these (the pose alone, on objects nothing identifies)
+         ("scene01", "pick up all the objects"), ("scene03", "put the yellow cube near the biggest object")]
 
 
 def main() -> None:

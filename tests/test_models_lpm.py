@@ -123,12 +123,16 @@ def test_a_features_6_model_loads_and_scores_without_the_head_read_from_words(co
     corpus_lpm.features_version_ = 6
     try:
         corpus_lpm.save(tmp_path / "v6.joblib")
+        corpus_lpm.features_version_ = 7
+        corpus_lpm.save(tmp_path / "v7.joblib")
         corpus_lpm.features_version_ = 5
         corpus_lpm.save(tmp_path / "v5.joblib")
     finally:
         corpus_lpm.features_version_ = LanguagePerceptionModel.FEATURES
     old = LanguagePerceptionModel.load(tmp_path / "v6.joblib")
-    assert old.dcg_.domain.head_from_words is False
+    assert old.dcg_.domain.head_from_words is False and old.dcg_.domain.free_pose_tokens is False
+    seven = LanguagePerceptionModel.load(tmp_path / "v7.joblib").dcg_.domain
+    assert seven.head_from_words is True and seven.free_pose_tokens is False
     assert "pd:6dof|gd:sphere" not in old.predict(phrases)  # what version 6 answered (a 6 model's weights)
     assert "pd:6dof|gd:sphere" in corpus_lpm.predict(phrases)
     with pytest.raises(BadInput, match="older features"):
@@ -159,3 +163,31 @@ def test_child_structure_tokens_with_tail_columns_are_the_tokens_then_pad():
     assert tailed.shape == (plain.shape[0], plain.shape[1] + 1)
     assert np.array_equal(tailed[:, :-1], plain) and not tailed[:, -1].any()
     assert not tailed.flags.writeable and st.tokens(children, 1) is tailed
+
+
+def test_an_unconditioned_pose_goes_on_a_landmark_nothing_identifies(corpus_lpm):
+    # "near the largest object": every object is a candidate landmark, so each needs a position (the guide's
+    # pd:3dof alone). The corpus shows it once ("put the cheezit box near the largest object"); features 8
+    # carry it to other objects and superlatives, where 7 dropped it (the landmark's pose is then missing and
+    # Υ* holds only the placed object's colour or kind)
+    for text, placed in [("put the chips can near the largest object", "pd:6dof|ld:chips_can"),
+                         ("put the red cube near the biggest object", "pd:6dof|cd:red")]:
+        root = corpus_lpm.predict(parse_phrases(text))
+        assert "pd:3dof" in root and "bd:oriented" in root and placed in root, (text, root)
+    # a landmark the words identify takes the conditioned pose, not the free one
+    root = corpus_lpm.predict(parse_phrases("put the chips can near the green ball"))
+    assert "pd:3dof" not in root and any(s.startswith("pd:3dof|") for s in root), root
+
+
+def test_the_free_pose_token_marks_only_unconditioned_poses_under_an_unidentified_referent():
+    st = _structure()
+    free = np.flatnonzero(st.free_pose)
+    names = [perceptual_symbol_space().names[i] for i in free]
+    assert {"pd:3dof", "pd:6dof"} <= set(names) and not any("|" in n for n in names)
+    nothing = [("NP", np.array([], dtype=np.int64), np.array([], dtype=np.int64))]
+    with_free, without = st.tokens(nothing, 0, True), st.tokens(nothing, 0, False)
+    changed = np.flatnonzero((with_free != without).any(axis=1))
+    assert np.array_equal(changed, free)
+    blue = perceptual_symbol_space().index["cd:blue"]
+    identified = [("NP", np.array([blue], dtype=np.int64), np.array([blue], dtype=np.int64))]
+    assert np.array_equal(st.tokens(identified, 0, True), st.tokens(identified, 0, False))

@@ -123,6 +123,8 @@ class _Structure:
         self.posehead_tok = np.uint64(token("lpm:pose_on_head"))
         self.posecond_tok = np.uint64(token("lpm:pose_on_child"))
         self.elem_value = np.asarray(space.values["element_value"], dtype=np.uint64)
+        self.free_pose = self.pose & ~self.joint  # pd:3dof, pd:6dof (and any pose family's unconditioned symbols)
+        self.free_tok = np.uint64(token("lpm:pose_on_nothing"))
 
     def head_of_words(self, lexicon: Any, lookup: Any, words: list[str]) -> np.ndarray | None:
         """`meant_head` of what `words` mean (`lookup`, the lexicon's), or None when no word means anything.
@@ -257,16 +259,18 @@ class _Structure:
         m[t[t >= 0]] = True
         return m
 
-    def tokens(self, children: list[tuple[str, np.ndarray, np.ndarray]], tail: int = 0) -> np.ndarray:
+    def tokens(self, children: list[tuple[str, np.ndarray, np.ndarray]], tail: int = 0,
+               free_pose: bool = True) -> np.ndarray:
         """(n, 3 * len(children) + 1 + tail) tokens, the last `tail` columns PAD; children as (label, expressed
-        indices, head referent's indices). Memoised: the same child groundings recur across phrases,
+        indices, head referent's indices); `free_pose`: the features-8 token of an unconditioned pose under a
+        child whose referent nothing identifies. Memoised: the same child groundings recur across phrases,
         instructions and beam entries."""
-        key = (tail, *((label, idx.tobytes(), head.tobytes()) for label, idx, head in children))
+        key = (tail, free_pose, *((label, idx.tobytes(), head.tobytes()) for label, idx, head in children))
         hit = self._memo.get(key)
         if hit is None:
             if len(self._memo) > 1000:
                 self._memo.clear()
-            hit = self._memo[key] = self._tokens(children, tail)
+            hit = self._memo[key] = self._tokens(children, tail, free_pose)
             hit.flags.writeable = False
         return hit
 
@@ -278,7 +282,8 @@ class _Structure:
                 self.copy_tok, self.posehead_tok, self.posecond_tok))
         return b
 
-    def _tokens(self, children: list[tuple[str, np.ndarray, np.ndarray]], tail: int = 0) -> np.ndarray:
+    def _tokens(self, children: list[tuple[str, np.ndarray, np.ndarray]], tail: int = 0,
+                free_pose: bool = True) -> np.ndarray:
         n = self.n
         out = np.zeros((n, 3 * len(children) + 1 + tail), dtype=np.uint64)
         if not children:
@@ -314,6 +319,11 @@ class _Structure:
                 out[idx, 3 * j] = mix(copy_b[idx], flags.astype(np.uint64))
             ph = self.pose & head_cond
             out[ph, 3 * j + 1] = head_b[ph]
+            if free_pose and not htarget.any():
+                # a pose on no condition, under a child whose referent nothing identifies ("pick up all the
+                # objects", "near the biggest object": the guide's pd:6dof / pd:3dof alone; features 8). Its
+                # column is free: a pose without a condition puts no target on its objects.
+                out[self.free_pose, 3 * j + 1] = mix(head_b[self.free_pose], self.free_tok)
             pc = self.pose & has_t & ctarget[safe_t]
             out[pc, 3 * j + 2] = cond_b[pc]
         return out
@@ -352,6 +362,9 @@ class _PerceptualDomain:
     #: a head that expressed nothing a pose could go on is read from the referent's words (features 7; a
     #: features-6 model is loaded with this off, so it scores exactly as it was trained)
     head_from_words = True
+    #: an unconditioned pose under a child whose referent nothing identifies has a token of its own (features
+    #: 8: "pick up all the objects" -> pd:6dof; a features-6/7 model is loaded with this off)
+    free_pose_tokens = True
 
     def __init__(self, symbols: str = "full") -> None:
         self.symbols = symbols  # the perceptual space: "full" or "paper"
@@ -401,7 +414,7 @@ class _PerceptualDomain:
             # a relative clause modifies its NP as a PP does (guide §2): its symbols are copied up the same way
             ctype = "PP" if c.type == "SBAR" else c.type
             rows.append((ctype, np.asarray(idx, dtype=np.int64), np.asarray(head, dtype=np.int64)))
-        return st.tokens(rows, tail)
+        return st.tokens(rows, tail, self.free_pose_tokens)
 
 
 class LanguagePerceptionModel:
@@ -423,10 +436,11 @@ class LanguagePerceptionModel:
 
     KIND = "lpm"
     #: version of the LPM's features: a model file trained with other features is refused, not misread
-    FEATURES = 7
-    #: older feature versions this code still scores exactly as they were trained (7 only added the head read
-    #: from the words, `_PerceptualDomain.head_from_words`, which a 6 model runs without)
-    COMPATIBLE = {6: {"head_from_words": False}}
+    FEATURES = 8
+    #: older feature versions this code still scores exactly as they were trained (7 added the head read from
+    #: the words, `_PerceptualDomain.head_from_words`, which a 6 model runs without; 8 the unconditioned pose's
+    #: token, `free_pose_tokens`)
+    COMPATIBLE = {6: {"head_from_words": False, "free_pose_tokens": False}, 7: {"free_pose_tokens": False}}
 
     def __init__(self, *, beam_width: int = 4, C: float = 30.0, random_state: int = 0, space: str = "full") -> None:
         self.space = space
