@@ -484,3 +484,68 @@ def test_memoised_token_weights_equal_the_table_sums():
     state = pickle.loads(pickle.dumps(factor)).__dict__
     assert "_weight_memo" not in state and "_sorted_weight_memo" not in state
     assert factor.__dict__.get("_sorted_weight_memo")
+
+
+def test_virtual_row_sums_equal_the_dense_sums_bit_for_bit():
+    """`_virtual_row_sums` sums the rows of the matrix a `SplitRows` body stands for (its columns, PAD, its last
+    column at `q`) as numpy sums the dense rows, signed zeros included, for every width (8 to 128: the lanes;
+    others: the dense fallback) and asked column inside the lanes or after them."""
+    from lpmtool.dcg.factor import _virtual_row_sums
+
+    rng = np.random.default_rng(12)
+    for width in range(1, 140, 3):
+        for d in sorted({0, 1, 7, 8, 9, 16, 17, width // 2, width - 1}):
+            for q in sorted({d, (d + width) // 2, width - 1}):
+                if not d <= q < width:
+                    continue
+                vals = rng.normal(size=(23, d + 1)) * 10 ** rng.uniform(-9, 9, size=(23, d + 1))
+                vals[rng.random(vals.shape) < 0.4] = 0.0
+                vals[rng.random(vals.shape) < 0.1] = -0.0
+                vals[:2] = -0.0
+                dense = np.zeros((23, width))
+                dense[:, :d] = vals[:, :d]
+                dense[:, q] = vals[:, d]
+                assert _virtual_row_sums(vals, width, q).tobytes() == dense.sum(axis=1).tobytes(), (width, d, q)
+
+
+def test_phrase_scores_of_split_rows_are_those_of_their_dense_matrices():
+    """A group of `SplitRows` members (one width, or members of different widths and body widths) scores as the
+    dense matrices they stand for: the same asked counts and grades, the same sums, bit for bit."""
+    from lpmtool.dcg.factor import N_BUCKETS, LogLinearFactor, SplitRows
+
+    rng = np.random.default_rng(13)
+    factor = LogLinearFactor()
+    factor.vocabulary_ = np.arange(N_BUCKETS)
+    factor.coef_ = rng.normal(size=N_BUCKETS)
+    factor.intercept_ = -0.25
+    pool = np.concatenate([rng.integers(1, 2**62, 40, dtype=np.uint64), np.zeros(120, dtype=np.uint64)])
+    asked_tokens = rng.integers(1, 2**62, 3, dtype=np.uint64)
+    n, h = 40, 6
+    static = rng.choice(pool, size=(n, 7))
+    static.flags.writeable = False
+    lexical_tokens = np.unique(rng.integers(1, 2**62, 5, dtype=np.uint64))
+
+    def member(width: int, body_data: int) -> SplitRows:
+        head = rng.choice(pool, size=(h, width))
+        head[:, -1] = 0
+        body = np.zeros((n - h, body_data + 1), dtype=np.uint64)
+        body[:, :body_data] = rng.choice(pool, size=(n - h, body_data))
+        return SplitRows(head, body, width)
+
+    for shapes in ([(30, 12)], [(30, 12)] * 3, [(30, 12), (26, 12), (30, 9)], [(12, 11), (9, 3)], [(64, 20)] * 2):
+        for n_asked in (0, 1, 5):
+            asked = (np.unique(rng.choice(pool[:40], size=n_asked)) if n_asked
+                     else np.zeros(0, dtype=np.uint64))
+            members = [member(w, d) for w, d in shapes]
+            widths = [m.shape[1] - 1 for m in members]
+            ptoks = np.unique(rng.integers(1, 2**62, 6, dtype=np.uint64))
+            split = [(ptoks, members, widths)]
+            width = max(widths) + 1
+            stacked = np.zeros((len(members) * n, width), dtype=np.uint64)
+            for j, m in enumerate(members):
+                stacked[j * n:(j + 1) * n, :m.shape[1]] = m.dense()
+            dense = [(ptoks, stacked, widths)]
+            (l1, c1), p1 = factor.phrase_scores(lexical_tokens, static, split, asked, asked_tokens)
+            (l2, c2), p2 = factor.phrase_scores(lexical_tokens, static, dense, asked, asked_tokens)
+            assert l1.tobytes() == l2.tobytes() and c1.tolist() == c2.tolist()
+            assert [p.tobytes() for p in p1] == [p.tobytes() for p in p2], (shapes, n_asked)

@@ -299,3 +299,35 @@ def test_the_lexicon_takes_the_disjunctive_meanings_of_the_semantics():
     lexicon.meanings_["crackers"] = np.array([crackers], dtype=np.uint64)  # another word speaks of the label:
     assert lexicon.expected(["the", "crackers", "box"])["label"].tolist() == [crackers]  # it alone decides
     assert lexicon.semantics is None  # not saved twice with the model
+
+
+def test_split_context_matrices_ground_as_the_dense_ones(sg, monkeypatch):
+    """Inference's context matrices split into object rows and narrow other rows (`SplitRows`, used on large
+    world models) give the groundings and the scores, bit for bit, of the dense matrices; and a split matrix
+    is the dense one it stands for."""
+    from lpmtool.dcg.factor import SplitRows
+    from lpmtool.models import sg as sg_module
+
+    held_out = sg_examples(1, 12, 8)
+    runs = {}
+    for label, threshold in (("dense", 1 << 62), ("split", 0)):
+        monkeypatch.setattr(sg_module, "_SPLIT_FROM", threshold)
+        runs[label] = [sg.dcg_.infer(phrases, wm) for phrases, wm, _ in held_out]
+    for dense, split in zip(runs["dense"], runs["split"], strict=True):
+        assert dense.nodes == split.nodes and dense.score == split.score
+    # the matrices themselves, for one phrase with children
+    phrases, wm, _ = held_out[0]
+    space = sg_module.world_model_space(wm)
+    space.begin_inference()
+    domain = sg.dcg_.domain
+    phrase = next(p for p in phrases.walk() if p.children)
+    children = [(c, np.arange(min(2, space.extra["n_objects"]), dtype=np.int64)) for c in phrase.children]
+    ok = np.ones(len(space), dtype=bool)
+    sources = [(c.type, i) for c, i in children]
+    monkeypatch.setattr(sg_module, "_SPLIT_FROM", 0)
+    split = domain.dynamic_tokens(space, phrase, children, ok, sources, {}, 1)
+    assert isinstance(split, SplitRows)
+    lead = len(space.match_pairs) * len(sources)
+    dense = domain._context(space, phrase, children, ok, lead, 1)
+    space.match_tokens(sources, out=dense[:, :lead])
+    assert np.array_equal(split.dense(), dense)

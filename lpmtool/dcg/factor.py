@@ -225,13 +225,25 @@ class LogLinearFactor:
         # flattening below copies them once)
         arrays = [static] if lexical is None else []
         sizes = [static.size] if lexical is None else []
+        layouts = []  # per group: None, or its `SplitRows` members' (width, heads) (`_split_parts`)
         for g in groups:
-            if isinstance(g[1], list):
+            if isinstance(g[1], list) and isinstance(g[1][0], SplitRows):
+                # the members' heads, then their bodies: with one width and one body width (the usual case)
+                # the heads are one (m·h, width) matrix and the bodies one (m·r, k), scored at once
+                width = max(g[2]) + 1
+                heads = [b.head if b.head.shape[1] == width else _widened(b.head, width) for b in g[1]]
+                arrays += heads
+                arrays += [b.body for b in g[1]]
+                sizes.append(sum(h.size + b.body.size for h, b in zip(heads, g[1], strict=True)))
+                layouts.append((width, heads))
+            elif isinstance(g[1], list):
                 arrays += g[1]
                 sizes.append(sum(b.size for b in g[1]))
+                layouts.append(None)
             else:
                 arrays.append(g[1])
                 sizes.append(g[1].size)
+                layouts.append(None)
         # (axis=None: every segment flattened, in order, by one call)
         flat = np.concatenate(arrays, axis=None) if len(arrays) > 1 else arrays[0].ravel()
         pos = (flat != PAD).nonzero()[0]  # = np.flatnonzero(flat), 3x faster through the boolean mask
@@ -266,8 +278,14 @@ class LogLinearFactor:
         lexical_part, static_count = lexical
         out = []
         u_asked = distinct.size - asked_tokens.size
-        for (_, stacked, widths), table in zip(groups, tables[seg:], strict=True):
+        for (_, stacked, widths), table, layout in zip(groups, tables[seg:], layouts, strict=True):
             a, b = starts[seg], starts[seg + 1]
+            if layout is not None:
+                out.append(self._split_parts(values, a, layout, stacked, widths, table, u_asked, asked,
+                                             hit_at[hcuts[seg]:hcuts[seg + 1]] if asked.size else None,
+                                             static_count, static.shape[1]))
+                seg += 1
+                continue
             k = stacked[0].shape[1] if isinstance(stacked, list) else stacked.shape[1]
             rows = (b - a) // k
             vals = values[a:b].reshape(rows, k)
@@ -284,6 +302,55 @@ class LogLinearFactor:
             out.append(_row_sums(vals).reshape(rows // n, n))
             seg += 1
         return (lexical_part, static_count), out
+
+    @staticmethod
+    def _split_parts(values: np.ndarray, start: int, layout: tuple[int, list[np.ndarray]], members: list,
+                     widths: list[int], table: np.ndarray, u_asked: int, asked: np.ndarray,
+                     hits: np.ndarray | None, static_count: np.ndarray, ks: int) -> np.ndarray:
+        """`phrase_scores`' (m, n) structural part of a group of `SplitRows` members, from the flat `values`
+        of their heads then their bodies (from `start`): each member's asked column written from its rows'
+        counts of asked tokens (`hits`: their flat positions) as for stacked rows, its head rows summed by
+        numpy over the group's width, its body rows as numpy sums them at that width (`_virtual_row_sums`:
+        the columns a body leaves out are PAD). Members of one width and one body width are read as one
+        matrix of heads and one of bodies."""
+        width, heads = layout
+        m, h = len(members), heads[0].shape[0]
+        codes = _asked_codes(asked.size, width + ks + 1) if asked.size else None
+        head_end = start + sum(x.size for x in heads)
+        kb = members[0].body.shape[1]
+        if all(b.body.shape[1] == kb for b in members) and len(set(widths)) == 1:
+            q = widths[0]
+            rb = members[0].body.shape[0]
+            hv = values[start:head_end].reshape(m * h, width)
+            bv = values[head_end:head_end + m * rb * kb].reshape(m * rb, kb)
+            if codes is not None:
+                cut = int(hits.searchsorted(head_end))
+                weights = table[u_asked + codes]
+                count = np.bincount((hits[:cut] - start) // width, minlength=m * h)
+                count += np.tile(static_count[:h], m) if m > 1 else static_count[:h]
+                hv[:, q] = weights[count]
+                count = np.bincount((hits[cut:] - head_end) // kb, minlength=m * rb)
+                count += np.tile(static_count[h:], m) if m > 1 else static_count[h:]
+                bv[:, -1] = weights[count]
+            return np.concatenate([_row_sums(hv).reshape(m, h),
+                                   _virtual_row_sums(bv, width, q).reshape(m, rb)], axis=1)
+        out = []
+        at_head, at_body = start, head_end
+        for head, member, q in zip(heads, members, widths, strict=True):
+            body = member.body
+            hv = values[at_head:at_head + head.size].reshape(h, width)
+            bv = values[at_body:at_body + body.size].reshape(body.shape)
+            if codes is not None:
+                for vals, lo, cols, col, count_0 in ((hv, at_head, width, q, static_count[:h]),
+                                                     (bv, at_body, body.shape[1], body.shape[1] - 1,
+                                                      static_count[h:])):
+                    mine = hits[(hits >= lo) & (hits < lo + vals.size)]
+                    count = np.bincount((mine - lo) // cols, minlength=vals.shape[0]) + count_0
+                    vals[:, col] = table[u_asked + codes][count]
+            out.append(np.concatenate([_row_sums(hv), _virtual_row_sums(bv, width, q)]))
+            at_head += head.size
+            at_body += body.size
+        return np.stack(out)
 
     def _static_part(self, lexical_tokens: np.ndarray, static: np.ndarray, asked: np.ndarray
                      ) -> tuple[np.ndarray, np.ndarray]:
@@ -478,6 +545,101 @@ def _row_sums(vals: np.ndarray) -> np.ndarray:
         acc += vals[:, j]
     acc += 0.0  # (numpy's sum starts from +0.0: a row of -0.0 sums to 0.0)
     return acc
+
+
+class SplitRows:
+    """A candidate token matrix of `width` columns whose rows from `head.shape[0]` on hold tokens in their first
+    ``body.shape[1] - 1`` columns and their last one only: `head` holds the first rows, all columns; `body` the
+    others, those columns (the last of them is the matrix's last column, the "asked" placeholder). The SG's
+    place, pick and constant rows need a few columns and its object rows many: scored as one (n, width)
+    matrix (`LogLinearFactor.phrase_scores`, `_virtual_row_sums`), without holding the body's PAD columns."""
+
+    __slots__ = ("head", "body", "shape")
+
+    def __init__(self, head: np.ndarray, body: np.ndarray, width: int) -> None:
+        if body.shape[1] > width or head.shape[1] != width:
+            raise ValueError("a SplitRows body is at most as wide as its matrix and its head exactly")
+        self.head, self.body = head, body
+        self.shape = (head.shape[0] + body.shape[0], width)
+
+    def dense(self) -> np.ndarray:
+        """The (n, width) matrix it stands for."""
+        out = np.zeros(self.shape, dtype=self.head.dtype)
+        h, d = self.head.shape[0], self.body.shape[1] - 1
+        out[:h] = self.head
+        out[h:, :d] = self.body[:, :d]
+        out[h:, -1] = self.body[:, -1]
+        return out
+
+
+def _widened(head: np.ndarray, width: int) -> np.ndarray:
+    """`head` with PAD columns appended up to `width` (a group's members of different widths are summed over the
+    widest, each with its own asked column: what stacking them zero-padded did)."""
+    out = np.zeros((head.shape[0], width), dtype=head.dtype)
+    out[:, :head.shape[1]] = head
+    return out
+
+
+def _virtual_row_sums(vals: np.ndarray, width: int, q: int) -> np.ndarray:
+    """``dense.sum(axis=1)`` bit for bit, where ``dense`` is (r, width) with `vals`' first ``k - 1`` columns
+    (k = ``vals.shape[1]``) in its first columns, `vals`' last column at column `q` (>= k - 1), +0.0 elsewhere,
+    without building it.
+
+    numpy sums a row of 8 to 128 values with eight lanes (lane j adds the values at j, j + 8, ... up to the last
+    multiple of 8), combines them as ((l0 + l1) + (l2 + l3)) + ((l4 + l5) + (l6 + l7)), adds the rest one
+    after the other, and adds that to +0.0. Adding +0.0 to a float changes nothing but the sign of a zero, and
+    doing it twice is doing it once, so a run of PAD columns is one ``+= 0.0``: a block of eight lanes costs one
+    addition of (r, 8) arrays, the combination three, whatever the width. Other widths: the dense sum."""
+    r, k = vals.shape
+    d = k - 1
+    if width < 8 or width > 128 or q < d or q >= width:
+        dense = np.zeros((r, width))
+        dense[:, :d] = vals[:, :d]
+        dense[:, q] = vals[:, d]
+        return _row_sums(dense)
+    blocks = width // 8
+    lanes = None
+    pending = False  # PAD blocks since the last addition (one += 0.0 stands for them)
+    for blk in range(blocks):
+        lo, hi = 8 * blk, 8 * blk + 8
+        has_q = lo <= q < hi
+        if lo >= d and not has_q:
+            if lanes is None:
+                lanes = np.zeros((r, 8))
+            else:
+                pending = True
+            continue
+        if hi <= d and not has_q:
+            block = vals[:, lo:hi]
+        else:
+            block = np.zeros((r, 8))
+            if lo < d:
+                block[:, :min(d, hi) - lo] = vals[:, lo:min(d, hi)]
+            if has_q:
+                block[:, q - lo] = vals[:, d]
+        if lanes is None:
+            lanes = block.copy()
+        else:
+            if pending:
+                lanes += 0.0
+                pending = False
+            lanes += block
+    if pending:
+        lanes += 0.0
+    pairs = lanes[:, 0::2] + lanes[:, 1::2]
+    quads = pairs[:, 0::2] + pairs[:, 1::2]
+    res = quads[:, 0] + quads[:, 1]
+    zero = False
+    for i in range(8 * blocks, width):
+        if i < d or i == q:
+            if zero:
+                res += 0.0
+                zero = False
+            res += vals[:, i if i < d else d]
+        else:
+            zero = True
+    res += 0.0  # (a trailing PAD run, and numpy's +0.0 start: both leave res as it is but for a zero's sign)
+    return res
 
 
 def _member_sorted(values: np.ndarray, wanted: np.ndarray) -> np.ndarray:

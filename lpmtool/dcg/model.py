@@ -15,7 +15,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from lpmtool.dcg.factor import LogLinearFactor
+from lpmtool.dcg.factor import LogLinearFactor, SplitRows
 from lpmtool.dcg.features import phrase_tokens
 from lpmtool.dcg.hashing import PAD, token
 from lpmtool.dcg.lexicon import Lexicon, TokenLexicon
@@ -404,7 +404,9 @@ class DCG:
             for members in groups.values():
                 blocks = [distinct_rows[d][1] for d in members]
                 width_k = max(b.shape[1] for b in blocks)
-                if len(blocks) == 1:
+                if isinstance(blocks[0], SplitRows):
+                    stacked = blocks  # (the scoring reads each member's head and body: `SplitRows`)
+                elif len(blocks) == 1:
                     stacked = blocks[0]
                 elif all(b.shape[1] == width_k for b in blocks):
                     stacked = blocks  # the same rows: the scoring flattens them with the rest (one copy)

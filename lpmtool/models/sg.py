@@ -38,6 +38,7 @@ import numpy as np
 
 from lpmtool.dcg import DCG, Example, SymbolSpace
 from lpmtool.dcg import io as model_io
+from lpmtool.dcg.factor import SplitRows
 from lpmtool.dcg.hashing import PAD, token, token_array
 from lpmtool.dcg.lexicon import Lexicon
 from lpmtool.dcg.space import member
@@ -319,6 +320,30 @@ def _context_template(space: SymbolSpace, lead: int, width: int, tail: int) -> n
     return out
 
 
+#: `_GroundingDomain._context` splits its matrix (`SplitRows`) from this many PAD entries left out: a split costs
+#: a dozen more numpy calls, which the entries not copied, scanned and summed repay on complete world models
+#: (T5 -24%), not on the adaptive ones (split everywhere, T3 +10%; from this threshold on, T3 unchanged)
+_SPLIT_FROM = 20000
+
+
+def _body_template(space: SymbolSpace, lead: int, width: int) -> np.ndarray:
+    """`_context_template`'s rows from the constants on (constants, picks, places) as `SplitRows` bodies hold
+    them: `lead` match columns, `width` context columns (the places' pair tokens first), the asked column."""
+    ex = space.extra
+    templates = ex.setdefault("context_templates", {})
+    key = ("body", lead, width)
+    out = templates.get(key)
+    if out is None:
+        if len(templates) >= _TEMPLATES_KEPT:
+            templates.clear()
+        n, places = ex["n_objects"], ex["place_rows"]
+        out = np.zeros((len(space) - n, lead + width + 1), dtype=np.uint64)
+        out[places.start - n:places.stop - n, lead:lead + ex["pair"].shape[1]] = ex["pair"]
+        out.flags.writeable = False
+        templates[key] = out
+    return out
+
+
 class _DisjunctiveLexicon(Lexicon):
     """The DCG's lexicon, with the disjunctive meanings of the description semantics where it learned none.
 
@@ -423,13 +448,27 @@ class _GroundingDomain:
         """Inference's whole dynamic matrix in one: the engine's match blocks (`SymbolSpace.match_tokens` of
         `sources`), the context tokens, `tail` PAD columns; the columns of concatenating them."""
         lead = len(space.match_pairs) * len(sources)
-        out = self._context(space, phrase, children, lexical_ok, lead, tail)
-        space.match_tokens(sources, memo=match_memo, out=out[:, :lead])
+        if tail < 1:
+            out = self._context(space, phrase, children, lexical_ok, lead, tail)
+            space.match_tokens(sources, memo=match_memo, out=out[:, :lead])
+            return out
+        # the object rows with every column, the others (constants, picks, places: match tokens and a few
+        # membership columns) without the object columns (`SplitRows`)
+        out = self._context(space, phrase, children, lexical_ok, lead, tail, split=True)
+        if not isinstance(out, SplitRows):
+            space.match_tokens(sources, memo=match_memo, out=out[:, :lead])
+        elif lead:
+            match = space.match_tokens(sources, memo=match_memo)
+            n = out.head.shape[0]
+            out.head[:, :lead] = match[:n]
+            out.body[:, :lead] = match[n:]
         return out
 
     def _context(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
-                 lexical_ok: np.ndarray, lead: int, tail: int) -> np.ndarray:
-        """The context tokens, in columns `lead` to the last but `tail` of a new matrix (zero elsewhere)."""
+                 lexical_ok: np.ndarray, lead: int, tail: int, split: bool = False) -> np.ndarray | SplitRows:
+        """The context tokens, in columns `lead` to the last but `tail` of a new matrix (zero elsewhere); with
+        `split` (`tail` >= 1), that matrix as `SplitRows`: the object rows whole, the other rows' first `lead`
+        columns, their context columns and the last one (their other columns are PAD)."""
         ex = space.extra
         n = ex["n_objects"]
         nc = ex["pick_rows"].start - n
@@ -478,8 +517,23 @@ class _GroundingDomain:
         place_width = k + 2 * width
         # the same columns as stacking the object, pick and place blocks side by side, written in place on a
         # copy of the space's template (the object rows' static tokens and the places' pair tokens)
-        full = _context_template(space, lead, max(obj_width, width, place_width), tail).copy()
-        out = full[:, lead:full.shape[1] - tail]
+        template = _context_template(space, lead, max(obj_width, width, place_width), tail)
+        # (split when the PAD entries it leaves out pay for its extra calls: complete world models, not Υ*'s)
+        if split and (len(space) - n) * (template.shape[1] - 1 - lead - max(width, place_width)) < _SPLIT_FROM:
+            split = False
+        if split:
+            body_width = max(width, place_width)
+            head = template[:n].copy()
+            body = _body_template(space, lead, body_width).copy()
+            full = SplitRows(head, body, template.shape[1])
+            out = head[:, lead:head.shape[1] - tail]
+            rest = body[:, lead:lead + body_width]  # rows from n on: constants, picks, places
+            rows_from = n
+        else:
+            full = template.copy()
+            out = full[:, lead:full.shape[1] - tail]
+            rest = out
+            rows_from = 0
         out[:n, s:s + width] = np.where(in_any, tok["object"], PAD)
         at = s + width
         if some_child:  # per direction: the extreme among the described objects, then among the children's
@@ -489,12 +543,14 @@ class _GroundingDomain:
             out[:n, at:at + n_ext] = lex_extremes
         if dyn:
             out[:n, at + n_ext:obj_width] = np.array(dyn).T  # = np.stack(dyn, axis=1), one call
-        out[ex["pick_rows"], :width] = np.where(in_any, tok["pick"], tok["pick_not"])
+        picks, places = ex["pick_rows"], ex["place_rows"]
+        rest[picks.start - rows_from:picks.stop - rows_from, :width] = np.where(in_any, tok["pick"], tok["pick_not"])
         if nc:
-            out[n:n + nc, :width] = np.where(c_in, tok["const"], PAD)
+            rest[n - rows_from:n + nc - rows_from, :width] = np.where(c_in, tok["const"], PAD)
         # places: per membership column, the first argument's then the second's, by one gather
         pair = in_any.ravel()[_place_membership_index(ex, width)]
-        out[ex["place_rows"], k:place_width] = np.where(pair, tok["place"], tok["place_not"])
+        rest[places.start - rows_from:places.stop - rows_from, k:place_width] = np.where(
+            pair, tok["place"], tok["place_not"])
         return full
 
     def _phrase_columns(self, space: SymbolSpace, phrase: Phrase, lexical_ok: np.ndarray
