@@ -82,10 +82,13 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
     costs are >= 0), so each is the float `sum(...)` gives. A row's options are ranked by score alone (a
     stable sort: equal scores keep their order); only a row with equal scores among its k + 1 best needs the
     full key of `k_best_assignments` (score, number of flips, flipped indices), built for that row then."""
-    log_odds = np.atleast_2d(np.asarray(log_odds, dtype=float))
+    if not (isinstance(log_odds, np.ndarray) and log_odds.ndim == 2 and log_odds.dtype == np.float64):
+        log_odds = np.atleast_2d(np.asarray(log_odds, dtype=float))
     rows, n = log_odds.shape
     cost = np.abs(log_odds)
-    base = (-np.add.reduce(np.logaddexp(0.0, -cost), axis=1)).tolist()  # (= the sum of the negations: rounding is symmetric)
+    # (the negation of each row's sum = the sum of the negations: rounding is symmetric; negating a Python
+    # float is the same as negating it in numpy)
+    base = [-b for b in np.add.reduce(np.logaddexp(0.0, -cost), axis=1).tolist()]
     m = min(k, n, 8)
     subsets, _ = _flip_subsets(m)
     if m:
@@ -94,7 +97,14 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
         weakest_l = weakest.tolist()
     else:
         weakest_l = wcost_l = [[] for _ in range(rows)]
-    on_rows = [row.nonzero()[0].tolist() for row in log_odds > 0]  # per row, its positive candidates
+    # per row, its positive candidates (ascending): one nonzero for all rows, cut by their counts
+    pos_rows, pos_cols = (log_odds > 0).nonzero()
+    cols = pos_cols.tolist()
+    if rows == 1:
+        on_rows = [cols]
+    else:
+        ends = list(itertools.accumulate(np.bincount(pos_rows, minlength=rows).tolist()))
+        on_rows = [cols[a:b] for a, b in zip([0, *ends[:-1]], ends, strict=True)]
     scores_of = _subset_scorer(m)
     options = range(len(subsets))
     top_k = min(k, len(subsets))
