@@ -331,3 +331,34 @@ def test_split_context_matrices_ground_as_the_dense_ones(sg, monkeypatch):
     dense = domain._context(space, phrase, children, ok, lead, 1)
     space.match_tokens(sources, out=dense[:, :lead])
     assert np.array_equal(split.dense(), dense)
+
+
+def test_describing_a_few_objects_in_plain_python_equals_the_array_definition(sg, monkeypatch):
+    """`Semantics.describe` over a handful of objects (plain Python, `_describe_small`) gives the columns of
+    the array definition, with unknown properties (PAD values, NaN positions), superlatives, and words that
+    mean nothing or contradict each other."""
+    from lpmtool.dcg.hashing import PAD
+    from lpmtool.models import sg_features
+    from lpmtool.models.sg_features import object_arrays
+
+    sem = sg.semantics_
+    rng = np.random.default_rng(4)
+    phrases = [["the", "blue", "gear"], ["the", "leftmost", "red", "cube"], ["the", "rightmost", "object"],
+               ["red", "blue", "ball"], ["the"], ["the", "biggest", "gear"], ["nothing", "known"]]
+    for _ in range(40):
+        objects = [(str(rng.choice(["blue", "red", "green"])), str(rng.choice(["cylinder", "cuboid", "sphere"])),
+                    float(rng.uniform(0, 0.5)), float(rng.uniform(0, 0.5)), 0.05) for _ in range(rng.integers(1, 8))]
+        arrays = object_arrays(world(objects))
+        for slot in ("color", "geometry"):  # properties an adaptive world model did not compute
+            if slot in arrays and rng.random() < 0.3:
+                arrays[slot] = np.where(rng.random(arrays[slot].size) < 0.5, PAD, arrays[slot])
+        if rng.random() < 0.3:
+            arrays["y"] = np.where(rng.random(arrays["y"].size) < 0.4, np.nan, arrays["y"])
+        for words in phrases:
+            small = sem.describe(words, arrays)
+            monkeypatch.setattr(sg_features, "_SMALL_WORLD", -1)
+            dense = sem.describe(words, arrays)
+            monkeypatch.setattr(sg_features, "_SMALL_WORLD", 24)
+            assert len(small) == len(dense)
+            for a, b in zip(small, dense, strict=True):
+                assert a.dtype == b.dtype == np.uint64 and a.tolist() == b.tolist(), words

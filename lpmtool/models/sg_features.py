@@ -7,6 +7,8 @@ size of the symbol space (places are quadratic in the objects) -- the effect the
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from lpmtool.dcg.hashing import PAD, token
@@ -426,6 +428,10 @@ class Semantics:
     def describe(self, words: list[str], arrays: dict[str, np.ndarray]) -> list[np.ndarray]:
         """Per-object token columns for a phrase's own words."""
         n = arrays["x"].size
+        if n <= _SMALL_WORLD:
+            small = self._describe_small(words, arrays, n)
+            if small is not None:
+                return small
         ok, unknown, any_prop = self.matches(words, arrays)
         sups = [self.superlatives_[w] for w in words if w in self.superlatives_]
         cols = []
@@ -450,6 +456,64 @@ class Semantics:
             cols.append(np.where(selected, _T[f"d:sel:{int(min(selected.sum(), 3))}"], PAD))
         return cols
 
+
+    def _wanted(self, words: list[str]) -> dict[str, set[int]]:
+        """Per slot, the values every word that speaks of it allows (`_mismatches`)."""
+        wanted: dict[str, set[int]] = {}
+        for w in words:
+            mine: dict[str, set[int]] = {}
+            for slot, v in self.meanings(w):
+                mine.setdefault(slot, set()).add(int(v))
+            for slot, vs in mine.items():
+                wanted[slot] = wanted[slot] & vs if slot in wanted else vs
+        return wanted
+
+    def _describe_small(self, words: list[str], arrays: dict[str, np.ndarray], n: int) -> list[np.ndarray] | None:
+        """`describe` over a handful of objects (Υ*'s) in plain Python: the same columns (each object's
+        mismatches and unknown properties, the superlative's winner: the first of the largest known values, as
+        `np.argmax` picks), without numpy's per-call cost on arrays of a few values. None in the one case it does
+        not decide as `_winner` does (an infinite best value)."""
+        wanted = self._wanted(words)
+        mism = [0] * n
+        unknown = [False] * n
+        for slot, vs in wanted.items():
+            for i, v in enumerate(arrays[slot].tolist()):
+                if v == 0:  # PAD: not computed
+                    unknown[i] = True
+                elif v not in vs:
+                    mism[i] += 1
+        ok = [m == 0 for m in mism]
+        any_prop = bool(wanted)
+        sups = [self.superlatives_[w] for w in words if w in self.superlatives_]
+        cols = []
+        if any_prop:
+            cols.append(np.array([_T["d:match"] if o and not u else _T["d:unknown"] if o else _T["d:mismatch"]
+                                  for o, u in zip(ok, unknown, strict=True)], dtype=np.uint64))
+        selected = ok
+        if sups:
+            key, largest = sups[0]
+            values = arrays[key].tolist()
+            win, best = None, 0.0
+            for i, (o, v) in enumerate(zip(ok, values, strict=True)):
+                if o and v == v:  # (v == v: not NaN)
+                    kv = v if largest else -v
+                    if win is None or kv > best:
+                        win, best = i, kv
+            if win is not None and best == -math.inf:
+                return None
+            cols.append(np.array([_T["d:sup:win"] if i == win else _T["d:sup:unknown"] if o and v != v
+                                  else _T["d:sup:lose"] if o else PAD
+                                  for i, (o, v) in enumerate(zip(ok, values, strict=True))], dtype=np.uint64))
+            selected = [o and i == win for i, o in enumerate(ok)]
+        if any_prop or sups:
+            count = _T[f"d:sel:{min(sum(selected), 3)}"]
+            cols.append(np.array([_T["d:sel"] if x else _T["d:notsel"] for x in selected], dtype=np.uint64))
+            cols.append(np.array([count if x else PAD for x in selected], dtype=np.uint64))
+        return cols
+
+
+#: `Semantics.describe` runs in plain Python up to this many objects (`_describe_small`)
+_SMALL_WORLD = 24
 
 _T = {s: np.uint64(token(s)) for s in ("d:match", "d:unknown", "d:mismatch", "d:sup:win", "d:sup:unknown",
                                       "d:sup:lose", "d:sel", "d:notsel", "d:sel:0", "d:sel:1", "d:sel:2",
