@@ -158,3 +158,20 @@ def test_an_occluded_view_keeps_one_side_of_a_straight_edge():
         # what is hidden is one connected side: the kept pixels' mean is off the centre, towards one edge
         r, c = np.divmod(pixels[rows], W)
         assert np.hypot(r.mean() - 30, c.mean() - 30) > 1.5
+
+
+def test_subnormal_weights_are_flushed_without_changing_the_output():
+    """Weights of inputs that are always 0 decay into subnormals (slow arithmetic); the network drops them."""
+    from lpmtool.perception.label import Network
+
+    rng = np.random.default_rng(0)
+    w1 = rng.normal(size=(40, 8)).astype(np.float32)
+    w1[30:] = np.float32(1e-41)  # subnormal in float32
+    w2 = rng.normal(size=(8, 3)).astype(np.float32)
+    net = Network([w1, w2], [np.zeros(8, np.float32), np.zeros(3, np.float32)], ["a", "b", "c"])
+    assert not np.any((net.coefs_[0] != 0) & (np.abs(net.coefs_[0]) < np.finfo(np.float32).tiny))
+    assert np.array_equal(net.coefs_[0][:30], w1[:30])
+    x = rng.random((5, 40)).astype(np.float32)
+    h = np.maximum(x @ w1, 0)
+    expected = np.exp(h @ w2 - (h @ w2).max(1, keepdims=True))
+    assert np.allclose(net.predict_proba(x), expected / expected.sum(1, keepdims=True), rtol=1e-6)

@@ -103,6 +103,24 @@ def _blas_controller():
     return ThreadpoolController()
 
 
+def _flush_subnormals(a: np.ndarray) -> np.ndarray:
+    """`a` with its subnormal floats set to 0.
+
+    The weights from an input that is always 0 in training (a height-map corner no object reaches) only ever see
+    the L2 penalty, which shrinks them geometrically into the subnormal range, where every multiplication takes
+    the CPU's slow path: the first layer of one such network took 36 ms instead of 3 for 222 rows. A subnormal
+    weight's contribution is below the precision of any activation it is added to, so the output is the same."""
+    if not np.issubdtype(a.dtype, np.floating):
+        return a
+    tiny = np.finfo(a.dtype).tiny
+    small = (a != 0) & (np.abs(a) < tiny)
+    if not small.any():
+        return a
+    out = a.copy()
+    out[small] = 0
+    return out
+
+
 class Network:
     """A fitted ``MLPClassifier``'s forward pass in numpy: the same operations in the same order as
     scikit-learn's ``_forward_pass_fast`` (ReLU hidden layers, softmax output), so the probabilities are
@@ -110,8 +128,8 @@ class Network:
 
     def __init__(self, coefs: Sequence[np.ndarray], intercepts: Sequence[np.ndarray], classes: Sequence[str],
                  n_iter: int = 0) -> None:
-        self.coefs_ = [np.asarray(c) for c in coefs]
-        self.intercepts_ = [np.asarray(b) for b in intercepts]
+        self.coefs_ = [_flush_subnormals(np.asarray(c)) for c in coefs]
+        self.intercepts_ = [_flush_subnormals(np.asarray(b)) for b in intercepts]
         self.classes_ = np.asarray(classes)
         self.n_iter_ = int(n_iter)
         self.hidden_layer_sizes = tuple(int(c.shape[1]) for c in self.coefs_[:-1])
