@@ -43,3 +43,32 @@ def test_lenient_nodes_ground_each_phrase_to_its_matches_and_each_command_per_ma
     assert nodes["/0/2"] == ["object:o1", "object:o6", "relation:near"]
     phrases = parse_phrases("pick up the white cup")
     assert lenient_task_nodes(phrases, views_of(FIXTURE), interpret(phrases))["/0/2"] == []
+
+
+def test_modified_reference_cases_say_what_their_words_match_in_the_scene():
+    import random
+
+    from lpmtool.corpus.generated import _modified_reference_cases
+    from lpmtool.corpus.resolve import matches
+
+    wanted = {"nothing": 3, "ambiguous": 3, "grounded": 2}
+    cases = _modified_reference_cases(FIXTURE, random.Random(0), set(), wanted)
+    assert cases == _modified_reference_cases(FIXTURE, random.Random(0), set(), wanted)  # seeded
+    views = views_of(FIXTURE)
+    statuses = {status for _, status, _, _ in cases}
+    assert statuses <= {"nothing", "ambiguous", "grounded"} and len(statuses) >= 2
+    for text, status, perceptual, task in cases:
+        phrases = parse_phrases(text)
+        words = text.split()
+        assert words[:3] == ["pick", "up", "the"] and any(w in ("near", "on", "in") for w in words[3:])
+        n = len(matches(interpret(phrases)["/"][0].target, views))
+        assert status == ("nothing" if n == 0 else "ambiguous" if n > 1 else "grounded"), text
+        assert len(task["/"]) == n and set(perceptual) == set(phrases.addresses())
+        if status == "grounded":
+            assert words[3] == "object"  # the generator's unique NPs never say the bare "object"
+
+
+def test_modified_reference_cases_report_under_their_own_type():
+    types = construction_types(parse_phrases("pick up the object in the middle"))
+    assert primary_type(types, "ambiguous", "reference_modified_ambiguous") == "reference:ambiguous+modifier"
+    assert primary_type(types, "ambiguous", "reference_ambiguous") == "reference:ambiguous"

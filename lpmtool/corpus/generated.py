@@ -42,6 +42,11 @@ HELD_OUT = ("region_in_relative", "superlative_in_relative", "plural_kind_region
 #: (More ambiguous ones in training: the SG must learn that "the X" grounds to every X there is, against a
 #: thousand instructions where the X is one object.)
 REFERENCE_CASES = {"train": {"nothing": 1, "ambiguous": 2}, "bench": {"nothing": 3, "ambiguous": 3}}
+#: Reference cases whose singular definite has a modifier (a region, "that is" + a region, "near" + a unique
+#: landmark), and the bare "the object" with one ("pick up the object in the middle" with five objects there:
+#: ambiguous; with one: grounded). Made after the cases above, from their own seed, so those stay as they were.
+MODIFIED_REFERENCE_CASES = {"train": {"nothing": 1, "ambiguous": 2, "grounded": 1},
+                            "bench": {"nothing": 1, "ambiguous": 2, "grounded": 1}}
 
 
 @dataclass
@@ -129,11 +134,12 @@ def construction_types(phrases: Phrase) -> tuple[str, ...]:
     return tuple(sorted(out))
 
 
-def primary_type(types: Sequence[str], status: str = "grounded") -> str:
-    """The one type an instruction is reported under: its reference status if not grounded, else its first
-    held-out type, else the most specific seen one."""
+def primary_type(types: Sequence[str], status: str = "grounded", template: str = "") -> str:
+    """The one type an instruction is reported under: its reference status if not grounded (a modified
+    reference case, `MODIFIED_REFERENCE_CASES`, under its own: ``reference:ambiguous+modifier``), else its
+    first held-out type, else the most specific seen one."""
     if status != "grounded":
-        return f"reference:{status}"
+        return f"reference:{status}" + ("+modifier" if template.startswith("reference_modified") else "")
     for t in HELD_OUT:
         if t in types:
             return t
@@ -245,6 +251,67 @@ def _reference_cases(objects: Sequence[Any], rng: random.Random, seen: set[str],
     return found["nothing"] + found["ambiguous"]
 
 
+def _modified_reference_cases(objects: Sequence[Any], rng: random.Random, seen: set[str], wanted: dict[str, int]
+                              ) -> list[tuple[str, str, dict, dict]]:
+    """(text, status, perceptual nodes, task nodes) of singular definites with a modifier in a scene: a region
+    ("the cup on your left"), a region in a relative clause ("the object that is in the middle") or a unique
+    landmark ("the ball near the chips can"), on the bare "object" and on the guide's nouns. Status by what the
+    words match: none -> ``nothing``, several -> ``ambiguous``, one -> ``grounded`` (bare "object" only: the
+    generator's unique NPs never use it)."""
+    from lpmtool.corpus.annotator import perceptual_nodes, task_nodes
+    from lpmtool.corpus.generate import REGION_PHRASES
+    from lpmtool.corpus.guide import NOUNS
+    from lpmtool.corpus.meaning import interpret
+    from lpmtool.corpus.resolve import Unresolved, matches, views_of
+    from lpmtool.errors import BadInput
+    from lpmtool.symbols.vocabulary import COLORS
+
+    views = views_of(objects)
+    singular = [n for n, (_, _, plural) in NOUNS.items() if not plural and n != ("object",)]
+    heads = [("the", "object")] * 3 + [("the", *n) for n in singular] + [
+        ("the", c, *n) for n in singular if len(n) == 1 for c in COLORS]
+    landmarks = []
+    for n in singular:  # "near <the X>" with exactly one X in the scene
+        try:
+            if len(matches(interpret(parse_phrases(" ".join(("pick", "up", "the", *n))))["/"][0].target,
+                           views)) == 1:
+                landmarks.append(("the", *n))
+        except (BadInput, Unresolved):
+            continue
+    modifiers = [pp for pps in REGION_PHRASES.values() for pp in pps]
+    modifiers += [("that", "is", *pp) for pps in REGION_PHRASES.values() for pp in pps]
+    modifiers += [("near", *lm) for lm in landmarks] + [("that", "is", "near", *lm) for lm in landmarks]
+    found: dict[str, list[tuple[str, str, dict, dict]]] = {k: [] for k in wanted}
+    for _ in range(60):
+        if all(len(found[k]) >= n for k, n in wanted.items()):
+            break
+        head, mod = rng.choice(heads), rng.choice(modifiers)
+        if mod[-len(head) + 1:] == head[1:]:
+            continue  # "the cup near the cup"
+        text = " ".join(("pick", "up", *head, *mod))
+        if text in seen:
+            continue
+        try:
+            phrases = parse_phrases(text)
+            meanings = interpret(phrases)
+            n = len(matches(meanings["/"][0].target, views))
+        except (BadInput, Unresolved):
+            continue
+        status = "nothing" if n == 0 else "ambiguous" if n > 1 else "grounded"
+        if status == "grounded" and head != ("the", "object"):
+            continue
+        if len(found.get(status, ())) >= wanted.get(status, 0):
+            continue
+        try:
+            task = (task_nodes(phrases, views, meanings) if status == "grounded"
+                    else lenient_task_nodes(phrases, views, meanings))
+        except Unresolved:
+            continue
+        seen.add(text)
+        found[status].append((text, status, perceptual_nodes(phrases, meanings), task))
+    return [c for k in ("nothing", "ambiguous", "grounded") for c in found.get(k, [])]
+
+
 # -- building and caching ----------------------------------------------------------------------------------
 
 @dataclass
@@ -329,10 +396,17 @@ def _scene_references(purpose: str, attempt: int, grounded: list[GeneratedInstru
     rng = random.Random(SEEDS[purpose] * 7_000_003 + attempt)
     seen = {i.text for i in grounded}
     scene = grounded[0].scene
-    return [GeneratedInstruction(f"{scene}-r{k + 1}", scene, spec_path, text, perceptual, task, status,
-                                 f"reference_{status}", construction_types(parse_phrases(text)))
-            for k, (text, status, perceptual, task) in enumerate(
-                _reference_cases(truth.objects, rng, seen, REFERENCE_CASES[purpose]))]
+    cases = _reference_cases(truth.objects, rng, seen, REFERENCE_CASES[purpose])
+    seen |= {c[0] for c in cases}
+    modified = _modified_reference_cases(truth.objects, random.Random(SEEDS[purpose] * 9_000_011 + attempt), seen,
+                                         MODIFIED_REFERENCE_CASES[purpose])
+    out = [GeneratedInstruction(f"{scene}-r{k + 1}", scene, spec_path, text, perceptual, task, status,
+                                f"reference_{status}", construction_types(parse_phrases(text)))
+           for k, (text, status, perceptual, task) in enumerate(cases)]
+    out += [GeneratedInstruction(f"{scene}-m{k + 1}", scene, spec_path, text, perceptual, task, status,
+                                 f"reference_modified_{status}", construction_types(parse_phrases(text)))
+            for k, (text, status, perceptual, task) in enumerate(modified)]
+    return out
 
 
 def _build_scene(purpose: str, root: Path, attempt: int, per_scene: int) -> list[GeneratedInstruction] | None:

@@ -141,7 +141,7 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
     truths: dict[str, Any] = {}
     t0 = time.perf_counter()
     for k, ins in enumerate(bench):
-        kind = primary_type(ins.types, ins.status)
+        kind = primary_type(ins.types, ins.status, ins.template)
         for complete in (False, True):
             r = grounder.ground(ins.spec, ins.phrases, complete=complete)
             right, why = _score(ins, r, grounder, res)
