@@ -12,6 +12,10 @@ went from 0.97 to 0.09). The RealSense-like model is not in the default: segment
 bit-reproducible (Open3D's parallel RANSAC gives a slightly different table plane from run to run), and the
 trained network must be. The held-out split is by object, so no object is tested on a noisy copy of one of its
 training crops.
+
+Occlusion augmentation (`OCCLUDED_FRACTION`, `occluded_view`): half of the crops also give a copy of their object
+with one side of a straight edge hidden, as an object in front would, since partly hidden objects are where the
+label network confuses the kinds.
 """
 
 from __future__ import annotations

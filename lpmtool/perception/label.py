@@ -1,11 +1,15 @@
-"""Label elements ``ld:*``: a 4-layer MLP (256-128-64-32) on a 32×32 RGB crop of each candidate and its size.
+"""Label elements ``ld:*``: a 4-layer MLP (256-128-64-32) on a 32×32 RGB crop of each candidate, its height map
+and its size.
 
 The crop is the candidate's pixel bounding box, padded to a square around its centre, with every pixel that is
 not the candidate's set to black (so neighbours and the table do not leak into the label), resized to 32×32.
 A crop has no scale (a 5 cm cube and a 20 cm crackers box fill the same 32×32), so the network also gets the
 candidate's metric size from its points in the table frame (`shape_features`: the two horizontal extents along
 the principal axes and the height, robust percentiles, in decimetres): what a person uses to tell a red cube
-from a red box.
+from a red box. Neither shows shape: seen from above, a red cube, a red ball and a red cup are all a red blob
+(the validation set's confusions were among these kinds). The candidate's depth does, so the network also gets
+its `height_map`: the height above the table of each of its pixels, in the crop's square, 16×16, over its
+maximum (a ball's is a dome, a cube's a plateau, a cup's a rim around a lower floor).
 The network (scikit-learn ``MLPClassifier``) gives a distribution over the 8 YCB labels, the 4 object kinds
 (cup, gear, cube, ball) and ``other``. In the paper's 124-symbol space the kinds are not labels: `__call__`
 with ``space="paper"`` reports them as ``other`` (their scores summed into it). All candidates of an observation go through one ``predict_proba`` call.
