@@ -342,6 +342,17 @@ class DCG:
         per_phrase: dict[str, float] = {}
         ptok_cache: dict = self.__dict__.setdefault("_phrase_token_cache", {})
         match_memo: dict = {}
+        # a solution's expressed indices as an index array, once per inference (read-only: combinations, phrases
+        # and the domains' memos share them)
+        index_arrays: dict[tuple[int, ...], np.ndarray] = {}
+
+        def as_indices(expressed: tuple[int, ...]) -> np.ndarray:
+            hit = index_arrays.get(expressed)
+            if hit is None:
+                hit = index_arrays[expressed] = np.asarray(expressed, dtype=np.int64)
+                hit.flags.writeable = False
+            return hit
+
         uses_grand = self._uses_grandchildren()
         # one block of dynamic tokens per combination, the "asked" placeholder included: built by the domain
         # (`dynamic_tokens`), or its context tokens alone when the space has no match pairs (``context_tail``)
@@ -368,11 +379,11 @@ class DCG:
                     key += tuple(s.children_expressed for s in chosen)
                 hit = seen.get(key)
                 if hit is None:
-                    child_idx = [np.asarray(s.expressed, dtype=np.int64) for s in chosen]
+                    child_idx = [as_indices(s.expressed) for s in chosen]
                     if uses_grand:
                         if grand_labels is None:  # (per phrase: the paths of its grandchildren)
                             grand_labels = [[f"{c.type}>{g.type}" for g in c.children] for c in p.children]
-                        grand = [(label, np.asarray(e, dtype=np.int64))
+                        grand = [(label, as_indices(e))
                                  for labels, s in zip(grand_labels, chosen, strict=True)
                                  for label, e in zip(labels, s.children_expressed, strict=True)]
                     else:
