@@ -15,6 +15,12 @@ world models, in alternating rounds (`--rounds`), and the outputs are compared (
     .venv/bin/python benchmarks/sg_speed.py --scene all -r 5 --baseline /tmp/base
     .venv/bin/python benchmarks/sg_speed.py --baseline /tmp/base --current /tmp/head  # two snapshots
     .venv/bin/python benchmarks/sg_speed.py --cold --baseline /tmp/base  # first grounding per world model
+    .venv/bin/python benchmarks/sg_speed.py --scene all -r 6 --baseline /tmp/base --interleave
+
+`--interleave`: both packages' models loaded at once and every timed call alternating between the sides
+(A B B A ...), instruction by instruction, rather than a whole pass per side: on a shared machine whose load
+changes within a pass, the passes of the two sides see different loads (two copies of one package measured by
+rounds differed by 5-12%; interleaved, by 1-2%).
 
 Without `--cold` the repeats ground the same world model objects, so the SG's tables kept per world model (its
 symbol space, `lpmtool.models.sg.world_model_space`) are built in the warm-up and not timed; whatever depends on
@@ -97,6 +103,41 @@ def _measure(lpm, sg, cases, repeats: int, verbose: bool, cold: bool = False) ->
     return {"T1": t1, "T3": t3, "T5": t5, "outputs": outs}
 
 
+def _measure_interleaved(sides: dict[str, tuple], cases, repeats: int, cold: bool) -> dict[str, dict[str, list]]:
+    """`_measure` of every side at once: per instruction and figure, two warm-up calls a side, then `repeats`
+    timed calls a side in A B B A order (each side's median), so both sides see the same load."""
+    import copy as _copy
+
+    out = {k: {"T1": [], "T3": [], "T5": [], "outputs": []} for k in sides}
+    for ins, adaptive, full in cases:
+        n_phrases = len(list(ins.phrases.walk()))
+        calls = {}
+        for k, (lpm, sg) in sides.items():
+            calls[k] = {"T1": (lambda wm=None, lpm=lpm, ins=ins: lpm.predict(ins.phrases), None, 1),
+                        "T3": (lambda wm, sg=sg, ins=ins: sg.ground(ins.phrases, wm), adaptive, n_phrases),
+                        "T5": (lambda wm, sg=sg, ins=ins: sg.ground(ins.phrases, wm), full, n_phrases)}
+        for figure in ("T1", "T3", "T5"):
+            for k in sides:
+                f, wm, _ = calls[k][figure]
+                f(wm)
+                f(_copy.deepcopy(wm) if cold and wm is not None else wm)
+            times: dict[str, list[float]] = {k: [] for k in sides}
+            for r in range(repeats):
+                for k in (list(sides) if r % 2 == 0 else list(reversed(sides))):
+                    f, wm, _ = calls[k][figure]
+                    arg = _copy.deepcopy(wm) if cold and wm is not None else wm
+                    t0 = time.process_time()
+                    f(arg)
+                    times[k].append(time.process_time() - t0)
+            for k in sides:
+                out[k][figure].append(statistics.median(times[k]) / calls[k][figure][2])
+        for k, (lpm, sg) in sides.items():
+            out[k]["outputs"].append([(i.nodes, i.score) for i in (lpm.infer(ins.phrases),
+                                                                    sg.dcg_.infer(ins.phrases, adaptive),
+                                                                    sg.dcg_.infer(ins.phrases, full))])
+    return out
+
+
 def _line(label: str, r: dict[str, list]) -> str:
     med = {k: statistics.median(r[k]) * 1e3 for k in ("T1", "T3", "T5")}
     mean3, mean5 = statistics.mean(r["T3"]) * 1e3, statistics.mean(r["T5"]) * 1e3
@@ -124,6 +165,8 @@ def main() -> None:
     parser.add_argument("--current", default=None,
                         help="folder holding the package to measure as 'current' (default: the installed one), "
                              "e.g. a snapshot of committed files while the shared tree holds others' edits")
+    parser.add_argument("--interleave", action="store_true",
+                        help="with --baseline: alternate the two sides call by call (A B B A), not pass by pass")
     parser.add_argument("--cold", action="store_true",
                         help="time each SG grounding on a fresh deep copy of its world model (what is kept per "
                              "world model, the symbol space and its tables, is then built inside the timing)")
@@ -153,13 +196,22 @@ def main() -> None:
         return
     # side by side: each round measures the baseline package, then this one (same files, same world models)
     runs: dict[str, list[dict[str, list]]] = {"baseline": [], "current": []}
-    for _ in range(args.rounds):
+    current = str(Path(args.current).resolve()) if args.current is not None else None
+    if args.interleave:
+        sides = {}
+        for side, root in (("baseline", str(Path(args.baseline).resolve())), ("current", current)):
+            _load_package(root)
+            sides[side] = _models(models)
+        for side, r in _measure_interleaved(sides, cases, args.repeats, args.cold).items():
+            runs[side].append(r)
+    for _ in range(0 if args.interleave else args.rounds):
         current = str(Path(args.current).resolve()) if args.current is not None else None
         for side, root in (("baseline", str(Path(args.baseline).resolve())), ("current", current)):
             _load_package(root)
             runs[side].append(_measure(*_models(models), cases, args.repeats, False, args.cold))
-    print(f"[{args.scene}: {len(instructions)} instructions, {args.repeats} repeats, {args.rounds} alternating "
-          f"rounds, CPU time{', cold: a fresh copy of the world model per grounding' if args.cold else ''}; "
+    how = "interleaved call by call (A B B A)" if args.interleave else f"{args.rounds} alternating rounds"
+    print(f"[{args.scene}: {len(instructions)} instructions, {args.repeats} repeats, {how}, "
+          f"CPU time{', cold: a fresh copy of the world model per grounding' if args.cold else ''}; "
           "per instruction the median over rounds]")
     merged = {}
     for side, rs in runs.items():
