@@ -42,6 +42,7 @@ def main() -> None:
         specs = [world.load_spec(corpus.scene_spec(s)) for s in sorted({i.scene for i in corpus.instructions})]
     pipeline = Pipeline()
     wrong = matched = 0
+    per_property = dict.fromkeys(PROPERTIES, 0)
     for spec in specs:
         wm = pipeline.perceive(world.get_observation(spec), "complete")
         truth = world.get_ground_truth(spec)
@@ -50,10 +51,13 @@ def main() -> None:
             matched += 1
             diffs = [f"{p} {o.get(p)} (true {_true_value(t, p)})" for p in PROPERTIES
                      if o.get(p) != _true_value(t, p)]
+            for p in PROPERTIES:
+                per_property[p] += o.get(p) != _true_value(t, p)
             if diffs:
                 wrong += 1
                 print(f"{truth.scene_id} {cid} = {tid} ({t.kind}): " + ", ".join(diffs))
-    print(f"{wrong} of {matched} matched objects have a wrong property, over {len(specs)} scenes")
+    print(f"{wrong} of {matched} matched objects have a wrong property, over {len(specs)} scenes ("
+          + ", ".join(f"{p} {n}" for p, n in per_property.items()) + ")")
 
 
 if __name__ == "__main__":
