@@ -6,7 +6,7 @@ prints, for the chosen candidates, the log-odds and the tokens that weigh most (
 the factor's weights of its conjunctions with the phrase's tokens; unnamed tokens are printed in hex). A
 developer's tool: it is how the SG features 8 changes were found ("the box": order tokens learned elsewhere).
 
-    .venv/bin/python benchmarks/sg_explain.py scene01 "pick up the box" --objects c7,c9 [--complete]
+    .venv/bin/python benchmarks/sg_explain.py scene01 "pick up the box" --objects c7,c9 [--complete | --truth]
         [--phrase /0/2] [--models DIR] [--top 12]
 """
 
@@ -27,6 +27,8 @@ def main() -> None:
     ap.add_argument("text")
     ap.add_argument("--objects", required=True, help="comma-separated world-model ids, e.g. c7,c9")
     ap.add_argument("--complete", action="store_true")
+    ap.add_argument("--truth", action="store_true", help="on the world model perfect perception would give "
+                    "(`generalization.truth_world_model`, evaluation only; ids are the true ids)")
     ap.add_argument("--phrase", default=None, help="one phrase address (default: every NP)")
     ap.add_argument("--models", type=Path, default=None)
     ap.add_argument("--top", type=int, default=12)
@@ -37,7 +39,19 @@ def main() -> None:
     from lpmtool.models.sg import world_model_space
 
     g = Grounder(args.models)
-    r = g.ground(args.scene, args.text, complete=args.complete)
+    if args.truth:
+        from types import SimpleNamespace
+
+        from lpmtool.experiments.generalization import truth_world_model
+        from lpmtool.language import parse_phrases
+
+        phrases, wm = parse_phrases(args.text), truth_world_model(args.scene)
+        grounding = g.sg.ground(phrases, wm, beam_width=g.beam_width)
+        res = g.resolve(phrases, grounding.nodes, grounding.constraints, wm)
+        r = SimpleNamespace(mode="truth", status=res.status, constraints=res.constraints, message=res.message,
+                            world_model=wm, phrases=phrases, nodes=grounding.nodes, true_id=lambda i: i)
+    else:
+        r = g.ground(args.scene, args.text, complete=args.complete)
     print(f"{r.mode}: {r.status} {r.constraints} {r.message or ''}")
     dcg = g.sg.dcg_
     space = world_model_space(r.world_model)
