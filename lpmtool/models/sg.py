@@ -321,9 +321,10 @@ def _context_template(space: SymbolSpace, lead: int, width: int, tail: int) -> n
 
 
 #: `_GroundingDomain._context` splits its matrix (`SplitRows`) from this many PAD entries left out: a split costs
-#: a dozen more numpy calls, which the entries not copied, scanned and summed repay on complete world models
-#: (T5 -24%), not on the adaptive ones (split everywhere, T3 +10%; from this threshold on, T3 unchanged)
-_SPLIT_FROM = 20000
+#: a dozen more numpy calls, which the entries not copied, scanned and summed repay from a few thousand
+#: (interleaved on the corpus's Υ*, T3 against this threshold: 20,000 +3.5 to 5%, 10,000 +1.8%, 2,000 +3%,
+#: splitting everything +1%; complete world models split at any of them)
+_SPLIT_FROM = 5000
 
 
 def _body_template(space: SymbolSpace, lead: int, width: int) -> np.ndarray:
@@ -518,7 +519,7 @@ class _GroundingDomain:
         # the same columns as stacking the object, pick and place blocks side by side, written in place on a
         # copy of the space's template (the object rows' static tokens and the places' pair tokens)
         template = _context_template(space, lead, max(obj_width, width, place_width), tail)
-        # (split when the PAD entries it leaves out pay for its extra calls: complete world models, not Υ*'s)
+        # (split when the PAD entries it leaves out pay for its extra calls: not the smallest world models)
         if split and (len(space) - n) * (template.shape[1] - 1 - lead - max(width, place_width)) < _SPLIT_FROM:
             split = False
         if split:
