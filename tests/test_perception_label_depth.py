@@ -161,7 +161,7 @@ def test_an_occluded_view_keeps_one_side_of_a_straight_edge():
 
 
 def test_subnormal_weights_are_flushed_without_changing_the_output():
-    """Weights of inputs that are always 0 decay into subnormals (slow arithmetic); the network drops them."""
+    """Weights that only the L2 penalty moves decay into subnormals (slow arithmetic); the network drops them."""
     from lpmtool.perception.label import Network
 
     rng = np.random.default_rng(0)

@@ -110,10 +110,12 @@ def _blas_controller():
 def _flush_subnormals(a: np.ndarray) -> np.ndarray:
     """`a` with its subnormal floats set to 0.
 
-    The weights from an input that is always 0 in training (a height-map corner no object reaches) only ever see
-    the L2 penalty, which shrinks them geometrically into the subnormal range, where every multiplication takes
-    the CPU's slow path: the first layer of one such network took 36 ms instead of 3 for 222 rows. A subnormal
-    weight's contribution is below the precision of any activation it is added to, so the output is the same."""
+    A weight whose data gradient stays far below Adam's epsilon (an input and a hidden unit that rarely matter
+    together) sees only the L2 penalty, which then shrinks it geometrically, into the subnormal range after a
+    few dozen epochs, where every multiplication takes the CPU's slow path: 2.6 % of the first layer of the
+    height-map network (on inputs of every kind, in 111 of its 256 units) made it take 36 ms instead of 3 for
+    222 rows. A subnormal weight's contribution is below the precision of any activation it is added to, so the
+    output is the same (bit-identical on the 2,616 crops of the validation set)."""
     if not np.issubdtype(a.dtype, np.floating):
         return a
     tiny = np.finfo(a.dtype).tiny
