@@ -587,9 +587,9 @@ def _virtual_row_sums(vals: np.ndarray, width: int, q: int) -> np.ndarray:
 
     numpy sums a row of 8 to 128 values with eight lanes (lane j adds the values at j, j + 8, ... up to the last
     multiple of 8), combines them as ((l0 + l1) + (l2 + l3)) + ((l4 + l5) + (l6 + l7)), adds the rest one
-    after the other, and adds that to +0.0. Adding +0.0 to a float changes nothing but the sign of a zero, and
-    doing it twice is doing it once, so a run of PAD columns is one ``+= 0.0``: a block of eight lanes costs one
-    addition of (r, 8) arrays, the combination three, whatever the width. Other widths: the dense sum."""
+    after the other, and adds that to +0.0. Adding +0.0 changes nothing but the sign of a zero, and a zero's sign
+    changes no later sum but a zero one, whose sign the final +0.0 sets: so the PAD columns are left out (a block
+    of eight lanes is one addition of (r, 8) arrays, the combination three). Other widths: the dense sum."""
     r, k = vals.shape
     d = k - 1
     if width < 8 or width > 128 or q < d or q >= width:
@@ -597,48 +597,29 @@ def _virtual_row_sums(vals: np.ndarray, width: int, q: int) -> np.ndarray:
         dense[:, :d] = vals[:, :d]
         dense[:, q] = vals[:, d]
         return _row_sums(dense)
-    blocks = width // 8
+    lane_end = width - width % 8
     lanes = None
-    pending = False  # PAD blocks since the last addition (one += 0.0 stands for them)
-    for blk in range(blocks):
-        lo, hi = 8 * blk, 8 * blk + 8
-        has_q = lo <= q < hi
-        if lo >= d and not has_q:
-            if lanes is None:
-                lanes = np.zeros((r, 8))
-            else:
-                pending = True
-            continue
-        if hi <= d and not has_q:
-            block = vals[:, lo:hi]
+    for lo in range(0, min(d, lane_end), 8):  # the data blocks, in order (the PAD ones add +0.0: left out)
+        if lo + 8 <= d:
+            block = vals[:, lo:lo + 8]
         else:
             block = np.zeros((r, 8))
-            if lo < d:
-                block[:, :min(d, hi) - lo] = vals[:, lo:min(d, hi)]
-            if has_q:
-                block[:, q - lo] = vals[:, d]
-        if lanes is None:
-            lanes = block.copy()
-        else:
-            if pending:
-                lanes += 0.0
-                pending = False
-            lanes += block
-    if pending:
-        lanes += 0.0
+            block[:, :d - lo] = vals[:, lo:d]
+        lanes = block if lanes is None else lanes + block
+    if lanes is None:
+        lanes = np.zeros((r, 8))
+    if q < lane_end:  # the asked column is in a lane, after the data (q >= d)
+        lanes = lanes.copy() if lanes.base is not None or lanes is vals else lanes
+        lanes[:, q % 8] += vals[:, d]
     pairs = lanes[:, 0::2] + lanes[:, 1::2]
     quads = pairs[:, 0::2] + pairs[:, 1::2]
     res = quads[:, 0] + quads[:, 1]
-    zero = False
-    for i in range(8 * blocks, width):
-        if i < d or i == q:
-            if zero:
-                res += 0.0
-                zero = False
-            res += vals[:, i if i < d else d]
-        else:
-            zero = True
-    res += 0.0  # (a trailing PAD run, and numpy's +0.0 start: both leave res as it is but for a zero's sign)
+    for i in range(lane_end, width):  # the rest, one after the other
+        if i < d:
+            res += vals[:, i]
+        elif i == q:
+            res += vals[:, d]
+    res += 0.0  # (numpy's +0.0 start: the sign of a zero sum)
     return res
 
 

@@ -523,7 +523,8 @@ class _GroundingDomain:
         if split and (len(space) - n) * (template.shape[1] - 1 - lead - max(width, place_width)) < _SPLIT_FROM:
             split = False
         if split:
-            body_width = max(width, place_width)
+            # the body's columns to a multiple of 8 (PAD: the lanes of `_virtual_row_sums` then read whole blocks)
+            body_width = min(-(-(lead + max(width, place_width)) // 8) * 8, template.shape[1] - 1) - lead
             head = template[:n].copy()
             body = _body_template(space, lead, body_width).copy()
             full = SplitRows(head, body, template.shape[1])
