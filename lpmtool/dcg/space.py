@@ -153,17 +153,22 @@ class SymbolSpace:
         return np.array([self.index[n] for n in names if n in self.index], dtype=np.int64)
 
     def match_tokens(self, children: Sequence[tuple[str, np.ndarray]], memo: dict | None = None,
-                     out: np.ndarray | None = None) -> np.ndarray:
+                     out: np.ndarray | tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """(n, len(match_pairs) * len(children)) tokens: candidate attribute a equals attribute b of a grounding
         expressed by that child (the token names the child's phrase type: in "put NP PP" the NP's object is the
         one moved, the PP's the landmark).
 
         `memo` (a dict the caller keeps for one inference): each child's block depends on its type and expressed
         groundings only, and the beam's combinations share children, so a block is computed once.
-        `out`: a zeroed (n, len(match_pairs) * len(children)) view to write into (the caller's wider matrix)."""
+        `out`: a zeroed (n, len(match_pairs) * len(children)) view to write into (the caller's wider matrix), or
+        two such views of its first rows and of the others (a `SplitRows` head and body: the rows split where the
+        first view ends)."""
         k = len(self.match_pairs)
         if out is None:
             out = np.zeros((len(self.names), k * len(children)), dtype=np.uint64)
+        split = None
+        if isinstance(out, tuple):
+            (out, rest), split = out, out[0].shape[0]
         for c, (ctype, child_indices) in enumerate(children):
             if child_indices.size == 0:
                 continue
@@ -173,7 +178,11 @@ class SymbolSpace:
                 block = self._match_block(ctype, child_indices)
                 if memo is not None:
                     memo[key] = block
-            out[:, c * k:(c + 1) * k] = block
+            if split is None:
+                out[:, c * k:(c + 1) * k] = block
+            else:
+                out[:, c * k:(c + 1) * k] = block[:split]
+                rest[:, c * k:(c + 1) * k] = block[split:]
         return out
 
     def _match_block(self, ctype: str, child_indices: np.ndarray) -> np.ndarray:

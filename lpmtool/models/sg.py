@@ -459,10 +459,7 @@ class _GroundingDomain:
         if not isinstance(out, SplitRows):
             space.match_tokens(sources, memo=match_memo, out=out[:, :lead])
         elif lead:
-            match = space.match_tokens(sources, memo=match_memo)
-            n = out.head.shape[0]
-            out.head[:, :lead] = match[:n]
-            out.body[:, :lead] = match[n:]
+            space.match_tokens(sources, memo=match_memo, out=(out.head[:, :lead], out.body[:, :lead]))
         return out
 
     def _context(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
