@@ -136,8 +136,10 @@ def test_label_training_from_generated_scenes_is_deterministic(tmp_path):
     # noise augmentation: the scene's crops as rendered and through the Kinect-like depth-noise model
     per = info["crops_per_condition"]
     assert set(per) == {"none", "kinect"} and sum(per.values()) == info["crops"] and per["kinect"] > 0
-    x = np.random.default_rng(0).integers(0, 255, size=(5, 32, 32, 3), dtype=np.uint8)
+    rng = np.random.default_rng(0)
+    x = rng.integers(0, 255, size=(5, 32, 32, 3), dtype=np.uint8)
     sizes = np.full((5, 3), 0.5, dtype=np.float32)
-    assert np.array_equal(a.predict_proba(x, sizes), b.predict_proba(x, sizes))
+    heights = rng.random((5, 16, 16)).astype(np.float32)  # the candidates' height maps (label.HEIGHT_SIZE)
+    assert np.array_equal(a.predict_proba(x, sizes, heights), b.predict_proba(x, sizes, heights))
     loaded = LabelClassifier.load(tmp_path / "a.joblib")
     assert loaded.metadata["training"]["scenes"] == 1
