@@ -141,5 +141,8 @@ def test_label_training_from_generated_scenes_is_deterministic(tmp_path):
     sizes = np.full((5, 3), 0.5, dtype=np.float32)
     heights = rng.random((5, 16, 16)).astype(np.float32)  # the candidates' height maps (label.HEIGHT_SIZE)
     assert np.array_equal(a.predict_proba(x, sizes, heights), b.predict_proba(x, sizes, heights))
+    # the network takes the size features and the height map; occluded copies augment the crops
+    assert a.uses_height and a.uses_shape and info["occluded_crops"] > 0
     loaded = LabelClassifier.load(tmp_path / "a.joblib")
+    assert np.array_equal(loaded.predict_proba(x, sizes, heights), a.predict_proba(x, sizes, heights))
     assert loaded.metadata["training"]["scenes"] == 1

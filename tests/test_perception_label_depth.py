@@ -175,21 +175,3 @@ def test_subnormal_weights_are_flushed_without_changing_the_output():
     h = np.maximum(x @ w1, 0)
     expected = np.exp(h @ w2 - (h @ w2).max(1, keepdims=True))
     assert np.allclose(net.predict_proba(x), expected / expected.sum(1, keepdims=True), rtol=1e-6)
-
-
-@pytest.mark.slow
-@pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
-def test_lpmtool_perception_train_is_deterministic_and_its_model_uses_the_height_map(tmp_path):
-    from lpmtool.evaluation.label_training import train_label_model
-
-    tiny = {"hidden_layer_sizes": (16,), "max_iter": 20}
-    a, info = train_label_model(tmp_path / "a.joblib", seed=1, n_scenes=1, progress=False, classifier_params=tiny)
-    b, _ = train_label_model(tmp_path / "b.joblib", seed=1, n_scenes=1, progress=False, classifier_params=tiny)
-    assert a.uses_height and a.uses_shape and info["occluded_crops"] > 0
-    rng = np.random.default_rng(0)
-    x = rng.integers(0, 255, size=(5, 32, 32, 3), dtype=np.uint8)
-    sizes = np.full((5, 3), 0.5, dtype=np.float32)
-    heights = rng.random((5, HEIGHT_SIZE, HEIGHT_SIZE)).astype(np.float32)
-    assert np.array_equal(a.predict_proba(x, sizes, heights), b.predict_proba(x, sizes, heights))
-    assert np.array_equal(LabelClassifier.load(tmp_path / "a.joblib").predict_proba(x, sizes, heights),
-                          a.predict_proba(x, sizes, heights))
