@@ -23,6 +23,7 @@ the words from those of the pixels.
 
 from __future__ import annotations
 
+import hashlib
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -109,6 +110,7 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
     from lpmtool.grounder import Grounder
     from lpmtool.models.lpm import LanguagePerceptionModel
     from lpmtool.models.sg import SymbolGroundingModel
+    from lpmtool.perception.label import default_model_path
     from lpmtool.training import (
         GENERATED_SCENES,
         SG_NEGATIVE_BUDGET,
@@ -123,7 +125,10 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
     train = production_instructions(generated_scenes=scenes, exclude_types=HELD_OUT, progress=say)
     res.train_instructions = len(train)
     # the benchmark's models are trained once per corpus version and size, then reused (like the label network)
-    versions = f"lpm{LanguagePerceptionModel.FEATURES}-sg{SymbolGroundingModel.FEATURES}"
+    # ... and per label network: the SG trains on world models perceived with it
+    label = default_model_path()
+    digest = hashlib.sha256(label.read_bytes()).hexdigest()[:8] if label.exists() else "none"
+    versions = f"lpm{LanguagePerceptionModel.FEATURES}-sg{SymbolGroundingModel.FEATURES}-label{digest}"
     folder = paths.models_dir() / "generalization" / f"v{VERSION}-n{scenes}-{len(train)}-{versions}"
     if (folder / "lpm.joblib").exists() and (folder / "sg.joblib").exists():
         lpm, sg = LanguagePerceptionModel.load(folder / "lpm.joblib"), SymbolGroundingModel.load(folder / "sg.joblib")
