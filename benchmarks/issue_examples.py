@@ -26,20 +26,31 @@ EXTRA = [("scene05", "pick up the red gear"),  # adaptive once took the red cube
          ("scene01", "pick up all the objects"), ("scene03", "put the yellow cube near the biggest object")]
 
 
-def main() -> None:
-    grounder = Grounder()
+def run(grounder: Grounder, cases, gold=examples._gold) -> tuple[int, int]:  # noqa: ANN001
+    """Ground each (scene, text) of `cases` in both modes; print each miss against `gold`; (right, total).
+    A case whose gold raises `BadInput` (words the guide gives no meaning in that scene) is skipped."""
+    from lpmtool.errors import BadInput
+
     right = total = 0
-    for scene, text in examples.EXAMPLES + EXTRA:
-        status, constraints = examples._gold(scene, text)
+    for scene, text in cases:
+        try:
+            status, constraints = gold(scene, text)
+        except BadInput:
+            continue
         for complete in (False, True):
             r = grounder.ground(scene, text, complete=complete)
             ok = r.status == status and sorted(examples._true(r)) == sorted(constraints)
             right += ok
             total += 1
             if not ok:
-                print(f"miss {scene} {r.mode:8} {text!r}: {r.status} {r.constraints} {r.message or ''}; "
-                      f"right: {status} {constraints}")
+                print(f"miss {scene} {r.mode:8} {text!r}: {r.status} {sorted(examples._true(r))} "
+                      f"{r.message or ''}; right: {status} {sorted(constraints)}")
     print(f"{right}/{total} right")
+    return right, total
+
+
+def main() -> None:
+    run(Grounder(), examples.EXAMPLES + EXTRA)
 
 
 if __name__ == "__main__":

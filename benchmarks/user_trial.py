@@ -19,10 +19,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import test_grounding_semantics as examples  # noqa: E402
+from issue_examples import run  # noqa: E402
 
-from lpmtool.errors import BadInput  # noqa: E402
 from lpmtool.grounder import Grounder  # noqa: E402
 
 TEXTS = [
@@ -63,23 +64,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", default=",".join(SCENES))
     args = ap.parse_args()
-    grounder = Grounder()
-    right = total = 0
-    for scene in args.scenes.split(","):
-        for text in TEXTS:
-            try:
-                status, constraints = gold(scene, text)
-            except BadInput:
-                continue  # the words mean nothing the guide knows in this scene
-            for complete in (False, True):
-                r = grounder.ground(scene, text, complete=complete)
-                ok = r.status == status and sorted(examples._true(r)) == sorted(constraints)
-                right += ok
-                total += 1
-                if not ok:
-                    print(f"miss {scene} {r.mode:8} {text!r}: {r.status} {sorted(examples._true(r))} "
-                          f"{r.message or ''}; right: {status} {sorted(constraints)}")
-    print(f"{right}/{total} right")
+    run(Grounder(), [(scene, text) for scene in args.scenes.split(",") for text in TEXTS], gold)
 
 
 if __name__ == "__main__":

@@ -24,6 +24,17 @@ def lpm(tiny):
     return LanguagePerceptionModel().fit(tiny)
 
 
+
+def _dense_factor(rng: np.random.Generator, intercept: float):  # noqa: ANN202 - a LogLinearFactor
+    """A factor with every bucket weighted (normal weights from `rng`), so every conjunction counts."""
+    from lpmtool.dcg.factor import N_BUCKETS, LogLinearFactor
+
+    factor = LogLinearFactor()
+    factor.vocabulary_ = np.arange(N_BUCKETS)
+    factor.coef_ = rng.normal(size=N_BUCKETS)
+    factor.intercept_ = intercept
+    return factor
+
 def test_k_best_assignments_are_exact():
     rng = np.random.default_rng(3)
     z = rng.normal(0, 2, size=6)
@@ -175,13 +186,9 @@ def test_explaining_lexicon_learns_from_one_occurrence():
 def test_sparse_bilinear_scoring_equals_the_dense_formulation():
     """The factor scores only the real (non-PAD) tokens; the result must be bit-identical to the dense
     formulation (a weight table over every distinct token, PAD's weight 0, gathered and summed per row)."""
-    from lpmtool.dcg.factor import N_BUCKETS, LogLinearFactor
 
     rng = np.random.default_rng(2)
-    factor = LogLinearFactor()  # every bucket weighted, so every conjunction counts
-    factor.vocabulary_ = np.arange(N_BUCKETS)
-    factor.coef_ = rng.normal(size=N_BUCKETS)
-    factor.intercept_ = 0.0
+    factor = _dense_factor(rng, 0.0)  # every bucket weighted, so every conjunction counts
     # distinct tokens, some sharing their low bits (the factor's direct-address slots), and many PADs
     shared_low = (rng.integers(1, 2**40, 6, dtype=np.uint64) << np.uint64(20)) | np.uint64(0xABC)
     pool = np.concatenate([rng.integers(1, 2**62, 30, dtype=np.uint64), shared_low, np.zeros(90, dtype=np.uint64)])
@@ -357,13 +364,10 @@ def test_phrase_scores_take_a_group_as_stacked_rows_or_as_its_blocks():
     """A group of combinations given as the list of its (n, K) blocks scores exactly as the blocks stacked;
     the asked grades by table (`_asked_codes`) and the sorted membership test (`_member_sorted`) equal their
     definitions."""
-    from lpmtool.dcg.factor import N_BUCKETS, LogLinearFactor, _asked_codes, _member_sorted
+    from lpmtool.dcg.factor import _asked_codes, _member_sorted
 
     rng = np.random.default_rng(5)
-    factor = LogLinearFactor()
-    factor.vocabulary_ = np.arange(N_BUCKETS)
-    factor.coef_ = rng.normal(size=N_BUCKETS)
-    factor.intercept_ = 0.25
+    factor = _dense_factor(rng, 0.25)
     pool = np.concatenate([rng.integers(1, 2**62, 40, dtype=np.uint64), np.zeros(160, dtype=np.uint64)])
     asked_tokens = rng.integers(1, 2**62, 3, dtype=np.uint64)
     n = 20
@@ -425,13 +429,10 @@ def test_phrase_scores_with_a_read_only_static_matrix_score_as_a_writeable_one()
     distinct token or none, and after the matrix is collected."""
     import gc
 
-    from lpmtool.dcg.factor import _STATIC_ENTRIES, N_BUCKETS, LogLinearFactor
+    from lpmtool.dcg.factor import _STATIC_ENTRIES
 
     rng = np.random.default_rng(6)
-    factor = LogLinearFactor()
-    factor.vocabulary_ = np.arange(N_BUCKETS)
-    factor.coef_ = rng.normal(size=N_BUCKETS)
-    factor.intercept_ = -0.5
+    factor = _dense_factor(rng, -0.5)
     pool = np.concatenate([rng.integers(1, 2**62, 30, dtype=np.uint64), np.zeros(100, dtype=np.uint64)])
     asked_tokens = rng.integers(1, 2**62, 3, dtype=np.uint64)
     n = 15
@@ -464,13 +465,9 @@ def test_memoised_token_weights_equal_the_table_sums():
     before; they are not pickled (and `fit` drops them with the weights they came from)."""
     import pickle
 
-    from lpmtool.dcg.factor import N_BUCKETS, LogLinearFactor
 
     rng = np.random.default_rng(8)
-    factor = LogLinearFactor()
-    factor.vocabulary_ = np.arange(N_BUCKETS)
-    factor.coef_ = rng.normal(size=N_BUCKETS)
-    factor.intercept_ = 0.0
+    factor = _dense_factor(rng, 0.0)
     groups = [np.unique(rng.integers(1, 2**62, size, dtype=np.uint64)) for size in (1, 3, 9, 12)]
     pool = rng.integers(1, 2**62, 400, dtype=np.uint64)
     for _ in range(12):
@@ -511,13 +508,10 @@ def test_virtual_row_sums_equal_the_dense_sums_bit_for_bit():
 def test_phrase_scores_of_split_rows_are_those_of_their_dense_matrices():
     """A group of `SplitRows` members (one width, or members of different widths and body widths) scores as the
     dense matrices they stand for: the same asked counts and grades, the same sums, bit for bit."""
-    from lpmtool.dcg.factor import N_BUCKETS, LogLinearFactor, SplitRows
+    from lpmtool.dcg.factor import SplitRows
 
     rng = np.random.default_rng(13)
-    factor = LogLinearFactor()
-    factor.vocabulary_ = np.arange(N_BUCKETS)
-    factor.coef_ = rng.normal(size=N_BUCKETS)
-    factor.intercept_ = -0.25
+    factor = _dense_factor(rng, -0.25)
     pool = np.concatenate([rng.integers(1, 2**62, 40, dtype=np.uint64), np.zeros(120, dtype=np.uint64)])
     asked_tokens = rng.integers(1, 2**62, 3, dtype=np.uint64)
     n, h = 40, 6
