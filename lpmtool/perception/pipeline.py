@@ -298,7 +298,7 @@ def _oriented(c: Candidate):
 
 def _prepared(c: Candidate, preparation: str) -> bool:
     if preparation == "points":
-        return c._local is not None
+        return c.has_points
     return preparation in c.cache
 
 

@@ -133,6 +133,11 @@ class Candidate:
             self._points, self._local = self._points_of(self.pixels)
         return self._local
 
+    @property
+    def has_points(self) -> bool:
+        """Have the points been back-projected yet (the pipeline times that on its own, `points_s`)?"""
+        return self._local is not None
+
     def __len__(self) -> int:
         return len(self.pixels)
 
