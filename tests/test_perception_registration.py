@@ -9,7 +9,7 @@ import pytest
 from lpmtool.evaluation.pose import rotation_error_deg
 from lpmtool.perception.bbox import oriented_box
 from lpmtool.perception.pose import Pose6Detector, model_kinds
-from lpmtool.perception.registration import _rodrigues, _rz, register, rotation_to_quaternion
+from lpmtool.perception.registration import _rodrigues, _rz, register, register_many, rotation_to_quaternion
 from lpmtool.perception.shape_models import library
 from lpmtool.world.catalogue import catalogue
 from lpmtool.world.render import object_mesh
@@ -50,6 +50,25 @@ def test_registration_recovers_a_known_pose(kind, rotation, translation, scale):
     rot_err = rotation_error_deg(reg.quaternion, rotation_to_quaternion(rotation), kind)
     assert rot_err is None or rot_err < 3.0
     assert abs(reg.scale - scale) < 0.05
+
+
+def test_a_batch_registers_each_candidate_exactly_as_alone():
+    """`register_many` runs the candidates' ICP in lockstep; each result is bit-identical to registering that
+    candidate alone, whatever else is in the batch (so complete perception, which batches every candidate,
+    gives a candidate the pose an adaptive run gives it), fallback kinds included."""
+    problems = []
+    for i, (kind, rotation, translation, scale) in enumerate(CASES):
+        points = one_sided_cloud(kind, rotation, translation, scale, seed=i + 3)
+        problems.append((points, oriented_box(points), [kind], ()))
+    # a wrong kind with every kind as fallback: the poor fit retries the others inside the batch
+    problems.append((problems[1][0], problems[1][1], ["ball"], tuple(library())))
+    together = register_many(problems)
+    for (points, box, kinds, fallback), reg in zip(problems, together, strict=True):
+        alone = register(points, box, kinds, fallback=fallback)
+        assert reg.kind == alone.kind and reg.scale == alone.scale and reg.residual == alone.residual
+        assert np.array_equal(reg.rotation, alone.rotation) and np.array_equal(reg.translation, alone.translation)
+    assert together[-1].kind == "mustard_sauce_bottle"
+    assert [r.kind for r in register_many(problems[::-1])][::-1] == [r.kind for r in together]
 
 
 def test_the_model_is_chosen_from_the_label_then_the_geometry():

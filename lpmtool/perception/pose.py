@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from lpmtool.perception.bbox import Extent, OrientedBox, point_extent
-from lpmtool.perception.registration import register, warm_up
+from lpmtool.perception.registration import register_many, warm_up
 from lpmtool.perception.shape_models import library
 from lpmtool.symbols.vocabulary import OTHER_LABEL
 
@@ -75,8 +75,6 @@ class Pose6Detector:
                     for b in boxes]
         hints = hints or [{}] * len(boxes)
         every = list(library())
-        out = []
-        for box, points, hint in zip(boxes, local_point_sets, hints, strict=True):
-            reg = register(points, box, model_kinds(hint.get("label"), hint.get("geometry")), fallback=every)
-            out.append({"position": reg.translation, "orientation": reg.quaternion, "pose_model": reg.kind})
-        return out
+        regs = register_many([(points, box, model_kinds(hint.get("label"), hint.get("geometry")), every)
+                              for box, points, hint in zip(boxes, local_point_sets, hints, strict=True)])
+        return [{"position": reg.translation, "orientation": reg.quaternion, "pose_model": reg.kind} for reg in regs]

@@ -141,63 +141,153 @@ def _subsample(points: np.ndarray, n: int) -> np.ndarray:
     return points[::step]
 
 
-def _icp(model: ShapeModel, points: np.ndarray, rotation: np.ndarray, translation: np.ndarray, scale: float,
-         iterations: int) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """Robust point-to-plane ICP in the model frame; returns (rotation, translation, scale, residual)."""
-    tree = _tree(model)
+def _catalogue_arrays(models: dict[str, ShapeModel]) -> tuple[np.ndarray, np.ndarray, dict[str, int]]:
+    """Every model's points and normals in one array each, and each kind's offset into them (k-d tree indices of
+    a kind + its offset index the concatenation), built once per model library."""
+    key = id(models)
+    hit = _CATALOGUE.get(key)
+    if hit is None or hit[0] is not models:
+        kinds = list(models)
+        offsets, at = {}, 0
+        for k in kinds:
+            offsets[k] = at
+            at += len(models[k].points)
+        hit = _CATALOGUE[key] = (models, np.concatenate([models[k].points for k in kinds]),
+                                 np.concatenate([models[k].normals for k in kinds]), offsets)
+    return hit[1], hit[2], hit[3]
+
+
+_CATALOGUE: dict[int, tuple] = {}
+_UPPER = np.triu_indices(7)  # the normal matrix's distinct entries (it is symmetric)
+
+
+def _rodrigues_batch(w: np.ndarray) -> np.ndarray:
+    """`_rodrigues` of each row of `w` (B, 3): I + sin θ K + (1 - cos θ) (k kᵀ - I), elementwise."""
+    theta = np.sqrt((w * w).sum(axis=1))
+    small = theta < 1e-12
+    k = w / np.where(small, 1.0, theta)[:, None]
+    s, c1 = np.sin(theta)[:, None, None], (1 - np.cos(theta))[:, None, None]
+    kx = np.zeros((len(w), 3, 3))
+    kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    kx[:, 1, 0], kx[:, 2, 0], kx[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
+    eye = np.eye(3)
+    out = eye + s * kx + c1 * (k[:, :, None] * k[:, None, :] - eye)
+    out[small] = eye
+    return out
+
+
+def _matmul3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(B, 3, 3) @ (B, 3, k) as elementwise products summed in a fixed order: each item's result depends on that
+    item only, whatever the batch (a BLAS call may block a stack differently)."""
+    return a[:, :, 0, None] * b[:, None, 0] + a[:, :, 1, None] * b[:, None, 1] + a[:, :, 2, None] * b[:, None, 2]
+
+
+@dataclass
+class _Job:
+    """One ICP run: a model, scene points (table frame) and the starting pose."""
+
+    model: ShapeModel
+    points: np.ndarray
+    rotation: np.ndarray
+    translation: np.ndarray
+    scale: float
+
+
+def _icp_batch(jobs: Sequence[_Job], iterations: int, models: dict[str, ShapeModel]
+               ) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
+    """Robust point-to-plane ICP in the model frame for every job at once; per job (rotation, translation,
+    scale, residual).
+
+    The jobs run in lockstep, one vectorised step for all of them per iteration (the Python and NumPy overhead of
+    a step, most of a small ICP's time, is paid once per batch instead of once per job); a job that has
+    converged, or has too few inliers, stops updating as it would alone. Every per-job quantity is computed from
+    that job's points only (elementwise arithmetic, per-job sums, per-job solves), so a job's result does not
+    depend on what else is in the batch (`tests/test_perception_registration.py`).
+    """
+    if not jobs:
+        return []
+    cat_points, cat_normals, offsets = _catalogue_arrays(models)
+    n_jobs = len(jobs)
+    counts = np.array([len(j.points) for j in jobs])
     # scene -> model: q = a * R @ p + b  (a = 1 / scale)
-    rs = rotation.T.copy()
-    a = 1.0 / scale
-    b = -a * (rs @ translation)
-    lo, hi = model.scale_range
-    residual = np.inf
-    pts_model, nrm_model = model.points, model.normals
-    ncol = 7 if model.scalable else 6
+    rs = np.stack([j.rotation.T for j in jobs])
+    a = 1.0 / np.array([float(j.scale) for j in jobs])
+    b = -a[:, None] * _matmul3(rs, np.stack([j.translation for j in jobs])[:, :, None])[:, :, 0]
+    lo = np.array([j.model.scale_range[0] for j in jobs])
+    hi = np.array([j.model.scale_range[1] for j in jobs])
+    scalable = np.array([j.model.scalable for j in jobs])
+    kind_names = sorted({j.model.kind for j in jobs})
+    kind_ids = np.array([kind_names.index(j.model.kind) for j in jobs])
+    residual = np.full(n_jobs, np.inf)
+    active = np.ones(n_jobs, dtype=bool)
+    live = None
     for it in range(iterations):
+        if not active.any():
+            break
+        if live is None or len(live) != int(active.sum()):  # (re)pack the points of the jobs still running
+            live = np.flatnonzero(active)
+            pts = np.concatenate([jobs[i].points for i in live])
+            seg = np.repeat(np.arange(len(live)), counts[live])
+            starts = np.concatenate([[0], np.cumsum(counts[live])[:-1]])
+            kind_pt = kind_ids[live][seg]
+            order = np.argsort(kind_pt, kind="stable")
+            bounds = np.searchsorted(kind_pt[order], np.arange(len(kind_names) + 1))
+            groups = [(kind_names[k], order[bounds[k]:bounds[k + 1]]) for k in range(len(kind_names))
+                      if bounds[k + 1] > bounds[k]]
+            scal_pt = scalable[live][seg]
         tau = ROBUST_START + (ROBUST_END - ROBUST_START) * it / max(1, iterations - 1)
-        q = points @ (a * rs).T + b
-        dist, idx = tree.query(q, eps=QUERY_EPS)
-        n = nrm_model[idx]
-        r = ((q - pts_model[idx]) * n).sum(axis=1)
+        q = np.einsum("nj,nij->ni", pts, (a[live, None, None] * rs[live])[seg]) + b[live][seg]
+        dist = np.empty(len(q))
+        idx = np.empty(len(q), dtype=np.int64)
+        for kind, rows in groups:
+            d, ix = _tree(models[kind]).query(q[rows], eps=QUERY_EPS)
+            dist[rows], idx[rows] = d, ix + offsets[kind]
+        n = cat_normals[idx]
+        r = np.einsum("ni,ni->n", q - cat_points[idx], n)
         # The steps weigh points by their point-to-plane distance (Tukey; it lets a far seed slide into place),
         # but the residual that ranks seeds counts a point far from every model point by that distance
         # (otherwise an upside-down cup's rim plane "explains" the inner floor). Scene metres throughout.
+        a_pt = a[live][seg]
         abs_r = np.abs(r)
-        u = abs_r / (a * tau)
+        u = abs_r / (a_pt * tau)
         w = np.where(u < 1, (1 - u * u) ** 2, 0.0)
-        err = np.where(dist < PLANE_REACH * a, abs_r, dist) / a
-        residual = float(np.minimum(err, tau).mean())
-        wsum = float(w.sum())
-        if wsum < 6:
-            break
-        jac = np.empty((len(q), ncol))
+        err = np.where(dist < PLANE_REACH * a_pt, abs_r, dist) / a_pt
+        residual[live] = np.add.reduceat(np.minimum(err, tau), starts) / counts[live]
+        wsum = np.add.reduceat(w, starts)
+        step = wsum >= 6  # fewer inliers than this: the job stops where it is
+        jac = np.empty((len(q), 7))
         jac[:, 0] = q[:, 1] * n[:, 2] - q[:, 2] * n[:, 1]
         jac[:, 1] = q[:, 2] * n[:, 0] - q[:, 0] * n[:, 2]
         jac[:, 2] = q[:, 0] * n[:, 1] - q[:, 1] * n[:, 0]
         jac[:, 3:6] = n
-        if model.scalable:
-            jac[:, 6] = (q * n).sum(axis=1)
-        jw = jac * w[:, None]
-        h = jac.T @ jw
+        jac[:, 6] = np.where(scal_pt, np.einsum("ni,ni->n", q, n), 0.0)  # a rigid model's scale column is 0: x[6] = 0
+        jac_t = jac.T  # (7, N): per-job sums along contiguous rows
+        jw_t = jac_t * w
+        h = np.empty((len(live), 7, 7))
+        h[:, _UPPER[0], _UPPER[1]] = h[:, _UPPER[1], _UPPER[0]] = np.add.reduceat(
+            jac_t[_UPPER[0]] * jw_t[_UPPER[1]], starts, axis=1).T
+        g = np.add.reduceat(jw_t * r, starts, axis=1).T
         # Damping: the scale is not observable on its own from a one-sided view (a cube's visible faces move
         # together with the scale and a translation along their diagonal), so each step changes it only as much
         # as the data insist; the pose parameters get a negligible ridge.
-        h[np.diag_indices(ncol)] += 1e-6 * wsum
-        if model.scalable:
-            h[6, 6] *= 2.0
-        x = np.linalg.solve(h, -(jw.T @ r))
-        r_inc = _rodrigues(x[:3])
-        grow = 1.0 + (float(np.clip(x[6], -0.05, 0.05)) if model.scalable else 0.0)
-        new_a = float(np.clip(a * grow, 1 / hi, 1 / lo))
-        grow, a = new_a / a, new_a
-        rs = r_inc @ rs
-        b = grow * (r_inc @ b) + x[3:6]
-        if float(x[:6] @ x[:6]) < CONVERGED * CONVERGED:
-            break
+        h[:, np.arange(7), np.arange(7)] += 1e-6 * wsum[:, None]
+        h[scalable[live], 6, 6] *= 2.0
+        moving = live[step]
+        if moving.size:
+            x = np.linalg.solve(h[step], -g[step][:, :, None])[:, :, 0]
+            r_inc = _rodrigues_batch(x[:, :3])
+            grow = 1.0 + np.where(scalable[moving], np.clip(x[:, 6], -0.05, 0.05), 0.0)
+            new_a = np.clip(a[moving] * grow, 1 / hi[moving], 1 / lo[moving])
+            grow = new_a / a[moving]
+            a[moving] = new_a
+            rs[moving] = _matmul3(r_inc, rs[moving])
+            b[moving] = grow[:, None] * _matmul3(r_inc, b[moving][:, :, None])[:, :, 0] + x[:, 3:6]
+            active[moving[(x[:, :6] * x[:, :6]).sum(axis=1) < CONVERGED * CONVERGED]] = False
+        active[live[~step]] = False
     u_, _, vt = np.linalg.svd(rs)  # keep it a rotation
-    rs = u_ @ vt
-    rotation = rs.T
-    return rotation, -(rotation @ b) / a, 1.0 / a, residual
+    rotation = np.transpose(u_ @ vt, (0, 2, 1))
+    translation = -_matmul3(rotation, b[:, :, None])[:, :, 0] / a[:, None]
+    return [(rotation[i], translation[i], float(1.0 / a[i]), float(residual[i])) for i in range(n_jobs)]
 
 
 def _missing_top(model: ShapeModel, rotation: np.ndarray, translation: np.ndarray, scale: float, scene_tree,
@@ -234,47 +324,122 @@ def register(points: np.ndarray, box: OrientedBox, kinds: Sequence[str],
     When the best fit is still poor (residual above `REFIT_RESIDUAL`: a wrong label, or an object lying in
     a way the box does not show) the `fallback` kinds are tried too and the lowest residual wins.
     """
+    return register_many([(points, box, kinds, fallback)], models)[0]
+
+
+@dataclass
+class _Candidate:
+    """What the seeds and the ICP of one registration read of its points."""
+
+    points: np.ndarray
+    box: OrientedBox
+    top: float
+    scene_tree: object
+    frames: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]]
+    coarse: np.ndarray
+    fine: np.ndarray
+
+
+def _candidate(points: np.ndarray, box: OrientedBox) -> _Candidate:
     from scipy.spatial import cKDTree
 
-    models = models or library()
     points = np.asarray(points, float)
-    top = float(points[:, 2].max())
-    scene_tree = cKDTree(points[:: max(1, len(points) // SCENE_TREE_POINTS)])
     pca_rot, pca_extent, pca_centre = _pca_frame(points)
     # seed frames: the upright box (objects standing or lying flat) and the points' principal axes (leaning)
-    frames = [(_rz(box.yaw), box.extent, None), (pca_rot, pca_extent, pca_centre)]
-    coarse = _subsample(points, COARSE_POINTS)
-    fine = _subsample(points, FINE_POINTS)
+    return _Candidate(points=points, box=box, top=float(points[:, 2].max()),
+                      scene_tree=cKDTree(points[:: max(1, len(points) // SCENE_TREE_POINTS)]),
+                      frames=[(_rz(box.yaw), box.extent, None), (pca_rot, pca_extent, pca_centre)],
+                      coarse=_subsample(points, COARSE_POINTS), fine=_subsample(points, FINE_POINTS))
 
-    def fit(kind_list: Sequence[str]) -> tuple[float, str, np.ndarray, np.ndarray, float]:
-        seeds = []
-        for kind in kind_list:
-            model = models[kind]
-            for rot in seed_rotations(model):
-                for f, (frame, extent, centre) in enumerate(frames):
-                    mismatch, scale = _seed_score(model, rot, extent)
-                    seeds.append((mismatch + PCA_SEED_PENALTY * f, kind, frame @ rot, scale, centre, rot))
-        seeds.sort(key=lambda s: s[0])
-        best = None
-        for _, kind, rotation, scale, centre, rot in seeds[:SEEDS]:
-            model = models[kind]
-            if centre is None:  # upright box: its footprint centre, the top at the points' top
-                height = float((np.abs(rot) @ model.extent)[2]) * scale
-                centre = np.array([box.center[0], box.center[1], top - height / 2])
-            r, t, s, res = _icp(model, coarse, rotation, centre, scale, COARSE_ITERATIONS)
-            res += MISSING_WEIGHT * _missing_top(model, r, t, s, scene_tree, top)
-            if best is None or res < best[0]:
-                best = (res, kind, r, t, s)
+
+def _seed_table(model: ShapeModel) -> tuple[list[np.ndarray], np.ndarray]:
+    """The model's seed rotations and the extent each shows in the box frame (``|R| @ extent``), built once."""
+    hit = _SEED_TABLES.get(model.kind)
+    if hit is None:
+        rots = seed_rotations(model)
+        hit = _SEED_TABLES[model.kind] = (rots, np.stack([np.abs(r) @ model.extent for r in rots]))
+    return hit
+
+
+_SEED_TABLES: dict[str, tuple[list[np.ndarray], np.ndarray]] = {}
+
+
+def _seeds(c: _Candidate, kind_list: Sequence[str], models: dict[str, ShapeModel]) -> list[tuple]:
+    """The best `SEEDS` seeds (kind, rotation, centre, scale) of these kinds, best explained first: every seed
+    rotation of every kind in both frames scored at once (`_seed_score` of each), in a stable order (kind, then
+    rotation, then frame) among equal scores."""
+    extents = np.maximum(np.stack([extent for _, extent, _ in c.frames]), 1e-3)  # (frames, 3)
+    keys, scales, index = [], [], []
+    for kind in kind_list:
+        model = models[kind]
+        rots, seen = _seed_table(model)
+        ratio = np.log(extents[:, None, :] / seen[None])  # (frames, rotations, 3)
+        if model.scalable:
+            lo, hi = model.scale_range
+            scale = np.clip(np.exp(np.median(ratio, axis=2)), lo, hi)
+        else:
+            scale = np.ones(ratio.shape[:2])
+        mismatch = np.mean(np.abs(ratio - np.log(scale)[:, :, None]), axis=2)
+        keys.append((mismatch + PCA_SEED_PENALTY * np.arange(len(c.frames))[:, None]).T.ravel())  # rotation-major
+        scales.append(scale.T.ravel())
+        index.extend((kind, r, f) for r in range(len(rots)) for f in range(len(c.frames)))
+    order = np.argsort(np.concatenate(keys), kind="stable")[:SEEDS]
+    scales_all = np.concatenate(scales)
+    out = []
+    for j in order.tolist():
+        kind, r, f = index[j]
+        model, rot, scale = models[kind], _seed_table(models[kind])[0][r], float(scales_all[j])
+        frame, _, centre = c.frames[f]
+        if centre is None:  # upright box: its footprint centre, the top at the points' top
+            height = float((np.abs(rot) @ model.extent)[2]) * scale
+            centre = np.array([c.box.center[0], c.box.center[1], c.top - height / 2])
+        out.append((kind, frame @ rot, centre, scale))
+    return out
+
+
+def _fit_many(cands: Sequence[_Candidate], kind_lists: Sequence[Sequence[str]], models: dict[str, ShapeModel]
+              ) -> list[tuple[float, str, np.ndarray, np.ndarray, float]]:
+    """Per candidate, its best registration among its kinds: each seed, best explained first, gets a coarse
+    ICP until one fits to sensor noise (`GOOD_ENOUGH`); the best is refined on more points. The candidates'
+    n-th seeds run as one batch (`_icp_batch`)."""
+    seeds = [_seeds(c, kinds, models) for c, kinds in zip(cands, kind_lists, strict=True)]
+    if any(not s for s in seeds):
+        raise AssertionError("register() needs at least one model kind")
+    best: list[tuple | None] = [None] * len(cands)
+    done = [False] * len(cands)
+    for n in range(SEEDS):
+        todo = [i for i in range(len(cands)) if not done[i] and n < len(seeds[i])]
+        if not todo:
+            break
+        jobs = [_Job(models[seeds[i][n][0]], cands[i].coarse, seeds[i][n][1], seeds[i][n][2], seeds[i][n][3])
+                for i in todo]
+        for i, job, (r, t, s, res) in zip(todo, jobs, _icp_batch(jobs, COARSE_ITERATIONS, models), strict=True):
+            c = cands[i]
+            res += MISSING_WEIGHT * _missing_top(job.model, r, t, s, c.scene_tree, c.top)
+            if best[i] is None or res < best[i][0]:
+                best[i] = (res, job.model.kind, r, t, s)
             if res < GOOD_ENOUGH:  # the seeds come best-explained first: a fit this close ends the search
-                break
-        assert best is not None, "register() needs at least one model kind"
-        _, kind, r, t, s = best
-        r, t, s, res = _icp(models[kind], fine, r, t, s, FINE_ITERATIONS)
-        return res + MISSING_WEIGHT * _missing_top(models[kind], r, t, s, scene_tree, top), kind, r, t, s
+                done[i] = True
+    jobs = [_Job(models[b[1]], c.fine, b[2], b[3], b[4]) for c, b in zip(cands, best, strict=True)]
+    out = []
+    for c, job, (r, t, s, res) in zip(cands, jobs, _icp_batch(jobs, FINE_ITERATIONS, models), strict=True):
+        out.append((res + MISSING_WEIGHT * _missing_top(job.model, r, t, s, c.scene_tree, c.top),
+                    job.model.kind, r, t, s))
+    return out
 
-    best = fit(kinds)
-    others = [k for k in fallback if k not in kinds]
-    if best[0] > REFIT_RESIDUAL and others:
-        best = min(best, fit(others), key=lambda b: b[0])
-    res, kind, r, t, s = best
-    return Registration(kind=kind, rotation=r, translation=t, scale=s, residual=res)
+
+def register_many(problems: Sequence[tuple[np.ndarray, OrientedBox, Sequence[str], Sequence[str]]],
+                  models: dict[str, ShapeModel] | None = None) -> list[Registration]:
+    """`register` of each (points, box, kinds, fallback), the ICP of all of them batched: the same result for
+    each as `register` alone, at a fraction of the time per candidate when there are many."""
+    models = models or library()
+    cands = [_candidate(points, box) for points, box, _, _ in problems]
+    best = _fit_many(cands, [kinds for _, _, kinds, _ in problems], models)
+    retry = [i for i, (b, (_, _, kinds, fallback)) in enumerate(zip(best, problems, strict=True))
+             if b[0] > REFIT_RESIDUAL and any(k not in kinds for k in fallback)]
+    if retry:
+        others = [[k for k in problems[i][3] if k not in problems[i][2]] for i in retry]
+        for i, alt in zip(retry, _fit_many([cands[i] for i in retry], others, models), strict=True):
+            best[i] = min(best[i], alt, key=lambda b: b[0])
+    return [Registration(kind=kind, rotation=r, translation=t, scale=s, residual=res)
+            for res, kind, r, t, s in best]
