@@ -158,22 +158,25 @@ def _catalogue_arrays(models: dict[str, ShapeModel]) -> tuple[np.ndarray, np.nda
 
 
 _CATALOGUE: dict[int, tuple] = {}
-_UPPER = np.triu_indices(7)  # the normal matrix's distinct entries (it is symmetric)
 
 
 def _rodrigues_batch(w: np.ndarray) -> np.ndarray:
-    """`_rodrigues` of each row of `w` (B, 3): I + sin θ K + (1 - cos θ) (k kᵀ - I), elementwise."""
-    theta = np.sqrt((w * w).sum(axis=1))
+    """`_rodrigues` of each row of `w` (B, 3): cos θ I + sin θ [k]ₓ + (1 - cos θ) k kᵀ, elementwise."""
+    theta = np.sqrt(np.einsum("ij,ij->i", w, w))
     small = theta < 1e-12
     k = w / np.where(small, 1.0, theta)[:, None]
-    s, c1 = np.sin(theta)[:, None, None], (1 - np.cos(theta))[:, None, None]
-    kx = np.zeros((len(w), 3, 3))
-    kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
-    kx[:, 1, 0], kx[:, 2, 0], kx[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
-    eye = np.eye(3)
-    out = eye + s * kx + c1 * (k[:, :, None] * k[:, None, :] - eye)
-    out[small] = eye
+    c = np.cos(theta)
+    skew = ((np.sin(theta)[:, None] * k)[:, _SKEW_FROM] * _SKEW_SIGN).reshape(-1, 3, 3)
+    out = (1 - c)[:, None, None] * (k[:, :, None] * k[:, None, :]) + skew + c[:, None, None] * _EYE3
+    if small.any():
+        out[small] = _EYE3
     return out
+
+
+#: [k]ₓ row by row, from the components of k: (0, -k2, k1; k2, 0, -k0; -k1, k0, 0)
+_SKEW_FROM = np.array([0, 2, 1, 2, 0, 0, 1, 0, 0])
+_SKEW_SIGN = np.array([0.0, -1.0, 1.0, 1.0, 0.0, -1.0, -1.0, 1.0, 0.0])
+_EYE3 = np.eye(3)
 
 
 def _matmul3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -218,25 +221,35 @@ def _icp_batch(jobs: Sequence[_Job], iterations: int, models: dict[str, ShapeMod
     scalable = np.array([j.model.scalable for j in jobs])
     kind_names = sorted({j.model.kind for j in jobs})
     kind_ids = np.array([kind_names.index(j.model.kind) for j in jobs])
+    inv_lo, inv_hi = 1 / lo, 1 / hi
     residual = np.full(n_jobs, np.inf)
+    # the damped normal equations' diagonal factor: the scale step counts double (see below)
+    doubling = np.ones((n_jobs, 7, 7))
+    doubling[scalable, 6, 6] = 2.0
     active = np.ones(n_jobs, dtype=bool)
     live = None
     for it in range(iterations):
-        if not active.any():
-            break
         if live is None or len(live) != int(active.sum()):  # (re)pack the points of the jobs still running
             live = np.flatnonzero(active)
+            if not live.size:
+                break
             pts = np.concatenate([jobs[i].points for i in live])
+            pts = np.concatenate([pts, np.ones((len(pts), 1))], axis=1)  # homogeneous: q = [aR | b] @ p
             seg = np.repeat(np.arange(len(live)), counts[live])
-            starts = np.concatenate([[0], np.cumsum(counts[live])[:-1]])
+            ends = np.cumsum(counts[live])
+            starts = ends - counts[live]
+            spans = list(zip(starts.tolist(), ends.tolist(), strict=True))
             kind_pt = kind_ids[live][seg]
             order = np.argsort(kind_pt, kind="stable")
             bounds = np.searchsorted(kind_pt[order], np.arange(len(kind_names) + 1))
             groups = [(kind_names[k], order[bounds[k]:bounds[k + 1]]) for k in range(len(kind_names))
                       if bounds[k + 1] > bounds[k]]
             scal_pt = scalable[live][seg]
+            eye_live = np.broadcast_to(np.eye(7), (len(live), 7, 7))
+            cols = np.empty((len(pts), 8))  # per point: the Jacobian's 7 columns and the residual
         tau = ROBUST_START + (ROBUST_END - ROBUST_START) * it / max(1, iterations - 1)
-        q = np.einsum("nj,nij->ni", pts, (a[live, None, None] * rs[live])[seg]) + b[live][seg]
+        affine = np.concatenate([a[live, None, None] * rs[live], b[live][:, :, None]], axis=2)  # (L, 3, 4)
+        q = np.einsum("nj,nij->ni", pts, affine[seg])
         dist = np.empty(len(q))
         idx = np.empty(len(q), dtype=np.int64)
         for kind, rows in groups:
@@ -255,34 +268,34 @@ def _icp_batch(jobs: Sequence[_Job], iterations: int, models: dict[str, ShapeMod
         residual[live] = np.add.reduceat(np.minimum(err, tau), starts) / counts[live]
         wsum = np.add.reduceat(w, starts)
         step = wsum >= 6  # fewer inliers than this: the job stops where it is
-        jac = np.empty((len(q), 7))
-        jac[:, 0] = q[:, 1] * n[:, 2] - q[:, 2] * n[:, 1]
-        jac[:, 1] = q[:, 2] * n[:, 0] - q[:, 0] * n[:, 2]
-        jac[:, 2] = q[:, 0] * n[:, 1] - q[:, 1] * n[:, 0]
-        jac[:, 3:6] = n
-        jac[:, 6] = np.where(scal_pt, np.einsum("ni,ni->n", q, n), 0.0)  # a rigid model's scale column is 0: x[6] = 0
-        jac_t = jac.T  # (7, N): per-job sums along contiguous rows
-        jw_t = jac_t * w
-        h = np.empty((len(live), 7, 7))
-        h[:, _UPPER[0], _UPPER[1]] = h[:, _UPPER[1], _UPPER[0]] = np.add.reduceat(
-            jac_t[_UPPER[0]] * jw_t[_UPPER[1]], starts, axis=1).T
-        g = np.add.reduceat(jw_t * r, starts, axis=1).T
+        cols[:, 0] = q[:, 1] * n[:, 2] - q[:, 2] * n[:, 1]
+        cols[:, 1] = q[:, 2] * n[:, 0] - q[:, 0] * n[:, 2]
+        cols[:, 2] = q[:, 0] * n[:, 1] - q[:, 1] * n[:, 0]
+        cols[:, 3:6] = n
+        cols[:, 6] = np.where(scal_pt, np.einsum("ni,ni->n", q, n), 0.0)  # a rigid model's scale column is 0
+        cols[:, 7] = r
+        weighted = cols * w[:, None]
+        # per job, one product of its own rows (the same rows, so the same sums, in any batch): the normal
+        # matrix Jᵀ W J in [:7, :7] and the gradient Jᵀ W r in [:7, 7]
+        normal = np.stack([cols[s0:s1].T @ weighted[s0:s1] for s0, s1 in spans])
         # Damping: the scale is not observable on its own from a one-sided view (a cube's visible faces move
         # together with the scale and a translation along their diagonal), so each step changes it only as much
         # as the data insist; the pose parameters get a negligible ridge.
-        h[:, np.arange(7), np.arange(7)] += 1e-6 * wsum[:, None]
-        h[scalable[live], 6, 6] *= 2.0
+        h = (normal[:, :7, :7] + (1e-6 * wsum)[:, None, None] * eye_live) * doubling[live]
+        g = normal[:, :7, 7]
+        if not step.all():
+            h, g = h[step], g[step]
         moving = live[step]
         if moving.size:
-            x = np.linalg.solve(h[step], -g[step][:, :, None])[:, :, 0]
+            x = np.linalg.solve(h, -g[:, :, None])[:, :, 0]
             r_inc = _rodrigues_batch(x[:, :3])
-            grow = 1.0 + np.where(scalable[moving], np.clip(x[:, 6], -0.05, 0.05), 0.0)
-            new_a = np.clip(a[moving] * grow, 1 / hi[moving], 1 / lo[moving])
+            grow = 1.0 + np.minimum(np.maximum(x[:, 6], -0.05), 0.05)  # (x[6] = 0 for a rigid model)
+            new_a = np.minimum(np.maximum(a[moving] * grow, inv_hi[moving]), inv_lo[moving])
             grow = new_a / a[moving]
             a[moving] = new_a
             rs[moving] = _matmul3(r_inc, rs[moving])
             b[moving] = grow[:, None] * _matmul3(r_inc, b[moving][:, :, None])[:, :, 0] + x[:, 3:6]
-            active[moving[(x[:, :6] * x[:, :6]).sum(axis=1) < CONVERGED * CONVERGED]] = False
+            active[moving[np.einsum("ij,ij->i", x[:, :6], x[:, :6]) < CONVERGED * CONVERGED]] = False
         active[live[~step]] = False
     u_, _, vt = np.linalg.svd(rs)  # keep it a rotation
     rotation = np.transpose(u_ @ vt, (0, 2, 1))
