@@ -8,7 +8,9 @@
 `ground` works on a scene id (a rendered simulated scene) or on an `Observation` already in memory. The result
 says, besides the constraints, whether the instruction's object phrases resolved (`lpmtool.reference`):
 ``grounded``, ``ambiguous`` (with the candidates and a clarifying question whose alternatives are checked by
-grounding each of them in the same world model) or ``nothing`` (with a message naming the phrase). For a
+grounding each of them in the same world model; in adaptive mode the candidates' colours are perceived for the
+question when the configuration computed none, `Pipeline.with_colors`) or ``nothing`` (with a message naming
+the phrase). For a
 simulated scene, `true_ids` maps each world-model object to the ground-truth object that the perception
 evaluator matches it to: for display and scoring only, computed after the chain has finished, never seen by
 a model.
@@ -154,6 +156,14 @@ class Grounder:
         grounding = self.sg.ground(phrases, world_model, beam_width=self.beam_width)
         t_ref = time.perf_counter()
         resolution = self.resolve(phrases, grounding.nodes, grounding.constraints, world_model)
+        if resolution.status == "ambiguous" and not complete:
+            # the question names the candidates by what perception knows of them: where the configuration
+            # computed no colour, perceive it for the candidates alone and phrase the question again (the
+            # groundings are those of the configuration's world model; only the alternatives are checked anew)
+            richer = self.pipeline.with_colors(observation, world_model, resolution.candidates)
+            if richer is not world_model:
+                world_model = richer
+                resolution = self.resolve(phrases, grounding.nodes, grounding.constraints, world_model)
         reference_s = time.perf_counter() - t_ref
         end_to_end_s = time.perf_counter() - t_start
 

@@ -92,6 +92,8 @@ def test_an_ambiguous_referent_asks_with_alternatives_that_ground_uniquely(groun
         assert sorted(r.true_id(c) for c in r.candidates) == ["o3", "o4"]
         assert r.clarification.startswith("which cup: ")
         assert r.alternatives  # at least one candidate described; a candidate without a checked one is named
+        # the question may name them by colour in adaptive mode too: perceived for the candidates alone
+        assert all(r.world_model.object(c).has("color") for c in r.candidates)
         for cid, text in r.alternatives.items():
             assert text in r.clarification
             phrases = parse_phrases(f"pick up {text}")  # it parses

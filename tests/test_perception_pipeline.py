@@ -187,3 +187,24 @@ def test_the_pipeline_cannot_reach_ground_truth():
         for word in ("pybullet", "getcameraimage", "segmentation_mask", "seg_mask", "ground_truth",
                      "instance_mask"):
             assert word not in text, (path.name, word)
+
+
+def test_colours_for_a_question_are_perceived_for_the_named_objects_alone(observation, label_model):
+    """`with_colors` (the grounder's clarifying question on an adaptive world model without colours): the
+    named objects get the colour complete perception gives them, marked as the question's; nothing else
+    changes, and the world model it started from is left as it was."""
+    p = _counting_pipeline(label_model)
+    complete = {o.id: o.get("color") for o in p.perceive(observation, "complete").objects}
+    lean = p.perceive(observation, ["gd:sphere"])
+    assert lean.objects and not any(o.has("color") for o in lean.objects)
+    named = [lean.objects[0].id]
+    p.color.calls.clear()
+    richer = p.with_colors(observation, lean, named)
+    assert p.color.calls == [1]  # one candidate's pixels classified, no other
+    assert [o.id for o in richer.objects] == [o.id for o in lean.objects]
+    for o in richer.objects:
+        assert o.get("color") == (complete[o.id] if o.id in named else None)
+        assert o.provenance.get("color") == ("clarification" if o.id in named else None)
+    assert not any(o.has("color") for o in lean.objects)
+    assert richer.timings["clarification_s"] >= 0 and richer.timings["total_s"] == lean.timings["total_s"]
+    assert p.with_colors(observation, richer, named) is richer  # nothing missing: nothing to do

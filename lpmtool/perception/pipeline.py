@@ -245,6 +245,30 @@ class Pipeline:
         return WorldModel(scene_id=observation.scene_id, objects=objects, configuration=names,
                           timings=timings, candidates=len(seg.candidates))
 
+    def with_colors(self, observation: Observation, world_model: WorldModel, ids: Sequence[str]) -> WorldModel:
+        """`world_model` with the colour of each object of `ids` that lacks one: the colour element (the HSV
+        classification every ``cd:*`` shares) run on those objects' own pixels in this observation, nothing else.
+
+        For a clarifying question (`lpmtool.grounder`): an adaptive world model of "the cube on your right"
+        computed no colour, but the question should offer "the red cube" among the cubes it fits. The added
+        property has provenance ``clarification`` and its time is ``timings["clarification_s"]`` (outside
+        ``total_s``, the configuration's own time). Returns `world_model` itself when nothing is missing.
+        """
+        wanted = set(ids)
+        todo = [o for o in world_model.objects if o.id in wanted and not o.has("color") and o.pixels is not None]
+        if not todo:
+            return world_model
+        started = time.perf_counter()
+        added = dict(zip((o.id for o in todo), self.color(observation.rgb, [o.pixels for o in todo]), strict=True))
+        objects = [o if o.id not in added else
+                   PerceivedObject(id=o.id, properties={**o.properties, **added[o.id]},
+                                   provenance={**o.provenance, **dict.fromkeys(added[o.id], "clarification")},
+                                   pixels=o.pixels, points=o.points)
+                   for o in world_model.objects]
+        timings = {**world_model.timings, "clarification_s": time.perf_counter() - started}
+        return WorldModel(scene_id=world_model.scene_id, objects=objects, configuration=list(world_model.configuration),
+                          timings=timings, candidates=world_model.candidates)
+
     def _world_objects(self, run: _Run, symbols: list[PerceptualSymbol]) -> list[PerceivedObject]:
         objects = []
         members = selecting(symbols)
