@@ -171,7 +171,7 @@ class Grounder:
         sg_key, perc_key = ("t5", "t4") if complete else ("t3", "t2")
         timings = {"t1_s": inference.total_s, f"{perc_key}_s": world_model.timings.get("total_s", 0.0),
                    f"{sg_key}_s": grounding.timings["total_s"],
-                   f"{sg_key}_per_phrase_s": sum(per) / len(per) if per else 0.0,
+                   f"{sg_key}_per_phrase_s": grounding.timings["total_s"] / len(per) if per else 0.0,
                    f"{sg_key}_phrases_s": dict(zip(grounding.timings["phrases"], per, strict=True)),
                    "reference_s": reference_s, "end_to_end_s": end_to_end_s, "load_s": self.load_s,
                    "observation_s": observation_s, "perception": dict(world_model.timings)}

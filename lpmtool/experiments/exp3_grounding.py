@@ -203,8 +203,9 @@ def _ground_timed(model: Any, phrases: Any, world_model: Any, repeats: int) -> t
         grounding, s = timed(model.ground, phrases, copy.copy(world_model))
         timings = getattr(grounding, "timings", {}) or {}
         total.append(reported_seconds(timings, "total_s", s))
-        n_phrases = max(len(list(phrases.walk())), 1)
-        per_phrase.append(reported_seconds(timings, "per_phrase_s", total[-1] / n_phrases))
+        # per phrase: the whole inference over the phrases (the grounding space built from the world model
+        # included; the phrases' own `per_phrase_s` leave it out)
+        per_phrase.append(total[-1] / max(len(list(phrases.walk())), 1))
     return grounding, median(per_phrase), median(total)
 
 

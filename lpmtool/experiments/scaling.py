@@ -54,7 +54,7 @@ def _per_phrase(model: Any, phrases: Any, wm: Any, repeats: int) -> tuple[Any, f
     g = None
     for _ in range(repeats):
         g, s = timed(model.ground, phrases, copy.copy(wm))  # a new object: the timing builds its grounding space
-        out.append(reported_seconds(getattr(g, "timings", None), "per_phrase_s", s / n))
+        out.append(reported_seconds(getattr(g, "timings", None), "total_s", s) / n)  # (as exp. 3: all of it)
     return g, median(out)
 
 
