@@ -71,6 +71,35 @@ def test_a_batch_registers_each_candidate_exactly_as_alone():
     assert [r.kind for r in register_many(problems[::-1])][::-1] == [r.kind for r in together]
 
 
+def test_the_seeds_scored_at_once_are_the_seeds_scored_one_by_one():
+    """`_seeds` scores every seed rotation of every kind in both frames in one pass; the best three, their
+    order and their scales are those of scoring each seed alone (`_seed_score`) and sorting stably."""
+    from lpmtool.perception.registration import (
+        PCA_SEED_PENALTY,
+        SEEDS,
+        _candidate,
+        _seed_score,
+        _seeds,
+        seed_rotations,
+    )
+
+    models = library()
+    for i, (kind, rotation, translation, scale) in enumerate(CASES):
+        points = one_sided_cloud(kind, rotation, translation, scale, seed=i + 11)
+        c = _candidate(points, oriented_box(points))
+        one_by_one = []
+        for k in models:
+            for rot in seed_rotations(models[k]):
+                for f, (frame, extent, _) in enumerate(c.frames):
+                    mismatch, s = _seed_score(models[k], rot, extent)
+                    one_by_one.append((mismatch + PCA_SEED_PENALTY * f, k, frame @ rot, s))
+        one_by_one.sort(key=lambda x: x[0])
+        at_once = _seeds(c, list(models), models)
+        assert [x[1] for x in one_by_one[:SEEDS]] == [x[0] for x in at_once]
+        for (_, _, rot, s), (_, rot2, _, s2) in zip(one_by_one[:SEEDS], at_once, strict=True):
+            assert np.allclose(rot, rot2) and s == pytest.approx(s2, rel=1e-12)
+
+
 def test_the_model_is_chosen_from_the_label_then_the_geometry():
     assert model_kinds("chips_can", "cylinder") == ["chips_can"]
     generic_round = model_kinds("other", "cylinder")

@@ -379,7 +379,7 @@ _SEED_TABLES: dict[str, tuple[list[np.ndarray], np.ndarray]] = {}
 
 def _seeds(c: _Candidate, kind_list: Sequence[str], models: dict[str, ShapeModel]) -> list[tuple]:
     """The best `SEEDS` seeds (kind, rotation, centre, scale) of these kinds, best explained first: every seed
-    rotation of every kind in both frames scored at once (`_seed_score` of each), in a stable order (kind, then
+    rotation of every kind in both frames scored at once (`_seed_score` of each, tested), in a stable order (kind, then
     rotation, then frame) among equal scores."""
     extents = np.maximum(np.stack([extent for _, extent, _ in c.frames]), 1e-3)  # (frames, 3)
     keys, scales, index = [], [], []
