@@ -155,15 +155,13 @@ class Grounder:
                                      timings={"total_s": 0.0})
         grounding = self.sg.ground(phrases, world_model, beam_width=self.beam_width)
         t_ref = time.perf_counter()
-        resolution = self.resolve(phrases, grounding.nodes, grounding.constraints, world_model)
-        if resolution.status == "ambiguous" and not complete:
+        resolution = resolve(phrases, grounding.nodes, grounding.constraints, world_model)  # (no question yet)
+        if resolution.status == "ambiguous":
             # the question names the candidates by what perception knows of them: where the configuration
-            # computed no colour, perceive it for the candidates alone and phrase the question again (the
-            # groundings are those of the configuration's world model; only the alternatives are checked anew)
-            richer = self.pipeline.with_colors(observation, world_model, resolution.candidates)
-            if richer is not world_model:
-                world_model = richer
-                resolution = self.resolve(phrases, grounding.nodes, grounding.constraints, world_model)
+            # computed no colour (adaptive runs), perceive it for the candidates alone, then phrase the
+            # question and check its alternatives (the groundings are those of the configuration's world model)
+            world_model = self.pipeline.with_colors(observation, world_model, resolution.candidates)
+            resolution = self.resolve(phrases, grounding.nodes, grounding.constraints, world_model)
         reference_s = time.perf_counter() - t_ref
         end_to_end_s = time.perf_counter() - t_start
 
