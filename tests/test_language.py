@@ -178,3 +178,14 @@ def test_relative_clause_wrappers_are_the_sbar_its_s_and_the_is_vp():
     phrases = parse_phrases("pick up the cube that is on your left and put the cube near the ball")
     wrappers = sorted((p.type, p.text) for p in phrases.walk() if is_relative_wrapper(p))
     assert wrappers == [("S", "is on your left"), ("SBAR", "that is on your left"), ("VP", "is on your left")]
+
+
+@pytest.mark.parametrize("text, destination", [
+    ("put the white gear in the yellow cup on your left", "(NP (NP (DT the) (JJ yellow) (NN cup)) (PP (IN on) (NP (PRP your) (NN left))))"),
+    ("put the red cube near the ball on the right", "(NP (NP (DT the) (NN ball)) (PP (IN on) (NP (DT the) (NN right))))"),
+])
+def test_a_put_goes_to_an_object_not_to_a_region(text, destination):
+    """Two parses of equal size: the region attaches to the landmark, the verb's PP names an object (rule 3)."""
+    vp = parse(text)[0]
+    assert [c.label() for c in vp] == ["VB", "NP", "PP"]
+    assert " ".join(str(vp[2][1]).split()) == destination

@@ -11,9 +11,14 @@ deterministic and follows what a person means, in two steps:
    in the cup" the relative clause ends before ``and``: the fewest-nodes rule alone would put the whole
    second command inside it (``that is on your left and put ...``). An ``and`` followed by anything else (``is``
    in "that is near the ball and is on your left") stays inside its command.
-2. Within one command, the parse with the fewest nodes wins, ties broken by the lexicographically smallest
-   bracketed string. Fewest nodes prefers the flat, lexical rules (``DT JJ NN``) over nested ones, which is how
-   the corpus was annotated.
+2. Within one command, the parse with the fewest nodes wins. Fewest nodes prefers the flat, lexical rules
+   (``DT JJ NN``) over nested ones, which is how the corpus was annotated.
+3. Among those, a ``put``'s destination is an object, not a region: in "put the white gear in the yellow cup on
+   your left" the cup is on your left (``put [the white gear] [in the yellow cup on your left]``), since a
+   place constraint needs an object landmark and nothing can be put *in a gear* "on your left". Parses whose
+   ``VP -> VB NP PP`` has a region (``the right``, ``your left``, ``the middle``) as its PP's head lose.
+   Remaining ties are broken by the lexicographically smallest bracketed string (on the corpus this rule
+   picks what that order picked: the 21 instructions with two parses keep their trees, tested).
 
 If the commands do not parse one by one, the whole sentence is parsed under rule 2 alone. Length is bounded
 (`MAX_WORDS` in all, `MAX_COMMAND_WORDS` per command) so that a pathological input is a one-line `BadInput`
@@ -68,7 +73,26 @@ def _parser(g: Grammar) -> nltk.ChartParser:
 
 def _best(tokens: list[str], grammar: Grammar) -> nltk.Tree | None:
     trees = all_parses(tokens, grammar)
-    return min(trees, key=lambda t: (_size(t), str(t))) if trees else None
+    return min(trees, key=lambda t: (_size(t), _region_destinations(t), str(t))) if trees else None
+
+
+def _region_destinations(t: nltk.Tree) -> int:
+    """How many ``VP -> VB NP PP`` in `t` have a region as the head of their PP's NP (rule 3)."""
+    from lpmtool.corpus.guide import REGIONS  # (lazily: the corpus package imports this one)
+
+    def head(np_tree: nltk.Tree) -> nltk.Tree:
+        while len(np_tree) and isinstance(np_tree[0], nltk.Tree) and np_tree[0].label() == "NP":
+            np_tree = np_tree[0]
+        return np_tree
+
+    count = 0
+    for vp in t.subtrees(lambda x: x.label() == "VP"):
+        labels = [c.label() if isinstance(c, nltk.Tree) else None for c in vp]
+        if labels[:1] == ["VB"] and "NP" in labels and labels[-1] == "PP":
+            pp = vp[-1]
+            inner = next((c for c in pp if isinstance(c, nltk.Tree) and c.label() == "NP"), None)
+            count += inner is not None and tuple(head(inner).leaves()) in REGIONS
+    return count
 
 
 def command_spans(tokens: list[str], grammar: Grammar | None = None) -> list[list[str]]:
