@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from lpmtool.language import Phrase, parse_phrases
+from lpmtool.language import INTERACTIVE_GRAMMAR, Phrase, parse_phrases
 from lpmtool.reference import Resolution, object_phrases, resolve
 
 
@@ -85,10 +85,12 @@ class Grounder:
     beam_width : beam of both models (default: as trained).
     train_if_missing : train the models (and the label network) when the folder has none, saying so through
         `log` (default: one line on stderr).
+    grammar : the grammar text is parsed with, ``extended`` (the default: what a person types, rewritten into
+        the paper's words, `lpmtool.language.canonical`) or ``paper`` (the appendix).
     """
 
     def __init__(self, models: Path | None = None, *, beam_width: int | None = None, train_if_missing: bool = True,
-                 log: Callable[[str], None] | None = None) -> None:
+                 log: Callable[[str], None] | None = None, grammar: str = INTERACTIVE_GRAMMAR) -> None:
         from lpmtool import paths
         from lpmtool.models.lpm import LanguagePerceptionModel
         from lpmtool.models.sg import SymbolGroundingModel
@@ -97,6 +99,7 @@ class Grounder:
 
         self.log = log or (lambda msg: print(f"lpmtool: {msg}", file=sys.stderr))
         self.beam_width = beam_width
+        self.grammar = grammar
         self._observations: dict[str, Any] = {}
         if isinstance(models, tuple):  # (lpm, sg) already in memory: `Grounder.of`
             self.lpm, self.sg = models
@@ -119,9 +122,9 @@ class Grounder:
         self.pipeline = Pipeline()
 
     @classmethod
-    def of(cls, lpm: Any, sg: Any, *, beam_width: int | None = None) -> Grounder:
+    def of(cls, lpm: Any, sg: Any, *, beam_width: int | None = None, grammar: str = INTERACTIVE_GRAMMAR) -> Grounder:
         """A grounder on models already in memory (experiments, benchmarks)."""
-        return cls((lpm, sg), beam_width=beam_width)  # type: ignore[arg-type]
+        return cls((lpm, sg), beam_width=beam_width, grammar=grammar)  # type: ignore[arg-type]
 
     def observation(self, scene: str | Path) -> Any:
         """The observation of a scene id or spec path (rendered once per process, then from the render cache)."""
@@ -137,7 +140,7 @@ class Grounder:
         """Ground `text` in the observation of `scene` (a scene id or an `Observation`)."""
         from lpmtool.world_model import WorldModel
 
-        phrases = text if isinstance(text, Phrase) else parse_phrases(text)
+        phrases = text if isinstance(text, Phrase) else parse_phrases(text, self.grammar)
         scene_id = str(scene) if isinstance(scene, str | Path) else None
         t0 = time.perf_counter()
         observation = self.observation(scene) if isinstance(scene, str | Path) else scene

@@ -18,6 +18,8 @@ def register(app: typer.Typer) -> None:
         gif: Path = typer.Option(None, "--gif", help="Write the arm at work as an animated GIF.", dir_okay=False,
                                  show_default=False),
         models: Path = typer.Option(None, "--models", help="Models folder (default: models/ or $LPMTOOL_MODELS)."),
+        grammar: str = typer.Option("extended", "--grammar", help="Grammar of the text: extended (what a person "
+                                    "types: plurals, synonyms, pronouns) or paper (the appendix)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Ground TEXT in SCENE (parse, LPM, perception, SG, exactly as `lpmtool ground`), plan the motions from
@@ -30,8 +32,8 @@ def register(app: typer.Typer) -> None:
         from lpmtool.world import load_spec
 
         load_spec(scene)  # unknown scene or bad text -> exit 2 before loading anything
-        parse_phrases(text)
-        out = run(Grounder(models), scene, text, complete=complete, gif=gif)
+        parse_phrases(text, grammar)
+        out = run(Grounder(models, grammar=grammar), scene, text, complete=complete, gif=gif)
         if as_json:
             emit_json(out)
             return

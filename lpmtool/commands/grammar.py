@@ -8,14 +8,16 @@ from lpmtool.commands._output import JSON_HELP, emit_json
 
 
 def register(app: typer.Typer) -> None:
-    grammar_app = typer.Typer(help="Inspect the appendix grammar (23 rules, 56 words).", no_args_is_help=True)
+    grammar_app = typer.Typer(help="Inspect the grammars: paper (the appendix: 23 rules, 56 words) and extended.",
+                              no_args_is_help=True)
 
     @grammar_app.command("stats")
-    def stats(as_json: bool = typer.Option(False, "--json", help=JSON_HELP)) -> None:
+    def stats(as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
+              grammar: str = typer.Option("paper", "--grammar", help="paper (the appendix) or extended.")) -> None:
         """Counts of the grammar: phrase rules, lexicon words, nonterminals, preterminals."""
-        from lpmtool.language import default_grammar
+        from lpmtool.language import grammar as named_grammar
 
-        g = default_grammar()
+        g = named_grammar(grammar)
         s = g.stats()
         if as_json:
             emit_json({**s, "words_by_tag": g.words_by_tag, "rule_list": [str(p) for p in g.phrase_rules]})
@@ -28,6 +30,7 @@ def register(app: typer.Typer) -> None:
     def generate(
         n: int = typer.Option(10, "-n", "--number", min=1, help="How many distinct sentences."),
         seed: int = typer.Option(0, "--seed", help="Random seed; the same seed gives the same sentences."),
+        grammar: str = typer.Option("paper", "--grammar", help="paper (the appendix) or extended."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Sample N distinct sentences from the grammar (sampled top-down: the grammar has ~10^8 sentences).
@@ -35,9 +38,9 @@ def register(app: typer.Typer) -> None:
         The grammar over-generates (it is a phrase-structure grammar without semantics); the corpus builder
         uses it with the scene to produce meaningful instructions.
         """
-        from lpmtool.language import default_grammar
+        from lpmtool.language import grammar as named_grammar
 
-        sentences = default_grammar().generate(n, seed=seed)
+        sentences = named_grammar(grammar).generate(n, seed=seed)
         if as_json:
             emit_json({"seed": seed, "sentences": sentences})
         else:
@@ -50,17 +53,21 @@ def register(app: typer.Typer) -> None:
 
 def _parse_command(
     text: str = typer.Argument(..., help='The instruction, e.g. "pick up the leftmost blue gear".'),
+    grammar: str = typer.Option("extended", "--grammar", help="extended (what a person types, rewritten into the "
+                                "paper's words) or paper (the appendix)."),
     as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
 ) -> None:
     """Parse an instruction with the grammar and print its tree (JSON: the phrase tree with node addresses).
 
-    Text is lower-cased, punctuation dropped and whitespace collapsed before parsing.
+    Text is lower-cased, punctuation dropped and whitespace collapsed before parsing. With the extended grammar
+    the tree printed is the one the models read: synonyms in the paper's words, "the" where it was left out,
+    a pronoun replaced by the phrase it refers to.
     """
     from lpmtool.language import normalize, parse, phrase_tree
 
-    tree = parse(text)
+    tree = parse(text, grammar)
     if as_json:
-        emit_json({"text": normalize(text), "tree": str(tree).replace("\n", " "),
+        emit_json({"text": normalize(text, grammar), "grammar": grammar, "tree": str(tree).replace("\n", " "),
                    "bracketed": tree.pformat(margin=10**9),
                    "phrases": phrase_tree(tree).to_dict()})
     else:

@@ -111,6 +111,8 @@ def register(app: typer.Typer) -> None:
         png: Path = typer.Option(None, "--png", help="Also draw the answer on the scene: every world-model object "
                                  "outlined and labelled c11 (o12), the referent highlighted, a place as an arrow "
                                  "to its landmark (a PNG of the observation's size)."),
+        grammar: str = typer.Option("extended", "--grammar", help="Grammar of the text: extended (what a person "
+                                    "types: plurals, synonyms, pronouns) or paper (the appendix)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Parse, infer the perceptual symbols (LPM, T1), perceive adaptively (T2) or completely (T4), ground
@@ -131,10 +133,10 @@ def register(app: typer.Typer) -> None:
         t0 = time.perf_counter()
         observation, scene_id, note = load_observation(scene, noise, seed)  # bad scene/folder -> BadInput first
         observation_s = time.perf_counter() - t0
-        phrases = parse_phrases(text)
+        phrases = parse_phrases(text, grammar)
         folder = _use_models_dir(models)
         _note_if_stale(folder)
-        grounder = Grounder(folder, beam_width=beam)
+        grounder = Grounder(folder, beam_width=beam, grammar=grammar)
         result = grounder.ground(observation, phrases, complete=complete)
         result.scene = scene_id
         if scene_id is not None:  # a simulated scene: ground-truth ids for display

@@ -229,6 +229,8 @@ def register(app: typer.Typer) -> None:
         seed: int = typer.Option(0, "--seed", help="Seed of the depth-noise model."),
         beam: int = typer.Option(None, "--beam", min=1, help="Beam width of both models (default: as trained, 4)."),
         models: Path = typer.Option(None, "--models", help="Models folder (default: models/ or $LPMTOOL_MODELS)."),
+        grammar: str = typer.Option("extended", "--grammar", help="Grammar of the text: extended (what a person "
+                                    "types: plurals, synonyms, pronouns) or paper (the appendix)."),
         as_json: bool = typer.Option(False, "--json", help="Print each answer as one JSON object on one line (the "
                                      "`ground --json` object, with timings.shell_s)."),
     ) -> None:
@@ -246,10 +248,13 @@ def register(app: typer.Typer) -> None:
         from lpmtool.world.noise import check_noise_model
 
         check_noise_model(noise)
+        from lpmtool.language import grammar as named_grammar
+
+        named_grammar(grammar)  # an unknown grammar -> exit 2 before anything loads
         session = Session(None, scene=scene, complete=complete, as_json=as_json, noise=noise, seed=seed)
         folder = _use_models_dir(models)
         _note_if_stale(folder)
-        session.grounder = Grounder(folder, beam_width=beam)  # after the scene: bad input first
+        session.grounder = Grounder(folder, beam_width=beam, grammar=grammar)  # after the scene: bad input first
         interactive = sys.stdin.isatty() and sys.stdout.isatty()
         if interactive:
             print("lpmtool shell: one instruction per line; :help for the session commands, :quit to end",

@@ -127,7 +127,7 @@ class GrounderRunner:
         if self._grounder is None:
             from lpmtool.grounder import Grounder
 
-            self._grounder = Grounder(self.models)
+            self._grounder = Grounder(self.models, grammar="paper")  # the paper-protocol tables read the paper's grammar
         return self._grounder
 
     def __call__(self, scene: str, text: str, complete: bool) -> dict[str, Any]:

@@ -1,7 +1,11 @@
-"""The paper's appendix grammar as an NLTK CFG, loaded from package data.
+"""The named grammars as NLTK CFGs, loaded from package data.
 
-The grammar file separates phrase rules (right-hand sides of nonterminals only) from the lexicon (preterminal
-rules with one word each). `Grammar` exposes both views and the counts the paper reports (23 rules, 56 words).
+Two grammars, both data (``lpmtool/data``): ``paper``, the appendix exactly (``grammar.cfg``: 23 rules, 56
+words; the paper-protocol experiments, the corpus and its generator use it), and ``extended``
+(``grammar_extended.cfg``), a superset with what a person types besides (plurals, synonyms, pronouns, a missing
+determiner); the default of everything interactive. A grammar file separates phrase rules (right-hand sides of
+nonterminals only) from the lexicon (preterminal rules with one word each; a multi-word entry such as
+``'next to'`` is one token). `Grammar` exposes both views and the counts. `grammar(name)` gives a named one.
 """
 
 from __future__ import annotations
@@ -16,6 +20,10 @@ import nltk
 from lpmtool.paths import DATA_DIR
 
 GRAMMAR_PATH = DATA_DIR / "grammar.cfg"
+#: The named grammars: name -> CFG file. ``paper`` is the appendix; ``extended`` is the interactive default.
+GRAMMAR_FILES = {"paper": GRAMMAR_PATH, "extended": DATA_DIR / "grammar_extended.cfg"}
+#: The grammar of everything interactive (shell, ground, execute, parse, the library's Grounder).
+INTERACTIVE_GRAMMAR = "extended"
 
 
 @dataclass(frozen=True)
@@ -23,10 +31,20 @@ class Grammar:
     """A CFG split into phrase rules and a lexicon (word -> POS tags)."""
 
     cfg: nltk.CFG
+    name: str = "paper"
 
     @classmethod
-    def from_file(cls, path: Path = GRAMMAR_PATH) -> Grammar:
-        return cls(nltk.CFG.fromstring(path.read_text(encoding="utf-8")))
+    def from_file(cls, path: Path = GRAMMAR_PATH, name: str = "paper") -> Grammar:
+        return cls(nltk.CFG.fromstring(path.read_text(encoding="utf-8")), name)
+
+    @cached_property
+    def multiword(self) -> dict[str, tuple[str, ...]]:
+        """The lexicon's multi-word entries by their first word ("next" -> ("next to",)), longest first."""
+        out: dict[str, list[str]] = {}
+        for w in self.lexicon:
+            if " " in w:
+                out.setdefault(w.split()[0], []).append(w)
+        return {k: tuple(sorted(v, key=lambda x: -len(x.split()))) for k, v in out.items()}
 
     @cached_property
     def phrase_rules(self) -> list[nltk.grammar.Production]:
@@ -62,6 +80,16 @@ class Grammar:
         for p in self.lexical_rules:
             out.setdefault(str(p.lhs()), []).append(p.rhs()[0])
         return out
+
+    @cached_property
+    def with_determiners(self) -> Grammar:
+        """This grammar without its determinerless NP rules (``NP -> NN``, ``NP -> JJ NN``, ...): the parser
+        tries it first, so that a missing determiner is read only where the sentence has no other parse
+        (``NP -> DT NP`` over a determinerless NP would otherwise double the parses of every NP)."""
+        kept = [p for p in self.cfg.productions() if not _determinerless(p)]
+        if len(kept) == len(self.cfg.productions()):
+            return self
+        return Grammar(nltk.CFG(self.cfg.start(), kept), self.name)
 
     def stats(self) -> dict[str, object]:
         return {
@@ -108,7 +136,32 @@ class Grammar:
         return list(seen)
 
 
+def _determinerless(p: nltk.grammar.Production) -> bool:
+    rhs = p.rhs()
+    return (str(p.lhs()) == "NP" and not p.is_lexical() and len(rhs) >= 1
+            and str(rhs[0]) not in ("DT", "PRP", "NP") and all(str(s) != "NP" for s in rhs))
+
+
 @lru_cache(maxsize=1)
 def default_grammar() -> Grammar:
-    """The packaged appendix grammar (cached)."""
+    """The packaged appendix grammar, ``paper`` (cached)."""
     return Grammar.from_file()
+
+
+def grammar(name: str | Grammar | None = None) -> Grammar:
+    """The named grammar (``paper`` or ``extended``; None: ``paper``); a `Grammar` is returned as it is.
+    An unknown name is a `BadInput` naming the choices."""
+    if isinstance(name, Grammar):
+        return name
+    if name is None or name == "paper":
+        return default_grammar()
+    if name not in GRAMMAR_FILES:
+        from lpmtool.errors import BadInput
+
+        raise BadInput(f"unknown grammar {name!r}: choose one of {', '.join(GRAMMAR_FILES)}")
+    return _named(name)
+
+
+@lru_cache(maxsize=4)
+def _named(name: str) -> Grammar:
+    return Grammar.from_file(GRAMMAR_FILES[name], name)

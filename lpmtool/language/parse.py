@@ -11,7 +11,8 @@ deterministic and follows what a person means, in two steps:
    in the cup" the relative clause ends before ``and``: the fewest-nodes rule alone would put the whole
    second command inside it (``that is on your left and put ...``). An ``and`` followed by anything else (``is``
    in "that is near the ball and is on your left") stays inside its command.
-2. Within one command, the parse with the fewest nodes wins. Fewest nodes prefers the flat, lexical rules
+2. Within one command, the parse with the fewest nodes wins; a missing determiner (the ``extended`` grammar's
+   ``NP -> NN`` and kin) is read only when the command has no parse with its determiners. Fewest nodes prefers the flat, lexical rules
    (``DT JJ NN``) over nested ones, which is how the corpus was annotated.
 3. Among those, a ``put``'s destination is an object, not a region: in "put the white gear in the yellow cup on
    your left" the cup is on your left (``put [the white gear] [in the yellow cup on your left]``), since a
@@ -33,7 +34,9 @@ from functools import lru_cache
 import nltk
 
 from lpmtool.errors import BadInput
-from lpmtool.language.grammar import Grammar, default_grammar
+from lpmtool.language.canonical import Canonical, canonical
+from lpmtool.language.grammar import Grammar
+from lpmtool.language.grammar import grammar as named_grammar
 from lpmtool.language.phrase import Phrase, phrase_tree
 from lpmtool.language.tokenize import tokenize
 
@@ -55,8 +58,8 @@ def _size(t: nltk.Tree) -> int:
     return sum(1 for _ in t.subtrees())
 
 
-def all_parses(tokens: list[str], grammar: Grammar | None = None) -> list[nltk.Tree]:
-    g = grammar or default_grammar()
+def all_parses(tokens: list[str], grammar: Grammar | str | None = None) -> list[nltk.Tree]:
+    g = named_grammar(grammar)
     parser = _parser(g)
     out = []
     for i, t in enumerate(parser.parse(tokens)):
@@ -72,7 +75,8 @@ def _parser(g: Grammar) -> nltk.ChartParser:
 
 
 def _best(tokens: list[str], grammar: Grammar) -> nltk.Tree | None:
-    trees = all_parses(tokens, grammar)
+    trees = all_parses(tokens, grammar.with_determiners) or (
+        all_parses(tokens, grammar) if grammar.with_determiners is not grammar else [])
     return min(trees, key=lambda t: (_size(t), _region_destinations(t), str(t))) if trees else None
 
 
@@ -95,21 +99,27 @@ def _region_destinations(t: nltk.Tree) -> int:
     return count
 
 
-def command_spans(tokens: list[str], grammar: Grammar | None = None) -> list[list[str]]:
-    """The tokens split into commands: at each ``and`` whose next word is a command verb (VB)."""
-    g = grammar or default_grammar()
+#: The tags of a command's verb (VBT: the extended grammar's grab/take/lift/get).
+COMMAND_VERBS = ("VB", "VBT")
+
+
+def command_spans(tokens: list[str], grammar: Grammar | str | None = None) -> list[list[str]]:
+    """The tokens split into commands: at each ``and`` whose next word is a command verb (VB, VBT)."""
+    g = named_grammar(grammar)
     out: list[list[str]] = [[]]
     for i, tok in enumerate(tokens):
         nxt = tokens[i + 1] if i + 1 < len(tokens) else None
-        if tok == "and" and i > 0 and nxt is not None and "VB" in g.lexicon.get(nxt, ()) and "CC" in g.lexicon.get(tok, ()):
+        if (tok == "and" and i > 0 and nxt is not None and "CC" in g.lexicon.get(tok, ())
+                and any(t in COMMAND_VERBS for t in g.lexicon.get(nxt, ()))):
             out.append([])
             continue
         out[-1].append(tok)
     return out
 
 
-def parse_tokens(tokens: list[str], grammar: Grammar | None = None) -> nltk.Tree:
-    g = grammar or default_grammar()
+def parse_tokens(tokens: list[str], grammar: Grammar | str | None = None) -> nltk.Tree:
+    """The surface parse of `tokens` (for the ``extended`` grammar before `canonical`'s rewriting)."""
+    g = named_grammar(grammar)
     if len(tokens) > MAX_WORDS:
         raise BadInput(f"instruction too long: {len(tokens)} words (at most {MAX_WORDS}): {_shown(tokens)!r}")
     spans = command_spans(tokens, g)
@@ -139,18 +149,27 @@ def _chain(commands: list[nltk.Tree]) -> nltk.Tree:
     return nltk.Tree("S", [vp])
 
 
-def parse(text: str, grammar: Grammar | None = None) -> nltk.Tree:
-    """Parse `text` to an `nltk.Tree`; `BadInput` for unknown words, empty or ungrammatical text."""
-    g = grammar or default_grammar()
-    return parse_tokens(tokenize(text, g.lexicon), g)
+def parse_canonical(text: str, grammar: Grammar | str | None = None, *,
+                    antecedent: nltk.Tree | None = None) -> Canonical:
+    """Parse `text`; with the ``extended`` grammar, rewritten into the paper's words (`canonical`), its
+    pronouns replaced by their antecedents (`antecedent`: the NP a pronoun of the first command means)."""
+    g = named_grammar(grammar)
+    tree = parse_tokens(tokenize(text, g.lexicon, g.multiword), g)
+    return canonical(tree, antecedent) if g.name != "paper" else Canonical(tree)
 
 
-def parse_phrases(text: str, grammar: Grammar | None = None) -> Phrase:
+def parse(text: str, grammar: Grammar | str | None = None, *, antecedent: nltk.Tree | None = None) -> nltk.Tree:
+    """Parse `text` to an `nltk.Tree` (``paper`` grammar unless told; with ``extended``, its canonical tree);
+    `BadInput` for unknown words, empty or ungrammatical text."""
+    return parse_canonical(text, grammar, antecedent=antecedent).tree
+
+
+def parse_phrases(text: str, grammar: Grammar | str | None = None, *, antecedent: nltk.Tree | None = None) -> Phrase:
     """Parse `text` straight to its phrase tree."""
-    return phrase_tree(parse(text, grammar))
+    return phrase_tree(parse(text, grammar, antecedent=antecedent))
 
 
-def normalize(text: str, grammar: Grammar | None = None) -> str:
+def normalize(text: str, grammar: Grammar | str | None = None) -> str:
     """The canonical form of an instruction: its tokens joined by single spaces."""
-    g = grammar or default_grammar()
-    return " ".join(tokenize(text, g.lexicon))
+    g = named_grammar(grammar)
+    return " ".join(tokenize(text, g.lexicon, g.multiword))
