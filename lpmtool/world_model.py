@@ -58,6 +58,9 @@ class WorldModel:
     configuration: list[str]  # perceptual symbol names that were executed ("complete" = the 24 independents)
     timings: dict[str, float] = field(default_factory=dict)  # seconds: total_s, segmentation_s, per element
     candidates: int = 0  # candidates found by segmentation (Υ* may keep fewer)
+    #: (unit or ``prep:<preparation>``, candidates, seconds) of each batch the pipeline ran, in order: the
+    #: samples `lpmtool.experiments.bounds` fits each unit's fixed cost per call and cost per candidate from
+    unit_calls: list[tuple[str, int, float]] = field(default_factory=list, repr=False, compare=False)
 
     def object(self, object_id: str) -> PerceivedObject:
         for o in self.objects:

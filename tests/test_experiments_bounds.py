@@ -54,30 +54,87 @@ def test_needed_share_costs_units_per_candidate_on_the_complete_run():
     assert bounds.needed_share(["pd:6dof|cd:red"], wm) == pytest.approx((0.5 + 0.08) / 1.16)
 
 
+def test_fit_cost_recovers_fixed_and_per_item_costs_and_ignores_a_stall():
+    samples = [(n, 0.004 + 0.001 * n) for n in (1, 2, 3, 4, 10, 20)]
+    c = bounds.fit_cost(samples)
+    assert (c.fixed_s, c.per_item_s, c.samples) == (pytest.approx(0.004), pytest.approx(0.001), 6)
+    assert c(5) == pytest.approx(0.009) and c(5, fixed=False) == pytest.approx(0.005)
+    stalled = bounds.fit_cost([*samples, (2, 0.5)])  # one call preempted for half a second
+    assert (stalled.fixed_s, stalled.per_item_s) == (pytest.approx(0.004), pytest.approx(0.001))
+    # per place too (the SG per phrase); never a negative cost
+    sg = bounds.fit_cost([(n, 3 * n * (n - 1), 2e-4 + 1e-5 * n + 2e-7 * 3 * n * (n - 1)) for n in (1, 2, 4, 9, 15)],
+                         places=True)
+    assert (sg.fixed_s, sg.per_item_s, sg.per_place_s) == (pytest.approx(2e-4), pytest.approx(1e-5),
+                                                            pytest.approx(2e-7))
+    assert bounds.fit_cost([(1, 0.002), (10, 0.001)]).per_item_s == 0.0
+    assert math.isnan(bounds.fit_cost([]).fixed_s)
+
+
+def test_adaptive_cost_pays_one_fixed_cost_per_unit_it_needs():
+    wm = _complete(["red", "blue", "red", "green"], {})
+    costs = {u: bounds.Cost(0.01, 0.001) for u in ("color", "pose6", "label", "geometry", "prep:points", "prep:obb")}
+    # colour on 4, then pose6, label, geometry, points, oriented box on the two red ones: 6 calls
+    assert bounds.adaptive_cost(["pd:6dof|cd:red"], wm, costs) == pytest.approx(6 * 0.01 + 0.001 * (4 + 5 * 2))
+    assert bounds.adaptive_cost(["pd:6dof|cd:red"], wm, costs, fixed=False) == pytest.approx(0.001 * 14)
+    # no red object: pose6 and what it needs run on nobody, so they cost nothing
+    assert bounds.adaptive_cost(["pd:6dof|cd:white"], wm, costs) == pytest.approx(0.01 + 0.004)
+
+
 @dataclass
 class _P:
     scene: str
     configuration: list[str]
+    t1_s: float
+    t2_s: float
     t4_s: float
+    t2_segmentation_s: float = 0.25
+    t4_segmentation_s: float = 0.25
 
 
 @dataclass
 class _G:
     adaptive_objects: int
     complete_objects: int
+    t3_phrase_s: float = 0.0
+    t5_phrase_s: float = 0.0
 
 
-def test_corpus_bounds_and_the_summary_section():
-    t = {"total_s": 1.0, "segmentation_s": 0.25, "color_s": 0.25, "pose_s": 0.5}
-    wm = _complete(["red", "blue"], t)
-    b = bounds.corpus_bounds([_P("s", ["pd:6dof|cd:red"], 2.0)], [_G(1, 2)], {"s": wm},
-                             {"sg_ratio": 1.5, "perception_ratio": 1.0})
-    assert b.perception_bound == pytest.approx(1 / 0.75)
-    assert b.perception_fraction == pytest.approx(0.75)
+def _sg_cost(n: int) -> float:
+    return 1e-4 + 2e-5 * n + 1e-7 * 3 * n * (n - 1)
+
+
+def test_corpus_bounds_from_the_run_s_fitted_costs():
+    wm = _complete(["red", "blue"], {"total_s": 1.0, "segmentation_s": 0.25})
+    # the batches the run logged: colour costs 10 ms + 5 ms per candidate, pose6 20 ms + 100 ms per candidate
+    wm.unit_calls = [("color", 2, 0.02), ("pose6", 2, 0.22)]
+    adaptive = [WorldModel("s", [], [], unit_calls=[("color", 2, 0.02), ("pose6", 1, 0.12)]),
+                WorldModel("t", [], [], unit_calls=[("color", 4, 0.03)])]
+    grounding = [_G(1, 2, _sg_cost(1), _sg_cost(2)), _G(2, 2, _sg_cost(2), _sg_cost(2)),
+                 _G(3, 9, _sg_cost(3), _sg_cost(9))]
+    b = bounds.corpus_bounds([_P("s", ["pd:6dof|cd:red"], 0.01, 0.5, 2.0)], grounding, {"s": wm},
+                             {"sg_ratio": 1.5, "perception_ratio": 2.0 / 0.51}, adaptive)
+    # segmentation 0.25 + colour on both (0.02) + pose6 on the red one (0.12); with T1 = 0
+    assert b.perception_bound == pytest.approx(2.0 / (0.25 + 0.02 + 0.12))
+    assert b.perception_ceiling == pytest.approx(2.0 / (0.25 + 0.01 + 0.1))
+    assert b.perception_fraction == pytest.approx(2.0 / 0.51 / b.perception_bound)
+    # segmentation left out of both sides
+    assert b.perception_ex_seg_measured == pytest.approx(1.75 / 0.26)
+    assert b.perception_ex_seg_bound == pytest.approx(1.75 / 0.14)
+    assert b.costs["pose6"]["fixed_s"] == pytest.approx(0.02) and b.costs["pose6"]["per_item_s"] == pytest.approx(0.1)
+    # the SG's per-phrase cost, fitted from its T3 and T5 samples
+    want = sum(_sg_cost(g.complete_objects) for g in grounding) / sum(_sg_cost(g.adaptive_objects) for g in grounding)
+    assert b.sg_bound == pytest.approx(want, rel=1e-4)
+    want0 = (sum(_sg_cost(g.complete_objects) - 1e-4 for g in grounding)
+             / sum(_sg_cost(g.adaptive_objects) - 1e-4 for g in grounding))
+    assert b.sg_ceiling == pytest.approx(want0, rel=1e-3)
+    assert b.sg_symbol_bound == pytest.approx(bounds.sg_bound([(1, 2), (2, 2), (3, 9)]))
     assert b.sg_fraction == pytest.approx(1.5 / b.sg_bound)
     assert bounds.Bounds.from_dict(b.to_dict()) == b
+    assert math.isnan(bounds.Bounds.from_dict({k: 1.0 for k in ("sg_bound", "sg_measured", "perception_bound",
+                                                                 "perception_measured", "instructions")}).sg_ceiling)
     text = "\n".join(bounds.bounds_markdown(b))
     assert "| per-phrase SG T5/T3 | 1.50 |" in text and "fraction of the bound" in text
+    assert "perception without segmentation (the work both share" in text and "| pose6 | 20.000 | 100.000 |" in text
 
 
 def test_eval_writes_the_bounds_section(tmp_path):
@@ -90,4 +147,8 @@ def test_eval_writes_the_bounds_section(tmp_path):
     assert res.bounds and res.bounds["sg_bound"] >= 1.0
     write_results(res, tmp_path)
     assert "## Ratios against their bounds" in (tmp_path / "summary.md").read_text()
-    assert EvalResults.load(tmp_path).bounds == pytest.approx(res.bounds, nan_ok=True)
+    loaded = EvalResults.load(tmp_path).bounds
+    assert res.bounds["costs"]["sg"]["samples"] == 2 * len(res.grounding)  # (the fake perception logs no batch)
+    for unit, cost in res.bounds.pop("costs").items():
+        assert loaded["costs"][unit] == pytest.approx(cost, nan_ok=True)
+    assert {k: v for k, v in loaded.items() if k != "costs"} == pytest.approx(res.bounds, nan_ok=True)

@@ -1,35 +1,42 @@
-"""What each ratio of Table 3 could be on this corpus at most, and how much of it a run reaches.
+"""What each ratio of Table 3 could be at most on this run's measured costs, and how much of it the run reaches.
 
-Both ratios compare the same work on a smaller input, so each has a ceiling set by how much smaller the input is:
+Each bound comes from a cost model fitted on the run itself (shared/ARCHITECTURE.md, "Measurements"), not from
+counting symbols:
 
-- *SG ratio T5/T3* (per phrase, ratio of the means over instructions, as Table 3). SG inference scores every
-  candidate of Γ^S at every phrase; if its time were proportional to |Γ^S| (no fixed cost per phrase), the
-  ratio would be mean |Γ^S(Υ)| / mean |Γ^S(Υ*)| over the instructions: that is the bound. |Γ^S| of a world
-  model of n objects is n objects + the constants + n picks + 3·n·(n−1) places (`lpmtool.symbols.task_space`).
-- *perception ratio T4/(T1+T2)*. Both runs segment the scene; adaptive perception then runs only the
-  configuration's elements, on the candidates its semantics name (an independent symbol on every candidate, a
-  conditional A|B: B on every candidate, A on B's positives; no unit twice on a candidate). The work a
-  configuration cannot skip is segmentation plus, per unit, complete perception's mean per-candidate cost of
-  that unit times the candidates it runs on, all measured on the complete run Υ of the scene (whose objects
-  carry every property, so B's positives are known). A unit's candidates include those of the units that
-  need it (pd:6dof chooses its model by label and geometry), and the per-candidate preparations (points,
-  extent, oriented box: timed on their own by the pipeline) are costed once per candidate that any of the
-  configuration's units reads them on. (Before 2026-12-16 the pipeline charged a preparation to whichever unit
-  needed it first and the bound ignored pd:6dof's label and geometry: that bound was optimistic, 3.16 against
-  this definition's value on the same run in docs/PERCEPTION.md.) Its share of Υ's total is what T2 could shrink to; with
-  T1 = 0 the ratio could reach mean T4 / mean(share · T4): the bound.
+- *perception ratio T4/(T1+T2)*. The pipeline logs every batch it runs (`WorldModel.unit_calls`: unit or
+  preparation, candidates, seconds). Per unit (colour, geometry, label, region, the boxes, the poses) and per
+  preparation (points, extent, oriented box) a cost ``fixed + per_candidate · n`` is fitted (non-negative least
+  squares, `fit_cost`) on the batches of every adaptive and complete world model of the run. A configuration
+  cannot skip segmentation (its measured median) nor, per unit it needs, one call's fixed cost plus the
+  per-candidate cost times the candidates its semantics name (`unit_runs`: an independent symbol on every
+  candidate, a conditional A|B: B on every candidate and A on B's positives, no unit twice on a candidate; the
+  label and geometry pd:6dof chooses its model by; each preparation once per candidate that a unit reads it
+  on; B's positives taken from the complete run Υ, whose objects carry every property). With T1 = 0, the ratio
+  could reach mean T4 / mean(that cost): the *bound*. Two more figures: the *ceiling* prices the units at
+  their per-candidate costs alone (what the ratio could reach if every fixed cost per call were gone), and
+  the ratio and bound *without segmentation* (the work both sides share, left out of numerator and
+  denominator alike; labelled as such wherever it is printed).
+- *SG ratio T5/T3* (per phrase, ratio of the means over instructions, as Table 3). A cost per phrase
+  ``fixed + per_object · n + per_place · 3n(n−1)`` is fitted on the run's T3 and T5 samples together (|Γ^S| of
+  a world model of n objects: n objects, the constants, n picks, 3·n·(n−1) places; an object row costs far
+  more than a place row). The bound is mean cost(Υ) / mean cost(Υ*) over the instructions; the ceiling leaves
+  the fixed cost per phrase out. `sg_bound`, the old counting bound (|Γ^S(Υ)| / |Γ^S(Υ*)|, SG time
+  proportional to the number of symbols), is kept as `sg_symbol_bound` for comparison: it priced an object
+  row like a place row and so promised ratios this design cannot reach.
 
-A fraction of the bound near 1 means the run is dominated by the work the symbol spaces allow it to skip; well
-below 1, by fixed costs (per phrase for the SG; language inference, Python and the segmentation floor for
-perception).
+A fraction of the bound near 1 means the run does no more than its measured units require; well below 1, time
+goes to what the model leaves out (language inference T1, the pipeline's own bookkeeping, Python between the
+units). A bound well below its ceiling means fixed costs per call dominate.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
+
+import numpy as np
 
 from lpmtool.perception.pipeline import NEEDS, PREPARATION_TIMING_KEY, PREPARATIONS, TIMING_KEY
 from lpmtool.symbols import constant_symbols, parse_symbols
@@ -48,7 +55,8 @@ def sg_space_size(n_objects: int) -> int:
 
 
 def sg_bound(pairs: Iterable[tuple[int, int]]) -> float:
-    """mean |Γ^S(Υ)| / mean |Γ^S(Υ*)| over (adaptive objects, complete objects) per instruction."""
+    """The symbol-counting bound of earlier runs: mean |Γ^S(Υ)| / mean |Γ^S(Υ*)| over (adaptive objects,
+    complete objects) per instruction (SG time proportional to the number of symbols)."""
     sizes = [(sg_space_size(a), sg_space_size(c)) for a, c in pairs]
     if not sizes:
         return math.nan
@@ -98,7 +106,9 @@ def unit_runs(configuration: Sequence[str], complete: Any) -> dict[str, int]:
 
 
 def needed_share(configuration: Sequence[str], complete: Any) -> float:
-    """The share of the complete run's measured work (its ``total_s``) that `configuration` cannot skip."""
+    """The share of the complete run's measured work (its ``total_s``) that `configuration` cannot skip, each
+    unit priced at the complete run's cost per candidate (fixed costs spread over all candidates: the bound of
+    earlier runs, optimistic where an adaptive run pays a call's fixed cost on a few candidates)."""
     t = complete.timings
     n = max(len(complete.objects), 1)
     total = float(t.get("total_s", 0.0))
@@ -114,15 +124,105 @@ def needed_share(configuration: Sequence[str], complete: Any) -> float:
     return min(work / total, 1.0)
 
 
+@dataclass(frozen=True)
+class Cost:
+    """Seconds of one call: ``fixed_s + per_item_s · items + per_place_s · places`` (fitted by `fit_cost`)."""
+
+    fixed_s: float
+    per_item_s: float
+    per_place_s: float = 0.0
+    samples: int = 0
+
+    def __call__(self, items: float, places: float = 0.0, *, fixed: bool = True) -> float:
+        return (self.fixed_s if fixed else 0.0) + self.per_item_s * items + self.per_place_s * places
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def fit_cost(samples: Sequence[tuple[float, ...]], *, places: bool = False) -> Cost:
+    """Non-negative least squares of seconds on (1, items[, places]) over `samples` of (items[, places], s).
+
+    One refit without the samples far above the first fit (residual over 5 median absolute deviations: a call
+    the shared machine preempted) keeps a single stall from setting a unit's fixed cost."""
+    from scipy.optimize import nnls
+
+    rows = [(1.0, float(x[0]), float(x[1]) if places else 0.0, float(x[-1])) for x in samples]
+    if not rows:
+        return Cost(math.nan, math.nan, math.nan if places else 0.0, 0)
+    a = np.array([r[:3] for r in rows]) if places else np.array([r[:2] for r in rows])
+    y = np.array([r[3] for r in rows])
+    coef, _ = nnls(a, y)
+    resid = y - a @ coef
+    mad = float(np.median(np.abs(resid - np.median(resid))))
+    keep = resid <= np.median(resid) + 5 * max(mad, 1e-9)
+    if keep.sum() >= a.shape[1] and not keep.all():
+        coef, _ = nnls(a[keep], y[keep])
+    return Cost(float(coef[0]), float(coef[1]), float(coef[2]) if places else 0.0, len(rows))
+
+
+def perception_costs(world_models: Iterable[Any]) -> dict[str, Cost]:
+    """Per unit (and ``prep:<preparation>``): its cost fitted on every batch the world models' runs logged."""
+    samples: dict[str, list[tuple[int, float]]] = {}
+    for wm in world_models:
+        for unit, n, seconds in getattr(wm, "unit_calls", ()) or ():
+            samples.setdefault(unit, []).append((n, seconds))
+    return {unit: fit_cost(xs) for unit, xs in sorted(samples.items())}
+
+
+def adaptive_cost(configuration: Sequence[str], complete: Any, costs: Mapping[str, Cost], *,
+                  fixed: bool = True) -> float:
+    """Seconds the units of `configuration` cannot do without on the scene of `complete` (segmentation not
+    included): per unit it needs, one call on the candidates its semantics name (`unit_runs`)."""
+    total = 0.0
+    for unit, k in unit_runs(configuration, complete).items():
+        if k and unit in costs:
+            total += costs[unit](k, fixed=fixed)
+    return total
+
+
+def _segmentation_s(record: Any, side: str, complete: Any) -> float:
+    v = float(getattr(record, f"{side}_segmentation_s", math.nan))
+    if math.isnan(v) and complete is not None:  # a toolkit whose world models do not time it: nothing shared
+        v = float(complete.timings.get("segmentation_s", 0.0))
+    return v
+
+
+def sg_places(n_objects: int) -> int:
+    """Place symbols of a world model of `n_objects` objects (3·n·(n−1))."""
+    n = int(n_objects)
+    return len(PLACE_RELATIONS) * n * max(n - 1, 0)
+
+
+def sg_costs(grounding: Sequence[Any]) -> Cost:
+    """The SG's cost per phrase, fitted on the run's T3 (Υ*) and T5 (Υ) samples: fixed + per object + per place."""
+    samples = []
+    for r in grounding:
+        for n, t in ((r.adaptive_objects, r.t3_phrase_s), (r.complete_objects, r.t5_phrase_s)):
+            if t is not None and math.isfinite(float(t)):
+                samples.append((n, sg_places(n), float(t)))
+    return fit_cost(samples, places=True)
+
+
 @dataclass
 class Bounds:
-    """The two ratios' bounds on a corpus and what a run measured (NaN where not measured)."""
+    """The two ratios' bounds on a run and what the run measured (NaN where not measured).
+
+    ``*_bound``: the measured-cost bound (fixed and per-candidate costs); ``*_ceiling``: per-candidate costs
+    alone (every fixed cost per call gone); ``perception_ex_seg_*``: the ratio and bound with segmentation,
+    the work both sides share, left out; ``sg_symbol_bound``: the counting bound of earlier runs."""
 
     sg_bound: float
     sg_measured: float
     perception_bound: float
     perception_measured: float
     instructions: int
+    sg_ceiling: float = math.nan
+    sg_symbol_bound: float = math.nan
+    perception_ceiling: float = math.nan
+    perception_ex_seg_measured: float = math.nan
+    perception_ex_seg_bound: float = math.nan
+    costs: dict[str, dict[str, float]] = field(default_factory=dict)  # unit (or "sg") -> `Cost.to_dict`
 
     @property
     def sg_fraction(self) -> float:
@@ -132,50 +232,96 @@ class Bounds:
     def perception_fraction(self) -> float:
         return self.perception_measured / self.perception_bound if self.perception_bound else math.nan
 
-    def to_dict(self) -> dict[str, float]:
-        return {**asdict(self), "sg_fraction": self.sg_fraction, "perception_fraction": self.perception_fraction}
+    @property
+    def perception_ex_seg_fraction(self) -> float:
+        b = self.perception_ex_seg_bound
+        return self.perception_ex_seg_measured / b if b else math.nan
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**asdict(self), "sg_fraction": self.sg_fraction, "perception_fraction": self.perception_fraction,
+                "perception_ex_seg_fraction": self.perception_ex_seg_fraction}
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> Bounds:
-        return cls(**{k: d[k] for k in cls.__dataclass_fields__})
+        """From `to_dict` (a results.json of an earlier run lacks the newer fields: NaN)."""
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
 
 
-def perception_bound(records: Sequence[Any], complete: Mapping[str, Any]) -> float:
-    """mean T4 / mean(needed share · T4) over experiment 2's records (`complete`: scene -> Υ)."""
-    num = den = 0.0
-    for r in records:
-        wm = complete.get(r.scene)
-        share = needed_share(r.configuration, wm) if wm is not None else math.nan
-        if math.isnan(share):
-            continue
-        num += r.t4_s
-        den += share * r.t4_s
-    return num / den if den > 0 else math.nan
+def _ratio(num: float, den: float) -> float:
+    return num / den if den > 0 and math.isfinite(num) and math.isfinite(den) else math.nan
 
 
 def corpus_bounds(perception: Sequence[Any], grounding: Sequence[Any], complete: Mapping[str, Any],
-                  measured: Mapping[str, float]) -> Bounds:
-    """Bounds of an eval run (experiment 2 and 3 records, the complete world models) and its headline ratios."""
-    return Bounds(sg_bound=sg_bound((r.adaptive_objects, r.complete_objects) for r in grounding),
+                  measured: Mapping[str, float], adaptive: Iterable[Any] = ()) -> Bounds:
+    """Bounds of a run from its cost model: experiment 2 records (`perception`), experiment 3 records
+    (`grounding`), the complete world models (`complete`: scene -> Υ), the adaptive ones (`adaptive`: their
+    logged batches join the fit) and the run's headline ratios (`measured`)."""
+    costs = perception_costs([*complete.values(), *adaptive])
+    t4 = t12 = t4_ex = t12_ex = need = need_ex = need_per_item = 0.0
+    counted = 0
+    for r in perception:
+        wm = complete.get(r.scene)
+        if wm is None:
+            continue
+        seg2, seg4 = _segmentation_s(r, "t2", wm), _segmentation_s(r, "t4", wm)
+        units = adaptive_cost(r.configuration, wm, costs)
+        if not all(math.isfinite(x) for x in (seg2, seg4, units)):
+            continue
+        counted += 1
+        t4 += r.t4_s
+        t12 += getattr(r, "t1_s", 0.0) + getattr(r, "t2_s", 0.0)
+        t4_ex += r.t4_s - seg4
+        t12_ex += getattr(r, "t1_s", 0.0) + getattr(r, "t2_s", 0.0) - seg2
+        need += seg2 + units
+        need_ex += units
+        need_per_item += seg2 + adaptive_cost(r.configuration, wm, costs, fixed=False)
+    sg = sg_costs(grounding)
+    sg_a = sum(sg(r.adaptive_objects, sg_places(r.adaptive_objects)) for r in grounding)
+    sg_c = sum(sg(r.complete_objects, sg_places(r.complete_objects)) for r in grounding)
+    sg_a0 = sum(sg(r.adaptive_objects, sg_places(r.adaptive_objects), fixed=False) for r in grounding)
+    sg_c0 = sum(sg(r.complete_objects, sg_places(r.complete_objects), fixed=False) for r in grounding)
+    return Bounds(sg_bound=_ratio(sg_c, sg_a),
                   sg_measured=float(measured.get("sg_ratio", math.nan)),
-                  perception_bound=perception_bound(perception, complete),
+                  perception_bound=_ratio(t4, need) if counted else math.nan,
                   perception_measured=float(measured.get("perception_ratio", math.nan)),
-                  instructions=len(perception))
+                  instructions=len(perception),
+                  sg_ceiling=_ratio(sg_c0, sg_a0),
+                  sg_symbol_bound=sg_bound((r.adaptive_objects, r.complete_objects) for r in grounding),
+                  perception_ceiling=_ratio(t4, need_per_item) if counted else math.nan,
+                  perception_ex_seg_measured=_ratio(t4_ex, t12_ex) if counted else math.nan,
+                  perception_ex_seg_bound=_ratio(t4_ex, need_ex) if counted else math.nan,
+                  costs={**{u: c.to_dict() for u, c in costs.items()}, **({"sg": sg.to_dict()} if grounding else {})})
 
 
 def bounds_markdown(b: Bounds) -> list[str]:
-    """The summary's section: each ratio, its bound on this corpus, the fraction reached."""
+    """The summary's section: each ratio, its measured-cost bound, the fraction reached, the fitted costs."""
     def f(x: float, digits: int = 2) -> str:
-        return "—" if math.isnan(x) else f"{x:.{digits}f}"
+        return "—" if x is None or not math.isfinite(x) else f"{x:.{digits}f}"
 
-    return [
+    lines = [
         "## Ratios against their bounds", "",
-        f"On these {b.instructions} instructions (`lpmtool.experiments.bounds`): the SG bound is mean |Γ^S(Υ)| / "
-        "mean |Γ^S(Υ*)| (SG time proportional to the symbol space); the perception bound is mean T4 over the "
-        "mean work a configuration cannot skip (segmentation + its units on the candidates it names, costed "
-        "on the complete run), with T1 = 0.", "",
-        "| ratio | measured | bound | fraction of the bound |", "|---|---|---|---|",
-        f"| per-phrase SG T5/T3 | {f(b.sg_measured)} | {f(b.sg_bound)} | {f(b.sg_fraction)} |",
+        f"On these {b.instructions} instructions (`lpmtool.experiments.bounds`), from costs fitted on this run: "
+        "the perception bound is mean T4 over the mean work a configuration cannot skip (segmentation + one "
+        "call of each unit it needs, fixed cost plus per-candidate cost times the candidates it names), with "
+        "T1 = 0; the SG bound is the mean fitted cost per phrase on Υ over that on Υ* (fixed + per object + "
+        "per place). *Ceiling*: the same with every fixed cost per call left out.", "",
+        "| ratio | measured | bound | fraction of the bound | ceiling (no fixed costs) |", "|---|---|---|---|---|",
+        f"| per-phrase SG T5/T3 | {f(b.sg_measured)} | {f(b.sg_bound)} | {f(b.sg_fraction)} | {f(b.sg_ceiling)} |",
         f"| perception T4/(T1+T2) | {f(b.perception_measured)} | {f(b.perception_bound)} | "
-        f"{f(b.perception_fraction)} |",
+        f"{f(b.perception_fraction)} | {f(b.perception_ceiling)} |",
+        f"| perception without segmentation (the work both share, left out of both sides) | "
+        f"{f(b.perception_ex_seg_measured)} | {f(b.perception_ex_seg_bound)} | {f(b.perception_ex_seg_fraction)} "
+        "| — |",
     ]
+    if math.isfinite(b.sg_symbol_bound):
+        lines += ["", f"The symbol-counting SG bound of earlier runs (|Γ^S(Υ)| / |Γ^S(Υ*)|) would be "
+                  f"{f(b.sg_symbol_bound)}: it prices an object row like a place row."]
+    if b.costs:
+        lines += ["", "Fitted costs (batches logged by this run's perception; the SG per phrase):", "",
+                  "| unit | fixed per call (ms) | per candidate (ms) | per place (µs) | samples |",
+                  "|---|---|---|---|---|"]
+        for unit, c in b.costs.items():
+            place = f(1e6 * c.get("per_place_s", 0.0), 3) if unit == "sg" else "—"
+            lines.append(f"| {unit} | {f(1e3 * c['fixed_s'], 3)} | {f(1e3 * c['per_item_s'], 3)} | {place} | "
+                         f"{int(c.get('samples', 0))} |")
+    return lines

@@ -32,6 +32,9 @@ class PerceptionRecord:
     t4_s: float
     adaptive_objects: int
     complete_objects: int
+    # medians of each side's segmentation_s (the work both share; `lpmtool.experiments.bounds` leaves it out)
+    t2_segmentation_s: float = float("nan")
+    t4_segmentation_s: float = float("nan")
 
     @property
     def t1t2_s(self) -> float:
@@ -42,7 +45,7 @@ class PerceptionRecord:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PerceptionRecord:
-        return cls(**{k: d[k] for k in cls.__dataclass_fields__})
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
 
 
 @dataclass
@@ -92,20 +95,23 @@ def run_perception(instructions: Sequence[Any], held_out: Sequence[LooResult], t
                 raise ValueError(f"no held-out model for {inst.id}: run leave-one-out with keep_models=True")
             config = list(result.predicted)
             obs = observations[inst.scene]
-            t1, t2, t4 = [], [], []
+            t1, t2, t4, seg2, seg4 = [], [], [], [], []
             adaptive = complete = None
             for _ in range(repeats):  # interleaved, so a change in machine load hits both sides alike
                 _, s = timed(result.model.predict, inst.phrases)
                 t1.append(s)
                 adaptive, s = timed(toolkit.perceive, obs, config)
                 t2.append(reported_seconds(adaptive.timings, "total_s", s))
+                seg2.append(reported_seconds(adaptive.timings, "segmentation_s", float("nan")))
                 complete, s = timed(toolkit.perceive, obs, "complete")
                 t4.append(reported_seconds(complete.timings, "total_s", s))
+                seg4.append(reported_seconds(complete.timings, "segmentation_s", float("nan")))
             run.adaptive[inst.id] = adaptive
             run.complete.setdefault(inst.scene, complete)
             run.records.append(PerceptionRecord(
                 instruction=inst.id, scene=inst.scene, complexity=len(truths[inst.scene].objects),
                 configuration=config, t1_s=median(t1), t2_s=median(t2), t4_s=median(t4),
-                adaptive_objects=len(adaptive.objects), complete_objects=len(complete.objects)))
+                adaptive_objects=len(adaptive.objects), complete_objects=len(complete.objects),
+                t2_segmentation_s=median(seg2), t4_segmentation_s=median(seg4)))
             advance(1)
     return run

@@ -57,7 +57,7 @@ class EvalResults:
     backend: str = "sequential"
     jobs: int = 1
     notes: list[str] = field(default_factory=list)
-    bounds: dict[str, float] = field(default_factory=dict)  # `ratio_bounds.Bounds.to_dict`
+    bounds: dict[str, Any] = field(default_factory=dict)  # `ratio_bounds.Bounds.to_dict`
 
     # -- tables and figures (rebuilt from the records) --------------------------------------------------------
     def accuracy_table(self) -> pd.DataFrame:
@@ -212,7 +212,7 @@ def run_eval(toolkit: Toolkit, settings: EvalSettings | None = None, *, jobs: in
                                                    reporter=reporter)
         if results.perception and results.grounding:
             results.bounds = ratio_bounds.corpus_bounds(results.perception, results.grounding, run.complete,
-                                                        results.headline()).to_dict()
+                                                        results.headline(), run.adaptive.values()).to_dict()
         if with_scaling:
             with stage("scaling"):
                 lpm = lpm_factory(settings.seed)

@@ -79,6 +79,7 @@ class _Run:
     askers: dict[tuple[str, int], list[PerceptualSymbol]] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
     unit_timings: dict[str, float] = field(default_factory=dict)  # unit -> seconds
+    calls: list[tuple[str, int, float]] = field(default_factory=list)  # (unit, candidates, seconds) per batch
 
     def ask(self, unit: str, indices, symbol: PerceptualSymbol) -> None:
         for i in indices:
@@ -151,9 +152,11 @@ class Pipeline:
             hints.append(hint)
         return hints
 
-    def _time(self, run: _Run, key: str, unit: str, elapsed: float) -> None:
+    def _time(self, run: _Run, key: str, unit: str, elapsed: float, n: int) -> None:
         run.timings[key] = run.timings.get(key, 0.0) + elapsed
         run.unit_timings[unit] = run.unit_timings.get(unit, 0.0) + elapsed
+        if n:
+            run.calls.append((unit, n, elapsed))
 
     def _prepare(self, run: _Run, unit: str, cands: list[Candidate]) -> None:
         """Compute (and time, each on its own) the per-candidate preparations `unit` reads."""
@@ -163,7 +166,8 @@ class Pipeline:
                 started = time.perf_counter()
                 for c in todo:
                     _PREPARE[prep](c)
-                self._time(run, PREPARATION_TIMING_KEY[prep], f"prep:{prep}", time.perf_counter() - started)
+                self._time(run, PREPARATION_TIMING_KEY[prep], f"prep:{prep}", time.perf_counter() - started,
+                           len(todo))
 
     def _needs(self, run: _Run, unit: str, todo: list[int]) -> None:
         """The answers of other units that `unit` needs on `todo` and this run has not computed, in one batch
@@ -177,7 +181,7 @@ class Pipeline:
             self._prepare(run, need, missing)
             started = time.perf_counter()
             out = self._unit(need, run)(missing)
-            self._time(run, TIMING_KEY[need], need, time.perf_counter() - started)
+            self._time(run, TIMING_KEY[need], need, time.perf_counter() - started, len(missing))
             for c, props in zip(missing, out, strict=True):
                 c.cache[f"pose_{need}"] = props
 
@@ -192,7 +196,7 @@ class Pipeline:
             self._prepare(run, unit, batch)
             started = time.perf_counter()
             out = self._unit(unit, run)(batch) if todo else []
-            self._time(run, TIMING_KEY[unit], unit, time.perf_counter() - started)
+            self._time(run, TIMING_KEY[unit], unit, time.perf_counter() - started, len(todo))
             run.results.setdefault(unit, {}).update(zip(todo, out, strict=True))
 
     # -- positives -------------------------------------------------------------------------------------
@@ -243,7 +247,7 @@ class Pipeline:
         timings = {"total_s": run.timings.pop("total_s"), "segmentation_s": run.timings.pop("segmentation_s"),
                    **run.timings}
         return WorldModel(scene_id=observation.scene_id, objects=objects, configuration=names,
-                          timings=timings, candidates=len(seg.candidates))
+                          timings=timings, candidates=len(seg.candidates), unit_calls=run.calls)
 
     def with_colors(self, observation: Observation, world_model: WorldModel, ids: Sequence[str]) -> WorldModel:
         """`world_model` with the colour of each object of `ids` that lacks one: the colour element (the HSV
@@ -267,7 +271,7 @@ class Pipeline:
                    for o in world_model.objects]
         timings = {**world_model.timings, "clarification_s": time.perf_counter() - started}
         return WorldModel(scene_id=world_model.scene_id, objects=objects, configuration=list(world_model.configuration),
-                          timings=timings, candidates=world_model.candidates)
+                          timings=timings, candidates=world_model.candidates, unit_calls=list(world_model.unit_calls))
 
     def _world_objects(self, run: _Run, symbols: list[PerceptualSymbol]) -> list[PerceivedObject]:
         objects = []
