@@ -20,6 +20,18 @@ perceived of it (its colour, its extreme position among the candidates, its regi
 grounds to exactly that candidate in the same world model; a description is offered only after that check, so
 every alternative parses and grounds uniquely. A candidate for which no checked description exists is named
 by id.
+
+Within one instruction, and across a conversation (`lpmtool.conversation`):
+
+- a pronoun's copy of its antecedent (`lpmtool.language.canonical`, `links`) refers to what the antecedent
+  refers to; a phrase the conversation has already resolved (`fixed`: an answer, the last referent) keeps it;
+- a singular definite that fits several objects, among them the one an earlier command of the same instruction
+  moved, means that one ("pick up the green cube on your right and put the green cube near the soccer ball":
+  the cube just picked up, as a person means it);
+- a ``put`` into a region ("put the soccer ball in the middle") is ``constraint:place(<id>,<in|on>,region:<r>)``
+  for each of its referents (the target's objects are the SG model's; the region is the phrase's words);
+- ``nothing`` says why: the phrase, and for a relation the nearest miss with its figure ("the red gear is
+  17.5 cm from the bleach cleanser; near means centres within 16 cm").
 """
 
 from __future__ import annotations
@@ -27,7 +39,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from lpmtool.corpus.guide import REGIONS
+from lpmtool.corpus.guide import NEAR_M, REGIONS
 from lpmtool.language import Phrase
 from lpmtool.symbols import parse_task_symbol
 from lpmtool.world_model import WorldModel
@@ -128,15 +140,22 @@ def _lacks(op: ObjectPhrase, phrases: Phrase, world_model: WorldModel) -> str | 
 
 
 def resolve(phrases: Phrase, nodes: dict[str, list[str]], root_constraints: Sequence[str],
-            world_model: WorldModel, *, describe: Callable[[str], list[str]] | None = None) -> Resolution:
+            world_model: WorldModel, *, describe: Callable[[str], list[str]] | None = None,
+            links: dict[str, str | None] | None = None, fixed: dict[str, list[str]] | None = None) -> Resolution:
     """Read the SG groundings `nodes` under the reference semantics of the module docstring.
 
     `describe(text)` grounds a candidate description (an NP's words) in the same world model and returns
     the object ids it refers to; it is what checks a clarification's alternatives. Without it no question is
-    asked (the candidates are still listed).
+    asked (the candidates are still listed). `links`: a pronoun copy's address -> its antecedent's (None: the
+    conversation's, whose objects are in `fixed`); `fixed`: object phrase address -> the objects it refers to,
+    already decided (an answer to a question, the last referent).
     """
     ops = object_phrases(phrases)
+    links, fixed = dict(links or {}), dict(fixed or {})
     referents = {op.address: _objects(nodes.get(op.address, [])) for op in ops}
+    referents.update({a: list(ids) for a, ids in fixed.items() if a in referents})
+    _follow_antecedents(phrases, ops, referents, links, fixed)
+    settled = set(fixed) | set(links)
     # deepest first: a landmark that matches nothing explains why its head matches nothing too
     for op in sorted(ops, key=lambda o: -o.depth):
         if not referents[op.address]:
@@ -145,11 +164,12 @@ def resolve(phrases: Phrase, nodes: dict[str, list[str]], root_constraints: Sequ
             what = (f"nothing in the world model is {_article(' '.join(w for w, t in leaf.words if t != 'DT'))}"
                     if simple and op.number == "one" else f"nothing in the world model matches {op.text!r}")
             lacks = _lacks(op, phrases, world_model)
-            return Resolution("nothing", [], f"{what}; {lacks}" if lacks else what, phrase=op.text,
+            miss = None if lacks else nearest_miss(phrases.find(op.address), nodes, world_model)
+            return Resolution("nothing", [], "; ".join(x for x in (what, lacks, miss) if x), phrase=op.text,
                               referents=referents)
     for op in sorted(ops, key=lambda o: -o.depth):
         found = referents[op.address]
-        if op.number == "one" and len(found) > 1:
+        if op.number == "one" and len(found) > 1 and op.address not in settled:
             res = Resolution("ambiguous", [], phrase=op.text, candidates=list(found), referents=referents)
             lacks = _lacks(op, phrases, world_model)
             res.alternatives = _alternatives(op, phrases, found, world_model, describe) if describe else {}
@@ -158,16 +178,113 @@ def resolve(phrases: Phrase, nodes: dict[str, list[str]], root_constraints: Sequ
             return res
     allowed = {i for ids in referents.values() for i in ids}
     kept = [c for c in root_constraints if set(parse_task_symbol(c).objects) <= allowed]
+    region_places = _region_places(phrases, ops, referents)
+    if region_places is not None:
+        if isinstance(region_places, str):
+            return Resolution("nothing", [], region_places, referents=referents)
+        kept = list(dict.fromkeys(kept + region_places))
     if not kept:
         return Resolution("nothing", [], "the grounding model found no planning constraint for these referents",
                           referents=referents)
     for vp, verb, target in _commands(phrases, ops):
-        mine = [c for c in kept if parse_task_symbol(c).value == verb
-                and parse_task_symbol(c).args[0] in referents.get(target, [])]
+        mine = [c for c in kept if _verb(c) == verb and parse_task_symbol(c).args[0] in referents.get(target, [])]
         if not mine:  # a command without its constraint: say so rather than answer half of the instruction
             return Resolution("nothing", [], f"the grounding model found no {verb} constraint for {vp.text!r}",
                               phrase=vp.text, referents=referents)
     return Resolution("grounded", kept, referents=referents)
+
+
+def _verb(constraint: str) -> str:
+    return "place" if constraint.startswith("constraint:place(") else parse_task_symbol(constraint).value
+
+
+def _follow_antecedents(phrases: Phrase, ops: list[ObjectPhrase], referents: dict[str, list[str]],
+                        links: dict[str, str | None], fixed: dict[str, list[str]]) -> None:
+    """Pronoun copies take their antecedent's objects; an ambiguous singular definite that fits the one object
+    an earlier command moved takes that object (an anaphoric definite), recorded in `links`."""
+    for copy, source in links.items():
+        if source is not None and copy in referents and source in referents:
+            referents[copy] = list(referents[source])
+    by_address = {o.address: o for o in ops}
+    moved: list[str] = []  # the single referents of the commands said so far
+    for _, _, target in _commands(phrases, ops):
+        op = by_address[target]
+        found = referents.get(target, [])
+        if (op.number == "one" and len(found) > 1 and target not in links and target not in fixed):
+            earlier = [m for m in moved if m in found]
+            if len(earlier) == 1:
+                referents[target] = earlier
+                links[target] = "earlier command"  # (settled: no question for it)
+        if len(referents.get(target, [])) == 1:
+            moved.append(referents[target][0])
+
+
+def _region_places(phrases: Phrase, ops: list[ObjectPhrase], referents: dict[str, list[str]]
+                   ) -> list[str] | str | None:
+    """The place-at-a-region constraints of the commands that put into a region (None: there is none; a
+    string: why such a command has no meaning)."""
+    addresses = {o.address for o in ops}
+    out: list[str] = []
+    for p in phrases.walk():
+        words = [w for w, _ in p.words]
+        if p.type != "VP" or words[:1] != ["put"] or len(p.children) != 2 or p.children[1].type != "PP":
+            continue
+        pp = p.children[1]
+        inner = next((c for c in pp.children if c.type == "NP"), None)
+        if inner is None or not _is_region(inner):
+            continue
+        relation = pp.words[0][0] if pp.words else ""
+        if relation not in ("in", "on"):
+            return (f"{pp.text!r}: a put's destination must be an object or a region said with 'in' or 'on' "
+                    "('in the middle', 'on your left')")
+        region = REGIONS[tuple(w for w, _ in inner.words)]  # type: ignore[index]
+        target = p.children[0].address
+        if target not in addresses:
+            return f"{p.text!r}: a put's object must be an object phrase"
+        out += [f"constraint:place({i},{relation},region:{region})" for i in referents.get(target, [])]
+    return out or None
+
+
+def nearest_miss(p: Phrase, nodes: dict[str, list[str]], world_model: WorldModel) -> str | None:
+    """Why an object phrase with a relation matched nothing: the head's objects that come closest, with the
+    figure ("the red gear is 17.5 cm from the bleach cleanser; near means centres within 16 cm")."""
+    if p.type != "NP" or len(p.children) != 2 or p.children[0].type != "NP":
+        return None
+    head, rel = p.children
+    while rel.type in ("SBAR", "S") or (rel.type == "VP" and len(rel.children) == 1):
+        rel = rel.children[-1]
+    if rel.type != "PP" or not rel.words:
+        return None
+    relation = rel.words[0][0]
+    heads = _objects(nodes.get(head.address, []))
+    if not heads:
+        return f"nothing in the world model is {head.text!r} to begin with"
+    landmark = next((c for c in rel.children if c.type == "NP"), None)
+    if landmark is None:
+        return None
+    objs = {o.id: o for o in world_model.objects}
+    if _is_region(_leaf_np(landmark)):
+        where = {o: objs[o].get("region") for o in heads if o in objs}
+        said = ", ".join(f"{o} is {_REGION_PHRASES.get(r, 'in no region perceived')}" for o, r in where.items())
+        return f"{head.text!r}: {said}" if said else None
+    lms = _objects(nodes.get(landmark.address, []))
+    if not lms:
+        return None
+
+    def xy(o: str):
+        ob = objs.get(o)
+        return None if ob is None or not ob.has("position") else ob.get("position")[:2]
+
+    pairs = [(float(((xy(a)[0] - xy(b)[0]) ** 2 + (xy(a)[1] - xy(b)[1]) ** 2) ** 0.5), a, b)
+             for a in heads for b in lms if a != b and xy(a) is not None and xy(b) is not None]
+    if not pairs:
+        return None
+    d, a, b = min(pairs)
+    names = f"{head.text} ({a})" if len(heads) > 1 else head.text
+    if relation == "near":
+        return (f"{names} is {d * 100:.1f} cm from {landmark.text} ({b}); "
+                f"near means centres within {NEAR_M * 100:.0f} cm")
+    return f"{names} is not {relation} {landmark.text} (its centre is {d * 100:.1f} cm from {b}'s)"
 
 
 def _commands(phrases: Phrase, ops: list[ObjectPhrase]) -> list[tuple[Phrase, str, str]]:

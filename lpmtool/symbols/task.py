@@ -2,7 +2,8 @@
 
 Names are fixed by ARCHITECTURE.md: ``object:<id>``, ``label:<ld value>``, ``color:<cd value>``,
 ``geometry:<gd value>``, ``region:<left|right|center>``, ``relation:<...>``, and the planning constraints
-``constraint:pick(<id>)`` and ``constraint:place(<id>,<near|in|on>,<id>)``. The space grows with the number of
+``constraint:pick(<id>)`` and ``constraint:place(<id>,<near|in|on>,<id>)``, and a place at a region,
+``constraint:place(<id>,<in|on>,region:<left|right|center>)`` ("put the ball in the middle"). The space grows with the number of
 objects (linearly for objects and picks, quadratically for places): that is what makes SG inference on a small
 adaptive world model faster.
 """
@@ -20,7 +21,7 @@ PLACE_RELATIONS = ("near", "in", "on")
 KINDS = ("object", "label", "color", "geometry", "region", "relation", "constraint")
 
 _PICK = re.compile(r"^constraint:pick\(([A-Za-z0-9_]+)\)$")
-_PLACE = re.compile(r"^constraint:place\(([A-Za-z0-9_]+),(near|in|on),([A-Za-z0-9_]+)\)$")
+_PLACE = re.compile(r"^constraint:place\(([A-Za-z0-9_]+),(near|in|on),([A-Za-z0-9_]+|region:(?:left|right|center))\)$")
 
 
 @dataclass(frozen=True)
@@ -44,7 +45,9 @@ class TaskSymbol:
         if self.kind == "object":
             return (self.value,)
         if self.kind == "constraint":
-            return (self.args[0],) if self.value == "pick" else (self.args[0], self.args[2])
+            if self.value == "pick" or self.args[2].startswith("region:"):
+                return (self.args[0],)
+            return (self.args[0], self.args[2])
         return ()
 
 
@@ -70,6 +73,8 @@ def parse_task_symbol(name: str, object_ids: Iterable[str] | None = None) -> Tas
     if m:
         sym = TaskSymbol("constraint", "pick", (m.group(1),))
     elif (m := _PLACE.match(name)) is not None:
+        if m.group(3).startswith("region:") and m.group(2) == "near":
+            raise BadInput(f"task symbol {name!r}: a place at a region is 'in' or 'on' it, not 'near'")
         sym = TaskSymbol("constraint", "place", (m.group(1), m.group(2), m.group(3)))
     else:
         kind, _, value = name.partition(":")
