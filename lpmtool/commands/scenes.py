@@ -23,20 +23,40 @@ def register(app: typer.Typer) -> None:
         clutter: bool = typer.Option(False, "--clutter", help="Generate the clutter piles clutter01..clutter05 "
                                      "instead (15-20 objects dropped in random orientations, settled by "
                                      "physics; default seed 4242)."),
+        count: int = typer.Option(None, "--count", help="With --clutter: N piles pile<S>..pile<S+N-1> of 10-25 "
+                                  "objects from seeds S.. (--seed, default 10000: the training range "
+                                  "10000-10999; the benchmark range 90000-90029 is scenes/piles/).",
+                                  show_default=False),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Generate the 10 arrangements scene01..scene10 (complexities 15, 16, 17, 18, 20, twice each), or with
-        --clutter the settled piles clutter01..clutter05."""
+        --clutter the settled piles clutter01..clutter05, or with --clutter --count N piles of 10-25 objects
+        (docs/WORLD.md: the training and benchmark seed ranges)."""
+        from lpmtool.errors import BadInput
         from lpmtool.world import DEFAULT_SEED, generate_scenes, write_spec
+        from lpmtool.world.clutter_sets import PILES_SUBDIR, TRAIN_SEEDS, generate_pile, pile_seeds
         from lpmtool.world.generate import CLUTTER_SEED, generate_clutter_scenes
 
-        base = (CLUTTER_SEED if clutter else DEFAULT_SEED) if seed is None else seed
+        if count is not None and not clutter:
+            raise BadInput("--count goes with --clutter (N generated piles)")
+        default = TRAIN_SEEDS[0] if count is not None else CLUTTER_SEED if clutter else DEFAULT_SEED
+        base = default if seed is None else seed
         if base < 0:
-            from lpmtool.errors import BadInput
-
             raise BadInput(f"--seed must be non-negative, got {base}")
+        if count is not None:
+            seeds = pile_seeds(count, base)  # checked before any work
         start = time.perf_counter()
-        specs = generate_clutter_scenes(base) if clutter else generate_scenes(base)
+        if count is not None:
+            from lpmtool.paths import scenes_dir
+
+            out = out if out is not None else scenes_dir() / PILES_SUBDIR
+            specs = []
+            for s in seeds:
+                specs.append(generate_pile(s))
+                if not as_json:
+                    typer.echo(f"{specs[-1].id}  {specs[-1].complexity:3d} objects", err=True)
+        else:
+            specs = generate_clutter_scenes(base) if clutter else generate_scenes(base)
         paths = [write_spec(s, out) for s in specs]
         elapsed = time.perf_counter() - start
         if as_json:
@@ -50,15 +70,23 @@ def register(app: typer.Typer) -> None:
 
     @scenes_app.command("list")
     def list_(as_json: bool = typer.Option(False, "--json", help=JSON_HELP)) -> None:
-        """List the scenes with their world complexity (number of objects)."""
-        from lpmtool.world import list_scenes, load_spec
+        """List the scenes with their world complexity (number of objects): the corpus scenes, then the clutter
+        scenes (clutter01..clutter05 and the benchmark piles)."""
+        from lpmtool.world import list_clutter_scenes, list_scenes, load_spec
 
         specs = [load_spec(s) for s in list_scenes()]
+        piles = [load_spec(s) for s in list_clutter_scenes()]
         if as_json:
             emit_json({"scenes": [{"id": s.id, "complexity": s.complexity, "description": s.description}
-                                  for s in specs]})
+                                  for s in specs],
+                       "clutter": [{"id": s.id, "complexity": s.complexity, "description": s.description}
+                                   for s in piles]})
             return
         for s in specs:
+            typer.echo(f"{s.id}  {s.complexity:3d}  {s.description}")
+        if piles:
+            typer.echo("clutter (not corpus scenes):")
+        for s in piles:
             typer.echo(f"{s.id}  {s.complexity:3d}  {s.description}")
 
     @scenes_app.command("render")

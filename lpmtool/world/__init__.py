@@ -2,7 +2,8 @@
 
 Public API (docs/CONTRACTS.md):
 
-- `list_scenes()` — ids of the committed arrangements (``scene01``..``scene10``);
+- `list_scenes()` — ids of the committed arrangements (``scene01``..``scene10``); `list_clutter_scenes()` —
+  the committed clutter piles (``clutter01``..``clutter05`` and the benchmark piles ``pile90000``..);
 - `load_spec(scene_id_or_path)` — a validated `SceneSpec`; `generate_spec(n_objects, seed)` — a new one;
 - `get_observation(scene)` — RGB-D + camera (cached render): what perception may see;
 - `get_ground_truth(scene)` — instance mask and `TrueObject` table: for evaluators and the gold annotator only;
@@ -27,7 +28,8 @@ from lpmtool.world.spec import ObjectSpec, SceneSpec, parse_spec, read_spec
 
 __all__ = [
     "DEFAULT_SEED", "MIN_VISIBLE_PIXELS", "SCENE_COMPLEXITIES", "GroundTruth", "ObjectSpec", "SceneSpec",
-    "TrueObject", "generate_scenes", "generate_spec", "get_ground_truth", "get_observation", "list_scenes",
+    "TrueObject", "generate_scenes", "generate_spec", "get_ground_truth", "get_observation", "list_clutter_scenes",
+    "list_scenes",
     "load_spec", "parse_spec", "render", "write_spec",
 ]
 
@@ -37,15 +39,40 @@ def list_scenes() -> list[str]:
     return sorted(p.stem for p in scenes_dir().glob("scene*.json"))
 
 
+def list_clutter_scenes() -> list[str]:
+    """Ids of the committed clutter scenes: the piles ``clutterNN`` and the benchmark piles ``pile<seed>``
+    (``scenes/piles/``, `lpmtool.world.clutter_sets`), sorted. They are not corpus scenes."""
+    from lpmtool.world.clutter_sets import PILES_SUBDIR
+
+    demo = sorted(p.stem for p in scenes_dir().glob("clutter*.json"))
+    return demo + sorted(p.stem for p in (scenes_dir() / PILES_SUBDIR).glob("pile*.json"))
+
+
+def _spec_path(scene: str) -> Path:
+    from lpmtool.world.clutter_sets import PILE_PREFIX, PILES_SUBDIR
+
+    if scene.startswith(PILE_PREFIX):
+        return scenes_dir() / PILES_SUBDIR / f"{scene}.json"
+    return scenes_dir() / f"{scene}.json"
+
+
+def _listing(ids: list[str]) -> str:
+    return f"{ids[0]}..{ids[-1]}" if len(ids) > 3 else ", ".join(ids) or "none"
+
+
 def load_spec(scene: str | Path) -> SceneSpec:
     """A scene by id (``scene03``) or by path to a spec file; unknown ids are `BadInput` naming the known ones."""
     if isinstance(scene, Path) or str(scene).endswith(".json") or "/" in str(scene):
         return read_spec(scene)
-    path = scenes_dir() / f"{scene}.json"
+    path = _spec_path(str(scene))
     if not path.exists():
-        known = list_scenes()
-        listing = f"{known[0]}..{known[-1]}" if len(known) > 3 else ", ".join(known) or "none"
-        raise BadInput(f"unknown scene {scene!r}{did_you_mean(str(scene), known)} (known: {listing})")
+        corpus, clutter = list_scenes(), list_clutter_scenes()
+        piles = [s for s in clutter if not s.startswith("clutter")]
+        demo = [s for s in clutter if s.startswith("clutter")]
+        listing = _listing(corpus)
+        if demo or piles:
+            listing += "; clutter: " + ", ".join(_listing(ids) for ids in (demo, piles) if ids)
+        raise BadInput(f"unknown scene {scene!r}{did_you_mean(str(scene), corpus + clutter)} (known: {listing})")
     return read_spec(path)
 
 

@@ -220,6 +220,7 @@ CLUTTER_SEED = 4242
 DROP_SETTLE_STEPS = 960  # 4 s of 1/240 s: objects dropped from up to ~0.5 m come to rest
 PILE_SPREAD = 0.07  # m: standard deviation of the drop points around a pile's centre
 CLUTTER_ROUNDS = 6  # re-drops of objects that fell off the table or stay hidden
+CLUTTER_OFF_ROUNDS = 6  # further re-drops of objects still off the table after those (hidden ones are marked)
 
 
 def _random_quaternion(rng: np.random.Generator) -> tuple[float, float, float, float]:
@@ -281,27 +282,30 @@ def generate_clutter_spec(n_objects: int, seed: int, scene_id: str | None = None
     spec = SceneSpec(id=scene_id, table_size=table, objects=tuple(objects), seed=seed,
                      description="clutter: " + _describe(kinds))
     target = TARGET_VISIBLE_PIXELS
-    for _ in range(CLUTTER_ROUNDS):
+    for round_ in range(CLUTTER_ROUNDS + CLUTTER_OFF_ROUNDS + 1):
         settled = _settled(spec, _settle_piles(spec))
         _, truth = render(settled)
         poses = [(np.asarray(t.position), t.orientation) for t in truth.objects]
         settled = _settled(settled, poses)  # what the render's own settling made of it (the stored pose)
         off = [i for i, (p, _) in enumerate(poses) if p[2] < 0 or np.any(np.abs(p[:2]) > half - 0.01)]
         hidden = [i for i, t in enumerate(truth.objects) if t.visible_pixels < target]
-        redo = sorted(set(off) | set(hidden))
+        if round_ >= CLUTTER_ROUNDS and not off:  # still hidden after the rounds: marked, never invented
+            objects = [replace(o, occluded=t.visible_pixels < MIN_VISIBLE_PIXELS)
+                       for o, t in zip(settled.objects, truth.objects, strict=True)]
+            return parse_spec(settled.with_objects(objects).to_dict(), scene_id)
+        redo = sorted(set(off) | set(hidden)) if round_ < CLUTTER_ROUNDS else off
         if not redo:
             return parse_spec(settled.to_dict(), scene_id)
         objects = list(settled.objects)
-        for i in redo:  # dropped again on open table, from a little above the piles
-            x, y = rng.uniform(-(half - 0.08), half - 0.08)
+        # dropped again on open table, from a little above the piles (after the rounds, off-table ones only,
+        # nearer the centre)
+        margin = 0.08 if round_ < CLUTTER_ROUNDS else 0.15
+        for i in redo:
+            x, y = rng.uniform(-(half - margin), half - margin)
             objects[i] = _drop(objects[i], float(x), float(y), 0.12, rng)
         spec = settled.with_objects(objects)
-    settled = _settled(spec, _settle_piles(spec))
-    _, truth = render(settled)
-    settled = _settled(settled, [(np.asarray(t.position), t.orientation) for t in truth.objects])
-    objects = [replace(o, occluded=t.visible_pixels < MIN_VISIBLE_PIXELS)
-               for o, t in zip(settled.objects, truth.objects, strict=True)]
-    return parse_spec(settled.with_objects(objects).to_dict(), scene_id)
+    raise WorkFailed(f"{scene_id}: objects {[objects[i].id for i in off]} keep falling off the table "
+                     f"after {CLUTTER_ROUNDS + CLUTTER_OFF_ROUNDS} drops")
 
 
 def _settled(spec: SceneSpec, poses) -> SceneSpec:
