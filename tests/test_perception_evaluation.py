@@ -130,8 +130,10 @@ def test_label_training_from_generated_scenes_is_deterministic(tmp_path):
     from lpmtool.perception.label import LabelClassifier
 
     tiny = {"hidden_layer_sizes": (16,), "max_iter": 20}
-    a, info = train_label_model(tmp_path / "a.joblib", seed=1, n_scenes=1, progress=False, classifier_params=tiny)
-    b, _ = train_label_model(tmp_path / "b.joblib", seed=1, n_scenes=1, progress=False, classifier_params=tiny)
+    a, info = train_label_model(tmp_path / "a.joblib", seed=1, n_scenes=1, progress=False, classifier_params=tiny,
+                                clutter=0)
+    b, _ = train_label_model(tmp_path / "b.joblib", seed=1, n_scenes=1, progress=False, classifier_params=tiny,
+                             clutter=0)
     assert info["crops"] >= 5 and info["seed_base"] >= 100_000
     # noise augmentation: the scene's crops as rendered and through the Kinect-like depth-noise model
     per = info["crops_per_condition"]

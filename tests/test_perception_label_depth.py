@@ -130,6 +130,31 @@ def test_training_crops_carry_each_crops_height_map_deterministically():
     assert v.info["seed_base"] == 300_000 and not np.array_equal(v.crops[:5], a.crops[:5])
 
 
+@pytest.mark.slow
+def test_training_piles_give_crops_of_pure_candidates_only(monkeypatch):
+    """Clutter piles join the tidy scenes through the same extraction; a candidate that holds two touching objects
+    (its matched object owns less than MIN_PURITY of its pixels) gives no crop. (The committed pile clutter01
+    stands in for a generated training pile: no physics in a unit test.)"""
+    from lpmtool import world
+    from lpmtool.evaluation import label_training
+    from lpmtool.evaluation.matching import match_objects
+
+    pile = world.load_spec("clutter05")
+    monkeypatch.setattr(label_training, "clutter_training_spec", lambda n, seed: pile)
+    assert label_training.spec_is_clutter(pile) and not label_training.spec_is_clutter(world.load_spec("scene01"))
+    obs, gt = world.get_observation("clutter05"), world.get_ground_truth("clutter05")
+    wm, _ = label_training._candidates_world_model(obs)
+    purity = label_training._purity(wm, gt)
+    matched = match_objects(wm, gt)
+    visible = [c for c in matched if gt.object(matched[c]).visible_pixels >= label_training.MIN_VISIBLE]
+    for threshold in (label_training.MIN_PURITY, 0.99):
+        monkeypatch.setattr(label_training, "MIN_PURITY", threshold)
+        data = label_training.training_crops(0, seed=0, noise=(), occluded=0.0, clutter=1)
+        pure = [c for c in visible if purity[c] >= threshold]
+        assert data.info["crops_per_condition"] == {"clutter:none": len(pure)} and len(data.labels) == len(pure)
+    assert 0 < len(pure) < len(visible)  # clutter05 holds candidates of two touching objects
+
+
 def test_size_features_are_the_percentiles_numpy_gives():
     """`shape_features` takes its robust extents from one partition, not `np.percentile`: the same floats."""
     from lpmtool.perception.label import _percentiles, shape_features

@@ -72,17 +72,21 @@ def register(app: typer.Typer) -> None:
     @perception_app.command("train")
     def train(
         seed: int = typer.Option(0, "--seed", help="Seed of the training scenes and the network."),
-        scenes: int = typer.Option(200, "--scenes", min=1, help="How many generated training scenes to render."),
+        scenes: int = typer.Option(200, "--scenes", min=1,  # label_training.DEFAULT_SCENES
+                                   help="How many generated tidy training scenes to render."),
+        clutter: int = typer.Option(40, "--clutter", min=0,  # label_training.DEFAULT_CLUTTER
+                                    help="How many settled clutter piles (training seeds) to add."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Train the label MLP on crops of generated scenes (never the corpus scenes) and save it to models/."""
         from lpmtool.evaluation.label_training import train_label_model
 
-        _, info = train_label_model(seed=seed, n_scenes=scenes)
+        _, info = train_label_model(seed=seed, n_scenes=scenes, clutter=clutter)
         if as_json:
             emit_json(info)
             return
-        typer.echo(f"label MLP: {info['crops']} crops from {info['scenes']} scenes (seed {seed}), "
+        typer.echo(f"label MLP: {info['crops']} crops from {info['scenes']} scenes and {info['clutter_piles']} "
+                   f"piles (seed {seed}), "
                    f"render+segment {info['render_s']:.1f}s, fit {info['fit_s']:.1f}s, "
                    f"held-out accuracy {info['heldout_accuracy']:.3f} on {info['heldout_crops']} crops")
         typer.echo("classes: " + ", ".join(f"{k}={v}" for k, v in info["class_counts"].items()))

@@ -16,6 +16,13 @@ training crops.
 Occlusion augmentation (`OCCLUDED_FRACTION`, `occluded_view`): half of the crops also give a copy of their object
 with one side of a straight edge hidden, as an object in front would, since partly hidden objects are where the
 label network confuses the kinds.
+
+Clutter piles (`DEFAULT_CLUTTER`, issue 25): besides the tidy generated scenes, settled piles of 10–25 objects
+lying, leaning and touching (`lpmtool.world.generate.generate_clutter_spec`, seeds from `CLUTTER_TRAIN_SEED_BASE`
+on: the training range of `lpmtool.world.clutter_sets`, disjoint from the benchmark piles) go through the same
+extraction, so the network sees objects in every orientation. A candidate whose matched object owns less than
+`MIN_PURITY` of its pixels (two touching objects in one candidate) gives no crop: its label is not defined. A
+pile takes ≈ 5 s of CPU to settle, so the settled specs are cached (`.cache/clutter_train/`, checked on read).
 """
 
 from __future__ import annotations
@@ -56,6 +63,12 @@ OCCLUDED_FRACTION = 0.5
 OCCLUDED_KEEP = (0.4, 0.8)
 #: An occluded copy keeps at least this many pixels (a smaller candidate is not labelled by anyone).
 OCCLUDED_MIN_PIXELS = 40
+#: Clutter piles in the training set by default, and the first pile seed (see the module docstring).
+DEFAULT_CLUTTER = 40
+CLUTTER_TRAIN_SEED_BASE = 200_000
+CLUTTER_OBJECTS = (10, 25)
+#: A clutter candidate gives a crop only when its matched object owns this share of its pixels.
+MIN_PURITY = 0.8
 
 
 @dataclass
@@ -122,9 +135,58 @@ def _render(spec):
     return render(spec)
 
 
+def spec_is_clutter(spec) -> bool:
+    """A settled pile (objects with a stored orientation) rather than a tidy upright scene."""
+    return any(o.orientation is not None for o in spec.objects)
+
+
+def _purity(world_model, ground_truth) -> dict[str, float]:
+    """Candidate id -> the share of its pixels owned by its majority true object."""
+    mask = np.asarray(ground_truth.instance_mask).ravel()
+    out = {}
+    for o in world_model.objects:
+        counts = np.bincount(mask[o.pixels] + 1)
+        out[o.id] = float(counts[1:].max() / counts.sum()) if len(counts) > 1 else 0.0
+    return out
+
+
+def clutter_training_spec(n_objects: int, seed: int):
+    """The settled clutter pile of `seed` (`generate_clutter_spec`), from the cache when it is there.
+
+    Settling takes seconds of physics per pile; the spec is deterministic per (`n_objects`, `seed`), so it is
+    cached as JSON under `.cache/clutter_train/` with what made it, checked on read (a bad entry is regenerated
+    once, with a note)."""
+    import json
+
+    from lpmtool import paths
+    from lpmtool.atomic import atomic_write_text
+    from lpmtool.world.generate import generate_clutter_spec
+    from lpmtool.world.spec import parse_spec
+
+    path = paths.cache_dir() / "clutter_train" / f"pile-{seed}-{n_objects}.json"
+    made_by = {"generator": "generate_clutter_spec", "n_objects": n_objects, "seed": seed,
+               "version": CLUTTER_CACHE_VERSION}
+    if path.exists():
+        try:
+            blob = json.loads(path.read_text())
+            if blob.get("made_by") == made_by:
+                return parse_spec(blob["spec"], str(path))
+        except (ValueError, KeyError, TypeError) as exc:
+            print(f"lpmtool: note: {path}: unreadable cached pile ({exc}); generating it again", file=sys.stderr)
+    spec = generate_clutter_spec(n_objects, seed, scene_id=f"train-pile-{seed}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, json.dumps({"made_by": made_by, "spec": spec.to_dict()}))
+    return spec
+
+
+#: Bump when `generate_clutter_spec` changes what it makes (cached training piles are then regenerated).
+CLUTTER_CACHE_VERSION = 1
+
+
 def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool = False,
                    noise: tuple[str, ...] = NOISE_AUGMENT, seed_base: int = TRAIN_SEED_BASE,
-                   occluded: float = OCCLUDED_FRACTION) -> TrainingSet:
+                   occluded: float = OCCLUDED_FRACTION, clutter: int = 0,
+                   clutter_seed_base: int = CLUTTER_TRAIN_SEED_BASE) -> TrainingSet:
     """The crops (with their size features, height maps and labels) of `n_scenes` generated scenes, from scene
     seed `seed_base` + 1000 `seed` on; deterministic per (`seed_base`, `seed`). A validation set is the same
     extraction from another `seed_base`.
@@ -138,7 +200,10 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
     Occlusion augmentation: a fraction `occluded` of the crops of each frame also gives a partly hidden copy of
     its object (`occluded_view`; its crop, height map and size from the visible part only, as segmentation would
     give them), drawn from a generator seeded by the scene; ``occluded=0`` for the segmented candidates only
-    (a validation set)."""
+    (a validation set).
+
+    `clutter` settled piles (`clutter_training_spec`, seeds from `clutter_seed_base` + 1000 `seed` on) follow the
+    tidy scenes, through the same extraction; their impure candidates give no crop (`MIN_PURITY`)."""
     from lpmtool import world
     from lpmtool.world.noise import apply_noise, check_noise_model
 
@@ -152,22 +217,18 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
     used = 0
     k = 0
     object_index: dict[tuple[int, str], int] = {}
-    while used < n_scenes:
-        n_obj = int(rng.integers(OBJECTS_RANGE[0], OBJECTS_RANGE[1] + 1))
-        spec = world.generate_spec(n_obj, seed=seed_base + 1000 * seed + k)
-        k += 1
-        if tuple((o.kind, round(o.x, 3), round(o.y, 3)) for o in spec.objects) in avoid:
-            continue
+    def extract(spec, index: int) -> None:
         rendered, gt = _render(spec)
         truth = {t.id: t for t in gt.objects}
-        frames = [("none", rendered)] + [(name, apply_noise(rendered, name, NOISE_SEED_BASE + 1000 * seed + used))
+        frames = [("none", rendered)] + [(name, apply_noise(rendered, name, NOISE_SEED_BASE + 1000 * seed + index))
                                          for name in noise]
-        occlusion_rng = np.random.default_rng((seed_base, seed, used))
+        occlusion_rng = np.random.default_rng((seed_base, seed, index))
         for condition, obs in frames:
             wm, local = _candidates_world_model(obs)
             matches = match_objects(wm, gt)
+            pure = _purity(wm, gt) if spec_is_clutter(spec) else {}
             keep = [(o.pixels, local[o.id], truth[matches[o.id]], False) for o in wm.objects if o.id in matches
-                    and truth[matches[o.id]].visible_pixels >= MIN_VISIBLE]
+                    and truth[matches[o.id]].visible_pixels >= MIN_VISIBLE and pure.get(o.id, 1.0) >= MIN_PURITY]
             width = obs.rgb.shape[1]
             for pixels, pts, t, _ in list(keep):
                 if occluded and occlusion_rng.random() < occluded:
@@ -181,23 +242,41 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
                 labels.extend(label_of(t.label, t.kind) for _, _, t, _ in keep)
                 visible.extend(t.visible_pixels for _, _, t, _ in keep)
                 hidden.extend(k[3] for k in keep)
-                scene_of.extend([used] * len(keep))
-                groups.extend(object_index.setdefault((used, t.id), len(object_index)) for _, _, t, _ in keep)
-            per_condition[condition] = per_condition.get(condition, 0) + len(keep)
+                scene_of.extend([index] * len(keep))
+                groups.extend(object_index.setdefault((index, t.id), len(object_index)) for _, _, t, _ in keep)
+            key = f"clutter:{condition}" if spec_is_clutter(spec) else condition
+            per_condition[key] = per_condition.get(key, 0) + len(keep)
+
+    def note(done: int, total: int, what: str) -> None:
+        if not progress:  # one line rewritten on a terminal; off one (a log), a line every 10 scenes
+            return
+        line = f"rendered {done}/{total} {what}, {len(labels)} crops"
+        if sys.stderr.isatty():
+            print(f"\r{line}", end="", file=sys.stderr)
+        elif done % 10 == 0 or done == total:
+            print(f"lpmtool: {line}", file=sys.stderr, flush=True)
+
+    while used < n_scenes:
+        n_obj = int(rng.integers(OBJECTS_RANGE[0], OBJECTS_RANGE[1] + 1))
+        spec = world.generate_spec(n_obj, seed=seed_base + 1000 * seed + k)
+        k += 1
+        if tuple((o.kind, round(o.x, 3), round(o.y, 3)) for o in spec.objects) in avoid:
+            continue
+        extract(spec, used)
         used += 1
-        if progress:  # one line rewritten on a terminal; off one (a log), a line every 10 scenes
-            line = f"rendered {used}/{n_scenes} training scenes, {len(labels)} crops"
-            if sys.stderr.isatty():
-                print(f"\r{line}", end="", file=sys.stderr)
-            elif used % 10 == 0 or used == n_scenes:
-                print(f"lpmtool: {line}", file=sys.stderr, flush=True)
+        note(used, n_scenes, "training scenes")
+    clutter_rng = np.random.default_rng((seed, 25))
+    for j in range(clutter):
+        n_obj = int(clutter_rng.integers(CLUTTER_OBJECTS[0], CLUTTER_OBJECTS[1] + 1))
+        extract(clutter_training_spec(n_obj, clutter_seed_base + 1000 * seed + j), used + j)
+        note(j + 1, clutter, "training piles")
     if progress and sys.stderr.isatty():
         print(file=sys.stderr)
     x = np.concatenate(all_crops) if all_crops else np.zeros((0, 32, 32, 3), np.uint8)
     shapes = np.concatenate(all_shapes) if all_shapes else np.zeros((0, SHAPE_FEATURES), np.float32)
     heights = (np.concatenate(all_heights) if all_heights
                else np.zeros((0, HEIGHT_SIZE, HEIGHT_SIZE), np.float32))
-    info = {"scenes": n_scenes, "seed": seed, "seed_base": seed_base, "crops": len(labels),
+    info = {"scenes": n_scenes, "clutter_piles": clutter, "clutter_seed_base": clutter_seed_base, "seed": seed, "seed_base": seed_base, "crops": len(labels),
             "noise_augment": list(noise), "crops_per_condition": per_condition,
             "occluded_fraction": occluded, "occluded_crops": int(sum(hidden)),
             "render_s": time.perf_counter() - started,
@@ -209,14 +288,16 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
 
 def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = DEFAULT_SCENES,
                       progress: bool = True, classifier_params: dict | None = None,
-                      noise: tuple[str, ...] = NOISE_AUGMENT) -> tuple[LabelClassifier, dict]:
+                      noise: tuple[str, ...] = NOISE_AUGMENT, clutter: int = DEFAULT_CLUTTER
+                      ) -> tuple[LabelClassifier, dict]:
     """Render, extract, fit (deterministic per `seed`), hold out 20% of the objects to report accuracy, refit on
     all, save.
 
     `classifier_params` go to `LabelClassifier` (tests use a tiny network; the default is the paper's); `noise`:
-    the depth-noise models of the augmentation (`training_crops`; ``()`` for exact renders only)."""
+    the depth-noise models of the augmentation (`training_crops`; ``()`` for exact renders only); `clutter`: how
+    many settled training piles join the tidy scenes."""
     extra = dict(classifier_params or {})
-    data = training_crops(n_scenes, seed, progress=progress, noise=tuple(noise))
+    data = training_crops(n_scenes, seed, progress=progress, noise=tuple(noise), clutter=clutter)
     y, groups, info = data.labels, data.groups, data.info
     if len(y) == 0:
         from lpmtool.errors import WorkFailed

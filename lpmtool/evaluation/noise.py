@@ -45,7 +45,7 @@ def evaluate_under_noise(scene_ids: list[str] | None = None, noise: str = "kinec
                 wm = pipeline.perceive(obs, "complete")
                 times[cond].append(wm.timings["total_s"])
                 if r == 0:
-                    scores[cond].add_scene(wm, truth)
+                    scores[cond].add_scene(wm, truth, obs.camera)
                     scores[cond].add_position_3dof(pipeline.perceive(obs, ["pd:3dof"]), truth)
                     for name, s in segment(obs, pipeline.segmentation_params).filter_timings.items():
                         filters[cond].setdefault(name, []).append(s)

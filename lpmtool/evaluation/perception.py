@@ -107,7 +107,8 @@ class PerceptionScores:
     pose: PoseErrors = field(default_factory=PoseErrors)  # symmetry-aware 6-DOF errors (evaluation/pose.py)
     scenes: list[dict] = field(default_factory=list)
 
-    def add_scene(self, world_model, ground_truth) -> None:
+    def add_scene(self, world_model, ground_truth, camera=None) -> None:
+        """Score one complete world model; with the observation's `camera` the poses get BOP's MSPD too."""
         matches = match_objects(world_model, ground_truth)
         seg = score_segmentation(world_model, ground_truth, scene=world_model.scene_id)
         self.segmentation += seg
@@ -133,7 +134,7 @@ class PerceptionScores:
                 self.metrics["bd:oriented iou"].append(iou)
                 self.correct["bd:oriented"].append(iou >= BOX_IOU)
             if obj.has("orientation"):
-                self.pose.add(obj, t)
+                self.pose.add(obj, t, camera)
             if obj.has("position"):
                 err = float(np.linalg.norm(np.asarray(obj.get("position"))[:2] - np.asarray(t.position)[:2]))
                 who = obj.provenance.get("position", "")
@@ -148,6 +149,9 @@ class PerceptionScores:
                         ok = ok and ye <= YAW_TOL
                 self.correct[key].append(ok)
                 del who
+        posed = {matches[o.id] for o in world_model.objects if o.id in matches and o.has("orientation")}
+        if any(o.has("orientation") for o in world_model.objects):
+            self.pose.miss(sum(1 for tid in truth if tid not in posed))
         self.scenes.append({"scene": world_model.scene_id, "candidates": world_model.candidates,
                             "segmentation": seg.to_dict(), "errors": wrong})
 
@@ -204,7 +208,7 @@ def evaluate(scene_ids: list[str] | None = None, pipeline=None, configuration="c
     scores = PerceptionScores()
     for sid in ids:
         obs, gt = world.get_observation(sid), world.get_ground_truth(sid)
-        scores.add_scene(pipeline.perceive(obs, configuration), gt)
+        scores.add_scene(pipeline.perceive(obs, configuration), gt, obs.camera)
         scores.add_position_3dof(pipeline.perceive(obs, ["pd:3dof"]), gt)
     out = scores.table()
     out["scenes"] = scores.scenes
