@@ -74,8 +74,9 @@ def _lean(world_model: WorldModel) -> WorldModel:
 
 
 def sg_examples(instructions: Sequence[Any], *, sg_world: str = "complete", pipeline: Any = None,
-                progress: Any = None) -> list[tuple[Phrase, WorldModel, dict[str, list[str]]]]:
-    """(phrases, world model, task nodes in world-model ids) for each instruction (and world model)."""
+                progress: Any = None, advance: Any = None) -> list[tuple[Phrase, WorldModel, dict[str, list[str]]]]:
+    """(phrases, world model, task nodes in world-model ids) for each instruction (and world model);
+    `advance(1)` is called after each instruction (a progress task's count)."""
     if sg_world not in ("complete", "adaptive", "both"):
         raise ValueError(f"sg_world must be complete, adaptive or both, not {sg_world!r}")
     from lpmtool.perception import Pipeline
@@ -102,6 +103,8 @@ def sg_examples(instructions: Sequence[Any], *, sg_world: str = "complete", pipe
             out.append((ins.phrases, _lean(wm), to_world_ids(ins.task, {t: c for c, t in mapping.items()})))
         if progress is not None and len(out) % 200 < (2 if sg_world == "both" else 1):
             progress(f"SG training world models: {len(out)} ({ins.id})")
+        if advance is not None:
+            advance(1)
     return out
 
 
@@ -114,15 +117,17 @@ SG_NEGATIVE_BUDGET = 50
 
 
 def production_instructions(corpus: Any = None, *, generated_scenes: int = GENERATED_SCENES,
-                            exclude_types: tuple[str, ...] = (), progress: Any = None) -> list[Any]:
-    """The shipped corpus plus the generated training corpus (instructions of `exclude_types` left out)."""
+                            exclude_types: tuple[str, ...] = (), progress: Any = None, advance: Any = None
+                            ) -> list[Any]:
+    """The shipped corpus plus the generated training corpus (instructions of `exclude_types` left out);
+    `advance(1)` after each generated scene."""
     from lpmtool.corpus import load_corpus
     from lpmtool.corpus.generated import generated_corpus
 
     corpus = corpus or load_corpus()
     ins = list(corpus.instructions)
     if generated_scenes:
-        gen = generated_corpus("train", n_scenes=generated_scenes, progress=progress).instructions
+        gen = generated_corpus("train", n_scenes=generated_scenes, progress=progress, advance=advance).instructions
         ins += [g for g in gen if not set(g.types) & set(exclude_types)]
     return ins
 

@@ -28,6 +28,18 @@ def test_eval_quick_writes_every_table(fake_toolkit, tmp_path, capsys):
     assert list(t3["type"]) == ["adaptive", "complete", "ratio"]
 
 
+def test_summary_wall_time_covers_the_whole_command(fake_toolkit, tmp_path, capsys):
+    assert main(["eval", "--quick", "--jobs", "1", "--out", str(tmp_path), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    saved = json.loads((tmp_path / "results.json").read_text())
+    command = saved["command"]
+    assert command["wall_s"] == doc["wall_time_s"] >= saved["wall_time_s"] > 0  # the experiments are a part
+    assert command["cpu_s"] > 0 and set(command["parts_s"]) == {"full space"} and len(command["load_average"]) == 2
+    summary = (tmp_path / "summary.md").read_text()
+    assert f"- Wall time: {command['wall_s']:.1f} s" in summary and "for the whole command (full space" in summary
+    assert "- Of which the experiments of this space:" in summary and "CPU time" in summary
+
+
 def test_eval_json_reports_the_headline(fake_toolkit, tmp_path, capsys):
     assert main(["eval", "--quick", "--jobs", "1", "--out", str(tmp_path), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)

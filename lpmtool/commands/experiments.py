@@ -25,14 +25,20 @@ def register(app: typer.Typer) -> None:
         dask: str = typer.Option(None, "--dask", metavar="SCHEDULER_ADDRESS", help="Run the sweeps on a Dask "
                                  "cluster (joblib's dask backend), e.g. tcp://10.0.0.5:8786."),
         seed: int = typer.Option(0, "--seed", help="Every random draw derives from it."),
-        space: str = typer.Option("both", "--space", help="Perceptual space: full (160 symbols, nouns name their "
-                                  "kinds), paper (the paper's 124) or both (full in OUT, paper in OUT/paper124)."),
+        space: str = typer.Option("full", "--space", help="Perceptual space: full (160 symbols, nouns name their "
+                                  "kinds; the default), paper (the paper's 124) or both (full in OUT, paper in "
+                                  "OUT/paper124)."),
         noise: str = typer.Option("none", "--noise", help="Depth-noise model of every observation: none, kinect "
                                   "or realsense (docs/WORLD.md); the first space also runs on the clean renders "
                                   "(OUT/clean/) and summary.md puts the two side by side."),
         generalization: bool = typer.Option(True, "--generalization/--no-generalization",
                                             help="Also run the generalization benchmark (constructions held out "
-                                            "of training, scenes never trained on; generalization.md)."),
+                                            "of training, scenes never trained on; generalization.md): by "
+                                            "default a short run, 10 benchmark scenes, models trained with 30 "
+                                            "generated scenes."),
+        full_generalization: bool = typer.Option(False, "--full-generalization",
+                                                 help="The whole generalization benchmark: 30 benchmark scenes, "
+                                                 "models trained with the production set's 100 generated scenes."),
         execution: bool = typer.Option(True, "--execution/--no-execution",
                                        help="Also carry out the timed instructions with the simulated arm, "
                                        "adaptive and complete (Table 4: table4.md, table4_frames.png)."),
@@ -42,11 +48,18 @@ def register(app: typer.Typer) -> None:
 
         Writes table1-3 (.csv, .md), exp1_accuracy.csv, figure4.png, summary.md and results.json, each file
         atomically (an interrupted run leaves the previous files intact). The default is the paper's protocol
-        (15 trials per training fraction 0.2-0.9, leave-one-out, 3 timed repeats), run in the full 160-symbol
-        space and again in the paper's 124-symbol space (OUT/paper124/, summarised in OUT/summary.md).
+        (15 trials per training fraction 0.2-0.9, leave-one-out, 3 timed repeats) in the full 160-symbol space,
+        Table 4 and a short generalization run; --space both adds the paper's 124-symbol space (OUT/paper124/,
+        summarised in OUT/summary.md), --full-generalization the whole benchmark, --scaling the scaling study.
+        summary.md's wall time covers the whole command.
         """
         import contextlib
         import dataclasses
+        import time
+
+        started, cpu_started = time.perf_counter(), _cpu_seconds()
+        load_started = _load()
+        part_seconds: dict[str, float] = {}
 
         from lpmtool.errors import BadInput
         from lpmtool.experiments import EvalSettings, load_toolkit, run_eval, write_results
@@ -72,6 +85,7 @@ def register(app: typer.Typer) -> None:
         spaces = ["full"] if custom else (["full", "paper"] if space == "both" else [space])
         runs = {}
         for sp in spaces:
+            part_started = time.perf_counter()
             toolkit = load_toolkit(space=sp)
             if as_json:
                 runs[sp] = run_eval(toolkit, settings, jobs=jobs, dask_address=dask,
@@ -85,15 +99,18 @@ def register(app: typer.Typer) -> None:
                                         with_scaling=with_scaling and sp == spaces[0],
                                         with_execution=execution and not custom and sp == spaces[0],
                                         reporter=reporter)
+            part_seconds[f"{sp} space"] = time.perf_counter() - part_started
         main = runs[spaces[0]]
         paths = write_results(main, out)
         if noise != "none" and not custom:  # the same protocol on the clean renders, for the side-by-side section
             clean_settings = dataclasses.replace(settings, noise="none")
             if not as_json:
                 typer.echo(f"perceptual space: {spaces[0]}, clean renders (beside {noise})")
+            part_started = time.perf_counter()
             with (RichReporter() if not as_json else contextlib.nullcontext(Reporter())) as reporter:
                 clean = run_eval(load_toolkit(space=spaces[0]), clean_settings, jobs=jobs, dask_address=dask,
                                  with_scaling=False, with_execution=False, reporter=reporter)
+            part_seconds["clean renders"] = time.perf_counter() - part_started
             paths += write_results(clean, out / "clean")
             paths.append(_append_noise_section(out / "summary.md", clean, main, noise))
         if "paper" in runs and len(runs) > 1:
@@ -101,15 +118,25 @@ def register(app: typer.Typer) -> None:
             paths.append(_append_space_section(out / "summary.md", runs))
         gen = None
         if generalization and not custom:
-            from lpmtool.experiments.generalization import BENCH_SCENES, run_generalization
+            from lpmtool.experiments import generalization as gen_bench
 
+            part_started = time.perf_counter()
             say = (lambda m: None) if as_json else (lambda m: print(f"lpmtool: {m}", file=sys.stderr, flush=True))
-            gen = run_generalization(bench_scenes=BENCH_SCENES // 3 if quick else BENCH_SCENES,
-                                     train_scenes=30 if quick else None, progress=say)
+            short = quick or not full_generalization
+            with (RichReporter() if not as_json else contextlib.nullcontext(Reporter())) as reporter:
+                gen = gen_bench.run_generalization(
+                    bench_scenes=gen_bench.SHORT_BENCH_SCENES if short else gen_bench.BENCH_SCENES,
+                    train_scenes=gen_bench.SHORT_TRAIN_SCENES if short else None, progress=say, reporter=reporter)
+            part_seconds["generalization" + (" (short)" if short else "")] = time.perf_counter() - part_started
             paths += _write_generalization(out, gen)
+        command = {"wall_s": round(time.perf_counter() - started, 2),
+                   "cpu_s": round(_cpu_seconds() - cpu_started, 2),
+                   "parts_s": {k: round(v, 2) for k, v in part_seconds.items()},
+                   "load_average": [load_started, _load()]}
+        _finish_summary(out, command)
         if as_json:
             emit_json({"out": str(out), "files": [str(p.relative_to(out)) for p in paths],
-                       "headline": main.headline(), "wall_time_s": sum(r.wall_time_s for r in runs.values()),
+                       "headline": main.headline(), "wall_time_s": command["wall_s"], "cpu_time_s": command["cpu_s"],
                        "spaces": {sp: r.headline() for sp, r in runs.items()},
                        "generalization": None if gen is None else {
                            "adaptive": gen.overall("adaptive"), "complete": gen.overall("complete"),
@@ -125,6 +152,51 @@ def register(app: typer.Typer) -> None:
 
 
 _SPACE_SIZE = {"full": 160, "paper": 124}
+
+
+def _cpu_seconds() -> float:
+    """CPU seconds of this process and of the children it has waited for (the sweeps' workers, once reaped)."""
+    import resource
+
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def _load() -> float | None:
+    try:
+        return round(os.getloadavg()[0], 2)
+    except OSError:  # pragma: no cover - a platform without load averages
+        return None
+
+
+def _finish_summary(out: Path, command: dict) -> None:
+    """summary.md's wall-time line and results.json made to cover the whole command (every space, the clean
+    renders, the generalization benchmark), with its CPU time and the machine's load at its start and end."""
+    import json
+
+    from lpmtool.atomic import atomic_write_text
+
+    parts = ", ".join(f"{k} {v:.1f} s" for k, v in command["parts_s"].items())
+    loads = " → ".join("?" if x is None else f"{x:.1f}" for x in command["load_average"])
+    line = (f"- Wall time: {command['wall_s']:.1f} s ({command['wall_s'] / 60:.1f} min) for the whole command"
+            f"{f' ({parts})' if parts else ''}; CPU time {command['cpu_s']:.1f} s (this process and the workers "
+            f"it reaped); load average {loads}")
+    summary = out / "summary.md"
+    if summary.exists():
+        text = summary.read_text(encoding="utf-8").splitlines()
+        first = next((i for i, t in enumerate(text) if t.startswith("- Wall time:")), None)
+        if first is not None:
+            # the experiments' own time (and the parallel backend) stays beside it, on the next line
+            text[first] = line + "\n" + text[first].replace("- Wall time:", "- Of which the experiments of this "
+                                                              "space:", 1)
+        else:
+            text.append(line)
+        atomic_write_text(summary, "\n".join(text) + "\n")
+    results = out / "results.json"
+    if results.exists():
+        doc = json.loads(results.read_text(encoding="utf-8"))
+        doc["command"] = command
+        atomic_write_text(results, json.dumps(doc, indent=1) + "\n")
 
 
 def _write_generalization(out: Path, gen) -> list[Path]:  # noqa: ANN001

@@ -332,13 +332,15 @@ def corpus_root(purpose: str) -> Path:
 
 
 def generated_corpus(purpose: str = "train", *, n_scenes: int = 100, per_scene: int = 10,
-                     progress: Callable[[str], None] | None = None) -> GeneratedCorpus:
+                     progress: Callable[[str], None] | None = None,
+                     advance: Callable[[int], None] | None = None) -> GeneratedCorpus:
     """The generated corpus for `purpose` (``train`` or ``bench``) over its first `n_scenes` scenes.
 
     Scenes are drawn in a fixed order (an arrangement where the generator cannot find `per_scene`
     unambiguous instructions is skipped); each scene's instructions are cached on their own, so a larger
     `n_scenes` reuses what a smaller one built. Grounded texts are unique across the corpus (the first scene
     keeps one); a reference case ("pick up the cup" where there are two) may recur in other scenes.
+    `advance(1)` is called after each scene (a progress task's count).
     """
     if purpose not in SEEDS:
         raise ValueError(f"purpose must be one of {', '.join(SEEDS)}, not {purpose!r}")
@@ -360,6 +362,8 @@ def generated_corpus(purpose: str = "train", *, n_scenes: int = 100, per_scene: 
                 out.append(ins)
         if progress is not None and made % 10 == 0:
             progress(f"generated {purpose} corpus: {made}/{n_scenes} scenes, {len(out)} instructions")
+        if advance is not None:
+            advance(1)
     return GeneratedCorpus(purpose, out, root, time.perf_counter() - started)
 
 

@@ -78,8 +78,12 @@ def run_perception(instructions: Sequence[Any], held_out: Sequence[LooResult], t
     reporter = reporter or Reporter()
     by_id = {r.instruction: r for r in held_out}
     scenes = sorted({i.scene for i in instructions})
-    observations = {s: toolkit.observation(s) for s in scenes}  # renders are not perception: outside timing
-    truths = {s: toolkit.ground_truth(s) for s in scenes}
+    observations, truths = {}, {}
+    with reporter.task("exp 2: observations", len(scenes)) as advance:  # a fresh clone renders them here
+        for s in scenes:
+            observations[s] = toolkit.observation(s)  # renders are not perception: outside timing
+            truths[s] = toolkit.ground_truth(s)
+            advance(1)
     run = PerceptionRun(records=[], ground_truths=truths)
 
     first = instructions[0]

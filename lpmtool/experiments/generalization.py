@@ -32,6 +32,10 @@ from typing import Any
 
 #: Scenes of the benchmark corpus (about 14 instructions each, 4-5 of them reference cases).
 BENCH_SCENES = 30
+#: The short run `lpmtool eval` makes by default (and `--quick`): 10 benchmark scenes, models trained with 30
+#: generated scenes (`lpmtool eval --full-generalization`: all 30, with the production set's 100).
+SHORT_BENCH_SCENES = 10
+SHORT_TRAIN_SCENES = 30
 
 
 @dataclass
@@ -103,10 +107,14 @@ def _mean(xs: list[bool]) -> float:
 
 
 def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | None = None,
-                       progress: Callable[[str], None] | None = None) -> GeneralizationResults:
-    """Train on everything but the held-out types, test on the benchmark corpus in both modes."""
+                       progress: Callable[[str], None] | None = None, reporter: Any = None) -> GeneralizationResults:
+    """Train on everything but the held-out types, test on the benchmark corpus in both modes.
+
+    Each phase is a task of `reporter` (`lpmtool.experiments.progress.Reporter`) with its count, so that a
+    progress line can name it (the generated corpora, the SG's training world models, the fits, the test)."""
     from lpmtool import paths
-    from lpmtool.corpus.generated import HELD_OUT, VERSION, generated_corpus, primary_type
+    from lpmtool.corpus.generated import HELD_OUT, VERSION, generated_corpus
+    from lpmtool.experiments.progress import Reporter
     from lpmtool.grounder import Grounder
     from lpmtool.models.lpm import LanguagePerceptionModel
     from lpmtool.models.sg import SymbolGroundingModel
@@ -119,10 +127,13 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
     )
 
     say = progress or (lambda m: None)
+    reporter = reporter or Reporter()
     res = GeneralizationResults(held_out=HELD_OUT)
     t0 = time.perf_counter()
     scenes = train_scenes or GENERATED_SCENES
-    train = production_instructions(generated_scenes=scenes, exclude_types=HELD_OUT, progress=say)
+    with reporter.task("generalization: generated training scenes", scenes) as advance:
+        train = production_instructions(generated_scenes=scenes, exclude_types=HELD_OUT, progress=say,
+                                        advance=advance)
     res.train_instructions = len(train)
     # the benchmark's models are trained once per corpus version and size, then reused (like the label network)
     # ... and per label network: the SG trains on world models perceived with it
@@ -135,16 +146,32 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
         say(f"generalization: models trained without {', '.join(HELD_OUT)} loaded from {folder}")
     else:
         say(f"generalization: training on {len(train)} instructions without {', '.join(HELD_OUT)}")
-        lpm = LanguagePerceptionModel().fit(train)
-        sg = SymbolGroundingModel(negative_budget=SG_NEGATIVE_BUDGET).fit(
-            sg_examples(train, sg_world="both", progress=say))
+        with reporter.task("generalization: SG training world models", len(train)) as advance:
+            examples = sg_examples(train, sg_world="both", progress=say, advance=advance)
+        with reporter.task("generalization: fitting the LPM and the SG", 2) as advance:
+            lpm = LanguagePerceptionModel().fit(train)
+            advance(1)
+            sg = SymbolGroundingModel(negative_budget=SG_NEGATIVE_BUDGET).fit(examples)
+            advance(1)
+        del examples
         lpm.save(folder / "lpm.joblib")
         sg.save(folder / "sg.joblib")
     res.train_s = time.perf_counter() - t0
-    bench = generated_corpus("bench", n_scenes=bench_scenes, progress=say).instructions
+    with reporter.task("generalization: generated benchmark scenes", bench_scenes) as advance:
+        bench = generated_corpus("bench", n_scenes=bench_scenes, progress=say, advance=advance).instructions
     grounder = Grounder.of(lpm, sg)
     truths: dict[str, Any] = {}
     t0 = time.perf_counter()
+    with reporter.task("generalization: test instructions", len(bench)) as advance:
+        _test(bench, grounder, truths, res, say, advance)
+    res.test_s = time.perf_counter() - t0
+    return res
+
+
+def _test(bench: list[Any], grounder: Any, truths: dict[str, Any], res: GeneralizationResults,
+          say: Callable[[str], None], advance: Callable[[int], None]) -> None:
+    from lpmtool.corpus.generated import primary_type
+
     for k, ins in enumerate(bench):
         kind = primary_type(ins.types, ins.status, ins.template)
         for complete in (False, True):
@@ -159,8 +186,7 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
         res.outcomes.append(Outcome(ins.id, ins.text, kind, "truth", ins.status, r.status, right, why))
         if (k + 1) % 50 == 0:
             say(f"generalization: {k + 1}/{len(bench)} test instructions")
-    res.test_s = time.perf_counter() - t0
-    return res
+        advance(1)
 
 
 def truth_world_model(scene: Any) -> Any:
