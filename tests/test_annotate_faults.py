@@ -342,7 +342,10 @@ def _read_until(fd: int, marker: bytes | None, timeout: float) -> bytes:
     return out
 
 
-def test_sigint_to_the_tui_in_a_terminal_exits_130_and_keeps_the_edits(tmp_path):
+@pytest.mark.parametrize(("signum", "code", "said"), [(signal.SIGINT, 130, b"lpmtool: interrupted"),
+                                                      (signal.SIGTERM, 143, b"lpmtool: terminated")])
+def test_a_signal_to_the_tui_in_a_terminal_saves_restores_the_terminal_and_exits_128_plus_it(tmp_path, signum,
+                                                                                          code, said):
     import fcntl
     import pty
     import struct
@@ -365,7 +368,7 @@ def test_sigint_to_the_tui_in_a_terminal_exits_130_and_keeps_the_edits(tmp_path)
             _read_until(fd, None, 0.1)  # keep the terminal drained
             if log.exists() and log.stat().st_size:
                 break
-        os.kill(pid, signal.SIGINT)
+        os.kill(pid, signum)
         tail = _read_until(fd, None, 30)
     finally:
         done, status = os.waitpid(pid, os.WNOHANG)
@@ -373,7 +376,49 @@ def test_sigint_to_the_tui_in_a_terminal_exits_130_and_keeps_the_edits(tmp_path)
             os.kill(pid, signal.SIGKILL)
             _, status = os.waitpid(pid, 0)
         os.close(fd)
-    assert os.waitstatus_to_exitcode(status) == 130
-    assert b"lpmtool: interrupted" in tail and b"Traceback" not in tail
+    assert os.waitstatus_to_exitcode(status) == code
+    assert said in tail and b"Traceback" not in tail
+    # the terminal is given back: out of the alternate screen, the cursor shown, mouse reporting off
+    assert tail.rfind(b"\x1b[?1049l") > tail.rfind(b"\x1b[?1049h") and b"\x1b[?25h" in tail
+    assert b"\x1b[?1000l" in tail
     assert latest(corpus, "alice")[("fx01-01", "perceptual")]["nodes"]["/"] == []
     assert AnnotatorLog(corpus, "alice").acquire().release() is None  # the lock died with the app
+
+
+def test_without_a_terminal_a_bad_corpus_is_one_line_and_exit_2(tmp_path, capsys):
+    """No terminal to show an error screen on (nor a person to press q): the error line and exit 2, at once."""
+    assert main(["annotate", str(tmp_path / "missing")]) == 2  # before the TUI starts
+    assert capsys.readouterr().err == f"lpmtool: error: {tmp_path / 'missing'}: no such corpus folder\n"
+    (tmp_path / "empty").mkdir()  # a folder that only open_session, inside the app, finds wrong
+    done = subprocess.run([str(Path(sys.executable).with_name("lpmtool")), "annotate", str(tmp_path / "empty")],
+                          stdin=subprocess.DEVNULL, capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert f"lpmtool: error: {tmp_path / 'empty'}: not a corpus directory" in done.stderr.splitlines()[-1]
+
+
+@pytest.mark.asyncio
+async def test_sighup_saves_the_pending_edit_and_ends_the_app_with_129(tmp_path, monkeypatch):
+    """A hang-up (the terminal window closed) ends the app like a quit: the pending edit gets its retry, the
+    resume point is written, exit code 128 + 1 (the terminal restoring itself is the path SIGTERM's test shows)."""
+    corpus = tmp_path / "corpus"
+    shutil.copytree(FIXTURE, corpus)
+    app = create_app(corpus, "alice", **app_kwargs(corpus))
+    ignore = signal.signal(signal.SIGHUP, lambda *_: None)  # without the app's handler, pytest would die here
+    try:
+        await _hang_up_with_a_pending_edit(app, monkeypatch)
+    finally:
+        signal.signal(signal.SIGHUP, ignore)
+    assert app.return_code == 129 and app.exit_message is None
+    assert latest(corpus, "alice")[("fx01-01", "perceptual")]["nodes"]["/"] == []
+    assert (corpus / "annotators" / "alice.resume.json").exists()
+
+
+async def _hang_up_with_a_pending_edit(app, monkeypatch) -> None:
+    async with app.run_test(size=(120, 36)) as pilot:
+        disk = _SimulatedFullDisk(monkeypatch)
+        disk.full = True
+        await pilot.press("x")  # refused by the disk: pending
+        assert app.session.pending == 1
+        disk.full = False
+        os.kill(os.getpid(), signal.SIGHUP)
+        await pilot.pause(0.2)

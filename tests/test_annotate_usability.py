@@ -152,3 +152,36 @@ async def test_clear_all_and_copy_up(corpus):
         await pilot.press("z")
         assert s.symbols("fx01-01", "perceptual", "/") == ("gd:cuboid|cd:blue", "pd:6dof|cd:blue")
         await pilot.press("q")
+
+
+@pytest.mark.asyncio
+async def test_the_footer_is_recomputed_on_every_resize(corpus):
+    """160×48 → 100×30 → 160×48 used to leave the footer as it was at 100 columns."""
+    app = _app(corpus)
+
+    def footer() -> str:
+        return "".join(seg.text for seg in app.screen._compositor.render_strips()[-1]).rstrip()
+
+    async with app.run_test(size=(160, 48)) as pilot:
+        await pilot.pause()
+        wide = footer()
+        await pilot.resize_terminal(100, 30)
+        await pilot.pause()
+        narrow = footer()
+        await pilot.resize_terminal(160, 48)
+        await pilot.pause()
+        assert footer() == wide and len(wide) > 120 >= 100 >= len(narrow)
+        assert narrow.startswith(" ? Help  q Quit") and wide.startswith(narrow)
+        await pilot.press("q")
+
+
+@pytest.mark.asyncio
+async def test_help_counts_the_symbols_the_list_holds(corpus):
+    from lpmtool.symbols import symbol_names
+
+    app = _app(corpus)
+    async with app.run_test(size=SIZE) as pilot:
+        await pilot.press("f1")
+        notes = str(app.screen.query_one("#help-notes").render())
+        assert f"the {len(symbol_names())} perceptual symbols" in notes and len(symbol_names()) == 160
+        await pilot.press("escape", "q")

@@ -27,8 +27,9 @@ from textual.app import App, ComposeResult
 from textual.containers import Horizontal, Vertical, VerticalScroll
 from textual.css.query import NoMatches
 from textual.keys import key_to_character
-from textual.widgets import DataTable, Footer, Static, Tab, Tabs, Tree
+from textual.widgets import DataTable, Static, Tab, Tabs, Tree
 
+from lpmtool.annotate.footer import KeyFooter
 from lpmtool.annotate.keys import bindings
 from lpmtool.annotate.screens import ConfirmQuitScreen, ErrorScreen, HelpScreen
 from lpmtool.annotate.widgets import InstructionList, ObjectTable, PhraseTree, SymbolFilter, SymbolList
@@ -42,6 +43,15 @@ OBJECT_WIDTHS = (4, 20, 7, 8, 6, 17)
 MIN_SIZE = (100, 30)  # below this the app shows how big the terminal must be
 SCENE_HEIGHT = (12, 24)  # the scene panel's lines: the least, and the most (a 20-object table and its header)
 RESUME_EVERY_S = 3.0  # how often the resume point is written when it moved (and always on quit)
+#: the exit code for each signal that ends the app (saving first): 128 + the signal's number, as a shell reports it
+SIGNAL_EXIT = {signal.SIGINT: 130, signal.SIGTERM: 143, signal.SIGHUP: 129}
+
+
+def _has_terminal() -> bool:
+    """Whether a person can see the app and answer it (stdin and stdout are a terminal)."""
+    import sys
+
+    return all(stream is not None and stream.isatty() for stream in (sys.__stdin__, sys.__stdout__))
 
 
 def _natural(oid: str) -> tuple:
@@ -96,6 +106,7 @@ class AnnotateApp(App[int]):
         self._resume_saved: tuple[str, str, str] | None = None
         self._too_small = False
         self._shown_at_open: int | None = None
+        self._signals: list[int] = []  # the signals whose handlers are ours (see _catch_signals)
         self._scene_rows = 0  # objects in the table: the scene panel grows to show them all when there is room
 
     # -- layout ------------------------------------------------------------------------------------------------
@@ -123,7 +134,7 @@ class AnnotateApp(App[int]):
             yield ObjectTable(id="objects", cursor_type="none", zebra_stripes=True)
         yield Static("", id="status")
         yield Static("", id="too-small")
-        yield Footer()
+        yield KeyFooter()
 
     def on_mount(self) -> None:
         table = self.query_one("#objects", DataTable)
@@ -137,6 +148,9 @@ class AnnotateApp(App[int]):
             self.timings["open_session_s"] = time.perf_counter() - t0
         except BadInput as exc:
             self.error = str(exc)
+            if not self.is_headless and not _has_terminal():
+                self.exit(2, return_code=2)  # nobody could read the screen or press q: the command says it
+                return
             self.push_screen(ErrorScreen(self.error))
             return
         s = self.session
@@ -152,7 +166,7 @@ class AnnotateApp(App[int]):
         self.apply_filter("all", first=self.order != "corpus" and s.resume_point() is None)
         self.query_one("#tabs", Tabs).can_focus = False
         self.set_focus(self.query_one("#symbols", SymbolList))
-        self._catch_sigint()
+        self._catch_signals()
         resumed = self._resume()
         self._shown_at_open = self.current
         self._set_message(f"{resumed}F1 or ? shows the keys")
@@ -176,26 +190,32 @@ class AnnotateApp(App[int]):
         self._resume_saved = (self.iid, self.address, self.space)
         return f"resumed at {self.iid} {self.address} ({'Γ^S' if space == 'task' else 'Γ^P'}): "
 
-    def _catch_sigint(self) -> None:
-        """SIGINT (``kill -INT``, or Ctrl-C where the terminal still sends it as a signal) ends the app like a
-        quit that cannot ask: pending edits get one more try, the resume point is written, and the command says
-        ``lpmtool: interrupted`` and exits with 130 (asyncio's own handler made it a silent exit 0)."""
-        with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):  # not the main thread, Windows
-            asyncio.get_running_loop().add_signal_handler(signal.SIGINT, self._interrupted)
-            self._sigint = True
+    def _catch_signals(self) -> None:
+        """SIGINT (``kill -INT``, or Ctrl-C where the terminal still sends it as a signal), SIGTERM and SIGHUP end
+        the app like a quit that cannot ask: pending edits get one more try, the resume point is written, the app
+        leaves through Textual's own shutdown (which restores the terminal: main screen, cursor, no mouse mode)
+        and the command says why and exits with 128 + the signal (`SIGNAL_EXIT`). Without these handlers SIGINT
+        was a silent exit 0 (asyncio's handler) and SIGTERM or SIGHUP killed the process inside the alternate
+        screen."""
+        loop = asyncio.get_running_loop()
+        for signum, code in SIGNAL_EXIT.items():
+            with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):  # not the main thread
+                loop.add_signal_handler(signum, self._interrupted, code)
+                self._signals.append(signum)
 
-    def _interrupted(self) -> None:
+    def _interrupted(self, code: int = 130) -> None:
         s = self.session
         if s is not None and s.pending and not s.flush():
-            self.exit_message = (f"interrupted with {s.pending} unsaved edit(s) left out of {s.log_path} "
+            what = {129: "hung up", 143: "terminated"}.get(code, "interrupted")
+            self.exit_message = (f"{what} with {s.pending} unsaved edit(s) left out of {s.log_path} "
                                  f"({s.status.error})")
-        self._leave(130)
+        self._leave(code)
 
-    def _release_sigint(self) -> None:
-        if getattr(self, "_sigint", False):
-            self._sigint = False
+    def _release_signals(self) -> None:
+        while self._signals:
+            signum = self._signals.pop()
             with contextlib.suppress(Exception):
-                asyncio.get_running_loop().remove_signal_handler(signal.SIGINT)
+                asyncio.get_running_loop().remove_signal_handler(signum)
 
     def _save_resume_point(self, *, now: bool = False) -> None:
         """Write the resume point when it moved: in a thread while annotating (an fsync must not stall a key),
@@ -779,7 +799,7 @@ class AnnotateApp(App[int]):
         self.exit(code, return_code=code)
 
     def _close(self) -> None:
-        self._release_sigint()
+        self._release_signals()
         if self.session is not None:
             if self.session.log.lock.held:
                 self._save_resume_point(now=True)

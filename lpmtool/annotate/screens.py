@@ -29,13 +29,19 @@ def keys_table() -> Table:
     return table
 
 
-HELP_NOTES = (
-    "Every edit is written to your annotator file at once (one fsynced line, whole or not at all); the status line "
-    "says saved, or UNSAVED when the disk refused it (the edit is kept and retried; q asks before leaving it). "
-    "Undo and redo are saved edits too. Reopening resumes at the same instruction, node and tab. The suggestion is the rule-based annotator's pre-annotation (gold), or "
-    "the trained LPM when one exists (s switches). Γ^P: the 124 perceptual symbols; Γ^S: the task symbols of "
-    "the scene's objects (ids as in the picture and the object table)."
-)
+def help_notes() -> str:
+    """The help screen's notes; the size of Γ^P is counted from the symbol space the lists show (it said 124, the
+    paper's space, while the list held the 160 of the full space)."""
+    from lpmtool.symbols import symbol_names
+
+    return (
+        "Every edit is written to your annotator file at once (one fsynced line, whole or not at all); the status "
+        "line says saved, or UNSAVED when the disk refused it (the edit is kept and retried; q asks before leaving "
+        "it). Undo and redo are saved edits too. Reopening resumes at the same instruction, node and tab. The "
+        "suggestion is the rule-based annotator's pre-annotation (gold), or the trained LPM when one exists (s "
+        f"switches). Γ^P: the {len(symbol_names())} perceptual symbols; Γ^S: the task symbols of the scene's "
+        "objects (ids as in the picture and the object table)."
+    )
 
 
 class HelpScreen(ModalScreen[None]):
@@ -53,7 +59,7 @@ class HelpScreen(ModalScreen[None]):
     def compose(self) -> ComposeResult:
         with VerticalScroll():
             yield Static(keys_table(), id="help-keys")
-            yield Static(Text(HELP_NOTES), id="help-notes")
+            yield Static(Text(help_notes()), id="help-notes")
         yield Footer()
 
     def action_dismiss_help(self) -> None:

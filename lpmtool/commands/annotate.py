@@ -8,6 +8,9 @@ import typer
 
 from lpmtool.commands._output import JSON_HELP, emit_json
 
+#: what the command says when a signal ended the TUI (SIGINT says "interrupted" through `lpmtool.cli`)
+SIGNAL_WORDS = {143: "terminated (SIGTERM); every edit was saved", 129: "hung up (SIGHUP); every edit was saved"}
+
 
 def register(app: typer.Typer) -> None:
     app.command("annotate")(annotate)
@@ -38,6 +41,9 @@ def annotate(
 
     if order not in ORDERS:
         raise BadInput(f"--order {order!r}: use one of {', '.join(ORDERS)}")
+    if corpus_dir is not None and not corpus_dir.is_dir():  # one line before the TUI, terminal or not
+        raise BadInput(f"{corpus_dir}: no such corpus folder" if not corpus_dir.exists() else
+                       f"{corpus_dir}: not a folder (give the corpus folder, with instructions.jsonl in it)")
     _check_annotator_file(corpus_dir, annotator)  # before the TUI: one line and exit 2, not a screen
     from lpmtool.annotate import create_app
 
@@ -58,6 +64,12 @@ def annotate(
         if app.exit_message:
             typer.echo(f"lpmtool: {app.exit_message}", err=True)
         raise typer.Exit(130)
+    if code in SIGNAL_WORDS:  # SIGTERM, SIGHUP: saved, the terminal restored; one line says why it ended
+        import contextlib
+
+        with contextlib.suppress(OSError):  # after a hang-up the terminal may be gone
+            typer.echo(f"lpmtool: {app.exit_message or SIGNAL_WORDS[code]}", err=True)
+        raise typer.Exit(code)
     if app.exit_message:
         raise WorkFailed(app.exit_message)
     if code:
