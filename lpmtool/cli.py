@@ -27,7 +27,7 @@ _ABORT = (click.exceptions.Abort, typer.Abort)
 
 
 COMMAND_MODULES = ("grammar", "scenes", "perception", "corpus", "models", "annotate", "experiments", "execute",
-                   "shell")
+                   "shell", "h2sl")
 
 app = typer.Typer(
     name="lpmtool",

@@ -1,0 +1,47 @@
+"""`lpmtool h2sl eval DIR`: lpmtool's DCG on h2sl's manipulation corpus (docs/H2SL.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from lpmtool.commands._output import JSON_HELP, emit_json
+
+
+def register(app: typer.Typer) -> None:
+    h2sl_app = typer.Typer(help="Head to head with h2sl (the reference C++ DCG): read its corpus, cross-validate.",
+                           no_args_is_help=True)
+
+    @h2sl_app.command("eval")
+    def evaluate(
+        directory: Path = typer.Argument(..., help="h2sl's corpus folder (data/training/manipulation_corpus: "
+                                         "example_*.xml)."),
+        folds: int = typer.Option(5, "--folds", help="Cross-validation folds, by world (2 .. number of worlds)."),
+        seed: int = typer.Option(0, "--seed", help="Seed of the fold assignment and of training."),
+        beam: int = typer.Option(4, "--beam", min=1, help="Beam width (h2sl's default is 4)."),
+        as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
+    ) -> None:
+        """Train on the folds' other worlds, ground each held-out example on its gold tree, and report root
+        accuracy (the root's grounding set equals the gold set), complete-tree accuracy and the median
+        inference time per phrase. Progress goes to stderr."""
+        import sys
+
+        from lpmtool.h2sl import cross_validate, read_corpus
+
+        examples = read_corpus(directory)
+        result = cross_validate(examples, folds=folds, seed=seed, beam_width=beam,
+                                progress=lambda m: print(m, file=sys.stderr, flush=True)).summary()
+        if as_json:
+            emit_json(result)
+            return
+        typer.echo(f"{result['n']} examples, {result['folds']} folds by world (held out)")
+        typer.echo(f"root accuracy      {100 * result['root_accuracy']:.1f}%")
+        typer.echo(f"complete accuracy  {100 * result['complete_accuracy']:.1f}%")
+        typer.echo(f"per phrase         {result['per_phrase_ms']:.2f} ms median "
+                   f"({result['per_phrase_ms_mean']:.2f} ms mean)")
+        typer.echo(f"training           {result['training_s_per_fold']:.1f} s per fold")
+        typer.echo("wrong roots by family: " + ", ".join(f"{k} {v}" for k, v in
+                                                          result["root_errors_by_family"].items()))
+
+    app.add_typer(h2sl_app, name="h2sl")

@@ -1,0 +1,161 @@
+"""The DCG domain of h2sl's groundings: the world's symbol space and the world-model context tokens.
+
+The engine (`lpmtool.dcg`) supplies the phrase features, the match tokens (a candidate equals, or shares its
+object set, type, relation, index or number with, a grounding a child expressed) and the lexical tokens. This
+module adds what only the world model can say, computed from the children's groundings and the words' learned
+meanings (the engine's `Lexicon`: "third" means ``idx:3``, "five" ``num:5``, "left" ``rel:left``):
+
+- an object is the i-th most <relation> of a reference set ("the third block from the left"): the reference sets
+  are the children's containers (their objects), or every block when no child expressed one; i and the
+  relation come from the children's index, relation and object-property groundings and from the words (no
+  index: the first, a superlative);
+- an object is among, or a container is exactly, the N most <relation> blocks of a reference set ("four blocks on
+  the right", N from a number or abstract container);
+- an object belongs to a container a child expressed; a container is a strict subset of one.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from lpmtool.dcg.hashing import token
+from lpmtool.dcg.space import SymbolSpace
+from lpmtool.h2sl.symbols import DIRECTIONS, MAX_INDEX, MAX_NUMBER, RELATIONS, WorldGeometry, world_space
+from lpmtool.language import Phrase
+
+#: relations with an order over objects (the ones a rank or a top-N can use)
+ORDERED = (*DIRECTIONS, "center")
+N_CONTEXT = 6
+_T = {s: np.uint64(token(s)) for s in (
+    "ctx:o_in_child", "ctx:c_subset_child", "ctx:ref=child", "ctx:ref=all",
+    *(f"ctx:{t}@{w}" for t in ("rank", "o_topn", "c_topn") for w in ("child", "all")),
+    *(f"ctx:rank:{r}" for r in ORDERED), *(f"ctx:topn:{r}" for r in ORDERED))}
+#: value hash -> (slot, value) for the slots the context reads
+_VALUES = {token(f"rel:{r}"): ("rel", r) for r in RELATIONS}
+_VALUES.update({token(f"idx:{k}"): ("idx", k) for k in range(1, MAX_INDEX + 1)})
+_VALUES.update({token(f"num:{n}"): ("num", n) for n in range(1, MAX_NUMBER + 1)})
+
+
+class H2slDomain:
+    """What the h2sl model tells the engine. `engine` is the DCG that uses it (its lexicon gives the words'
+    meanings); a context is ``(world_model, types)``."""
+
+    phrase_templates = ("type", "words", "pos", "rule", "child_types", "child_words", "child_groundings")
+    summary_attributes = ("kind", "rel")
+
+    def __init__(self) -> None:
+        self.engine: Any = None
+
+    def space(self, context: Any) -> SymbolSpace:
+        world, types = context
+        key = "_h2sl_space"
+        cached = getattr(world, key, None)
+        if cached is None:
+            cached = world_space(world, types)
+            object.__setattr__(world, key, cached)
+        return cached
+
+    @staticmethod
+    def release_space(space: SymbolSpace) -> None:
+        space.extra.pop("facts_memo", None)
+
+    # ---- what the children and the words say --------------------------------------------------------------
+    def _word_facts(self, phrase: Phrase) -> tuple[set[str], set[int], set[int]]:
+        lexicon = getattr(self.engine, "lexicon_", None)
+        rels: set[str] = set()
+        idxs: set[int] = set()
+        nums: set[int] = set()
+        if lexicon is None:
+            return rels, idxs, nums
+        for values in lexicon.expected([w for w, _ in phrase.words]).values():
+            for v in values.tolist():
+                hit = _VALUES.get(int(v))
+                if hit is None:
+                    continue
+                slot, value = hit
+                (rels if slot == "rel" else idxs if slot == "idx" else nums).add(value)
+        return rels, idxs, nums
+
+    def _facts(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]]) -> dict:
+        ex = space.extra
+        rels, idxs, nums = self._word_facts(phrase)
+        sets: list[np.ndarray] = []
+        objects: set[int] = set()
+        attrs = space.attributes
+        for _, idx in children:
+            for i in idx.tolist():
+                kind = ex["kinds"][i]
+                rel, k, n = attrs["rel"][i], attrs["idx"][i], attrs["num"][i]
+                if rel is not None and kind != "region_container" and kind != "region":
+                    rels.add(rel[4:])
+                if k is not None:
+                    idxs.add(int(k[4:]))
+                if n is not None:
+                    nums.add(int(n[4:]))
+                if kind == "container":
+                    sets.append(np.array(ex["members"][i], dtype=np.int64))
+                elif kind == "object":
+                    objects.add(ex["members"][i][0])
+        return {"rels": [r for r in ORDERED if r in rels], "idxs": sorted(idxs) or [1], "nums": sorted(nums),
+                "sets": sets, "objects": objects}
+
+    # ---- context tokens -----------------------------------------------------------------------------------
+    def context_tokens(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
+                       lexical_ok: np.ndarray) -> np.ndarray:
+        ex = space.extra
+        memo = ex.setdefault("facts_memo", {})
+        # (the words' meanings are the engine's lexicon's: a space shared by two models keys them apart)
+        key = (id(getattr(self.engine, "lexicon_", None)), tuple(w for w, _ in phrase.words),
+               tuple(i.tobytes() for _, i in children))
+        hit = memo.get(key)
+        if hit is not None:
+            return hit
+        geo: WorldGeometry = ex["geometry"]
+        facts = self._facts(space, phrase, children)
+        out = np.zeros((len(space), N_CONTEXT), dtype=np.uint64)
+        obj_rows = ex["object_rows"]  # object row i is world object i (`world_space` adds them first)
+        where = "child" if facts["sets"] else "all"
+        refs = facts["sets"] or [geo.blocks]
+        out[:, 5] = _T[f"ctx:ref={where}"]
+        in_child = set(facts["objects"])
+        for s in facts["sets"]:
+            in_child.update(s.tolist())
+        if in_child:
+            out[obj_rows[sorted(in_child)], 0] = _T["ctx:o_in_child"]
+        set_rows = ex["set_rows"]
+        for ref in refs:
+            if ref.size == 0:
+                continue
+            for rel in facts["rels"]:
+                order = geo.order(ref, rel)
+                for k in facts["idxs"]:
+                    if k <= len(order):
+                        row = obj_rows[order[k - 1]]
+                        out[row, 1] = _T[f"ctx:rank@{where}"]
+                        out[row, 2] = _T[f"ctx:rank:{rel}"]
+                for n in facts["nums"]:
+                    if n <= len(order):
+                        chosen = order[:n]
+                        out[obj_rows[chosen], 3] = _T[f"ctx:o_topn@{where}"]
+                        out[obj_rows[chosen], 4] = _T[f"ctx:topn:{rel}"]
+                        # the containers of exactly those objects
+                        for row in set_rows.get(tuple(sorted(chosen.tolist())), ()):
+                            if out[row, 3] == 0:
+                                out[row, 3] = _T[f"ctx:c_topn@{where}"]
+                                out[row, 4] = _T[f"ctx:topn:{rel}"]
+        if facts["sets"]:
+            membership = ex["membership"]
+            sizes = membership.sum(axis=1)
+            subset = np.zeros(len(membership), dtype=bool)
+            for s in facts["sets"]:
+                inside = np.zeros(membership.shape[1], dtype=bool)
+                inside[s] = True
+                subset |= ~(membership & ~inside).any(axis=1) & (sizes < s.size)
+            out[ex["container_rows"][subset], 0] = _T["ctx:c_subset_child"]
+        out.flags.writeable = False
+        if len(memo) > 4096:
+            memo.clear()
+        memo[key] = out
+        return out

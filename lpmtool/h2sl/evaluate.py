@@ -1,0 +1,104 @@
+"""Cross-validation of the h2sl model on h2sl's corpus, with folds by world (a test world is never trained on).
+
+Metrics, per held-out example: *root accuracy*, the root's predicted grounding set equal to the gold one as sets
+(h2sl's evaluator compares the root's grounding sets); *complete-tree accuracy*, every node's set equal; the
+*per-phrase inference time*, the example's whole inference (its symbol space included) divided by its phrases.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections import Counter, defaultdict
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lpmtool.errors import BadInput
+from lpmtool.h2sl.model import H2slModel
+from lpmtool.h2sl.reader import H2slExample
+
+
+def world_folds(examples: Sequence[H2slExample], k: int, seed: int = 0) -> list[int]:
+    """The fold of each example: worlds shuffled under `seed`, then each (largest first) to the fold with the
+    fewest examples so far. Every example of a world is in the same fold."""
+    worlds = sorted({e.world_key for e in examples})
+    if not 2 <= k <= len(worlds):
+        raise BadInput(f"--folds: {k} folds need 2 to {len(worlds)} (the number of worlds)")
+    count = Counter(e.world_key for e in examples)
+    order = [worlds[i] for i in np.random.default_rng(seed).permutation(len(worlds))]
+    order.sort(key=lambda w: -count[w])  # stable: ties keep the shuffled order
+    load = [0] * k
+    fold_of = {}
+    for w in order:
+        f = min(range(k), key=lambda i: (load[i], i))
+        fold_of[w] = f
+        load[f] += count[w]
+    return [fold_of[e.world_key] for e in examples]
+
+
+def family(symbol: str) -> str:
+    return symbol.split(":", 1)[0]
+
+
+@dataclass
+class Evaluation:
+    n: int
+    folds: int
+    root_correct: int
+    complete_correct: int
+    per_phrase_s: list[float]  # per example: inference time / phrases
+    training_s: list[float]  # per fold
+    family_errors: dict[str, int] = field(default_factory=dict)  # symbols wrong (missed or extra) over all nodes
+    root_family_errors: dict[str, int] = field(default_factory=dict)  # roots wrong, by the families involved
+
+    def summary(self) -> dict:
+        ms = [1000 * s for s in self.per_phrase_s]
+        return {
+            "root_accuracy": self.root_correct / self.n,
+            "complete_accuracy": self.complete_correct / self.n,
+            "per_phrase_ms": statistics.median(ms),
+            "per_phrase_ms_mean": statistics.fmean(ms),
+            "n": self.n,
+            "folds": self.folds,
+            "training_s_per_fold": statistics.fmean(self.training_s),
+            "family_errors": dict(sorted(self.family_errors.items(), key=lambda kv: -kv[1])),
+            "root_errors_by_family": dict(sorted(self.root_family_errors.items(), key=lambda kv: -kv[1])),
+        }
+
+
+def cross_validate(examples: Sequence[H2slExample], *, folds: int = 5, seed: int = 0, beam_width: int = 4,
+                   progress: Callable[[str], None] | None = None, **model_params) -> Evaluation:
+    fold_of = world_folds(examples, folds, seed)
+    root = complete = 0
+    per_phrase: list[float] = []
+    training: list[float] = []
+    errors: dict[str, int] = defaultdict(int)
+    root_errors: dict[str, int] = defaultdict(int)
+    for f in range(folds):
+        train = [e for e, g in zip(examples, fold_of, strict=True) if g != f]
+        test = [e for e, g in zip(examples, fold_of, strict=True) if g == f]
+        t0 = time.perf_counter()
+        model = H2slModel(beam_width=beam_width, random_state=seed, **model_params).fit(train)
+        training.append(time.perf_counter() - t0)
+        model.ground(test[0])  # warm-up (first-use tables), not timed
+        for e in test:
+            inf = model.ground(e)
+            per_phrase.append(inf.total_s / len(e.gold))
+            ok_root = set(inf.root) == set(e.root)
+            root += ok_root
+            if not ok_root:
+                for fam in sorted({family(s) for s in set(inf.root) ^ set(e.root)}):
+                    root_errors[fam] += 1
+            wrong = [a for a in e.gold if set(inf.nodes[a]) != set(e.gold[a])]
+            complete += not wrong
+            for a in wrong:
+                for s in set(inf.nodes[a]) ^ set(e.gold[a]):
+                    errors[family(s)] += 1
+        if progress is not None:
+            progress(f"fold {f + 1}/{folds}: trained on {len(train)} in {training[-1]:.1f} s, tested {len(test)}; "
+                     f"root so far {root}/{len(per_phrase)}")
+    return Evaluation(n=len(per_phrase), folds=folds, root_correct=root, complete_correct=complete,
+                      per_phrase_s=per_phrase, training_s=training, family_errors=dict(errors),
+                      root_family_errors=dict(root_errors))

@@ -1,0 +1,118 @@
+"""lpmtool.h2sl: the reader of h2sl's XML, its symbol space, the model and `lpmtool h2sl eval` (small fixtures)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lpmtool.cli import main
+from lpmtool.h2sl import H2slFormatError, H2slModel, cross_validate, read_corpus, read_example, world_folds
+from lpmtool.h2sl.symbols import geometry, world_space
+from tests.h2sl_fixtures import write_corpus
+
+FIXTURE = Path(__file__).parent / "fixtures" / "h2sl" / "example_0001.xml"
+
+
+def test_reader_builds_the_tree_in_word_order_the_world_and_the_gold_sets():
+    ex = read_example(FIXTURE)
+    assert ex.instruction == "the second block from the left"
+    # the XML lists the PP first and its words out of order: children and words follow `order`
+    assert ex.tree.text == "the second block from the left"
+    assert [c.type for c in ex.tree.children] == ["NP", "PP"]
+    assert ex.tree.children[1].words == [("from", "IN")]
+    assert ex.tree.children[1].children[0].words == [("the", "DT"), ("left", "NN")]
+    assert ex.tree.addresses() == ["/", "/0", "/1", "/1/1"]
+    assert ex.gold["/"] == ["object:b2"]
+    assert ex.gold["/0"] == ["index:2", "object:b2", "object_property:block,na,2", "object_type:block"]
+    assert ex.gold["/1/1"] == ["spatial_relation:left"]
+    assert [o.id for o in ex.world.objects][:3] == ["robot-left_hand", "robot-right_hand", "b1"]
+    assert ex.world.object("b3").properties["position"] == [1.0, -0.2, 0.74]
+    assert ex.types["table"] == "table"
+
+
+def test_containers_are_sets_of_objects_whatever_the_order_written(tmp_path):
+    text = FIXTURE.read_text().replace(
+        '<object id="b2"/>\n    </grounding_set>',
+        '<container container_type="row" object_ids="b3,b1,b2"/>\n    </grounding_set>', 1)
+    (tmp_path / "example_0001.xml").write_text(text)
+    assert read_example(tmp_path / "example_0001.xml").gold["/"] == ["container:row{b1,b2,b3}"]
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (('position="1.0,0.1,0.74"', 'position="1.0,0.1"'), "world/object[3][@id=b2]/position: expected 3"),
+    (('<index value="2"/>', '<index/>'), "NP/NP/grounding_set/index: missing attribute 'value'"),
+    (('<index value="2"/>', '<colour value="2"/>'), "NP/NP/grounding_set: unknown grounding <colour>"),
+    (('<JJ text="second" order="1"/>', '<JJ text="second"/>'), "NP/NP/JJ: word 'second' has no integer order"),
+    (("</root>", ""), "xml: no element found"),
+])
+def test_a_bad_file_names_the_file_the_element_and_what_is_wrong(tmp_path, capsys, edit, message):
+    bad = tmp_path / "example_0001.xml"
+    bad.write_text(FIXTURE.read_text().replace(*edit))
+    with pytest.raises(H2slFormatError) as err:
+        read_example(bad)
+    assert str(err.value).startswith(f"{bad}: {message}")
+    assert main(["h2sl", "eval", str(tmp_path), "--folds", "2"]) == 2
+    out = capsys.readouterr()
+    assert out.out == "" and len(out.err.strip().splitlines()) == 1 and message in out.err
+
+
+def test_an_entity_expansion_is_refused(tmp_path):
+    bomb = tmp_path / "example_0001.xml"
+    bomb.write_text('<?xml version="1.0"?><!DOCTYPE r [<!ENTITY a "aaaa">]><root>&a;</root>')
+    with pytest.raises(H2slFormatError, match="xml: refused"):
+        read_example(bomb)
+
+
+def test_the_space_holds_the_extreme_sets_and_left_is_the_larger_y():
+    ex = read_example(FIXTURE)
+    geo = geometry(ex.world, ex.types)
+    ids = np.array(geo.ids)
+    assert ids[geo.order(geo.blocks, "left")].tolist() == ["b1", "b2", "b3"]
+    assert ids[geo.order(geo.blocks, "right")].tolist() == ["b3", "b2", "b1"]
+    assert ids[geo.order(geo.blocks, "center")][0] == "b2"
+    names = set(world_space(ex.world, ex.types).names)
+    for gold in ex.gold.values():
+        assert set(gold) <= names
+    assert {"container:row{b1,b2,b3}", "container:group{b2,b3}", "container:column{b1,b2}",
+            "container:group{robot-left_hand,robot-right_hand}"} <= names
+    # near/far is the distance from the robot (at the origin): b2 (1.0, 0.1) is the nearest, b1 and b3 farther
+    assert ids[geo.order(geo.blocks, "near")][0] == "b2"
+    assert "container:group{b1,b3}" in names
+
+
+def test_folds_keep_each_world_in_one_fold(tmp_path):
+    examples = read_corpus(write_corpus(tmp_path, n_worlds=5)[0].parent)
+    folds = world_folds(examples, 3)
+    for w in {e.world_key for e in examples}:
+        assert len({f for e, f in zip(examples, folds, strict=True) if e.world_key == w}) == 1
+    assert sorted(set(folds)) == [0, 1, 2]
+    with pytest.raises(Exception, match="--folds: 9 folds need 2 to 5"):
+        world_folds(examples, 9)
+
+
+def test_the_model_grounds_held_out_worlds(tmp_path):
+    """Trained on three worlds, tested on a fourth (never seen): ordinals, numbers on a side and rows."""
+    examples = read_corpus(write_corpus(tmp_path, n_worlds=4, seed=3)[0].parent)
+    held_out = examples[-6:]
+    assert {e.world_key for e in held_out}.isdisjoint({e.world_key for e in examples[:-6]})
+    model = H2slModel().fit(examples[:-6])
+    roots = [set(model.ground(e).root) == set(e.root) for e in held_out]
+    assert all(roots), [e.instruction for e, ok in zip(held_out, roots, strict=True) if not ok]
+    inf = model.ground(held_out[0])
+    assert set(inf.nodes) == set(held_out[0].gold)
+
+
+def test_eval_json_reports_the_documented_keys_and_is_deterministic(tmp_path, capsys):
+    write_corpus(tmp_path, n_worlds=4, seed=1)
+    assert main(["h2sl", "eval", str(tmp_path), "--folds", "2", "--json"]) == 0
+    out = capsys.readouterr()
+    first = json.loads(out.out)
+    assert {"root_accuracy", "complete_accuracy", "per_phrase_ms", "n", "folds"} <= set(first)
+    assert first["n"] == 24 and first["folds"] == 2 and 0 < first["per_phrase_ms"] < 1000
+    assert "fold 2/2" in out.err
+    again = cross_validate(read_corpus(tmp_path), folds=2).summary()
+    assert (again["root_accuracy"], again["complete_accuracy"]) == (first["root_accuracy"],
+                                                                    first["complete_accuracy"])
