@@ -37,7 +37,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scene", default="all", help="a scene id, or 'all'")
     parser.add_argument("-r", "--repeats", type=int, default=3)
-    parser.add_argument("--models", type=Path, default=None, help="folder with lpm.joblib and sg.joblib")
+    parser.add_argument("--models", type=Path, default=None, help="folder with lpm.npz and sg.npz")
     args = parser.parse_args()
 
     from lpmtool import paths
@@ -48,8 +48,8 @@ def main() -> None:
     from lpmtool.world import get_observation
 
     models = args.models or paths.models_dir()
-    lpm = LanguagePerceptionModel.load(models / "lpm.joblib")
-    sg = SymbolGroundingModel.load(models / "sg.joblib")
+    lpm = LanguagePerceptionModel.load(models / "lpm.npz")
+    sg = SymbolGroundingModel.load(models / "sg.npz")
     pipeline = Pipeline()
     instructions = [i for i in load_corpus().instructions if args.scene in ("all", i.scene)]
     complete: dict[str, object] = {}

@@ -7,7 +7,7 @@ each model's accuracy, the confusion among the four object kinds (and the YCB la
 many of each kind's errors are partly visible objects (fewer than 60% of the visible pixels of that kind's
 90th percentile).
 
-    .venv/bin/python benchmarks/label_validation.py [MODEL.joblib ...] [--scenes 80] [--cache FILE]
+    .venv/bin/python benchmarks/label_validation.py [MODEL.npz ...] [--scenes 80] [--cache FILE]
 
 Without a model path: the label model of the models folder (``$LPMTOOL_MODELS`` or models/). Rendering 80 scenes
 takes about a minute of CPU; ``--cache`` keeps the set in a pickle for the next run.

@@ -77,7 +77,7 @@ def _adaptive(pipeline: Pipeline) -> list:
     from lpmtool.corpus import load_corpus
     from lpmtool.models import LanguagePerceptionModel
 
-    lpm = LanguagePerceptionModel.load(paths.models_dir() / "lpm.joblib")
+    lpm = LanguagePerceptionModel.load(paths.models_dir() / "lpm.npz")
     return [(get_observation(i.scene), lpm.predict(i.phrases)) for i in load_corpus().instructions]
 
 

@@ -68,7 +68,7 @@ def _load_package(root: str | None):
 def _models(models: Path):
     from lpmtool.models import LanguagePerceptionModel, SymbolGroundingModel
 
-    return LanguagePerceptionModel.load(models / "lpm.joblib"), SymbolGroundingModel.load(models / "sg.joblib")
+    return LanguagePerceptionModel.load(models / "lpm.npz"), SymbolGroundingModel.load(models / "sg.npz")
 
 
 def _cpu_median_fresh(call: Callable[[object], object], wm, repeats: int) -> float:
@@ -159,7 +159,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scene", default="scene05", help="a scene id, or 'all'")
     parser.add_argument("-r", "--repeats", type=int, default=15)
-    parser.add_argument("--models", type=Path, default=None, help="folder with lpm.joblib and sg.joblib")
+    parser.add_argument("--models", type=Path, default=None, help="folder with lpm.npz and sg.npz")
     parser.add_argument("--baseline", default=None, help="folder holding another commit's lpmtool package")
     parser.add_argument("--rounds", type=int, default=2, help="alternating rounds with --baseline")
     parser.add_argument("--current", default=None,

@@ -1,7 +1,7 @@
 """The one library entry point of the chain: parse -> LPM -> perception -> SG -> reference semantics.
 
     from lpmtool.grounder import Grounder
-    g = Grounder()                                   # loads (or, the first time, trains) the models once
+    g = Grounder()                                   # loads the models once (never trains them)
     r = g.ground("scene01", "pick up the green cup")  # adaptive perception; complete=True for the baseline
     r.status, r.constraints, r.clarification, r.candidates, r.world_model, r.timings
 
@@ -81,21 +81,23 @@ class Grounder:
 
     Parameters
     ----------
-    models : folder with ``lpm.joblib`` and ``sg.joblib`` (default `lpmtool.paths.models_dir()`).
+    models : folder with ``lpm.npz`` and ``sg.npz`` (default `lpmtool.paths.models_dir()`).
     beam_width : beam of both models (default: as trained).
-    train_if_missing : train the models (and the label network) when the folder has none, saying so through
-        `log` (default: one line on stderr).
+    log : where notes go (default: one line on stderr).
     grammar : the grammar text is parsed with, ``extended`` (the default: what a person types, rewritten into
         the paper's words, `lpmtool.language.canonical`) or ``paper`` (the appendix).
+
+    A missing, empty or incomplete models folder is a one-line `BadInput` naming `lpmtool train`: nothing is
+    trained here (`lpmtool.shipped.models_folder`; the default ``models/`` gets the shipped models on first use).
     """
 
-    def __init__(self, models: Path | None = None, *, beam_width: int | None = None, train_if_missing: bool = True,
+    def __init__(self, models: Path | None = None, *, beam_width: int | None = None,
                  log: Callable[[str], None] | None = None, grammar: str = INTERACTIVE_GRAMMAR) -> None:
-        from lpmtool import paths
+        from lpmtool import shipped
         from lpmtool.models.lpm import LanguagePerceptionModel
         from lpmtool.models.sg import SymbolGroundingModel
         from lpmtool.perception import Pipeline
-        from lpmtool.training import LPM_FILE, SG_FILE, train_models
+        from lpmtool.training import LPM_FILE, SG_FILE
 
         self.log = log or (lambda msg: print(f"lpmtool: {msg}", file=sys.stderr))
         self.beam_width = beam_width
@@ -106,15 +108,7 @@ class Grounder:
             self.load_s = 0.0
             self.pipeline = Pipeline()
             return
-        folder = Path(models) if models is not None else paths.models_dir()
-        if not (folder / LPM_FILE).exists() or not (folder / SG_FILE).exists():
-            if not train_if_missing:
-                from lpmtool.errors import BadInput
-
-                raise BadInput(f"no trained models in {folder}: run `lpmtool train`")
-            self.log(f"no trained models in {folder}; training them now (`lpmtool train`)...")
-            _ensure_label_model()
-            train_models(folder)
+        folder = shipped.models_folder(models, (LPM_FILE, SG_FILE), log=self.log)
         t0 = time.perf_counter()
         self.lpm = LanguagePerceptionModel.load(folder / LPM_FILE)
         self.sg = SymbolGroundingModel.load(folder / SG_FILE)
@@ -218,10 +212,3 @@ def true_ids(world_model: Any, scene: str) -> dict[str, str | None]:
         return {o.id: None for o in world_model.objects}
     return {o.id: mapping.get(o.id) for o in world_model.objects}
 
-
-def _ensure_label_model() -> None:
-    from lpmtool.evaluation.label_training import load_or_train  # perception only loads; training renders
-    from lpmtool.perception.label import default_model_path
-
-    if not default_model_path().exists():
-        load_or_train()

@@ -32,18 +32,23 @@ def corpus_dir() -> Path:
     return Path(os.environ.get("LPMTOOL_CORPUS", project_root() / "corpus"))
 
 
-def models_dir() -> Path:
-    """Trained models: ``$LPMTOOL_MODELS``, else ``models/``, filled from the shipped models on first use."""
-    env = os.environ.get("LPMTOOL_MODELS")
-    if env:
-        return Path(env)
-    from lpmtool import shipped
+def default_models_dir() -> Path:
+    """The checkout's own models folder, ``models/`` (what `lpmtool.shipped.models_folder` fills on first use)."""
+    return project_root() / "models"
 
-    folder = project_root() / "models"
-    shipped.seed(folder)  # a fresh clone: copy lpmtool/data/models/ (says so); else nothing
-    return folder
+
+def models_dir() -> Path:
+    """Trained models: ``$LPMTOOL_MODELS``, else ``models/``. Only a location: nothing is copied or trained here
+    (`lpmtool.shipped.models_folder` checks a folder and copies the shipped models into an empty ``models/``)."""
+    env = os.environ.get("LPMTOOL_MODELS")
+    return Path(env) if env else default_models_dir()
 
 
 def cache_dir() -> Path:
-    """Renders and other regenerated artefacts (never committed)."""
-    return Path(os.environ.get("LPMTOOL_CACHE", project_root() / ".cache"))
+    """Renders and other regenerated artefacts (never committed); a file in its place is a `BadInput`."""
+    folder = Path(os.environ.get("LPMTOOL_CACHE", project_root() / ".cache"))
+    if folder.exists() and not folder.is_dir():
+        from lpmtool.errors import BadInput
+
+        raise BadInput(f"the cache folder {folder} is a file, not a folder: move it away (or set $LPMTOOL_CACHE)")
+    return folder

@@ -31,8 +31,8 @@ from lpmtool.models.sg import SymbolGroundingModel
 from lpmtool.symbols import parse_task_symbol
 from lpmtool.world_model import WorldModel
 
-LPM_FILE = "lpm.joblib"
-SG_FILE = "sg.joblib"
+LPM_FILE = "lpm.npz"
+SG_FILE = "sg.npz"
 
 
 def to_world_ids(nodes: dict[str, list[str]], true_to_world: dict[str, str]) -> dict[str, list[str]]:

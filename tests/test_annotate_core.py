@@ -186,7 +186,7 @@ def test_model_suggestions_and_low_confidence_filter(corpus):
     with pytest.raises(BadInput, match="no lpm model suggestion"):
         s.accept_node("fx01-01", "task", "/", source=1)  # the LPM suggests Γ^P only
     s.log.release()
-    assert [x.name for x in default_suggesters(corpus)] == ["rules"]  # no lpm.joblib there
+    assert [x.name for x in default_suggesters(corpus)] == ["rules"]  # no lpm.npz there
 
 
 def test_a_torn_last_line_and_bad_lines_anywhere_are_moved_aside_with_a_notice(corpus):

@@ -97,19 +97,19 @@ def test_regularisation_is_a_real_parameter(tiny, lpm):
 
 
 def test_save_load_and_bad_model_files(tmp_path, tiny, lpm):
-    path = lpm.save(tmp_path / "lpm.joblib")
+    path = lpm.save(tmp_path / "lpm.npz")
     back = LanguagePerceptionModel.load(path)
     for ins in tiny:
         assert back.predict(ins.phrases) == lpm.predict(ins.phrases)
     with pytest.raises(BadInput, match="run `lpmtool train`"):
-        LanguagePerceptionModel.load(tmp_path / "missing.joblib")
-    bad = tmp_path / "corrupt.joblib"
+        LanguagePerceptionModel.load(tmp_path / "missing.npz")
+    bad = tmp_path / "corrupt.npz"
     bad.write_bytes(b"not a model")
-    with pytest.raises(BadInput, match="corrupt.joblib: not a readable model file.*lpmtool train"):
+    with pytest.raises(BadInput, match="corrupt.npz: not an lpmtool model file.*lpmtool train"):
         LanguagePerceptionModel.load(bad)
     from lpmtool.models.sg import SymbolGroundingModel
 
-    with pytest.raises(BadInput, match="holds a lpm model, not a sg model"):
+    with pytest.raises(BadInput, match="holds a 'lpm' model, not a sg model"):
         SymbolGroundingModel.load(path)
 
 

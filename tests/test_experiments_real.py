@@ -61,7 +61,7 @@ def _small_label_model(models):
         for cid, tid in match_objects(wm, truth).items():
             x.append(crops(obs.rgb, [pixels[cid]])[0])
             y.append(label[tid])
-    LabelClassifier(hidden_layer_sizes=(32,), max_iter=60).fit(np.stack(x), y).save(models / "label_mlp.joblib")
+    LabelClassifier(hidden_layer_sizes=(32,), max_iter=60).fit(np.stack(x), y).save(models / "label_mlp.npz")
 
 
 @pytest.fixture(scope="module")

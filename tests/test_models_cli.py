@@ -6,13 +6,13 @@ from lpmtool.cli import main
 
 
 def test_ground_with_a_corrupt_model_file_says_how_to_fix_it(tmp_path, monkeypatch, capsys):
-    (tmp_path / "lpm.joblib").write_bytes(b"garbage")
-    (tmp_path / "sg.joblib").write_bytes(b"garbage")
+    for name in ("lpm.npz", "sg.npz", "label_mlp.npz"):
+        (tmp_path / name).write_bytes(b"garbage")
     monkeypatch.setenv("LPMTOOL_MODELS", str(tmp_path))
     code = main(["ground", "scene01", "pick up the soccer ball"])
     err = capsys.readouterr().err
     assert code == 2
-    assert "lpm.joblib: not a readable model file" in err and "lpmtool train" in err
+    assert "label_mlp.npz: not an lpmtool model file" in err and "lpmtool perception train" in err
     assert len(err.strip().splitlines()) == 1
 
 

@@ -116,27 +116,19 @@ def test_a_pose_goes_on_the_kind_the_words_mean_when_the_description_is_deeper_t
     assert corpus_lpm.predict(parse_phrases("pick up all the balls")) == ["pd:6dof|gd:sphere"]
 
 
-def test_a_features_6_model_loads_and_scores_without_the_head_read_from_words(corpus_lpm, tmp_path):
+def test_a_model_trained_with_other_features_is_refused_in_one_line(corpus_lpm, tmp_path):
     from lpmtool.errors import BadInput
 
-    phrases = parse_phrases("pick up all the balls on your left")
-    corpus_lpm.features_version_ = 6
-    try:
-        corpus_lpm.save(tmp_path / "v6.joblib")
-        corpus_lpm.features_version_ = 7
-        corpus_lpm.save(tmp_path / "v7.joblib")
-        corpus_lpm.features_version_ = 5
-        corpus_lpm.save(tmp_path / "v5.joblib")
-    finally:
-        corpus_lpm.features_version_ = LanguagePerceptionModel.FEATURES
-    old = LanguagePerceptionModel.load(tmp_path / "v6.joblib")
-    assert old.dcg_.domain.head_from_words is False and old.dcg_.domain.free_pose_tokens is False
-    seven = LanguagePerceptionModel.load(tmp_path / "v7.joblib").dcg_.domain
-    assert seven.head_from_words is True and seven.free_pose_tokens is False
-    assert "pd:6dof|gd:sphere" not in old.predict(phrases)  # what version 6 answered (a 6 model's weights)
-    assert "pd:6dof|gd:sphere" in corpus_lpm.predict(phrases)
-    with pytest.raises(BadInput, match="older features"):
-        LanguagePerceptionModel.load(tmp_path / "v5.joblib")
+    for version in (6, 7, 9):  # older feature versions (once scored by a compatibility table) and a newer one
+        corpus_lpm.features_version_ = version
+        try:
+            corpus_lpm.save(tmp_path / f"v{version}.npz")
+        finally:
+            corpus_lpm.features_version_ = LanguagePerceptionModel.FEATURES
+        with pytest.raises(BadInput, match=rf"v{version}.npz: language-perception model trained with features "
+                                           rf"version {version} \(this lpmtool reads 8\); run `lpmtool train`"):
+            LanguagePerceptionModel.load(tmp_path / f"v{version}.npz")
+    assert LanguagePerceptionModel.load(corpus_lpm.save(tmp_path / "now.npz")).features_version_ == 8
 
 
 def test_the_head_read_from_words_is_memoised_per_lexicon_and_equals_meant_head():

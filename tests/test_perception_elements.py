@@ -191,7 +191,7 @@ def test_label_mlp_learns_a_toy_task_deterministically(tmp_path):
     assert np.mean([CLASSES[i] for i in pa.argmax(1)] == np.array(yt)) > 0.9
     assert a.model_.hidden_layer_sizes == (256, 128, 64, 32)
     assert "sklearn" not in type(a.model_).__module__  # a numpy network: predicting imports no scikit-learn
-    path = a.save(tmp_path / "m.joblib")
+    path = a.save(tmp_path / "m.npz")
     c = LabelClassifier.load(path)
     assert np.array_equal(c.predict_proba(xt), pa)
 
@@ -215,9 +215,9 @@ def test_label_model_rejects_unknown_labels_and_bad_files(tmp_path):
     x, _ = _toy_crops(3, 0)
     with pytest.raises(BadInput, match="unknown label"):
         LabelClassifier().fit(x, ["crackers_box", "gearz", "other"])
-    bad = tmp_path / "bad.joblib"
+    bad = tmp_path / "bad.npz"
     bad.write_text("not a model")
-    with pytest.raises(BadInput, match="not a label model"):
+    with pytest.raises(BadInput, match="bad.npz: not an lpmtool model file.*lpmtool perception train"):
         LabelClassifier.load(bad)
 
 

@@ -111,16 +111,16 @@ def test_a_missing_label_model_is_trained_on_first_use_by_the_training_module(tm
         return "model", {}
 
     monkeypatch.setattr(training, "train_label_model", fake_train)
-    assert training.load_or_train(tmp_path / "label_mlp.joblib") == "model"
-    assert calls == [tmp_path / "label_mlp.joblib"]
+    assert training.load_or_train(tmp_path / "label_mlp.npz") == "model"
+    assert calls == [tmp_path / "label_mlp.npz"]
     assert "training it now" in capsys.readouterr().err
     # perception itself only loads: a missing file is bad input that says how to train it
     with pytest.raises(label.MissingLabelModel, match="lpmtool perception train"):
-        label.load_label_model(tmp_path / "label_mlp.joblib")
+        label.load_label_model(tmp_path / "label_mlp.npz")
     monkeypatch.setenv("LPMTOOL_MODELS", str(tmp_path / "empty"))
     with pytest.raises(label.MissingLabelModel):
         _ = Pipeline().label_model
-    assert calls == [tmp_path / "label_mlp.joblib"]
+    assert calls == [tmp_path / "label_mlp.npz"]
 
 
 @pytest.mark.slow
@@ -130,9 +130,9 @@ def test_label_training_from_generated_scenes_is_deterministic(tmp_path):
     from lpmtool.perception.label import LabelClassifier
 
     tiny = {"hidden_layer_sizes": (16,), "max_iter": 20}
-    a, info = train_label_model(tmp_path / "a.joblib", seed=1, n_scenes=1, progress=False, classifier_params=tiny,
+    a, info = train_label_model(tmp_path / "a.npz", seed=1, n_scenes=1, progress=False, classifier_params=tiny,
                                 clutter=0)
-    b, _ = train_label_model(tmp_path / "b.joblib", seed=1, n_scenes=1, progress=False, classifier_params=tiny,
+    b, _ = train_label_model(tmp_path / "b.npz", seed=1, n_scenes=1, progress=False, classifier_params=tiny,
                              clutter=0)
     assert info["crops"] >= 5 and info["seed_base"] >= 100_000
     # noise augmentation: the scene's crops as rendered and through the Kinect-like depth-noise model
@@ -145,6 +145,6 @@ def test_label_training_from_generated_scenes_is_deterministic(tmp_path):
     assert np.array_equal(a.predict_proba(x, sizes, heights), b.predict_proba(x, sizes, heights))
     # the network takes the size features and the height map; occluded copies augment the crops
     assert a.uses_height and a.uses_shape and info["occluded_crops"] > 0
-    loaded = LabelClassifier.load(tmp_path / "a.joblib")
+    loaded = LabelClassifier.load(tmp_path / "a.npz")
     assert np.array_equal(loaded.predict_proba(x, sizes, heights), a.predict_proba(x, sizes, heights))
     assert loaded.metadata["training"]["scenes"] == 1

@@ -94,7 +94,7 @@ def test_a_height_model_tells_shapes_apart_deterministically_and_mirror_invarian
     assert a.uses_height and a.metadata["features"] == 3
     with pytest.raises(ValueError, match="height_maps"):
         a.predict_proba(xt, sht)
-    loaded = LabelClassifier.load(a.save(tmp_path / "h.joblib"))
+    loaded = LabelClassifier.load(a.save(tmp_path / "h.npz"))
     assert loaded.uses_height and np.array_equal(loaded.predict_proba(xt, sht, hmt), pa)
 
 

@@ -76,6 +76,7 @@ def test_png_and_json_need_an_answer_first():
 
 def test_the_command_reads_standard_input(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv("LPMTOOL_MODELS", str(tmp_path))  # no staleness note about the checkout's models/
+    monkeypatch.setattr("lpmtool.shipped.models_folder", lambda *a, **k: tmp_path)  # (it holds no models)
     grounder = small_grounder()  # built before Grounder is replaced (it uses Grounder.of)
     monkeypatch.setattr("lpmtool.grounder.Grounder", lambda *a, **k: grounder)
     monkeypatch.setattr("sys.stdin", io.StringIO("pick up the green cup\npick up the gren cup\n"

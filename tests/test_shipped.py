@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 import pytest
 
-from lpmtool import paths, shipped
+from lpmtool import model_files, paths, shipped
 from lpmtool.errors import BadInput
 
 
@@ -32,8 +32,8 @@ def corpus_copy(tmp_path, monkeypatch):
 def fake_shipped(tmp_path, monkeypatch):
     folder = tmp_path / "shipped"
     folder.mkdir()
-    for i, name in enumerate(shipped.MODEL_FILES):
-        (folder / name).write_bytes(bytes([i]) * 1000)
+    for i, name in enumerate(shipped.MODEL_FILES):  # model files (of the right kind) that hold no model
+        model_files.save(folder / name, shipped.KINDS[name], {"fake": i})
     monkeypatch.setattr(shipped, "SHIPPED_DIR", folder)
     shipped.write_fingerprint(folder)
     return folder
@@ -76,20 +76,24 @@ def test_first_use_copies_the_shipped_models_once_and_says_so(tmp_path, fake_shi
     target = tmp_path / "models"
     assert shipped.seed(target, log=said.append)
     assert len(said) == 1 and "first use" in said[0] and "lpmtool train" in said[0]
-    for name in (*shipped.MODEL_FILES, shipped.FINGERPRINT_FILE):
+    for name in shipped.MODEL_FILES:
         assert (target / name).read_bytes() == (fake_shipped / name).read_bytes()
-    (target / "lpm.joblib").write_bytes(b"retrained here")
+    assert json.loads((target / shipped.FINGERPRINT_FILE).read_text())["copied_from"] == "shipped"
+    (target / "lpm.npz").write_bytes(b"retrained here")
     assert not shipped.seed(target, log=said.append)  # a folder with models of its own is left alone
-    assert (target / "lpm.joblib").read_bytes() == b"retrained here" and len(said) == 1
+    assert (target / "lpm.npz").read_bytes() == b"retrained here" and len(said) == 1
 
 
-def test_models_dir_seeds_only_the_default_folder(tmp_path, fake_shipped, monkeypatch):
+def test_models_dir_only_names_a_folder_and_the_first_use_copy_is_an_explicit_step(tmp_path, fake_shipped,
+                                                                                   monkeypatch):
     monkeypatch.setenv("LPMTOOL_MODELS", str(tmp_path / "elsewhere"))
     assert paths.models_dir() == tmp_path / "elsewhere" and not (tmp_path / "elsewhere").exists()
     monkeypatch.delenv("LPMTOOL_MODELS")
     monkeypatch.setenv("LPMTOOL_ROOT", str(tmp_path))
-    assert paths.models_dir() == tmp_path / "models"
-    assert (tmp_path / "models" / "sg.joblib").exists()
+    assert paths.models_dir() == tmp_path / "models" and not (tmp_path / "models").exists()
+    said = []
+    assert shipped.models_folder(None, log=said.append) == tmp_path / "models"
+    assert (tmp_path / "models" / "sg.npz").exists() and len(said) == 1 and "first use" in said[0]
 
 
 def test_ship_refuses_missing_or_stale_models(tmp_path, fake_shipped, corpus_copy):
@@ -98,6 +102,7 @@ def test_ship_refuses_missing_or_stale_models(tmp_path, fake_shipped, corpus_cop
     trained = tmp_path / "trained"
     shipped.seed(trained, log=lambda m: None)
     shipped.write_fingerprint(trained)
+    assert "copied_from" not in json.loads((trained / shipped.FINGERPRINT_FILE).read_text())
     (corpus_copy / "gold.jsonl").write_text("changed\n")
     with pytest.raises(BadInput, match="stale"):
         shipped.ship(trained)

@@ -3,7 +3,7 @@
 - `GoldSuggester` (always): the node maps of ``gold.jsonl``, which are the rule-based annotator's output
   (`lpmtool.corpus.annotator`, implementing ``corpus/GUIDE.md``) -- reading them back costs nothing, where
   re-running the annotator would render every scene.
-- `ModelSuggester` (when ``models/lpm.joblib`` exists; it is never trained here): the trained LPM's per-node
+- `ModelSuggester` (when ``models/lpm.npz`` exists; it is never trained here): the trained LPM's per-node
   Γ^P groundings. Γ^S suggestions from the SG model are not offered: the SG grounds in a perceived world model
   whose object ids (``c1``...) are not the scene's true ids that the corpus uses.
 
@@ -67,11 +67,17 @@ class ModelSuggester:
 
 def default_suggesters(models_dir: str | Path | None = None) -> list[Suggester]:
     """The rules, then the trained LPM if its file exists and loads (a broken model file is skipped)."""
+    from lpmtool import shipped
+    from lpmtool.errors import BadInput
     from lpmtool.paths import models_dir as default_models_dir
 
     out: list[Suggester] = [GoldSuggester()]
-    path = Path(models_dir) if models_dir is not None else default_models_dir()
-    lpm = path / "lpm.joblib"
+    try:  # the default folder: the shipped models on first use, as `ground` does; a bad folder: the rules only
+        path = Path(models_dir) if models_dir is not None else shipped.models_folder(None, ("lpm.npz",),
+                                                                                     log=lambda m: None)
+    except BadInput:
+        path = default_models_dir()
+    lpm = path / "lpm.npz"
     if lpm.exists():
         try:
             out.append(ModelSuggester.from_file(lpm))

@@ -26,6 +26,7 @@ def register(app: typer.Typer) -> None:
         the world model only, let a Franka Panda with a suction cup carry them out in PyBullet, and judge the
         result with the simulator's ground truth (docs/EXECUTE.md). Exit 0 whether or not the task succeeded;
         the checks say why."""
+        from lpmtool.commands.models import _use_models_dir
         from lpmtool.execute.run import execute as run
         from lpmtool.grounder import Grounder
         from lpmtool.language import parse_phrases
@@ -33,7 +34,7 @@ def register(app: typer.Typer) -> None:
 
         load_spec(scene)  # unknown scene or bad text -> exit 2 before loading anything
         parse_phrases(text, grammar)
-        out = run(Grounder(models, grammar=grammar), scene, text, complete=complete, gif=gif)
+        out = run(Grounder(_use_models_dir(models), grammar=grammar), scene, text, complete=complete, gif=gif)
         if as_json:
             emit_json(out)
             return

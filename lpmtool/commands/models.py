@@ -13,12 +13,16 @@ import typer
 from lpmtool.commands._output import JSON_HELP, emit_json
 
 
-def _use_models_dir(models: Path | None) -> Path:
-    from lpmtool import paths
+def _use_models_dir(models: Path | None, needs: tuple[str, ...] | None = None) -> Path:
+    """The checked models folder (`lpmtool.shipped.models_folder`: a missing, empty or incomplete one is a
+    one-line error naming `lpmtool train`), made the process's models folder so that perception's label network
+    follows it. `needs`: the model files the command loads (default: all of them)."""
+    from lpmtool import shipped
 
+    folder = shipped.models_folder(models, shipped.MODEL_FILES if needs is None else needs)
     if models is not None:
         os.environ["LPMTOOL_MODELS"] = str(models)  # the perception label model follows it too
-    return paths.models_dir()
+    return folder
 
 
 def _ensure_label_model() -> None:
@@ -74,7 +78,7 @@ def register(app: typer.Typer) -> None:
         if (ship or ship_only) and (sg_world != "both" or C is not None or generated is not None):
             raise BadInput("--ship ships the production models: leave --sg-world, --C and --generated at their "
                            "defaults")
-        folder = _use_models_dir(models)
+        folder = _use_models_dir(models, needs=shipped.MODEL_FILES if ship_only else ())
         if ship_only:
             shipped.ship(folder, log=None if as_json else _progress_line)
             if as_json:

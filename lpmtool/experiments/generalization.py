@@ -24,6 +24,7 @@ the words from those of the pixels.
 from __future__ import annotations
 
 import hashlib
+import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -114,6 +115,7 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
     progress line can name it (the generated corpora, the SG's training world models, the fits, the test)."""
     from lpmtool import paths
     from lpmtool.corpus.generated import HELD_OUT, VERSION, generated_corpus
+    from lpmtool.errors import BadInput
     from lpmtool.experiments.progress import Reporter
     from lpmtool.grounder import Grounder
     from lpmtool.models.lpm import LanguagePerceptionModel
@@ -121,6 +123,8 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
     from lpmtool.perception.label import default_model_path
     from lpmtool.training import (
         GENERATED_SCENES,
+        LPM_FILE,
+        SG_FILE,
         SG_NEGATIVE_BUDGET,
         production_instructions,
         sg_examples,
@@ -141,10 +145,15 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
     digest = hashlib.sha256(label.read_bytes()).hexdigest()[:8] if label.exists() else "none"
     versions = f"lpm{LanguagePerceptionModel.FEATURES}-sg{SymbolGroundingModel.FEATURES}-label{digest}"
     folder = paths.models_dir() / "generalization" / f"v{VERSION}-n{scenes}-{len(train)}-{versions}"
-    if (folder / "lpm.joblib").exists() and (folder / "sg.joblib").exists():
-        lpm, sg = LanguagePerceptionModel.load(folder / "lpm.joblib"), SymbolGroundingModel.load(folder / "sg.joblib")
-        say(f"generalization: models trained without {', '.join(HELD_OUT)} loaded from {folder}")
-    else:
+    lpm = sg = None
+    if (folder / LPM_FILE).exists() or (folder / SG_FILE).exists():
+        try:
+            lpm, sg = LanguagePerceptionModel.load(folder / LPM_FILE), SymbolGroundingModel.load(folder / SG_FILE)
+            say(f"generalization: models trained without {', '.join(HELD_OUT)} loaded from {folder}")
+        except BadInput as exc:  # a damaged or partial cache entry: rebuilt once, saying why
+            print(f"lpmtool: note: rebuilding the generalization models ({exc})", file=sys.stderr)
+            lpm = sg = None
+    if lpm is None or sg is None:
         say(f"generalization: training on {len(train)} instructions without {', '.join(HELD_OUT)}")
         with reporter.task("generalization: SG training world models", len(train)) as advance:
             examples = sg_examples(train, sg_world="both", progress=say, advance=advance)
@@ -154,8 +163,8 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
             sg = SymbolGroundingModel(negative_budget=SG_NEGATIVE_BUDGET).fit(examples)
             advance(1)
         del examples
-        lpm.save(folder / "lpm.joblib")
-        sg.save(folder / "sg.joblib")
+        lpm.save(folder / LPM_FILE)
+        sg.save(folder / SG_FILE)
     res.train_s = time.perf_counter() - t0
     with reporter.task("generalization: generated benchmark scenes", bench_scenes) as advance:
         bench = generated_corpus("bench", n_scenes=bench_scenes, progress=say, advance=advance).instructions

@@ -18,7 +18,6 @@ from lpmtool.dcg import DCG, Example, Inference, SymbolSpace
 from lpmtool.dcg import io as model_io
 from lpmtool.dcg.hashing import PAD, mix, token
 from lpmtool.dcg.lexicon import ExplainingLexicon
-from lpmtool.errors import BadInput
 from lpmtool.language import Phrase, is_relative_wrapper
 from lpmtool.symbols import perceptual_space
 
@@ -359,11 +358,10 @@ class _PerceptualDomain:
     static_cacheable = True
     #: `context_tokens` appends `tail` PAD columns itself (a memoised block: inference concatenates nothing)
     context_tail = True
-    #: a head that expressed nothing a pose could go on is read from the referent's words (features 7; a
-    #: features-6 model is loaded with this off, so it scores exactly as it was trained)
+    #: a head that expressed nothing a pose could go on is read from the referent's words (features 7)
     head_from_words = True
     #: an unconditioned pose under a child whose referent nothing identifies has a token of its own (features
-    #: 8: "pick up all the objects" -> pd:6dof; a features-6/7 model is loaded with this off)
+    #: 8: "pick up all the objects" -> pd:6dof)
     free_pose_tokens = True
 
     def __init__(self, symbols: str = "full") -> None:
@@ -437,10 +435,6 @@ class LanguagePerceptionModel:
     KIND = "lpm"
     #: version of the LPM's features: a model file trained with other features is refused, not misread
     FEATURES = 8
-    #: older feature versions this code still scores exactly as they were trained (7 added the head read from
-    #: the words, `_PerceptualDomain.head_from_words`, which a 6 model runs without; 8 the unconditioned pose's
-    #: token, `free_pose_tokens`)
-    COMPATIBLE = {6: {"head_from_words": False, "free_pose_tokens": False}, 7: {"free_pose_tokens": False}}
 
     def __init__(self, *, beam_width: int = 4, C: float = 30.0, random_state: int = 0, space: str = "full") -> None:
         self.space = space
@@ -476,14 +470,5 @@ class LanguagePerceptionModel:
 
     @classmethod
     def load(cls, path: str | Path) -> LanguagePerceptionModel:
-        model = model_io.load(path, cls.KIND)
-        old = cls.COMPATIBLE.get(getattr(model, "features_version_", 1))
-        if old is not None:
-            for k, v in old.items():
-                setattr(model.dcg_.domain, k, v)
-            return model
-        if getattr(model, "features_version_", 1) != cls.FEATURES:
-            raise BadInput(f"{path}: language-perception model trained with older features "
-                           f"(version {getattr(model, 'features_version_', 1)}, expected {cls.FEATURES}); "
-                           "run `lpmtool train`")
-        return model
+        """The model saved in `path`; one trained with other features (`FEATURES`) is refused, not misread."""
+        return model_io.load(path, cls.KIND, cls, cls.FEATURES, "language-perception model")

@@ -735,7 +735,8 @@ class SymbolGroundingModel:
     """
 
     KIND = "sg"
-    #: version of the SG's features (part of cached models' keys: `lpmtool.experiments.generalization`)
+    #: version of the SG's features, saved with the model and checked on load (and part of cached models' keys:
+    #: `lpmtool.experiments.generalization`)
     FEATURES = 8
 
     def __init__(self, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0,
@@ -753,6 +754,7 @@ class SymbolGroundingModel:
         self.dcg_ = DCG(_GroundingDomain(self.semantics_), beam_width=self.beam_width, C=self.C,
                         random_state=self.random_state,
                         negative_budget=getattr(self, "negative_budget", None)).fit(exs)
+        self.features_version_ = self.FEATURES
         self.training_time_s_ = time.perf_counter() - t0
         return self
 
@@ -779,4 +781,5 @@ class SymbolGroundingModel:
 
     @classmethod
     def load(cls, path: str | Path) -> SymbolGroundingModel:
-        return model_io.load(path, cls.KIND)
+        """The model saved in `path`; one trained with other features (`FEATURES`) is refused, not misread."""
+        return model_io.load(path, cls.KIND, cls, cls.FEATURES, "symbol grounding model")

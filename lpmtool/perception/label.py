@@ -16,13 +16,15 @@ with ``space="paper"`` reports them as ``other`` (their scores summed into it). 
 
 Training data comes from rendered scenes (`lpmtool.evaluation.label_training`, which calls into this module, never
 the reverse); this module only knows crops and their labels, and perception only loads a fitted model
-(`load_label_model`) or is handed one. The fitted network is saved with joblib as plain numpy arrays (its
-weights, `Network`) together with its metadata: predicting needs numpy only, so a cold `lpmtool ground` does not
+(`load_label_model`) or is handed one. The fitted network is saved as plain numpy arrays (its weights,
+`Network`) with its metadata as JSON (`lpmtool.model_files`: no pickle, nothing in the file can run code):
+predicting needs numpy only, so a cold `lpmtool ground` does not
 import scikit-learn (about 1 s here) to unpickle an estimator.
 """
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Sequence
 from functools import lru_cache
@@ -30,7 +32,6 @@ from pathlib import Path
 from typing import Any
 
 import cv2
-import joblib
 import numpy as np
 
 from lpmtool import paths
@@ -39,7 +40,7 @@ from lpmtool.symbols.vocabulary import ALL_LABELS, OTHER_LABEL, labels
 
 CLASSES: tuple[str, ...] = (*ALL_LABELS, OTHER_LABEL)
 CROP_SIZE = 32
-MODEL_FILE = "label_mlp.joblib"
+MODEL_FILE = "label_mlp.npz"
 
 
 def _square_box(pixels: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray, int]:
@@ -335,31 +336,32 @@ class LabelClassifier:
                 for row in proba]
 
     def save(self, path: Path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        joblib.dump({"network": self.model_.state(), "classes": self.classes_, "metadata": self.metadata,
-                     "uses_shape": self.uses_shape, "uses_height": self.uses_height,
-                     "params": {"hidden_layer_sizes": self.hidden_layer_sizes, "random_state": self.random_state,
-                                "max_iter": self.max_iter, "alpha": self.alpha}}, tmp)
-        tmp.replace(path)
-        return path
+        """Write the network's arrays and metadata (`lpmtool.model_files`: npz + JSON, no pickle)."""
+        from lpmtool import model_files
+
+        return model_files.save(path, "label", {
+            "network": self.model_.state(), "classes": list(self.classes_), "metadata": self.metadata,
+            "uses_shape": self.uses_shape, "uses_height": self.uses_height,
+            "params": {"hidden_layer_sizes": self.hidden_layer_sizes, "random_state": self.random_state,
+                       "max_iter": self.max_iter, "alpha": self.alpha}}, features=self.metadata.get("features"))
 
     @classmethod
     def load(cls, path: Path) -> LabelClassifier:
+        from lpmtool import model_files
+
+        hint = "retrain with `lpmtool perception train`"
+        blob, _ = model_files.load(path, "label", hint=hint)
         try:
-            blob = joblib.load(path)
-            obj = cls(**blob["params"])
-            if "network" in blob:
-                net = blob["network"]
-                obj.model_ = Network(net["coefs"], net["intercepts"], net["classes"], net.get("n_iter", 0))
-            else:  # saved before the numpy network: a scikit-learn estimator (unpickling imports scikit-learn)
-                obj.model_ = Network.from_sklearn(blob["model"])
+            params = blob["params"]
+            obj = cls(**{k: tuple(v) if k == "hidden_layer_sizes" else v for k, v in params.items()})
+            net = blob["network"]
+            obj.model_ = Network(net["coefs"], net["intercepts"], net["classes"], net.get("n_iter", 0))
             obj.classes_, obj.metadata = tuple(blob["classes"]), dict(blob["metadata"])
             obj.uses_shape = bool(blob.get("uses_shape", False))
             obj.uses_height = bool(blob.get("uses_height", False))
-        except (OSError, KeyError, TypeError, ValueError, EOFError, AttributeError) as exc:
-            raise BadInput(f"{path}: not a label model ({exc}); retrain with `lpmtool perception train`") from exc
+        except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
+            raise BadInput(f"{model_files.display(Path(path))}: not a label model ({type(exc).__name__}: "
+                           f"{str(exc)[:60]}); {hint}") from None
         if not set(ALL_LABELS) <= set(obj.metadata.get("label_space", ())):
             raise StaleLabelModel(f"{path}: a label model trained before the object kinds (cup, gear, cube, ball) "
                                   "were labels; retrain with `lpmtool perception train`")
@@ -381,7 +383,12 @@ def default_model_path() -> Path:
 def load_label_model(path: Path | None = None) -> LabelClassifier:
     """The saved label model (default `default_model_path()`). Perception only loads it: training renders
     scenes in the simulator, which is `lpmtool.evaluation.label_training`'s work (``lpmtool perception train``;
-    its ``load_or_train`` trains a missing model first), never perception's."""
+    its ``load_or_train`` trains a missing model first), never perception's. The default, in the checkout's
+    own ``models/``, is the shipped network on first use (`lpmtool.shipped.seed`, saying so), as for the LPM."""
+    if path is None and not os.environ.get("LPMTOOL_MODELS"):
+        from lpmtool import shipped
+
+        shipped.seed(paths.models_dir())
     path = Path(path) if path is not None else default_model_path()
     if not path.exists():
         raise MissingLabelModel(f"no label model at {path}; train it with `lpmtool perception train`")
