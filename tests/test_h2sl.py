@@ -116,3 +116,27 @@ def test_eval_json_reports_the_documented_keys_and_is_deterministic(tmp_path, ca
     again = cross_validate(read_corpus(tmp_path), folds=2).summary()
     assert (again["root_accuracy"], again["complete_accuracy"]) == (first["root_accuracy"],
                                                                     first["complete_accuracy"])
+
+
+def test_the_seed_lexicon_gives_numerals_never_seen_in_training(tmp_path):
+    """'three blocks on the right' held out, with 'three' never in training: the seed lexicon says it is 3."""
+    examples = read_corpus(write_corpus(tmp_path, n_worlds=5, seed=5)[0].parent)
+    train = [e for e in examples[:-6] if "three" not in e.instruction]
+    test = [e for e in examples[-6:] if e.instruction == "three blocks on the right"]
+    seeded = H2slModel().fit(train)
+    assert set(seeded.ground(test[0]).root) == set(test[0].root)
+    assert "three" not in seeded.dcg_.lexicon_.meanings_
+
+
+def test_an_empty_root_takes_its_most_likely_candidate(tmp_path):
+    examples = read_corpus(write_corpus(tmp_path, n_worlds=2, seed=2)[0].parent)
+    model = H2slModel(nonempty_root=False).fit(examples[:6])
+    e = examples[6]
+    plain = model.ground(e)
+    model.nonempty_root = True
+    ruled = model.ground(e)
+    if plain.root:
+        assert ruled.root == plain.root  # the rule changes nothing but an empty root
+    else:
+        assert len(ruled.root) == 1
+    assert {a: v for a, v in ruled.nodes.items() if a != "/"} == {a: v for a, v in plain.nodes.items() if a != "/"}

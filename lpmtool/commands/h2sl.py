@@ -20,6 +20,11 @@ def register(app: typer.Typer) -> None:
         folds: int = typer.Option(5, "--folds", help="Cross-validation folds, by world (2 .. number of worlds)."),
         seed: int = typer.Option(0, "--seed", help="Seed of the fold assignment and of training."),
         beam: int = typer.Option(4, "--beam", min=1, help="Beam width (h2sl's default is 4)."),
+        seed_lexicon: bool = typer.Option(True, "--seed-lexicon/--no-seed-lexicon",
+                                          help="Use the seed lexicon of numerals, ordinals, relation and container "
+                                          "words beside the learned one (lpmtool/h2sl/words.py)."),
+        nonempty_root: bool = typer.Option(True, "--nonempty-root/--allow-empty-root",
+                                           help="An empty root takes its single most likely candidate."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Train on the folds' other worlds, ground each held-out example on its gold tree, and report root
@@ -30,8 +35,8 @@ def register(app: typer.Typer) -> None:
         from lpmtool.h2sl import cross_validate, read_corpus
 
         examples = read_corpus(directory)
-        result = cross_validate(examples, folds=folds, seed=seed, beam_width=beam,
-                                progress=lambda m: print(m, file=sys.stderr, flush=True)).summary()
+        result = cross_validate(examples, folds=folds, seed=seed, beam_width=beam, seed_lexicon=seed_lexicon,
+                                nonempty_root=nonempty_root, progress=lambda m: print(m, file=sys.stderr, flush=True)).summary()
         if as_json:
             emit_json(result)
             return
@@ -39,7 +44,7 @@ def register(app: typer.Typer) -> None:
         typer.echo(f"root accuracy      {100 * result['root_accuracy']:.1f}%")
         typer.echo(f"complete accuracy  {100 * result['complete_accuracy']:.1f}%")
         typer.echo(f"per phrase         {result['per_phrase_ms']:.2f} ms median "
-                   f"({result['per_phrase_ms_mean']:.2f} ms mean)")
+                   f"({result['per_phrase_ms_mean']:.2f} ms mean; CPU {result['per_phrase_cpu_ms']:.2f} ms median)")
         typer.echo(f"training           {result['training_s_per_fold']:.1f} s per fold")
         typer.echo("wrong roots by family: " + ", ".join(f"{k} {v}" for k, v in
                                                           result["root_errors_by_family"].items()))

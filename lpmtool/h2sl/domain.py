@@ -21,32 +21,70 @@ from typing import Any
 import numpy as np
 
 from lpmtool.dcg.hashing import token
+from lpmtool.dcg.lexicon import Lexicon
 from lpmtool.dcg.space import SymbolSpace
-from lpmtool.h2sl.symbols import DIRECTIONS, MAX_INDEX, MAX_NUMBER, RELATIONS, WorldGeometry, world_space
+from lpmtool.h2sl.symbols import (
+    CONTAINER_TYPES,
+    DIRECTIONS,
+    MAX_INDEX,
+    MAX_NUMBER,
+    RELATIONS,
+    WorldGeometry,
+    world_space,
+)
+from lpmtool.h2sl.words import SEED_MEANINGS
 from lpmtool.language import Phrase
 
 #: relations with an order over objects (the ones a rank or a top-N can use)
 ORDERED = (*DIRECTIONS, "center")
-N_CONTEXT = 6
+N_CONTEXT = 8
 _T = {s: np.uint64(token(s)) for s in (
     "ctx:o_in_child", "ctx:c_subset_child", "ctx:ref=child", "ctx:ref=all",
+    *(f"ctx:said_{a}@{w}" for a in ("all", "some") for w in ("words", "child")),
     *(f"ctx:{t}@{w}" for t in ("rank", "o_topn", "c_topn") for w in ("child", "all")),
     *(f"ctx:rank:{r}" for r in ORDERED), *(f"ctx:topn:{r}" for r in ORDERED))}
 #: value hash -> (slot, value) for the slots the context reads
 _VALUES = {token(f"rel:{r}"): ("rel", r) for r in RELATIONS}
 _VALUES.update({token(f"idx:{k}"): ("idx", k) for k in range(1, MAX_INDEX + 1)})
 _VALUES.update({token(f"num:{n}"): ("num", n) for n in range(1, MAX_NUMBER + 1)})
+_VALUES.update({token(f"ctype:{t}"): ("ctype", t) for t in CONTAINER_TYPES})
+
+
+class SeededLexicon(Lexicon):
+    """The learned lexicon plus the seed's meanings (`lpmtool.h2sl.words`): the engine's lexical match tokens
+    then cover a numeral or synonym the training folds never showed."""
+
+    def fit(self, observations, slot_vocabulary: dict[str, set[int]]) -> SeededLexicon:
+        super().fit(observations, slot_vocabulary)
+        for word, meanings in SEED_MEANINGS.items():
+            seeded = {token(f"{slot}:{value}") for slot, value in meanings}
+            known = set(self.meanings_.get(word, np.zeros(0, dtype=np.uint64)).tolist())
+            self.meanings_[word] = np.array(sorted(known | seeded), dtype=np.uint64)
+        return self
 
 
 class H2slDomain:
     """What the h2sl model tells the engine. `engine` is the DCG that uses it (its lexicon gives the words'
     meanings); a context is ``(world_model, types)``."""
 
-    phrase_templates = ("type", "words", "pos", "rule", "child_types", "child_words", "child_groundings")
+    phrase_templates = ("type", "words", "pos", "rule", "child_types", "child_groundings")
     summary_attributes = ("kind", "rel")
 
-    def __init__(self) -> None:
+    def __init__(self, *, seed_lexicon: bool = True, positive_weight: float = 1.0) -> None:
         self.engine: Any = None
+        self.seed_lexicon = seed_lexicon
+        self.positive_weight = positive_weight
+
+    def lexicon_factory(self) -> Lexicon:
+        """The engine's lexicon, with the seed meanings merged in (`SeededLexicon`) when asked for."""
+        return SeededLexicon() if self.seed_lexicon else Lexicon()
+
+    def training_weights(self, space: SymbolSpace, children: list, targets: np.ndarray,
+                         rng: np.random.Generator) -> np.ndarray:
+        """Each expressed candidate weighs `positive_weight` negatives: a phrase expresses a handful of the
+        world's hundreds of candidates, and unweighted the factor keeps the best of them just below even
+        odds where gold never leaves a phrase empty (4 of the corpus's 1,595 sets are)."""
+        return np.where(targets, self.positive_weight, 1.0)
 
     def space(self, context: Any) -> SymbolSpace:
         world, types = context
@@ -62,44 +100,62 @@ class H2slDomain:
         space.extra.pop("facts_memo", None)
 
     # ---- what the children and the words say --------------------------------------------------------------
-    def _word_facts(self, phrase: Phrase) -> tuple[set[str], set[int], set[int]]:
+    def _word_facts(self, phrase: Phrase) -> tuple[set[str], set[int], set[int], set[str]]:
+        """The relations, indices, numbers and container types the phrase's own words mean (the seed lexicon's
+        and the engine's learned lexicon's meanings)."""
         lexicon = getattr(self.engine, "lexicon_", None)
         rels: set[str] = set()
         idxs: set[int] = set()
         nums: set[int] = set()
+        ctypes: set[str] = set()
+        buckets: dict[str, set] = {"rel": rels, "idx": idxs, "num": nums, "ctype": ctypes}
+        words = [w for w, _ in phrase.words]
+        if self.seed_lexicon:
+            for w in words:
+                for slot, value in SEED_MEANINGS.get(w, ()):
+                    buckets[slot].add(value)
         if lexicon is None:
-            return rels, idxs, nums
-        for values in lexicon.expected([w for w, _ in phrase.words]).values():
+            return rels, idxs, nums, ctypes
+        for values in lexicon.expected(words).values():
             for v in values.tolist():
                 hit = _VALUES.get(int(v))
                 if hit is None:
                     continue
                 slot, value = hit
-                (rels if slot == "rel" else idxs if slot == "idx" else nums).add(value)
-        return rels, idxs, nums
+                buckets[slot].add(value)
+        return rels, idxs, nums, ctypes
 
     def _facts(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]]) -> dict:
         ex = space.extra
-        rels, idxs, nums = self._word_facts(phrase)
+        rels, idxs, nums, ctypes = self._word_facts(phrase)
+        said = ({f"rel:{r}" for r in rels} | {f"idx:{k}" for k in idxs} | {f"num:{n}" for n in nums}
+                | {f"ctype:{t}" for t in ctypes})
+        child_said: set[str] = set()
         sets: list[np.ndarray] = []
         objects: set[int] = set()
         attrs = space.attributes
         for _, idx in children:
             for i in idx.tolist():
                 kind = ex["kinds"][i]
-                rel, k, n = attrs["rel"][i], attrs["idx"][i], attrs["num"][i]
+                rel, k, n, t = attrs["rel"][i], attrs["idx"][i], attrs["num"][i], attrs["ctype"][i]
+                if t is not None:
+                    child_said.add(t)
                 if rel is not None and kind != "region_container" and kind != "region":
                     rels.add(rel[4:])
+                    child_said.add(rel)
                 if k is not None:
                     idxs.add(int(k[4:]))
+                    child_said.add(k)
                 if n is not None:
                     nums.add(int(n[4:]))
+                    child_said.add(n)
                 if kind == "container":
                     sets.append(np.array(ex["members"][i], dtype=np.int64))
                 elif kind == "object":
                     objects.add(ex["members"][i][0])
         return {"rels": [r for r in ORDERED if r in rels], "idxs": sorted(idxs) or [1], "nums": sorted(nums),
-                "sets": sets, "objects": objects}
+                "sets": sets, "objects": objects,
+                "said": said, "child_said": child_said}
 
     # ---- context tokens -----------------------------------------------------------------------------------
     def context_tokens(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
@@ -145,6 +201,19 @@ class H2slDomain:
                             if out[row, 3] == 0:
                                 out[row, 3] = _T[f"ctx:c_topn@{where}"]
                                 out[row, 4] = _T[f"ctx:topn:{rel}"]
+        # a constant (relation, index, number, their compounds) whose values the words or the children said
+        for col, values, label in ((6, facts["said"], "words"), (7, facts["child_said"], "child")):
+            if not values:
+                continue
+            hits = np.zeros(len(space), dtype=np.int64)
+            wanted = np.zeros(len(space), dtype=np.int64)
+            for slot in ("rel", "idx", "num", "ctype"):
+                column = ex["slot_values"][slot]
+                has = column != ""
+                wanted += has
+                hits += has & np.isin(column, list(values))
+            out[(wanted > 0) & (hits == wanted), col] = _T[f"ctx:said_all@{label}"]
+            out[(hits > 0) & (hits < wanted), col] = _T[f"ctx:said_some@{label}"]
         if facts["sets"]:
             membership = ex["membership"]
             sizes = membership.sum(axis=1)

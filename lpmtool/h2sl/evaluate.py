@@ -2,7 +2,9 @@
 
 Metrics, per held-out example: *root accuracy*, the root's predicted grounding set equal to the gold one as sets
 (h2sl's evaluator compares the root's grounding sets); *complete-tree accuracy*, every node's set equal; the
-*per-phrase inference time*, the example's whole inference (its symbol space included) divided by its phrases.
+*per-phrase inference time*, the example's whole inference (its symbol space included) divided by its phrases,
+as wall-clock time (the engine's `Inference.total_s`) and as the thread's CPU time (what a loaded machine does
+not inflate).
 """
 
 from __future__ import annotations
@@ -48,7 +50,8 @@ class Evaluation:
     folds: int
     root_correct: int
     complete_correct: int
-    per_phrase_s: list[float]  # per example: inference time / phrases
+    per_phrase_s: list[float]  # per example: inference time (wall clock, the engine's) / phrases
+    per_phrase_cpu_s: list[float]  # per example: the thread's CPU time over the same inference / phrases
     training_s: list[float]  # per fold
     family_errors: dict[str, int] = field(default_factory=dict)  # symbols wrong (missed or extra) over all nodes
     root_family_errors: dict[str, int] = field(default_factory=dict)  # roots wrong, by the families involved
@@ -60,6 +63,7 @@ class Evaluation:
             "complete_accuracy": self.complete_correct / self.n,
             "per_phrase_ms": statistics.median(ms),
             "per_phrase_ms_mean": statistics.fmean(ms),
+            "per_phrase_cpu_ms": 1000 * statistics.median(self.per_phrase_cpu_s),
             "n": self.n,
             "folds": self.folds,
             "training_s_per_fold": statistics.fmean(self.training_s),
@@ -73,6 +77,7 @@ def cross_validate(examples: Sequence[H2slExample], *, folds: int = 5, seed: int
     fold_of = world_folds(examples, folds, seed)
     root = complete = 0
     per_phrase: list[float] = []
+    per_phrase_cpu: list[float] = []
     training: list[float] = []
     errors: dict[str, int] = defaultdict(int)
     root_errors: dict[str, int] = defaultdict(int)
@@ -84,7 +89,9 @@ def cross_validate(examples: Sequence[H2slExample], *, folds: int = 5, seed: int
         training.append(time.perf_counter() - t0)
         model.ground(test[0])  # warm-up (first-use tables), not timed
         for e in test:
+            cpu = time.thread_time()
             inf = model.ground(e)
+            per_phrase_cpu.append((time.thread_time() - cpu) / len(e.gold))
             per_phrase.append(inf.total_s / len(e.gold))
             ok_root = set(inf.root) == set(e.root)
             root += ok_root
@@ -100,5 +107,5 @@ def cross_validate(examples: Sequence[H2slExample], *, folds: int = 5, seed: int
             progress(f"fold {f + 1}/{folds}: trained on {len(train)} in {training[-1]:.1f} s, tested {len(test)}; "
                      f"root so far {root}/{len(per_phrase)}")
     return Evaluation(n=len(per_phrase), folds=folds, root_correct=root, complete_correct=complete,
-                      per_phrase_s=per_phrase, training_s=training, family_errors=dict(errors),
+                      per_phrase_s=per_phrase, per_phrase_cpu_s=per_phrase_cpu, training_s=training, family_errors=dict(errors),
                       root_family_errors=dict(root_errors))

@@ -171,6 +171,7 @@ def world_space(world: WorldModel, types: dict[str, str]) -> SymbolSpace:
         membership[j, list(members[row])] = True
         set_rows.setdefault(members[row], []).append(row)
     extra = {"geometry": geo, "members": members, "kinds": kinds, "object_rows": np.flatnonzero(kinds == "object"),
-             "container_rows": container_rows, "membership": membership, "set_rows": set_rows}
+             "container_rows": container_rows, "membership": membership, "set_rows": set_rows,
+             "slot_values": {slot: np.array([r.get(slot) or "" for r in rows]) for slot in ("rel", "idx", "num", "ctype")}}
     return SymbolSpace(names=names, attributes=attributes, token_attributes=TOKEN_ATTRIBUTES,
                        match_pairs=MATCH_PAIRS, value_slots=VALUE_SLOTS, extra=extra)
