@@ -262,8 +262,9 @@ def estimate_table_frame(observation: Observation, stride: int = 4) -> np.ndarra
     if offset < 0:  # the camera (origin of the optical frame) must be on the +z side: normal · 0 + offset > 0
         normal, offset = -normal, -offset
     # The dominant plane may be the floor (it is, in the simulator's wide view): the table is the highest
-    # well-supported surface parallel to it, as in `segmentation._horizontal_surface`.
-    from lpmtool.perception.segmentation import SEGMENTATION_PARAMS, _horizontal_surface
+    # well-supported surface parallel to it, as in `table._horizontal_surface`.
+    from lpmtool.perception.segmentation_params import SEGMENTATION_PARAMS
+    from lpmtool.perception.table import _horizontal_surface
 
     level = _horizontal_surface(pts @ normal + offset, SEGMENTATION_PARAMS)
     offset -= level

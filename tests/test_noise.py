@@ -8,7 +8,8 @@ import pytest
 from lpmtool import world
 from lpmtool.errors import BadInput
 from lpmtool.observation import Observation
-from lpmtool.perception.segmentation import SEGMENTATION_PARAMS, _flying_pixels, condition_depth, segment
+from lpmtool.perception.depth_conditioning import _flying_pixels
+from lpmtool.perception.segmentation import SEGMENTATION_PARAMS, condition_depth, segment
 from lpmtool.world.noise import NOISE_MODELS, apply_noise
 
 

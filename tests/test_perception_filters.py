@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from lpmtool.perception.segmentation import _fill_holes, _flying_pixels
+from lpmtool.perception.depth_conditioning import _fill_holes, _flying_pixels
 
 
 def _flying_dense(depth: np.ndarray, jump: float) -> np.ndarray:

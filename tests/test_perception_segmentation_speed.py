@@ -18,15 +18,9 @@ from _perception_synth import demo_scene, render
 
 from lpmtool.errors import BadInput
 from lpmtool.observation import DEPTH_UNIT, Observation, snap_depth
-from lpmtool.perception.cloud import validate_observation
-from lpmtool.perception.segmentation import (
-    SEGMENTATION_PARAMS,
-    _above_table,
-    _components,
-    _group,
-    camera_rays,
-    segment,
-)
+from lpmtool.perception.cloud import camera_rays, validate_observation
+from lpmtool.perception.clustering import _components, _group
+from lpmtool.perception.segmentation import SEGMENTATION_PARAMS, _above_table, segment
 
 # the code before the rewrite, on scenes/<scene>.json (clean, and `apply_noise(·, "kinect", 0)`)
 STORED = {
@@ -59,7 +53,10 @@ def test_corpus_scenes_segment_to_the_stored_outputs(scene):
 
     clean = world.get_observation(world.load_spec(scenes_dir() / f"{scene}.json"))
     for noise, observation in (("none", clean), ("kinect", apply_noise(clean, "kinect", 0))):
-        got, want = _digest(segment(observation)), STORED[f"{scene}:{noise}"]
+        # the piles' stored outputs are those before touching objects were separated (issue 25.2): compared
+        # without it; the corpus scenes' with it (it leaves objects standing apart as they were)
+        params = {"separate": 0} if scene.startswith("clutter") else None
+        got, want = _digest(segment(observation, params)), STORED[f"{scene}:{noise}"]
         for key in ("candidates", "pixels", "above", "inliers"):
             assert got[key] == want[key], (scene, noise, key)
         for key in ("plane", "x_range", "y_range", "noise"):  # the fit's floats: equal bar the last bits of
@@ -179,7 +176,7 @@ def test_components_equal_the_whole_row_definition():
 def test_flying_pixels_in_row_blocks_equal_the_whole_image_test():
     from test_perception_filters import _depth, _flying_dense
 
-    from lpmtool.perception.segmentation import _FLY_ROWS, _flying_pixels
+    from lpmtool.perception.depth_conditioning import _FLY_ROWS, _flying_pixels
 
     rng = np.random.default_rng(8)
     for rows in (2 * _FLY_ROWS + 3, _FLY_ROWS + 1, _FLY_ROWS + 2, 3, 2):
@@ -190,7 +187,7 @@ def test_flying_pixels_in_row_blocks_equal_the_whole_image_test():
 def test_filling_the_holes_of_depth_without_a_mask_equals_the_masked_fill():
     from test_perception_filters import _depth
 
-    from lpmtool.perception.segmentation import _fill_at, _fill_holes
+    from lpmtool.perception.depth_conditioning import _fill_at, _fill_holes
 
     rng = np.random.default_rng(9)
     for trial in range(20):

@@ -1,0 +1,195 @@
+"""Separate touching objects inside one depth-connected component: colour edges that lie on concave creases.
+
+Depth links (`clustering.components`) join everything whose surfaces meet without a depth step: two objects that
+touch in a pile are one component. Where two objects touch, the surface seen by the camera folds *away* from
+it (a concave crease: the contact line lies behind the chord between points on either side) and, for objects
+of different colours, the colour changes there. Neither alone is an object boundary: a box's print changes
+colour on a flat face, a cup's inside meets its bottom in a concave corner of one colour. Both together are.
+
+A pixel is a *boundary* pixel when, along its row or its column, the pixels `SEPARATION_PARAMS["reach"]` steps
+to either side
+
+- differ in chromaticity (r, g, b divided by their sum; shading changes brightness, not chromaticity) by more
+  than ``chroma``, or in brightness by more than a factor ``brightness`` where one side is nearly grey (a white
+  object against a coloured one is told by chromaticity, white against grey by brightness), and
+- have 3-D points whose chord passes more than ``concavity`` (m) in front of the pixel's own point (measured
+  along its viewing ray), i.e. the surface is concave there.
+
+The component is relabelled without its boundary pixels (4-connected, within the original component); pieces of
+fewer than ``min_piece`` pixels go back to the biggest piece of their component (a boundary band can chip a
+corner off an object), and the boundary pixels then take the label of a 4-neighbour of the same component
+(a few passes). A component with no boundary pixels, or whose boundary separates nothing bigger than
+``min_piece``, keeps exactly its pixels: objects standing apart (the tidy scenes) come out unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+SEPARATION_PARAMS: dict[str, float] = {
+    "reach": 3,             # pixels to either side of the tested pixel
+    "chroma": 0.07,         # chromaticity distance (L2 on r, g, b / (r + g + b)) of a colour edge
+    "brightness": 1.6,      # brightness ratio of a colour edge where one side is grey
+    "grey": 0.04,           # a side is grey when its chromaticity is this close to (1/3, 1/3, 1/3)
+    "dark": 60,             # pixels darker than this (r + g + b) carry no usable colour
+    "concavity": 0.003,    # m: the chord passes at least this far in front of the pixel's point
+    "min_piece": 150,       # pixels: smaller pieces are chips of a bigger object, not objects
+    "attach_passes": 8,     # passes that give the boundary pixels a neighbour's label
+}
+
+
+def boundary_pixels(depth: np.ndarray, rgb: np.ndarray, camera, region: tuple[int, int, int, int],
+                    valid: np.ndarray, params: dict[str, float] | None = None) -> np.ndarray:
+    """Boolean mask (of the region ``(r0, r1, c0, c1)``) of the boundary pixels among `valid` (the region's
+    candidate pixels). The colour test runs on the whole region (two chromaticity planes), the concavity test
+    on the colour-edge pixels only."""
+    p = {**SEPARATION_PARAMS, **(params or {})}
+    r0, r1, c0, c1 = region
+    s = int(p["reach"])
+    z = np.asarray(depth, dtype=np.float32)[r0:r1, c0:c1]
+    col = np.asarray(rgb)[r0:r1, c0:c1]
+    red, green, blue = (col[..., i].astype(np.float32) for i in range(3))
+    total = red + green + blue
+    inv = 1.0 / np.maximum(total, np.float32(1.0))
+    cr, cg = red * inv, green * inv
+    third = np.float32(1 / 3)
+    grey = (cr - third) ** 2 + (cg - third) ** 2 + (third - (1 - cr - cg)) ** 2 < np.float32(p["grey"] ** 2)
+    with np.errstate(invalid="ignore"):
+        ok = valid & (total >= p["dark"]) & (z > 0)
+    out = np.zeros(z.shape, dtype=bool)
+    k = np.asarray(camera.intrinsics, dtype=np.float64)
+    width = c1 - c0
+    flat_z = z.ravel()
+    chroma2, ratio = np.float32(p["chroma"] ** 2), np.float32(p["brightness"])
+    for axis in (0, 1):
+        n = z.shape[axis]
+        if n <= 2 * s:
+            continue
+        lo, mid, hi = ([slice(None), slice(None)] for _ in range(3))
+        lo[axis], mid[axis], hi[axis] = slice(0, n - 2 * s), slice(s, n - s), slice(2 * s, n)
+        lo, mid, hi = tuple(lo), tuple(mid), tuple(hi)
+        dr, dg = cr[lo] - cr[hi], cg[lo] - cg[hi]
+        edge = dr * dr + dg * dg + (dr + dg) ** 2 > chroma2
+        t_lo, t_hi = total[lo], total[hi]
+        edge |= (grey[lo] | grey[hi]) & ((t_lo > ratio * t_hi) | (t_hi > ratio * t_lo))
+        edge &= ok[lo] & ok[mid] & ok[hi]
+        at = np.flatnonzero(edge)  # positions in the middle slice
+        if not at.size:
+            continue
+        rows, cols = np.divmod(at, edge.shape[1])
+        if axis == 0:
+            centre = (rows + s) * width + cols
+        else:
+            centre = rows * width + cols + s
+        offset = (0, s) if axis == 0 else (s, 0)  # (du, dv) of the pixels either side
+        behind = _behind_chord(flat_z, centre, width, offset, (r0, c0), k)
+        hit = centre[behind > p["concavity"]]
+        out.ravel()[hit] = True
+    return out
+
+
+def _behind_chord(flat_z: np.ndarray, centre: np.ndarray, width: int, offset: tuple[int, int],
+                  origin: tuple[int, int], k: np.ndarray) -> np.ndarray:
+    """How far (m) each pixel `centre` (flat, in a region `width` wide whose corner is image pixel `origin`
+    (row, column)) lies behind the chord between the pixels `offset` (du, dv) before and after it, along its
+    viewing ray: camera-frame points z·(a, b, 1), a = (u − cx)/fx, b = (v − cy)/fy."""
+    du, dv = offset
+    step = dv * width + du
+    v, u = np.divmod(centre, width)
+    v, u = v + origin[0], u + origin[1]
+
+    def point(flat: np.ndarray, sign: int) -> np.ndarray:
+        z = flat_z[flat].astype(np.float64)
+        return np.stack([z * (u + sign * du - k[0, 2]) / k[0, 0], z * (v + sign * dv - k[1, 2]) / k[1, 1], z], 1)
+
+    mid = point(centre, 0)
+    chord = 0.5 * (point(centre - step, -1) + point(centre + step, 1))
+    ray = mid / np.linalg.norm(mid, axis=1, keepdims=True)
+    return np.einsum("ij,ij->i", mid - chord, ray)  # > 0: behind the chord
+
+
+def separate(labels: np.ndarray, pixels: np.ndarray, shape: tuple[int, int], depth: np.ndarray, rgb: np.ndarray,
+             camera, params: dict[str, float] | None = None) -> np.ndarray:
+    """`labels` (one per pixel of `pixels`, sorted flat indices; −1 = none) with touching objects separated; new
+    labels are numbered after the existing ones. Unchanged (the same array) when nothing separates."""
+    import cv2
+
+    p = {**SEPARATION_PARAMS, **(params or {})}
+    if not len(pixels) or labels.max() < 0:
+        return labels
+    h, w = shape
+    rows, cols = np.divmod(pixels, w)
+    r0, r1, c0, c1 = int(rows.min()), int(rows.max()) + 1, int(cols.min()), int(cols.max()) + 1
+    lab = np.full((r1 - r0, c1 - c0), -1, dtype=np.int32)
+    lab[rows - r0, cols - c0] = labels
+    border = boundary_pixels(depth, rgb, camera, (r0, r1, c0, c1), lab >= 0, p)
+    if not border.any():
+        return labels
+    # pieces never cross components: pixels next to another component's are set aside with the boundary
+    inner = (lab >= 0) & ~border
+    other = np.zeros(lab.shape, dtype=bool)
+    diff = (lab[:, 1:] != lab[:, :-1]) & (lab[:, 1:] >= 0) & (lab[:, :-1] >= 0)
+    other[:, 1:] |= diff
+    other[:, :-1] |= diff
+    diff = (lab[1:] != lab[:-1]) & (lab[1:] >= 0) & (lab[:-1] >= 0)
+    other[1:] |= diff
+    other[:-1] |= diff
+    inner &= ~other
+    n_cc, cc, stats, _ = cv2.connectedComponentsWithStats(inner.view(np.uint8), connectivity=4, ltype=cv2.CV_32S)
+    sizes = stats[:, cv2.CC_STAT_AREA].astype(np.int64)
+    comp_of = np.full(n_cc, -1, dtype=np.int64)
+    comp_of[cc[inner]] = lab[inner]
+    big = (sizes >= p["min_piece"]) & (comp_of >= 0)
+    n_comp = int(labels.max()) + 1
+    n_big = np.bincount(comp_of[big], minlength=n_comp)
+    if not (n_big > 1).any():
+        return labels  # nothing separated: every pixel keeps its label
+    # a component's biggest piece keeps its label, its other big pieces get new ones, small pieces and the
+    # set-aside pixels go to a neighbouring piece of the same component
+    new_label = np.where(comp_of >= 0, comp_of, -1)
+    order = np.lexsort((-sizes, comp_of))
+    seen = np.zeros(n_comp, dtype=bool)
+    next_label = n_comp
+    for i in order:
+        comp = int(comp_of[i])
+        if comp < 0:
+            continue
+        if seen[comp] and big[i] and n_big[comp] > 1:
+            new_label[i] = next_label
+            next_label += 1
+        seen[comp] = True
+    out = lab.copy()
+    out[inner] = new_label[cc[inner]]
+    colour = np.asarray(rgb, dtype=np.float32)[r0:r1, c0:c1].reshape(-1, 3)
+    _attach_same(out, lab, np.flatnonzero((lab >= 0) & ~inner), colour, int(p["attach_passes"]))
+    return out[rows - r0, cols - c0].astype(labels.dtype)
+
+
+def _attach_same(out: np.ndarray, lab: np.ndarray, todo: np.ndarray, colour: np.ndarray, passes: int) -> None:
+    """In place: each of the pixels `todo` (flat indices into the 2-D `out`) takes the new label of the 4-neighbour
+    nearest in colour (`colour`, flat RGB) among those that have one and the same old label (`lab`), a few
+    synchronous passes; pixels no pass reaches keep their old label (already in `out`). Sparse: the work grows
+    with the set-aside pixels."""
+    hgt, wid = out.shape
+    flat_out, flat_lab = out.ravel(), lab.ravel()
+    done = np.ones(out.size, dtype=bool)
+    done[todo] = False
+    r, c = np.divmod(todo, wid)
+    neighbour = np.stack([todo + 1, todo - 1, todo + wid, todo - wid], 1)
+    inside = np.stack([c < wid - 1, c > 0, r < hgt - 1, r > 0], 1)
+    neighbour = np.where(inside, neighbour, todo[:, None])
+    same = inside & (flat_lab[neighbour] == flat_lab[todo][:, None])
+    for _ in range(passes):
+        if not todo.size:
+            break
+        take = same & done[neighbour]
+        hit = take.any(axis=1)
+        if not hit.any():
+            break
+        at, nb, tk = todo[hit], neighbour[hit], take[hit]
+        dist = np.sum((colour[nb] - colour[at][:, None, :]) ** 2, axis=2)
+        best = np.argmin(np.where(tk, dist, np.inf), axis=1)
+        flat_out[at] = flat_out[nb[np.arange(len(best)), best]]
+        done[at] = True
+        keep = ~hit
+        todo, neighbour, same = todo[keep], neighbour[keep], same[keep]

@@ -1,0 +1,65 @@
+"""Segmentation separates touching objects (colour edges on concave creases, `perception.separation`) and leaves
+objects standing apart exactly as they were."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _perception_synth import GREEN, RED, YELLOW, Prim, SynthScene, demo_scene, render
+
+from lpmtool.perception.segmentation import segment
+
+
+def _owners(seg, mask) -> list[int]:
+    flat = mask.ravel()
+    return sorted(int(np.bincount(flat[c.pixels] + 1).argmax()) - 1 for c in seg.candidates)
+
+
+def _touching(second_color) -> SynthScene:
+    # a low red box pressed against the front face of a tall box: the low box's top meets the tall box's face
+    # in a concave crease with no depth step, so depth links join them
+    return SynthScene(width=640, height=480, prims=[Prim("box", (-0.03, 0.0), (0.06, 0.08, 0.04), RED),
+                             Prim("box", (0.04, 0.0), (0.08, 0.1, 0.1), second_color)])
+
+
+def test_a_touching_pair_of_two_colours_is_separated():
+    obs, mask = render(_touching(GREEN))
+    assert len(segment(obs, {"separate": 0}).candidates) == 1  # depth alone merges them
+    seg = segment(obs)
+    assert _owners(seg, mask) == [0, 1]
+    for c in seg.candidates:  # each candidate is (almost) one object's pixels
+        flat = mask.ravel()[c.pixels]
+        assert np.bincount(flat + 1).max() >= 0.97 * len(c.pixels)
+
+
+def test_a_colour_change_on_a_flat_face_is_no_boundary():
+    # a box whose top carries a yellow band: no crease, one object
+    obs, mask = render(SynthScene(prims=[Prim("box", (0.0, 0.0), (0.08, 0.12, 0.06), GREEN)]))
+    rgb = obs.rgb.copy()
+    top = (mask == 0) & (np.arange(obs.rgb.shape[1])[None, :] % 40 < 12)
+    rgb[top] = YELLOW
+    from dataclasses import replace
+
+    seg = segment(replace(obs, rgb=rgb))
+    assert len(seg.candidates) == 1
+
+
+@pytest.mark.parametrize("scene", [demo_scene(), _touching(RED)])
+def test_objects_apart_or_of_one_colour_segment_as_without_separation(scene):
+    obs, _ = render(scene)
+    before, after = segment(obs, {"separate": 0}), segment(obs)
+    assert [c.id for c in before.candidates] == [c.id for c in after.candidates]
+    assert all(np.array_equal(a.pixels, b.pixels) for a, b in zip(before.candidates, after.candidates, strict=True))
+
+
+def test_the_tidy_corpus_scenes_segment_as_without_separation():
+    """Issue 25.6: the 10 corpus scenes (objects standing apart) keep every candidate's pixels, hence their
+    172/172 found and every element's output."""
+    from lpmtool import world
+
+    for sid in world.list_scenes():
+        obs = world.get_observation(sid)
+        before, after = segment(obs, {"separate": 0}), segment(obs)
+        assert len(before.candidates) == len(after.candidates), sid
+        assert all(np.array_equal(a.pixels, b.pixels) for a, b in zip(before.candidates, after.candidates,
+                                                                       strict=True)), sid
