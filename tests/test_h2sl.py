@@ -123,9 +123,12 @@ def test_the_seed_lexicon_gives_numerals_never_seen_in_training(tmp_path):
     examples = read_corpus(write_corpus(tmp_path, n_worlds=5, seed=5)[0].parent)
     train = [e for e in examples[:-6] if "three" not in e.instruction]
     test = [e for e in examples[-6:] if e.instruction == "three blocks on the right"]
+    assert not any("three" in e.instruction for e in train)
     seeded = H2slModel().fit(train)
     assert set(seeded.ground(test[0]).root) == set(test[0].root)
-    assert "three" not in seeded.dcg_.lexicon_.meanings_
+    assert set(seeded.ground(test[0]).nodes["/0"]) >= {"number:3", "abstract_container:block,3,1,na"}
+    unseeded = H2slModel(seed_lexicon=False).fit(train)
+    assert "number:3" not in unseeded.ground(test[0]).nodes["/0"]
 
 
 def test_an_empty_root_takes_its_most_likely_candidate(tmp_path):
