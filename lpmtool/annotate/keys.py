@@ -33,6 +33,10 @@ KEYS: tuple[Key, ...] = (
         "Replace the node's symbols in this tab by the suggestion (rule-based annotator, or model)"),
     Key("accept-instruction", "A", "f3", "accept_instruction", "Accept all",
         "Replace every node of both spaces by the suggestion"),
+    Key("accept-difference", "plus", "f11", "accept_difference", "Accept diff",
+        "Accept the highlighted difference from the suggestion (pane 3): add or remove that one symbol"),
+    Key("reject-difference", "minus", "f12", "reject_difference", "Reject diff",
+        "Reject the highlighted difference: the node stays as it is for that symbol, and it is no longer listed"),
     Key("clear-node", "x", "f4", "clear_node", "Clear", "Remove every symbol of the node in this tab"),
     Key("clear-instruction", "X", "ctrl+x", "clear_instruction", "Clear all",
         "Remove every symbol of every node of the instruction, in both spaces (one undo brings them back)"),
@@ -60,7 +64,7 @@ KEYS: tuple[Key, ...] = (
 #: the Footer shows these (in this order: help and quit first, so that they are visible from 100 columns); the
 #: others are in the help screen and work all the same
 FOOTER = ("help", "quit", "next-instruction", "prev-instruction", "next-node", "prev-node", "accept-node",
-          "clear-node", "clear-instruction", "carry-up", "pick-objects", "mark-reviewed", "undo", "focus-filter",
+          "accept-difference", "reject-difference", "clear-node", "clear-instruction", "carry-up", "pick-objects", "mark-reviewed", "undo", "focus-filter",
           "switch-tab", "suggestion-source")
 
 
@@ -78,13 +82,19 @@ def bindings() -> list[Binding]:
                            priority=k.key in NEVER_TYPED))
         out.append(Binding(k.alias, k.action, k.description, show=False, priority=True, id=f"{k.id}-alias",
                            tooltip=k.tooltip))
+    # Tab / Shift+Tab go from pane to pane (the footer says where Tab goes); priority, so the filter box too
+    out.append(Binding("tab", "focus_pane(1)", "Next pane", show=False, priority=True, id="next-pane",
+                       tooltip="The focus to the next pane: 1 Instructions, 2 Tree, 3 Suggestion, 4 Symbols, "
+                               "5 Scene"))
+    out.append(Binding("shift+tab", "focus_pane(-1)", "Previous pane", show=False, priority=True, id="prev-pane",
+                       tooltip="The focus to the previous pane"))
     # Ctrl+C quits like q (Textual's default only says how to quit), asking first when edits are unsaved
     out.append(Binding("ctrl+c", "quit", "Quit", show=False, priority=True, id="quit-ctrl-c", tooltip="Quit"))
     return out
 
 
 def key_label(key: str) -> str:
-    named = {"question_mark": "?", "slash": "/", "pagedown": "PgDn", "pageup": "PgUp", "space": "Space"}
+    named = {"question_mark": "?", "slash": "/", "plus": "+", "minus": "-", "pagedown": "PgDn", "pageup": "PgUp", "space": "Space"}
     if key in named:
         return named[key]
     if len(key) > 1 and key[0] == "f" and key[1:].isdigit():

@@ -21,6 +21,13 @@ def keys_table() -> Table:
     table.add_column("what it does")
     for k in KEYS:
         table.add_row(key_label(k.key), key_label(k.alias), k.description, k.tooltip)
+    table.add_row("Tab", "Shift+Tab", "Next pane", "The focus to the next (previous) pane, in the order of their "
+                  "numbers: 1 Instructions, 2 Tree, 3 Suggestion, 4 Symbols, 5 Scene; the lit border is the "
+                  "focus, the footer says where Tab goes")
+    table.add_row("Enter", "", "Go on", "In 1 Instructions: to the parse tree; in 2 Tree: to the symbols")
+    table.add_row("Space Enter / Del", "", "Accept / reject",
+                  "In 3 Suggestion: accept / reject the highlighted difference (+ and - do it from anywhere)")
+    table.add_row("P3 S2", "", "Node counts", "On a tree node: it holds 3 Γ^P and 2 Γ^S symbols")
     table.add_row("Esc", "", "Leave filter", "From the symbol filter box back to the symbol list")
     table.add_row("↑ ↓", "", "Move", "In the filter box: move the symbol highlight; Enter toggles it")
     table.add_row("0-9", "", "Object number", "In the object table (o): go to the object (1 5 within a second: o15)")
