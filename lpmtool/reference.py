@@ -76,6 +76,7 @@ class Resolution:
     clarification: str | None = None
     alternatives: dict[str, str] = field(default_factory=dict)  # candidate id -> its checked description
     phrase: str | None = None  # the phrase that is ambiguous or matches nothing
+    address: str | None = None  # ... and its address
     referents: dict[str, list[str]] = field(default_factory=dict)  # NP address -> object ids
 
 
@@ -170,7 +171,8 @@ def resolve(phrases: Phrase, nodes: dict[str, list[str]], root_constraints: Sequ
     for op in sorted(ops, key=lambda o: -o.depth):
         found = referents[op.address]
         if op.number == "one" and len(found) > 1 and op.address not in settled:
-            res = Resolution("ambiguous", [], phrase=op.text, candidates=list(found), referents=referents)
+            res = Resolution("ambiguous", [], phrase=op.text, candidates=list(found), referents=referents,
+                             address=op.address)
             lacks = _lacks(op, phrases, world_model)
             res.alternatives = _alternatives(op, phrases, found, world_model, describe) if describe else {}
             res.clarification = _question(op, found, res.alternatives)

@@ -86,7 +86,7 @@ def test_the_command_reads_standard_input(tmp_path, monkeypatch, capsys):
     assert code == 2  # a bad line in a script
     assert captured.out.count("status        ") == 2
     assert captured.err.strip().splitlines() == [
-        "lpmtool: error: unknown word 'gren'; did you mean 'green', 'red', 'gear'?"]
+        "lpmtool: error: unknown word 'gren'; did you mean 'green', 'red', 'get'?"]  # the shell reads the extended grammar
     assert "lpmtool>" not in captured.out  # no prompt when not on a terminal
 
 

@@ -9,7 +9,11 @@ standard input one line at a time without prompting, so scripts can pipe instruc
 
 Lines that start with ``:`` are session commands (``:help`` lists them); empty lines and ``#`` comments are
 skipped; anything else is an instruction, answered as ``lpmtool ground`` answers it (``--json``: one JSON object
-per line). A bad line (unknown word, ungrammatical text, unknown scene, a command it does not know) prints the
+per line). The session is a conversation (`lpmtool.conversation`): after an ``ambiguous`` answer the next line
+may answer its question ("the white one", "the leftmost", "the second", "both"), resolved among the candidates
+only, and "it" / "them" in the next instruction refer to the last referent; the shell prints what an answer
+resolved and the constraint, and each ``--json`` line says which question it answered (``answered``) and which
+it asks (``question``). A bad line (unknown word, ungrammatical text, unknown scene, a command it does not know) prints the
 one-line error on stderr and the session goes on; when reading a script, the exit code is then 2 (0 if every
 line was good).
 """
@@ -34,7 +38,9 @@ session commands:
   :json              print the last answer as one JSON object
   :help              this list
   :quit              end the session (also Ctrl-D)
-anything else is an instruction, e.g.  pick up the leftmost blue gear"""
+anything else is an instruction, e.g.  pick up the leftmost blue gear
+after a question, a line may answer it:  the white one | the leftmost | the second | both | all of them
+"it" / "them" refer to the last referent:  put it in the orange cup"""
 
 COMMANDS = ("scene", "complete", "adaptive", "png", "json", "help", "quit", "exit")
 
@@ -59,6 +65,7 @@ class Session:
         self.scene_id: str | None = None  # the simulated scene it shows, for true ids (None for real frames)
         self.observation: Any = None
         self.last: Any = None  # the last GroundResult
+        self.conversation: Any = None  # lpmtool.conversation.Conversation, made with the grounder
         self.last_observation: Any = None
         self.bad_lines = 0
         self._observations: dict[str, tuple[Any, str | None, str | None]] = {}
@@ -145,18 +152,31 @@ class Session:
         t0, cpu0 = time.perf_counter(), time.process_time()
         if self.observation is None:
             raise BadInput("no scene yet: start with `lpmtool shell SCENE` or say :scene ID (e.g. :scene scene01)")
-        result = self.grounder.ground(self.observation, text, complete=self.complete)  # bad text -> BadInput
+        from lpmtool.conversation import Conversation
+
+        if self.conversation is None or self.conversation.grounder is not self.grounder:
+            self.conversation = Conversation(self.grounder)
+        if self.last_observation is not None and self.observation is not self.last_observation:
+            self.conversation.pending = self.conversation.last_referent = None  # another scene: a new topic
+        turn = self.conversation.say(self.observation, text, complete=self.complete)  # bad text -> BadInput
+        result = turn.result
         result.scene = self.scene_id
         result.true_ids = self._true_ids(result.world_model)
         self.last, self.last_observation = result, self.observation
         result.timings["shell_s"] = time.perf_counter() - t0
         result.timings["shell_cpu_s"] = time.process_time() - cpu0  # the machine may be shared: CPU time too
         if self.as_json:
-            self.out(json.dumps(result.to_json(), default=_json_default))
+            self.out(json.dumps(turn.to_json(), default=_json_default))
         else:
             from lpmtool.commands.models import print_result
 
+            if turn.answered is not None:
+                chosen = ", ".join(f"{c} ({result.true_ids[c]})" if result.true_ids.get(c) else c for c in turn.chosen)
+                self.out(f"answer        {text!r} to question {turn.answered.number} "
+                         f"({turn.answered.text}): {chosen or 'none of the candidates'}")
             print_result(result, echo=self.out)
+            if turn.answered is not None and result.constraints:
+                self.out(f"resolved      {', '.join(result.constraints)}")
         return result
 
     def _true_ids(self, world_model: Any) -> dict[str, str | None]:
