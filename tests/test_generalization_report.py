@@ -28,3 +28,17 @@ def test_the_report_adds_the_perfect_perception_column_and_the_held_out_row():
     held = next(line for line in text.splitlines() if line.startswith("| **held-out types**"))
     assert held == "| **held-out types** | yes | 1 | 0.0% | 100.0% | 100.0% |"
     assert res.table()[0]["truth"] == 1.0
+
+
+def test_the_report_adds_the_clutter_piles_below_the_tidy_scenes():
+    res = GeneralizationResults(held_out=("bare_box",))
+    res.piles = GeneralizationResults(held_out=("bare_box",))
+    for mode, right in (("adaptive", True), ("complete", False)):
+        res.outcomes.append(Outcome("bench0001-1", "pick up the cup", "seen:simple", mode, "grounded", "grounded",
+                                    True))
+        res.piles.outcomes.append(Outcome("pile90000-3", "pick up the cup", "seen:simple", mode, "grounded",
+                                          "grounded", right))
+    text = res.markdown()
+    assert "On the clutter benchmark piles (1 piles" in text
+    assert text.splitlines()[-2] == "| **all** | | 1 | 100.0% | 0.0% |"
+    assert res.to_dict()["piles"]["table"][0]["complete"] == 0.0

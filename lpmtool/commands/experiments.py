@@ -126,7 +126,9 @@ def register(app: typer.Typer) -> None:
             with (RichReporter() if not as_json else contextlib.nullcontext(Reporter())) as reporter:
                 gen = gen_bench.run_generalization(
                     bench_scenes=gen_bench.SHORT_BENCH_SCENES if short else gen_bench.BENCH_SCENES,
-                    train_scenes=gen_bench.SHORT_TRAIN_SCENES if short else None, progress=say, reporter=reporter)
+                    train_scenes=gen_bench.SHORT_TRAIN_SCENES if short else None,
+                    pile_scenes=gen_bench.SHORT_PILE_SCENES if short else gen_bench.PILE_SCENES, progress=say,
+                    reporter=reporter)
             part_seconds["generalization" + (" (short)" if short else "")] = time.perf_counter() - part_started
             paths += _write_generalization(out, gen)
         command = {"wall_s": round(time.perf_counter() - started, 2),
@@ -140,7 +142,10 @@ def register(app: typer.Typer) -> None:
                        "spaces": {sp: r.headline() for sp, r in runs.items()},
                        "generalization": None if gen is None else {
                            "adaptive": gen.overall("adaptive"), "complete": gen.overall("complete"),
-                           "table": gen.table()}})
+                           "table": gen.table(),
+                           "piles": None if gen.piles is None else {
+                               "adaptive": gen.piles.overall("adaptive"), "complete": gen.piles.overall("complete"),
+                               "table": gen.piles.table()}}})
             return
         if gen is not None:
             typer.echo("generalization (constructions held out of training, unseen scenes):")
@@ -213,7 +218,8 @@ def _write_generalization(out: Path, gen) -> list[Path]:  # noqa: ANN001
             f"exactly its candidate: {gen.alternatives_ok}/{gen.alternatives_checked}). *Perfect perception*: the "
             "same SG model and reference semantics on a world model built from the scene's ground truth (a "
             "diagnostic of the evaluation, which no model sees): the errors left there are the language side's, "
-            "the rest are perception's.\n\n" + gen.markdown() + "\n")
+            "the rest are perception's. The same models are also tested on generated instructions over the clutter "
+            "benchmark piles (scenes/piles/, objects lying, leaning, touching).\n\n" + gen.markdown() + "\n")
     summary = out / "summary.md"
     written = [atomic_write_text(out / "generalization.md", text),
                atomic_write_text(out / "generalization.json", json.dumps(gen.to_dict(), indent=1) + "\n")]

@@ -11,7 +11,8 @@ X" grounds to the X's there are, not to the nearest fit.
 
 Two corpora, on disjoint scene seeds (and disjoint from the corpus scenes and the label network's training
 scenes): ``train`` (what `lpmtool train` adds to the shipped corpus) and ``bench`` (the generalization
-benchmark's test instructions, on scenes no model trained on). Both are deterministic for their seed and
+benchmark's test instructions, on scenes no model trained on); and ``piles``, the same test instructions on the
+clutter benchmark piles (`lpmtool.world.clutter_sets.BENCH_SEEDS`, objects lying, leaning and touching). Both are deterministic for their seed and
 cached under ``.cache/generated/`` (the scenes' specs beside them), keyed by `VERSION`.
 
 `construction_types` names the constructions of an instruction from its parse alone; the benchmark holds whole
@@ -33,7 +34,7 @@ from lpmtool.language import Phrase, parse_phrases
 #: Bump when the guide, the generator or the reference cases change: cached corpora are rebuilt.
 VERSION = 2
 #: Scene-seed bases (the corpus scenes are hand-seeded; the label network trains on 100_000 + ...).
-SEEDS = {"train": 3, "bench": 5}
+SEEDS = {"train": 3, "bench": 5, "piles": 7}
 OBJECTS_RANGE = (10, 20)
 #: Construction types the benchmark holds out of training (whole types unseen).
 HELD_OUT = ("region_in_relative", "superlative_in_relative", "plural_kind_region", "bare_box",
@@ -41,12 +42,14 @@ HELD_OUT = ("region_in_relative", "superlative_in_relative", "plural_kind_region
 #: Reference cases per scene and purpose (pick-up ones; a place with such a landmark may come on top).
 #: (More ambiguous ones in training: the SG must learn that "the X" grounds to every X there is, against a
 #: thousand instructions where the X is one object.)
-REFERENCE_CASES = {"train": {"nothing": 1, "ambiguous": 2}, "bench": {"nothing": 3, "ambiguous": 3}}
+REFERENCE_CASES = {"train": {"nothing": 1, "ambiguous": 2}, "bench": {"nothing": 3, "ambiguous": 3},
+                   "piles": {"nothing": 3, "ambiguous": 3}}
 #: Reference cases whose singular definite has a modifier (a region, "that is" + a region, "near" + a unique
 #: landmark), and the bare "the object" with one ("pick up the object in the middle" with five objects there:
 #: ambiguous; with one: grounded). Made after the cases above, from their own seed, so those stay as they were.
 MODIFIED_REFERENCE_CASES = {"train": {"nothing": 1, "ambiguous": 2, "grounded": 1},
-                            "bench": {"nothing": 1, "ambiguous": 2, "grounded": 1}}
+                            "bench": {"nothing": 1, "ambiguous": 2, "grounded": 1},
+                            "piles": {"nothing": 1, "ambiguous": 2, "grounded": 1}}
 
 
 @dataclass
@@ -351,6 +354,8 @@ def generated_corpus(purpose: str = "train", *, n_scenes: int = 100, per_scene: 
     made = attempt = 0
     while made < n_scenes:
         attempt += 1
+        if purpose == "piles" and attempt > len(_pile_ids()):
+            break  # the benchmark piles are a fixed set: fewer scenes than asked when some give no corpus
         scene = _scene(purpose, root, attempt, per_scene)
         if scene is None:
             continue
@@ -413,6 +418,12 @@ def _scene_references(purpose: str, attempt: int, grounded: list[GeneratedInstru
     return out
 
 
+def _pile_ids() -> list[str]:
+    from lpmtool.world.clutter_sets import bench_ids
+
+    return bench_ids()
+
+
 def _build_scene(purpose: str, root: Path, attempt: int, per_scene: int) -> list[GeneratedInstruction] | None:
     from lpmtool import world
     from lpmtool.corpus.generate import build
@@ -421,7 +432,10 @@ def _build_scene(purpose: str, root: Path, attempt: int, per_scene: int) -> list
     seed = SEEDS[purpose]
     rng = random.Random(seed * 1_000_003 + attempt)
     n_obj = rng.randint(*OBJECTS_RANGE)
-    spec = world.generate_spec(n_obj, seed=seed * 100_000 + attempt, scene_id=f"{purpose}{attempt:04d}")
+    if purpose == "piles":  # the clutter benchmark piles, in seed order (never trained on)
+        spec = world.load_spec(_pile_ids()[attempt - 1])
+    else:
+        spec = world.generate_spec(n_obj, seed=seed * 100_000 + attempt, scene_id=f"{purpose}{attempt:04d}")
     truth = world.get_ground_truth(spec)
     try:
         built = build([(spec.id, truth.objects, float(spec.table_size[1]))], per_scene, seed * 7 + attempt,

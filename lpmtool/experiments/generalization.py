@@ -37,6 +37,10 @@ BENCH_SCENES = 30
 #: generated scenes (`lpmtool eval --full-generalization`: all 30, with the production set's 100).
 SHORT_BENCH_SCENES = 10
 SHORT_TRAIN_SCENES = 30
+#: Clutter benchmark piles the benchmark also tests on (`lpmtool.world.clutter_sets.BENCH_SEEDS`, the ``piles``
+#: generated corpus): all 30 in the full run, 3 in the short one (about 1 min).
+PILE_SCENES = 30
+SHORT_PILE_SCENES = 3
 
 
 @dataclass
@@ -60,6 +64,7 @@ class GeneralizationResults:
     test_s: float = 0.0
     alternatives_checked: int = 0
     alternatives_ok: int = 0
+    piles: GeneralizationResults | None = None  # the same models on the clutter benchmark piles
 
     def table(self) -> list[dict[str, Any]]:
         """Rows per construction type (then overall): n and accuracy per mode."""
@@ -85,7 +90,8 @@ class GeneralizationResults:
         return {"train_instructions": self.train_instructions, "held_out": list(self.held_out),
                 "train_s": self.train_s, "test_s": self.test_s, "table": self.table(),
                 "alternatives_checked": self.alternatives_checked, "alternatives_ok": self.alternatives_ok,
-                "outcomes": [o.__dict__ for o in self.outcomes]}
+                "outcomes": [o.__dict__ for o in self.outcomes],
+                **({"piles": self.piles.to_dict()} if self.piles is not None else {})}
 
     def markdown(self) -> str:
         truth = any(o.mode == "truth" for o in self.outcomes)
@@ -100,6 +106,10 @@ class GeneralizationResults:
         lines.append("| **held-out types** | yes | "
                      f"{len([o for o in self.outcomes if o.mode == 'adaptive' and o.type in self.held_out])} | "
                      + " | ".join(f"{self.held_out_accuracy(m):.1%}" for m in modes) + " |")
+        if self.piles is not None and self.piles.outcomes:
+            scenes = len({o.id.rsplit("-", 1)[0] for o in self.piles.outcomes})
+            lines += ["", f"On the clutter benchmark piles ({scenes} piles, objects lying, leaning and touching; "
+                      "never trained on):", "", self.piles.markdown()]
         return "\n".join(lines)
 
 
@@ -108,7 +118,7 @@ def _mean(xs: list[bool]) -> float:
 
 
 def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | None = None,
-                       progress: Callable[[str], None] | None = None, reporter: Any = None) -> GeneralizationResults:
+                       pile_scenes: int = 0, progress: Callable[[str], None] | None = None, reporter: Any = None) -> GeneralizationResults:
     """Train on everything but the held-out types, test on the benchmark corpus in both modes.
 
     Each phase is a task of `reporter` (`lpmtool.experiments.progress.Reporter`) with its count, so that a
@@ -173,6 +183,12 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
     t0 = time.perf_counter()
     with reporter.task("generalization: test instructions", len(bench)) as advance:
         _test(bench, grounder, truths, res, say, advance)
+    if pile_scenes:
+        with reporter.task("generalization: clutter piles", pile_scenes) as advance:
+            piles = generated_corpus("piles", n_scenes=pile_scenes, progress=say, advance=advance).instructions
+        res.piles = GeneralizationResults(train_instructions=res.train_instructions, held_out=HELD_OUT)
+        with reporter.task("generalization: test instructions on piles", len(piles)) as advance:
+            _test(piles, grounder, truths, res.piles, say, advance)
     res.test_s = time.perf_counter() - t0
     return res
 
