@@ -148,9 +148,13 @@ def main(argv: list[str] | None = None) -> int:
         code = 2
     except _EXIT as exc:
         code = exc.exit_code
-    except _ABORT:
-        print("lpmtool: interrupted", file=sys.stderr)
-        code = 130
+    except _ABORT as exc:
+        if isinstance(exc.__context__, EOFError):  # click turns an EOFError into Abort: not a Ctrl-C
+            print(f"lpmtool: error: a file ended early (EOFError: {exc.__context__ or 'no data'})", file=sys.stderr)
+            code = 1
+        else:
+            print("lpmtool: interrupted", file=sys.stderr)
+            code = 130
     except KeyboardInterrupt:
         print("lpmtool: interrupted", file=sys.stderr)
         code = 130

@@ -108,7 +108,7 @@ def register(app: typer.Typer) -> None:
         as an observation folder that `perceive`, `ground` and `shell` read like a real sensor's."""
         from lpmtool.errors import BadInput
         from lpmtool.world import list_scenes, load_spec
-        from lpmtool.world.cache import ensure_rendered, render_path
+        from lpmtool.world.cache import check_render, ensure_rendered
         from lpmtool.world.noise import check_noise_model
 
         if all_ == (scene is not None):
@@ -120,7 +120,7 @@ def register(app: typer.Typer) -> None:
         specs = [load_spec(sid) for sid in ids]  # every id checked before any work
         rows = []
         for spec in specs:
-            cached = render_path(spec).exists() and not force
+            cached = not force and check_render(spec)  # a damaged file is not "cached": it is rendered again
             start = time.perf_counter()
             path = ensure_rendered(spec, force=force)
             row = {"id": spec.id, "complexity": spec.complexity, "path": str(path), "cached": cached,

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import random
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -372,25 +373,74 @@ def generated_corpus(purpose: str = "train", *, n_scenes: int = 100, per_scene: 
     return GeneratedCorpus(purpose, out, root, time.perf_counter() - started)
 
 
+class _DamagedIndex(Exception):
+    """A cached scene index that fails its check."""
+
+
+def _header(purpose: str, attempt: int, per_scene: int, records: int) -> dict[str, Any]:
+    return {"cache": "lpmtool-generated", "version": VERSION, "purpose": purpose, "attempt": attempt,
+            "per_scene": per_scene, "records": records}
+
+
+def _read_index(index: Path, root: Path, purpose: str, attempt: int, per_scene: int) -> list[GeneratedInstruction]:
+    """The grounded instructions of a cached scene index, checked: its first line records what made it and how
+    many records follow (a truncated file is caught), every record parses, and the scene's spec beside it loads.
+    A file written before the header existed is accepted when it is not empty and every line parses (an empty one
+    is rebuilt: it cannot tell a skipped draw from a truncated file)."""
+    from lpmtool.world import load_spec
+
+    try:
+        lines = index.read_text(encoding="utf-8").splitlines()
+        rows = [json.loads(line) for line in lines]
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise _DamagedIndex(f"{type(exc).__name__}: {str(exc)[:60]}") from None
+    if rows and isinstance(rows[0], dict) and "cache" in rows[0]:
+        head, rows = rows[0], rows[1:]
+        if head != _header(purpose, attempt, per_scene, len(rows)):
+            raise _DamagedIndex(f"its header {json.dumps(head)[:80]} does not match {len(rows)} records of "
+                                f"{purpose} draw {attempt}")
+    elif not rows:
+        raise _DamagedIndex("an empty file")
+    out = []
+    try:
+        for r in rows:
+            if r["status"] != "grounded":
+                continue  # reference cases are made afresh (`_scene_references`: cheap, their counts may change)
+            out.append(GeneratedInstruction(r["id"], r["scene"], root / "scenes" / f"{r['scene']}.json",
+                                            r["text"], r["perceptual"], r["task"], r["status"], r["template"],
+                                            tuple(r["types"])))
+    except (KeyError, TypeError) as exc:
+        raise _DamagedIndex(f"a record without {exc}") from None
+    if out:
+        try:
+            load_spec(out[0].spec)
+        except Exception as exc:  # noqa: BLE001 - a damaged spec beside the index: the draw is built again
+            raise _DamagedIndex(f"its scene spec: {str(exc)[:80]}") from None
+    return out
+
+
 def _scene(purpose: str, root: Path, attempt: int, per_scene: int) -> list[GeneratedInstruction] | None:
-    """The instructions of one scene draw (None: the draw was skipped), from the cache or built."""
+    """The instructions of one scene draw (None: the draw was skipped), from the cache or built. A cached index
+    that fails its check (`_read_index`) is built again once, with a one-line note; a folder in its place is a
+    one-line `BadInput`."""
     from lpmtool.atomic import atomic_write_text
+    from lpmtool.errors import BadInput
 
     index = root / f"k{per_scene}" / f"{purpose}{attempt:04d}.jsonl"
-    if not index.exists():
-        built = _build_scene(purpose, root, attempt, per_scene)
-        atomic_write_text(index, "".join(json.dumps(i.to_json()) + "\n" for i in built or []))
-    lines = index.read_text(encoding="utf-8").splitlines()
-    if not lines:
-        return None
-    out = []
-    for line in lines:
-        r = json.loads(line)
-        if r["status"] != "grounded":
-            continue  # reference cases are made afresh below (cheap, and their counts may change)
-        out.append(GeneratedInstruction(r["id"], r["scene"], root / "scenes" / f"{r['scene']}.json", r["text"],
-                                        r["perceptual"], r["task"], r["status"], r["template"], tuple(r["types"])))
-    return out + _scene_references(purpose, attempt, out)
+    if index.is_dir():
+        raise BadInput(f"{index}: a folder where a cached generated scene belongs; remove it")
+    if index.exists():
+        try:
+            out = _read_index(index, root, purpose, attempt, per_scene)
+            return out + _scene_references(purpose, attempt, out) if out else None
+        except _DamagedIndex as exc:
+            print(f"lpmtool: note: {index}: a damaged cached generated scene ({exc}); building it again",
+                  file=sys.stderr)
+    built = _build_scene(purpose, root, attempt, per_scene) or []
+    head = _header(purpose, attempt, per_scene, len(built))
+    atomic_write_text(index, "".join(json.dumps(r) + "\n" for r in [head, *(i.to_json() for i in built)]))
+    out = _read_index(index, root, purpose, attempt, per_scene)
+    return out + _scene_references(purpose, attempt, out) if out else None
 
 
 def _scene_references(purpose: str, attempt: int, grounded: list[GeneratedInstruction]

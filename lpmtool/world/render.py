@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -112,23 +113,64 @@ def _rotation(quat: tuple[float, float, float, float]) -> np.ndarray:
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
+class _QuietPyBullet:
+    """The pybullet module, each of whose functions runs with fd 1 pointed at fd 2 (`lpmtool.native`): PyBullet
+    prints its ``b3Warning`` lines (an unreadable texture, a mesh it cannot load) to stdout, which would break
+    ``--json``. Constants pass through unchanged."""
+
+    def __init__(self, module: Any) -> None:
+        self._module = module
+
+    #: called thousands of times per simulated run and never printing: called directly (a redirection costs
+    #: ~20 µs on this machine, the call itself ~1 µs)
+    HOT = frozenset({"stepSimulation", "getLinkState", "getLinkStates", "getJointState", "getJointStates",
+                     "setJointMotorControl2", "setJointMotorControlArray", "resetJointState",
+                     "getBasePositionAndOrientation", "resetBasePositionAndOrientation", "getContactPoints",
+                     "getClosestPoints", "calculateInverseKinematics", "getNumJoints", "getJointInfo",
+                     "getBaseVelocity", "resetBaseVelocity", "multiplyTransforms", "invertTransform",
+                     "getQuaternionFromEuler", "getEulerFromQuaternion", "getMatrixFromQuaternion"})
+
+    def __getattr__(self, name: str) -> Any:
+        value = getattr(self._module, name)
+        if callable(value) and name not in self.HOT:
+            from lpmtool.native import native_output_to_stderr
+
+            native = value
+
+            def quiet(*args: Any, **kwargs: Any) -> Any:
+                with native_output_to_stderr():
+                    return native(*args, **kwargs)
+
+            quiet.__name__ = name
+            value = quiet
+        setattr(self, name, value)  # looked up once
+        return value
+
+
+_QUIET: _QuietPyBullet | None = None
+
+
 def _pybullet():  # noqa: ANN202 - the module
-    """Import pybullet without its "pybullet build time" banner on stderr (it would clutter CLI output)."""
+    """pybullet, imported without its "pybullet build time" banner on stderr (it would clutter CLI output), its
+    native output kept off stdout (`_QuietPyBullet`)."""
     import os
     import sys
 
-    if "pybullet" in sys.modules:
-        return sys.modules["pybullet"]
-    sys.stderr.flush()
-    saved = os.dup(2)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 2)
-            import pybullet
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-    return pybullet
+    global _QUIET
+    if _QUIET is not None:
+        return _QUIET
+    if "pybullet" not in sys.modules:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        try:
+            with open(os.devnull, "w") as null:
+                os.dup2(null.fileno(), 2)
+                import pybullet  # noqa: F401
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+    _QUIET = _QuietPyBullet(sys.modules["pybullet"])
+    return _QUIET
 
 
 class _Scene:

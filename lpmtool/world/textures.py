@@ -10,6 +10,7 @@ Images are RGB uint8; `texture_file` writes them as PNG into the cache for `pybu
 from __future__ import annotations
 
 import hashlib
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -279,15 +280,48 @@ def paint(kind: Kind, color: str) -> np.ndarray:
     return PAINTERS[kind.texture](kind, catalogue().palette[color])
 
 
+def _intact(path: Path, digest_path: Path) -> str | None:
+    """None when the PNG at `path` is the one its sidecar's SHA-256 names; else what is wrong."""
+    try:
+        recorded = digest_path.read_text(encoding="ascii").strip()
+        data = path.read_bytes()
+    except FileNotFoundError as exc:
+        return f"{Path(exc.filename).name} is missing"
+    except (OSError, UnicodeDecodeError) as exc:
+        return f"unreadable ({type(exc).__name__})"
+    if hashlib.sha256(data).hexdigest() != recorded:
+        return "its content is not the PNG that was painted (SHA-256 differs)"
+    return None
+
+
 def texture_file(kind: Kind, color: str) -> Path:
-    """A PNG of the atlas in the cache (painted once per catalogue and painter version)."""
+    """A PNG of the atlas in the cache (painted once per catalogue and painter version).
+
+    PyBullet renders an unreadable texture as none at all (one warning, no error), and the render cache would
+    then keep the untextured render; so each PNG has a sidecar ``.sha256`` of its bytes, written with it, and
+    is checked before use: a damaged or replaced PNG is painted again once with a one-line note; a folder in
+    its place is a one-line `BadInput`."""
+    from lpmtool.errors import BadInput
+
     key = hashlib.sha256(f"{catalogue().digest}/{TEXTURE_VERSION}/{kind.name}/{color}".encode()).hexdigest()[:12]
     path = cache_dir() / "textures" / f"{kind.name}-{color}-{key}.png"
-    if not path.exists():
-        from lpmtool.atomic import atomic_write_bytes
+    digest_path = path.with_name(path.name + ".sha256")
+    for p in (path, digest_path):
+        if p.is_dir():
+            raise BadInput(f"{p}: a folder where a cached texture belongs; remove it")
+    problem = _intact(path, digest_path)
+    if problem is None:
+        return path
+    if digest_path.exists():  # (a PNG without one was written before the sidecars: painted again quietly)
+        print(f"lpmtool: note: {path}: a damaged cached texture ({problem}); painting it again", file=sys.stderr)
+    from lpmtool.atomic import atomic_write_files
 
-        ok, png = cv2.imencode(".png", cv2.cvtColor(paint(kind, color), cv2.COLOR_RGB2BGR))
-        if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
-            raise OSError(f"{path}: could not encode the texture")
-        atomic_write_bytes(path, png.tobytes())
+    ok, png = cv2.imencode(".png", cv2.cvtColor(paint(kind, color), cv2.COLOR_RGB2BGR))
+    if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
+        raise OSError(f"{path}: could not encode the texture")
+    data = png.tobytes()
+    atomic_write_files({path: data, digest_path: hashlib.sha256(data).hexdigest().encode() + b"\n"})
+    problem = _intact(path, digest_path)
+    if problem is not None:
+        raise BadInput(f"{path}: the texture just written fails its check ({problem})")
     return path
