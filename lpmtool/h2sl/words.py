@@ -14,8 +14,9 @@ ORDINALS = ("first", "second", "third", "fourth", "fifth")
 RELATION_WORDS = {
     "left": ("left", "leftmost", "lefthand"),
     "right": ("right", "rightmost", "righthand"),
-    "near": ("near", "nearest", "closest", "close", "closer"),
-    "far": ("far", "farthest", "furthest", "farther", "further"),
+    # a column seen from above with the robot at the bottom: its "bottom" is the end nearest the robot
+    "near": ("near", "nearest", "closest", "close", "closer", "bottom"),
+    "far": ("far", "farthest", "furthest", "farther", "further", "top"),
     "center": ("middle", "center", "centre", "central"),
     "front": ("front",),
     "back": ("back", "behind"),
