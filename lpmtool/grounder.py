@@ -86,10 +86,17 @@ class Grounder:
     log : where notes go (default: one line on stderr).
     grammar : the grammar text is parsed with, ``extended`` (the default: what a person types, rewritten into
         the paper's words, `lpmtool.language.canonical`) or ``paper`` (the appendix).
+    demand_pose : in adaptive runs, ``pd:6dof`` runs after grounding, on the objects the constraints name
+        (referents and landmarks); every other object keeps ``pd:3dof`` (the SG reads no orientation: the
+        constraints are those of posing everything, tests/test_demand_pose.py). False: pose every object the
+        configuration asks ``pd:6dof`` for, before grounding.
 
     A missing, empty or incomplete models folder is a one-line `BadInput` naming `lpmtool train`: nothing is
     trained here (`lpmtool.shipped.models_folder`; the default ``models/`` gets the shipped models on first use).
     """
+
+    #: the default of `demand_pose`
+    demand_pose: bool = True
 
     def __init__(self, models: Path | None = None, *, beam_width: int | None = None,
                  log: Callable[[str], None] | None = None, grammar: str = INTERACTIVE_GRAMMAR) -> None:
@@ -145,8 +152,8 @@ class Grounder:
         symbols = inference.root
         if complete:
             world_model = self.pipeline.perceive(observation, "complete")
-        elif symbols:
-            world_model = self.pipeline.perceive(observation, symbols)
+        elif symbols:  # pd:6dof waits for the grounding: only the objects the constraints name are registered
+            world_model = self.pipeline.perceive(observation, symbols, defer_6dof=self.demand_pose)
         else:
             world_model = WorldModel(scene_id=scene_id or "", objects=[], configuration=[],
                                      timings={"total_s": 0.0})
@@ -160,6 +167,8 @@ class Grounder:
             world_model = self.pipeline.with_colors(observation, world_model, resolution.candidates)
             resolution = self.resolve(phrases, grounding.nodes, grounding.constraints, world_model)
         reference_s = time.perf_counter() - t_ref
+        if resolution.constraints and world_model.deferred is not None:  # referents and landmarks: 6-DOF now
+            world_model = self.pipeline.pose_objects(world_model, constraint_objects(resolution.constraints))
         end_to_end_s = time.perf_counter() - t_start
 
         per = grounding.timings["per_phrase_s"]
@@ -200,6 +209,16 @@ class Grounder:
         nodes = self.sg.ground(phrases, world_model, beam_width=self.beam_width).nodes
         target = min(ops, key=lambda o: o.depth)
         return [s.split(":", 1)[1] for s in nodes.get(target.address, []) if s.startswith("object:")]
+
+
+def constraint_objects(constraints: list[str]) -> list[str]:
+    """The world-model ids the planning constraints name (referents and landmarks), in order, once each."""
+    from lpmtool.symbols import parse_task_symbol
+
+    out: dict[str, None] = {}
+    for c in constraints:
+        out.update(dict.fromkeys(parse_task_symbol(c).objects))
+    return list(out)
 
 
 def true_ids(world_model: Any, scene: str) -> dict[str, str | None]:

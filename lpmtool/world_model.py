@@ -61,6 +61,9 @@ class WorldModel:
     #: (unit or ``prep:<preparation>``, candidates, seconds) of each batch the pipeline ran, in order: the
     #: samples `lpmtool.experiments.bounds` fits each unit's fixed cost per call and cost per candidate from
     unit_calls: list[tuple[str, int, float]] = field(default_factory=list, repr=False, compare=False)
+    #: perception's state for the ``pd:6dof`` it deferred (`Pipeline.perceive(defer_6dof=True)`), which
+    #: `Pipeline.pose_objects` runs after grounding on the objects the constraints name; None when nothing waits
+    deferred: Any = field(default=None, repr=False, compare=False)
 
     def object(self, object_id: str) -> PerceivedObject:
         for o in self.objects:

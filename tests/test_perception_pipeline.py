@@ -178,9 +178,11 @@ def test_same_observation_same_world_model(observation, label_model):
 
 
 def test_the_pipeline_cannot_reach_ground_truth():
-    # its only input is an Observation: pixels, depth and camera
-    params = list(inspect.signature(Pipeline.perceive).parameters)
-    assert params == ["self", "observation", "configuration"]
+    # its only input is an Observation: pixels, depth and camera (and a keyword-only switch: when pd:6dof runs)
+    sig = inspect.signature(Pipeline.perceive)
+    assert list(sig.parameters) == ["self", "observation", "configuration", "defer_6dof"]
+    assert sig.parameters["defer_6dof"].kind is inspect.Parameter.KEYWORD_ONLY
+    assert sig.parameters["defer_6dof"].default is False
     assert set(Observation.__dataclass_fields__) == {"scene_id", "rgb", "depth", "camera"}
     # no perception module imports the world (where ground truth lives) nor the simulator, nor the TUI's Textual
     code = ("import sys; import lpmtool.perception, lpmtool.perception.pipeline; "
@@ -215,3 +217,31 @@ def test_colours_for_a_question_are_perceived_for_the_named_objects_alone(observ
     assert not any(o.has("color") for o in lean.objects)
     assert richer.timings["clarification_s"] >= 0 and richer.timings["total_s"] == lean.timings["total_s"]
     assert p.with_colors(observation, richer, named) is richer  # nothing missing: nothing to do
+
+
+def test_deferred_6dof_poses_only_the_objects_asked_for_after_the_fact(observation, label_model):
+    p = Pipeline(label_model=label_model)
+    config = ["pd:6dof|cd:red", "cd:blue"]
+    full = {o.id: o for o in p.perceive(observation, config).objects}
+    wm = p.perceive(observation, config, defer_6dof=True)
+    # the same objects; the red ones carry pd:3dof's position (provenance: the symbol that asked) and no pose yet
+    assert [o.id for o in wm.objects] == list(full)
+    red = [o.id for o in wm.objects if o.get("color") == "red"]
+    assert len(red) == 2 and all(not wm.object(i).has("orientation") and wm.object(i).has("position") for i in red)
+    assert wm.object(red[0]).provenance["position"] == "pd:6dof|cd:red"
+    assert [u for u, _, _ in wm.unit_calls] == ["color", "prep:points", "prep:extent", "pose3"]  # no registration
+    blue = next(o.id for o in wm.objects if o.get("color") == "blue")
+    # the constraints name one red object and the blue one: only the red one is registered (blue never asked)
+    posed = p.pose_objects(wm, [red[1], blue])
+    assert posed.object(red[1]).get("orientation") is not None and not posed.object(red[0]).has("orientation")
+    assert not posed.object(blue).has("orientation")
+    for key in ("position", "orientation", "pose_model"):  # registered alone: the pose of the whole run
+        assert np.array_equal(np.asarray(posed.object(red[1]).get(key)), np.asarray(full[red[1]].get(key)))
+    assert [(u, n) for u, n, _ in posed.unit_calls[4:]] == [("label", 1), ("geometry", 1), ("prep:obb", 1),
+                                                            ("pose6", 1)]
+    t = posed.timings
+    assert t["total_s"] == pytest.approx(wm.timings["total_s"] + t["deferred_pose_s"])
+    assert t["pose_s"] > wm.timings["pose_s"] and "label_s" in t and "label_s" not in wm.timings
+    assert p.pose_objects(posed, [red[1]]) is posed  # nothing left to pose
+    # complete perception poses every candidate whatever the flag
+    assert all(o.has("orientation") for o in p.perceive(observation, "complete", defer_6dof=True).objects)

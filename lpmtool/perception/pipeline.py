@@ -80,12 +80,22 @@ class _Run:
     timings: dict[str, float] = field(default_factory=dict)
     unit_timings: dict[str, float] = field(default_factory=dict)  # unit -> seconds
     calls: list[tuple[str, int, float]] = field(default_factory=list)  # (unit, candidates, seconds) per batch
+    defer_6dof: bool = False  # pd:6dof answered by pd:3dof now, registered later on demand (`Pipeline.pose_objects`)
+    pending: dict[int, list[PerceptualSymbol]] = field(default_factory=dict)  # candidate -> its pd:6dof askers
+
+    def unit(self, element: Element) -> str:
+        """The unit that answers `element` in this run (pd:6dof's deferred to pd:3dof's)."""
+        name = unit_of(element)
+        return "pose3" if name == "pose6" and self.defer_6dof else name
 
     def ask(self, unit: str, indices, symbol: PerceptualSymbol) -> None:
+        deferred = self.defer_6dof and symbol.element.name == "pd:6dof" and unit == "pose3"
         for i in indices:
             lst = self.askers.setdefault((unit, i), [])
             if symbol not in lst:
                 lst.append(symbol)
+            if deferred and symbol not in self.pending.setdefault(i, []):
+                self.pending[i].append(symbol)
 
 
 class Pipeline:
@@ -202,28 +212,34 @@ class Pipeline:
     # -- positives -------------------------------------------------------------------------------------
     @staticmethod
     def _positive(run: _Run, element: Element, i: int) -> bool:
-        props = run.results.get(unit_of(element), {}).get(i)
+        props = run.results.get(run.unit(element), {}).get(i)
         if props is None:
             return False
         key = DISCRETE_PROPERTY.get(element.family)
         return key is None or props.get(key) == element.value
 
     # -- the public call ---------------------------------------------------------------------------------
-    def perceive(self, observation: Observation,
-                 configuration: str | Sequence[PerceptualSymbol | str]) -> WorldModel:
-        """The world model of `observation` under `configuration` (``"complete"`` or perceptual symbols)."""
+    def perceive(self, observation: Observation, configuration: str | Sequence[PerceptualSymbol | str], *,
+                 defer_6dof: bool = False) -> WorldModel:
+        """The world model of `observation` under `configuration` (``"complete"`` or perceptual symbols).
+
+        `defer_6dof` (adaptive runs of the chain, shared/ARCHITECTURE.md "Demand-driven pose"): every
+        ``pd:6dof`` of the configuration is answered by ``pd:3dof`` on the same candidates (a position, no
+        orientation), and the 6-DOF registration waits for `pose_objects`, which the chain calls after grounding
+        for the objects the constraints name. Ignored for ``"complete"``, which poses every candidate."""
         symbols = _configuration(configuration, self.space)
         started = time.perf_counter()
         seg = segment(observation, self.segmentation_params)
         seg_s = time.perf_counter() - started
-        run = _Run(segmentation=seg, rgb=observation.rgb, timings={"segmentation_s": seg_s})
+        defer = defer_6dof and not (isinstance(configuration, str) and configuration == "complete")
+        run = _Run(segmentation=seg, rgb=observation.rgb, timings={"segmentation_s": seg_s}, defer_6dof=defer)
         every = range(len(seg.candidates))
         # phase 1: independent elements and the conditions of conditional symbols run on every candidate
         wanted: dict[str, set[int]] = {}
         for s in symbols:
             first = s.element if s.condition is None else s.condition
-            wanted.setdefault(unit_of(first), set()).update(every)
-            run.ask(unit_of(first), every, s)
+            wanted.setdefault(run.unit(first), set()).update(every)
+            run.ask(run.unit(first), every, s)
         self._execute(run, wanted)
         # phase 2: the element of A|B on B's positives
         wanted = {}
@@ -231,8 +247,8 @@ class Pipeline:
             if s.condition is None:
                 continue
             pos = [i for i in every if self._positive(run, s.condition, i)]
-            wanted.setdefault(unit_of(s.element), set()).update(pos)
-            run.ask(unit_of(s.element), pos, s)
+            wanted.setdefault(run.unit(s.element), set()).update(pos)
+            run.ask(run.unit(s.element), pos, s)
         self._execute(run, wanted)
         objects = self._world_objects(run, symbols)
         run.timings["total_s"] = time.perf_counter() - started
@@ -247,7 +263,52 @@ class Pipeline:
         timings = {"total_s": run.timings.pop("total_s"), "segmentation_s": run.timings.pop("segmentation_s"),
                    **run.timings}
         return WorldModel(scene_id=observation.scene_id, objects=objects, configuration=names,
-                          timings=timings, candidates=len(seg.candidates), unit_calls=run.calls)
+                          timings=timings, candidates=len(seg.candidates), unit_calls=list(run.calls),
+                          deferred=run if run.pending else None)
+
+    def pose_objects(self, world_model: WorldModel, ids: Sequence[str]) -> WorldModel:
+        """`world_model` with the deferred ``pd:6dof`` run on the objects of `ids` that asked for it (a world
+        model perceived with ``defer_6dof``; every other object keeps its ``pd:3dof``): one batch, with the label
+        and geometry its model choice reads where the run computed none. Position (the registered centre),
+        orientation and model replace the 3-DOF position, with the asking symbol as provenance; the time is
+        ``timings["deferred_pose_s"]``, counted in ``pose_s`` and ``total_s`` (adaptive perception's time
+        includes it). Returns `world_model` itself when nothing is left to pose."""
+        run = world_model.deferred
+        if run is None:
+            return world_model
+        index = {c.id: i for i, c in enumerate(run.segmentation.candidates)}
+        kept = {o.id for o in world_model.objects}
+        todo = sorted({index[i] for i in ids if i in kept and i in index and index[i] in run.pending}
+                      - set(run.results.get("pose6", {})))
+        if not todo:
+            return world_model
+        calls = len(run.calls)
+        before = {k: run.timings.get(k, 0.0) for k in ("pose_s", "label_s", "geometry_s", "obb_s", "points_s")}
+        started = time.perf_counter()
+        self._execute(run, {"pose6": set(todo)})
+        elapsed = time.perf_counter() - started
+        posed = {run.segmentation.candidates[i].id: (i, run.results["pose6"][i]) for i in todo}
+        objects = []
+        for o in world_model.objects:
+            if o.id not in posed:
+                objects.append(o)
+                continue
+            i, props = posed[o.id]
+            who = next((a for a in run.pending[i]), None)
+            provenance = {**o.provenance, **dict.fromkeys(props, who.name)} if who is not None else dict(o.provenance)
+            objects.append(PerceivedObject(id=o.id, properties={**o.properties, **props}, provenance=provenance,
+                                           pixels=o.pixels, points=o.points))
+        timings = dict(world_model.timings)
+        for key, value in before.items():  # what this call added to each family (pose, and what it needed)
+            added = run.timings.get(key, 0.0) - value
+            if added:
+                timings[key] = timings.get(key, 0.0) + added
+        timings["deferred_pose_s"] = timings.get("deferred_pose_s", 0.0) + elapsed
+        timings["total_s"] = timings.get("total_s", 0.0) + elapsed
+        return WorldModel(scene_id=world_model.scene_id, objects=objects,
+                          configuration=list(world_model.configuration), timings=timings,
+                          candidates=world_model.candidates,
+                          unit_calls=[*world_model.unit_calls, *run.calls[calls:]], deferred=run)
 
     def with_colors(self, observation: Observation, world_model: WorldModel, ids: Sequence[str]) -> WorldModel:
         """`world_model` with the colour of each object of `ids` that lacks one: the colour element (the HSV
@@ -271,7 +332,8 @@ class Pipeline:
                    for o in world_model.objects]
         timings = {**world_model.timings, "clarification_s": time.perf_counter() - started}
         return WorldModel(scene_id=world_model.scene_id, objects=objects, configuration=list(world_model.configuration),
-                          timings=timings, candidates=world_model.candidates, unit_calls=list(world_model.unit_calls))
+                          timings=timings, candidates=world_model.candidates, unit_calls=list(world_model.unit_calls),
+                          deferred=world_model.deferred)
 
     def _world_objects(self, run: _Run, symbols: list[PerceptualSymbol]) -> list[PerceivedObject]:
         objects = []
@@ -305,7 +367,7 @@ class Pipeline:
         return objects
 
     def _asked_positive(self, run: _Run, symbol: PerceptualSymbol, unit: str, i: int) -> bool:
-        element = symbol.element if unit_of(symbol.element) == unit else symbol.condition
+        element = symbol.element if run.unit(symbol.element) == unit else symbol.condition
         return element is not None and self._positive(run, element, i)
 
 
