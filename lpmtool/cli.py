@@ -18,7 +18,7 @@ import click
 import typer
 from typer._click import exceptions as typer_click  # typer >= 0.29 vendors its own click
 
-from lpmtool.errors import LpmError
+from lpmtool.errors import Interrupted, LpmError
 
 # Usage errors, exits and aborts come from whichever click the command was declared with.
 _USAGE = (click.exceptions.UsageError, typer_click.UsageError)
@@ -140,6 +140,9 @@ def main(argv: list[str] | None = None) -> int:
         code = result if isinstance(result, int) and not isinstance(result, bool) else 0
         if code == 130:
             print("lpmtool: interrupted", file=sys.stderr)
+    except Interrupted as exc:
+        print(f"lpmtool: {exc}", file=sys.stderr)
+        code = exc.exit_code
     except LpmError as exc:
         print(f"lpmtool: error: {exc}", file=sys.stderr)
         code = exc.exit_code

@@ -23,6 +23,14 @@ class BadInput(LpmError):
     exit_code = 2
 
 
+class Interrupted(LpmError):
+    """The command was stopped by a signal and cleaned up (exit 128 + the signal: 130 SIGINT, 143 SIGTERM)."""
+
+    def __init__(self, message: str, exit_code: int = 130) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
 class WorkFailed(LpmError):
     """Valid input, but the work could not be done (exit code 1)."""
 

@@ -19,7 +19,8 @@ def register(app: typer.Typer) -> None:
                                    "1 timed repeat: every experiment in under 3 minutes (for CI)."),
         jobs: int = typer.Option(-1, "--jobs", "-j", help="Parallel workers for the accuracy sweeps and fits "
                                  "(-1 = every core). Timings always run sequentially in one process."),
-        out: Path = typer.Option(Path("results"), "--out", "-o", help="Folder for tables, figures, summary."),
+        out: Path = typer.Option(Path("results"), "--out", "-o", help="Folder for tables, figures, summary: new, empty or a previous run's (replaced as a whole at the "
+                          "end; an interrupted run leaves it as it was)."),
         with_scaling: bool = typer.Option(False, "--scaling", help="Also run complete vs adaptive perception and "
                                           "SG on generated worlds of 5 to 100 objects (scaling.csv, scaling.png)."),
         dask: str = typer.Option(None, "--dask", metavar="SCHEDULER_ADDRESS", help="Run the sweeps on a Dask "
@@ -46,8 +47,9 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Run the paper's three experiments on the shipped corpus and write results/ beside the paper's numbers.
 
-        Writes table1-3 (.csv, .md), exp1_accuracy.csv, figure4.png, summary.md and results.json, each file
-        atomically (an interrupted run leaves the previous files intact). The default is the paper's protocol
+        Writes table1-3 (.csv, .md), exp1_accuracy.csv, figure4.png, summary.md and results.json into a staging
+        folder beside OUT, swapped in as OUT at the end: an interrupted run (Ctrl-C, SIGTERM: its workers are
+        stopped, exit 130 / 143) leaves the previous run's files intact and unmixed. The default is the paper's protocol
         (15 trials per training fraction 0.2-0.9, leave-one-out, 3 timed repeats) in the full 160-symbol space,
         Table 4 and a short generalization run; --space both adds the paper's 124-symbol space (OUT/paper124/,
         summarised in OUT/summary.md), --full-generalization the whole benchmark, --scaling the scaling study.
@@ -65,14 +67,6 @@ def register(app: typer.Typer) -> None:
         from lpmtool.experiments import EvalSettings, load_toolkit, run_eval, write_results
         from lpmtool.experiments.progress import Reporter, RichReporter
 
-        if out.exists() and not out.is_dir():
-            raise BadInput(f"--out {out}: exists and is not a folder")
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise BadInput(f"--out {out}: cannot create the folder ({exc.strerror})") from exc
-        if not os.access(out, os.W_OK):
-            raise BadInput(f"--out {out}: folder is not writable")
         if space not in ("full", "paper", "both"):
             raise BadInput(f"--space must be full, paper or both, not {space!r}")
         settings = EvalSettings.quick_run(seed) if quick else EvalSettings.full(seed)
@@ -81,63 +75,75 @@ def register(app: typer.Typer) -> None:
 
             check_noise_model(noise)
             settings = dataclasses.replace(settings, noise=noise)
-        custom = bool(os.environ.get("LPMTOOL_TOOLKIT"))  # env LPMTOOL_TOOLKIT=module:callable: another stack
-        spaces = ["full"] if custom else (["full", "paper"] if space == "both" else [space])
-        runs = {}
-        for sp in spaces:
-            part_started = time.perf_counter()
-            toolkit = load_toolkit(space=sp)
-            if as_json:
-                runs[sp] = run_eval(toolkit, settings, jobs=jobs, dask_address=dask,
-                                    with_scaling=with_scaling and sp == spaces[0],
-                                    with_execution=execution and not custom and sp == spaces[0], reporter=Reporter())
-            else:
-                if len(spaces) > 1:
-                    typer.echo(f"perceptual space: {sp} ({_SPACE_SIZE[sp]} symbols)")
-                with RichReporter() as reporter:
-                    runs[sp] = run_eval(toolkit, settings, jobs=jobs, dask_address=dask,
-                                        with_scaling=with_scaling and sp == spaces[0],
-                                        with_execution=execution and not custom and sp == spaces[0],
-                                        reporter=reporter)
-            part_seconds[f"{sp} space"] = time.perf_counter() - part_started
-        main = runs[spaces[0]]
-        paths = write_results(main, out)
-        if noise != "none" and not custom:  # the same protocol on the clean renders, for the side-by-side section
-            clean_settings = dataclasses.replace(settings, noise="none")
-            if not as_json:
-                typer.echo(f"perceptual space: {spaces[0]}, clean renders (beside {noise})")
-            part_started = time.perf_counter()
-            with (RichReporter() if not as_json else contextlib.nullcontext(Reporter())) as reporter:
-                clean = run_eval(load_toolkit(space=spaces[0]), clean_settings, jobs=jobs, dask_address=dask,
-                                 with_scaling=False, with_execution=False, reporter=reporter)
-            part_seconds["clean renders"] = time.perf_counter() - part_started
-            paths += write_results(clean, out / "clean")
-            paths.append(_append_noise_section(out / "summary.md", clean, main, noise))
-        if "paper" in runs and len(runs) > 1:
-            paths += write_results(runs["paper"], out / "paper124")
-            paths.append(_append_space_section(out / "summary.md", runs))
-        gen = None
-        if generalization and not custom:
-            from lpmtool.experiments import generalization as gen_bench
+        from lpmtool.experiments.run_folder import RunFolder, stop_on_signals
 
-            part_started = time.perf_counter()
-            say = (lambda m: None) if as_json else (lambda m: print(f"lpmtool: {m}", file=sys.stderr, flush=True))
-            short = quick or not full_generalization
-            with (RichReporter() if not as_json else contextlib.nullcontext(Reporter())) as reporter:
-                gen = gen_bench.run_generalization(
-                    bench_scenes=gen_bench.SHORT_BENCH_SCENES if short else gen_bench.BENCH_SCENES,
-                    train_scenes=gen_bench.SHORT_TRAIN_SCENES if short else None,
-                    pile_scenes=gen_bench.SHORT_PILE_SCENES if short else gen_bench.PILE_SCENES, progress=say,
-                    reporter=reporter)
-            part_seconds["generalization" + (" (short)" if short else "")] = time.perf_counter() - part_started
-            paths += _write_generalization(out, gen)
-        command = {"wall_s": round(time.perf_counter() - started, 2),
-                   "cpu_s": round(_cpu_seconds() - cpu_started, 2),
-                   "parts_s": {k: round(v, 2) for k, v in part_seconds.items()},
-                   "load_average": [load_started, _load()]}
-        _finish_summary(out, command)
+        final = out
+        run_folder = RunFolder(final)  # everything is written into a staging folder, swapped in at the end
+        out = run_folder.stage
+        try:
+            with stop_on_signals(f"{final} keeps the previous run"):
+                custom = bool(os.environ.get("LPMTOOL_TOOLKIT"))  # env LPMTOOL_TOOLKIT=module:callable: another stack
+                spaces = ["full"] if custom else (["full", "paper"] if space == "both" else [space])
+                runs = {}
+                for sp in spaces:
+                    part_started = time.perf_counter()
+                    toolkit = load_toolkit(space=sp)
+                    if as_json:
+                        runs[sp] = run_eval(toolkit, settings, jobs=jobs, dask_address=dask,
+                                            with_scaling=with_scaling and sp == spaces[0],
+                                            with_execution=execution and not custom and sp == spaces[0], reporter=Reporter())
+                    else:
+                        if len(spaces) > 1:
+                            typer.echo(f"perceptual space: {sp} ({_SPACE_SIZE[sp]} symbols)")
+                        with RichReporter() as reporter:
+                            runs[sp] = run_eval(toolkit, settings, jobs=jobs, dask_address=dask,
+                                                with_scaling=with_scaling and sp == spaces[0],
+                                                with_execution=execution and not custom and sp == spaces[0],
+                                                reporter=reporter)
+                    part_seconds[f"{sp} space"] = time.perf_counter() - part_started
+                main = runs[spaces[0]]
+                paths = write_results(main, out)
+                if noise != "none" and not custom:  # the same protocol on the clean renders, for the side-by-side section
+                    clean_settings = dataclasses.replace(settings, noise="none")
+                    if not as_json:
+                        typer.echo(f"perceptual space: {spaces[0]}, clean renders (beside {noise})")
+                    part_started = time.perf_counter()
+                    with (RichReporter() if not as_json else contextlib.nullcontext(Reporter())) as reporter:
+                        clean = run_eval(load_toolkit(space=spaces[0]), clean_settings, jobs=jobs, dask_address=dask,
+                                         with_scaling=False, with_execution=False, reporter=reporter)
+                    part_seconds["clean renders"] = time.perf_counter() - part_started
+                    paths += write_results(clean, out / "clean")
+                    paths.append(_append_noise_section(out / "summary.md", clean, main, noise))
+                if "paper" in runs and len(runs) > 1:
+                    paths += write_results(runs["paper"], out / "paper124")
+                    paths.append(_append_space_section(out / "summary.md", runs))
+                gen = None
+                if generalization and not custom:
+                    from lpmtool.experiments import generalization as gen_bench
+
+                    part_started = time.perf_counter()
+                    say = (lambda m: None) if as_json else (lambda m: print(f"lpmtool: {m}", file=sys.stderr, flush=True))
+                    short = quick or not full_generalization
+                    with (RichReporter() if not as_json else contextlib.nullcontext(Reporter())) as reporter:
+                        gen = gen_bench.run_generalization(
+                            bench_scenes=gen_bench.SHORT_BENCH_SCENES if short else gen_bench.BENCH_SCENES,
+                            train_scenes=gen_bench.SHORT_TRAIN_SCENES if short else None,
+                            pile_scenes=gen_bench.SHORT_PILE_SCENES if short else gen_bench.PILE_SCENES, progress=say,
+                            reporter=reporter)
+                    part_seconds["generalization" + (" (short)" if short else "")] = time.perf_counter() - part_started
+                    paths += _write_generalization(out, gen)
+                command = {"wall_s": round(time.perf_counter() - started, 2),
+                           "cpu_s": round(_cpu_seconds() - cpu_started, 2),
+                           "parts_s": {k: round(v, 2) for k, v in part_seconds.items()},
+                           "load_average": [load_started, _load()]}
+                _finish_summary(out, command)
+                files = [str(p.relative_to(out)) for p in paths]
+                run_folder.commit()
+        finally:
+            run_folder.discard()
+        out = final
         if as_json:
-            emit_json({"out": str(out), "files": [str(p.relative_to(out)) for p in paths],
+            emit_json({"out": str(out), "files": files,
                        "headline": main.headline(), "wall_time_s": command["wall_s"], "cpu_time_s": command["cpu_s"],
                        "spaces": {sp: r.headline() for sp, r in runs.items()},
                        "generalization": None if gen is None else {

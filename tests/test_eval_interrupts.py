@@ -1,0 +1,137 @@
+"""`lpmtool eval` under SIGINT and SIGTERM (issue 30.3): the previous run's files stay intact and unmixed, no
+staging folder is left, no worker process outlives the command, one line says what happened, exit 130 / 143.
+
+The run is the fake toolkit's (tests/experiments_support.py) with two joblib workers, started in a session of
+its own so that every process it starts can be found afterwards; the signal is sent at a few points: once the
+run's staging folder exists (nothing written yet), and once the loky workers are running the sweep."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from lpmtool.experiments.run_folder import RunFolder
+
+TESTS = Path(__file__).resolve().parent
+ROOT = TESTS.parent
+
+
+def _session_processes(sid: int) -> list[int]:
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == sid and fields[0] != "Z":  # (state, ppid, pgrp, session, ...)
+            pids.append(int(entry.name))
+    return pids
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(p) for p in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
+
+
+def _previous_run(out: Path) -> dict[str, bytes]:
+    out.mkdir()
+    files = {"results.json": b'{"previous": true}\n', "summary.md": b"# the previous run\n",
+             "table1.md": b"| previous |\n"}
+    for name, data in files.items():
+        (out / name).write_bytes(data)
+    return files
+
+
+def _start(out: Path) -> subprocess.Popen:
+    env = dict(os.environ, LPMTOOL_TOOLKIT="experiments_support:FakeToolkit",
+               PYTHONPATH=os.pathsep.join([str(ROOT), str(TESTS)]))
+
+    def child() -> None:  # a session of its own, and Ctrl-C's default (a background shell ignores SIGINT)
+        os.setsid()
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+    return subprocess.Popen([sys.executable, "-m", "lpmtool.cli", "eval", "--quick", "--jobs", "2", "--out",
+                             str(out), "--json"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=child)
+
+
+def _wait_for(condition, proc: subprocess.Popen, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if proc.poll() is not None:
+            pytest.fail(f"eval ended (exit {proc.returncode}) before the point: {proc.stderr.read().decode()}")
+        if time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail("the point was never reached")
+        time.sleep(0.02)
+
+
+@pytest.mark.parametrize("signum, point", [(signal.SIGTERM, "staging"), (signal.SIGINT, "workers"),
+                                           (signal.SIGTERM, "workers")])
+def test_an_interrupted_eval_leaves_the_previous_run_and_no_process(tmp_path, signum, point):
+    out = tmp_path / "results"
+    before = _previous_run(out)
+    proc = _start(out)
+    sid = proc.pid
+    if point == "staging":
+        _wait_for(lambda: any(tmp_path.glob(".results.partial-*")), proc)
+    else:
+        _wait_for(lambda: len(_children(proc.pid)) >= 2, proc)  # the loky workers (and their resource tracker)
+    proc.send_signal(signum)
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(sid, signal.SIGKILL)
+        pytest.fail("eval did not stop after the signal")
+    deadline = time.monotonic() + 5
+    while _session_processes(sid) and time.monotonic() < deadline:  # (exited processes being reaped)
+        time.sleep(0.05)
+    left = _session_processes(sid)
+    if left:
+        os.killpg(sid, signal.SIGKILL)
+    assert left == [], f"processes left running: {left}"
+    name = "SIGTERM" if signum == signal.SIGTERM else "SIGINT"
+    assert proc.returncode == (143 if signum == signal.SIGTERM else 130)
+    lines = err.decode().strip().splitlines()
+    assert lines[-1].startswith(f"lpmtool: stopped by {name}: its worker processes are stopped; ")
+    assert "keeps the previous run" in lines[-1]
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # intact and unmixed
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]  # no staging folder left
+
+
+def test_a_swap_cut_short_is_put_back_and_dead_stages_are_removed(tmp_path, monkeypatch):
+    out = tmp_path / "results"
+    aside = tmp_path / ".results.old-999999999"  # a pid that cannot be running
+    aside.mkdir()
+    (aside / "results.json").write_text("{}")
+    (tmp_path / ".results.partial-999999999").mkdir()
+    folder = RunFolder(out)
+    assert (out / "results.json").read_text() == "{}" and not aside.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [folder.stage.name, "results"]
+    (folder.stage / "results.json").write_text('{"new": 1}')
+    folder.commit()
+    assert (out / "results.json").read_text() == '{"new": 1}'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
+
+
+def test_a_folder_of_other_files_is_not_replaced(tmp_path, monkeypatch):
+    from lpmtool.errors import BadInput
+
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "mine.txt").write_text("keep me")
+    with pytest.raises(BadInput, match="holds files that are not an lpmtool eval run"):
+        RunFolder(tmp_path / "notes")
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(BadInput, match="is the working folder or above it"):
+        RunFolder(Path("."))
+    assert (tmp_path / "notes" / "mine.txt").read_text() == "keep me"
