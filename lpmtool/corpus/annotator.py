@@ -208,7 +208,7 @@ def annotate(phrases: Phrase | str, objects: Iterable[object], space: str = "ful
     """Gold Γ^P and Γ^S node maps of an instruction (text or phrase tree) in a scene (`TrueObject`s), in the
     perceptual `space` (``full``: nouns name their kinds; ``paper``: the paper's 124 symbols)."""
     if isinstance(phrases, str):
-        phrases = parse_phrases(phrases)
+        phrases = parse_phrases(phrases, "extended")  # (a paper sentence gets its paper tree)
     meanings = interpret(phrases, space)
     views = objects if _are_views(objects) else views_of(objects, space)
     return Annotation(perceptual_nodes(phrases, meanings), task_nodes(phrases, list(views), meanings))

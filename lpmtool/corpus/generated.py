@@ -17,6 +17,15 @@ cached under ``.cache/generated/`` (the scenes' specs beside them), keyed by `VE
 
 `construction_types` names the constructions of an instruction from its parse alone; the benchmark holds whole
 types out of the training data (`HELD_OUT`).
+
+The extended grammar's constructions (docs/LANGUAGE.md) come in as *extension cases*, made afresh from each
+scene's ground truth like the reference cases (so the cached grounded instructions stay as they were): in both
+corpora, plurals of the new nouns ("pick up all the gears", "pick up the red blocks") and bare head nouns ("pick
+up the bottle" where one bottle stands, "put the red cube near the can"); in the ``bench`` corpus also *surface
+variants* of its grounded instructions, said as a person types them (synonyms: "grab", "next to", "onto"; a
+pronoun: "... and put it near ..."; a missing determiner: "pick up red cube"), whose canonical tree
+(`lpmtool.language.canonical`) is the original's, so they keep its gold. Instructions are parsed with the
+``extended`` grammar (a paper sentence gets its paper tree).
 """
 
 from __future__ import annotations
@@ -37,9 +46,14 @@ VERSION = 2
 #: Scene-seed bases (the corpus scenes are hand-seeded; the label network trains on 100_000 + ...).
 SEEDS = {"train": 3, "bench": 5, "piles": 7}
 OBJECTS_RANGE = (10, 20)
-#: Construction types the benchmark holds out of training (whole types unseen).
+#: Construction types the benchmark holds out of training (whole types unseen); the last five are the extended
+#: grammar's (the three surface ones are never in training: only the bench corpus says them).
 HELD_OUT = ("region_in_relative", "superlative_in_relative", "plural_kind_region", "bare_box",
-            "two_step_relative")
+            "two_step_relative", "plural_new_noun", "bare_noun", "synonym", "pronoun", "no_determiner")
+#: Extension cases per scene and purpose (module docstring).
+EXTENSION_CASES = {"train": {"plural": 2, "bare": 1}, "bench": {"plural": 2, "bare": 2}}
+#: Surface variants per bench scene (of its grounded instructions).
+SURFACE_VARIANTS = 3
 #: Reference cases per scene and purpose (pick-up ones; a place with such a landmark may come on top).
 #: (More ambiguous ones in training: the SG must learn that "the X" grounds to every X there is, against a
 #: thousand instructions where the X is one object.)
@@ -71,7 +85,7 @@ class GeneratedInstruction:
     @property
     def phrases(self) -> Phrase:
         if self._phrases is None:
-            self._phrases = parse_phrases(self.text)
+            self._phrases = parse_phrases(self.text, "extended")
         return self._phrases
 
     @property
@@ -90,8 +104,12 @@ class GeneratedInstruction:
 # -- construction types ------------------------------------------------------------------------------------
 
 def construction_types(phrases: Phrase) -> tuple[str, ...]:
-    """The constructions an instruction uses, read from its parse (sorted names)."""
-    from lpmtool.corpus.guide import REGIONS
+    """The constructions an instruction uses, read from its parse (sorted names). The surface ones of the
+    extended grammar (synonym, pronoun, no_determiner) are read from the text (`surface_types`)."""
+    from lpmtool.corpus.guide import EXTENDED_NOUNS, REGIONS
+    from lpmtool.language import default_grammar
+
+    paper_words = default_grammar().lexicon
 
     out: set[str] = set()
 
@@ -117,6 +135,11 @@ def construction_types(phrases: Phrase) -> tuple[str, ...]:
                 out.add("bare_box")
             if tags[-1:] == ["NNS"]:
                 out.add("plural")
+            if any(t == "NNS" and w not in paper_words for w, t in p.words):
+                out.add("plural_new_noun")
+            noun = tuple(w for w, t in p.words if t in ("NN", "NNS"))
+            if noun in EXTENDED_NOUNS and not EXTENDED_NOUNS[noun][2]:
+                out.add("bare_noun")
         if p.type == "NP" and p.children and p.children[0].type == "NP":
             pp = [c for c in p.children if c.type == "PP"]
             if pp and any(region_np(q) for q in pp[0].walk()):
@@ -136,6 +159,36 @@ def construction_types(phrases: Phrase) -> tuple[str, ...]:
             if inside(p.children[0], "SBAR"):
                 out.add("two_step_relative")
     return tuple(sorted(out))
+
+
+def surface_types(text: str) -> tuple[str, ...]:
+    """The extended grammar's surface constructions in `text`: a synonym of a paper word, a pronoun, a
+    missing determiner (sorted names)."""
+    from lpmtool.language import default_grammar, grammar, parse_tokens, tokenize
+    from lpmtool.language.canonical import rewrites
+
+    g = grammar("extended")
+    tokens = tokenize(text, g.lexicon, g.multiword)
+    rw = rewrites()
+    out: set[str] = set()
+    if any(t in rw.pick_verbs or any(t in m for m in rw.words.values()) for t in tokens):
+        out.add("synonym")
+    if any(t in rw.pronouns for t in tokens):
+        out.add("pronoun")
+    if all(t in default_grammar().lexicon for t in tokens):
+        try:
+            parse_tokens(tokens, "paper")
+        except Exception:  # paper words that do not parse: a determiner left out
+            out.add("no_determiner")
+    elif _needs_determiners(tokens, g):
+        out.add("no_determiner")
+    return tuple(sorted(out))
+
+
+def _needs_determiners(tokens: list[str], g: Any) -> bool:
+    from lpmtool.language.parse import all_parses, command_spans
+
+    return any(span and not all_parses(span, g.with_determiners) for span in command_spans(tokens, g))
 
 
 def primary_type(types: Sequence[str], status: str = "grounded", template: str = "") -> str:
@@ -253,6 +306,114 @@ def _reference_cases(objects: Sequence[Any], rng: random.Random, seen: set[str],
                                       lenient_task_nodes(phrases, views, meanings)))
                 break
     return found["nothing"] + found["ambiguous"]
+
+
+def _extension_cases(objects: Sequence[Any], rng: random.Random, seen: set[str], wanted: dict[str, int]
+                     ) -> list[tuple[str, str, dict, dict]]:
+    """(text, status, perceptual nodes, task nodes) of grounded instructions with the extended grammar's nouns:
+    plurals of the new nouns (at least two matches; "all" half the time, a colour when it still fits two) and
+    bare heads that fit one object ("pick up the bottle"; "put <a unique object> near the can")."""
+    from lpmtool.corpus.annotator import annotate
+    from lpmtool.corpus.guide import EXTENDED_NOUNS
+    from lpmtool.corpus.meaning import interpret
+    from lpmtool.corpus.resolve import Unresolved, matches, views_of
+    from lpmtool.errors import BadInput
+
+    views = views_of(objects)
+    out: list[tuple[str, str, dict, dict]] = []
+
+    def add(text: str) -> bool:
+        if text in seen:
+            return False
+        try:
+            phrases = parse_phrases(text, "extended")
+            ann = annotate(phrases, views)
+        except (BadInput, Unresolved):
+            return False
+        seen.add(text)
+        out.append((text, "grounded", ann.perceptual, ann.task))
+        return True
+
+    def fits(words: tuple[str, ...]) -> list[Any]:
+        try:
+            return matches(interpret(parse_phrases(" ".join(("pick", "up", "the", *words)), "extended"))["/"][0].target,
+                           views)
+        except (BadInput, Unresolved):
+            return []
+
+    plurals = [n for n, (_, _, plural) in EXTENDED_NOUNS.items() if plural]
+    bare = [n for n, (_, _, plural) in EXTENDED_NOUNS.items() if not plural]
+    rng.shuffle(plurals)
+    rng.shuffle(bare)
+    made = 0
+    for noun in plurals:
+        found = fits(noun)
+        if made >= wanted["plural"] or len(found) < 2:
+            continue
+        colors = sorted({v.color for v in found if v.color})
+        color = rng.choice(colors) if colors and rng.random() < 0.5 else None
+        words = ("the", color, *noun) if color and sum(v.color == color for v in found) >= 2 else ("the", *noun)
+        det = ("all",) if rng.random() < 0.5 else ()
+        made += add(" ".join(("pick", "up", *det, *words)))
+    made = 0
+    unique = [n for n in bare if len(fits(n)) == 1]
+    for noun in unique:
+        if made >= wanted["bare"]:
+            break
+        if rng.random() < 0.5:
+            made += add(" ".join(("pick", "up", "the", *noun)))
+        else:
+            me = fits(noun)[0]
+            others = [v for v in views if v.id != me.id and v.color and len(fits((v.color, v.label or ""))) == 1]
+            if others:
+                other = rng.choice(others)
+                made += add(f"put the {other.color} {other.label} near the {' '.join(noun)}".replace("_", " "))
+    return out
+
+
+#: The surface rewrites of a bench variant (paper words -> what a person types; the canonical tree is the same).
+_SURFACE = (("pick up", ("grab", "take", "lift", "get")), (" near ", (" next to ", " beside ", " close to ")),
+            (" on ", (" onto ", " on top of ")), (" in the ", (" into the ", " inside the ")))
+
+
+def _surface_variants(grounded: Sequence[GeneratedInstruction], rng: random.Random, n: int
+                      ) -> list[GeneratedInstruction]:
+    """Up to `n` of `grounded` said as a person types them, each with the original's gold (its canonical tree
+    is the original's: checked)."""
+    from lpmtool.language import parse
+
+    out: list[GeneratedInstruction] = []
+    pool = list(grounded)
+    rng.shuffle(pool)
+    for ins in pool:
+        if len(out) >= n:
+            break
+        text = ins.text
+        kind = rng.choice(("synonym", "pronoun", "no_determiner"))
+        if kind == "synonym":
+            for paper, said in _SURFACE:
+                if paper in f" {text} " and (paper != " on " or " on your " not in text and " on the " in text):
+                    text = f" {text} ".replace(paper, rng.choice(said), 1).strip()
+                    break
+        elif kind == "pronoun":
+            if " and put " in text:
+                first, second = text.split(" and put ", 1)
+                target = first.removeprefix("pick up ")
+                if second.startswith(target + " "):
+                    text = f"{first} and put it {second[len(target) + 1:]}"
+        else:
+            text = text.replace("pick up the ", "pick up ", 1)
+        if text == ins.text:
+            continue
+        try:
+            same = str(parse(text, "extended")) == str(parse(ins.text, "extended"))
+        except Exception:
+            same = False
+        if same:
+            out.append(GeneratedInstruction(f"{ins.id}-s", ins.scene, ins.spec, text, ins.perceptual, ins.task,
+                                            ins.status, "surface_" + kind,
+                                            tuple(sorted(set(ins.types) | set(surface_types(text))))))
+    return out
 
 
 def _modified_reference_cases(objects: Sequence[Any], rng: random.Random, seen: set[str], wanted: dict[str, int]
@@ -465,6 +626,14 @@ def _scene_references(purpose: str, attempt: int, grounded: list[GeneratedInstru
     out += [GeneratedInstruction(f"{scene}-m{k + 1}", scene, spec_path, text, perceptual, task, status,
                                  f"reference_modified_{status}", construction_types(parse_phrases(text)))
             for k, (text, status, perceptual, task) in enumerate(modified)]
+    seen |= {c[0] for c in modified}
+    extension = _extension_cases(truth.objects, random.Random(SEEDS[purpose] * 11_000_027 + attempt), seen,
+                                 EXTENSION_CASES[purpose])
+    out += [GeneratedInstruction(f"{scene}-x{k + 1}", scene, spec_path, text, perceptual, task, status,
+                                 "extended", construction_types(parse_phrases(text, "extended")))
+            for k, (text, status, perceptual, task) in enumerate(extension)]
+    if purpose == "bench":
+        out += _surface_variants(grounded, random.Random(SEEDS[purpose] * 13_000_027 + attempt), SURFACE_VARIANTS)
     return out
 
 

@@ -52,9 +52,48 @@ NOUNS_PAPER: Final[dict[tuple[str, ...], tuple[str, str | tuple[str, ...] | None
 }
 
 
+#: The extended grammar's nouns (docs/LANGUAGE.md): the plural of every noun, and the bare heads "bottle"
+#: (the bleach cleanser or the mustard sauce bottle), "can" (the chips can or the master chef can), "packet"
+#: and "cleanser". Kept apart from `NOUNS` so that what the paper's corpus and its generator draw from stays
+#: as it was; the annotator's table (`nouns`) holds both.
+_BOTTLES = ("bleach_cleanser", "mustard_sauce_bottle")
+_CANS = ("chips_can", "master_chef_can")
+EXTENDED_NOUNS: Final[dict[tuple[str, ...], tuple[str, str | tuple[str, ...] | None, bool]]] = {
+    ("bottle",): ("labels", _BOTTLES, False),
+    ("can",): ("labels", _CANS, False),
+    ("packet",): ("label", "sugar_packet", False),
+    ("cleanser",): ("label", "bleach_cleanser", False),
+    ("gears",): ("label", "gear", True),
+    ("blocks",): ("label", "cube", True),
+    ("boxes",): ("labels", ("crackers_box", "pudding_box"), True),
+    ("cylinders",): ("geometry", "cylinder", True),
+    ("bottles",): ("labels", _BOTTLES, True),
+    ("cans",): ("labels", _CANS, True),
+    ("packets",): ("label", "sugar_packet", True),
+    ("cleansers",): ("label", "bleach_cleanser", True),
+    ("soccer", "balls"): ("label", "soccer_ball", True),
+    ("chips", "cans"): ("label", "chips_can", True),
+    ("sugar", "packets"): ("label", "sugar_packet", True),
+    ("crackers", "boxes"): ("label", "crackers_box", True),
+    ("pudding", "boxes"): ("label", "pudding_box", True),
+}
+#: ... in the paper's space (no kinds among its labels: a gear or a cup is a cylinder, a cube a cuboid).
+EXTENDED_NOUNS_PAPER: Final[dict[tuple[str, ...], tuple[str, str | tuple[str, ...] | None, bool]]] = {
+    **EXTENDED_NOUNS, ("gears",): ("geometry", "cylinder", True), ("blocks",): ("geometry", "cuboid", True),
+}
+#: The new plural nouns, and the bare heads, by what the generator's extension cases say (`generated`).
+PLURAL_OF: Final[dict[tuple[str, ...], tuple[str, ...]]] = {
+    ("gear",): ("gears",), ("block",): ("blocks",), ("cube",): ("cubes",), ("cup",): ("cups",), ("ball",): ("balls",),
+    ("box",): ("boxes",), ("cylinder",): ("cylinders",), ("bottle",): ("bottles",), ("can",): ("cans",),
+    ("soccer", "ball"): ("soccer", "balls"), ("chips", "can"): ("chips", "cans"),
+    ("sugar", "packet"): ("sugar", "packets"), ("crackers", "box"): ("crackers", "boxes"),
+    ("pudding", "box"): ("pudding", "boxes"),
+}
+
+
 def nouns(space: str = "full") -> dict[tuple[str, ...], tuple[str, str | tuple[str, ...] | None, bool]]:
-    """The noun table of a perceptual space (`NOUNS` or `NOUNS_PAPER`)."""
-    return NOUNS_PAPER if space == "paper" else NOUNS
+    """The noun table of a perceptual space (`NOUNS` or `NOUNS_PAPER`, with the extended grammar's nouns)."""
+    return {**NOUNS_PAPER, **EXTENDED_NOUNS_PAPER} if space == "paper" else {**NOUNS, **EXTENDED_NOUNS}
 
 
 #: The noun a generator uses for an object of each catalogue kind (first = preferred; label kinds by label).
