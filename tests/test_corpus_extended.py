@@ -50,6 +50,7 @@ def test_extension_cases_are_grounded_and_use_the_new_nouns(scene01):
     for text, status, perceptual, task in cases:
         types = construction_types(parse_phrases(text, "extended"))
         assert status == "grounded" and {"plural_new_noun", "bare_noun"} & set(types), text
+        assert perceptual["/"], text  # a pick needs perception
         assert [c for c in task["/"] if c.startswith("constraint:")], text
         assert primary_type(types) in HELD_OUT
 
