@@ -143,3 +143,38 @@ def test_an_empty_root_takes_its_most_likely_candidate(tmp_path):
     else:
         assert len(ruled.root) == 1
     assert {a: v for a, v in ruled.nodes.items() if a != "/"} == {a: v for a, v in plain.nodes.items() if a != "/"}
+
+
+def test_context_tokens_rank_an_ordinal_within_a_childs_container_or_every_block():
+    from lpmtool.dcg.hashing import token
+    from lpmtool.h2sl.domain import H2slDomain
+
+    ex = read_example(FIXTURE)
+    domain = H2slDomain()
+    space = domain.space((ex.world, ex.types))
+    rank_all, rank_child = np.uint64(token("ctx:rank@all")), np.uint64(token("ctx:rank@child"))
+    ordinal = space.indices(["index:2", "spatial_relation:left"])
+    out = domain.context_tokens(space, ex.tree, [(ex.tree.children[0], ordinal)], None)
+    ranked = [space.names[i] for i in np.flatnonzero(out[:, 1] == rank_all)]
+    assert ranked == ["object:b2"]  # b1, b2, b3 from the left: the second
+    # within a child's container {b2, b3}: the second from the left is b3
+    container = space.indices(["container:group{b2,b3}"])
+    out = domain.context_tokens(space, ex.tree, [(ex.tree.children[0], ordinal),
+                                                 (ex.tree.children[1], container)], None)
+    assert [space.names[i] for i in np.flatnonzero(out[:, 1] == rank_child)] == ["object:b3"]
+    top = np.uint64(token("ctx:c_topn@all"))
+    two_right = space.indices(["number:2", "spatial_relation:right"])
+    out = domain.context_tokens(space, ex.tree, [(ex.tree.children[0], two_right)], None)
+    assert {space.names[i] for i in np.flatnonzero(out[:, 3] == top)} == {
+        f"container:{t}{{b2,b3}}" for t in ("row", "column", "group")}
+
+
+def test_the_h2sl_modules_never_import_textual():
+    import subprocess
+    import sys
+
+    code = ("import sys, lpmtool.h2sl, lpmtool.commands.h2sl, lpmtool.h2sl.words\n"
+            "print('textual' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         cwd=Path(__file__).parent.parent)
+    assert out.stdout.strip() == "False", out.stderr
