@@ -69,9 +69,11 @@ def all_parses(tokens: list[str], grammar: Grammar | str | None = None) -> list[
     return out
 
 
-@lru_cache(maxsize=4)
+@lru_cache(maxsize=8)
 def _parser(g: Grammar) -> nltk.ChartParser:
-    return nltk.ChartParser(g.cfg)
+    # no wall-clock limit (NLTK 3.10's default is 5 s): on a loaded machine it made the same sentence parse or
+    # fail by the load; the word bounds above keep every parse short instead
+    return nltk.ChartParser(g.cfg, max_time=None)
 
 
 def _best(tokens: list[str], grammar: Grammar) -> nltk.Tree | None:
