@@ -21,126 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
-
-TARGETS = {"found": 0.98, "merged": 0.01, "split": 0.01, "color": 0.99, "geometry": 0.97, "label": 0.97,
-           "ar": 0.90, "pile20_ms": 300}
-
-
-def _family(table: dict, prefix: str) -> float | None:
-    fam = table["families"].get(prefix)
-    return None if fam is None else round(fam["accuracy"], 4)
-
-
-def _bop_for(world_model, ground_truth, camera):
-    """BOP recall rows of one pile: per visible true object, the pose of the matched candidate holding most of
-    its pixels (a split object is judged by its largest part), or a miss."""
-    import numpy as np
-
-    from lpmtool.evaluation.bop import BopRecall
-    from lpmtool.evaluation.matching import MIN_VISIBLE, match_objects
-
-    matches = match_objects(world_model, ground_truth)
-    mask = np.asarray(ground_truth.instance_mask).ravel()
-    index = {t.id: i for i, t in enumerate(ground_truth.objects)}
-    best: dict[str, tuple[int, object]] = {}
-    for obj in world_model.objects:
-        tid = matches.get(obj.id)
-        if tid is None:
-            continue
-        own = int((mask[obj.pixels] == index[tid]).sum())
-        if tid not in best or own > best[tid][0]:
-            best[tid] = (own, obj)
-    bop = BopRecall(image_width=camera.width)
-    for t in ground_truth.objects:
-        if t.visible_pixels < MIN_VISIBLE:
-            continue
-        obj = best.get(t.id, (0, None))[1]
-        if obj is None:
-            bop.add_missing()
-        else:
-            bop.add(obj.get("position"), obj.get("orientation"), t, camera)
-    return bop
-
-
-def _segmentation_side_by_side(obs, rounds: int) -> dict:
-    """Median segmentation time (ms) without and with the separation of touching objects, alternating."""
-    import time
-
-    from lpmtool.perception import segment
-
-    times: dict[str, list[float]] = {"without_separation": [], "with_separation": []}
-    for r in range(rounds):
-        for name in (("without_separation", "with_separation") if r % 2 == 0 else
-                     ("with_separation", "without_separation")):
-            start = time.perf_counter()
-            segment(obs, {"separate": 0 if name == "without_separation" else 1})
-            times[name].append(time.perf_counter() - start)
-    return {k: round(1000 * statistics.median(v), 2) for k, v in times.items()}
-
-
-def run(scene_ids: list[str], repeats: int) -> dict:
-    from lpmtool import world
-    from lpmtool.evaluation.bop import BopRecall
-    from lpmtool.evaluation.perception import PerceptionScores
-    from lpmtool.perception import Pipeline
-
-    pipeline = Pipeline()
-    _ = pipeline.label_model  # loaded before timing
-    total = PerceptionScores()
-    total_bop = BopRecall()
-    rows = []
-    warmed = False
-    for sid in scene_ids:
-        obs, gt = world.get_observation(sid), world.get_ground_truth(sid)
-        if not warmed:  # the process's first perception pays imports and first-call costs
-            pipeline.perceive(obs, "complete")
-            warmed = True
-        wm = pipeline.perceive(obs, "complete")
-        times = [wm.timings["total_s"]]
-        for _ in range(repeats):
-            times.append(pipeline.perceive(obs, "complete").timings["total_s"])
-        times = times[1:] if repeats else times
-        seg_ms = _segmentation_side_by_side(obs, max(repeats, 1) * 2)
-        pile = PerceptionScores()
-        pile.add_scene(wm, gt)
-        total.add_scene(wm, gt)
-        bop = _bop_for(wm, gt, obs.camera)
-        total_bop += bop
-        table = pile.table()
-        seg = table["segmentation"]
-        pose = table["pose"]
-        rows.append({
-            "scene": sid, "objects": len(gt.objects), "visible": seg["visible"], "found": seg["found"],
-            "merged": seg["merged"], "split": seg["split"], "spurious": seg["spurious"],
-            "candidates": seg["candidates"], "color": _family(table, "cd"), "geometry": _family(table, "gd"),
-            "label": _family(table, "ld"),
-            "translation_mm": pose["translation_mm"], "rotation_deg": pose["rotation_deg"],
-            "add_s_mm": pose["add_s_mm"], "bop": bop.summary(),
-            "complete_ms": round(1000 * statistics.median(times), 1), "segmentation_ms": seg_ms,
-            "missed_ids": seg["missed_ids"], "merged_ids": seg["merged_ids"], "split_ids": seg["split_ids"]})
-        print(f"{sid}: {rows[-1]['found']}/{rows[-1]['visible']} found, {rows[-1]['complete_ms']:.0f} ms",
-              file=sys.stderr)
-    table = total.table()
-    seg = table["segmentation"]
-    pile20 = [r["complete_ms"] for r in rows if r["objects"] == 20]
-    summary = {
-        "piles": len(rows), "objects": sum(r["objects"] for r in rows), "visible": seg["visible"],
-        "found": seg["found"], "merged": seg["merged"], "split": seg["split"], "spurious": seg["spurious"],
-        "candidates": seg["candidates"], "rates": seg["rates"],
-        "color": _family(table, "cd"), "geometry": _family(table, "gd"), "label": _family(table, "ld"),
-        "pose": {k: table["pose"][k] for k in ("translation_mm", "rotation_deg", "add_s_mm")},
-        "bop": total_bop.summary(),
-        "segmentation_ms": {k: round(statistics.median(r["segmentation_ms"][k] for r in rows), 2)
-                            for k in ("without_separation", "with_separation")},
-        "complete_ms": {"median": round(statistics.median(r["complete_ms"] for r in rows), 1),
-                        "max": max(r["complete_ms"] for r in rows),
-                        "pile20_median": round(statistics.median(pile20), 1) if pile20 else None,
-                        "pile20_n": len(pile20)},
-        "targets": TARGETS,
-    }
-    return {"summary": summary, "piles": rows}
 
 
 def _fmt(v, spec=".3f") -> str:
@@ -174,7 +55,13 @@ def print_report(out: dict) -> None:
           f" of touching objects, {g['with_separation']:.1f} ms with it")
     c = s["complete_ms"]
     print(f"complete perception per pile: median {c['median']:.0f} ms, max {c['max']:.0f} ms; 20-object piles "
-          f"median {_fmt(c['pile20_median'], '.0f')} ms (n={c['pile20_n']}, target <= {TARGETS['pile20_ms']} ms)")
+          f"median {_fmt(c['pile20_median'], '.0f')} ms (n={c['pile20_n']}, target <= {s['targets']['pile20_ms']} ms)")
+
+
+def run(scene_ids: list[str], repeats: int) -> dict:
+    from lpmtool.evaluation.clutter import evaluate_piles
+
+    return evaluate_piles(scene_ids, repeats, progress=lambda m: print(m, file=sys.stderr))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -43,6 +43,10 @@ def register(app: typer.Typer) -> None:
         execution: bool = typer.Option(True, "--execution/--no-execution",
                                        help="Also carry out the timed instructions with the simulated arm, "
                                        "adaptive and complete (Table 4: table4.md, table4_frames.png)."),
+        clutter_piles: int = typer.Option(3, "--clutter-piles", min=0, max=30,
+                                          help="Also score complete perception on the first N clutter benchmark "
+                                          "piles (clutter.md: found/merged/split, accuracies, pose, BOP AR, "
+                                          "time; a few seconds a pile; 0: none)."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Run the paper's three experiments on the shipped corpus and write results/ beside the paper's numbers.
@@ -132,6 +136,12 @@ def register(app: typer.Typer) -> None:
                             reporter=reporter)
                     part_seconds["generalization" + (" (short)" if short else "")] = time.perf_counter() - part_started
                     paths += _write_generalization(out, gen)
+                clutter = None
+                if clutter_piles and not custom:
+                    part_started = time.perf_counter()
+                    clutter = _clutter_piles(out, clutter_piles)
+                    paths += clutter[1]
+                    part_seconds["clutter piles"] = time.perf_counter() - part_started
                 command = {"wall_s": round(time.perf_counter() - started, 2),
                            "cpu_s": round(_cpu_seconds() - cpu_started, 2),
                            "parts_s": {k: round(v, 2) for k, v in part_seconds.items()},
@@ -146,6 +156,7 @@ def register(app: typer.Typer) -> None:
             emit_json({"out": str(out), "files": files,
                        "headline": main.headline(), "wall_time_s": command["wall_s"], "cpu_time_s": command["cpu_s"],
                        "spaces": {sp: r.headline() for sp, r in runs.items()},
+                       "clutter_piles": None if clutter is None else clutter[0]["summary"],
                        "generalization": None if gen is None else {
                            "adaptive": gen.overall("adaptive"), "complete": gen.overall("complete"),
                            "table": gen.table(),
@@ -153,6 +164,11 @@ def register(app: typer.Typer) -> None:
                                "adaptive": gen.piles.overall("adaptive"), "complete": gen.piles.overall("complete"),
                                "table": gen.piles.table()}}})
             return
+        if clutter is not None:
+            from lpmtool.evaluation.clutter import markdown as clutter_markdown
+
+            typer.echo("clutter piles (complete perception, benchmark piles never trained on):")
+            typer.echo(clutter_markdown(clutter[0]))
         if gen is not None:
             typer.echo("generalization (constructions held out of training, unseen scenes):")
             typer.echo(gen.markdown())
@@ -208,6 +224,30 @@ def _finish_summary(out: Path, command: dict) -> None:
         doc = json.loads(results.read_text(encoding="utf-8"))
         doc["command"] = command
         atomic_write_text(results, json.dumps(doc, indent=1) + "\n")
+
+
+def _clutter_piles(out: Path, count: int, repeats: int = 1) -> tuple[dict, list[Path]]:
+    """Complete perception scored on the first `count` clutter benchmark piles: clutter.md / clutter.json and a
+    section of summary.md (`lpmtool.evaluation.clutter`; benchmarks/clutter.py runs all 30)."""
+    import json
+
+    from lpmtool.atomic import atomic_write_text
+    from lpmtool.evaluation.clutter import evaluate_piles, markdown
+    from lpmtool.world.clutter_sets import bench_ids
+
+    ids = bench_ids()[:count]
+    result = evaluate_piles(ids, repeats)
+    table = markdown(result)
+    text = (f"# Clutter piles\n\nComplete perception on the benchmark piles {ids[0]}..{ids[-1]} (objects lying, "
+            "leaning, touching; never trained on), scored against the simulator's ground truth; "
+            "`benchmarks/clutter.py` runs all 30 and prints every pile.\n\n" + table + "\n")
+    written = [atomic_write_text(out / "clutter.md", text),
+               atomic_write_text(out / "clutter.json", json.dumps(result, indent=1) + "\n")]
+    summary = out / "summary.md"
+    if summary.exists():
+        written.append(atomic_write_text(summary, summary.read_text(encoding="utf-8") + "\n## Clutter piles\n\n"
+                                         + table + "\n"))
+    return result, written
 
 
 def _write_generalization(out: Path, gen) -> list[Path]:  # noqa: ANN001

@@ -45,7 +45,7 @@ from lpmtool.perception.cloud import (
 from lpmtool.perception.clustering import _components, _drop_table_coloured_rim, _group
 from lpmtool.perception.depth_conditioning import condition_depth
 from lpmtool.perception.segmentation_params import SEGMENTATION_PARAMS
-from lpmtool.perception.separation import separate
+from lpmtool.perception.separation import SEPARATION_PARAMS, separate
 from lpmtool.perception.table import (
     TablePlane,
     _fit_table_sample,
@@ -162,7 +162,8 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
             filter_timings["rim_colour_s"] = time.perf_counter() - started
         if p["separate"]:
             started = time.perf_counter()
-            labels = separate(labels, idx, (h, w), depth, observation.rgb, observation.camera)
+            labels = separate(labels, idx, (h, w), depth, observation.rgb, observation.camera,
+                              {k: v for k, v in (params or {}).items() if k in SEPARATION_PARAMS})
             filter_timings["separation_s"] = time.perf_counter() - started
         min_pixels = p["min_pixels"] if "smoothing_s" not in filter_timings else p["noisy_min_pixels"]
         spans, order = _group(labels, min_pixels)

@@ -15,6 +15,11 @@ to either side
 - have 3-D points whose chord passes more than ``concavity`` (m) in front of the pixel's own point (measured
   along its viewing ray), i.e. the surface is concave there.
 
+A pixel is also a boundary pixel, whatever the colours, when it lies more than ``crease`` (5 mm) behind that
+chord: a deep crease (a gear leaning on a cube of its colour). Objects have such creases inside them only where
+the surface folds inwards by more than that over 3 pixels, which no catalogue object shows standing on a table
+(the open cups' insides stay above it; the corpus scenes are unchanged, test).
+
 The component is relabelled without its boundary pixels (4-connected, within the original component); pieces of
 fewer than ``min_piece`` pixels go back to the biggest piece of their component (a boundary band can chip a
 corner off an object), and the boundary pixels then take the label of a 4-neighbour of the same component
@@ -33,6 +38,8 @@ SEPARATION_PARAMS: dict[str, float] = {
     "grey": 0.04,           # a side is grey when its chromaticity is this close to (1/3, 1/3, 1/3)
     "dark": 60,             # pixels darker than this (r + g + b) carry no usable colour
     "concavity": 0.003,    # m: the chord passes at least this far in front of the pixel's point
+    "step": 1.0,           # m: a depth step this big between the two sides, with a colour edge, is a boundary
+    "crease": 0.005,       # m: so far behind the chord, a crease is a boundary whatever the colours (1 m: never)
     "min_piece": 150,       # pixels: smaller pieces are chips of a bigger object, not objects
     "attach_passes": 8,     # passes that give the boundary pixels a neighbour's label
 }
@@ -72,7 +79,11 @@ def boundary_pixels(depth: np.ndarray, rgb: np.ndarray, camera, region: tuple[in
         edge = dr * dr + dg * dg + (dr + dg) ** 2 > chroma2
         t_lo, t_hi = total[lo], total[hi]
         edge |= (grey[lo] | grey[hi]) & ((t_lo > ratio * t_hi) | (t_hi > ratio * t_lo))
-        edge &= ok[lo] & ok[mid] & ok[hi]
+        both = ok[lo] & ok[mid] & ok[hi]
+        edge &= both
+        colour = edge
+        if p["crease"] < 1.0:
+            edge = both  # every pixel is tested for a deep crease (slower)
         at = np.flatnonzero(edge)  # positions in the middle slice
         if not at.size:
             continue
@@ -83,7 +94,10 @@ def boundary_pixels(depth: np.ndarray, rgb: np.ndarray, camera, region: tuple[in
             centre = rows * width + cols + s
         offset = (0, s) if axis == 0 else (s, 0)  # (du, dv) of the pixels either side
         behind = _behind_chord(flat_z, centre, width, offset, (r0, c0), k)
-        hit = centre[behind > p["concavity"]]
+        colour_edge = colour.ravel()[at]
+        stepped = np.abs(flat_z[centre + (offset[1] * width + offset[0])] - flat_z[centre - (offset[1] * width
+                                                                                          + offset[0])])
+        hit = centre[(((behind > p["concavity"]) | (stepped > p["step"])) & colour_edge) | (behind > p["crease"])]
         out.ravel()[hit] = True
     return out
 
@@ -92,20 +106,19 @@ def _behind_chord(flat_z: np.ndarray, centre: np.ndarray, width: int, offset: tu
                   origin: tuple[int, int], k: np.ndarray) -> np.ndarray:
     """How far (m) each pixel `centre` (flat, in a region `width` wide whose corner is image pixel `origin`
     (row, column)) lies behind the chord between the pixels `offset` (du, dv) before and after it, along its
-    viewing ray: camera-frame points z·(a, b, 1), a = (u − cx)/fx, b = (v − cy)/fy."""
+    viewing ray: camera-frame points z·(a, b, 1), a = (u − cx)/fx, b = (v − cy)/fy (float32)."""
     du, dv = offset
     step = dv * width + du
     v, u = np.divmod(centre, width)
-    v, u = v + origin[0], u + origin[1]
-
-    def point(flat: np.ndarray, sign: int) -> np.ndarray:
-        z = flat_z[flat].astype(np.float64)
-        return np.stack([z * (u + sign * du - k[0, 2]) / k[0, 0], z * (v + sign * dv - k[1, 2]) / k[1, 1], z], 1)
-
-    mid = point(centre, 0)
-    chord = 0.5 * (point(centre - step, -1) + point(centre + step, 1))
-    ray = mid / np.linalg.norm(mid, axis=1, keepdims=True)
-    return np.einsum("ij,ij->i", mid - chord, ray)  # > 0: behind the chord
+    a = ((u + origin[1] - k[0, 2]) / k[0, 0]).astype(np.float32)
+    b = ((v + origin[0] - k[1, 2]) / k[1, 1]).astype(np.float32)
+    da, db = np.float32(du / k[0, 0]), np.float32(dv / k[1, 1])
+    z0, z1, z2 = flat_z[centre], flat_z[centre - step], flat_z[centre + step]
+    zm = np.float32(0.5) * (z1 + z2)
+    dx = z0 * a - (zm * a + np.float32(0.5) * (z2 - z1) * da)  # mid − chord, x
+    dy = z0 * b - (zm * b + np.float32(0.5) * (z2 - z1) * db)
+    dz = z0 - zm
+    return (dx * a + dy * b + dz) / np.sqrt(a * a + b * b + np.float32(1.0))  # > 0: behind the chord
 
 
 def separate(labels: np.ndarray, pixels: np.ndarray, shape: tuple[int, int], depth: np.ndarray, rgb: np.ndarray,
