@@ -101,6 +101,17 @@ def judge(steps, run, true_index: dict[str, int | None], names: list[str]) -> li
                 if held is not None and held != ref:
                     why += f"; the suction cup took {names[held]} instead"
             checks.append({"check": label, "ok": ok, "kind": "grasp", "reason": why})
+        elif step.landmark is not None and step.landmark.startswith("region:"):
+            from lpmtool.execute.plan import region_bounds
+
+            region = step.landmark.split(":", 1)[1]
+            lo, hi = region_bounds(region)
+            y = float(_centre(snap[ref])[1])
+            on_table = float(snap[ref][0][2]) < LIFTED
+            ok = lo <= y <= hi and on_table
+            checks.append({"check": label, "ok": ok, "kind": "place",
+                           "reason": f"{names[ref]} at y {y * 100:+.1f} cm ({region}: {lo * 100:+.1f} to "
+                                     f"{hi * 100:+.1f} cm){'' if on_table else ', not on the table'}"})
         else:
             land = body(step.landmark, label)
             if land is None:

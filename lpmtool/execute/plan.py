@@ -12,7 +12,11 @@ put back where it was taken: the cup holds one object at a time):
   model does not hold, as in an adaptive Υ*), the arm lifts it and tries the next one clear of what it touched;
 - ``on``: above the landmark's centre, released just above its top;
 - ``in``: above the landmark's centre (a cup); an object narrower than the cup's opening is lowered into it and
-  released halfway down, a wider one just above the rim (it will not go in: the judge says so).
+  released halfway down, a wider one just above the rim (it will not go in: the judge says so);
+- ``in|on`` a region (``constraint:place(c3,in,region:center)``): on the table, in that third of it (+y is the
+  robot's left; the table is `TABLE_HALF`), at the free spot nearest the third's centre whose outline keeps
+  `CLEAR` from every perceived outline and the third's borders `REGION_MARGIN`; the next free spots are the
+  alternatives.
 
 Everything comes from the perceived properties: ``position`` (``pd:6dof``/``pd:3dof``), else the centre of
 ``obb`` or ``aabb``; the top and the outline from the box, else from the object's model (the registered
@@ -51,6 +55,8 @@ CUP_WALLS = 0.014  # m: both walls of a cup plus play
 IN_DEPTH = 0.5  # "in": the object's bottom is released at this fraction of the cup's height
 MAX_GRASP_WIDTH = 0.30  # m: wider referents do not fit the suction cup's workspace (refused)
 MAX_HEIGHT = 0.40  # m: taller referents cannot be lifted 15 cm inside the arm's reach
+REGION_MARGIN = 0.04  # m a spot in a region keeps its outline inside the region's third
+REGION_GRID = 0.02  # m between the spots tried in a region
 _PICK = re.compile(r"^constraint:pick\(([^,()]+)\)$")
 _PLACE = re.compile(r"^constraint:place\(([^,()]+),(near|in|on),([^,()]+)\)$")
 
@@ -363,8 +369,12 @@ def plan(world_model, constraints: list[str]) -> list[Step]:
             held = ref_id
         if action == "pick":
             continue
-        land = footprint(world_model, land_id)
         took = next(s for s in reversed(steps) if s.action == "pick" and s.referent == ref_id)
+        if land_id is not None and land_id.startswith("region:"):
+            steps.append(_region_step(world_model, ref, ref_id, land_id, relation, took, text))
+            held = None
+            continue
+        land = footprint(world_model, land_id)
         grasp = took.grasp
         offset = float(grasp[2]) - max(0.0, float(ref.centre[2]) - (ref.top - float(ref.centre[2])))
         others = [footprint(world_model, o.id) for o in world_model.objects if o.id not in (ref_id, land_id)
@@ -391,3 +401,45 @@ def plan(world_model, constraints: list[str]) -> list[Step]:
                           held_radius=ref.radius, notes=notes))
         held = None
     return steps
+
+
+def region_bounds(region: str) -> tuple[float, float]:
+    """(low, high) y of a region's third of the table (+y is the robot's left)."""
+    third = 2 * TABLE_HALF[1] / 3
+    return {"left": (TABLE_HALF[1] - third, TABLE_HALF[1]), "center": (-third / 2, third / 2),
+            "right": (-TABLE_HALF[1], -TABLE_HALF[1] + third)}[region]
+
+
+def _region_step(world_model, ref: Footprint, ref_id: str, land_id: str, relation: str | None, took: Step,
+                 text: str) -> Step:
+    """The place of `ref` at a free spot of a region (module docstring); PlanError when none is free."""
+    region = land_id.split(":", 1)[1]
+    lo, hi = region_bounds(region)
+    grasp = took.grasp
+    offset = float(grasp[2]) - max(0.0, float(ref.centre[2]) - (ref.top - float(ref.centre[2])))
+    others = [footprint(world_model, o.id) for o in world_model.objects if o.id != ref_id
+              and (o.has("position") or o.has("obb") or o.has("aabb"))]
+    obstacles = [(o.outline(), o.radius) for o in others]
+    centre = np.array([0.0, (lo + hi) / 2])
+    xs = np.arange(-TABLE_HALF[0] + REGION_GRID, TABLE_HALF[0], REGION_GRID)
+    ys = np.arange(lo + REGION_GRID / 2, hi, REGION_GRID)
+    spots = sorted((float(np.hypot(x - centre[0], y - centre[1])), x, y) for x in xs for y in ys)
+    free: list[tuple[np.ndarray, float]] = []
+    off = np.asarray(grasp[:2], float) - ref.centre[:2]
+    for _, x, y in spots:
+        held = ref.outline(np.array([x, y]), ref.yaw)
+        edge = held.edge
+        inside = min(float(np.min(edge[:, 1] - lo)), float(np.min(hi - edge[:, 1])),
+                     float(np.min(TABLE_HALF[0] - np.abs(edge[:, 0]))))
+        if inside < REGION_MARGIN:
+            continue
+        if obstacles and min(_clearance_bound(held, ref.radius, o, r) for o, r in obstacles) < CLEAR:
+            continue
+        free.append((np.array([x + off[0], y + off[1], offset + RELEASE_CLEARANCE]), took.tool_yaw))
+        if len(free) > ENOUGH_SPOTS:
+            break
+    if not free:
+        raise PlanError(f"no free spot {'in' if relation == 'in' else 'on'} the {region} of the table for {ref_id}")
+    carry = CARRY_CLEARANCE + offset + max([TALLEST] + [o.top for o in others])
+    return Step("place", ref_id, target=free[0][0], relation=relation, landmark=land_id, constraint=text,
+                carry_height=carry, alternatives=free[1:], tool_yaw=took.tool_yaw, held_radius=ref.radius)

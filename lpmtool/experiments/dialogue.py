@@ -191,6 +191,7 @@ def talk(grounder: Any, ins: Any, views: Sequence[Any], table_width: float, rng:
     """One conversation about generated instruction `ins` with a simulated user (module docstring)."""
     from lpmtool.conversation import Conversation
     from lpmtool.corpus.meaning import interpret
+    from lpmtool.corpus.resolve import Unresolved
 
     meanings = interpret(ins.phrases)
     actions = meanings["/"]
@@ -203,9 +204,16 @@ def talk(grounder: Any, ins: Any, views: Sequence[Any], table_width: float, rng:
         from lpmtool.corpus.resolve import matches
 
         _, description = found
-        intended = rng.choice([v.id for v in matches(description, views)])
-        options = user_answers(description, intended, views, table_width)
-        gold = _gold(actions, views, description, options[0][1]) if options else []
+        # the user means one of the matches that makes sense ("put the orange cylinder near the cylinder" does
+        # not mean the orange cylinder itself) and that they can describe
+        sensible = []
+        for v in matches(description, views):
+            opts = user_answers(description, v.id, views, table_width)
+            try:
+                sensible.append((v.id, opts, _gold(actions, views, description, opts[0][1]) if opts else []))
+            except Unresolved:
+                continue
+        intended, options, gold = rng.choice(sensible) if sensible else (None, [], [])
     else:
         description, options = None, []
         gold = list(ins.constraints)
