@@ -40,6 +40,11 @@ def register(app: typer.Typer) -> None:
         full_generalization: bool = typer.Option(False, "--full-generalization",
                                                  help="The whole generalization benchmark: 30 benchmark scenes, "
                                                  "models trained with the production set's 100 generated scenes."),
+        dialogue: bool = typer.Option(True, "--dialogue/--no-dialogue",
+                                      help="Also run the simulated-user dialogue benchmark on the production "
+                                      "models (dialogue.md): ambiguous instructions answered by a simulated user, "
+                                      "questions asked on unambiguous ones; 40 + 40 (200 + 200 with "
+                                      "--full-generalization)."),
         execution: bool = typer.Option(True, "--execution/--no-execution",
                                        help="Also carry out the timed instructions with the simulated arm, "
                                        "adaptive and complete (Table 4: table4.md, table4_frames.png)."),
@@ -136,6 +141,10 @@ def register(app: typer.Typer) -> None:
                             reporter=reporter)
                     part_seconds["generalization" + (" (short)" if short else "")] = time.perf_counter() - part_started
                     paths += _write_generalization(out, gen)
+                if dialogue and not custom:
+                    part_started = time.perf_counter()
+                    paths += _write_dialogue(out, 40 if (quick or not full_generalization) else 200, seed)
+                    part_seconds["dialogue"] = time.perf_counter() - part_started
                 clutter = None
                 if clutter_piles and not custom:
                     part_started = time.perf_counter()
@@ -248,6 +257,31 @@ def _clutter_piles(out: Path, count: int, repeats: int = 1) -> tuple[dict, list[
         written.append(atomic_write_text(summary, summary.read_text(encoding="utf-8") + "\n## Clutter piles\n\n"
                                          + table + "\n"))
     return result, written
+
+
+def _write_dialogue(out: Path, n: int, seed: int) -> list[Path]:
+    """dialogue.md / .json (`lpmtool.experiments.dialogue`), and its table appended to summary.md."""
+    import json
+
+    from lpmtool.atomic import atomic_write_text
+    from lpmtool.experiments.dialogue import dialogue_table, run_dialogue
+    from lpmtool.grounder import Grounder
+
+    res = run_dialogue(Grounder(), ambiguous=n, unambiguous=n, seed=seed)
+    summary = res.summary()
+    table = dialogue_table(summary)
+    text = ("# Dialogue\n\nA simulated user answers the questions of the production models on generated instructions "
+            f"over {summary['scenes']} benchmark scenes no model trained on (lpmtool/experiments/dialogue.py): "
+            "ambiguous ones end right when the final constraints are the ones the user meant; on unambiguous ones a "
+            "question was needless.\n\n" + table + "\n")
+    written = [atomic_write_text(out / "dialogue.md", text),
+               atomic_write_text(out / "dialogue.json", json.dumps(
+                   {"summary": summary, "dialogues": [d.__dict__ for d in res.dialogues]}, indent=1) + "\n")]
+    summary_md = out / "summary.md"
+    if summary_md.exists():
+        written.append(atomic_write_text(summary_md, summary_md.read_text(encoding="utf-8") + "\n## Dialogue\n\n"
+                                         + table + "\n"))
+    return written
 
 
 def _write_generalization(out: Path, gen) -> list[Path]:  # noqa: ANN001
