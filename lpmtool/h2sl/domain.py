@@ -16,6 +16,7 @@ meanings (the engine's `Lexicon`: "third" means ``idx:3``, "five" ``num:5``, "le
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
@@ -50,6 +51,9 @@ _VALUES.update({token(f"num:{n}"): ("num", n) for n in range(1, MAX_NUMBER + 1)}
 _VALUES.update({token(f"ctype:{t}"): ("ctype", t) for t in CONTAINER_TYPES})
 
 
+_SERIALS = itertools.count()
+
+
 class SeededLexicon(Lexicon):
     """The learned lexicon plus the seed's meanings (`lpmtool.h2sl.words`): the engine's lexical match tokens
     then cover a numeral or synonym the training folds never showed."""
@@ -72,6 +76,7 @@ class H2slDomain:
 
     def __init__(self, *, seed_lexicon: bool = True, positive_weight: float = 1.0) -> None:
         self.engine: Any = None
+        self._serial = next(_SERIALS)  # (what the context memo of a space shared by several models keys on)
         self.seed_lexicon = seed_lexicon
         self.positive_weight = positive_weight
 
@@ -162,8 +167,9 @@ class H2slDomain:
                        lexical_ok: np.ndarray) -> np.ndarray:
         ex = space.extra
         memo = ex.setdefault("facts_memo", {})
-        # (the words' meanings are the engine's lexicon's: a space shared by two models keys them apart)
-        key = (id(getattr(self.engine, "lexicon_", None)), tuple(w for w, _ in phrase.words),
+        # (the words' meanings are this domain's engine's lexicon's: a world's space is shared by the models
+        # of every fold, so the memo is keyed by the domain and its current lexicon)
+        key = (self._serial, id(getattr(self.engine, "lexicon_", None)), tuple(w for w, _ in phrase.words),
                tuple(i.tobytes() for _, i in children))
         hit = memo.get(key)
         if hit is not None:
