@@ -77,6 +77,24 @@ def atomic_write_files(files: dict[str | os.PathLike[str], bytes]) -> list[Path]
     return [path for _, path in temps]
 
 
+def check_output_file(path: str | os.PathLike[str], suffix: str, what: str, option: str) -> Path:
+    """The one rule for a file a command is asked to write (``--png``, ``--gif``): its name ends in `suffix`, it is
+    not a folder, and its folder exists (none is created). A one-line `BadInput` otherwise, checked before any
+    work."""
+    from lpmtool.errors import BadInput
+
+    path = Path(path)
+    if path.suffix.lower() != suffix:
+        raise BadInput(f"{option} {path}: {what} is a {suffix[1:].upper()} file; give a name ending in {suffix}")
+    if path.is_dir():
+        raise BadInput(f"{option} {path}: is a folder; give a file name ending in {suffix}")
+    parent = path.parent
+    if not parent.is_dir():
+        state = "is not a folder" if parent.exists() else "no such folder"
+        raise BadInput(f"{option} {path}: {parent}: {state} (create it first)")
+    return path
+
+
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     """Write `text` (UTF-8) to `path` atomically."""
     return atomic_write_bytes(path, text.encode("utf-8"))

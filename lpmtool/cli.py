@@ -130,8 +130,19 @@ def _heartbeat(args: list[str]):  # noqa: ANN202 - a context manager
     return Heartbeat(command)
 
 
+def _error_as_json(args: list[str], message: str, code: int) -> None:
+    """With ``--json``, an error is also one JSON object on stdout (``{"error", "exit_code"}``), as the shell's
+    lines are: a script reading stdout gets JSON either way (the line on stderr stays)."""
+    options = args[: args.index("--")] if "--" in args else args
+    if "--json" in options:
+        import json
+
+        print(json.dumps({"error": message, "exit_code": code}), flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns (and exits with) the exit code."""
+    args = sys.argv[1:] if argv is None else list(argv)
     try:
         # without standalone mode, Typer *returns* the code of `typer.Exit(code)` -- and 130 for a Ctrl-C it
         # caught as KeyboardInterrupt -- instead of raising it
@@ -146,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     except LpmError as exc:
         print(f"lpmtool: error: {exc}", file=sys.stderr)
         code = exc.exit_code
+        _error_as_json(args, str(exc), code)
     except _USAGE as exc:
         exc.show()
         code = 2
@@ -165,6 +177,7 @@ def main(argv: list[str] | None = None) -> int:
         where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
         print(f"lpmtool: error: {where}{exc.strerror or exc}", file=sys.stderr)
         code = 1
+        _error_as_json(args, f"{where}{exc.strerror or exc}", code)
     if argv is None:
         sys.exit(code)
     return code

@@ -122,6 +122,8 @@ def _number(meta: dict, key: str, path: Path, positive: bool = True) -> float:
 
 
 def _read_camera_json(path: Path) -> dict:
+    if path.exists() and not path.is_file():
+        raise BadInput(f"{path}: not a regular file (a folder, FIFO or device where camera.json belongs)")
     if not path.is_file():
         raise BadInput(f"{path}: missing (an observation folder needs rgb.png, depth.png and camera.json)")
     try:
@@ -156,14 +158,40 @@ def _read_camera_json(path: Path) -> dict:
     return meta
 
 
+#: The largest frame an observation folder may hold (a 4K sensor is 8.3 megapixels): a PNG whose header
+#: declares more is refused before decoding (a decompression bomb: a few kB that decode to gigabytes).
+MAX_PIXELS = 40_000_000
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
 def _read_png(path: Path):  # noqa: ANN202 - ndarray
+    """Decode a PNG of an observation folder: its header checked first (signature, size at most `MAX_PIXELS`,
+    the closing IEND chunk present: a truncated file is named as such), libpng's own messages kept off the
+    terminal (the one-line error says what is wrong)."""
     import cv2
 
+    from lpmtool.native import swallowed_stderr
+
+    if path.exists() and not path.is_file():
+        raise BadInput(f"{path}: not a regular file (a folder, FIFO or device where an image belongs)")
     if not path.is_file():
         raise BadInput(f"{path}: missing (an observation folder needs rgb.png, depth.png and camera.json)")
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise BadInput(f"{path}: cannot be read ({exc.strerror})") from None
+    if not data.startswith(_PNG_SIGNATURE) or data[12:16] != b"IHDR":
+        raise BadInput(f"{path}: not a PNG image")
+    width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    if width * height > MAX_PIXELS:
+        raise BadInput(f"{path}: declares {width}×{height} pixels, more than the {MAX_PIXELS:,} an observation "
+                       "may have (refused before decoding)")
+    if data.rfind(b"IEND", max(0, len(data) - 12)) < 0:
+        raise BadInput(f"{path}: a truncated PNG (it does not end with its IEND chunk)")
+    with swallowed_stderr():
+        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     if image is None:
-        raise BadInput(f"{path}: not an image that can be decoded")
+        raise BadInput(f"{path}: a damaged PNG that cannot be decoded")
     return image
 
 

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from lpmtool.atomic import atomic_write_bytes
+from lpmtool.atomic import atomic_write_bytes, check_output_file
 
 # BGR colours (OpenCV)
 _OTHER = (200, 200, 200)
@@ -170,13 +170,7 @@ def save(result: Any, observation: Any, path: str | Path) -> Path:
     """Write the picture of `result` as a PNG at `path` (atomically); returns the path."""
     import cv2
 
-    from lpmtool.errors import BadInput
-
-    path = Path(path)
-    if path.suffix.lower() != ".png":
-        raise BadInput(f"{path}: the picture is a PNG; give a file name ending in .png")
-    if path.parent and not path.parent.exists():
-        raise BadInput(f"{path.parent}: no such folder for the picture")
+    path = check_output_file(path, ".png", "the picture", "--png")
     ok, encoded = cv2.imencode(".png", cv2.cvtColor(render(result, observation), cv2.COLOR_RGB2BGR))
     if not ok:  # pragma: no cover - OpenCV encodes any uint8 image
         raise RuntimeError("OpenCV could not encode the picture")

@@ -120,6 +120,15 @@ def agree(
     if not path.is_dir():
         raise BadInput(f"{path}: no such corpus directory")
     names = [n.strip() for n in annotators.split(",") if n.strip()] if annotators else None
+    if names is not None:
+        from lpmtool.corpus.store import list_annotators
+        from lpmtool.errors import did_you_mean
+
+        known = list_annotators(path)
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise BadInput(f"--annotators: no annotator file for {', '.join(repr(n) for n in unknown)} in "
+                           f"{path}/annotators{did_you_mean(unknown[0], known)} (known: {', '.join(known) or 'none'})")
     maps = corpus_node_maps(path, names, include_gold=with_gold)
     if len(maps) < 2:
         hint = "" if with_gold else "; add --with-gold to compare with the rule-based annotator"

@@ -15,8 +15,8 @@ def register(app: typer.Typer) -> None:
         scene: str = typer.Argument(..., help="Scene id (scene01, clutter02) or path to a spec file."),
         text: str = typer.Argument(..., help='The instruction, e.g. "pick up the green cup".'),
         complete: bool = typer.Option(False, "--complete", help="Complete perception (T4) instead of adaptive."),
-        gif: Path = typer.Option(None, "--gif", help="Write the arm at work as an animated GIF.", dir_okay=False,
-                                 show_default=False),
+        gif: Path = typer.Option(None, "--gif", help="Write the arm at work as an animated GIF (a name ending in .gif, "
+                                 "in a folder that exists: the rule of ground --png).", show_default=False),
         models: Path = typer.Option(None, "--models", help="Models folder (default: models/ or $LPMTOOL_MODELS)."),
         grammar: str = typer.Option("extended", "--grammar", help="Grammar of the text: extended (what a person "
                                     "types: plurals, synonyms, pronouns) or paper (the appendix)."),
@@ -32,6 +32,10 @@ def register(app: typer.Typer) -> None:
         from lpmtool.language import parse_phrases
         from lpmtool.world import load_spec
 
+        if gif is not None:
+            from lpmtool.atomic import check_output_file
+
+            check_output_file(gif, ".gif", "the animation", "--gif")  # the same rule as ground --png
         load_spec(scene)  # unknown scene or bad text -> exit 2 before loading anything
         parse_phrases(text, grammar)
         out = run(Grounder(_use_models_dir(models), grammar=grammar), scene, text, complete=complete, gif=gif)

@@ -13,6 +13,16 @@ import typer
 from lpmtool.commands._output import JSON_HELP, emit_json
 
 
+def check_beam(beam: int | None) -> None:
+    """`--beam`: 1 to `MAX_BEAM_WIDTH` (a one-line `BadInput` otherwise)."""
+    from lpmtool.dcg.search import MAX_BEAM_WIDTH
+    from lpmtool.errors import BadInput
+
+    if beam is not None and not 1 <= beam <= MAX_BEAM_WIDTH:
+        raise BadInput(f"--beam {beam}: must be 1 to {MAX_BEAM_WIDTH} (the models were trained with 4; the cost "
+                       "grows faster than the beam)")
+
+
 def _use_models_dir(models: Path | None, needs: tuple[str, ...] | None = None) -> Path:
     """The checked models folder (`lpmtool.shipped.models_folder`: a missing, empty or incomplete one is a
     one-line error naming `lpmtool train`), made the process's models folder so that perception's label network
@@ -110,7 +120,8 @@ def register(app: typer.Typer) -> None:
         noise: str = typer.Option("none", "--noise", help="Depth-noise model on the observation: none, kinect or "
                                   "realsense (seeded by --seed)."),
         seed: int = typer.Option(0, "--seed", help="Seed of the depth-noise model."),
-        beam: int = typer.Option(None, "--beam", min=1, help="Beam width of both models (default: as trained, 4)."),
+        beam: int = typer.Option(None, "--beam", help="Beam width of both models, 1 to 64 (default: as trained, 4; "
+                                  "the cost grows faster than the beam: 64 takes about 20x as long as 4)."),
         models: Path = typer.Option(None, "--models", help="Models folder (default: models/ or $LPMTOOL_MODELS)."),
         png: Path = typer.Option(None, "--png", help="Also draw the answer on the scene: every world-model object "
                                  "outlined and labelled c11 (o12), the referent highlighted, a place as an arrow "
@@ -128,6 +139,11 @@ def register(app: typer.Typer) -> None:
         evaluator matches them to: c11 (o12). On first use it copies the shipped trained models into models/
         (saying so); it notes when they are stale against the corpus or the feature code.
         """
+        check_beam(beam)
+        if png is not None:
+            from lpmtool.atomic import check_output_file
+
+            check_output_file(png, ".png", "the picture", "--png")  # before any work
         t_import = time.perf_counter()
         from lpmtool.grounder import Grounder, true_ids
         from lpmtool.language import parse_phrases

@@ -247,7 +247,8 @@ def register(app: typer.Typer) -> None:
         noise: str = typer.Option("none", "--noise", help="Depth-noise model on every observation: none, kinect "
                                   "or realsense (seeded by --seed)."),
         seed: int = typer.Option(0, "--seed", help="Seed of the depth-noise model."),
-        beam: int = typer.Option(None, "--beam", min=1, help="Beam width of both models (default: as trained, 4)."),
+        beam: int = typer.Option(None, "--beam", help="Beam width of both models, 1 to 64 (default: as trained, 4; "
+                                  "the cost grows faster than the beam: 64 takes about 20x as long as 4)."),
         models: Path = typer.Option(None, "--models", help="Models folder (default: models/ or $LPMTOOL_MODELS)."),
         grammar: str = typer.Option("extended", "--grammar", help="Grammar of the text: extended (what a person "
                                     "types: plurals, synonyms, pronouns) or paper (the appendix)."),
@@ -263,11 +264,12 @@ def register(app: typer.Typer) -> None:
         code is 2 if any line was bad.
         """
         from lpmtool import paths
-        from lpmtool.commands.models import _note_if_stale, _use_models_dir
+        from lpmtool.commands.models import _note_if_stale, _use_models_dir, check_beam
         from lpmtool.grounder import Grounder
         from lpmtool.world.noise import check_noise_model
 
         check_noise_model(noise)
+        check_beam(beam)
         from lpmtool.language import grammar as named_grammar
 
         named_grammar(grammar)  # an unknown grammar -> exit 2 before anything loads

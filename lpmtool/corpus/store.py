@@ -273,7 +273,8 @@ def scan_log(path: str | os.PathLike[str]) -> tuple[list[tuple[str, dict]], list
     except FileNotFoundError:
         return [], [], True
     shown = display_path(path)
-    lines = data.split(b"\n")
+    bom = b"\xef\xbb\xbf"  # a UTF-8 byte order mark (some editors write one): not part of the first record
+    lines = (data[len(bom):] if data.startswith(bom) else data).split(b"\n")
     good: list[tuple[str, dict]] = []
     bad: list[BadLine] = []
     for i, raw in enumerate(lines, start=1):

@@ -42,7 +42,7 @@ def read_jsonl(path: str | os.PathLike[str], kind: str = "") -> Iterator[tuple[s
     """Yield (``"file:line"``, parsed object) for each non-blank line; `BadInput` on the first broken line."""
     shown = display_path(path)
     try:
-        data = Path(path).read_text(encoding="utf-8")
+        data = Path(path).read_text(encoding="utf-8-sig")  # a leading BOM is accepted (as the annotator log is)
     except FileNotFoundError:
         raise BadInput(f"{shown}: no such file") from None
     except UnicodeDecodeError as exc:

@@ -130,6 +130,9 @@ def k_best_assignments_batch(log_odds: np.ndarray, k: int) -> list[list[tuple[fl
 #: from this many candidates a row's m least confident decisions are found by partitioning (linear) rather than
 #: by a stable argsort of the row (n log n): the SG's complete world models, hundreds to thousands of candidates
 _PARTITION_FROM = 384
+#: The widest beam the commands accept (`--beam`): inference grows faster than the beam (one instruction of
+#: scene05, LPM + SG, measured at load 20: beam 4 64 ms, 16 172 ms, 64 1.4 s, 256 17.9 s).
+MAX_BEAM_WIDTH = 64
 
 
 def _least(cost: np.ndarray, m: int) -> np.ndarray:

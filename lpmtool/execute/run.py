@@ -8,6 +8,7 @@ after the simulation, in `judge.judge`.
 
 from __future__ import annotations
 
+import io
 import time
 from pathlib import Path
 from typing import Any
@@ -68,14 +69,16 @@ def write_gif(frames, path: Path) -> Path:
     """The frames as an animated GIF (about 24 frames per second of simulated time)."""
     from PIL import Image
 
+    from lpmtool.atomic import atomic_write_bytes, check_output_file
     from lpmtool.execute.arm import FRAME_EVERY, TIME_STEP
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = check_output_file(path, ".gif", "the animation", "--gif")
     images = [Image.fromarray(f) for f in frames] or [Image.new("RGB", (320, 240))]
     duration = int(round(1000 * FRAME_EVERY * TIME_STEP))
-    images[0].save(path, save_all=True, append_images=images[1:], duration=duration, loop=0, optimize=True)
-    return path
+    buffer = io.BytesIO()
+    images[0].save(buffer, format="GIF", save_all=True, append_images=images[1:], duration=duration, loop=0,
+                   optimize=True)
+    return atomic_write_bytes(path, buffer.getvalue())
 
 
 def execute(grounder, scene: str, text: str, *, complete: bool = False, gif: Path | None = None) -> dict[str, Any]:

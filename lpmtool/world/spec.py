@@ -131,6 +131,8 @@ def read_spec(path: Path | str) -> SceneSpec:
     """Read and validate a spec file; every problem is a one-line `BadInput` naming the file."""
     p = Path(path)
     where = display_path(p)
+    if p.exists() and not p.is_file():  # a folder, or a FIFO that would block the read forever
+        raise BadInput(f"{where}: not a spec file ({'a folder' if p.is_dir() else 'not a regular file'})")
     try:
         raw = json.loads(p.read_text())
     except FileNotFoundError:
