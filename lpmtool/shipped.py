@@ -233,6 +233,7 @@ def models_folder(folder: Path | str | None = None, needs: tuple[str, ...] = MOD
                        "models)")
     record = read_fingerprint(chosen)
     if record is not None and record.get("copied_from") == "shipped":
+        _refresh_copies(chosen, record, log)
         _repair_copies(chosen, needs, log)
     missing = [name for name in needs if not (chosen / name).exists()]
     if missing:
@@ -253,6 +254,21 @@ def models_folder(folder: Path | str | None = None, needs: tuple[str, ...] = MOD
         if name in KINDS:
             model_files.check_header(chosen / name, KINDS[name], hint=_RETRAIN[KINDS[name]])
     return chosen
+
+
+def _refresh_copies(folder: Path, record: dict[str, Any], log: Any) -> None:
+    """When the shipped models changed since `folder` got its copy (a newer checkout), copy the new ones, once,
+    in place of every file still as it was copied (one retrained in the folder since is kept)."""
+    shipped_record = read_fingerprint(SHIPPED_DIR) if shipped_available() else None
+    if not shipped_record or shipped_record == {k: v for k, v in record.items() if k != "copied_from"}:
+        return
+    copied, now = record.get("files", {}), shipped_record.get("files", {})
+    names = tuple(name for name in MODEL_FILES if copied.get(name) != now.get(name) and (
+        not (folder / name).exists() or (folder / name).is_file() and copied.get(name) == _sha256(folder / name)))
+    if names:
+        log(f"note: the shipped models changed since {_display(folder)}/ got its copy; copying "
+            f"{', '.join(names)} again")
+    _copy_shipped(folder, names)  # (and the shipped fingerprint, when only it changed)
 
 
 def _repair_copies(folder: Path, needs: tuple[str, ...], log: Any) -> None:

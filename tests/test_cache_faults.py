@@ -294,3 +294,25 @@ def test_the_sidecar_hash_is_what_was_written(cache):
     path = texture_file(kind, "green")
     recorded = path.with_name(path.name + ".sha256").read_text().strip()
     assert recorded == hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def test_a_copy_of_older_shipped_models_is_refreshed_once_keeping_a_retrained_file(tmp_path, monkeypatch):
+    ship = tmp_path / "shipped"
+    ship.mkdir()
+    for name in (*shipped.MODEL_FILES, shipped.FINGERPRINT_FILE):
+        shutil.copyfile(shipped.SHIPPED_DIR / name, ship / name)
+    monkeypatch.setattr(shipped, "SHIPPED_DIR", ship)
+    monkeypatch.delenv("LPMTOOL_MODELS", raising=False)
+    monkeypatch.setenv("LPMTOOL_ROOT", str(tmp_path))
+    said = []
+    folder = shipped.models_folder(None, log=said.append)
+    model_files.save(folder / "label_mlp.npz", "label", {"retrained": "here"})  # `perception train` in place
+    for name in ("lpm.npz", "label_mlp.npz"):  # a newer checkout ships other models
+        model_files.save(ship / name, shipped.KINDS[name], {"newer": name})
+    shipped.write_fingerprint(ship)
+    shipped.models_folder(None, log=said.append)
+    assert len(said) == 2 and "the shipped models changed" in said[1] and "copying lpm.npz again" in said[1]
+    assert model_files.load(folder / "lpm.npz", "lpm")[0] == {"newer": "lpm.npz"}
+    assert model_files.load(folder / "label_mlp.npz", "label")[0] == {"retrained": "here"}
+    shipped.models_folder(None, log=said.append)
+    assert len(said) == 2
