@@ -1,4 +1,5 @@
-"""Keystrokes to annotate one instruction from scratch (issue 14's target: scene01-02 in <= 60, from 251).
+"""Keystrokes to annotate one instruction from scratch (issue 14's target: scene01-02 in <= 60, from 251; issue 30
+asks that the panes, Tab order and per-symbol review keep it <= 40).
 
 scene01-02, "pick up the green cup that is near the bleach cleanser": 11 phrase nodes, 25 symbol placements in the
 gold of the 160-symbol Γ^P (12 in Γ^P, 13 in Γ^S; 28 in the issue's, earlier, 124-symbol gold). The annotator starts from the shipped pre-annotation, clears it with one key and rebuilds
@@ -24,7 +25,7 @@ from lpmtool.annotate_core.session import GoldSuggester
 from lpmtool.annotate_core.suggest import ModelSuggester
 from lpmtool.paths import corpus_dir
 
-TARGET = 60
+TARGET = 40
 IID = "scene01-02"
 
 
@@ -58,7 +59,7 @@ class Counter:
 
 
 @pytest.mark.asyncio
-async def test_scene01_02_from_scratch_to_gold_in_at_most_60_keystrokes(tmp_path, held_out_lpm):
+async def test_scene01_02_from_scratch_to_gold_in_at_most_40_keystrokes(tmp_path, held_out_lpm):
     corpus = tmp_path / "corpus"
     shutil.copytree(corpus_dir(), corpus, ignore=shutil.ignore_patterns("annotators"))
     app = create_app(corpus, "alice", scenes=_scene01_table(),

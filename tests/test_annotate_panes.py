@@ -94,7 +94,7 @@ async def test_a_suggestion_is_a_difference_accepted_or_rejected_symbol_by_symbo
         await pilot.press("j", "x")  # /0 of fx01-01 emptied: the rules suggest its two symbols back
         diff = app.query_one(SuggestionPane).diff
         assert [str(d) for d in diff.differences] == ["+ gd:cuboid|cd:blue", "+ pd:6dof|cd:blue"]
-        assert "2 to add, 0 to remove" in str(app.query_one(SuggestionPane).border_title)
+        assert "rules" in str(app.query_one(SuggestionPane).border_title)
         await pilot.press("plus")  # the first alone
         s = app.session
         assert s.symbols("fx01-01", "perceptual", "/0") == ("gd:cuboid|cd:blue",)
@@ -141,7 +141,7 @@ async def test_the_nodes_symbols_come_first_and_the_counts_are_explained(corpus)
         lst = app.query_one("#symbols", SymbolList)
         assert lst.names[:2] == ["gd:cuboid|cd:blue", "pd:6dof|cd:blue"] and lst.highlighted == 0
         assert sorted(lst.names[2:]) == sorted(set(lst.names) - {"gd:cuboid|cd:blue", "pd:6dof|cd:blue"})
-        assert "2 ticked, on top" in str(app.query_one(SymbolsPane).border_title)
+        assert "Γ^P · ticked on top" in str(app.query_one(SymbolsPane).border_title)
         await pilot.press("j", "j")  # /0/1 holds nothing: the space in its order
         assert lst.names[:3] == ["cd:red", "cd:green", "cd:blue"]
         await pilot.press("down", "down", "space")  # cd:blue ticked: it moves up, the highlight with it

@@ -109,17 +109,18 @@ class AnnotateApp(Lifecycle, KeyActions, App[int]):
         yield KeyFooter()
 
     def panes(self) -> list[Pane]:
-        """The panes in their Tab order."""
-        return sorted(self.query(Pane), key=lambda p: p.NUMBER)
+        """The panes in their Tab order (looked up once: the footer asks on every key)."""
+        if not getattr(self, "_panes", None):
+            self._panes = sorted(self.screen_stack[0].query(Pane), key=lambda p: p.NUMBER) if self.screen_stack else []
+        return self._panes
 
     def focused_pane(self) -> Pane | None:
         return next((p for p in self.panes() if p.has_focus_within), None)
 
     def tab_hint(self) -> tuple[str, str] | None:
         """Where Tab takes the focus, for the footer: ``Tab ▸ 4 Symbols``."""
-        panes = self.panes()
         pane = self.focused_pane()
-        if not panes or pane is None:
+        if pane is None:
             return None
         return ("Tab", f"▸ {self._next_pane(pane, 1).label}")
 
@@ -256,7 +257,7 @@ class AnnotateApp(Lifecycle, KeyActions, App[int]):
         s = self.session
         self.query_one(SymbolsPane).show_node((self.iid, self.address), self.space, self._checked(self.space))
         diffs = self.review.differences(self.iid, self.space, self.address, self.source)
-        self.query_one(SuggestionPane).show(s.suggesters[self.source].name, self.address, diffs,
+        self.query_one(SuggestionPane).show(s.suggesters[self.source].name, diffs,
                                             self.review.rejected(self.iid, self.space, self.address, self.source))
         self.query_one(TreePane).show_problems(s.problems(self.iid))
 
@@ -349,7 +350,7 @@ class AnnotateApp(Lifecycle, KeyActions, App[int]):
     # -- scene ------------------------------------------------------------------------------------------------
     @on(ScenePane.Loaded)
     def _scene_loaded(self, event: ScenePane.Loaded) -> None:
-        self.query_one(KeyFooter).refresh()  # Tab may go to the table now
+        self.query_one(KeyFooter).recompute()  # Tab may go to the table now
         if event.count != self._scene_rows:
             self._scene_rows = event.count
             self._check_size(self.size.width, self.size.height)

@@ -22,6 +22,9 @@ FIRST = ("help", "quit")
 class KeyFooter(Widget):
     """One line of ``key description`` pairs; the items that do not fit are left out whole (F1 lists every key)."""
 
+    _shown = Text()  # the line last computed, and for which width (-1: compute it again)
+    _width = -1
+
     DEFAULT_CSS = """
     KeyFooter { height: 1; background: $footer-background; color: $footer-foreground; }
     """
@@ -34,9 +37,18 @@ class KeyFooter(Widget):
         self.screen.bindings_updated_signal.unsubscribe(self)
 
     def _bindings_changed(self, *_: object) -> None:
-        self.refresh()
+        # Textual says the bindings changed after most keys: compute the line once, repaint only if it changed
+        text = fit(self.items(), self.size.width)
+        if text.plain != self._shown.plain:
+            self._shown, self._width = text, self.size.width
+            self.refresh()
 
     def on_resize(self) -> None:
+        self.recompute()
+
+    def recompute(self) -> None:
+        """Compute the line again on the next paint (the width changed, or something the items depend on)."""
+        self._width = -1
         self.refresh()
 
     def items(self) -> list[tuple[str, str]]:
@@ -66,7 +78,9 @@ class KeyFooter(Widget):
         return hint() if callable(hint) else None
 
     def render(self) -> RenderResult:
-        return fit(self.items(), self.size.width)
+        if self._width != self.size.width:
+            self._shown, self._width = fit(self.items(), self.size.width), self.size.width
+        return self._shown
 
 
 def fit(items: Iterable[tuple[str, str]], width: int) -> Text:

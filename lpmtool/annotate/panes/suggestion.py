@@ -107,17 +107,16 @@ class SuggestionPane(Pane):
     def diff(self) -> DiffList:
         return self.query_one("#suggestion", DiffList)
 
-    def show(self, source: str, address: str, differences: list[Difference] | None, rejected: int) -> None:
-        adds = sum(1 for d in (differences or ()) if d.add)
-        removes = len(differences or ()) - adds
+    def show(self, source: str, differences: list[Difference] | None, rejected: int) -> None:
+        """The node's differences from `source`'s suggestion (None: nothing for this space). The title names only
+        the source: a border title that changed on every node would repaint the whole pane on every key."""
         if differences is None:
-            note, counts = f"no {source} suggestion for this space", "none"
+            note = f"no {source} suggestion for this space"
         elif not differences:
             note = "= the node holds what is suggested" + (f" ({rejected} rejected)" if rejected else "")
-            counts = "the same"
         else:
-            note, counts = "", f"{adds} to add, {removes} to remove" + (f", {rejected} rejected" if rejected else "")
-        self.set_title(f"{source}, {address}: {counts}")
+            note = ""
+        self.set_title(source)
         self.diff.show(differences or [], note)
 
     def decide(self, accept: bool) -> bool:

@@ -27,12 +27,14 @@ def ordered(names: Sequence[str], query: str, checked: set[str]) -> list[str]:
     (``relation:near`` before ``relation:nearest``), then the names that start with the query, then the rest;
     within each, the symbols the node holds first, each group in space order. Without a query: the node's
     symbols, then the rest of the space."""
+    if not query:  # the common case, every node change: two passes, no sort
+        return [n for n in names if n in checked] + [n for n in names if n not in checked]
     terms = query.split()
 
     def rank(n: str) -> tuple[int, int]:
         tail = n.split(":", 1)[-1]
         match = 0 if n == query or tail == query else (1 if n.startswith(query) or tail.startswith(query) else 2)
-        return (match if query else 0, 0 if n in checked else 1)
+        return (match, 0 if n in checked else 1)
 
     return sorted((n for n in names if all(t in n for t in terms)), key=rank)
 
@@ -111,8 +113,8 @@ class SymbolsPane(Pane):
                 lst.refresh()
         elif keep in lst.names:
             lst.action_cursor(lst.names.index(keep) - (lst.highlighted or 0))
-        held = f"{len(self.checked)} ticked, on top" if self.checked else "none ticked"
-        self.set_title(f"{TAB_NAMES[space]} · {held}")
+        # (the title changes with the tab only: a title that changed with every node would repaint the whole pane)
+        self.set_title(f"{TAB_NAMES[space]} · ticked on top")
 
     def on_tabs_tab_activated(self, event: Tabs.TabActivated) -> None:
         event.stop()
