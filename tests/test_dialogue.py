@@ -59,3 +59,18 @@ def test_the_table_reports_both_kinds():
                             "unambiguous": {"n": 200, "success": 0.9, "needless_questions": 0.01}})
     assert "| ambiguous (simulated user answers) | 200 | 96.0% | 1.05 | |" in table
     assert "| unambiguous | 200 | 90.0% | | 1.0% |" in table
+
+
+def test_the_middle_one_of_three_alike_cups_is_told_apart_by_a_landmark_the_user_can_name():
+    from lpmtool.experiments.dialogue import _gold_fixed
+
+    row = [_cup("o1", "white", 0.0, region="center"), _cup("o2", "white", 0.25, region="center"),
+           _cup("o3", "white", -0.25, region="center")]
+    assert user_answers(_the_cup(), "o1", row, 1.0) == []  # not an extreme, one colour, one region
+    ball = View("o5", color="white", geometry="sphere", label="soccer_ball", region="center",
+                position=(0.2, 0.0, 0.1), volume=1e-3)
+    answers = user_answers(_the_cup(), "o1", [*row, ball], 1.0)
+    assert answers[0][0] == "the one near the soccer ball"
+    assert [v.id for v in matches(answers[0][1], [*row, ball])] == ["o1"]
+    meanings = interpret(parse_phrases("pick up the cup"))
+    assert _gold_fixed(meanings["/"], row, meanings["/0/2"], row[1]) == ["constraint:pick(o2)"]

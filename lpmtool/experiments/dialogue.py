@@ -29,7 +29,14 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from lpmtool.corpus.guide import MARGIN_POSITION_M, MARGIN_REGION_M, MARGIN_VOLUME_RATIO, SUPERLATIVES
+from lpmtool.corpus.guide import (
+    MARGIN_NEAR_M,
+    MARGIN_POSITION_M,
+    MARGIN_REGION_M,
+    MARGIN_VOLUME_RATIO,
+    NEAR_M,
+    SUPERLATIVES,
+)
 from lpmtool.errors import BadInput
 
 MAX_QUESTIONS = 3
@@ -122,7 +129,55 @@ def user_answers(description: Any, intended: str, views: Sequence[Any], table_wi
             if same and _leads(me, same, name, sign):
                 out.append((4, k, f"the {sup} {me.color} one", replace(description, color=me.color, superlative=sup)))
                 break
+    # near a landmark: an object outside the candidates that the user can name alone ("the soccer ball"),
+    # near the intended object and clear of every other candidate
+    if not out:
+        for k, (name, landmark) in enumerate(_landmarks(views, {v.id for v in cands})):
+            if _near(me, landmark) <= NEAR_M - MARGIN_NEAR_M and all(_near(v, landmark) >= NEAR_M + MARGIN_NEAR_M
+                                                                     for v in others):
+                from lpmtool.corpus.meaning import Relation
+
+                rel = Relation("near", name, f"near {name.text}")
+                out.append((4 + len(name.text.split()), k, f"the one near {name.text}",
+                            replace(description, relations=description.relations + (rel,))))
     return [(text, d) for _, _, text, d in sorted(out, key=lambda t: (t[0], t[1]))]
+
+
+def _near(a: Any, b: Any) -> float:
+    from lpmtool.corpus.resolve import planar_distance
+
+    d = planar_distance(a, b)
+    return float("inf") if d is None else d
+
+
+def _landmarks(views: Sequence[Any], exclude: set[str]) -> list[tuple[Any, Any]]:
+    """(description, view) of the objects outside `exclude` that a short phrase names alone ("the soccer
+    ball", "the red gear"), shortest first."""
+    from lpmtool.corpus.guide import KIND_NOUNS
+    from lpmtool.corpus.meaning import interpret
+    from lpmtool.corpus.resolve import matches
+    from lpmtool.language import parse_phrases
+
+    out = []
+    for v in views:
+        if v.id in exclude:
+            continue
+        kind = v.label or ""
+        for noun in KIND_NOUNS.get(kind, ()):
+            for words in (noun, (v.color, *noun) if v.color else None):
+                if words is None:
+                    continue
+                try:
+                    d = interpret(parse_phrases(" ".join(("pick", "up", "the", *words))))["/"][0].target
+                except BadInput:
+                    continue
+                if [m.id for m in matches(d, views)] == [v.id]:
+                    out.append((d, v))
+                    break
+            else:
+                continue
+            break
+    return sorted(out, key=lambda t: len(t[0].text.split()))
 
 
 def _leads(me: Any, others: Sequence[Any], name: str, sign: int) -> bool:
@@ -176,6 +231,29 @@ def _gold(actions: tuple, views: Sequence[Any], old: Any, new: Any) -> list[str]
     return constraints(fixed, views)
 
 
+def _gold_fixed(actions: tuple, views: Sequence[Any], old: Any, intended: Any) -> list[str]:
+    """The gold constraints with description `old` referring to the view `intended` alone."""
+    from lpmtool.corpus.meaning import Pick
+    from lpmtool.corpus.resolve import Unresolved, referents
+
+    def refs(d: Any) -> list[Any]:
+        return [intended] if d == old else referents(d, views)
+
+    out: list[str] = []
+    for a in actions:
+        if isinstance(a, Pick):
+            out += [f"constraint:pick({v.id})" for v in refs(a.target)]
+            continue
+        landmarks = refs(a.landmark)
+        if len(landmarks) != 1:
+            raise Unresolved(f"{a.landmark.text!r}: a place needs one landmark")
+        for v in refs(a.target):
+            if v.id == landmarks[0].id:
+                raise Unresolved(f"{a.target.text!r} and {a.landmark.text!r} are the same object {v.id}")
+            out.append(f"constraint:place({v.id},{a.relation},{landmarks[0].id})")
+    return list(dict.fromkeys(out))
+
+
 def _in_true_ids(result: Any) -> list[str]:
     from lpmtool.symbols import parse_task_symbol
 
@@ -210,7 +288,7 @@ def talk(grounder: Any, ins: Any, views: Sequence[Any], table_width: float, rng:
         for v in matches(description, views):
             opts = user_answers(description, v.id, views, table_width)
             try:
-                sensible.append((v.id, opts, _gold(actions, views, description, opts[0][1]) if opts else []))
+                sensible.append((v.id, opts, _gold_fixed(actions, views, description, v)))
             except Unresolved:
                 continue
         intended, options, gold = rng.choice(sensible) if sensible else (None, [], [])
@@ -224,7 +302,9 @@ def talk(grounder: Any, ins: Any, views: Sequence[Any], table_width: float, rng:
     asked_about: dict[str, int] = {}
     while turn.asked is not None and len(answers) < MAX_QUESTIONS:
         phrase = turn.asked.phrase
-        answer = _answer_for(phrase, description, options, asked_about, meanings, views, table_width)
+        offered = [turn.result.alternatives[c] for c in turn.asked.listed if c in turn.result.alternatives]
+        answer = _answer_for(phrase, description, options, asked_about, meanings, views, table_width, offered,
+                             intended)
         if answer is None:
             break
         answers.append(answer)
@@ -243,15 +323,29 @@ def talk(grounder: Any, ins: Any, views: Sequence[Any], table_width: float, rng:
 
 
 def _answer_for(phrase: str, description: Any, options: list[tuple[str, Any]], asked_about: dict[str, int],
-                meanings: dict, views: Sequence[Any], table_width: float) -> str | None:
-    """The user's answer to a question about `phrase`: the next description of what they mean by it."""
-    from lpmtool.corpus.meaning import Description
+                meanings: dict, views: Sequence[Any], table_width: float, offered: Sequence[str] = (),
+                intended: str | None = None) -> str | None:
+    """The user's answer to a question about `phrase`: the next description of what they mean by it, then the
+    question's own alternative (`offered`, in its order) that names it."""
+    from lpmtool.corpus.meaning import Description, interpret
     from lpmtool.corpus.resolve import matches
+    from lpmtool.language import parse_phrases
 
     k = asked_about.get(phrase, 0)
     asked_about[phrase] = k + 1
     if description is not None and phrase == description.text:
-        return options[k][0] if k < len(options) else None
+        if k < len(options):
+            return options[k][0]
+        # nothing of their own left: the alternative the question offers that names their object (read on
+        # the ground truth), by its place in the question
+        for i, text in enumerate(offered):
+            try:
+                said = interpret(parse_phrases(f"pick up {text}"))["/"][0].target
+                if intended and [v.id for v in matches(said, views)] == [intended]:
+                    return ("the first", "the second", "the third", "the fourth", "the fifth")[i] if i < 5 else None
+            except BadInput:
+                continue
+        return None
     # another phrase: its true referent, described among what the phrase fits in the ground truth
     m = next((d for d in meanings.values() if isinstance(d, Description) and d.text == phrase), None)
     if m is None:
