@@ -175,7 +175,7 @@ def resolve(phrases: Phrase, nodes: dict[str, list[str]], root_constraints: Sequ
                              address=op.address)
             lacks = _lacks(op, phrases, world_model)
             res.alternatives = _alternatives(op, phrases, found, world_model, describe) if describe else {}
-            res.clarification = _question(op, found, res.alternatives)
+            res.clarification = _question(op, found, res.alternatives, _unrecognised(found, world_model))
             res.message = f"{op.text!r} fits {len(found)} objects ({', '.join(found)})" + (f"; {lacks}" if lacks else "")
             return res
     allowed = {i for ids in referents.values() for i in ids}
@@ -353,12 +353,28 @@ def _alternatives(op: ObjectPhrase, phrases: Phrase, cands: list[str], wm: World
     return out
 
 
-def _question(op: ObjectPhrase, cands: list[str], alternatives: dict[str, str]) -> str:
+def _unrecognised(cands: list[str], wm: WorldModel) -> list[str]:
+    """The candidates perception labelled ``other``: no catalogue model explained their points (or the label was
+    not computed as a kind), so what they are is not known."""
+    labels = {o.id: o.get("label") for o in wm.objects if o.has("label")}
+    return [c for c in cands if labels.get(c) == "other"]
+
+
+def _question(op: ObjectPhrase, cands: list[str], alternatives: dict[str, str],
+              unrecognised: list[str] | None = None) -> str:
     said = [alternatives[c] for c in cands if c in alternatives]
     unnamed = [c for c in cands if c not in alternatives]
     noun = op.noun or "object"
+    unknown = [c for c in unnamed if c in (unrecognised or ())]
+    known = [c for c in unnamed if c not in unknown]
+    why = (f"{', '.join(unknown)} {'is' if len(unknown) == 1 else 'are'} not an object I recognise"
+           if unknown else "")
     if not said:
+        if unknown and not known:
+            return f"which {noun} do you mean? '{op.text}' fits {', '.join(cands)}, and {why}"
         return f"which {noun} do you mean? '{op.text}' fits {', '.join(cands)} and I cannot tell them apart in words"
     listed = said[0] if len(said) == 1 else ", ".join(said[:-1]) + " or " + said[-1]
-    tail = f" (I cannot describe {', '.join(unnamed)} uniquely)" if unnamed else ""
+    notes = [f"I cannot describe {', '.join(known)} uniquely"] if known else []
+    notes += [why] if why else []
+    tail = f" ({'; '.join(notes)})" if notes else ""
     return f"which {noun}: {listed}?{tail}"

@@ -37,9 +37,10 @@ def test_units_run_as_the_execution_semantics_say():
     # pd:6dof also needs label and geometry (its model choice) and reads points and the oriented box there
     assert bounds.unit_runs(["pd:6dof|cd:red"], wm) == {"color": 4, "pose6": 2, "label": 2, "geometry": 2,
                                                         "prep:points": 2, "prep:obb": 2}
-    # points are prepared once per candidate whichever units read them (region on all four, geometry on one)
+    # points are prepared once per candidate whichever units read them (region on all four, geometry on one, with
+    # the label it takes a recognised kind's geometry class from)
     assert bounds.unit_runs(["gd:cuboid|cd:blue", "rd:left"], wm) == {
-        "color": 4, "geometry": 1, "region": 4, "prep:points": 4, "prep:extent": 4}
+        "color": 4, "geometry": 1, "label": 1, "region": 4, "prep:points": 4, "prep:extent": 4}
     # no unit twice on a candidate: both conditionals' positives are one set
     assert bounds.unit_runs(["pd:6dof|cd:red", "pd:6dof|cd:blue"], wm)["pose6"] == 3
 

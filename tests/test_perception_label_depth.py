@@ -140,7 +140,7 @@ def test_training_piles_give_crops_of_pure_candidates_only(monkeypatch):
     from lpmtool.evaluation.matching import match_objects
 
     pile = world.load_spec("clutter05")
-    monkeypatch.setattr(label_training, "clutter_training_spec", lambda n, seed: pile)
+    monkeypatch.setattr(label_training, "clutter_training_spec", lambda seed: pile)
     assert label_training.spec_is_clutter(pile) and not label_training.spec_is_clutter(world.load_spec("scene01"))
     obs, gt = world.get_observation("clutter05"), world.get_ground_truth("clutter05")
     wm, _ = label_training._candidates_world_model(obs)

@@ -101,11 +101,12 @@ def test_adaptive_single_referent_keeps_only_the_positives(observation, label_mo
                                "pose_s"}
     assert wm.timings["total_s"] >= sum(v for k, v in wm.timings.items() if k != "total_s")
     assert wm.timings["segmentation_s"] > 0
-    # every batch is logged with its candidates (the samples the bounds' cost model is fitted on): geometry on
-    # the five, then pd:6dof's label, oriented boxes and registration on the two spheres alone
-    assert [(u, n) for u, n, _ in wm.unit_calls] == [("prep:points", 5), ("geometry", 5), ("label", 2),
+    # every batch is logged with its candidates (the samples the bounds' cost model is fitted on): the geometry
+    # on the five, with the label it takes a recognised kind's class from (`recognition`), then oriented boxes
+    # and registration on the two spheres alone (pd:6dof's label is the one already computed)
+    assert [(u, n) for u, n, _ in wm.unit_calls] == [("prep:points", 5), ("label", 5), ("geometry", 5),
                                                      ("prep:obb", 2), ("pose6", 2)]
-    logged = dict(zip(("points_s", "geometry_s", "label_s", "obb_s", "pose_s"),
+    logged = dict(zip(("points_s", "label_s", "geometry_s", "obb_s", "pose_s"),
                       (s for _, _, s in wm.unit_calls), strict=True))
     assert logged == pytest.approx({k: wm.timings[k] for k in logged})
 

@@ -175,3 +175,22 @@ def test_no_perception_module_imports_the_world_or_the_evaluation_even_inside_a_
             found += [f"{path.name}: {n}" for n in names if n.split(".")[0] in ("pybullet", "textual")
                       or any(n == b or n.startswith(b + ".") for b in banned)]
     assert found == []
+
+
+def test_explain_tells_one_model_from_two_objects_and_is_deterministic():
+    """`explain` (segmentation's hypothesis test): a lying cup's points are explained by the cup model; a cup and
+    a box side by side in one point set are explained by no single model; the same points give the same answer."""
+    from lpmtool.perception.registration import EXPLAINED_RESIDUAL, explain, explain_many
+
+    lying = _rz(0.5) @ _rodrigues(np.array([np.pi / 2, 0.0, 0.0]))
+    cup = one_sided_cloud("cup", lying, (0.0, 0.0, 0.035), 1.0)
+    box = one_sided_cloud("pudding_box", _rz(-0.3), (0.0, 0.12, 0.0175), 1.0, seed=2)
+    one = explain(cup)
+    assert one.kind == "cup" and one.explained and one.residual <= EXPLAINED_RESIDUAL
+    assert np.allclose(one.extent, one.scale * library()["cup"].extent)
+    assert np.allclose(one.matrix[:3, 3], one.translation) and np.linalg.norm(one.translation - [0, 0, 0.035]) < 0.004
+    two = explain(np.vstack([cup, box]))
+    assert not two.explained
+    again = explain_many([np.vstack([cup, box]), cup])
+    assert again[1].residual == one.residual and np.array_equal(again[1].rotation, one.rotation)
+    assert again[0].residual == two.residual

@@ -110,3 +110,20 @@ def test_a_command_without_its_constraint_is_not_half_answered():
     r = resolve(phrases, nodes, ["constraint:pick(c3)"], WM)
     assert r.status == "nothing" and r.constraints == []
     assert r.message == "the grounding model found no place constraint for 'put the green cup near the white cup'"
+
+
+def test_a_question_about_an_unrecognised_object_says_so():
+    """A candidate labelled `other` (no catalogue model explains it) is named as not recognised, not as one
+    that words cannot tell apart."""
+    from types import SimpleNamespace
+
+    from lpmtool.reference import _question
+
+    op = SimpleNamespace(noun="cup", text="the cup")
+    q = _question(op, ["c3", "c7"], {}, ["c7"])
+    assert "cannot tell them apart" in q and "c7" in q
+    q = _question(op, ["c3", "c7"], {}, ["c3", "c7"])
+    assert "cannot tell them apart" not in q and q.endswith("c3, c7 are not an object I recognise")
+    q = _question(op, ["c3", "c7"], {"c3": "the red cup"}, ["c7"])
+    assert q == "which cup: the red cup? (c7 is not an object I recognise)"
+    assert _question(op, ["c3", "c7"], {"c3": "the red cup"}) == "which cup: the red cup? (I cannot describe c7 uniquely)"

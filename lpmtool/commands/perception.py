@@ -74,8 +74,8 @@ def register(app: typer.Typer) -> None:
         seed: int = typer.Option(0, "--seed", help="Seed of the training scenes and the network."),
         scenes: int = typer.Option(200, "--scenes", min=1,  # label_training.DEFAULT_SCENES
                                    help="How many generated tidy training scenes to render."),
-        clutter: int = typer.Option(40, "--clutter", min=0,  # label_training.DEFAULT_CLUTTER
-                                    help="How many settled clutter piles (training seeds) to add."),
+        clutter: int = typer.Option(60, "--clutter", min=0,  # label_training.DEFAULT_CLUTTER
+                                    help="How many settled clutter piles (clutter_sets.TRAIN_SEEDS) to add."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Train the label MLP on crops of generated scenes (never the corpus scenes) and save it to models/."""

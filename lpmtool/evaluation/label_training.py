@@ -18,9 +18,10 @@ with one side of a straight edge hidden, as an object in front would, since part
 label network confuses the kinds.
 
 Clutter piles (`DEFAULT_CLUTTER`, issue 25): besides the tidy generated scenes, settled piles of 10–25 objects
-lying, leaning and touching (`lpmtool.world.generate.generate_clutter_spec`, seeds from `CLUTTER_TRAIN_SEED_BASE`
-on: the training range of `lpmtool.world.clutter_sets`, disjoint from the benchmark piles) go through the same
-extraction, so the network sees objects in every orientation. A candidate whose matched object owns less than
+lying, leaning and touching (`lpmtool.world.clutter_sets.generate_pile`, the seeds of its training range
+`TRAIN_SEEDS`, disjoint from the benchmark piles `BENCH_SEEDS` and from clutter01..05; training seed 0 takes
+the documented training set, its first `TRAIN_COUNT` piles) go through the same extraction, so the network sees
+objects in every orientation. A candidate whose matched object owns less than
 `MIN_PURITY` of its pixels (two touching objects in one candidate) gives no crop: its label is not defined. A
 pile takes ≈ 5 s of CPU to settle, so the settled specs are cached (`.cache/clutter_train/`, checked on read).
 """
@@ -34,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lpmtool.errors import BadInput
 from lpmtool.evaluation.matching import MIN_VISIBLE, match_objects
 from lpmtool.perception.label import (
     HEIGHT_SIZE,
@@ -63,10 +65,8 @@ OCCLUDED_FRACTION = 0.5
 OCCLUDED_KEEP = (0.4, 0.8)
 #: An occluded copy keeps at least this many pixels (a smaller candidate is not labelled by anyone).
 OCCLUDED_MIN_PIXELS = 40
-#: Clutter piles in the training set by default, and the first pile seed (see the module docstring).
-DEFAULT_CLUTTER = 40
-CLUTTER_TRAIN_SEED_BASE = 200_000
-CLUTTER_OBJECTS = (10, 25)
+#: Clutter piles in the training set by default: `clutter_sets.TRAIN_COUNT` (see the module docstring).
+DEFAULT_CLUTTER = 60
 #: A clutter candidate gives a crop only when its matched object owns this share of its pixels.
 MIN_PURITY = 0.8
 
@@ -150,21 +150,23 @@ def _purity(world_model, ground_truth) -> dict[str, float]:
     return out
 
 
-def clutter_training_spec(n_objects: int, seed: int):
-    """The settled clutter pile of `seed` (`generate_clutter_spec`), from the cache when it is there.
+def clutter_training_spec(seed: int):
+    """The settled training pile of `seed` (`clutter_sets.generate_pile`), from the cache when it is there.
 
-    Settling takes seconds of physics per pile; the spec is deterministic per (`n_objects`, `seed`), so it is
+    Settling takes seconds of physics per pile; the spec is deterministic per `seed`, so it is
     cached as JSON under `.cache/clutter_train/` with what made it, checked on read (a bad entry is regenerated
     once, with a note)."""
     import json
 
     from lpmtool import paths
     from lpmtool.atomic import atomic_write_text
-    from lpmtool.world.generate import generate_clutter_spec
+    from lpmtool.world.clutter_sets import generate_pile, pile_set, pile_size
     from lpmtool.world.spec import parse_spec
 
-    path = paths.cache_dir() / "clutter_train" / f"pile-{seed}-{n_objects}.json"
-    made_by = {"generator": "generate_clutter_spec", "n_objects": n_objects, "seed": seed,
+    if pile_set(seed) != "train":
+        raise BadInput(f"pile seed {seed} is not in the training range of lpmtool.world.clutter_sets")
+    path = paths.cache_dir() / "clutter_train" / f"pile{seed}.json"
+    made_by = {"generator": "clutter_sets.generate_pile", "n_objects": pile_size(seed), "seed": seed,
                "version": CLUTTER_CACHE_VERSION}
     if path.exists():
         try:
@@ -173,10 +175,22 @@ def clutter_training_spec(n_objects: int, seed: int):
                 return parse_spec(blob["spec"], str(path))
         except (ValueError, KeyError, TypeError) as exc:
             print(f"lpmtool: note: {path}: unreadable cached pile ({exc}); generating it again", file=sys.stderr)
-    spec = generate_clutter_spec(n_objects, seed, scene_id=f"train-pile-{seed}")
+    spec = generate_pile(seed)
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, json.dumps({"made_by": made_by, "spec": spec.to_dict()}))
     return spec
+
+
+def clutter_training_seeds(count: int, seed: int = 0) -> list[int]:
+    """The `count` training pile seeds of training seed `seed`: ``TRAIN_SEEDS[count * seed:count * (seed + 1)]``
+    (seed 0: the documented training set when `count` is `TRAIN_COUNT`)."""
+    from lpmtool.world.clutter_sets import TRAIN_SEEDS
+
+    seeds = list(TRAIN_SEEDS[count * seed:count * (seed + 1)])
+    if len(seeds) < count:
+        raise BadInput(f"{count} training piles for training seed {seed} run past the training pile range "
+                       f"{TRAIN_SEEDS[0]}..{TRAIN_SEEDS[-1]}")
+    return seeds
 
 
 #: Bump when `generate_clutter_spec` changes what it makes (cached training piles are then regenerated).
@@ -185,8 +199,7 @@ CLUTTER_CACHE_VERSION = 1
 
 def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool = False,
                    noise: tuple[str, ...] = NOISE_AUGMENT, seed_base: int = TRAIN_SEED_BASE,
-                   occluded: float = OCCLUDED_FRACTION, clutter: int = 0,
-                   clutter_seed_base: int = CLUTTER_TRAIN_SEED_BASE) -> TrainingSet:
+                   occluded: float = OCCLUDED_FRACTION, clutter: int = 0) -> TrainingSet:
     """The crops (with their size features, height maps and labels) of `n_scenes` generated scenes, from scene
     seed `seed_base` + 1000 `seed` on; deterministic per (`seed_base`, `seed`). A validation set is the same
     extraction from another `seed_base`.
@@ -202,8 +215,8 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
     give them), drawn from a generator seeded by the scene; ``occluded=0`` for the segmented candidates only
     (a validation set).
 
-    `clutter` settled piles (`clutter_training_spec`, seeds from `clutter_seed_base` + 1000 `seed` on) follow the
-    tidy scenes, through the same extraction; their impure candidates give no crop (`MIN_PURITY`)."""
+    `clutter` settled piles (`clutter_training_spec`; the training seeds ``TRAIN_SEEDS[clutter * seed:]``) follow
+    the tidy scenes, through the same extraction; their impure candidates give no crop (`MIN_PURITY`)."""
     from lpmtool import world
     from lpmtool.world.noise import apply_noise, check_noise_model
 
@@ -265,10 +278,9 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
         extract(spec, used)
         used += 1
         note(used, n_scenes, "training scenes")
-    clutter_rng = np.random.default_rng((seed, 25))
-    for j in range(clutter):
-        n_obj = int(clutter_rng.integers(CLUTTER_OBJECTS[0], CLUTTER_OBJECTS[1] + 1))
-        extract(clutter_training_spec(n_obj, clutter_seed_base + 1000 * seed + j), used + j)
+    pile_seeds = clutter_training_seeds(clutter, seed)
+    for j, pile_seed in enumerate(pile_seeds):
+        extract(clutter_training_spec(pile_seed), used + j)
         note(j + 1, clutter, "training piles")
     if progress and sys.stderr.isatty():
         print(file=sys.stderr)
@@ -276,7 +288,8 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
     shapes = np.concatenate(all_shapes) if all_shapes else np.zeros((0, SHAPE_FEATURES), np.float32)
     heights = (np.concatenate(all_heights) if all_heights
                else np.zeros((0, HEIGHT_SIZE, HEIGHT_SIZE), np.float32))
-    info = {"scenes": n_scenes, "clutter_piles": clutter, "clutter_seed_base": clutter_seed_base, "seed": seed, "seed_base": seed_base, "crops": len(labels),
+    info = {"scenes": n_scenes, "clutter_piles": clutter,
+            "clutter_seeds": [pile_seeds[0], pile_seeds[-1]] if clutter else [], "seed": seed, "seed_base": seed_base, "crops": len(labels),
             "noise_augment": list(noise), "crops_per_condition": per_condition,
             "occluded_fraction": occluded, "occluded_crops": int(sum(hidden)),
             "render_s": time.perf_counter() - started,

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 from lpmtool.errors import BadInput
 from lpmtool.observation import Observation
+from lpmtool.perception import recognition
 from lpmtool.perception.bbox import AxisAlignedBoxDetector, OrientedBoxDetector, oriented_box, point_extent
 from lpmtool.perception.color import ColorDetector
 from lpmtool.perception.geometry import GeometryDetector
@@ -49,7 +50,7 @@ UNIT_OF_ELEMENT = {"bd:non_oriented": "aabb", "bd:oriented": "obb", "pd:3dof": "
 TIMING_KEY = {"color": "color_s", "geometry": "geometry_s", "label": "label_s", "region": "region_s",
               "aabb": "bbox_s", "obb": "bbox_s", "pose3": "pose_s", "pose6": "pose_s"}
 #: the order units run in (conditions - colour, geometry, label - come first)
-UNIT_ORDER = ("color", "geometry", "label", "region", "aabb", "obb", "pose3", "pose6")
+UNIT_ORDER = ("color", "label", "geometry", "region", "aabb", "obb", "pose3", "pose6")
 #: the property whose value decides a discrete element's positives
 DISCRETE_PROPERTY = {"cd": "color", "gd": "geometry", "ld": "label", "rd": "region"}
 #: unit -> the per-candidate preparations it reads, each computed once per candidate and timed on its own
@@ -60,8 +61,9 @@ PREPARATIONS: dict[str, tuple[str, ...]] = {
     "aabb": ("points", "extent"), "obb": ("points", "obb"), "pose3": ("points", "extent"),
     "pose6": ("points", "obb")}
 #: unit -> the units whose answers it needs on the same candidates (pd:6dof chooses its model by label and
-#: geometry: computed for it when the configuration did not, timed as those units)
-NEEDS: dict[str, tuple[str, ...]] = {"pose6": ("label", "geometry")}
+#: geometry, the geometry takes the class of a recognised kind (`recognition`): computed for it when the
+#: configuration did not, timed as those units)
+NEEDS: dict[str, tuple[str, ...]] = {"pose6": ("label", "geometry"), "geometry": ("label",)}
 PREPARATION_TIMING_KEY = {"points": "points_s", "extent": "extent_s", "obb": "obb_s"}
 
 
@@ -133,9 +135,10 @@ class Pipeline:
         seg = run.segmentation
         units: dict[str, Callable[[list[Candidate]], list[dict]]] = {
             "color": lambda cs: self.color(run.rgb, [c.pixels for c in cs]),
-            "geometry": lambda cs: self.geometry([c.local for c in cs], noise=seg.table.noise),
-            "label": lambda cs: self.label_model(run.rgb, [c.pixels for c in cs], space=self.space,
-                                                 local_points=[c.local for c in cs]),
+            "geometry": lambda cs: [recognition.geometry_from_label(g, self._label_answer(run, c))
+                                    for g, c in zip(self.geometry([c.local for c in cs], noise=seg.table.noise),
+                                                    cs, strict=True)],
+            "label": lambda cs: self._labels(run, cs),
             "region": lambda cs: self.region([c.local for c in cs], seg.table.y_range, [_extent(c) for c in cs]),
             "aabb": lambda cs: self.aabb([c.local for c in cs], [_extent(c) for c in cs]),
             "obb": lambda cs: self.obb([_oriented(c) for c in cs]),
@@ -144,6 +147,25 @@ class Pipeline:
                                            self._pose_hints(run, cs)),
         }
         return units[name]
+
+    def _labels(self, run: _Run, cands: list[Candidate]) -> list[dict]:
+        """The label element: the network, with model fitting as evidence where it is unsure (`recognition`).
+        The residual of the label's model (``label_fit``) stays in the candidate's cache for the geometry."""
+        out = recognition.recognise(
+            self.label_model(run.rgb, [c.pixels for c in cands], space=self.space, local_points=[c.local for c in cands]),
+            [c.local for c in cands])
+        for c, ans in zip(cands, out, strict=True):
+            c.cache["label_fit"] = ans.pop("label_fit")
+            c.cache["label_fits"] = ans.pop("label_fits")
+        return out
+
+    def _label_answer(self, run: _Run, c: Candidate) -> dict:
+        """The label element's answer on `c` (this run's, or the one `_needs` computed), with its ``label_fit``."""
+        index = {id(x): i for i, x in enumerate(run.segmentation.candidates)}
+        props = run.results.get("label", {}).get(index[id(c)]) or c.cache.get("pose_label")
+        if props is None:  # a caller of the geometry unit alone
+            props = c.cache["pose_label"] = self._unit("label", run)([c])[0]
+        return {**props, "label_fit": c.cache.get("label_fit")}
 
     def _pose_hints(self, run: _Run, cands: list[Candidate]) -> list[dict]:
         """Label and geometry of each candidate for `pd:6dof`'s choice of model: this run's results where the
@@ -159,6 +181,7 @@ class Pipeline:
                 if props is None:  # not computed by `_needs` (a caller of the unit alone): compute it here
                     props = c.cache[f"pose_{unit}"] = self._unit(unit, run)([c])[0]
                 hint[unit] = props[unit]
+            hint["fits"] = c.cache.get("label_fits", {})
             hints.append(hint)
         return hints
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from lpmtool.perception.bbox import Extent, OrientedBox, point_extent
-from lpmtool.perception.registration import register_many, warm_up
+from lpmtool.perception.registration import RESTART_RESIDUAL, register_many, warm_up
 from lpmtool.perception.shape_models import library
 from lpmtool.symbols.vocabulary import OTHER_LABEL
 
@@ -75,6 +75,14 @@ class Pose6Detector:
                     for b in boxes]
         hints = hints or [{}] * len(boxes)
         every = list(library())
-        regs = register_many([(points, box, model_kinds(hint.get("label"), hint.get("geometry")), every)
-                              for box, points, hint in zip(boxes, local_point_sets, hints, strict=True)])
-        return [{"position": reg.translation, "orientation": reg.quaternion, "pose_model": reg.kind} for reg in regs]
+        kinds = [model_kinds(hint.get("label"), hint.get("geometry")) for hint in hints]
+        # the label's model evidence already registered this kind (`recognition`): a fit that good is what
+        # `register_many` would return bit for bit (no fallback, no restart), so it is reused
+        known = [hint.get("fits", {}).get(k[0]) if len(k) == 1 else None for hint, k in zip(hints, kinds, strict=True)]
+        known = [f if f is not None and f.residual <= RESTART_RESIDUAL else None for f in known]
+        todo = [i for i, f in enumerate(known) if f is None]
+        regs = dict(zip(todo, register_many([(local_point_sets[i], boxes[i], kinds[i], every) for i in todo]),
+                        strict=True))
+        regs.update({i: f for i, f in enumerate(known) if f is not None})
+        return [{"position": regs[i].translation, "orientation": regs[i].quaternion, "pose_model": regs[i].kind}
+                for i in range(len(boxes))]

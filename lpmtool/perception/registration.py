@@ -15,9 +15,21 @@ this one a few ms on the same points), seeded by the candidate's upright oriente
 3. the seed with the lowest robust residual is refined on more points.
 
 The scene points are matched to the model (every visible point has a model point, while most of the model is
-out of view), which is what a one-sided view of an object needs. Global registration (FPFH + RANSAC) is not
-used: with the box seeds ICP converges on the corpus and clutter scenes (docs/PERCEPTION.md has the figures),
-and FPFH + RANSAC measured 170–240 ms per object here, several times the whole per-object budget.
+out of view), which is what a one-sided view of an object needs.
+
+4. restarts: a fit still poor after that (residual above `RESTART_RESIDUAL`) is refined again from copies of
+   itself shifted `RESTART_SHIFT` along each of the model's axes, the lowest residual winning: a cup lying on its
+   side slides along its axis into a minimum several mm off (its side does not hold it, the rim does), and
+   on a synthetic lying cup the shifted restart finds the pose (0.2 mm) that the seeds miss (6.5 mm).
+
+No global search: an exhaustive one (every symmetry class of the model in both frames, the best three refined,
+each restarted 8 mm along its axes) was measured on clutter01..05 and left 22 of 80 poses wrong against 21
+with these seeds, at 1.4x the pose time (docs/PERCEPTION.md, "Clutter"): the poses that stay wrong there belong
+to candidates that hold part of another object, show a small part of theirs, or got the wrong label.
+
+`explain` (and `explain_many`) answer "which catalogue model explains these points, and how well" for callers
+that hold points only (segmentation's hypothesis tests): the upright box is computed from the points, and
+``residual <= EXPLAINED_RESIDUAL`` means one model explains them.
 """
 
 from __future__ import annotations
@@ -41,9 +53,13 @@ TOP_BAND, MISSING_DISTANCE = 0.01, 0.006  # m: the band under the top that must 
 MISSING_WEIGHT = 0.004  # m of residual per unit share of missing top surface
 REFIT_RESIDUAL = 0.002  # m: a final residual above this tries the fallback kinds too
 PCA_SEED_PENALTY = 0.05  # seeds from the principal axes rank after equally good upright-box seeds
+MISSING_TILT = 0.9  # cos 26°: the missing-top test applies to models placed upright or upside down only
 MISSING_STRIDE = 3  # every 3rd model point is enough to see missing top surface
 SCENE_TREE_POINTS = 1500  # at most about this many points answer "is this model point seen?"
 GOOD_ENOUGH = 0.001  # m: a coarse residual below this (sensor noise level) is not worth trying other seeds
+RESTART_RESIDUAL = 0.001  # m: a final residual above this is refined again from shifted copies (step 4)
+RESTART_SHIFT = 0.008  # m
+EXPLAINED_RESIDUAL = 0.002  # m: points whose best registration is within this are explained by that model
 
 
 @dataclass(frozen=True)
@@ -55,6 +71,20 @@ class Registration:
     translation: np.ndarray
     scale: float
     residual: float  # m: robust mean point-to-plane distance of the points to the placed model
+    extent: np.ndarray | None = None  # (3,) m: the placed model's box in its own frame (scale * model extent)
+
+    @property
+    def explained(self) -> bool:
+        """Whether the model explains the points (`EXPLAINED_RESIDUAL`)."""
+        return self.residual <= EXPLAINED_RESIDUAL
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """(4, 4) model frame -> table frame, the scale included in the rotation block."""
+        m = np.eye(4)
+        m[:3, :3] = self.scale * self.rotation
+        m[:3, 3] = self.translation
+        return m
 
     @property
     def quaternion(self) -> np.ndarray:
@@ -307,7 +337,14 @@ def _missing_top(model: ShapeModel, rotation: np.ndarray, translation: np.ndarra
                  top: float) -> float:
     """Share of the placed model's upward faces near the points' top that no point shows. Point-to-scene
     residuals cannot see missing surface: an upside-down cup explains a cup's visible points as well as an
-    upright one, but its closed bottom would face the camera where the scene shows the opening."""
+    upright one, but its closed bottom would face the camera where the scene shows the opening.
+
+    Only for a model placed upright or upside down (its z axis within `MISSING_TILT` of vertical), the case the
+    test is for: on a cup lying on its side the faces near the top include the inside's ceiling, hidden by the
+    cup's own wall, and the penalty (0.28 of them unseen at the true pose of a rendered lying cup) made a pose
+    7 mm off win."""
+    if abs(float(rotation[2, 2])) < MISSING_TILT:
+        return 0.0
     placed = scale * (model.points[::MISSING_STRIDE] @ rotation.T) + translation
     up = (model.normals[::MISSING_STRIDE] @ rotation.T)[:, 2]
     sel = (np.abs(up) > 0.8) & (placed[:, 2] > top - TOP_BAND)
@@ -441,10 +478,31 @@ def _fit_many(cands: Sequence[_Candidate], kind_lists: Sequence[Sequence[str]], 
     return out
 
 
+def _restart(cands: Sequence[_Candidate], fits: Sequence[tuple], models: dict[str, ShapeModel]
+             ) -> list[tuple[float, str, np.ndarray, np.ndarray, float]]:
+    """Per candidate, the best of its fit (residual, kind, rotation, translation, scale) refined again from six
+    copies shifted `RESTART_SHIFT` along the placed model's axes (step 4 of the module docstring), or the fit
+    itself when none is better."""
+    jobs, owner = [], []
+    for i, (c, (_, kind, r, t, sc)) in enumerate(zip(cands, fits, strict=True)):
+        for axis in range(3):
+            for sign in (-1.0, 1.0):
+                jobs.append(_Job(models[kind], c.fine, r, t + sign * RESTART_SHIFT * r[:, axis], sc))
+                owner.append(i)
+    best = list(fits)
+    for i, job, (r, t, sc, res) in zip(owner, jobs, _icp_batch(jobs, FINE_ITERATIONS, models), strict=True):
+        c = cands[i]
+        res += MISSING_WEIGHT * _missing_top(job.model, r, t, sc, c.scene_tree, c.top)
+        if res < best[i][0]:
+            best[i] = (res, job.model.kind, r, t, sc)
+    return best
+
+
 def register_many(problems: Sequence[tuple[np.ndarray, OrientedBox, Sequence[str], Sequence[str]]],
-                  models: dict[str, ShapeModel] | None = None) -> list[Registration]:
+                  models: dict[str, ShapeModel] | None = None, restart: bool = True) -> list[Registration]:
     """`register` of each (points, box, kinds, fallback), the ICP of all of them batched: the same result for
-    each as `register` alone, at a fraction of the time per candidate when there are many."""
+    each as `register` alone, at a fraction of the time per candidate when there are many. ``restart=False``
+    leaves out step 4 (the restarts of poor fits): a fit within `RESTART_RESIDUAL` is the same either way."""
     models = models or library()
     cands = [_candidate(points, box) for points, box, _, _ in problems]
     best = _fit_many(cands, [kinds for _, _, kinds, _ in problems], models)
@@ -454,5 +512,52 @@ def register_many(problems: Sequence[tuple[np.ndarray, OrientedBox, Sequence[str
         others = [[k for k in problems[i][3] if k not in problems[i][2]] for i in retry]
         for i, alt in zip(retry, _fit_many([cands[i] for i in retry], others, models), strict=True):
             best[i] = min(best[i], alt, key=lambda b: b[0])
-    return [Registration(kind=kind, rotation=r, translation=t, scale=s, residual=res)
+    poor = [i for i, b in enumerate(best) if b[0] > RESTART_RESIDUAL] if restart else []
+    if poor:
+        for i, fit in zip(poor, _restart([cands[i] for i in poor], [best[i] for i in poor], models), strict=True):
+            best[i] = fit
+    return [Registration(kind=kind, rotation=r, translation=t, scale=s, residual=res,
+                         extent=s * np.asarray(models[kind].extent, float))
             for res, kind, r, t, s in best]
+
+
+def fit_kinds(point_sets: Sequence[np.ndarray], kinds: Sequence[str] | Sequence[Sequence[str]] | None = None,
+              models: dict[str, ShapeModel] | None = None, restart: bool = False) -> list[dict[str, Registration]]:
+    """For each (N, 3) table-frame point set, its registration to each of `kinds` (default every kind of
+    `models`; or one list of kinds per point set) on its own: the seeds of one kind never compete with another
+    kind's for the `SEEDS` tried (a lying cup's box is explained better by a cube's seeds than by the cup's, but
+    only the cup model fits it). All the fits run as one batch, by default without the restarts of poor fits
+    (what a label needs is how well each kind fits, not the last millimetre of a poor fit's pose); each answer
+    is independent of the others in the call (`register_many`)."""
+    from lpmtool.perception.bbox import oriented_box
+
+    models = models or library()
+    if kinds is None or (len(kinds) and isinstance(kinds[0], str)):
+        per_set = [list(kinds) if kinds is not None else list(models)] * len(point_sets)
+    else:
+        per_set = [list(k) for k in kinds]
+    problems, owner = [], []
+    for i, (p, kind_list) in enumerate(zip(point_sets, per_set, strict=True)):
+        pts = np.asarray(p, float)
+        box = oriented_box(pts)
+        problems.extend((pts, box, [k], ()) for k in kind_list)
+        owner.extend([i] * len(kind_list))
+    out: list[dict[str, Registration]] = [{} for _ in point_sets]
+    for i, reg in zip(owner, register_many(problems, models, restart=restart), strict=True):
+        out[i][reg.kind] = reg
+    return out
+
+
+def explain_many(point_sets: Sequence[np.ndarray], kinds: Sequence[str] | None = None,
+                 models: dict[str, ShapeModel] | None = None) -> list[Registration]:
+    """For each (N, 3) table-frame point set, its best registration over `kinds` (default every kind), each kind
+    fitted on its own (`fit_kinds`), seeded by the points' own upright box; ``Registration.explained`` says
+    whether that model explains the points."""
+    return [min(fits.values(), key=lambda r: r.residual)
+            for fits in fit_kinds(point_sets, kinds, models, restart=True)]
+
+
+def explain(points: np.ndarray, kinds: Sequence[str] | None = None,
+            models: dict[str, ShapeModel] | None = None) -> Registration:
+    """`explain_many` of one point set."""
+    return explain_many([points], kinds, models)[0]

@@ -1,0 +1,113 @@
+"""Model fitting as evidence for the label and the geometry (issue 25: objects in any orientation).
+
+The label network reads a crop, a height map and a size; in a pile a lying bottle, half hidden, can look like a
+cup or a box to it. The catalogue's models say what the points *are*: each kind's registration residual
+(`registration.fit_kinds`) measures how well that kind, in any orientation, explains the candidate's points.
+
+- **Label.** When the network is unsure (its top probability below `CONFIDENT`), the kinds of its `TOP_KINDS`
+  most probable labels are registered to the points and each label's probability is weighed by its fit:
+  ``p_k * exp(-(residual_k - best residual) / RESIDUAL_SCALE)``, renormalised to the mass those labels had (the
+  other labels keep theirs). A candidate that none of them explains (best residual above `UNEXPLAINED`) is
+  labelled ``other``, its scores unchanged: a low confidence (the network's own probability of ``other``),
+  which the grounder reports instead of guessing (`lpmtool.reference`).
+- **Geometry.** A label that names a catalogue kind fixes the geometry class (a bottle is a cylinder however it
+  lies; the geometry element's fits assume an upright object, so a lying bottle's flat side looks like a box).
+  When the label is confident, or its registration explains the points (residual within
+  `registration.EXPLAINED_RESIDUAL`), the geometry is that kind's; otherwise the geometry element's own answer
+  stands (``other``, the paper's space where kinds are ``other``, an unsure and unexplained label).
+
+Both answers are per candidate, independent of the batch (the network's rows and each registration are), so a
+candidate gets the same label and geometry in every configuration.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from lpmtool.perception.registration import EXPLAINED_RESIDUAL, Registration, fit_kinds
+from lpmtool.perception.shape_models import ShapeModel, library
+from lpmtool.symbols.vocabulary import OTHER_LABEL
+
+#: The network's top probability at or above which its label stands without model evidence.
+CONFIDENT = 0.9
+#: How many of the network's most probable labels are registered when it is unsure.
+TOP_KINDS = 3
+#: Labels below this probability are not registered (their fit could not change the answer).
+MIN_PROBABILITY = 0.02
+RESIDUAL_SCALE = 0.0005  # m: a fit this much worse than the best divides a label's odds by e
+UNEXPLAINED = 0.003  # m: a best residual above this means none of the labels' models explains the points
+
+
+def kind_of_label(label: str, models: dict[str, ShapeModel] | None = None) -> str | None:
+    """The catalogue kind a label names (a YCB label, or a kind such as ``cup``), or None (``other``)."""
+    models = models or library()
+    for kind, m in models.items():
+        if label in (m.label, kind):
+            return kind
+    return None
+
+
+def weigh_labels(scores: dict[str, float], fits: dict[str, Registration]) -> tuple[str, dict[str, float]]:
+    """(label, scores) once the registrations `fits` (label -> its kind's registration) have spoken: each fitted
+    label's probability weighed by its fit, renormalised to the fitted labels' mass; ``other`` when no fit
+    explains the points (`UNEXPLAINED`), with the scores unchanged."""
+    if not fits:
+        return max(scores, key=scores.get), dict(scores)
+    best = min(f.residual for f in fits.values())
+    if best > UNEXPLAINED:
+        return OTHER_LABEL, dict(scores)
+    mass = sum(scores[k] for k in fits)
+    weights = {k: scores[k] * float(np.exp(-(f.residual - best) / RESIDUAL_SCALE)) for k, f in fits.items()}
+    total = sum(weights.values())
+    out = dict(scores)
+    for k, w in weights.items():
+        out[k] = round(mass * w / total, 4) if total > 0 else scores[k]
+    return max(out, key=out.get), out
+
+
+def recognise(labels: list[dict], local_points: Sequence[np.ndarray],
+              models: dict[str, ShapeModel] | None = None) -> list[dict]:
+    """The label element's answers (``label``, ``label_scores`` per candidate) with model evidence where the
+    network is unsure; each answer also carries ``label_fit``, the residual (m) of its label's kind, or None
+    when no registration ran for it, and ``label_fits`` (kind -> `Registration`, what ran; `pd:6dof` reuses
+    them): both kept out of the world model by the pipeline."""
+    models = models or library()
+    unsure, asks = [], []
+    for i, ans in enumerate(labels):
+        scores = ans["label_scores"]
+        if max(scores.values()) >= CONFIDENT:
+            continue
+        ranked = sorted((k for k in scores if scores[k] >= MIN_PROBABILITY and kind_of_label(k, models)),
+                        key=lambda k: -scores[k])[:TOP_KINDS]
+        if ranked:
+            unsure.append(i)
+            asks.append(ranked)
+    out = [{**ans, "label_fit": None, "label_fits": {}} for ans in labels]
+    if not unsure:
+        return out
+    # one batch for every unsure candidate and its labels' kinds; each fit depends on its own points only
+    fits = fit_kinds([local_points[i] for i in unsure], [[kind_of_label(k, models) for k in ranked] for ranked in asks],
+                     models)
+    for i, ranked, per_kind in zip(unsure, asks, fits, strict=True):
+        mine = {k: per_kind[kind_of_label(k, models)] for k in ranked}
+        label, scores = weigh_labels(labels[i]["label_scores"], mine)
+        out[i] = {"label": label, "label_scores": scores,
+                  "label_fit": mine[label].residual if label in mine else None,
+                  "label_fits": {kind_of_label(k, models): f for k, f in mine.items()}}
+    return out
+
+
+def geometry_from_label(geometry: dict, label: dict, models: dict[str, ShapeModel] | None = None) -> dict:
+    """The geometry element's answer `geometry` (``geometry``, ``geometry_scores``), with the geometry class of
+    the label's kind when the label is confident or its registration explains the points."""
+    models = models or library()
+    kind = kind_of_label(label["label"], models)
+    if kind is None:
+        return geometry
+    fit = label.get("label_fit")
+    confident = label["label_scores"].get(label["label"], 0.0) >= CONFIDENT
+    if confident or (fit is not None and fit <= EXPLAINED_RESIDUAL):
+        return {**geometry, "geometry": models[kind].geometry}
+    return geometry
