@@ -43,6 +43,12 @@ def test_units_run_as_the_execution_semantics_say():
         "color": 4, "geometry": 1, "label": 1, "region": 4, "prep:points": 4, "prep:extent": 4}
     # no unit twice on a candidate: both conditionals' positives are one set
     assert bounds.unit_runs(["pd:6dof|cd:red", "pd:6dof|cd:blue"], wm)["pose6"] == 3
+    # demand-driven pose: pd:3dof on the red ones, then registration (and its model's label and geometry) on
+    # the one red object the constraints named
+    assert bounds.unit_runs(["pd:6dof|cd:red"], wm, posed=["c1"]) == {
+        "color": 4, "pose3": 2, "pose6": 1, "label": 1, "geometry": 1, "prep:points": 2, "prep:extent": 2,
+        "prep:obb": 1}
+    assert "pose6" not in bounds.unit_runs(["pd:6dof|cd:red"], wm, posed=[])  # nothing named: no registration
 
 
 def test_needed_share_costs_units_per_candidate_on_the_complete_run():

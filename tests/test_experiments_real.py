@@ -105,3 +105,15 @@ def test_the_tables_are_written(real_run):
     _, _, out = real_run
     names = {p.name for p in out}
     assert {"table1.md", "table2.md", "table3.md", "figure4.png", "summary.md", "results.json"} <= names
+
+
+def test_t2_includes_the_demand_driven_pose_of_what_the_constraints_name(real_run):
+    _, results, _ = real_run
+    grounding = {g.instruction: g for g in results.grounding}
+    for r in results.perception:
+        g = grounding[r.instruction]
+        assert r.posed is not None and r.posed == g.posed and r.t2_pose_s == g.t2_pose_s
+        assert (r.t2_pose_s > 0) == bool(r.posed) and r.t2_s > r.t2_pose_s
+        assert len(r.posed) <= 2 * len(g.adaptive_constraints)  # referents and landmarks only
+    assert any(r.posed for r in results.perception)
+    assert math.isfinite(results.bounds["perception_bound"]) and results.bounds["perception_bound"] > 1

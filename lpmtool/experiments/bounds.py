@@ -76,24 +76,34 @@ def _positive(element: Any, obj: Any) -> bool:
     return True
 
 
-def unit_runs(configuration: Sequence[str], complete: Any) -> dict[str, int]:
+def unit_runs(configuration: Sequence[str], complete: Any, posed: Sequence[str] | None = None) -> dict[str, int]:
     """Per unit, on how many candidates of `complete` (the complete world model Υ) the configuration runs it,
     and per preparation (``prep:points`` …), on how many candidates some unit reads it.
 
     The units a unit needs (`NEEDS`: pd:6dof's model is chosen by label and geometry) run on its candidates
     too; each preparation a unit reads (`PREPARATIONS`: a candidate's points, extent, oriented box) is computed
-    once per candidate, whichever unit reads it."""
+    once per candidate, whichever unit reads it. `posed` (demand-driven pose: the ids the constraints named and
+    the run registered after grounding): pd:6dof is answered by pd:3dof on its candidates, and registers only
+    these."""
     symbols = parse_symbols(list(configuration))
     every = set(range(len(complete.objects)))
     runs: dict[str, set[int]] = {}
+
+    def unit(element: Any) -> str:
+        name = _unit_of(element)
+        return "pose3" if name == "pose6" and posed is not None else name
+
     for s in symbols:  # phase 1: independent elements and conditions on every candidate
         first = s.element if s.condition is None else s.condition
-        runs.setdefault(_unit_of(first), set()).update(every)
+        runs.setdefault(unit(first), set()).update(every)
     for s in symbols:  # phase 2: A of A|B on B's positives
         if s.condition is None:
             continue
         pos = {i for i, o in enumerate(complete.objects) if _positive(s.condition, o)}
-        runs.setdefault(_unit_of(s.element), set()).update(pos)
+        runs.setdefault(unit(s.element), set()).update(pos)
+    if posed:  # after grounding: the named objects (same segmentation, so the same ids in Υ)
+        wanted = set(posed)
+        runs.setdefault("pose6", set()).update(i for i, o in enumerate(complete.objects) if o.id in wanted)
     for unit, needs in NEEDS.items():
         for need in needs:
             if unit in runs:
@@ -171,11 +181,12 @@ def perception_costs(world_models: Iterable[Any]) -> dict[str, Cost]:
 
 
 def adaptive_cost(configuration: Sequence[str], complete: Any, costs: Mapping[str, Cost], *,
-                  fixed: bool = True) -> float:
+                  fixed: bool = True, posed: Sequence[str] | None = None) -> float:
     """Seconds the units of `configuration` cannot do without on the scene of `complete` (segmentation not
-    included): per unit it needs, one call on the candidates its semantics name (`unit_runs`)."""
+    included): per unit it needs, one call on the candidates its semantics name (`unit_runs`; `posed`: the
+    objects a demand-driven run registered after grounding)."""
     total = 0.0
-    for unit, k in unit_runs(configuration, complete).items():
+    for unit, k in unit_runs(configuration, complete, posed).items():
         if k and unit in costs:
             total += costs[unit](k, fixed=fixed)
     return total
@@ -264,7 +275,8 @@ def corpus_bounds(perception: Sequence[Any], grounding: Sequence[Any], complete:
         if wm is None:
             continue
         seg2, seg4 = _segmentation_s(r, "t2", wm), _segmentation_s(r, "t4", wm)
-        units = adaptive_cost(r.configuration, wm, costs)
+        posed = getattr(r, "posed", None)
+        units = adaptive_cost(r.configuration, wm, costs, posed=posed)
         if not all(math.isfinite(x) for x in (seg2, seg4, units)):
             continue
         counted += 1
@@ -274,7 +286,7 @@ def corpus_bounds(perception: Sequence[Any], grounding: Sequence[Any], complete:
         t12_ex += getattr(r, "t1_s", 0.0) + getattr(r, "t2_s", 0.0) - seg2
         need += seg2 + units
         need_ex += units
-        need_per_item += seg2 + adaptive_cost(r.configuration, wm, costs, fixed=False)
+        need_per_item += seg2 + adaptive_cost(r.configuration, wm, costs, fixed=False, posed=posed)
     sg = sg_costs(grounding)
     sg_a = sum(sg(r.adaptive_objects, sg_places(r.adaptive_objects)) for r in grounding)
     sg_c = sum(sg(r.complete_objects, sg_places(r.complete_objects)) for r in grounding)

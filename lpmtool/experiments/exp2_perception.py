@@ -35,6 +35,10 @@ class PerceptionRecord:
     # medians of each side's segmentation_s (the work both share; `lpmtool.experiments.bounds` leaves it out)
     t2_segmentation_s: float = float("nan")
     t4_segmentation_s: float = float("nan")
+    # demand-driven pose: the part of t2_s that registered, after grounding, the objects the constraints name
+    # (`posed`, world-model ids; None where the toolkit does not defer pd:6dof); added by `add_deferred_pose`
+    t2_pose_s: float = 0.0
+    posed: list[str] | None = None
 
     @property
     def t1t2_s(self) -> float:
@@ -56,6 +60,43 @@ class PerceptionRun:
     adaptive: dict[str, Any] = field(default_factory=dict)  # instruction id -> Υ*
     complete: dict[str, Any] = field(default_factory=dict)  # scene id -> Υ
     ground_truths: dict[str, Any] = field(default_factory=dict)  # scene id -> GroundTruth
+
+
+def perceive_adaptive(toolkit: Toolkit, observation: Any, configuration: Any) -> Any:
+    """Adaptive perception as the chain runs it: pd:6dof deferred until the grounding names the objects to pose
+    (demand-driven pose), where the toolkit can (`pose_objects`); else everything the configuration asks."""
+    if hasattr(toolkit, "pose_objects") and configuration:
+        return toolkit.perceive(observation, configuration, defer_6dof=True)
+    return toolkit.perceive(observation, configuration)
+
+
+def time_deferred_pose(toolkit: Toolkit, observation: Any, configuration: Any, ids: Sequence[str],
+                       repeats: int) -> tuple[float, list[str]]:
+    """Median seconds of registering the objects `ids` after grounding (the deferred pd:6dof), each repeat on
+    a freshly perceived Υ* so that no preparation is reused, and the ids registered ([] and 0 s: nothing)."""
+    if not ids or not hasattr(toolkit, "pose_objects") or not configuration:
+        return 0.0, []
+    times, posed = [], []
+    for _ in range(max(repeats, 1)):
+        world_model = perceive_adaptive(toolkit, observation, configuration)  # untimed: T2 timed it already
+        if getattr(world_model, "deferred", None) is None:
+            return 0.0, []
+        out, s = timed(toolkit.pose_objects, world_model, list(ids))
+        times.append(reported_seconds(out.timings, "deferred_pose_s", s) if out is not world_model else 0.0)
+        posed = [o.id for o in out.objects if o.has("orientation")]
+    return median(times), posed
+
+
+def add_deferred_pose(perception: Sequence[PerceptionRecord], grounding: Sequence[Any]) -> None:
+    """Fold experiment 3's deferred-pose times into T2 (adaptive perception includes registering what the
+    constraints name)."""
+    by_id = {g.instruction: g for g in grounding}
+    for r in perception:
+        g = by_id.get(r.instruction)
+        if g is None or r.posed is None or getattr(g, "posed", None) is None:
+            continue
+        r.t2_s += g.t2_pose_s
+        r.t2_pose_s, r.posed = g.t2_pose_s, list(g.posed)
 
 
 def scene_complexities(toolkit: Toolkit, scenes: Sequence[str]) -> dict[str, int]:
@@ -100,22 +141,24 @@ def run_perception(instructions: Sequence[Any], held_out: Sequence[LooResult], t
             config = list(result.predicted)
             obs = observations[inst.scene]
             t1, t2, t4, seg2, seg4 = [], [], [], [], []
+            demand = hasattr(toolkit, "pose_objects")
             adaptive = complete = None
             for _ in range(repeats):  # interleaved, so a change in machine load hits both sides alike
                 _, s = timed(result.model.predict, inst.phrases)
                 t1.append(s)
-                adaptive, s = timed(toolkit.perceive, obs, config)
+                adaptive, s = timed(perceive_adaptive, toolkit, obs, config)
                 t2.append(reported_seconds(adaptive.timings, "total_s", s))
                 seg2.append(reported_seconds(adaptive.timings, "segmentation_s", float("nan")))
                 complete, s = timed(toolkit.perceive, obs, "complete")
                 t4.append(reported_seconds(complete.timings, "total_s", s))
                 seg4.append(reported_seconds(complete.timings, "segmentation_s", float("nan")))
+            adaptive.deferred = None  # experiment 3 times the deferred pose on fresh runs: free the candidates
             run.adaptive[inst.id] = adaptive
             run.complete.setdefault(inst.scene, complete)
             run.records.append(PerceptionRecord(
                 instruction=inst.id, scene=inst.scene, complexity=len(truths[inst.scene].objects),
                 configuration=config, t1_s=median(t1), t2_s=median(t2), t4_s=median(t4),
                 adaptive_objects=len(adaptive.objects), complete_objects=len(complete.objects),
-                t2_segmentation_s=median(seg2), t4_segmentation_s=median(seg4)))
+                t2_segmentation_s=median(seg2), t4_segmentation_s=median(seg4), posed=[] if demand else None))
             advance(1)
     return run

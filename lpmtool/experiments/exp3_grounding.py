@@ -48,6 +48,9 @@ class GroundingRecord:
     complete_constraints: list[str]
     adaptive_objects: int
     complete_objects: int
+    # demand-driven pose: median seconds of registering the objects the Υ* constraints name, and their ids
+    t2_pose_s: float = 0.0
+    posed: list[str] | None = None
 
     @property
     def adaptive_correct(self) -> bool:
@@ -63,7 +66,7 @@ class GroundingRecord:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> GroundingRecord:
-        return cls(**{k: d[k] for k in cls.__dataclass_fields__})
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
 
 
 def rename_objects(symbol: str, mapping: Mapping[str, str], missing: str | None = None) -> str | None:
@@ -226,13 +229,22 @@ def run_grounding(instructions: Sequence[Any], models: Mapping[str, Any], adapti
             g_star, t3, t3_total = _ground_timed(model, inst.phrases, y_star, repeats)
             g, t5, t5_total = _ground_timed(model, inst.phrases, y, repeats)
             match_star = toolkit.match(y_star, ground_truths[inst.scene])
+            pose_s, posed = 0.0, None
+            if hasattr(toolkit, "pose_objects"):  # demand-driven pose: pd:6dof waits for these constraints' objects
+                from lpmtool.experiments.exp2_perception import time_deferred_pose
+                from lpmtool.grounder import constraint_objects
+
+                named = constraint_objects([str(c) for c in getattr(g_star, "constraints", []) or []])
+                pose_s, posed = time_deferred_pose(toolkit, toolkit.observation(inst.scene),
+                                                   list(y_star.configuration), named, repeats)
             records.append(GroundingRecord(
                 instruction=inst.id, scene=inst.scene, complexity=len(ground_truths[inst.scene].objects),
                 phrases=len(list(inst.phrases.walk())), t3_phrase_s=t3, t5_phrase_s=t5, t3_total_s=t3_total,
                 t5_total_s=t5_total, gold=gold_constraints(inst),
                 adaptive_constraints=true_constraints(g_star, match_star),
                 complete_constraints=true_constraints(g, matches_complete[inst.scene]),
-                adaptive_objects=len(y_star.objects), complete_objects=len(y.objects)))
+                adaptive_objects=len(y_star.objects), complete_objects=len(y.objects), t2_pose_s=pose_s,
+                posed=posed))
             advance(1)
     return records
 

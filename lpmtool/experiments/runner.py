@@ -210,6 +210,7 @@ def run_eval(toolkit: Toolkit, settings: EvalSettings | None = None, *, jobs: in
             results.grounding = exp3.run_grounding(timed_instructions, models, run.adaptive, run.complete,
                                                    run.ground_truths, toolkit, repeats=settings.repeats,
                                                    reporter=reporter)
+        exp2.add_deferred_pose(results.perception, results.grounding)  # T2 includes the demand-driven pose
         if results.perception and results.grounding:
             results.bounds = ratio_bounds.corpus_bounds(results.perception, results.grounding, run.complete,
                                                         results.headline(), run.adaptive.values()).to_dict()

@@ -39,13 +39,15 @@ class ScalingRecord:
     complete_objects: int
     adaptive_correct: float = float("nan")  # 1.0 / 0.0, NaN when the instruction is not grounded in this world
     complete_correct: float = float("nan")
+    t2_pose_s: float = 0.0  # the part of t2_s that registered the constraints' objects after grounding
+    posed_objects: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ScalingRecord:
-        return cls(**{k: d[k] for k in cls.__dataclass_fields__})
+        return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
 
 
 def _per_phrase(model: Any, phrases: Any, wm: Any, repeats: int) -> tuple[Any, float]:
@@ -72,7 +74,9 @@ def run_scaling(toolkit: Toolkit, instructions: Sequence[Any], lpm: Any, sg: Any
                 sizes: Sequence[int] = (5, 10, 20, 40, 70, 100), per_world: int = 5, repeats: int = 3,
                 seed: int = 0, reporter: Reporter | None = None) -> list[ScalingRecord]:
     """Per (world size, instruction): T1, T2, T4, T3, T5 medians, the sizes of Υ* and Υ, and SG accuracy."""
+    from lpmtool.experiments.exp2_perception import perceive_adaptive, time_deferred_pose
     from lpmtool.experiments.exp3_grounding import gold_constraints, true_constraints
+    from lpmtool.grounder import constraint_objects
 
     reporter = reporter or Reporter()
     rng = np.random.default_rng(np.random.SeedSequence([seed, 7]))
@@ -90,16 +94,21 @@ def run_scaling(toolkit: Toolkit, instructions: Sequence[Any], lpm: Any, sg: Any
                     predicted, s = timed(lpm.predict, inst.phrases)
                     t1.append(s)
                     config = list(predicted)
-                    adaptive, s = timed(toolkit.perceive, obs, config)
+                    adaptive, s = timed(perceive_adaptive, toolkit, obs, config)
                     t2.append(reported_seconds(adaptive.timings, "total_s", s))
                     complete, s = timed(toolkit.perceive, obs, "complete")
                     t4.append(reported_seconds(complete.timings, "total_s", s))
+                adaptive.deferred = None  # (the deferred pose is timed on fresh runs below)
                 g_star, t3 = _per_phrase(sg, inst.phrases, adaptive, repeats)
                 g, t5 = _per_phrase(sg, inst.phrases, complete, repeats)
+                # demand-driven pose: registering what the constraints name is part of adaptive perception
+                pose_s, posed = time_deferred_pose(
+                    toolkit, obs, list(adaptive.configuration),
+                    constraint_objects([str(c) for c in getattr(g_star, "constraints", []) or []]), repeats)
                 record = ScalingRecord(
-                    objects=int(n), instruction=inst.id, t1_s=median(t1), t2_s=median(t2), t4_s=median(t4),
-                    t3_phrase_s=t3, t5_phrase_s=t5, adaptive_objects=len(adaptive.objects),
-                    complete_objects=len(complete.objects))
+                    objects=int(n), instruction=inst.id, t1_s=median(t1), t2_s=median(t2) + pose_s,
+                    t4_s=median(t4), t3_phrase_s=t3, t5_phrase_s=t5, adaptive_objects=len(adaptive.objects),
+                    complete_objects=len(complete.objects), t2_pose_s=pose_s, posed_objects=len(posed))
                 if truth is not None:
                     gold = set(gold_constraints(inst))
                     record.adaptive_correct = float(set(true_constraints(g_star, toolkit.match(adaptive, truth)))

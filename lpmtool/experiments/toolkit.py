@@ -36,6 +36,7 @@ class Toolkit(Protocol):
     def observation(self, scene: Any) -> Any: ...
     def ground_truth(self, scene: Any) -> Any: ...
     def perceive(self, observation: Any, configuration: Any) -> Any: ...
+    # optional: perceive(..., defer_6dof=True) and pose_objects(world_model, ids), demand-driven pose
     def match(self, world_model: Any, ground_truth: Any) -> dict[str, str]: ...
     def generate_spec(self, n_objects: int, seed: int) -> Any: ...
     def lpm_factory(self) -> Any: ...
@@ -151,8 +152,9 @@ class RealToolkit:
             self._pipeline = Pipeline(space=self.space)
         return self._pipeline
 
-    def perceive(self, observation: Any, configuration: Any) -> Any:
+    def perceive(self, observation: Any, configuration: Any, *, defer_6dof: bool = False) -> Any:
         """The pipeline's world model; an empty configuration (the LPM inferred no symbol) still segments.
+        `defer_6dof`: pd:6dof waits for `pose_objects` (demand-driven pose, `Pipeline.perceive`).
 
         The pipeline refuses an empty configuration as bad input; in an experiment it is a legitimate (wrong)
         inference whose cost is segmentation alone and whose Υ* is empty, so it is timed that way here.
@@ -168,7 +170,11 @@ class RealToolkit:
             elapsed = time.perf_counter() - start
             return WorldModel(observation.scene_id, [], [], {"total_s": elapsed, "segmentation_s": elapsed},
                               candidates=len(seg.candidates))
-        return self.pipeline.perceive(observation, configuration)
+        return self.pipeline.perceive(observation, configuration, defer_6dof=defer_6dof)
+
+    def pose_objects(self, world_model: Any, ids: Any) -> Any:
+        """`world_model` with its deferred pd:6dof run on the objects `ids` (`Pipeline.pose_objects`)."""
+        return self.pipeline.pose_objects(world_model, ids)
 
     def match(self, world_model: Any, ground_truth: Any) -> dict[str, str]:
         from lpmtool.evaluation.matching import match_objects
