@@ -120,7 +120,10 @@ class Grounder:
         self.lpm = LanguagePerceptionModel.load(folder / LPM_FILE)
         self.sg = SymbolGroundingModel.load(folder / SG_FILE)
         self.load_s = time.perf_counter() - t0
-        self.pipeline = Pipeline()
+        # the library's entry point serves sessions (shell, TUI, execute): an observation's segmentation and
+        # computed elements are reused by the next instruction on it (`Pipeline.remember`); experiments and
+        # benchmarks build theirs with `Grounder.of`, which never remembers
+        self.pipeline = Pipeline(remember=True)
 
     @classmethod
     def of(cls, lpm: Any, sg: Any, *, beam_width: int | None = None, grammar: str = INTERACTIVE_GRAMMAR) -> Grounder:

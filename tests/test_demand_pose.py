@@ -17,7 +17,9 @@ SCENES = sorted({i.scene for i in INSTRUCTIONS})
 
 @pytest.fixture(scope="module")
 def grounder() -> Grounder:
-    return Grounder()
+    g = Grounder()
+    g.pipeline.remember = False  # each run perceives afresh (the session memory is tested on its own)
+    return g
 
 
 @pytest.mark.parametrize("scene", SCENES)

@@ -246,3 +246,34 @@ def test_deferred_6dof_poses_only_the_objects_asked_for_after_the_fact(observati
     assert p.pose_objects(posed, [red[1]]) is posed  # nothing left to pose
     # complete perception poses every candidate whatever the flag
     assert all(o.has("orientation") for o in p.perceive(observation, "complete", defer_6dof=True).objects)
+
+
+def test_a_session_reuses_its_observation_and_drops_it_when_the_frame_changes(observation, label_model):
+    fresh = Pipeline(label_model=label_model)
+    session = Pipeline(label_model=label_model, remember=True)
+    first = session.perceive(observation, ["pd:6dof|cd:red"])
+    assert "session_reused" not in first.timings and first.timings["segmentation_s"] > 0
+    # the next instruction on the same observation: no segmentation, colour not recomputed, only what is new
+    second = session.perceive(observation, ["gd:sphere", "pd:6dof|cd:red"])
+    assert second.timings["session_reused"] == 1.0 and second.timings["segmentation_s"] == 0.0
+    assert [(u, n) for u, n, _ in second.unit_calls] == [("prep:points", 3), ("geometry", 5)]  # (2 had points)
+    # ... and the world model is the one a fresh run gives: nothing computed for the first leaks in
+    for wm, config in ((second, ["gd:sphere", "pd:6dof|cd:red"]), (session.perceive(observation, ["cd:blue"]),
+                                                                     ["cd:blue"])):
+        want = fresh.perceive(observation, config)
+        assert [o.to_dict() for o in wm.objects] == [o.to_dict() for o in want.objects]
+    # a different frame under the same scene id: new candidates, nothing reused
+    other = render(SynthScene(prims=SCENE.prims[:2]))[0]
+    assert other.scene_id == observation.scene_id
+    wm = session.perceive(other, ["cd:blue"])
+    assert "session_reused" not in wm.timings and wm.candidates == 2
+    assert "session_reused" not in session.perceive(observation, ["cd:blue"]).timings  # (dropped)
+    assert Pipeline().remember is False  # the default: what the experiments' timed runs use
+
+
+def test_the_experiments_never_reuse_work():
+    from lpmtool.experiments.toolkit import RealToolkit
+    from lpmtool.grounder import Grounder
+
+    assert RealToolkit().pipeline.remember is False
+    assert Grounder.of(None, None).pipeline.remember is False

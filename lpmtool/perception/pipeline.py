@@ -112,8 +112,15 @@ class Pipeline:
     """
 
     def __init__(self, label_model: LabelClassifier | None = None, *,
-                 segmentation_params: dict[str, float] | None = None, space: str = "full") -> None:
+                 segmentation_params: dict[str, float] | None = None, space: str = "full",
+                 remember: bool = False) -> None:
         self._label_model = label_model
+        #: an interactive session's memory (shared/ARCHITECTURE.md): the segmentation of the last observation
+        #: and every element computed on its candidates, reused by the next `perceive` of the same observation
+        #: (keyed by its content: `observation_key`) and dropped when another comes. Off by default: the
+        #: timed paper-protocol runs (experiments 2 and 3, the scaling study) never reuse work.
+        self.remember = remember
+        self._session: tuple[str, Segmentation, dict[str, dict[int, dict]]] | None = None
         self.space = space
         self.segmentation_params = segmentation_params
         self.color = ColorDetector()
@@ -252,10 +259,17 @@ class Pipeline:
         for the objects the constraints name. Ignored for ``"complete"``, which poses every candidate."""
         symbols = _configuration(configuration, self.space)
         started = time.perf_counter()
-        seg = segment(observation, self.segmentation_params)
-        seg_s = time.perf_counter() - started
+        key = observation_key(observation) if self.remember else None
+        if key is not None and self._session is not None and self._session[0] == key:
+            _, seg, results = self._session  # the same observation: its candidates and what was computed on them
+            reused = 1.0
+        else:
+            seg, results, reused = segment(observation, self.segmentation_params), {}, 0.0
+            self._session = (key, seg, results) if key is not None else None
+        seg_s = 0.0 if reused else time.perf_counter() - started
         defer = defer_6dof and not (isinstance(configuration, str) and configuration == "complete")
-        run = _Run(segmentation=seg, rgb=observation.rgb, timings={"segmentation_s": seg_s}, defer_6dof=defer)
+        run = _Run(segmentation=seg, rgb=observation.rgb, timings={"segmentation_s": seg_s}, defer_6dof=defer,
+                   results=results)
         every = range(len(seg.candidates))
         # phase 1: independent elements and the conditions of conditional symbols run on every candidate
         wanted: dict[str, set[int]] = {}
@@ -285,6 +299,8 @@ class Pipeline:
             [s.name for s in symbols]
         timings = {"total_s": run.timings.pop("total_s"), "segmentation_s": run.timings.pop("segmentation_s"),
                    **run.timings}
+        if reused:  # (the session's memory answered segmentation and what it had computed before)
+            timings["session_reused"] = 1.0
         return WorldModel(scene_id=observation.scene_id, objects=objects, configuration=names,
                           timings=timings, candidates=len(seg.candidates), unit_calls=list(run.calls),
                           deferred=run if run.pending else None)
@@ -300,17 +316,17 @@ class Pipeline:
         if run is None:
             return world_model
         index = {c.id: i for i, c in enumerate(run.segmentation.candidates)}
-        kept = {o.id for o in world_model.objects}
-        todo = sorted({index[i] for i in ids if i in kept and i in index and index[i] in run.pending}
-                      - set(run.results.get("pose6", {})))
-        if not todo:
+        kept = {o.id: o for o in world_model.objects}
+        named = sorted({index[i] for i in ids if i in kept and i in index and index[i] in run.pending
+                        and not kept[i].has("orientation")})
+        if not named:
             return world_model
         calls = len(run.calls)
         before = {k: run.timings.get(k, 0.0) for k in ("pose_s", "label_s", "geometry_s", "obb_s", "points_s")}
         started = time.perf_counter()
-        self._execute(run, {"pose6": set(todo)})
+        self._execute(run, {"pose6": set(named)})  # (a session's memory may hold some of them already)
         elapsed = time.perf_counter() - started
-        posed = {run.segmentation.candidates[i].id: (i, run.results["pose6"][i]) for i in todo}
+        posed = {run.segmentation.candidates[i].id: (i, run.results["pose6"][i]) for i in named}
         objects = []
         for o in world_model.objects:
             if o.id not in posed:
@@ -375,7 +391,7 @@ class Pipeline:
             obj = PerceivedObject(id=cand.id, pixels=cand.pixels, points=cand.points)
             for unit in UNIT_ORDER:
                 props = run.results.get(unit, {}).get(i)
-                if props is None:
+                if props is None or (unit, i) not in run.askers:  # (a session's memory holds more than asked)
                     continue
                 askers = run.askers.get((unit, i), [])
                 who = next((a for a in askers if self._asked_positive(run, a, unit, i)), askers[0] if askers else None)
@@ -392,6 +408,22 @@ class Pipeline:
     def _asked_positive(self, run: _Run, symbol: PerceptualSymbol, unit: str, i: int) -> bool:
         element = symbol.element if run.unit(symbol.element) == unit else symbol.condition
         return element is not None and self._positive(run, element, i)
+
+
+def observation_key(observation: Observation) -> str:
+    """A digest of the observation's content (colour, depth, camera): what a session's memory is keyed by, so
+    that a different frame of the same scene id is a new observation."""
+    import hashlib
+
+    import numpy as np
+
+    h = hashlib.blake2b(digest_size=16)
+    for array in (observation.rgb, observation.depth):
+        a = np.ascontiguousarray(array)
+        h.update(str((a.shape, a.dtype.str)).encode())
+        h.update(memoryview(a).cast("B"))
+    h.update(repr(observation.camera).encode())
+    return h.hexdigest()
 
 
 def _extent(c: Candidate):
