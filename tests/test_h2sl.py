@@ -178,3 +178,10 @@ def test_the_h2sl_modules_never_import_textual():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                          cwd=Path(__file__).parent.parent)
     assert out.stdout.strip() == "False", out.stderr
+
+
+def test_eval_of_a_single_world_is_one_line_and_exit_2(tmp_path, capsys):
+    (tmp_path / "example_0001.xml").write_text(FIXTURE.read_text())
+    assert main(["h2sl", "eval", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "needs examples of at least 2 worlds, found 1" in err

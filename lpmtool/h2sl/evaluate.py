@@ -26,6 +26,9 @@ def world_folds(examples: Sequence[H2slExample], k: int, seed: int = 0) -> list[
     """The fold of each example: worlds shuffled under `seed`, then each (largest first) to the fold with the
     fewest examples so far. Every example of a world is in the same fold."""
     worlds = sorted({e.world_key for e in examples})
+    if len(worlds) < 2:
+        where = f"{examples[0].path.parent}: " if examples else ""
+        raise BadInput(f"{where}cross-validation by world needs examples of at least 2 worlds, found {len(worlds)}")
     if not 2 <= k <= len(worlds):
         raise BadInput(f"--folds: {k} folds need 2 to {len(worlds)} (the number of worlds)")
     count = Counter(e.world_key for e in examples)
