@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _perception_synth import GREEN, RED, YELLOW, Prim, SynthScene, demo_scene, render
+from _perception_synth import BLUE, GREEN, RED, YELLOW, Prim, SynthScene, demo_scene, render
 
 from lpmtool.perception.segmentation import segment
 
@@ -63,3 +63,26 @@ def test_the_tidy_corpus_scenes_segment_as_without_separation():
         assert len(before.candidates) == len(after.candidates), sid
         assert all(np.array_equal(a.pixels, b.pixels) for a, b in zip(before.candidates, after.candidates,
                                                                        strict=True)), sid
+
+
+def _behind_a_can(*far) -> SynthScene:
+    return SynthScene(width=640, height=480, prims=[*far, Prim("cylinder", (-0.06, 0.0), (0.035, 0.25), RED)])
+
+
+def test_an_occluded_object_is_kept_whole():
+    # a box of the crackers box's size lying behind a tall can, which hides its middle: two depth components
+    obs, mask = render(_behind_a_can(Prim("box", (0.08, 0.0), (0.16, 0.21, 0.06), BLUE)))
+    apart = segment(obs, {"join_occluded": 0})
+    assert _owners(apart, mask) == [0, 0, 1]
+    seg = segment(obs)
+    assert _owners(seg, mask) == [0, 1]
+    parts = [c.pixels for c in apart.candidates if np.bincount(mask.ravel()[c.pixels] + 1).argmax() == 1]
+    box = next(c for c in seg.candidates if np.bincount(mask.ravel()[c.pixels] + 1).argmax() == 1)
+    assert np.array_equal(box.pixels, np.sort(np.concatenate(parts)))  # both parts, in one candidate
+
+
+def test_two_objects_alike_behind_one_are_not_joined():
+    # two blue cubes on either side behind the can: alike and hidden between, but no catalogue model is that long
+    obs, mask = render(_behind_a_can(Prim("box", (0.08, 0.09), (0.05, 0.05, 0.05), BLUE),
+                                     Prim("box", (0.08, -0.09), (0.05, 0.05, 0.05), BLUE)))
+    assert _owners(segment(obs), mask) == [0, 1, 2]

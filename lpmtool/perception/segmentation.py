@@ -44,6 +44,7 @@ from lpmtool.perception.cloud import (
 )
 from lpmtool.perception.clustering import _components, _drop_table_coloured_rim, _group
 from lpmtool.perception.depth_conditioning import condition_depth
+from lpmtool.perception.occlusion import OCCLUSION_PARAMS, join_occluded
 from lpmtool.perception.segmentation_params import SEGMENTATION_PARAMS
 from lpmtool.perception.separation import SEPARATION_PARAMS, separate
 from lpmtool.perception.table import (
@@ -177,6 +178,13 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
                 candidates.append(Candidate(f"c{k}", by_label[0][a:b], points_of=points_of))
             else:
                 candidates.append(Candidate(f"c{k}", by_label[0][a:b], by_label[1][a:b], by_label[2][a:b]))
+    if p["join_occluded"] and len(candidates) > 1:
+        started = time.perf_counter()
+        groups = join_occluded(candidates, (h, w), observation.rgb, depth,
+                               {k: v for k, v in (params or {}).items() if k in OCCLUSION_PARAMS})
+        if groups is not None:
+            candidates = [Candidate(f"c{k}", px, points_of=points_of) for k, px in enumerate(groups, start=1)]
+        filter_timings["occlusion_s"] = time.perf_counter() - started
     return Segmentation(table=table, candidates=candidates, above=idx, shape=(h, w), points_of=points_of,
                         filter_timings=filter_timings, depth=depth)
 

@@ -1,0 +1,158 @@
+"""Keep an occluded object whole: two candidates that are the visible parts of one object behind another become one.
+
+An object partly hidden behind a nearer one shows as two depth components on either side of it. A pair of
+candidates is joined when all of these hold:
+
+1. they look alike: mean chromaticity within `OCCLUSION_PARAMS["chroma"]`, brightness within a factor
+   ``brightness``;
+2. something nearer hides what lies between them: on the image segment between their closest pixels (at most
+   ``max_gap_px`` apart) every pixel belongs to a third candidate whose depth is at least ``in_front`` (m)
+   nearer to the camera than the line between the two ends (open table in between: two objects);
+3. one catalogue model explains them together (the model library's registration, `registration.register`, on
+   the union of their points, seeded by the union's upright box): its residual is at most ``residual`` (m) and
+   not above ``worse`` times the worse of the two parts registered alone. Two objects of a kind side by side
+   (two blue gears) fail here: no gear is as long as both together.
+
+Pairs are tried closest first; a joined candidate keeps the first candidate's id position (candidates are
+renumbered in raster order of their first pixel afterwards by `segment`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+OCCLUSION_PARAMS: dict[str, float] = {
+    "chroma": 0.05,
+    "brightness": 1.5,
+    "max_gap_px": 80,
+    "in_front": 0.01,
+    "residual": 0.003,
+    "worse": 1.5,
+    "min_pixels": 100,  # smaller candidates are not tried (too few points to register)
+}
+
+
+def _looks(candidates, owner: np.ndarray, rgb: np.ndarray) -> dict[int, tuple[np.ndarray, float]]:
+    """Each candidate's mean colour as (chromaticity, brightness r + g + b), from one pass over its pixels."""
+    at = np.concatenate([c.pixels for c in candidates])
+    who = owner[at]
+    col = np.asarray(rgb).reshape(-1, 3)[at]
+    n = len(candidates)
+    count = np.maximum(np.bincount(who, minlength=n), 1)
+    mean = np.stack([np.bincount(who, weights=col[:, i], minlength=n) for i in range(3)], 1) / count[:, None]
+    total = mean.sum(axis=1)
+    return {k: (mean[k] / max(total[k], 1.0), float(total[k])) for k in range(n)}
+
+
+def _closest(a: np.ndarray, b: np.ndarray, w: int) -> tuple[float, np.ndarray, np.ndarray]:
+    """The closest pair (row, col) between evenly strided samples (at most ~400) of two pixel sets."""
+    from scipy.spatial import cKDTree  # (imported by the pose registration anyway)
+
+    pa = np.stack(np.divmod(a[:: max(1, len(a) // 400)], w), 1).astype(float)
+    pb = np.stack(np.divmod(b[:: max(1, len(b) // 400)], w), 1).astype(float)
+    d, j = cKDTree(pb).query(pa)
+    i = int(np.argmin(d))
+    return float(d[i]), pa[i], pb[j[i]]
+
+
+def _hidden_between(pa, pb, owner: np.ndarray, depth: np.ndarray, ids: tuple[int, int], in_front: float) -> bool:
+    """Every pixel strictly between `pa` and `pb` (row, col) is a third candidate's, nearer than the line."""
+    n = int(np.ceil(np.abs(pb - pa).max()))
+    if n < 2:
+        return False  # touching pieces are separation's business, not occlusion's
+    t = np.linspace(0, 1, n + 1)[1:-1]
+    rc = np.rint(pa[None, :] + t[:, None] * (pb - pa)[None, :]).astype(int)
+    who = owner[rc[:, 0], rc[:, 1]]
+    if np.any(who < 0) or np.any((who == ids[0]) | (who == ids[1])):
+        return False
+    za, zb = depth[int(pa[0]), int(pa[1])], depth[int(pb[0]), int(pb[1])]
+    line = za + t * (zb - za)
+    return bool(np.all(depth[rc[:, 0], rc[:, 1]] < line - in_front))
+
+
+def occluded_pairs(candidates, shape: tuple[int, int], rgb: np.ndarray, depth: np.ndarray,
+                   params: dict[str, float] | None = None) -> list[tuple[int, int]]:
+    """Index pairs of candidates that pass tests 1 and 2 (look alike, hidden between), closest first."""
+    p = {**OCCLUSION_PARAMS, **(params or {})}
+    h, w = shape
+    owner = np.full(h * w, -1, dtype=np.int32)
+    for k, c in enumerate(candidates):
+        owner[c.pixels] = k
+    big = [k for k, c in enumerate(candidates) if len(c.pixels) >= p["min_pixels"]]
+    looks = _looks(candidates, owner, rgb)
+    owner = owner.reshape(h, w)
+    boxes = {}
+    for k in big:
+        rows, cols = np.divmod(candidates[k].pixels[[0, -1]], w)  # first and last rows (raster order)
+        c = candidates[k].pixels % w
+        boxes[k] = (rows[0], rows[1], int(c.min()), int(c.max()))
+    pairs = []
+    for x in range(len(big)):
+        for y in range(x + 1, len(big)):
+            i, j = big[x], big[y]
+            (r0, r1, c0, c1), (s0, s1, d0, d1) = boxes[i], boxes[j]
+            if max(s0 - r1, r0 - s1, d0 - c1, c0 - d1) > p["max_gap_px"]:
+                continue  # the boxes alone are too far apart
+            (ci, bi), (cj, bj) = looks[i], looks[j]
+            if np.linalg.norm(ci - cj) > p["chroma"] or max(bi, bj) > p["brightness"] * max(min(bi, bj), 1):
+                continue
+            gap, pa, pb = _closest(candidates[i].pixels, candidates[j].pixels, w)
+            if gap > p["max_gap_px"]:
+                continue
+            if _hidden_between(pa, pb, owner, depth, (i, j), p["in_front"]):
+                pairs.append((gap, i, j))
+    return [(i, j) for _, i, j in sorted(pairs)]
+
+
+def explained_together(local_a: np.ndarray, local_b: np.ndarray, models=None,
+                       params: dict[str, float] | None = None) -> bool:
+    """Test 3: one catalogue model explains the union of the two parts' table-frame points."""
+    from lpmtool.perception.bbox import oriented_box
+    from lpmtool.perception.registration import register
+    from lpmtool.perception.shape_models import library
+
+    p = {**OCCLUSION_PARAMS, **(params or {})}
+    models = models or library()
+    union = np.vstack([local_a, local_b])
+    box = oriented_box(union)
+    longest = float(np.max(box.extent))
+    # only kinds that can be as long as the two parts together
+    kinds = sorted(k for k, m in models.items() if float(np.max(m.extent)) * m.scale_range[1] >= 0.9 * longest)
+    if not kinds:
+        return False
+    together = register(union, box, kinds, models).residual
+    if together > p["residual"]:
+        return False
+    alone = max(register(pts, oriented_box(pts), kinds, models).residual for pts in (local_a, local_b))
+    return together <= p["worse"] * max(alone, 1e-4)
+
+
+def join_occluded(candidates: list, shape: tuple[int, int], rgb: np.ndarray, depth: np.ndarray,
+                  params: dict[str, float] | None = None) -> list:
+    """`candidates` with each occluded object's parts joined (tests 1–3), as ``(pixels, members)`` groups in
+    the order of their first pixel; a candidate joined with none is its own group. ``None`` when nothing joins."""
+    pairs = occluded_pairs(candidates, shape, rgb, depth, params)
+    if not pairs:
+        return None
+    group = list(range(len(candidates)))
+
+    def root(k: int) -> int:
+        while group[k] != k:
+            k = group[k]
+        return k
+
+    joined = False
+    for i, j in pairs:
+        ri, rj = root(i), root(j)
+        if ri == rj:
+            continue
+        if explained_together(candidates[i].local, candidates[j].local, params=params):
+            group[max(ri, rj)] = min(ri, rj)
+            joined = True
+    if not joined:
+        return None
+    members: dict[int, list[int]] = {}
+    for k in range(len(candidates)):
+        members.setdefault(root(k), []).append(k)
+    out = [np.sort(np.concatenate([candidates[k].pixels for k in ks])) for ks in members.values()]
+    return sorted(out, key=lambda px: int(px[0]))
