@@ -86,6 +86,10 @@ def register(app: typer.Typer) -> None:
             settings = dataclasses.replace(settings, noise=noise)
         from lpmtool.experiments.run_folder import RunFolder, stop_on_signals
 
+        if execution and not os.environ.get("LPMTOOL_TOOLKIT"):  # Table 4 runs the production models: checked
+            from lpmtool.shipped import models_folder  # now (one line, exit 2), never trained behind the user
+
+            models_folder(None)
         final = out
         run_folder = RunFolder(final)  # everything is written into a staging folder, swapped in at the end
         out = run_folder.stage
