@@ -188,3 +188,18 @@ def test_the_hand_turns_away_from_a_tall_neighbour():
     assert hand.clearance(footprint(wm, "c2").outline()) >= HAND_MARGIN
     # alone, the hand lies along the object's long side
     assert pick_yaw(footprint(wm, "c1"), step.grasp, []) == pytest.approx(-np.pi / 2)
+
+
+def test_a_cup_lying_in_a_pile_is_taken_on_its_side_not_on_its_rim():
+    """The grasp of a registered cup follows its pose: upright, on the rim (the centre is over the opening); lying
+    on its side, over its centre on the top of its side, like any object."""
+    from lpmtool.execute.plan import footprint, grasp_point
+
+    box = ([0.0, 0.1, 0.035], [0.08, 0.07, 0.07], np.eye(3).tolist())
+    upright = {"position": [0.0, 0.1, 0.035], "orientation": [0.0, 0.0, 0.0, 1.0], "pose_model": "cup",
+               "label": "cup", "obb": box}
+    lying = {**upright, "orientation": [np.sin(np.pi / 4), 0.0, 0.0, np.cos(np.pi / 4)]}  # a quarter turn about x
+    stand, lie = (footprint(_wm(("c1", p)), "c1") for p in (upright, lying))
+    assert stand.is_cup and not lie.is_cup
+    assert grasp_point(lie)[:2] == pytest.approx([0.0, 0.1]) and grasp_point(lie)[2] == pytest.approx(0.07)
+    assert grasp_point(stand)[0] < -0.02  # on the rim, on the robot's side

@@ -22,8 +22,9 @@ Everything comes from the perceived properties: ``position`` (``pd:6dof``/``pd:3
 ``obb`` or ``aabb``; the top and the outline from the box, else from the object's model (the registered
 ``pose_model`` turned by the perceived ``orientation``, or the catalogue kind of its ``label``: perception's
 shape library), else a guess (a 6 cm disc, the top at twice the centre's height). The grasp point is the top of
-the object above its centre; for an open cup (``pose_model`` or label ``cup``) a point on the rim, since the
-centre is over the opening. A referent wider than `MAX_GRASP_WIDTH` or taller than the arm can lift over the
+the object above its centre; for an open cup (``pose_model`` or label ``cup``, standing upright by its
+registered orientation: a cup lying in a pile is taken on its side) a point on the rim, since the centre is
+over the opening. A referent wider than `MAX_GRASP_WIDTH` or taller than the arm can lift over the
 table is refused with the reason; one that cannot go into a cup is released over the rim, with a note saying
 why.
 """
@@ -167,7 +168,7 @@ def footprint(world_model, object_id: str) -> Footprint:
         obj = world_model.object(object_id)
     except KeyError:
         raise PlanError(f"{object_id} is not in the world model") from None
-    is_cup = obj.get("pose_model") == "cup" or obj.get("label") == "cup"
+    is_cup = _open_cup(obj)
     centre = top = half = None
     yaw, own = 0.0, None
     if obj.has("obb"):
@@ -196,6 +197,20 @@ def footprint(world_model, object_id: str) -> Footprint:
     own = own or (float(max(half)), float(min(half)))
     return Footprint(id=object_id, centre=centre, top=top, half_size=half, radius=float(np.linalg.norm(own)),
                      is_cup=is_cup, yaw=yaw, half_long=own[0], half_short=own[1])
+
+
+def _open_cup(obj) -> bool:
+    """A cup whose opening faces up (the grasp goes on its rim): a cup by ``pose_model`` or ``label`` and, when
+    its orientation was registered, standing upright. A cup lying on its side (or upside down, in a pile) is
+    taken like any object, on the top of its side (or of its bottom) over its centre: there is no rim up there."""
+    if obj.get("pose_model") != "cup" and obj.get("label") != "cup":
+        return False
+    if obj.get("pose_model") == "cup" and obj.has("orientation"):
+        from scipy.spatial.transform import Rotation
+
+        up = Rotation.from_quat(np.asarray(obj.get("orientation"), float)).as_matrix()[2, 2]
+        return bool(up > 0.9)
+    return True
 
 
 def _model_footprint(obj, position: np.ndarray) -> dict | None:
