@@ -84,6 +84,12 @@ class FakeLPM:
         self.random_state = random_state
 
     def fit(self, instructions: list[Any]) -> FakeLPM:
+        import multiprocessing
+        import os
+
+        busy = float(os.environ.get("LPMTOOL_FAKE_WORKER_FIT_S", "0"))  # a long fit, in worker processes only
+        if busy and multiprocessing.parent_process() is not None:  # (tests/test_eval_interrupts.py)
+            time.sleep(busy)
         self.meaning_: dict[str, set[str]] = {}
         for i in instructions:
             for w in i.phrases.text.split():

@@ -3,7 +3,9 @@ staging folder is left, no worker process outlives the command, one line says wh
 
 The run is the fake toolkit's (tests/experiments_support.py) with two joblib workers, started in a session of
 its own so that every process it starts can be found afterwards; the signal is sent at a few points: once the
-run's staging folder exists (nothing written yet), and once the loky workers are running the sweep."""
+run's staging folder exists (nothing written yet), and once the loky workers are busy in the sweep (each fit
+there takes 120 s, so workers left behind by the command would still be found: with SIGTERM's default action,
+as before, they were)."""
 
 from __future__ import annotations
 
@@ -53,7 +55,8 @@ def _previous_run(out: Path) -> dict[str, bytes]:
 
 
 def _start(out: Path) -> subprocess.Popen:
-    env = dict(os.environ, LPMTOOL_TOOLKIT="experiments_support:FakeToolkit",
+    # each fit in a worker takes 120 s: a worker the command left behind would still be running when checked
+    env = dict(os.environ, LPMTOOL_TOOLKIT="experiments_support:FakeToolkit", LPMTOOL_FAKE_WORKER_FIT_S="120",
                PYTHONPATH=os.pathsep.join([str(ROOT), str(TESTS)]))
 
     def child() -> None:  # a session of its own, and Ctrl-C's default (a background shell ignores SIGINT)
@@ -87,6 +90,7 @@ def test_an_interrupted_eval_leaves_the_previous_run_and_no_process(tmp_path, si
         _wait_for(lambda: any(tmp_path.glob(".results.partial-*")), proc)
     else:
         _wait_for(lambda: len(_children(proc.pid)) >= 2, proc)  # the loky workers (and their resource tracker)
+        time.sleep(3)  # ... given their first fits
     proc.send_signal(signum)
     try:
         _, err = proc.communicate(timeout=60)
