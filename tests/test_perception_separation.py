@@ -74,7 +74,7 @@ def test_an_occluded_object_is_kept_whole():
     obs, mask = render(_behind_a_can(Prim("box", (0.08, 0.0), (0.16, 0.21, 0.06), BLUE)))
     apart = segment(obs, {"join_occluded": 0})
     assert _owners(apart, mask) == [0, 0, 1]
-    seg = segment(obs)
+    seg = segment(obs, {"join_occluded": 1})  # (off by default: `perception.occlusion` says why)
     assert _owners(seg, mask) == [0, 1]
     parts = [c.pixels for c in apart.candidates if np.bincount(mask.ravel()[c.pixels] + 1).argmax() == 1]
     box = next(c for c in seg.candidates if np.bincount(mask.ravel()[c.pixels] + 1).argmax() == 1)
@@ -85,4 +85,4 @@ def test_two_objects_alike_behind_one_are_not_joined():
     # two blue cubes on either side behind the can: alike and hidden between, but no catalogue model is that long
     obs, mask = render(_behind_a_can(Prim("box", (0.08, 0.09), (0.05, 0.05, 0.05), BLUE),
                                      Prim("box", (0.08, -0.09), (0.05, 0.05, 0.05), BLUE)))
-    assert _owners(segment(obs), mask) == [0, 1, 2]
+    assert _owners(segment(obs, {"join_occluded": 1}), mask) == [0, 1, 2]

@@ -13,6 +13,12 @@ candidates is joined when all of these hold:
    not above ``worse`` times the worse of the two parts registered alone. Two objects of a kind side by side
    (two blue gears) fail here: no gear is as long as both together.
 
+Off by default (``segment(observation, {"join_occluded": 1})`` turns it on): over the 10 corpus scenes and
+the 30 benchmark piles one pair passed tests 1 and 2, two orange gears lying side by side behind another
+object, and test 3 joined them (a flat box model explains two coplanar discs within 3 mm: the residual scores
+the points against the model, not the model's hidden surface against what hides it). A model-to-points test of
+the hidden part is what it lacks.
+
 Pairs are tried closest first; a joined candidate keeps the first candidate's id position (candidates are
 renumbered in raster order of their first pixel afterwards by `segment`).
 """

@@ -35,8 +35,10 @@ SEGMENTATION_PARAMS: dict[str, float] = {
                                   # (this many passes: the lateral jitter reaches about 2 px)
     "noise_heights": 5.0,         # object points are at least this many table-noise sigmas above the plane
     "separate": 1,                # separate touching objects (colour edges on concave creases, `separation`)
-    "join_occluded": 1,           # join the parts of an occluded object (`occlusion`: alike, hidden between,
-                                  # one catalogue model explains both)
+    "join_occluded": 0,           # 1: join the parts of an occluded object (`occlusion`: alike, hidden between,
+                                  # one catalogue model explains both); off: on the benchmark piles it joined
+                                  # two orange gears (a flat box model explains two coplanar discs) and
+                                  # recovered no object
     "lazy_points": 1,             # back-project a candidate's points when an element first needs them (0: all
                                   # pixels above the table at once, before clustering: the same points)
 }
