@@ -72,9 +72,12 @@ def register(app: typer.Typer) -> None:
         load_started = _load()
         part_seconds: dict[str, float] = {}
 
-        from lpmtool.errors import BadInput
-        from lpmtool.experiments import EvalSettings, load_toolkit, run_eval, write_results
-        from lpmtool.experiments.progress import Reporter, RichReporter
+        from lpmtool.heartbeat import _tracked
+
+        with _tracked("starting: loading the experiments (scikit-learn, pandas, PyBullet)", 1):  # (named for
+            from lpmtool.errors import BadInput  # the progress lines: a loaded machine takes tens of seconds)
+            from lpmtool.experiments import EvalSettings, load_toolkit, run_eval, write_results
+            from lpmtool.experiments.progress import Reporter, RichReporter
 
         if space not in ("full", "paper", "both"):
             raise BadInput(f"--space must be full, paper or both, not {space!r}")

@@ -163,7 +163,9 @@ def run_eval(toolkit: Toolkit, settings: EvalSettings | None = None, *, jobs: in
     settings = settings or EvalSettings.full()
     reporter = reporter or Reporter()
     start = time.perf_counter()
-    toolkit.check()  # corpus, scenes, models: one clear line before any long work
+    with reporter.task("checking the corpus, scenes and models", 1) as advance:
+        toolkit.check()  # corpus, scenes, models: one clear line before any long work
+        advance(1)
     if settings.noise != "none":  # every observation through the depth-noise model (lpmtool.world.noise)
         from lpmtool.evaluation.noise import NoisyToolkit
 
