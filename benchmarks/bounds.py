@@ -3,7 +3,9 @@
 For every corpus instruction (or one scene's): the LPM's configuration (T1), adaptive perception (T2) and
 complete perception of its scene (T4), each the median of `--repeats` runs of the pipeline's own ``total_s``;
 the SG per phrase on Υ* and Υ (T3, T5: the median of `--repeats` CPU times of `ground`, over the phrases). The
-ratios are ratios of the means over instructions, as in Table 3. The bounds come from the costs fitted on
+ratios are ratios of the means over instructions, as in Table 3. Adaptive perception runs as the chain does:
+pd:6dof deferred, and after grounding the objects the constraints name registered (timed on fresh runs, added
+to T2). The bounds come from the costs fitted on
 this run's own batches (every unit's fixed cost per call and cost per candidate; the SG's fixed cost per phrase,
 per object and per place), printed with them; the symbol-counting SG bound is given for the LPM's
 configurations and for the gold ones.
@@ -43,6 +45,7 @@ def main() -> None:
     from lpmtool import paths
     from lpmtool.corpus import load_corpus
     from lpmtool.experiments import bounds
+    from lpmtool.grounder import constraint_objects
     from lpmtool.models import LanguagePerceptionModel, SymbolGroundingModel
     from lpmtool.perception.pipeline import Pipeline
     from lpmtool.world import get_observation
@@ -66,15 +69,25 @@ def main() -> None:
         full = complete[ins.scene]
         config = lpm.predict(ins.phrases)
         t1 = _cpu_median(lambda ins=ins: lpm.predict(ins.phrases), args.repeats)
-        runs = [pipeline.perceive(obs, config) for _ in range(args.repeats + 1)][1:]
+        # adaptive perception as the chain runs it: pd:6dof deferred, then registered for what the constraints name
+        runs = [pipeline.perceive(obs, config, defer_6dof=True) for _ in range(args.repeats + 1)][1:]
         adaptive = runs[0]
         adaptive_models += runs
         n = len(list(ins.phrases.walk()))
         t3 = _cpu_median(lambda ins=ins, wm=adaptive: sg.ground(ins.phrases, copy.copy(wm)), args.repeats) / n
+        named = constraint_objects([str(c) for c in sg.ground(ins.phrases, copy.copy(adaptive)).constraints])
+        pose_s, posed = [], []
+        for _ in range(args.repeats):  # each on a fresh run: no preparation reused
+            wm = pipeline.perceive(obs, config, defer_6dof=True)
+            out = pipeline.pose_objects(wm, named)
+            pose_s.append(out.timings.get("deferred_pose_s", 0.0) if out is not wm else 0.0)
+            posed = [o.id for o in out.objects if o.has("orientation")]
+            adaptive_models.append(out)
         t5 = _cpu_median(lambda ins=ins, wm=full: sg.ground(ins.phrases, copy.copy(wm)), args.repeats) / n
         perception.append(SimpleNamespace(
             scene=ins.scene, configuration=list(config), t1_s=t1,
-            t2_s=statistics.median(w.timings["total_s"] for w in runs), t4_s=t4_of[ins.scene],
+            t2_s=statistics.median(w.timings["total_s"] for w in runs) + statistics.median(pose_s), posed=posed,
+            t4_s=t4_of[ins.scene],
             t2_segmentation_s=statistics.median(w.timings["segmentation_s"] for w in runs),
             t4_segmentation_s=seg4_of[ins.scene]))
         grounding.append(SimpleNamespace(adaptive_objects=len(adaptive.objects), complete_objects=len(full.objects),
