@@ -40,18 +40,15 @@ def main() -> None:
 
     g = Grounder(args.models)
     if args.truth:
-        from types import SimpleNamespace
-
         from lpmtool.experiments.generalization import truth_world_model
-        from lpmtool.language import parse_phrases
 
-        phrases, wm = parse_phrases(args.text), truth_world_model(args.scene)
-        grounding = g.sg.ground(phrases, wm, beam_width=g.beam_width)
-        res = g.resolve(phrases, grounding.nodes, grounding.constraints, wm)
-        r = SimpleNamespace(mode="truth", status=res.status, constraints=res.constraints, message=res.message,
-                            world_model=wm, phrases=phrases, nodes=grounding.nodes, true_id=lambda i: i)
+        wm = truth_world_model(args.scene)  # its ids are the true ids
+        r = g.ground_world(args.text, wm, complete=True, true_ids=lambda w, _t: {o.id: o.id for o in w.objects})
+        r.mode = "truth"
     else:
-        r = g.ground(args.scene, args.text, complete=args.complete)
+        from lpmtool.evaluation.matching import TrueIds
+
+        r = g.ground(args.scene, args.text, complete=args.complete, true_ids=TrueIds())
     print(f"{r.mode}: {r.status} {r.constraints} {r.message or ''}")
     dcg = g.sg.dcg_
     space = world_model_space(r.world_model)

@@ -106,8 +106,9 @@ class Conversation:
 
     # -- one line ------------------------------------------------------------------------------------------------
 
-    def say(self, scene: Any, text: str, *, complete: bool | None = None) -> Turn:
-        """Ground an instruction or answer the open question, in `scene` (an id or an `Observation`)."""
+    def say(self, scene: Any, text: str, *, complete: bool | None = None, true_ids: Any = None) -> Turn:
+        """Ground an instruction or answer the open question, in `scene` (what `Grounder.ground` takes: an id, a
+        folder, a `Source` or an `Observation`); `true_ids`: the grounder's true-id mapper, for display."""
         complete = self.complete if complete is None else complete
         g = named_grammar(self.grounder.grammar)
         tokens = tokenize(text, None)
@@ -115,15 +116,15 @@ class Conversation:
         if self.pending is not None and not any(t in ("VB", "VBT") for t in first_tags):
             return self._answer(text)
         self.pending = None
-        return self._instruction(scene, text, complete)
+        return self._instruction(scene, text, complete, true_ids)
 
-    def _instruction(self, scene: Any, text: str, complete: bool) -> Turn:
+    def _instruction(self, scene: Any, text: str, complete: bool, true_ids: Any = None) -> Turn:
         antecedent = self.last_referent[0] if self.last_referent else None
         canonical = parse_canonical(text, self.grounder.grammar, antecedent=antecedent)
         phrases = phrase_tree(canonical.tree)
         fixed = {copy: list(self.last_referent[1]) for copy, source in canonical.links.items()
                  if source is None and self.last_referent is not None}
-        result = self.grounder.ground(scene, phrases, complete=complete)
+        result = self.grounder.ground(scene, phrases, complete=complete, true_ids=true_ids)
         if canonical.links or fixed:
             t0 = time.perf_counter()
             self._resolve_again(result, canonical.links, fixed)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from lpmtool import world
+from lpmtool.errors import BadInput
 from lpmtool.evaluation.matching import match_objects
 from lpmtool.execute import PlanError, execute_constraints, plan
 from lpmtool.execute.run import execute
@@ -90,7 +91,9 @@ def test_plan_errors_name_the_reason(tiny):
 
 def test_no_motion_without_a_grounded_constraint(tiny):
     spec, wm, _ = tiny
-    grounder = SimpleNamespace(ground=lambda scene, text, complete=False: SimpleNamespace(
+    from lpmtool.grounder import Observations
+
+    grounder = SimpleNamespace(observations=Observations(), ground=lambda source, text, **_: SimpleNamespace(
         text=text, mode="adaptive", status="ambiguous", perceptual_symbols=[], constraints=[], true_ids={},
         message=None, clarification="which cube: the red one or the blue one?", timings={}, world_model=wm))
     out = execute(grounder, "scene01", "pick up the cube")
@@ -203,3 +206,22 @@ def test_a_cup_lying_in_a_pile_is_taken_on_its_side_not_on_its_rim():
     assert stand.is_cup and not lie.is_cup
     assert grasp_point(lie)[:2] == pytest.approx([0.0, 0.1]) and grasp_point(lie)[2] == pytest.approx(0.07)
     assert grasp_point(stand)[0] < -0.02  # on the rim, on the robot's side
+
+
+def test_execute_takes_a_simulated_frames_folder_and_refuses_a_real_one(tmp_path, tiny):
+    from lpmtool.grounder import Observations
+    from lpmtool.observation_io import save_observation
+
+    spec, wm, _ = tiny
+    seen = []
+    grounder = SimpleNamespace(observations=Observations(), ground=lambda source, text, **_: seen.append(source)
+                               or SimpleNamespace(text=text, mode="adaptive", status="nothing", perceptual_symbols=[],
+                                                  constraints=[], true_ids={}, message="no gear", clarification=None,
+                                                  timings={}, world_model=wm))
+    obs = world.get_observation("scene01")
+    sim = save_observation(obs, tmp_path / "sim", scene="scene01")
+    out = execute(grounder, str(sim), "pick up the gear")
+    assert seen[0].scene == "scene01" and out["success"] is False and "no gear" in out["checks"][0]["reason"]
+    real = save_observation(obs, tmp_path / "real")
+    with pytest.raises(BadInput, match="no simulated scene"):
+        execute(grounder, str(real), "pick up the gear")

@@ -14,7 +14,10 @@ from chain_support import small_grounder
 
 from lpmtool.corpus.annotator import annotate
 from lpmtool.corpus.resolve import Unresolved
+from lpmtool.evaluation.matching import TrueIds
 from lpmtool.world import get_ground_truth
+
+TRUE_IDS = TrueIds()  # each scene's ground truth read once
 
 pytestmark = [pytest.mark.slow, pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")]
 
@@ -66,7 +69,7 @@ KNOWN_SMALL_MODEL_MISSES = {("scene03", "pick up the cube that is on your left",
 @pytest.mark.parametrize("scene, text", EXAMPLES)
 def test_the_issue_examples_get_their_right_answer(grounder, scene, text, complete):
     status, constraints = _gold(scene, text)
-    r = grounder.ground(scene, text, complete=complete)
+    r = grounder.ground(scene, text, complete=complete, true_ids=TRUE_IDS)
     if (scene, text, complete) in KNOWN_SMALL_MODEL_MISSES and (r.status, sorted(_true(r))) != (status, sorted(constraints)):
         pytest.xfail(f"small test model: {r.status} {r.message}")
     assert r.status == status, (r.status, r.constraints, r.message)
@@ -87,7 +90,7 @@ def test_an_ambiguous_referent_asks_with_alternatives_that_ground_uniquely(groun
     from lpmtool.language import parse_phrases
 
     for complete in (False, True):
-        r = grounder.ground("scene01", "pick up the cup", complete=complete)
+        r = grounder.ground("scene01", "pick up the cup", complete=complete, true_ids=TRUE_IDS)
         assert r.status == "ambiguous" and r.constraints == []
         assert sorted(r.true_id(c) for c in r.candidates) == ["o3", "o4"]
         assert r.clarification.startswith("which cup: ")

@@ -135,7 +135,7 @@ def test_a_noisy_scene_still_grounds_a_corpus_instruction(instruction):
 
     from chain_support import small_grounder
 
-    from lpmtool.grounder import true_ids
+    from lpmtool.evaluation.matching import TrueIds
     from lpmtool.paths import corpus_dir
 
     text = next(json.loads(line)["text"] for line in (corpus_dir() / "instructions.jsonl").open()
@@ -144,8 +144,9 @@ def test_a_noisy_scene_still_grounds_a_corpus_instruction(instruction):
                 if json.loads(line)["instruction"] == instruction and json.loads(line)["space"] == "task")
     expected = sorted(s for s in gold["nodes"]["/"] if s.startswith("constraint:"))
     # a CI-sized chain (`Grounder()` would train the production models on a fresh checkout: many minutes)
-    result = small_grounder().ground(apply_noise(world.get_observation("scene01"), "kinect", 0), text)
-    ids = true_ids(result.world_model, "scene01")
+    result = small_grounder().ground("scene01", text, noise="kinect", seed=0, true_ids=TrueIds())
+    assert result.scene == "scene01"
+    ids = result.true_ids
 
     def to_true(c: str) -> str:
         return re.sub(r"\((.*)\)", lambda m: "(" + ",".join(ids.get(a) or a for a in m.group(1).split(",")) + ")", c)

@@ -12,7 +12,8 @@ from lpmtool.commands._output import JSON_HELP, emit_json
 def register(app: typer.Typer) -> None:
     @app.command("execute")
     def execute(
-        scene: str = typer.Argument(..., help="Scene id (scene01, clutter02) or path to a spec file."),
+        scene: str = typer.Argument(..., help="Scene id (scene01, clutter02), path to a spec file, or an "
+                                    "observation folder of a simulated scene (`lpmtool scenes render --save`)."),
         text: str = typer.Argument(..., help='The instruction, e.g. "pick up the green cup".'),
         complete: bool = typer.Option(False, "--complete", help="Complete perception (T4) instead of adaptive."),
         gif: Path = typer.Option(None, "--gif", help="Write the arm at work as an animated GIF (a name ending in .gif, "
@@ -28,17 +29,18 @@ def register(app: typer.Typer) -> None:
         the checks say why."""
         from lpmtool.commands.models import _use_models_dir
         from lpmtool.execute.run import execute as run
-        from lpmtool.grounder import Grounder
+        from lpmtool.grounder import Grounder, Observations
         from lpmtool.language import parse_phrases
-        from lpmtool.world import load_spec
 
         if gif is not None:
             from lpmtool.atomic import check_output_file
 
             check_output_file(gif, ".gif", "the animation", "--gif")  # the same rule as ground --png
-        load_spec(scene)  # unknown scene or bad text -> exit 2 before loading anything
+        observations = Observations()
+        observations.load(scene)  # unknown scene or bad text -> exit 2 before loading anything
         parse_phrases(text, grammar)
-        out = run(Grounder(_use_models_dir(models), grammar=grammar), scene, text, complete=complete, gif=gif)
+        out = run(Grounder(_use_models_dir(models), grammar=grammar, observations=observations), scene, text,
+                  complete=complete, gif=gif)
         if as_json:
             emit_json(out)
             return

@@ -145,31 +145,29 @@ def register(app: typer.Typer) -> None:
 
             check_output_file(png, ".png", "the picture", "--png")  # before any work
         t_import = time.perf_counter()
-        from lpmtool.grounder import Grounder, true_ids
+        from lpmtool.evaluation.matching import TrueIds
+        from lpmtool.grounder import Grounder, Observations
         from lpmtool.language import parse_phrases
-        from lpmtool.observation_io import load_observation
 
         import_s = time.perf_counter() - t_import
         t0 = time.perf_counter()
-        observation, scene_id, note = load_observation(scene, noise, seed)  # bad scene/folder -> BadInput first
+        observations = Observations()
+        source = observations.load(scene, noise, seed)  # bad scene/folder -> BadInput first
         observation_s = time.perf_counter() - t0
         phrases = parse_phrases(text, grammar)
         folder = _use_models_dir(models)
         _note_if_stale(folder)
-        grounder = Grounder(folder, beam_width=beam, grammar=grammar)
-        result = grounder.ground(observation, phrases, complete=complete)
-        result.scene = scene_id
-        if scene_id is not None:  # a simulated scene: ground-truth ids for display
-            result.true_ids = true_ids(result.world_model, scene_id)
+        grounder = Grounder(folder, beam_width=beam, grammar=grammar, observations=observations)
+        result = grounder.ground(source, phrases, complete=complete, true_ids=TrueIds())
         result.timings["import_s"] = import_s
         result.timings["observation_s"] = observation_s
-        if note:
-            print(f"lpmtool: note: {note}", file=sys.stderr)
+        if source.note:
+            print(f"lpmtool: note: {source.note}", file=sys.stderr)
         picture = None
         if png is not None:
             from lpmtool import picture as drawing
 
-            picture = drawing.save(result, observation, png)
+            picture = drawing.save(result, source.observation, png)
         if as_json:
             emit_json(result.to_json() | ({"png": str(picture)} if picture else {}))
             return

@@ -63,28 +63,32 @@ class Session:
         self.err = err or (lambda line: print(line, file=sys.stderr, flush=True))
         self.scene: str | None = None  # what the user named (id or folder)
         self.scene_id: str | None = None  # the simulated scene it shows, for true ids (None for real frames)
-        self.observation: Any = None
+        self.source: Any = None  # the current scene's `lpmtool.grounder.Source`
         self.last: Any = None  # the last GroundResult
         self.conversation: Any = None  # lpmtool.conversation.Conversation, made with the grounder
         self.last_observation: Any = None
         self.bad_lines = 0
-        self._observations: dict[str, tuple[Any, str | None, str | None]] = {}
-        self._ground_truth: dict[str, Any] = {}
+        from lpmtool.evaluation.matching import TrueIds
+        from lpmtool.grounder import Observations
+
+        # the grounder's loader when there is one already; else the shell command hands this one to the grounder
+        self.observations = grounder.observations if grounder is not None else Observations()
+        self.true_ids = TrueIds()  # each scene's ground truth read once, for the ids shown as c11 (o12)
         if scene is not None:
             self.set_scene(scene)
 
     # -- session commands ---------------------------------------------------------------------------------------
 
-    def set_scene(self, scene: str) -> None:
-        from lpmtool.observation_io import load_observation
+    @property
+    def observation(self) -> Any:
+        return self.source.observation if self.source is not None else None
 
-        key = str(Path(scene).resolve()) if Path(scene).is_dir() else scene
-        if key not in self._observations:
-            self._observations[key] = load_observation(scene, self.noise, self.seed)  # BadInput if unknown
-        self.observation, self.scene_id, note = self._observations[key]
+    def set_scene(self, scene: str) -> None:
+        self.source = self.observations.load(scene, self.noise, self.seed)  # BadInput if unknown
+        self.scene_id = self.source.scene
         self.scene = scene
-        if note:
-            self.err(f"lpmtool: note: {note}")
+        if self.source.note:
+            self.err(f"lpmtool: note: {self.source.note}")
 
     def handle(self, line: str) -> bool:
         """Do what `line` says; False ends the session. Bad input is reported on `err` and counted."""
@@ -150,7 +154,7 @@ class Session:
         from lpmtool.errors import BadInput
 
         t0, cpu0 = time.perf_counter(), time.process_time()
-        if self.observation is None:
+        if self.source is None:
             raise BadInput("no scene yet: start with `lpmtool shell SCENE` or say :scene ID (e.g. :scene scene01)")
         from lpmtool.conversation import Conversation
 
@@ -158,10 +162,9 @@ class Session:
             self.conversation = Conversation(self.grounder)
         if self.last_observation is not None and self.observation is not self.last_observation:
             self.conversation.pending = self.conversation.last_referent = None  # another scene: a new topic
-        turn = self.conversation.say(self.observation, text, complete=self.complete)  # bad text -> BadInput
+        turn = self.conversation.say(self.source, text, complete=self.complete,
+                                     true_ids=self.true_ids)  # bad text -> BadInput
         result = turn.result
-        result.scene = self.scene_id
-        result.true_ids = self._true_ids(result.world_model)
         self.last, self.last_observation = result, self.observation
         result.timings["shell_s"] = time.perf_counter() - t0
         result.timings["shell_cpu_s"] = time.process_time() - cpu0  # the machine may be shared: CPU time too
@@ -178,19 +181,6 @@ class Session:
             if turn.answered is not None and result.constraints:
                 self.out(f"resolved      {', '.join(result.constraints)}")
         return result
-
-    def _true_ids(self, world_model: Any) -> dict[str, str | None]:
-        """World-model id -> ground-truth id in a simulated scene (its ground truth read once per scene)."""
-        if self.scene_id is None:
-            return {o.id: None for o in world_model.objects}
-        from lpmtool.evaluation.matching import match_objects
-
-        if self.scene_id not in self._ground_truth:
-            from lpmtool.world import get_ground_truth
-
-            self._ground_truth[self.scene_id] = get_ground_truth(self.scene_id)
-        mapping = match_objects(world_model, self._ground_truth[self.scene_id])
-        return {o.id: mapping.get(o.id) for o in world_model.objects}
 
 
 def _json_default(o: Any) -> Any:
@@ -276,7 +266,8 @@ def register(app: typer.Typer) -> None:
         session = Session(None, scene=scene, complete=complete, as_json=as_json, noise=noise, seed=seed)
         folder = _use_models_dir(models)
         _note_if_stale(folder)
-        session.grounder = Grounder(folder, beam_width=beam, grammar=grammar)  # after the scene: bad input first
+        # after the scene (bad input first); the observations the session read are the grounder's
+        session.grounder = Grounder(folder, beam_width=beam, grammar=grammar, observations=session.observations)
         interactive = sys.stdin.isatty() and sys.stdout.isatty()
         if interactive:
             print("lpmtool shell: one instruction per line; :help for the session commands, :quit to end",

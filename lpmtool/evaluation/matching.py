@@ -103,3 +103,30 @@ def score_segmentation(world_model, ground_truth, scene: str = "") -> Segmentati
             score.merged += 1
             score.merged_ids.append(prefix + t.id)
     return score
+
+
+class TrueIds:
+    """World-model id -> matched ground-truth id, for the front ends that display or score (never for a model).
+
+    Pass one to `lpmtool.grounder.Grounder.ground(..., true_ids=...)`. Each scene's ground truth (instance mask
+    and object table) is read once and kept, so a session that grounds many instructions in one scene pays for
+    it once. A scene without ground truth (a real frame: `scene` None) maps every object to None.
+    """
+
+    def __init__(self) -> None:
+        self._truths: dict[str, object] = {}
+
+    def ground_truth(self, scene: str) -> object:
+        """The scene's ground truth (an id or a spec path), read on first use."""
+        key = str(scene)
+        if key not in self._truths:
+            from lpmtool.world import get_ground_truth
+
+            self._truths[key] = get_ground_truth(scene)
+        return self._truths[key]
+
+    def __call__(self, world_model, scene: str | None) -> dict[str, str | None]:
+        if scene is None:
+            return {o.id: None for o in world_model.objects}
+        mapping = match_objects(world_model, self.ground_truth(scene))
+        return {o.id: mapping.get(o.id) for o in world_model.objects}

@@ -81,13 +81,27 @@ def write_gif(frames, path: Path) -> Path:
     return atomic_write_bytes(path, buffer.getvalue())
 
 
-def execute(grounder, scene: str, text: str, *, complete: bool = False, gif: Path | None = None) -> dict[str, Any]:
-    """`lpmtool execute`: ground `text` in `scene` as `ground` does, then act and judge."""
+def execute(grounder, scene: str, text: str, *, complete: bool = False, gif: Path | None = None,
+            true_ids: Any = None) -> dict[str, Any]:
+    """`lpmtool execute`: ground `text` in `scene` as `ground` does, then act and judge.
+
+    `scene`: a scene id, a spec path, or an observation folder of a simulated scene (``scenes render --save``
+    records which); the arm needs the scene's spec to simulate, so a real frame is `BadInput`. `true_ids`: the
+    mapper that judges through the ground truth (default a new `TrueIds`; a caller running many instructions
+    passes one, so each scene's ground truth is read once).
+    """
+    from lpmtool.errors import BadInput
+    from lpmtool.evaluation.matching import TrueIds
     from lpmtool.world import load_spec
 
-    spec = load_spec(scene)  # unknown scene -> BadInput
     t0 = time.perf_counter()
-    result = grounder.ground(scene, text, complete=complete)
+    source = grounder.observations.load(scene)  # unknown scene, bad folder -> BadInput
+    if source.truth is None:
+        raise BadInput(f"{scene}: shows no simulated scene (its camera.json names none), so the arm has no "
+                       "world to act in; execute takes a scene id, a spec file or a folder written by "
+                       "`lpmtool scenes render --save`")
+    spec = load_spec(source.truth)
+    result = grounder.ground(source, text, complete=complete, true_ids=true_ids or TrueIds())
     grounding_s = time.perf_counter() - t0
     base = {"scene": scene, "text": result.text, "mode": result.mode, "status": result.status,
             "perceptual_symbols": result.perceptual_symbols, "constraints": result.constraints,

@@ -121,6 +121,7 @@ class GrounderRunner:
     def __init__(self, models: Any = None) -> None:
         self.models = models
         self._grounder: Any = None
+        self._true_ids: Any = None
 
     @property
     def grounder(self) -> Any:
@@ -131,9 +132,12 @@ class GrounderRunner:
         return self._grounder
 
     def __call__(self, scene: str, text: str, complete: bool) -> dict[str, Any]:
+        from lpmtool.evaluation.matching import TrueIds
         from lpmtool.execute.run import execute
 
-        return execute(self.grounder, scene, text, complete=complete)
+        if self._true_ids is None:
+            self._true_ids = TrueIds()  # each scene's ground truth read once
+        return execute(self.grounder, scene, text, complete=complete, true_ids=self._true_ids)
 
     def frames(self, scene: str, text: str, *, count: int = 5) -> bytes | None:
         """A strip of `count` frames of the arm carrying out `text` in `scene` (adaptive perception), as PNG

@@ -196,17 +196,21 @@ def run_generalization(*, bench_scenes: int = BENCH_SCENES, train_scenes: int | 
 def _test(bench: list[Any], grounder: Any, truths: dict[str, Any], res: GeneralizationResults,
           say: Callable[[str], None], advance: Callable[[int], None]) -> None:
     from lpmtool.corpus.generated import primary_type
+    from lpmtool.evaluation.matching import TrueIds
 
+    true_ids = TrueIds()  # each benchmark scene's ground truth read once, for the true ids scored
     for k, ins in enumerate(bench):
         kind = primary_type(ins.types, ins.status, ins.template)
         for complete in (False, True):
-            r = grounder.ground(ins.spec, ins.phrases, complete=complete)
+            r = grounder.ground(ins.spec, ins.phrases, complete=complete, true_ids=true_ids)
             right, why = _score(ins, r, grounder, res)
             res.outcomes.append(Outcome(ins.id, ins.text, kind, r.mode, ins.status, r.status, right, why))
         key = str(ins.spec)
         if key not in truths:
             truths[key] = truth_world_model(ins.spec)
-        r = _ground_on(grounder, ins.phrases, truths[key])
+        # the truth world model's ids are the true ids
+        r = grounder.ground_world(ins.phrases, truths[key], complete=True,
+                                  true_ids=lambda wm, _truth: {o.id: o.id for o in wm.objects})
         right, why = _score(ins, r, grounder, res, count_alternatives=False)
         res.outcomes.append(Outcome(ins.id, ins.text, kind, "truth", ins.status, r.status, right, why))
         if (k + 1) % 50 == 0:
@@ -240,17 +244,6 @@ def truth_world_model(scene: Any) -> Any:
             props["aabb"] = tuple(np.asarray(b, dtype=float) for b in v.aabb)
         objects.append(PerceivedObject(id=v.id, properties=props))
     return WorldModel(scene_id=str(getattr(truth, "scene_id", "")), objects=objects, configuration=["truth"])
-
-
-def _ground_on(grounder: Any, phrases: Any, world_model: Any) -> Any:
-    """SG and reference semantics on a given world model, as `Grounder.ground` does after perception."""
-    from types import SimpleNamespace
-
-    g = grounder.sg.ground(phrases, world_model, beam_width=grounder.beam_width)
-    res = grounder.resolve(phrases, g.nodes, g.constraints, world_model)
-    return SimpleNamespace(status=res.status, constraints=res.constraints, message=res.message,
-                           candidates=res.candidates, alternatives=res.alternatives, world_model=world_model,
-                           true_id=lambda object_id: object_id)
 
 
 def _true_constraints(result: Any) -> list[str]:
