@@ -101,12 +101,12 @@ def test_an_ambiguous_referent_asks_with_alternatives_that_ground_uniquely(groun
             assert text in r.clarification
             phrases = parse_phrases(f"pick up {text}")  # it parses
             assert grounder.describe(text, r.world_model) == [cid]  # and grounds to exactly that candidate
-            answer = grounder.ground("scene01", phrases, complete=complete)
+            answer = grounder.ground("scene01", phrases, complete=complete, true_ids=TRUE_IDS)
             assert [r.true_id(cid)] == [answer.true_id(c) for c in answer.referents_of_target()]
 
 
 def test_ground_json_has_status_candidates_and_true_ids(grounder):
-    r = grounder.ground("scene01", "put the yellow cube in the white cup")
+    r = grounder.ground("scene01", "put the yellow cube in the white cup", true_ids=TRUE_IDS)
     out = r.to_json()
     assert out["status"] == "grounded" and out["clarification"] is None and out["candidates"] == []
     assert all("true_id" in o for o in out["objects"])
