@@ -150,7 +150,7 @@ class Grounder:
         from lpmtool.models.lpm import LanguagePerceptionModel
         from lpmtool.models.sg import SymbolGroundingModel
         from lpmtool.perception import Pipeline
-        from lpmtool.training import LPM_FILE, SG_FILE
+        from lpmtool.shipped import LPM_FILE, SG_FILE
 
         self.log = log or (lambda msg: print(f"lpmtool: {msg}", file=sys.stderr))
         self.beam_width = beam_width

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from lpmtool.errors import BadInput
+from lpmtool.output import display_path
 
 FORMAT = "lpmtool-model"
 #: 2: npz + JSON (1 was a joblib pickle, refused since)
@@ -59,13 +60,6 @@ TRUSTED: dict[str, str] = {
 }
 
 _PICKLE_HINT = "a pickle (an older lpmtool model, or not a model at all), which is never loaded because it can run code"
-
-
-def display(path: Path) -> str:
-    try:
-        return str(Path(path).resolve().relative_to(Path.cwd()))
-    except ValueError:
-        return str(path)
 
 
 def _resolve(tag: str) -> type:
@@ -236,7 +230,7 @@ def save(path: str | Path, kind: str, payload: Any, *, features: int | None = No
 
 def check_archive(path: Path, hint: str = "run `lpmtool train`") -> None:
     """Refuse (BadInput) what is not an npz archive of bounded size, before numpy reads any of it."""
-    where = display(path)
+    where = display_path(path)
     try:
         with open(path, "rb") as fh:
             head = fh.read(4)
@@ -288,7 +282,7 @@ def _read(path: Path, names: set[str] | None, where: str, hint: str) -> dict[str
 def check_header(path: str | Path, kind: str, *, hint: str = "run `lpmtool train`") -> dict[str, Any]:
     """Check, without reading its arrays, that `path` is a model file of `kind` (BadInput otherwise)."""
     path = Path(path)
-    where = display(path)
+    where = display_path(path)
     if not path.exists():
         raise BadInput(f"{where}: no trained model; {hint}")
     check_archive(path, hint)
@@ -298,7 +292,7 @@ def check_header(path: str | Path, kind: str, *, hint: str = "run `lpmtool train
 def load(path: str | Path, kind: str, *, hint: str = "run `lpmtool train`") -> tuple[Any, dict[str, Any]]:
     """The payload of the model file `path` of `kind`, and its header (``features``: the version it recorded)."""
     path = Path(path)
-    where = display(path)
+    where = display_path(path)
     if not path.exists():
         raise BadInput(f"{where}: no trained model; {hint}")
     check_archive(path, hint)

@@ -39,8 +39,8 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from lpmtool.corpus.guide import NEAR_M, REGIONS
 from lpmtool.language import Phrase
+from lpmtool.language.words import NEAR_M, REGIONS
 from lpmtool.symbols import parse_task_symbol
 from lpmtool.world_model import WorldModel
 

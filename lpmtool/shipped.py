@@ -37,10 +37,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+from lpmtool.output import display_path
 from lpmtool.paths import DATA_DIR, PACKAGE_DIR
 
 SHIPPED_DIR = DATA_DIR / "models"
-MODEL_FILES = ("label_mlp.npz", "lpm.npz", "sg.npz")
+LPM_FILE, SG_FILE = "lpm.npz", "sg.npz"  # the two DCG models' file names in a models folder
+MODEL_FILES = ("label_mlp.npz", LPM_FILE, SG_FILE)
 FINGERPRINT_FILE = "fingerprint.json"
 FORMAT = 1
 
@@ -100,7 +102,7 @@ def read_fingerprint(folder: Path) -> dict[str, Any] | None:
     from lpmtool.errors import BadInput
 
     path = Path(folder) / FINGERPRINT_FILE
-    where = _display(path)
+    where = display_path(path)
     fix = "delete it or run `lpmtool train` to rewrite it"
     try:
         text = path.read_text(encoding="utf-8-sig")
@@ -150,7 +152,7 @@ def staleness_note(folder: Path) -> str | None:
     reasons = stale_reasons(folder)
     if not reasons:
         return None
-    return (f"the models in {_display(folder)}/ are stale: {'; '.join(reasons)} changed since they were trained; "
+    return (f"the models in {display_path(folder)}/ are stale: {'; '.join(reasons)} changed since they were trained; "
             "run `lpmtool train` (minutes) to retrain them")
 
 
@@ -186,8 +188,8 @@ def seed(folder: Path, log: Any = None) -> bool:
     info = _shipped_info()
     old = sorted(p.name for p in folder.glob("*.joblib")) if folder.is_dir() else []
     unread = f" ({', '.join(old)}: the old pickle format, never read)" if old else ""
-    log(f"first use: {_display(folder)}/ has no trained models{unread}; copying the shipped ones ({info}) from "
-        f"{_display(SHIPPED_DIR)} (`lpmtool train` retrains them)")
+    log(f"first use: {display_path(folder)}/ has no trained models{unread}; copying the shipped ones ({info}) from "
+        f"{display_path(SHIPPED_DIR)} (`lpmtool train` retrains them)")
     _copy_shipped(folder, MODEL_FILES)
     return True
 
@@ -222,7 +224,7 @@ def models_folder(folder: Path | str | None = None, needs: tuple[str, ...] = MOD
     log = log or _say
     source = "--models" if folder is not None else "$LPMTOOL_MODELS" if os.environ.get("LPMTOOL_MODELS") else None
     chosen = Path(folder) if folder is not None else paths.models_dir()
-    where = _display(chosen)
+    where = display_path(chosen)
     build = f"`lpmtool train{'' if source is None else f' --models {where}'}` builds it"
     if chosen.exists() and not chosen.is_dir():
         raise BadInput(f"{source or 'the models folder'} {where} is a file, not a folder of trained models")
@@ -249,7 +251,7 @@ def models_folder(folder: Path | str | None = None, needs: tuple[str, ...] = MOD
 
     for name in needs:  # before any work: a folder, a pickle or a damaged file in its place is named now
         if (chosen / name).is_dir():
-            raise BadInput(f"{_display(chosen / name)} is a folder, not a model file: remove it and run "
+            raise BadInput(f"{display_path(chosen / name)} is a folder, not a model file: remove it and run "
                            "`lpmtool train`")
         if name in KINDS:
             model_files.check_header(chosen / name, KINDS[name], hint=_RETRAIN[KINDS[name]])
@@ -266,7 +268,7 @@ def _refresh_copies(folder: Path, record: dict[str, Any], log: Any) -> None:
     names = tuple(name for name in MODEL_FILES if copied.get(name) != now.get(name) and (
         not (folder / name).exists() or (folder / name).is_file() and copied.get(name) == _sha256(folder / name)))
     if names:
-        log(f"note: the shipped models changed since {_display(folder)}/ got its copy; copying "
+        log(f"note: the shipped models changed since {display_path(folder)}/ got its copy; copying "
             f"{', '.join(names)} again")
     _copy_shipped(folder, names)  # (and the shipped fingerprint, when only it changed)
 
@@ -313,10 +315,10 @@ def ship(folder: Path, log: Any = None) -> Path:
     folder = Path(folder)
     missing = [name for name in MODEL_FILES if not (folder / name).exists()]
     if missing:
-        raise BadInput(f"{_display(folder)} has no {', '.join(missing)}: run `lpmtool train` first")
+        raise BadInput(f"{display_path(folder)} has no {', '.join(missing)}: run `lpmtool train` first")
     reasons = stale_reasons(folder)
     if reasons:
-        raise BadInput(f"the models in {_display(folder)} are stale ({'; '.join(reasons)} changed): "
+        raise BadInput(f"the models in {display_path(folder)} are stale ({'; '.join(reasons)} changed): "
                        "retrain them (`lpmtool train --ship`) before shipping")
     from lpmtool.atomic import atomic_write_bytes
 
@@ -328,13 +330,8 @@ def ship(folder: Path, log: Any = None) -> Path:
         trained = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime((folder / "sg.npz").stat().st_mtime))
     path = write_fingerprint(SHIPPED_DIR, trained=trained)
     if log:
-        log(f"shipped {', '.join(MODEL_FILES)} to {_display(SHIPPED_DIR)} ({path.name} written); commit that "
+        log(f"shipped {', '.join(MODEL_FILES)} to {display_path(SHIPPED_DIR)} ({path.name} written); commit that "
             "folder")
     return path
 
 
-def _display(path: Path) -> str:
-    try:
-        return str(Path(path).resolve().relative_to(Path.cwd()))
-    except ValueError:
-        return str(path)

@@ -28,11 +28,9 @@ from typing import Any
 from lpmtool.language import Phrase
 from lpmtool.models.lpm import LanguagePerceptionModel
 from lpmtool.models.sg import SymbolGroundingModel
+from lpmtool.shipped import LPM_FILE, SG_FILE  # noqa: F401 - the file names, re-exported (`training.LPM_FILE`)
 from lpmtool.symbols import parse_task_symbol
 from lpmtool.world_model import WorldModel
-
-LPM_FILE = "lpm.npz"
-SG_FILE = "sg.npz"
 
 
 def to_world_ids(nodes: dict[str, list[str]], true_to_world: dict[str, str]) -> dict[str, list[str]]:
@@ -155,8 +153,7 @@ def train_models(models_dir: Path, *, corpus: Any = None, sg_world: str = "both"
     perceive_s = time.perf_counter() - t0
     budget = SG_NEGATIVE_BUDGET if len(ins) > 200 else None
     sg = SymbolGroundingModel(beam_width=beam_width, random_state=random_state, negative_budget=budget,
-                              **reg).fit(examples)
-    sg.sg_world_ = sg_world
+                              sg_world=sg_world, **reg).fit(examples)
     sg_path = sg.save(Path(models_dir) / SG_FILE)
     return {
         "instructions": len(ins),

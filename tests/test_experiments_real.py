@@ -92,7 +92,9 @@ def test_every_experiment_runs_on_the_real_chain(real_run):
     head = results.headline()
     assert math.isfinite(head["perception_ratio"]) and head["perception_ratio"] > 0
     assert math.isfinite(head["sg_ratio"]) and head["sg_ratio"] > 0
-    assert 0.0 <= head["sg_accuracy_adaptive"] <= 1.0 and 0.0 <= head["sg_accuracy_complete"] <= 1.0
+    records = results.grounding  # the accuracies are the records' share of right answers, not any number
+    assert head["sg_accuracy_adaptive"] == pytest.approx(sum(r.adaptive_correct for r in records) / len(records))
+    assert head["sg_accuracy_complete"] == pytest.approx(sum(r.complete_correct for r in records) / len(records))
 
 
 def test_adaptive_world_models_are_never_larger_than_complete(real_run):

@@ -162,7 +162,8 @@ def test_write_results_files_and_round_trip(results, tmp_path):
     assert "CPU:" in summary and "Wall time" in summary and "T4/(T1+T2)" in summary
     again = EvalResults.load(tmp_path)
     pd.testing.assert_frame_equal(again.table3(), results.table3())
-    assert json.loads((tmp_path / "results.json").read_text())["headline"]["lpm_loo_accuracy"] >= 0
+    assert json.loads((tmp_path / "results.json").read_text())["headline"]["lpm_loo_accuracy"] == pytest.approx(
+        results.headline()["lpm_loo_accuracy"])
     scaling = pd.read_csv(tmp_path / "scaling.csv")
     assert list(scaling["objects"]) == [4, 8]
 

@@ -131,12 +131,12 @@ def test_noisy_cubes_stay_cuboids_and_exact_renders_keep_their_fits():
 @pytest.mark.parametrize("instruction", ["scene01-02", "scene01-06"])
 def test_a_noisy_scene_still_grounds_a_corpus_instruction(instruction):
     import json
-    import re
 
     from chain_support import small_grounder
 
     from lpmtool.evaluation.matching import TrueIds
     from lpmtool.paths import corpus_dir
+    from lpmtool.symbols import parse_task_symbol
 
     text = next(json.loads(line)["text"] for line in (corpus_dir() / "instructions.jsonl").open()
                 if json.loads(line)["id"] == instruction)
@@ -149,7 +149,7 @@ def test_a_noisy_scene_still_grounds_a_corpus_instruction(instruction):
     ids = result.true_ids
 
     def to_true(c: str) -> str:
-        return re.sub(r"\((.*)\)", lambda m: "(" + ",".join(ids.get(a) or a for a in m.group(1).split(",")) + ")", c)
+        return parse_task_symbol(c).renamed(lambda a: ids.get(a) or a).name
 
     assert result.status == "grounded"
     assert sorted(to_true(c) for c in result.constraints) == expected

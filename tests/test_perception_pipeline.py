@@ -216,7 +216,7 @@ def test_colours_for_a_question_are_perceived_for_the_named_objects_alone(observ
         assert o.get("color") == (complete[o.id] if o.id in named else None)
         assert o.provenance.get("color") == ("clarification" if o.id in named else None)
     assert not any(o.has("color") for o in lean.objects)
-    assert richer.timings["clarification_s"] >= 0 and richer.timings["total_s"] == lean.timings["total_s"]
+    assert richer.timings["clarification_s"] > 0 and richer.timings["total_s"] == lean.timings["total_s"]
     assert p.with_colors(observation, richer, named) is richer  # nothing missing: nothing to do
 
 

@@ -11,9 +11,9 @@ from lpmtool.perception.bbox import oriented_box
 from lpmtool.perception.pose import Pose6Detector, model_kinds
 from lpmtool.perception.registration import _rodrigues, _rz, register, register_many, rotation_to_quaternion
 from lpmtool.perception.shape_models import library
+from lpmtool.shape_library import current, sample_surface
 from lpmtool.world.catalogue import catalogue
 from lpmtool.world.render import object_mesh
-from lpmtool.world.shape_library import current, sample_surface
 
 EYE = np.array([-0.55, 0.0, 0.7])  # roughly where the head camera is
 
@@ -137,7 +137,7 @@ def test_rotation_errors_ignore_the_object_symmetries():
 
 
 def test_the_shipped_model_library_matches_the_catalogue():
-    assert current(), "rebuild: python -m lpmtool.world.shape_library"
+    assert current(), "rebuild: python -m lpmtool.shape_library"
     models = library()
     assert set(models) == set(catalogue().kinds)
     assert len(models["crackers_box"].symmetries) == 4 and len(models["cup"].symmetries) == 4

@@ -208,14 +208,11 @@ def print_result(result: Any, echo: Any = None) -> None:
             props.append("q=(" + ", ".join(f"{v:+.2f}" for v in np.asarray(o.properties["orientation"])) + ")")
         echo(f"  {named(o.id):<12} {', '.join(props)}")
     echo(f"status        {result.status}")
-    shown = []
-    for c in result.constraints:
-        for o in wm.objects:  # annotate every id in the constraint with its true id
-            true = result.true_id(o.id)
-            if true:
-                c = c.replace(f"({o.id},", f"({o.id}={true},").replace(f",{o.id})", f",{o.id}={true})")
-                c = c.replace(f"({o.id})", f"({o.id}={true})")
-        shown.append(c)
+    from lpmtool.symbols import parse_task_symbol
+
+    # every id in a constraint annotated with its true id: pick(c11=o12)
+    shown = [parse_task_symbol(c).renamed(lambda o: f"{o}={result.true_id(o)}" if result.true_id(o) else o).name
+             for c in result.constraints]
     echo(f"constraints   {', '.join(shown) or '(none)'}")
     if result.candidates:
         echo(f"candidates    {', '.join(named(c) for c in result.candidates)}")

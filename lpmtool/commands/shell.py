@@ -29,6 +29,8 @@ from typing import Any, TextIO
 
 import typer
 
+from lpmtool.output import json_default
+
 HELP = """\
 session commands:
   :scene ID|FOLDER   ground in this scene (a scene id, or a folder with rgb.png, depth.png, camera.json)
@@ -138,7 +140,7 @@ class Session:
         elif name == "json":
             if self.last is None:
                 raise BadInput(":json prints the last answer: ground an instruction first")
-            self.out(json.dumps(self.last.to_json(), default=_json_default))
+            self.out(json.dumps(self.last.to_json(), default=json_default))
         else:
             hint = did_you_mean(name, COMMANDS)
             raise BadInput(f"unknown session command ':{name}'" + (f"; {hint}" if hint else "") + " (:help lists them)")
@@ -169,7 +171,7 @@ class Session:
         result.timings["shell_s"] = time.perf_counter() - t0
         result.timings["shell_cpu_s"] = time.process_time() - cpu0  # the machine may be shared: CPU time too
         if self.as_json:
-            self.out(json.dumps(turn.to_json(), default=_json_default))
+            self.out(json.dumps(turn.to_json(), default=json_default))
         else:
             from lpmtool.commands.models import print_result
 
@@ -181,12 +183,6 @@ class Session:
             if turn.answered is not None and result.constraints:
                 self.out(f"resolved      {', '.join(result.constraints)}")
         return result
-
-
-def _json_default(o: Any) -> Any:
-    from lpmtool.commands._output import _default
-
-    return _default(o)
 
 
 def _interactive_lines(history: Path) -> Iterator[str]:

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Final
 
+from lpmtool.language.words import NEAR_M, REGIONS  # noqa: F401 - re-exported: part of the lexicon
+
 #: Nouns (one or more NN/NNS words) -> (class kind, value, plural), in the full perceptual space. Class kinds:
 #: "geometry" (a gd value: what perception's geometry detector can tell), "label" (an ld value: a YCB class or
 #: an object kind), "labels" (a tuple of ld values: "box" is any boxed product), "any" (every object).
@@ -114,11 +116,8 @@ KIND_NOUNS: Final[dict[str, tuple[tuple[str, ...], ...]]] = {
 PLURAL_NOUNS: Final[dict[str, tuple[str, ...]]] = {"cuboid": ("cubes",), "cylinder": ("cups",),
                                                    "sphere": ("balls",), "any": ("objects",)}
 
-#: Region nouns after "your" (PRP NN) or "the" (DT NN) -> rd/region value.
-REGIONS: Final[dict[tuple[str, str], str]] = {
-    ("your", "left"): "left", ("your", "right"): "right",
-    ("the", "left"): "left", ("the", "right"): "right", ("the", "middle"): "center",
-}
+#: Region nouns after "your" (PRP NN) or "the" (DT NN) -> rd/region value: `lpmtool.language.words.REGIONS`
+#: (the parser needs them too), re-exported here with the rest of the lexicon.
 
 #: Superlatives -> (measure, sign): the referent maximises sign * measure. Measures: "y" (robot's left is +y),
 #: "x" (away from the robot is +x), "volume" (box volume). nearest/closest = smallest x.
@@ -131,9 +130,8 @@ SUPERLATIVES: Final[dict[str, tuple[str, int]]] = {
 #: Prepositions -> relation (also the `relation:` task symbol and the place constraint's relation).
 RELATIONS: Final[tuple[str, ...]] = ("near", "in", "on")
 
-#: "A near B": the distance between A's and B's centres on the table plane is at most this (centres, not
-#: footprints, so that positions alone decide it: a pose, no box, is what "near" costs perception).
-NEAR_M: Final[float] = 0.16
+#: "A near B": the distance between A's and B's centres on the table plane is at most `NEAR_M` (0.16 m;
+#: `lpmtool.language.words.NEAR_M`, which the reference semantics name in their messages).
 #: "A on B": A's bottom is within this of B's top, and A's centre is over B's footprint.
 ON_M: Final[float] = 0.03
 

@@ -22,20 +22,12 @@ from pathlib import Path
 from typing import Any
 
 from lpmtool.errors import BadInput, LpmError
+from lpmtool.output import display_path
 from lpmtool.paths import DATA_DIR
 
 SCHEMA_DIR = DATA_DIR / "schema"
 SCHEMA_FILES = {"instructions": "instructions.schema.json", "gold": "gold.schema.json",
                 "annotator": "annotator.schema.json"}
-
-
-def display_path(path: str | os.PathLike[str]) -> str:
-    """`path` relative to the working directory when it is below it (``corpus/gold.jsonl``), else absolute."""
-    p = Path(path).resolve()
-    try:
-        return str(p.relative_to(Path.cwd().resolve()))
-    except ValueError:
-        return str(p)
 
 
 def read_jsonl(path: str | os.PathLike[str], kind: str = "") -> Iterator[tuple[str, Any]]:

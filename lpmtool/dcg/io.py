@@ -10,6 +10,7 @@ from typing import Any
 
 from lpmtool import model_files
 from lpmtool.errors import BadInput
+from lpmtool.output import display_path
 
 
 def save(path: str | Path, kind: str, payload: Any) -> Path:
@@ -19,7 +20,7 @@ def save(path: str | Path, kind: str, payload: Any) -> Path:
 def load(path: str | Path, kind: str, cls: type, features: int, what: str) -> Any:
     """The `cls` model saved in `path`, refused unless it was trained with feature version `features`."""
     model, header = model_files.load(path, kind)
-    where = model_files.display(Path(path))
+    where = display_path(Path(path))
     if not isinstance(model, cls):
         raise BadInput(f"{where}: holds a {type(model).__name__}, not a {what}; run `lpmtool train`")
     version = getattr(model, "features_version_", None)

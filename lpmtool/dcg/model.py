@@ -11,31 +11,18 @@ import functools
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
+from lpmtool.dcg.domain import Domain, InferenceMemo, hook_of
 from lpmtool.dcg.factor import LogLinearFactor, SplitRows
 from lpmtool.dcg.features import phrase_tokens
 from lpmtool.dcg.hashing import PAD, token
-from lpmtool.dcg.lexicon import Lexicon, TokenLexicon
+from lpmtool.dcg.lexicon import TokenLexicon
 from lpmtool.dcg.search import Solution, child_combinations, k_best_assignments_batch
 from lpmtool.dcg.space import SymbolSpace
 from lpmtool.language import Phrase
-
-
-class Domain(Protocol):
-    """What a model tells the engine."""
-
-    phrase_templates: tuple[str, ...]
-    summary_attributes: tuple[str, ...]
-
-    def space(self, context: Any) -> SymbolSpace: ...
-
-    def context_tokens(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
-                       lexical_ok: np.ndarray) -> np.ndarray | None: ...
-
-    # optional: training_weights(space, children, targets, rng) -> per-candidate weights (0 drops a row)
 
 
 @dataclass
@@ -128,19 +115,19 @@ class DCG:
                 if len(ptok_cache) > 8192:
                     ptok_cache.clear()
                 ptoks = ptok_cache[key] = phrase_tokens(self.domain.phrase_templates, phrase, summaries)
-        if tail and not space.match_pairs and getattr(self.domain, "context_tail", False):
+        if tail and not space.match_pairs and hook_of(self.domain, "context_tail"):
             # (no match columns, the LPM's space: the domain's context tokens and `tail` PAD columns, one block)
             return ptoks, [self.domain.context_tokens(space, phrase, children, lexical_ok,
                                                       grandchildren=grand_idx or [], tail=tail)]
         sources = [(c.type, i) for c, i in children]
-        if getattr(self.domain, "grandchild_matches", False) and grand_idx:
+        if hook_of(self.domain, "grandchild_matches") and grand_idx:
             sources += grand_idx
         if tail:  # `_fused_dynamic`: the domain writes the match blocks, its context tokens and `tail` PAD
             # columns into one matrix (the columns of concatenating them, without copying zeroed blocks)
             return ptoks, [self.domain.dynamic_tokens(space, phrase, children, lexical_ok, sources, match_memo, tail)]
         # (a space without match pairs, the LPM's, has no match columns: nothing to build or concatenate)
         parts = [space.match_tokens(sources, memo=match_memo)] if space.match_pairs else []
-        if getattr(self.domain, "context_grandchildren", False):
+        if hook_of(self.domain, "context_grandchildren"):
             extra = self.domain.context_tokens(space, phrase, children, lexical_ok, grandchildren=grand_idx or [])
         else:
             extra = self.domain.context_tokens(space, phrase, children, lexical_ok)
@@ -150,12 +137,12 @@ class DCG:
 
     def _fused_dynamic(self) -> bool:
         """Does the domain build inference's whole dynamic token matrix itself (`dynamic_tokens`)?"""
-        return (getattr(self.domain, "dynamic_tokens", None) is not None
-                and not getattr(self.domain, "context_grandchildren", False))
+        return (hook_of(self.domain, "dynamic_tokens") is not None
+                and not hook_of(self.domain, "context_grandchildren"))
 
     def _uses_grandchildren(self) -> bool:
-        return bool(getattr(self.domain, "grandchild_matches", False)
-                    or getattr(self.domain, "context_grandchildren", False))
+        return bool(hook_of(self.domain, "grandchild_matches")
+                    or hook_of(self.domain, "context_grandchildren"))
 
     def _inert_weights(self, inert: np.ndarray, y: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Importance-sample the inert negatives: unexpressed candidates with no match, context or lexical-match
@@ -189,13 +176,13 @@ class DCG:
         (``engine_lexical = False``) and declare that they depend on the words and the leaf-ness only
         (``static_cacheable = True``: computed once per distinct phrase)."""
         words = [w for w, _ in phrase.words]
-        cache = getattr(self, "_static_cache", None) if getattr(self.domain, "static_cacheable", False) else None
+        cache = self.memo.static if hook_of(self.domain, "static_cacheable") else None
         key = (id(space), tuple(words), not phrase.children)
         if cache is not None and key in cache:
             return cache[key]
         expected = self.lexicon_.expected(words, space.slot_value_sets)
-        engine_lexical = getattr(self.domain, "engine_lexical", True)
-        hook = getattr(self.domain, "static_tokens", None)
+        engine_lexical = hook_of(self.domain, "engine_lexical")
+        hook = hook_of(self.domain, "static_tokens")
         if hook is None and engine_lexical:
             # the attribute, lexical and spelled tokens: a table of the space by what decides them, so phrases
             # meaning the same share the matrix (`SymbolSpace.static_tokens`)
@@ -223,9 +210,9 @@ class DCG:
     def _lexical_part(self, lexical_tokens: np.ndarray, static: np.ndarray) -> np.ndarray:
         """The factor's lexical part, memoised per distinct (phrase tokens, static tokens) when the domain's
         static tokens are cacheable (the same words and rule recur across instructions)."""
-        if not getattr(self.domain, "static_cacheable", False):
+        if not hook_of(self.domain, "static_cacheable"):
             return self.factor_.lexical_part(lexical_tokens, static)
-        memo = self.__dict__.setdefault("_lexical_cache", {})
+        memo = self.memo.lexical
         key = (lexical_tokens.tobytes(), static.tobytes())
         hit = memo.get(key)
         if hit is None:
@@ -234,11 +221,17 @@ class DCG:
             hit = memo[key] = self.factor_.lexical_part(lexical_tokens, static)
         return hit
 
+    @property
+    def memo(self) -> InferenceMemo:
+        """The per-process inference memo (made on first use: a loaded model has none)."""
+        memo = self.__dict__.get("_memo")
+        if memo is None:
+            memo = self.__dict__["_memo"] = InferenceMemo()
+        return memo
+
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
-        state.pop("_static_cache", None)  # per-process memos, not part of the model
-        state.pop("_lexical_cache", None)
-        state.pop("_phrase_token_cache", None)
+        state.pop("_memo", None)  # per-process memos, not part of the model
         return state
 
     # ---- training -------------------------------------------------------------------------------------------
@@ -249,8 +242,7 @@ class DCG:
         lexicon_obs = []
         vocabulary: dict[str, set[int]] = {}
         self.unknown_symbols_ = 0
-        self._static_cache = {}
-        self._lexical_cache = {}
+        self._memo = InferenceMemo()
         for ex in examples:
             space = self.domain.space(ex.context)
             gold = {}
@@ -264,11 +256,11 @@ class DCG:
             for s in space.value_slots:
                 vocabulary.setdefault(s, set()).update(int(v) for v in space.values[s])
             prepared.append((ex, space, gold))
-        self.lexicon_ = getattr(self.domain, "lexicon_factory", Lexicon)().fit(lexicon_obs, vocabulary)
+        self.lexicon_ = hook_of(self.domain, "lexicon_factory")().fit(lexicon_obs, vocabulary)
         rows = []
         words_of = []
         rng = np.random.default_rng(self.random_state)
-        weigh = getattr(self.domain, "training_weights", None)
+        weigh = hook_of(self.domain, "training_weights")
         for ex, space, gold in prepared:
             for p in ex.phrases.bottom_up():
                 if self._passes_through(p):
@@ -300,7 +292,7 @@ class DCG:
             # the example's memos and the space's lazily built tables are for inference: every training space
             # stays alive until the factor is fitted, and kept they doubled training's peak memory
             space.release()
-            release = getattr(self.domain, "release_space", None)
+            release = hook_of(self.domain, "release_space")
             if release is not None:
                 release(space)
         self.token_lexicon_ = TokenLexicon().fit(
@@ -316,7 +308,7 @@ class DCG:
 
     def _passes_through(self, phrase: Phrase) -> bool:
         """Does the domain define this phrase's groundings as the union of its children's (`passes_through`)?"""
-        hook = getattr(self.domain, "passes_through", None)
+        hook = hook_of(self.domain, "passes_through")
         return bool(hook is not None and phrase.children and hook(phrase))
 
     @staticmethod
@@ -340,7 +332,7 @@ class DCG:
         space.begin_inference()
         beams: dict[str, list[Solution]] = {}
         per_phrase: dict[str, float] = {}
-        ptok_cache: dict = self.__dict__.setdefault("_phrase_token_cache", {})
+        ptok_cache = self.memo.phrase_tokens
         match_memo: dict = {}
         # a solution's expressed indices as an index array, once per inference (read-only: combinations, phrases
         # and the domains' memos share them)
@@ -356,15 +348,13 @@ class DCG:
         uses_grand = self._uses_grandchildren()
         # one block of dynamic tokens per combination, the "asked" placeholder included: built by the domain
         # (`dynamic_tokens`), or its context tokens alone when the space has no match pairs (``context_tail``)
-        fused = self._fused_dynamic() or (getattr(self.domain, "context_tail", False) and not space.match_pairs)
+        fused = self._fused_dynamic() or (hook_of(self.domain, "context_tail") and not space.match_pairs)
         for p in phrases.bottom_up():
             t0 = time.perf_counter()
             if self._passes_through(p):
                 beams[p.address] = self._union_of_children(p, beams, width)
                 per_phrase[p.address] = time.perf_counter() - t0
                 continue
-            if not hasattr(self, "_static_cache"):
-                self._static_cache = {}
             static, ok = self._static(space, p)
             child_beams = [beams[c.address] for c in p.children]
             asked = self.token_lexicon_.expected([w for w, _ in p.words])
@@ -429,8 +419,8 @@ class DCG:
             lexical_tokens = next(iter(seen.values()))[0][0]
             memo_key = None
             lexical = None
-            if getattr(self.domain, "static_cacheable", False):
-                memo = self.__dict__.setdefault("_lexical_cache", {})
+            if hook_of(self.domain, "static_cacheable"):
+                memo = self.memo.lexical
                 memo_key = (lexical_tokens.tobytes(), static.tobytes(), asked.tobytes())
                 lexical = memo.get(memo_key)
             lexical, parts = self.factor_.phrase_scores(lexical_tokens, static, scoring, asked, _ASKED_TOKENS,

@@ -24,6 +24,7 @@ import numpy as np
 
 from lpmtool.evaluation.matching import MIN_VISIBLE, SegmentationScore, match_objects, score_segmentation
 from lpmtool.evaluation.pose import PoseErrors, rotation_error_rad
+from lpmtool.rotations import quaternion_matrix
 from lpmtool.symbols.vocabulary import ALL_LABELS, COLORS, GEOMETRIES, OTHER_LABEL, REGIONS, label_of
 
 BOX_IOU = 0.5
@@ -33,16 +34,9 @@ DISCRETE = {"color": ("cd", COLORS), "geometry": ("gd", GEOMETRIES), "label": ("
             "region": ("rd", REGIONS)}
 
 
-def _rotation(q) -> np.ndarray:
-    x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
 def upright_true_box(t) -> tuple[np.ndarray, np.ndarray, float]:
     """(centre, (sx, sy, sz), yaw) of the true box, taking the object axis nearest to vertical as its z."""
-    rot = _rotation(t.orientation)
+    rot = quaternion_matrix(t.orientation)
     ext = np.asarray(t.extent, dtype=float)
     up = int(np.argmax(np.abs(rot[2])))
     horiz = [i for i in range(3) if i != up]

@@ -35,13 +35,7 @@ from collections import defaultdict
 import numpy as np
 
 from lpmtool.perception.shape_models import library
-
-
-def quaternion_matrix(q) -> np.ndarray:
-    x, y, z, w = (float(v) for v in q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+from lpmtool.rotations import quaternion_matrix
 
 
 def _angle(r: np.ndarray) -> float:

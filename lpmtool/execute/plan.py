@@ -223,9 +223,9 @@ def _model_footprint(obj, position: np.ndarray) -> dict | None:
     kind = obj.get("pose_model") if obj.has("pose_model") else None
     rotation = None
     if kind in models and obj.has("orientation"):
-        from scipy.spatial.transform import Rotation
+        from lpmtool.rotations import quaternion_matrix
 
-        rotation = Rotation.from_quat(np.asarray(obj.get("orientation"), float)).as_matrix()
+        rotation = quaternion_matrix(obj.get("orientation"))
     else:
         label = obj.get("label") if obj.has("label") else None
         kinds = [k for k, m in models.items() if label is not None and m.label == label]

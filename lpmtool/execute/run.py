@@ -66,7 +66,7 @@ def _step_dict(step) -> dict[str, Any]:
 
 
 def write_gif(frames, path: Path) -> Path:
-    """The frames as an animated GIF (about 24 frames per second of simulated time)."""
+    """The frames as an animated GIF (about 24 frames per second of simulated time), written atomically."""
     from PIL import Image
 
     from lpmtool.atomic import atomic_write_bytes, check_output_file

@@ -28,7 +28,7 @@ from lpmtool.experiments.parallel import Executor
 from lpmtool.experiments.progress import Reporter
 from lpmtool.experiments.timing import median, reported_seconds, timed
 from lpmtool.experiments.toolkit import Toolkit
-from lpmtool.symbols.task import TaskSymbol, parse_task_symbol
+from lpmtool.symbols.task import parse_task_symbol
 
 UNMATCHED = "?"  # a world-model object that matches no true object
 
@@ -71,24 +71,8 @@ class GroundingRecord:
 
 def rename_objects(symbol: str, mapping: Mapping[str, str], missing: str | None = None) -> str | None:
     """`symbol` with its object ids renamed by `mapping`; an id not in it becomes `missing` (None: give up)."""
-    sym = parse_task_symbol(symbol)
-    if not sym.objects:
-        return symbol
-
-    def new(oid: str) -> str | None:
-        return mapping.get(oid, missing)
-
-    if sym.kind == "object":
-        v = new(sym.value)
-        return None if v is None else TaskSymbol("object", v).name
-    args = list(sym.args)
-    positions = (0,) if sym.value == "pick" else (0, 2)
-    for p in positions:
-        v = new(args[p])
-        if v is None:
-            return None
-        args[p] = v
-    return TaskSymbol("constraint", sym.value, tuple(args)).name
+    renamed = parse_task_symbol(symbol).renamed(lambda oid: mapping.get(oid, missing))
+    return None if renamed is None else renamed.name
 
 
 def gold_constraints(instruction: Any) -> list[str]:

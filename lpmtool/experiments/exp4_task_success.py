@@ -21,7 +21,6 @@ therefore asks whether a world model the chain grounds is good enough for a robo
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -40,9 +39,6 @@ MAX_GAP = 0.02  # adaptive no more than 2 points below complete
 #: ``runner(scene, text, complete) -> dict``: `lpmtool.execute.run.execute`'s output (status, constraints,
 #: true_ids, checks, timings).
 TaskRunner = Callable[[str, str, bool], dict[str, Any]]
-
-_IDS = re.compile(r"\(([^()]*)\)")
-_RELATIONS = ("near", "in", "on")
 
 
 @dataclass
@@ -76,20 +72,16 @@ class TaskRecord:
 
 def to_true(constraint: str, true_ids: dict[str, str | None]) -> str:
     """A constraint with world-model ids replaced by the matched true ids (no match -> '?')."""
-    def swap(m: re.Match) -> str:
-        parts = m.group(1).split(",")
-        return "(" + ",".join(p if p in _RELATIONS else str(true_ids.get(p) or "?") for p in parts) + ")"
+    from lpmtool.symbols import parse_task_symbol
 
-    return _IDS.sub(swap, constraint)
+    return parse_task_symbol(constraint).renamed(lambda oid: true_ids.get(oid) or "?").name
 
 
 def objects_of(constraints: Sequence[str]) -> set[str]:
     """The object ids the constraints name."""
-    out: set[str] = set()
-    for c in constraints:
-        for m in _IDS.finditer(c):
-            out.update(p for p in m.group(1).split(",") if p not in _RELATIONS)
-    return out
+    from lpmtool.symbols import parse_task_symbol
+
+    return {o for c in constraints for o in parse_task_symbol(c).objects}
 
 
 def gold_constraints(instruction: Any) -> list[str]:

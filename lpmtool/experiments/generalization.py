@@ -225,16 +225,14 @@ def truth_world_model(scene: Any) -> Any:
     import numpy as np
 
     from lpmtool.corpus.resolve import views_of
+    from lpmtool.rotations import quaternion_matrix
     from lpmtool.world import get_ground_truth
     from lpmtool.world_model import PerceivedObject, WorldModel
 
     truth = get_ground_truth(scene)
     objects = []
     for o, v in zip(truth.objects, views_of(truth.objects), strict=True):
-        x, y, z, w = o.orientation
-        rotation = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                             [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        rotation = quaternion_matrix(o.orientation)
         props: dict[str, Any] = {"color": v.color, "geometry": v.geometry, "label": v.label, "region": v.region,
                                  "position": np.asarray(v.position, dtype=float),
                                  # the object's own box: its volume is what "biggest" compares (`TrueObject.volume`)
@@ -249,13 +247,7 @@ def truth_world_model(scene: Any) -> Any:
 def _true_constraints(result: Any) -> list[str]:
     from lpmtool.symbols import parse_task_symbol
 
-    out = []
-    for c in result.constraints:
-        sym = parse_task_symbol(c)
-        ids = [result.true_id(o) or f"?{o}" for o in sym.objects]
-        out.append(f"constraint:pick({ids[0]})" if sym.value == "pick"
-                   else f"constraint:place({ids[0]},{sym.args[1]},{ids[1]})")
-    return out
+    return [parse_task_symbol(c).renamed(lambda o: result.true_id(o) or f"?{o}").name for c in result.constraints]
 
 
 def _score(ins: Any, r: Any, grounder: Any, res: GeneralizationResults, *, count_alternatives: bool = True

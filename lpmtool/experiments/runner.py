@@ -33,6 +33,7 @@ from lpmtool.experiments.progress import Reporter
 from lpmtool.experiments.settings import EvalSettings
 from lpmtool.experiments.stats import mean_ci
 from lpmtool.experiments.toolkit import Toolkit
+from lpmtool.output import json_default
 
 # The targets, checked in the summary.
 TARGETS = {"perception_ratio": 5.0, "sg_ratio": 10.0, "lpm_loo_accuracy": 0.90, "sg_accuracy": 0.90,
@@ -276,7 +277,7 @@ def render_files(results: EvalResults) -> dict[str, bytes]:
     if results.execution_frames:
         files["table4_frames.png"] = results.execution_frames
     files["summary.md"] = summary_markdown(results).encode()
-    files["results.json"] = (json.dumps(results.to_dict(), indent=1, default=_json_default) + "\n").encode()
+    files["results.json"] = (json.dumps(results.to_dict(), indent=1, default=json_default) + "\n").encode()
     return files
 
 
@@ -285,17 +286,6 @@ def write_results(results: EvalResults, out_dir: str | Path) -> list[Path]:
     out = Path(out_dir)
     files = render_files(results)
     return [atomic_write_bytes(out / name, data) for name, data in files.items()]
-
-
-def _json_default(o: Any) -> Any:
-    try:
-        import numpy as np
-
-        if isinstance(o, np.generic):
-            return o.item()
-    except ImportError:  # pragma: no cover
-        pass
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
 def _status(value: float, target: float, higher_is_better: bool = True) -> str:

@@ -39,6 +39,7 @@ from lpmtool.language.grammar import Grammar
 from lpmtool.language.grammar import grammar as named_grammar
 from lpmtool.language.phrase import Phrase, phrase_tree
 from lpmtool.language.tokenize import tokenize
+from lpmtool.language.words import REGIONS
 
 MAX_PARSES = 64
 #: Longest instruction (words) and longest single command accepted; the corpus's longest command has 20 words; a
@@ -84,8 +85,6 @@ def _best(tokens: list[str], grammar: Grammar) -> nltk.Tree | None:
 
 def _region_destinations(t: nltk.Tree) -> int:
     """How many ``VP -> VB NP PP`` in `t` have a region as the head of their PP's NP (rule 3)."""
-    from lpmtool.corpus.guide import REGIONS  # (lazily: the corpus package imports this one)
-
     def head(np_tree: nltk.Tree) -> nltk.Tree:
         while len(np_tree) and isinstance(np_tree[0], nltk.Tree) and np_tree[0].label() == "NP":
             np_tree = np_tree[0]

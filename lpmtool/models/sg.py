@@ -732,6 +732,9 @@ class SymbolGroundingModel:
     beam_width : beam of the DCG search.
     C : inverse regularisation strength of the log-linear factor (scikit-learn's `C`, passed through).
     random_state : seed of the solver and of the negative subsampling of place candidates.
+    negative_budget : place candidates kept per phrase (see `DCG`), for large training sets.
+    sg_world : what the training world models were (``complete``, ``adaptive`` or ``both``: `lpmtool train
+        --sg-world`), recorded by `fit` as ``sg_world_``.
     """
 
     KIND = "sg"
@@ -740,11 +743,12 @@ class SymbolGroundingModel:
     FEATURES = 8
 
     def __init__(self, *, beam_width: int = 4, C: float = 1.0, random_state: int = 0,
-                 negative_budget: int | None = None) -> None:
+                 negative_budget: int | None = None, sg_world: str | None = None) -> None:
         self.beam_width = beam_width
         self.C = C
         self.random_state = random_state
         self.negative_budget = negative_budget  # see `DCG`: per phrase, for large training sets
+        self.sg_world = sg_world
 
     def fit(self, examples: Sequence[tuple[Phrase, WorldModel, dict[str, list[str]]]]) -> SymbolGroundingModel:
         """Train on `(phrases, world_model, task_nodes)` whose object ids are the world model's ids."""
@@ -755,6 +759,7 @@ class SymbolGroundingModel:
                         random_state=self.random_state,
                         negative_budget=getattr(self, "negative_budget", None)).fit(exs)
         self.features_version_ = self.FEATURES
+        self.sg_world_ = self.sg_world
         self.training_time_s_ = time.perf_counter() - t0
         return self
 

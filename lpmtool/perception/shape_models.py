@@ -1,7 +1,7 @@
 """The model library of `pd:6dof`: one sampled surface point cloud per catalogue kind, perception data.
 
-Built once from the catalogue's procedural meshes by `lpmtool.world.shape_library` (``python -m
-lpmtool.world.shape_library``) and shipped as ``lpmtool/data/shape_models.npz``; perception only loads that
+Built once from the catalogue's procedural meshes by `lpmtool.shape_library` (``python -m
+lpmtool.shape_library``) and shipped as ``lpmtool/data/shape_models.npz``; perception only loads that
 file and imports nothing of `lpmtool.world` (a test checks that the shipped file matches the catalogue's
 digest, stored in it).
 
@@ -72,12 +72,12 @@ def library(path: Path = LIBRARY_PATH) -> dict[str, ShapeModel]:
         f = np.load(path)
     except OSError as exc:
         raise BadInput(f"{path}: the pose model library is missing ({exc}); rebuild it with "
-                       "`python -m lpmtool.world.shape_library`") from exc
+                       "`python -m lpmtool.shape_library`") from exc
     out = {}
     with f:
         if int(f["version"]) != LIBRARY_VERSION:
             raise BadInput(f"{path}: pose model library version {int(f['version'])}, expected {LIBRARY_VERSION}; "
-                           "rebuild it with `python -m lpmtool.world.shape_library`")
+                           "rebuild it with `python -m lpmtool.shape_library`")
         for name in f["kinds"]:
             name = str(name)
             label = str(f[f"{name}/label"])

@@ -11,7 +11,7 @@ adaptive world model faster.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 from lpmtool.errors import BadInput, did_you_mean
@@ -49,6 +49,27 @@ class TaskSymbol:
                 return (self.args[0],)
             return (self.args[0], self.args[2])
         return ()
+
+    def renamed(self, rename: Callable[[str], str | None]) -> TaskSymbol | None:
+        """This symbol with every object id it names replaced by ``rename(id)`` (world-model ids to true ids,
+        or the reverse); None when `rename` gives None for one of them. Relations, regions and property symbols
+        stay as they are.
+
+        >>> parse_task_symbol("constraint:place(c1,near,c2)").renamed({"c1": "o3", "c2": "o1"}.get).name
+        'constraint:place(o3,near,o1)'
+        """
+        if self.kind == "object":
+            new = rename(self.value)
+            return None if new is None else TaskSymbol("object", new)
+        if self.kind != "constraint":
+            return self
+        args = list(self.args)
+        for position in (0,) if self.value == "pick" or args[2].startswith("region:") else (0, 2):
+            new = rename(args[position])
+            if new is None:
+                return None
+            args[position] = new
+        return TaskSymbol("constraint", self.value, tuple(args))
 
 
 def constant_symbols() -> list[str]:

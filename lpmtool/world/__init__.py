@@ -100,9 +100,10 @@ def render(spec: SceneSpec) -> tuple[Observation, GroundTruth]:
 
 
 def write_spec(spec: SceneSpec, directory: Path | None = None) -> Path:
-    """Write `spec` as ``<directory>/<id>.json`` (default `scenes_dir()`) in canonical form."""
+    """Write `spec` as ``<directory>/<id>.json`` (default `scenes_dir()`) in canonical form, atomically (a
+    crash leaves the old file or the new one, never half of one: `lpmtool.atomic`)."""
+    from lpmtool.atomic import atomic_write_text
+
     out = Path(directory) if directory is not None else scenes_dir()
     out.mkdir(parents=True, exist_ok=True)
-    path = out / f"{spec.id}.json"
-    path.write_text(spec.to_json())
-    return path
+    return atomic_write_text(out / f"{spec.id}.json", spec.to_json())

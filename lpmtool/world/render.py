@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from lpmtool.observation import Camera, Observation
+from lpmtool.rotations import quaternion_matrix
 from lpmtool.world import meshes, textures
 from lpmtool.world.catalogue import Kind, catalogue
 from lpmtool.world.ground_truth import MIN_VISIBLE_PIXELS, GroundTruth, TrueObject, region_of
@@ -104,13 +105,6 @@ def camera_for(pose: CameraPose) -> Camera:
 
 def _quat_yaw(yaw: float) -> tuple[float, float, float, float]:
     return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
-
-
-def _rotation(quat: tuple[float, float, float, float]) -> np.ndarray:
-    x, y, z, w = quat
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 class _QuietPyBullet:
@@ -321,7 +315,7 @@ def render(spec: SceneSpec) -> tuple[Observation, GroundTruth]:
     objects = []
     for i, (obj, mesh, (pos, quat)) in enumerate(zip(spec.objects, mesh_list, poses, strict=True)):
         kind = obj.kind_entry
-        world = mesh.vertices @ _rotation(quat).T + pos
+        world = mesh.vertices @ quaternion_matrix(quat).T + pos
         extent = tuple(float(v) for v in mesh.extent)
         objects.append(TrueObject(
             id=obj.id, kind=obj.kind, label=kind.label, color=obj.color, geometry=kind.geometry,

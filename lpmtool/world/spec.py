@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from lpmtool.errors import BadInput, did_you_mean
-from lpmtool.paths import project_root
+from lpmtool.output import display_path
 from lpmtool.symbols.vocabulary import COLORS
 from lpmtool.world.catalogue import Kind, catalogue
 
@@ -116,15 +116,6 @@ class SceneSpec:
 
     def with_objects(self, objects: list[ObjectSpec] | tuple[ObjectSpec, ...]) -> SceneSpec:
         return replace(self, objects=tuple(objects))
-
-
-def display_path(path: Path | str) -> str:
-    """`path` relative to the checkout when inside it (``scenes/scene03.json``), else as given."""
-    p = Path(path)
-    try:
-        return str(p.resolve().relative_to(project_root().resolve()))
-    except ValueError:
-        return str(p)
 
 
 def read_spec(path: Path | str) -> SceneSpec:

@@ -2,8 +2,9 @@
 
 Samples every catalogue kind's procedural mesh (`lpmtool.world.render.object_mesh` at scale 1: pure geometry,
 no simulator), finds its symmetries numerically and writes ``lpmtool/data/shape_models.npz`` with the
-catalogue's digest. Run ``python -m lpmtool.world.shape_library`` after a catalogue change (a test fails until
-then). This lives in `lpmtool.world` because it reads the catalogue's meshes; perception only reads the file.
+catalogue's digest. Run ``python -m lpmtool.shape_library`` after a catalogue change (a test fails until
+then). It sits above both `lpmtool.world` (it reads the catalogue's meshes) and `lpmtool.perception` (whose
+file format it writes), which never import each other (docs/ARCHITECTURE.md); perception only reads the file.
 """
 
 from __future__ import annotations
@@ -93,5 +94,5 @@ def current(path: Path = LIBRARY_PATH, digest: str | None = None) -> bool:
 
 
 
-if __name__ == "__main__":  # python -m lpmtool.world.shape_library: rebuild the shipped file
+if __name__ == "__main__":  # python -m lpmtool.shape_library: rebuild the shipped file
     print(write_library())
