@@ -349,7 +349,7 @@ def test_match_blocks_equal_the_plain_definition():
 
 
 def test_place_membership_gather_equals_the_transposed_gather():
-    from lpmtool.models.sg import _place_membership_index
+    from lpmtool.models.sg_space import _place_membership_index
 
     space = _sg_space(3, 5)
     ex = space.extra
@@ -429,7 +429,7 @@ def test_phrase_scores_with_a_read_only_static_matrix_score_as_a_writeable_one()
     distinct token or none, and after the matrix is collected."""
     import gc
 
-    from lpmtool.dcg.factor import _STATIC_ENTRIES
+    from lpmtool.dcg.rows import _STATIC_ENTRIES
 
     rng = np.random.default_rng(6)
     factor = _dense_factor(rng, -0.5)

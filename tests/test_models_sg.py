@@ -217,8 +217,8 @@ def test_small_extremes_equal_the_vectorised_definition():
     """Inference's plain-Python extremes (`_extreme_columns_small`) equal `extreme_columns` on world models
     with unknown positions and sizes, ties and every kind of member group."""
     from lpmtool.dcg.hashing import PAD
-    from lpmtool.models.sg import _EXTREME_CHILD, _extreme_columns_small, grounding_space
     from lpmtool.models.sg_features import extreme_columns
+    from lpmtool.models.sg_space import _EXTREME_CHILD, _extreme_columns_small, grounding_space
 
     rng = np.random.default_rng(3)
     for n in (1, 2, 3, 6, 9):
@@ -240,7 +240,7 @@ def test_a_kept_space_is_dropped_with_its_world_model(sg):
     """The spaces kept per world model do not outlive it: memory follows the live world models."""
     import gc
 
-    from lpmtool.models import sg as sg_module
+    from lpmtool.models import sg_space as sg_module
 
     wm = world([("green", "sphere", -0.2, 0.0, 0.05), ("red", "cylinder", 0.0, 0.42, 0.05)])
     sg.ground(parse_phrases("pick up the green ball"), wm)
@@ -306,7 +306,7 @@ def test_split_context_matrices_ground_as_the_dense_ones(sg, monkeypatch):
     world models) give the groundings and the scores, bit for bit, of the dense matrices; and a split matrix
     is the dense one it stands for."""
     from lpmtool.dcg.factor import SplitRows
-    from lpmtool.models import sg as sg_module
+    from lpmtool.models import sg_space as sg_module
 
     held_out = sg_examples(1, 12, 8)
     runs = {}

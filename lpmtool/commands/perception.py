@@ -34,7 +34,8 @@ def register(app: typer.Typer) -> None:
     def perceive(
         scene: str = typer.Argument(..., help="Scene id (e.g. scene01), or an observation folder (rgb.png, "
                                     "depth.png, camera.json)."),
-        complete: bool = typer.Option(False, "--complete", help="Run all 24 elements on every candidate (Υ)."),
+        complete: bool = typer.Option(False, "--complete", help="Run every independent element on every "
+                                      "candidate (Υ): 28 in the full space, 24 in the paper's."),
         symbols: str = typer.Option(None, "--symbols", help="Comma-separated perceptual symbols, e.g. "
                                     "'pd:6dof|gd:sphere,cd:blue' (adaptive, Υ*)."),
         noise: str = typer.Option("none", "--noise", help="Depth-noise model applied to the frame first: none, "

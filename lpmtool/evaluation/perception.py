@@ -1,6 +1,6 @@
 """Score the perception elements against ground truth, per symbol and per family, over scenes.
 
-Every scene is perceived in complete mode (all 24 elements on every candidate); each candidate matched to a
+Every scene is perceived in complete mode (every independent element on every candidate: 28 in the full space, 24 in the paper's); each candidate matched to a
 visible true object (`matching.match_objects`) is one test case per element family:
 
 - colour, geometry, label, region: the predicted value against the true one (a true label of None is

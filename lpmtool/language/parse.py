@@ -3,7 +3,7 @@
 `parse(text)` tokenizes (see `lpmtool.language.tokenize`), runs NLTK's chart parser and returns one tree.
 The grammar is ambiguous for some sentences (PP attachment with ``NP -> NP PP`` next to ``VP -> VB NP PP``,
 ``NP -> DT NP``, and ``VP -> VP CC VP`` both between commands and inside a relative clause). The choice is
-deterministic and follows what a person means, in two steps:
+deterministic and follows what a person means, by three rules:
 
 1. **Coordination of commands binds looser than a relative clause.** An ``and`` followed by a command verb
    (a ``VB``: pick, put) joins two commands at the top of the tree; the commands are parsed one by one and
@@ -21,7 +21,8 @@ deterministic and follows what a person means, in two steps:
    Remaining ties are broken by the lexicographically smallest bracketed string (on the corpus this rule
    picks what that order picked: the 21 instructions with two parses keep their trees, tested).
 
-If the commands do not parse one by one, the whole sentence is parsed under rule 2 alone. Length is bounded
+At most `MAX_PARSES` parses of a command are compared (the chart parser's first ones). If the commands do not
+parse one by one, the whole sentence is parsed under rules 2 and 3 alone. Length is bounded
 (`MAX_WORDS` in all, `MAX_COMMAND_WORDS` per command) so that a pathological input is a one-line `BadInput`
 rather than a parser that runs for minutes: the grammar's recursive rules make the number of parses grow
 exponentially with the length of one command.

@@ -12,11 +12,11 @@ Execution (ARCHITECTURE.md, docs/CONTRACTS.md):
 - positives: ``cd/gd/ld/rd:v`` when the property equals ``v``; ``bd:*``, ``pd:*`` on every candidate they ran on;
   ``A|B`` when both are. Υ* keeps the candidates positive for at least one *selecting* symbol
   (`lpmtool.symbols.selecting`: box and region elements describe candidates and select only when nothing else
-  does), with every property computed for them; ``"complete"`` runs the 24 independent symbols, so Υ keeps
-  every candidate.
+  does), with every property computed for them; ``"complete"`` runs every independent symbol of the space (28 in the
+  full space, the paper's 24 in its own), so Υ keeps every candidate.
 
 The complete and the adaptive world models come from this one code path (complete is just the configuration
-of all 24 independent symbols), so each element costs the same in both.
+of all the independent symbols), so each element costs the same in both.
 
 ``provenance[property]`` names the symbol the property was computed for: among the symbols that asked for the
 computation on that candidate, the first (in configuration order) whose element is positive there, else the

@@ -139,6 +139,27 @@ def parse_spec(raw: Any, where: str = "<spec>") -> SceneSpec:
     def fail(path: str, message: str) -> BadInput:
         return BadInput(f"{where}: {path}: {message}" if path else f"{where}: {message}")
 
+    scene_id, seed, description = _parse_header(raw, fail)
+    table = raw["table"]
+    if not isinstance(table, dict) or set(table) - {"size"} or "size" not in table:
+        raise fail("table", 'expected {"size": [x, y]}')
+    size = _vector(table["size"], 2, "table.size", fail)
+    if min(size) <= 0 or max(size) > 10:
+        raise fail("table.size", f"sizes must be in (0, 10] metres, got {size}")
+    half = np.array(size) / 2
+
+    if not isinstance(raw["objects"], list) or not raw["objects"]:
+        raise fail("objects", "expected a non-empty list")
+    cat = catalogue()
+    seen: set[str] = set()
+    objects = [_parse_object(o, f"objects[{i}]", cat, seen, half, fail) for i, o in enumerate(raw["objects"])]
+    _check_layout(objects, fail)
+    return SceneSpec(id=scene_id, table_size=(size[0], size[1]), objects=tuple(objects), seed=seed,
+                     description=description, source=where)
+
+
+def _parse_header(raw: Any, fail: Any) -> tuple[str, int | None, str]:
+    """The spec's id, seed and description, after its top-level fields are checked."""
     if not isinstance(raw, dict):
         raise fail("", "a scene spec is a JSON object")
     allowed = {"version", "id", "description", "seed", "table", "objects"}
@@ -160,80 +181,74 @@ def parse_spec(raw: Any, where: str = "<spec>") -> SceneSpec:
     if not isinstance(description, str):
         raise fail("description", "expected a string")
 
-    table = raw["table"]
-    if not isinstance(table, dict) or set(table) - {"size"} or "size" not in table:
-        raise fail("table", 'expected {"size": [x, y]}')
-    size = _vector(table["size"], 2, "table.size", fail)
-    if min(size) <= 0 or max(size) > 10:
-        raise fail("table.size", f"sizes must be in (0, 10] metres, got {size}")
-    half = np.array(size) / 2
+    return scene_id, seed, description
 
-    if not isinstance(raw["objects"], list) or not raw["objects"]:
-        raise fail("objects", "expected a non-empty list")
-    cat = catalogue()
-    objects: list[ObjectSpec] = []
-    seen: set[str] = set()
-    for i, o in enumerate(raw["objects"]):
-        at = f"objects[{i}]"
-        if not isinstance(o, dict):
-            raise fail(at, "expected an object")
-        for key in o:
-            if key not in {"id", "kind", "color", "position", "yaw", "scale", "occluded", "z", "orientation"}:
-                raise fail(f"{at}.{key}", "unknown field")
-        for key in ("id", "kind", "position"):
-            if key not in o:
-                raise fail(at, f"missing field {key!r}")
-        oid = o["id"]
-        if not isinstance(oid, str) or not _ID.match(oid):
-            raise fail(f"{at}.id", f"expected 'o1', 'o2', ..., got {oid!r}")
-        if oid in seen:
-            raise fail(f"{at}.id", f"duplicate id {oid!r}")
-        seen.add(oid)
-        kind_name = o["kind"]
-        if not isinstance(kind_name, str) or kind_name not in cat.kinds:
-            raise fail(f"{at}.kind", f"unknown kind {kind_name!r}{did_you_mean(str(kind_name), cat.kinds)}")
-        kind = cat.kind(kind_name)
-        color = o.get("color", kind.default_color if len(kind.colors) == 1 else None)
-        if color is None:
-            raise fail(at, f"missing field 'color' (kind {kind_name!r} comes in {', '.join(kind.colors)})")
-        if color not in COLORS:
-            raise fail(f"{at}.color", f"unknown colour {color!r}{did_you_mean(str(color), COLORS)}")
-        if color not in kind.colors:
-            raise fail(f"{at}.color", f"a {kind_name} is {' or '.join(kind.colors)}, not {color}")
-        x, y = _vector(o["position"], 2, f"{at}.position", fail)
-        yaw = _number(o.get("yaw", 0.0), f"{at}.yaw", fail)
-        scale = _number(o.get("scale", 1.0), f"{at}.scale", fail)
-        if scale <= 0:
-            raise fail(f"{at}.scale", f"must be positive, got {scale}")
-        lo, hi = kind.scale_range
-        if not lo - 1e-9 <= scale <= hi + 1e-9:
-            raise fail(f"{at}.scale", f"{scale} is outside {lo}..{hi} for kind {kind_name!r}")
-        occluded = o.get("occluded", False)
-        if not isinstance(occluded, bool):
-            raise fail(f"{at}.occluded", f"expected true or false, got {occluded!r}")
-        z = o.get("z")
-        if z is not None:
-            z = _number(z, f"{at}.z", fail)
-            if not 0 < z < 2:
-                raise fail(f"{at}.z", f"expected a height above the table in (0, 2) m, got {z}")
-        quat = o.get("orientation")
-        if quat is not None:
-            quat = _vector(quat, 4, f"{at}.orientation", fail)
-            norm = float(np.linalg.norm(quat))
-            if abs(norm - 1) > 1e-3:
-                raise fail(f"{at}.orientation", f"expected a unit quaternion [x, y, z, w], got norm {norm:.4f}")
-            quat = tuple(q / norm for q in quat)
-        if (z is None) != (quat is None):
-            raise fail(at, "give both 'z' and 'orientation' (a settled pose) or neither")
-        obj = ObjectSpec(id=oid, kind=kind_name, color=color, x=x, y=y, yaw=yaw, scale=scale, occluded=occluded,
-                         z=z, orientation=quat)
-        # a settled pose (lying, leaning) has no upright footprint: its centre must be on the table
-        fp = obj.footprint() if quat is None else np.array([[x, y]])
-        if np.any(np.abs(fp) > half + 1e-6):
-            raise fail(f"{at}.position", f"{oid} ({kind_name}) at ({x}, {y}) is off the table "
-                       f"(|x| <= {half[0]}, |y| <= {half[1]} for its whole outline)")
-        objects.append(obj)
 
+def _parse_object(o: Any, at: str, cat: Any, seen: set[str], half: np.ndarray, fail: Any) -> ObjectSpec:
+    """One entry of ``objects`` (`at` names it in messages), checked against the catalogue and the table."""
+    if not isinstance(o, dict):
+        raise fail(at, "expected an object")
+    for key in o:
+        if key not in {"id", "kind", "color", "position", "yaw", "scale", "occluded", "z", "orientation"}:
+            raise fail(f"{at}.{key}", "unknown field")
+    for key in ("id", "kind", "position"):
+        if key not in o:
+            raise fail(at, f"missing field {key!r}")
+    oid = o["id"]
+    if not isinstance(oid, str) or not _ID.match(oid):
+        raise fail(f"{at}.id", f"expected 'o1', 'o2', ..., got {oid!r}")
+    if oid in seen:
+        raise fail(f"{at}.id", f"duplicate id {oid!r}")
+    seen.add(oid)
+    kind_name = o["kind"]
+    if not isinstance(kind_name, str) or kind_name not in cat.kinds:
+        raise fail(f"{at}.kind", f"unknown kind {kind_name!r}{did_you_mean(str(kind_name), cat.kinds)}")
+    kind = cat.kind(kind_name)
+    color = o.get("color", kind.default_color if len(kind.colors) == 1 else None)
+    if color is None:
+        raise fail(at, f"missing field 'color' (kind {kind_name!r} comes in {', '.join(kind.colors)})")
+    if color not in COLORS:
+        raise fail(f"{at}.color", f"unknown colour {color!r}{did_you_mean(str(color), COLORS)}")
+    if color not in kind.colors:
+        raise fail(f"{at}.color", f"a {kind_name} is {' or '.join(kind.colors)}, not {color}")
+    x, y = _vector(o["position"], 2, f"{at}.position", fail)
+    yaw = _number(o.get("yaw", 0.0), f"{at}.yaw", fail)
+    scale = _number(o.get("scale", 1.0), f"{at}.scale", fail)
+    if scale <= 0:
+        raise fail(f"{at}.scale", f"must be positive, got {scale}")
+    lo, hi = kind.scale_range
+    if not lo - 1e-9 <= scale <= hi + 1e-9:
+        raise fail(f"{at}.scale", f"{scale} is outside {lo}..{hi} for kind {kind_name!r}")
+    occluded = o.get("occluded", False)
+    if not isinstance(occluded, bool):
+        raise fail(f"{at}.occluded", f"expected true or false, got {occluded!r}")
+    z = o.get("z")
+    if z is not None:
+        z = _number(z, f"{at}.z", fail)
+        if not 0 < z < 2:
+            raise fail(f"{at}.z", f"expected a height above the table in (0, 2) m, got {z}")
+    quat = o.get("orientation")
+    if quat is not None:
+        quat = _vector(quat, 4, f"{at}.orientation", fail)
+        norm = float(np.linalg.norm(quat))
+        if abs(norm - 1) > 1e-3:
+            raise fail(f"{at}.orientation", f"expected a unit quaternion [x, y, z, w], got norm {norm:.4f}")
+        quat = tuple(q / norm for q in quat)
+    if (z is None) != (quat is None):
+        raise fail(at, "give both 'z' and 'orientation' (a settled pose) or neither")
+    obj = ObjectSpec(id=oid, kind=kind_name, color=color, x=x, y=y, yaw=yaw, scale=scale, occluded=occluded,
+                     z=z, orientation=quat)
+    # a settled pose (lying, leaning) has no upright footprint: its centre must be on the table
+    fp = obj.footprint() if quat is None else np.array([[x, y]])
+    if np.any(np.abs(fp) > half + 1e-6):
+        raise fail(f"{at}.position", f"{oid} ({kind_name}) at ({x}, {y}) is off the table "
+                   f"(|x| <= {half[0]}, |y| <= {half[1]} for its whole outline)")
+    return obj
+
+
+
+def _check_layout(objects: list[ObjectSpec], fail: Any) -> None:
+    """No two upright footprints overlap (a settled pile may touch), and no gear shares a cup's colour."""
     footprints = [o.footprint() for o in objects]
     centres = np.array([[o.x, o.y] for o in objects])
     reach = np.array([np.max(np.linalg.norm(fp - c, axis=1)) for fp, c in zip(footprints, centres, strict=True)])
@@ -249,8 +264,6 @@ def parse_spec(raw: Any, where: str = "<spec>") -> SceneSpec:
     if clash:
         raise fail("objects", f"a gear and a cup of the same colour ({', '.join(sorted(clash))}): "
                    "perception cannot tell them apart")
-    return SceneSpec(id=scene_id, table_size=(size[0], size[1]), objects=tuple(objects), seed=seed,
-                     description=description, source=where)
 
 
 def _number(v: Any, path: str, fail: Any) -> float:
