@@ -97,9 +97,10 @@ class _Pending:
 class Conversation:
     """A conversation with one grounder (see the module docstring)."""
 
-    def __init__(self, grounder: Any, *, complete: bool = False) -> None:
+    def __init__(self, grounder: Any, *, complete: bool = False, true_ids: Any = None) -> None:
         self.grounder = grounder
         self.complete = complete
+        self.true_ids = true_ids  # the true-id mapper passed to every grounding (display, scoring), or None
         self.pending: _Pending | None = None
         self.last_referent: tuple[nltk.Tree, list[str]] | None = None  # (its NP, its objects)
         self.questions = 0
@@ -108,7 +109,8 @@ class Conversation:
 
     def say(self, scene: Any, text: str, *, complete: bool | None = None, true_ids: Any = None) -> Turn:
         """Ground an instruction or answer the open question, in `scene` (what `Grounder.ground` takes: an id, a
-        folder, a `Source` or an `Observation`); `true_ids`: the grounder's true-id mapper, for display."""
+        folder, a `Source` or an `Observation`); `true_ids`: the true-id mapper for this line (default the
+        conversation's own)."""
         complete = self.complete if complete is None else complete
         g = named_grammar(self.grounder.grammar)
         tokens = tokenize(text, None)
@@ -116,7 +118,7 @@ class Conversation:
         if self.pending is not None and not any(t in ("VB", "VBT") for t in first_tags):
             return self._answer(text)
         self.pending = None
-        return self._instruction(scene, text, complete, true_ids)
+        return self._instruction(scene, text, complete, true_ids if true_ids is not None else self.true_ids)
 
     def _instruction(self, scene: Any, text: str, complete: bool, true_ids: Any = None) -> Turn:
         antecedent = self.last_referent[0] if self.last_referent else None

@@ -10,6 +10,9 @@ from chain_support import small_grounder
 
 from lpmtool.conversation import Conversation
 from lpmtool.errors import BadInput
+from lpmtool.evaluation.matching import TrueIds
+
+TRUE_IDS = TrueIds()  # each scene's ground truth read once
 
 pytestmark = [pytest.mark.slow, pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")]
 
@@ -39,7 +42,7 @@ def _asked(talk):
 @pytest.mark.parametrize("answer, right", [("the white one", ["o3"]), ("the green cup", ["o4"]), ("both", ["o3", "o4"]),
                                            ("all of them", ["o3", "o4"])])
 def test_an_answer_is_resolved_among_the_candidates(grounder, answer, right):
-    talk = Conversation(grounder)
+    talk = Conversation(grounder, true_ids=TRUE_IDS)
     asked = _asked(talk)
     turn = talk.say("scene01", answer)
     assert turn.kind == "answer" and turn.answered.number == asked.asked.number
@@ -49,7 +52,7 @@ def test_an_answer_is_resolved_among_the_candidates(grounder, answer, right):
 
 
 def test_ordinal_and_positional_answers_follow_the_question(grounder):
-    talk = Conversation(grounder)
+    talk = Conversation(grounder, true_ids=TRUE_IDS)
     asked = _asked(talk)
     second = asked.asked.listed[1]
     turn = talk.say("scene01", "the second")
@@ -60,7 +63,7 @@ def test_ordinal_and_positional_answers_follow_the_question(grounder):
 
 
 def test_an_answer_that_fits_no_candidate_asks_again(grounder):
-    talk = Conversation(grounder)
+    talk = Conversation(grounder, true_ids=TRUE_IDS)
     asked = _asked(talk)
     turn = talk.say("scene01", "the red one")
     assert turn.result.status == "ambiguous" and turn.result.constraints == [] and turn.chosen == []
@@ -69,18 +72,18 @@ def test_an_answer_that_fits_no_candidate_asks_again(grounder):
 
 
 def test_it_refers_to_the_last_referent_across_instructions(grounder):
-    talk = Conversation(grounder)
+    talk = Conversation(grounder, true_ids=TRUE_IDS)
     _asked(talk)
     talk.say("scene01", "the white one")
     turn = talk.say("scene01", "put it near the soccer ball")
     assert turn.kind == "instruction" and turn.result.status == "grounded"
     assert _true(turn.result) == ["constraint:place(o3,near,o12)"]
     with pytest.raises(BadInput, match="refers to nothing said before it"):
-        Conversation(grounder).say("scene01", "put it near the soccer ball")
+        Conversation(grounder, true_ids=TRUE_IDS).say("scene01", "put it near the soccer ball")
 
 
 def test_a_new_instruction_drops_the_open_question(grounder):
-    talk = Conversation(grounder)
+    talk = Conversation(grounder, true_ids=TRUE_IDS)
     _asked(talk)
     turn = talk.say("scene01", "pick up the white cup")
     assert turn.kind == "instruction" and turn.answered is None

@@ -295,7 +295,9 @@ def talk(grounder: Any, ins: Any, views: Sequence[Any], table_width: float, rng:
     else:
         description, options = None, []
         gold = list(ins.constraints)
-    conversation = Conversation(grounder)
+    from lpmtool.evaluation.matching import TrueIds
+
+    conversation = Conversation(grounder, true_ids=TrueIds())  # scored in true ids
     t0 = time.perf_counter()
     turn = conversation.say(ins.spec, ins.text)
     answers: list[str] = []
