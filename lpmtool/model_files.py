@@ -35,6 +35,10 @@ import numpy as np
 from lpmtool.errors import BadInput
 from lpmtool.output import display_path
 
+#: how model-file messages name a file: the one `lpmtool.output.display_path` (perception's label loader calls it
+#: by this name)
+display = display_path
+
 FORMAT = "lpmtool-model"
 #: 2: npz + JSON (1 was a joblib pickle, refused since)
 VERSION = 2

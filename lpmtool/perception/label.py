@@ -36,7 +36,6 @@ import numpy as np
 
 from lpmtool import paths
 from lpmtool.errors import BadInput
-from lpmtool.output import display_path
 from lpmtool.symbols.vocabulary import ALL_LABELS, OTHER_LABEL, labels
 
 CLASSES: tuple[str, ...] = (*ALL_LABELS, OTHER_LABEL)
@@ -361,7 +360,7 @@ class LabelClassifier:
             obj.uses_shape = bool(blob.get("uses_shape", False))
             obj.uses_height = bool(blob.get("uses_height", False))
         except (KeyError, TypeError, ValueError, AttributeError, IndexError) as exc:
-            raise BadInput(f"{display_path(Path(path))}: not a label model ({type(exc).__name__}: "
+            raise BadInput(f"{model_files.display(Path(path))}: not a label model ({type(exc).__name__}: "
                            f"{str(exc)[:60]}); {hint}") from None
         if not set(ALL_LABELS) <= set(obj.metadata.get("label_space", ())):
             raise StaleLabelModel(f"{path}: a label model trained before the object kinds (cup, gear, cube, ball) "
