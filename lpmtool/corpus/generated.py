@@ -60,7 +60,8 @@ VERSION = 2
 SEEDS = {"train": 3, "bench": 5, "piles": 7}
 OBJECTS_RANGE = (10, 20)
 #: Extension cases per scene and purpose (module docstring).
-EXTENSION_CASES = {"train": {"plural": 2, "bare": 1}, "bench": {"plural": 2, "bare": 2}}
+EXTENSION_CASES = {"train": {"plural": 2, "bare": 1}, "bench": {"plural": 2, "bare": 2},
+                   "piles": {"plural": 0, "bare": 0}}  # (piles: none, their corpus stays as it was)
 #: Surface variants per bench scene (of its grounded instructions).
 SURFACE_VARIANTS = 3
 #: Reference cases per scene and purpose (pick-up ones; a place with such a landmark may come on top).
