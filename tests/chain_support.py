@@ -1,6 +1,7 @@
 """A CI-sized real chain for end-to-end tests: PyBullet scenes, perception, LPM and SG trained on the shipped
-corpus plus the first generated training scenes; only the label network is a small one fitted on the corpus
-scenes' own crops (the shipped recipe takes minutes). Built once per test process."""
+corpus plus the first generated training scenes, perceiving with the shipped label network (loaded, not
+trained: its recipe takes minutes; `_small_label_model`, a crops-only network fitted on the corpus scenes, serves
+the tests that need one trained in-process). Built once per test process."""
 
 from __future__ import annotations
 
@@ -38,10 +39,12 @@ def small_grounder():
     from lpmtool.grounder import Grounder
     from lpmtool.models.lpm import LanguagePerceptionModel
     from lpmtool.models.sg import SymbolGroundingModel
+    from lpmtool.paths import PACKAGE_DIR
     from lpmtool.perception import Pipeline
+    from lpmtool.perception.label import MODEL_FILE, LabelClassifier
     from lpmtool.training import SG_NEGATIVE_BUDGET, production_instructions, sg_examples
 
-    label = _small_label_model()
+    label = LabelClassifier.load(PACKAGE_DIR / "data" / "models" / MODEL_FILE)  # the shipped network
     pipeline = Pipeline(label_model=label)
     train = production_instructions(generated_scenes=GENERATED_SCENES)
     lpm = LanguagePerceptionModel().fit(train)

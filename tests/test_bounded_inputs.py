@@ -83,11 +83,12 @@ def test_a_fifo_as_the_scene_is_refused_not_waited_on(tmp_path, capsys):
     assert "not a spec file (not a regular file)" in _one_error(capsys)
 
 
-def test_a_folder_as_a_spec_file_is_one_line(tmp_path, capsys):
-    folder = tmp_path / "spec.json"
+def test_a_folder_named_like_a_spec_is_an_observation_folder_and_its_missing_files_are_one_line(tmp_path, capsys):
+    folder = tmp_path / "spec.json"  # a folder is an observation folder, whatever its name (the one loader)
     folder.mkdir()
     assert main(["execute", str(folder), "pick up the green cup"]) == 2
-    assert "not a spec file (a folder)" in _one_error(capsys)
+    error = _one_error(capsys)
+    assert "camera.json: missing" in error and "rgb.png, depth.png and camera.json" in error
 
 
 @pytest.mark.parametrize("option, name, message", [

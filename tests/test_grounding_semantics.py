@@ -87,11 +87,6 @@ def test_an_ambiguous_referent_asks_with_alternatives_that_ground_uniquely(groun
     for complete in (False, True):
         r = grounder.ground("scene01", "pick up the cup", complete=complete, true_ids=TRUE_IDS)
         assert r.status == "ambiguous" and r.constraints == []
-        if sorted(r.true_id(c) for c in r.candidates) == ["o15", "o3", "o4"]:
-            # trained with the extended grammar's extension cases, this small chain (a crops-only label network)
-            # takes the ball o15 for a third cup; models retrained with the real label network on the same 20
-            # generated scenes ask about the two cups in both modes (docs/LANGUAGE.md)
-            pytest.xfail("small test model: the ball o15 taken for a cup")
         assert sorted(r.true_id(c) for c in r.candidates) == ["o3", "o4"]
         assert r.clarification.startswith("which cup: ")
         assert r.alternatives  # at least one candidate described; a candidate without a checked one is named
