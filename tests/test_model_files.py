@@ -2,9 +2,9 @@
 
 A crafted pickle, an npz holding a pickled object array, a header naming an untrusted class and a decompression
 bomb are each refused with a one-line error (exit 2 through the CLI), and nothing in them runs (the marker file
-their payload would write never appears). The shipped models, converted from joblib, predict bit for bit what
-the joblib files predicted over the corpus (`tests/fixtures/shipped_model_outputs.json`, written by the joblib
-models before the conversion)."""
+their payload would write never appears). The shipped models predict bit for bit what they predicted when they
+were shipped (`tests/fixtures/shipped_model_outputs.json`, written by `benchmarks/shipped_outputs.py`; at the
+conversion from joblib it held the joblib files' outputs, which the npz files matched)."""
 
 from __future__ import annotations
 
@@ -156,9 +156,10 @@ def test_the_sg_saves_and_checks_its_feature_version(tmp_path):
         SymbolGroundingModel.load(tmp_path / "sg.npz")
 
 
-def test_the_shipped_models_predict_what_their_joblib_files_did():
+def test_the_shipped_models_predict_what_they_predicted_when_shipped():
     """LPM on every corpus instruction, and the label network and the SG on the complete world models of the
-    chain's test scenes: identical node groundings and label scores (the conversion checked all ten scenes)."""
+    chain's test scenes: identical node groundings and label scores to the fixture `benchmarks/shipped_outputs.py`
+    wrote when they were shipped (at the npz conversion, the joblib files' outputs; since, each `train --ship`)."""
     from chain_support import SCENES
 
     from lpmtool.corpus import load_corpus
