@@ -36,7 +36,7 @@ from pathlib import Path
 
 import nltk
 
-from lpmtool.corpus.records import SPACES, AnnotatorRecord, GoldRecord, InstructionRecord
+from lpmtool.corpus.records import SPACES, AnnotatorRecord, GoldRecord, InstructionRecord, RootGroundings
 from lpmtool.corpus.store import annotator_path, atomic_write_text, jsonl_text, list_annotators, read_log
 from lpmtool.corpus.store import log as store_log
 from lpmtool.corpus.validate import (
@@ -60,7 +60,7 @@ _GOLD_KEYS = frozenset(("instruction", "space", "nodes"))
 
 
 @dataclass
-class Instruction:
+class Instruction(RootGroundings):
     """One instruction with its merged annotations. `tree` and `phrases` are shared between instructions with
     the same text (parse cache): treat them as read-only. (`load_corpus` returns them as `_ParsedOnDemand`,
     which builds both on first use.)"""
@@ -77,16 +77,6 @@ class Instruction:
     #: per space, where the node map in use came from: "gold" or an annotator's name
     source: dict[str, str] = field(default_factory=lambda: {s: "gold" for s in SPACES})
     template: str | None = None
-
-    @property
-    def root_perceptual(self) -> list[str]:
-        """The perception configuration: the root's Γ^P symbols."""
-        return list(self.perceptual.get("/", []))
-
-    @property
-    def constraints(self) -> list[str]:
-        """The root's planning constraints (what grounding accuracy compares)."""
-        return [s for s in self.task.get("/", []) if s.startswith("constraint:")]
 
     def nodes(self, space: str) -> dict[str, list[str]]:
         return self.perceptual if space == "perceptual" else self.task

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from lpmtool.corpus.records import RootGroundings
 from lpmtool.language import Phrase, parse_phrases
 
 #: Construction types the benchmark holds out of training (whole types unseen); the last five are the extended
@@ -28,7 +29,7 @@ MODIFIED_REFERENCE_CASES = {"train": {"nothing": 1, "ambiguous": 2, "grounded": 
 
 
 @dataclass
-class GeneratedInstruction:
+class GeneratedInstruction(RootGroundings):
     """One generated instruction with its gold node maps (true object ids of its scene)."""
 
     id: str
@@ -47,14 +48,6 @@ class GeneratedInstruction:
         if self._phrases is None:
             self._phrases = parse_phrases(self.text, "extended")
         return self._phrases
-
-    @property
-    def root_perceptual(self) -> list[str]:
-        return list(self.perceptual.get("/", []))
-
-    @property
-    def constraints(self) -> list[str]:
-        return [s for s in self.task.get("/", []) if s.startswith("constraint:")]
 
     def to_json(self) -> dict[str, Any]:
         return {"id": self.id, "scene": self.scene, "text": self.text, "perceptual": self.perceptual,

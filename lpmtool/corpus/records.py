@@ -73,6 +73,24 @@ def check_nodes(nodes: Any, where: str) -> dict[str, list[str]]:
     return nodes
 
 
+class RootGroundings:
+    """The root's annotations of an instruction that carries per-node maps ``perceptual`` and ``task`` (a corpus
+    instruction and a generated one alike)."""
+
+    perceptual: dict[str, list[str]]
+    task: dict[str, list[str]]
+
+    @property
+    def root_perceptual(self) -> list[str]:
+        """The perception configuration: the root's Γ^P symbols."""
+        return list(self.perceptual.get("/", []))
+
+    @property
+    def constraints(self) -> list[str]:
+        """The root's planning constraints (what grounding accuracy compares)."""
+        return [s for s in self.task.get("/", []) if s.startswith("constraint:")]
+
+
 @dataclass(frozen=True)
 class InstructionRecord:
     """A line of ``instructions.jsonl``."""
