@@ -226,6 +226,80 @@ class _Job:
     scale: float
 
 
+@dataclass
+class _Packed:
+    """The points of the ICP jobs still running, packed for one vectorised step (see `_icp_batch`)."""
+
+    live: np.ndarray  # indices of the running jobs
+    pts: np.ndarray  # (N, 4) their points, homogeneous: q = [aR | b] @ p
+    seg: np.ndarray  # (N,) each point's position in `live`
+    counts: np.ndarray  # (L,) each running job's number of points
+    starts: np.ndarray  # (L,) first row of each running job
+    spans: list[tuple[int, int]]  # each running job's rows
+    groups: list[tuple[str, np.ndarray]]  # the rows of each model kind
+    scal_pt: np.ndarray  # (N,) whether the point's model fits its scale
+    eye_live: np.ndarray  # (L, 7, 7)
+    cols: np.ndarray  # (N, 8) per point: the Jacobian's 7 columns and the residual
+
+
+def _pack(jobs: Sequence[_Job], active: np.ndarray, counts: np.ndarray, kind_ids: np.ndarray,
+          kind_names: list[str], scalable: np.ndarray) -> _Packed | None:
+    """Pack the points of the jobs still running (None when none is)."""
+    live = np.flatnonzero(active)
+    if not live.size:
+        return None
+    pts = np.concatenate([jobs[i].points for i in live])
+    pts = np.concatenate([pts, np.ones((len(pts), 1))], axis=1)
+    seg = np.repeat(np.arange(len(live)), counts[live])
+    ends = np.cumsum(counts[live])
+    starts = ends - counts[live]
+    spans = list(zip(starts.tolist(), ends.tolist(), strict=True))
+    kind_pt = kind_ids[live][seg]
+    order = np.argsort(kind_pt, kind="stable")
+    bounds = np.searchsorted(kind_pt[order], np.arange(len(kind_names) + 1))
+    groups = [(kind_names[k], order[bounds[k]:bounds[k + 1]]) for k in range(len(kind_names))
+              if bounds[k + 1] > bounds[k]]
+    return _Packed(live, pts, seg, counts[live], starts, spans, groups, scalable[live][seg],
+                   np.broadcast_to(np.eye(7), (len(live), 7, 7)), np.empty((len(pts), 8)))
+
+
+def _icp_rows(packed: _Packed, affine: np.ndarray, a_live: np.ndarray, tau: float,
+              models: dict[str, ShapeModel], catalogue: tuple[np.ndarray, np.ndarray, dict[str, int]]
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One ICP step's correspondences for the running jobs: per job its residual, its inlier weight and its
+    normal matrix Jᵀ W J in [:7, :7] with the gradient Jᵀ W r in [:7, 7]."""
+    cat_points, cat_normals, offsets = catalogue
+    seg, cols = packed.seg, packed.cols
+    q = np.einsum("nj,nij->ni", packed.pts, affine[seg])
+    dist = np.empty(len(q))
+    idx = np.empty(len(q), dtype=np.int64)
+    for kind, rows in packed.groups:
+        d, ix = _tree(models[kind]).query(q[rows], eps=QUERY_EPS)
+        dist[rows], idx[rows] = d, ix + offsets[kind]
+    n = cat_normals[idx]
+    r = np.einsum("ni,ni->n", q - cat_points[idx], n)
+    # The steps weigh points by their point-to-plane distance (Tukey; it lets a far seed slide into place),
+    # but the residual that ranks seeds counts a point far from every model point by that distance
+    # (otherwise an upside-down cup's rim plane "explains" the inner floor). Scene metres throughout.
+    a_pt = a_live[seg]
+    abs_r = np.abs(r)
+    u = abs_r / (a_pt * tau)
+    w = np.where(u < 1, (1 - u * u) ** 2, 0.0)
+    err = np.where(dist < PLANE_REACH * a_pt, abs_r, dist) / a_pt
+    residual = np.add.reduceat(np.minimum(err, tau), packed.starts) / packed.counts
+    wsum = np.add.reduceat(w, packed.starts)
+    cols[:, 0] = q[:, 1] * n[:, 2] - q[:, 2] * n[:, 1]
+    cols[:, 1] = q[:, 2] * n[:, 0] - q[:, 0] * n[:, 2]
+    cols[:, 2] = q[:, 0] * n[:, 1] - q[:, 1] * n[:, 0]
+    cols[:, 3:6] = n
+    cols[:, 6] = np.where(packed.scal_pt, np.einsum("ni,ni->n", q, n), 0.0)  # a rigid model's scale column is 0
+    cols[:, 7] = r
+    weighted = cols * w[:, None]
+    # per job, one product of its own rows (the same rows, so the same sums, in any batch)
+    normal = np.stack([cols[s0:s1].T @ weighted[s0:s1] for s0, s1 in packed.spans])
+    return residual, wsum, normal
+
+
 def _icp_batch(jobs: Sequence[_Job], iterations: int, models: dict[str, ShapeModel]
                ) -> list[tuple[np.ndarray, np.ndarray, float, float]]:
     """Robust point-to-plane ICP in the model frame for every job at once; per job (rotation, translation,
@@ -239,7 +313,7 @@ def _icp_batch(jobs: Sequence[_Job], iterations: int, models: dict[str, ShapeMod
     """
     if not jobs:
         return []
-    cat_points, cat_normals, offsets = _catalogue_arrays(models)
+    catalogue = _catalogue_arrays(models)
     n_jobs = len(jobs)
     counts = np.array([len(j.points) for j in jobs])
     # scene -> model: q = a * R @ p + b  (a = 1 / scale)
@@ -257,61 +331,21 @@ def _icp_batch(jobs: Sequence[_Job], iterations: int, models: dict[str, ShapeMod
     doubling = np.ones((n_jobs, 7, 7))
     doubling[scalable, 6, 6] = 2.0
     active = np.ones(n_jobs, dtype=bool)
-    live = None
+    packed = None
     for it in range(iterations):
-        if live is None or len(live) != int(active.sum()):  # (re)pack the points of the jobs still running
-            live = np.flatnonzero(active)
-            if not live.size:
+        if packed is None or len(packed.live) != int(active.sum()):  # (re)pack the jobs still running
+            packed = _pack(jobs, active, counts, kind_ids, kind_names, scalable)
+            if packed is None:
                 break
-            pts = np.concatenate([jobs[i].points for i in live])
-            pts = np.concatenate([pts, np.ones((len(pts), 1))], axis=1)  # homogeneous: q = [aR | b] @ p
-            seg = np.repeat(np.arange(len(live)), counts[live])
-            ends = np.cumsum(counts[live])
-            starts = ends - counts[live]
-            spans = list(zip(starts.tolist(), ends.tolist(), strict=True))
-            kind_pt = kind_ids[live][seg]
-            order = np.argsort(kind_pt, kind="stable")
-            bounds = np.searchsorted(kind_pt[order], np.arange(len(kind_names) + 1))
-            groups = [(kind_names[k], order[bounds[k]:bounds[k + 1]]) for k in range(len(kind_names))
-                      if bounds[k + 1] > bounds[k]]
-            scal_pt = scalable[live][seg]
-            eye_live = np.broadcast_to(np.eye(7), (len(live), 7, 7))
-            cols = np.empty((len(pts), 8))  # per point: the Jacobian's 7 columns and the residual
+        live = packed.live
         tau = ROBUST_START + (ROBUST_END - ROBUST_START) * it / max(1, iterations - 1)
         affine = np.concatenate([a[live, None, None] * rs[live], b[live][:, :, None]], axis=2)  # (L, 3, 4)
-        q = np.einsum("nj,nij->ni", pts, affine[seg])
-        dist = np.empty(len(q))
-        idx = np.empty(len(q), dtype=np.int64)
-        for kind, rows in groups:
-            d, ix = _tree(models[kind]).query(q[rows], eps=QUERY_EPS)
-            dist[rows], idx[rows] = d, ix + offsets[kind]
-        n = cat_normals[idx]
-        r = np.einsum("ni,ni->n", q - cat_points[idx], n)
-        # The steps weigh points by their point-to-plane distance (Tukey; it lets a far seed slide into place),
-        # but the residual that ranks seeds counts a point far from every model point by that distance
-        # (otherwise an upside-down cup's rim plane "explains" the inner floor). Scene metres throughout.
-        a_pt = a[live][seg]
-        abs_r = np.abs(r)
-        u = abs_r / (a_pt * tau)
-        w = np.where(u < 1, (1 - u * u) ** 2, 0.0)
-        err = np.where(dist < PLANE_REACH * a_pt, abs_r, dist) / a_pt
-        residual[live] = np.add.reduceat(np.minimum(err, tau), starts) / counts[live]
-        wsum = np.add.reduceat(w, starts)
+        residual[live], wsum, normal = _icp_rows(packed, affine, a[live], tau, models, catalogue)
         step = wsum >= 6  # fewer inliers than this: the job stops where it is
-        cols[:, 0] = q[:, 1] * n[:, 2] - q[:, 2] * n[:, 1]
-        cols[:, 1] = q[:, 2] * n[:, 0] - q[:, 0] * n[:, 2]
-        cols[:, 2] = q[:, 0] * n[:, 1] - q[:, 1] * n[:, 0]
-        cols[:, 3:6] = n
-        cols[:, 6] = np.where(scal_pt, np.einsum("ni,ni->n", q, n), 0.0)  # a rigid model's scale column is 0
-        cols[:, 7] = r
-        weighted = cols * w[:, None]
-        # per job, one product of its own rows (the same rows, so the same sums, in any batch): the normal
-        # matrix Jᵀ W J in [:7, :7] and the gradient Jᵀ W r in [:7, 7]
-        normal = np.stack([cols[s0:s1].T @ weighted[s0:s1] for s0, s1 in spans])
         # Damping: the scale is not observable on its own from a one-sided view (a cube's visible faces move
         # together with the scale and a translation along their diagonal), so each step changes it only as much
         # as the data insist; the pose parameters get a negligible ridge.
-        h = (normal[:, :7, :7] + (1e-6 * wsum)[:, None, None] * eye_live) * doubling[live]
+        h = (normal[:, :7, :7] + (1e-6 * wsum)[:, None, None] * packed.eye_live) * doubling[live]
         g = normal[:, :7, 7]
         if not step.all():
             h, g = h[step], g[step]
