@@ -185,3 +185,20 @@ def test_eval_of_a_single_world_is_one_line_and_exit_2(tmp_path, capsys):
     assert main(["h2sl", "eval", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "needs examples of at least 2 worlds, found 1" in err
+
+
+@pytest.mark.parametrize(("options", "message"), [
+    (["--beam", "0"], "--beam 0: must be 1 to 64"),
+    (["--beam", "65"], "--beam 65: must be 1 to 64"),
+    (["--beam", "-3"], "--beam -3: must be 1 to 64"),
+    (["--seed", "-1"], "--seed -1: must be 0 to 4294967295"),
+    (["--seed", str(2**32)], f"--seed {2**32}: must be 0 to 4294967295"),
+])
+def test_unbounded_options_are_one_line_and_exit_2_before_any_training(tmp_path, capsys, options, message):
+    write_corpus(tmp_path, n_worlds=2, seed=1)
+    assert main(["h2sl", "eval", str(tmp_path), "--folds", "2", *options]) == 2
+    out = capsys.readouterr()
+    assert out.out == ""
+    assert out.err.strip().splitlines() == [f"lpmtool: error: {message} (h2sl's default is 4)"
+                                            if "beam" in message else f"lpmtool: error: {message}"]
+    assert "fold 1/2" not in out.err  # refused before the corpus is read or a fold trained

@@ -8,6 +8,21 @@ import typer
 
 from lpmtool.commands._output import JSON_HELP, emit_json
 
+#: the largest `--seed` (numpy refuses a negative seed; 32 bits are plenty for a fold assignment)
+MAX_SEED = 2**32 - 1
+
+
+def check_options(*, beam: int, seed: int) -> None:
+    """The bounded options, checked before the corpus is read: `--beam` 1 to `MAX_BEAM_WIDTH` (the search's cost
+    grows faster than the beam), `--seed` 0 to `MAX_SEED`; otherwise a one-line `BadInput` (exit 2)."""
+    from lpmtool.dcg.search import MAX_BEAM_WIDTH
+    from lpmtool.errors import BadInput
+
+    if not 1 <= beam <= MAX_BEAM_WIDTH:
+        raise BadInput(f"--beam {beam}: must be 1 to {MAX_BEAM_WIDTH} (h2sl's default is 4)")
+    if not 0 <= seed <= MAX_SEED:
+        raise BadInput(f"--seed {seed}: must be 0 to {MAX_SEED}")
+
 
 def register(app: typer.Typer) -> None:
     h2sl_app = typer.Typer(help="Head to head with h2sl (the reference C++ DCG): read its corpus, cross-validate.",
@@ -18,8 +33,8 @@ def register(app: typer.Typer) -> None:
         directory: Path = typer.Argument(..., help="h2sl's corpus folder (data/training/manipulation_corpus: "
                                          "example_*.xml)."),
         folds: int = typer.Option(5, "--folds", help="Cross-validation folds, by world (2 .. number of worlds)."),
-        seed: int = typer.Option(0, "--seed", help="Seed of the fold assignment and of training."),
-        beam: int = typer.Option(4, "--beam", min=1, help="Beam width (h2sl's default is 4)."),
+        seed: int = typer.Option(0, "--seed", help=f"Seed of the fold assignment and of training (0 to {MAX_SEED})."),
+        beam: int = typer.Option(4, "--beam", help="Beam width, 1 to 64 (h2sl's default is 4)."),
         seed_lexicon: bool = typer.Option(True, "--seed-lexicon/--no-seed-lexicon",
                                           help="Use the seed lexicon of numerals, ordinals, relation and container "
                                           "words beside the learned one (lpmtool/h2sl/words.py)."),
@@ -34,6 +49,7 @@ def register(app: typer.Typer) -> None:
 
         from lpmtool.h2sl import cross_validate, read_corpus
 
+        check_options(beam=beam, seed=seed)
         examples = read_corpus(directory)
         result = cross_validate(examples, folds=folds, seed=seed, beam_width=beam, seed_lexicon=seed_lexicon,
                                 nonempty_root=nonempty_root, progress=lambda m: print(m, file=sys.stderr, flush=True)).summary()
