@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import pytest
 
 from lpmtool.experiments import bounds
@@ -159,3 +160,74 @@ def test_eval_writes_the_bounds_section(tmp_path):
     for unit, cost in res.bounds.pop("costs").items():
         assert loaded["costs"][unit] == pytest.approx(cost, nan_ok=True)
     assert {k: v for k, v in loaded.items() if k != "costs"} == pytest.approx(res.bounds, nan_ok=True)
+
+
+@dataclass
+class _PosedP(_P):
+    posed: list[str] | None = None
+
+
+@dataclass
+class _PosedG(_G):
+    pose_calls: list[tuple[str, int, float]] | None = None
+
+
+def _synthetic_run(seed: int, noise: float):
+    """A run whose batches follow a known cost law, with multiplicative noise within ±`noise`: complete runs of
+    8–20 candidates (one batch per unit), adaptive runs that colour every candidate and, after grounding,
+    register one or two of them. Registration costs more per candidate in large batches (lockstep iterations
+    run until the slowest candidate converges), so a line fitted on the complete batches alone has a fixed cost
+    far above what one small batch pays: the bug of the ninth session's bound."""
+    rng = np.random.default_rng(seed)
+
+    def law(unit: str, n: int) -> float:
+        base = {"color": 5e-4 + 1e-4 * n,
+                "pose6": 2e-3 + 3e-3 * n + (8e-3 * (n - 6) if n > 6 else 0.0),
+                "label": 1e-3 + 4e-4 * n, "geometry": 1.5e-3 + 4e-4 * n,
+                "prep:points": 1e-4 + 1e-4 * n, "prep:obb": 2e-4 + 2e-4 * n}[unit]
+        return base * (1 + rng.uniform(-noise, noise))
+
+    complete, adaptive, perception, grounding = {}, [], [], []
+    for k in range(6):
+        n = int(rng.integers(8, 21))
+        scene = f"s{k}"
+        wm = _complete([("red" if i < 2 else "blue") for i in range(n)], {})
+        wm.scene_id = scene
+        wm.unit_calls = [(u, n, law(u, n)) for u in ("color", "label", "geometry", "prep:points", "prep:obb",
+                                                      "pose6")]
+        seg = 0.02
+        t4 = seg + sum(s for _, _, s in wm.unit_calls) + 0.002  # (and the pipeline's own bookkeeping)
+        complete[scene] = wm
+        for posed in (["c1"], ["c1", "c2"]):
+            calls = [("color", n, law("color", n))]
+            pose = [(u, len(posed), law(u, len(posed))) for u in ("label", "geometry", "prep:points", "prep:obb",
+                                                                  "pose6")]
+            adaptive.append(WorldModel(scene, [], [], unit_calls=calls))
+            t2 = seg + sum(s for _, _, s in calls + pose) + 0.001
+            perception.append(_PosedP(scene, ["pd:6dof|cd:red"], 0.0005, t2, t4, seg, seg, posed=posed))
+            grounding.append(_PosedG(len(posed), n, _sg_cost(len(posed)), _sg_cost(n), pose_calls=pose))
+    t12 = sum(r.t1_s + r.t2_s for r in perception)
+    measured = {"perception_ratio": sum(r.t4_s for r in perception) / t12, "sg_ratio": 1.0}
+    return perception, grounding, complete, adaptive, measured
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_the_bound_is_not_below_the_ratio_its_run_measured(seed, monkeypatch):
+    perception, grounding, complete, adaptive, measured = _synthetic_run(seed, noise=0.05)
+    # the ninth session's fit (complete batches only, every deferred registration priced at their fixed cost)
+    only_complete = bounds.perception_costs(complete.values())
+    monkeypatch.setattr(bounds, "perception_costs", lambda wms, calls=(): only_complete)
+    old = bounds.corpus_bounds(perception, grounding, complete, measured, adaptive)
+    monkeypatch.undo()
+    assert old.perception_bound < old.perception_measured  # not a bound
+    assert old.t2_predicted_max > 1.1  # and the check says so: it over-prices the adaptive runs
+    b = bounds.corpus_bounds(perception, grounding, complete, measured, adaptive)
+    # fitted on both configurations (and the registrations after grounding), the model predicts every T2 within
+    # X = 10%; then the bound is at least measured / (1 + X) (the ratio of sums), here above the measured ratio
+    assert b.t2_predicted_max <= 1.1 and b.t4_predicted_median < 1.0  # (the line under-prices big batches)
+    assert b.perception_bound >= b.perception_measured / b.t2_predicted_max
+    assert b.perception_bound >= b.perception_measured
+    assert b.costs["pose6"]["samples"] == len(complete) + sum(len(g.pose_calls) // 5 for g in grounding)
+    assert b.costs["pose6"]["median_error"] < 0.5 and b.costs["pose6"]["rms_s"] > 0
+    text = "\n".join(bounds.bounds_markdown(b))
+    assert "The cost model against the run" in text and "rms residual (ms)" in text

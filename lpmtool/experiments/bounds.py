@@ -136,12 +136,17 @@ def needed_share(configuration: Sequence[str], complete: Any) -> float:
 
 @dataclass(frozen=True)
 class Cost:
-    """Seconds of one call: ``fixed_s + per_item_s · items + per_place_s · places`` (fitted by `fit_cost`)."""
+    """Seconds of one call: ``fixed_s + per_item_s · items + per_place_s · places`` (fitted by `fit_cost`), with
+    the fit's quality: the root mean square of its residuals (``rms_s``, over the samples it kept), the median
+    of |residual| / measured (``median_error``) and how many samples it set aside as stalls (``stalls``)."""
 
     fixed_s: float
     per_item_s: float
     per_place_s: float = 0.0
     samples: int = 0
+    rms_s: float = math.nan
+    median_error: float = math.nan
+    stalls: int = 0
 
     def __call__(self, items: float, places: float = 0.0, *, fixed: bool = True) -> float:
         return (self.fixed_s if fixed else 0.0) + self.per_item_s * items + self.per_place_s * places
@@ -151,10 +156,14 @@ class Cost:
 
 
 def fit_cost(samples: Sequence[tuple[float, ...]], *, places: bool = False) -> Cost:
-    """Non-negative least squares of seconds on (1, items[, places]) over `samples` of (items[, places], s).
+    """Non-negative least squares of seconds on (1, items[, places]) over `samples` of (items[, places], s), in
+    relative terms (each sample's residual divided by its measured seconds).
 
-    One refit without the samples far above the first fit (residual over 5 median absolute deviations: a call
-    the shared machine preempted) keeps a single stall from setting a unit's fixed cost."""
+    Relative, because a bound is only as good as the model's prediction of the small batches an adaptive run
+    makes: an absolute fit lets the few large batches of complete runs set the line, and one small batch can be
+    over-priced by more than its own cost. One refit without the samples far above the first fit (relative
+    residual over 5 median absolute deviations: a call the shared machine preempted) keeps a single stall from
+    setting a unit's fixed cost."""
     from scipy.optimize import nnls
 
     rows = [(1.0, float(x[0]), float(x[1]) if places else 0.0, float(x[-1])) for x in samples]
@@ -162,21 +171,32 @@ def fit_cost(samples: Sequence[tuple[float, ...]], *, places: bool = False) -> C
         return Cost(math.nan, math.nan, math.nan if places else 0.0, 0)
     a = np.array([r[:3] for r in rows]) if places else np.array([r[:2] for r in rows])
     y = np.array([r[3] for r in rows])
-    coef, _ = nnls(a, y)
-    resid = y - a @ coef
+    w = 1.0 / np.maximum(y, 1e-9)  # (a zero-second sample, a unit on nobody, weighs like a nanosecond)
+    coef, _ = nnls(a * w[:, None], y * w)
+    resid = (y - a @ coef) * w
     mad = float(np.median(np.abs(resid - np.median(resid))))
     keep = resid <= np.median(resid) + 5 * max(mad, 1e-9)
     if keep.sum() >= a.shape[1] and not keep.all():
-        coef, _ = nnls(a[keep], y[keep])
-    return Cost(float(coef[0]), float(coef[1]), float(coef[2]) if places else 0.0, len(rows))
+        coef, _ = nnls(a[keep] * w[keep, None], y[keep] * w[keep])
+    else:
+        keep = np.ones(len(y), dtype=bool)
+    resid = (y - a @ coef)[keep]
+    return Cost(float(coef[0]), float(coef[1]), float(coef[2]) if places else 0.0, len(rows),
+                rms_s=float(np.sqrt(np.mean(resid ** 2))), median_error=float(np.median(np.abs(resid * w[keep]))),
+                stalls=int(len(y) - keep.sum()))
 
 
-def perception_costs(world_models: Iterable[Any]) -> dict[str, Cost]:
-    """Per unit (and ``prep:<preparation>``): its cost fitted on every batch the world models' runs logged."""
+def perception_costs(world_models: Iterable[Any], calls: Iterable[tuple[str, int, float]] = ()) -> dict[str, Cost]:
+    """Per unit (and ``prep:<preparation>``): its cost fitted on every batch the world models' runs logged, and
+    on `calls` (batches logged elsewhere: the registrations a demand-driven run made after grounding).
+
+    Fit on both configurations of a run (complete and adaptive): a complete run's batches hold every candidate,
+    an adaptive run's often one or two, and a fixed cost per call fitted on large batches alone is not what a
+    small batch pays (the 6-DOF unit's fixed cost came out at 39 ms from the complete batches, and every
+    deferred registration of one object was priced at it: a "bound" of 1.38 below a measured 2.49)."""
     samples: dict[str, list[tuple[int, float]]] = {}
-    for wm in world_models:
-        for unit, n, seconds in getattr(wm, "unit_calls", ()) or ():
-            samples.setdefault(unit, []).append((n, seconds))
+    for unit, n, seconds in [c for wm in world_models for c in getattr(wm, "unit_calls", ()) or ()] + list(calls):
+        samples.setdefault(unit, []).append((n, seconds))
     return {unit: fit_cost(xs) for unit, xs in sorted(samples.items())}
 
 
@@ -233,6 +253,14 @@ class Bounds:
     perception_ceiling: float = math.nan
     perception_ex_seg_measured: float = math.nan
     perception_ex_seg_bound: float = math.nan
+    #: the cost model's prediction of each configuration's measured time, predicted / measured over the
+    #: instructions (median and largest): T2 (segmentation + the units the bound charges) and T4 (segmentation
+    #: + the complete run's logged batches). The bound is at least measured / max T2 ratio: where the model
+    #: predicts every T2 within X% (max ≤ 1 + X), the bound cannot fall more than that below the measured ratio
+    t2_predicted_median: float = math.nan
+    t2_predicted_max: float = math.nan
+    t4_predicted_median: float = math.nan
+    t4_predicted_max: float = math.nan
     costs: dict[str, dict[str, float]] = field(default_factory=dict)  # unit (or "sg") -> `Cost.to_dict`
 
     @property
@@ -258,6 +286,15 @@ class Bounds:
         return cls(**{k: d[k] for k in cls.__dataclass_fields__ if k in d})
 
 
+def batches_cost(calls: Iterable[tuple[str, int, float]], costs: Mapping[str, Cost]) -> float:
+    """What the cost model predicts for a run's logged batches (unit, candidates, seconds)."""
+    return sum(costs[unit](n) for unit, n, _ in calls if unit in costs and n)
+
+
+def _median(xs: Sequence[float]) -> float:
+    return float(np.median(xs)) if len(xs) else math.nan
+
+
 def _ratio(num: float, den: float) -> float:
     return num / den if den > 0 and math.isfinite(num) and math.isfinite(den) else math.nan
 
@@ -267,9 +304,12 @@ def corpus_bounds(perception: Sequence[Any], grounding: Sequence[Any], complete:
     """Bounds of a run from its cost model: experiment 2 records (`perception`), experiment 3 records
     (`grounding`), the complete world models (`complete`: scene -> Υ), the adaptive ones (`adaptive`: their
     logged batches join the fit) and the run's headline ratios (`measured`)."""
-    costs = perception_costs([*complete.values(), *adaptive])
+    pose_calls = [tuple(c) for g in grounding for c in getattr(g, "pose_calls", ()) or ()]
+    costs = perception_costs([*complete.values(), *adaptive], pose_calls)
     t4 = t12 = t4_ex = t12_ex = need = need_ex = need_per_item = 0.0
     counted = 0
+    predicted2: list[float] = []
+    predicted4: list[float] = []
     for r in perception:
         wm = complete.get(r.scene)
         if wm is None:
@@ -286,6 +326,9 @@ def corpus_bounds(perception: Sequence[Any], grounding: Sequence[Any], complete:
         t12_ex += getattr(r, "t1_s", 0.0) + getattr(r, "t2_s", 0.0) - seg2
         need += seg2 + units
         need_ex += units
+        if r.t2_s > 0 and r.t4_s > 0:
+            predicted2.append((seg2 + units) / r.t2_s)
+            predicted4.append((seg4 + batches_cost(wm.unit_calls, costs)) / r.t4_s)
         need_per_item += seg2 + adaptive_cost(r.configuration, wm, costs, fixed=False, posed=posed)
     sg = sg_costs(grounding)
     sg_a = sum(sg(r.adaptive_objects, sg_places(r.adaptive_objects)) for r in grounding)
@@ -302,6 +345,8 @@ def corpus_bounds(perception: Sequence[Any], grounding: Sequence[Any], complete:
                   perception_ceiling=_ratio(t4, need_per_item) if counted else math.nan,
                   perception_ex_seg_measured=_ratio(t4_ex, t12_ex) if counted else math.nan,
                   perception_ex_seg_bound=_ratio(t4_ex, need_ex) if counted else math.nan,
+                  t2_predicted_median=_median(predicted2), t2_predicted_max=max(predicted2, default=math.nan),
+                  t4_predicted_median=_median(predicted4), t4_predicted_max=max(predicted4, default=math.nan),
                   costs={**{u: c.to_dict() for u, c in costs.items()}, **({"sg": sg.to_dict()} if grounding else {})})
 
 
@@ -328,12 +373,21 @@ def bounds_markdown(b: Bounds) -> list[str]:
     if math.isfinite(b.sg_symbol_bound):
         lines += ["", f"The symbol-counting SG bound of earlier runs (|Γ^S(Υ)| / |Γ^S(Υ*)|) would be "
                   f"{f(b.sg_symbol_bound)}: it prices an object row like a place row."]
+    if math.isfinite(b.t2_predicted_max):
+        lines += ["", f"The cost model against the run (predicted / measured time per instruction): adaptive T2 "
+                  f"median {f(b.t2_predicted_median)}, largest {f(b.t2_predicted_max)}; complete T4 median "
+                  f"{f(b.t4_predicted_median)}, largest {f(b.t4_predicted_max)}. Below 1 the run spends time the "
+                  "model does not price (Python between the units); a T2 prediction above 1 + X would let the "
+                  "bound fall up to that factor below the measured ratio."]
     if b.costs:
-        lines += ["", "Fitted costs (batches logged by this run's perception; the SG per phrase):", "",
-                  "| unit | fixed per call (ms) | per candidate (ms) | per place (µs) | samples |",
-                  "|---|---|---|---|---|"]
+        lines += ["", "Fitted costs (batches logged by this run's perception, complete and adaptive runs and the "
+                  "registrations after grounding; the SG per phrase), with each fit's residuals:", "",
+                  "| unit | fixed per call (ms) | per candidate (ms) | per place (µs) | samples | rms residual (ms) "
+                  "| median \\|residual\\| / measured | stalls set aside |",
+                  "|---|---|---|---|---|---|---|---|"]
         for unit, c in b.costs.items():
             place = f(1e6 * c.get("per_place_s", 0.0), 3) if unit == "sg" else "—"
             lines.append(f"| {unit} | {f(1e3 * c['fixed_s'], 3)} | {f(1e3 * c['per_item_s'], 3)} | {place} | "
-                         f"{int(c.get('samples', 0))} |")
+                         f"{int(c.get('samples', 0))} | {f(1e3 * c.get('rms_s', math.nan), 3)} | "
+                         f"{f(c.get('median_error', math.nan))} | {int(c.get('stalls', 0))} |")
     return lines

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 from lpmtool.experiments.exp1_lpm_accuracy import LooResult
 from lpmtool.experiments.progress import Reporter
@@ -70,21 +70,31 @@ def perceive_adaptive(toolkit: Toolkit, observation: Any, configuration: Any) ->
     return toolkit.perceive(observation, configuration)
 
 
+class DeferredPose(NamedTuple):
+    """What registering the objects the constraints name cost (`time_deferred_pose`)."""
+
+    seconds: float  # median over the repeats
+    posed: list[str]  # the world-model ids registered
+    calls: list[tuple[str, int, float]]  # the batches every repeat logged (unit, candidates, seconds)
+
+
 def time_deferred_pose(toolkit: Toolkit, observation: Any, configuration: Any, ids: Sequence[str],
-                       repeats: int) -> tuple[float, list[str]]:
+                       repeats: int) -> DeferredPose:
     """Median seconds of registering the objects `ids` after grounding (the deferred pd:6dof), each repeat on
-    a freshly perceived Υ* so that no preparation is reused, and the ids registered ([] and 0 s: nothing)."""
+    a freshly perceived Υ* so that no preparation is reused, the ids registered ([] and 0 s: nothing) and the
+    batches the registrations logged (the small batches `lpmtool.experiments.bounds` fits each unit on too)."""
     if not ids or not hasattr(toolkit, "pose_objects") or not configuration:
-        return 0.0, []
-    times, posed = [], []
+        return DeferredPose(0.0, [], [])
+    times, posed, calls = [], [], []
     for _ in range(max(repeats, 1)):
         world_model = perceive_adaptive(toolkit, observation, configuration)  # untimed: T2 timed it already
         if getattr(world_model, "deferred", None) is None:
-            return 0.0, []
+            return DeferredPose(0.0, [], [])
         out, s = timed(toolkit.pose_objects, world_model, list(ids))
         times.append(reported_seconds(out.timings, "deferred_pose_s", s) if out is not world_model else 0.0)
         posed = [o.id for o in out.objects if o.has("orientation")]
-    return median(times), posed
+        calls += list(getattr(out, "unit_calls", ()) or ())[len(getattr(world_model, "unit_calls", ()) or ()):]
+    return DeferredPose(median(times), posed, calls)
 
 
 def add_deferred_pose(perception: Sequence[PerceptionRecord], grounding: Sequence[Any]) -> None:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -51,6 +51,8 @@ class GroundingRecord:
     # demand-driven pose: median seconds of registering the objects the Υ* constraints name, and their ids
     t2_pose_s: float = 0.0
     posed: list[str] | None = None
+    # the batches those registrations logged (unit, candidates, seconds): `lpmtool.experiments.bounds` fits on them
+    pose_calls: list[tuple[str, int, float]] = field(default_factory=list)
 
     @property
     def adaptive_correct(self) -> bool:
@@ -213,14 +215,14 @@ def run_grounding(instructions: Sequence[Any], models: Mapping[str, Any], adapti
             g_star, t3, t3_total = _ground_timed(model, inst.phrases, y_star, repeats)
             g, t5, t5_total = _ground_timed(model, inst.phrases, y, repeats)
             match_star = toolkit.match(y_star, ground_truths[inst.scene])
-            pose_s, posed = 0.0, None
+            pose_s, posed, pose_calls = 0.0, None, []
             if hasattr(toolkit, "pose_objects"):  # demand-driven pose: pd:6dof waits for these constraints' objects
                 from lpmtool.experiments.exp2_perception import time_deferred_pose
                 from lpmtool.grounder import constraint_objects
 
                 named = constraint_objects([str(c) for c in getattr(g_star, "constraints", []) or []])
-                pose_s, posed = time_deferred_pose(toolkit, toolkit.observation(inst.scene),
-                                                   list(y_star.configuration), named, repeats)
+                pose_s, posed, pose_calls = time_deferred_pose(toolkit, toolkit.observation(inst.scene),
+                                                               list(y_star.configuration), named, repeats)
             records.append(GroundingRecord(
                 instruction=inst.id, scene=inst.scene, complexity=len(ground_truths[inst.scene].objects),
                 phrases=len(list(inst.phrases.walk())), t3_phrase_s=t3, t5_phrase_s=t5, t3_total_s=t3_total,
@@ -228,7 +230,7 @@ def run_grounding(instructions: Sequence[Any], models: Mapping[str, Any], adapti
                 adaptive_constraints=true_constraints(g_star, match_star),
                 complete_constraints=true_constraints(g, matches_complete[inst.scene]),
                 adaptive_objects=len(y_star.objects), complete_objects=len(y.objects), t2_pose_s=pose_s,
-                posed=posed))
+                posed=posed, pose_calls=pose_calls))
             advance(1)
     return records
 

@@ -102,7 +102,7 @@ def run_scaling(toolkit: Toolkit, instructions: Sequence[Any], lpm: Any, sg: Any
                 g_star, t3 = _per_phrase(sg, inst.phrases, adaptive, repeats)
                 g, t5 = _per_phrase(sg, inst.phrases, complete, repeats)
                 # demand-driven pose: registering what the constraints name is part of adaptive perception
-                pose_s, posed = time_deferred_pose(
+                pose_s, posed, _ = time_deferred_pose(
                     toolkit, obs, list(adaptive.configuration),
                     constraint_objects([str(c) for c in getattr(g_star, "constraints", []) or []]), repeats)
                 record = ScalingRecord(
