@@ -86,3 +86,22 @@ def test_two_objects_alike_behind_one_are_not_joined():
     obs, mask = render(_behind_a_can(Prim("box", (0.08, 0.09), (0.05, 0.05, 0.05), BLUE),
                                      Prim("box", (0.08, -0.09), (0.05, 0.05, 0.05), BLUE)))
     assert _owners(segment(obs, {"join_occluded": 1}), mask) == [0, 1, 2]
+
+
+def test_a_depth_step_under_the_link_distance_across_a_colour_edge_separates():
+    """Benchmark pile pile90013: two gears lean on a box and a sugar packet a few millimetres off them; depth
+    links join each to its neighbour, the step at the gear's silhouette (`_neighbour_jump`) with the colour edge
+    separates them."""
+    from lpmtool import world
+    from lpmtool.evaluation.matching import score_segmentation
+    from lpmtool.perception.segmentation import segment as seg_of
+
+    class _WM:  # a world model's shape for the scorer: objects with pixels
+        def __init__(self, seg):
+            self.objects = seg.candidates
+
+    obs, truth = world.get_observation("pile90013"), world.get_ground_truth("pile90013")
+    merged = {i.split(":")[-1] for i in score_segmentation(_WM(seg_of(obs, {"jump": 1.0})), truth).merged_ids}
+    assert {"o10", "o20"} <= merged
+    score = score_segmentation(_WM(seg_of(obs)), truth)
+    assert not {"o10", "o20"} & {i.split(":")[-1] for i in score.merged_ids}

@@ -13,7 +13,12 @@ to either side
   than ``chroma``, or in brightness by more than a factor ``brightness`` where one side is nearly grey (a white
   object against a coloured one is told by chromaticity, white against grey by brightness), and
 - have 3-D points whose chord passes more than ``concavity`` (m) in front of the pixel's own point (measured
-  along its viewing ray), i.e. the surface is concave there.
+  along its viewing ray), i.e. the surface is concave there, or have a *depth step* at the pixel: the 3-D gap to its next pixel along the row or column exceeds the
+  gaps on either side of it by more than ``jump`` (2 mm; `_neighbour_jump`). An object resting against or in
+  front of another a few millimetres off is linked by depth (the link distance is 12 mm), but the gap at its
+  silhouette stands out against the pixel spacing around it, which a face seen at a grazing angle, whose
+  pixels are all spaced alike, does not. (Settings chosen on 12 training piles, seeds 10100–10111: merged
+  15 -> 8 of 227 objects, split unchanged at 6; the corpus scenes unchanged.)
 
 A pixel is also a boundary pixel, whatever the colours, when it lies more than ``crease`` (5 mm) behind that
 chord: a deep crease (a gear leaning on a cube of its colour). Objects have such creases inside them only where
@@ -37,8 +42,10 @@ SEPARATION_PARAMS: dict[str, float] = {
     "brightness": 1.6,      # brightness ratio of a colour edge where one side is grey
     "grey": 0.04,           # a side is grey when its chromaticity is this close to (1/3, 1/3, 1/3)
     "dark": 60,             # pixels darker than this (r + g + b) carry no usable colour
-    "concavity": 0.003,    # m: the chord passes at least this far in front of the pixel's point
+    "concavity": 0.0025,   # m: the chord passes at least this far in front of the pixel's point
     "step": 1.0,           # m: a depth step this big between the two sides, with a colour edge, is a boundary
+    "jump": 0.002,         # m: a gap to a neighbour this much wider than the gaps beside it (a depth step
+                           # under the link distance), with a colour edge, is a boundary (1 m: never)
     "crease": 0.005,       # m: so far behind the chord, a crease is a boundary whatever the colours (1 m: never)
     "min_piece": 150,       # pixels: smaller pieces are chips of a bigger object, not objects
     "attach_passes": 8,     # passes that give the boundary pixels a neighbour's label
@@ -97,7 +104,10 @@ def boundary_pixels(depth: np.ndarray, rgb: np.ndarray, camera, region: tuple[in
         colour_edge = colour.ravel()[at]
         stepped = np.abs(flat_z[centre + (offset[1] * width + offset[0])] - flat_z[centre - (offset[1] * width
                                                                                           + offset[0])])
-        hit = centre[(((behind > p["concavity"]) | (stepped > p["step"])) & colour_edge) | (behind > p["crease"])]
+        cue = (behind > p["concavity"]) | (stepped > p["step"])
+        if p["jump"] < 1.0:
+            cue |= _neighbour_jump(flat_z, centre, width, offset, (r0, c0), k) > p["jump"]
+        hit = centre[(cue & colour_edge) | (behind > p["crease"])]
         out.ravel()[hit] = True
     return out
 
@@ -119,6 +129,30 @@ def _behind_chord(flat_z: np.ndarray, centre: np.ndarray, width: int, offset: tu
     dy = z0 * b - (zm * b + np.float32(0.5) * (z2 - z1) * db)
     dz = z0 - zm
     return (dx * a + dy * b + dz) / np.sqrt(a * a + b * b + np.float32(1.0))  # > 0: behind the chord
+
+
+def _neighbour_jump(flat_z: np.ndarray, centre: np.ndarray, width: int, offset: tuple[int, int],
+                    origin: tuple[int, int], k: np.ndarray) -> np.ndarray:
+    """How much (m) the 3-D gap from each pixel `centre` to an adjacent pixel along `offset`'s axis exceeds the
+    gaps next to it (`_behind_chord`'s layout): a depth discontinuity stands out against the spacing on either
+    side, a slope (a face seen at a grazing angle) spaces all its pixels alike. The larger of the two sides."""
+    du, dv = (1, 0) if offset[0] else (0, 1)
+    step = dv * width + du
+    v, u = np.divmod(centre, width)
+    a = ((u + origin[1] - k[0, 2]) / k[0, 0]).astype(np.float32)
+    b = ((v + origin[0] - k[1, 2]) / k[1, 1]).astype(np.float32)
+    da, db = np.float32(du / k[0, 0]), np.float32(dv / k[1, 1])
+
+    def gap(i: int, j: int) -> np.ndarray:  # 3-D distance between the pixels i and j steps from the centre
+        zi, zj = flat_z[centre + i * step], flat_z[centre + j * step]
+        dx = zj * (a + j * da) - zi * (a + i * da)
+        dy = zj * (b + j * db) - zi * (b + i * db)
+        return np.sqrt(dx * dx + dy * dy + (zj - zi) ** 2)
+
+    g = {i: gap(i, i + 1) for i in (-2, -1, 0, 1)}  # g[i]: pixels i and i + 1
+    before = g[0] - np.minimum(g[-1], g[1])  # the gap to the next pixel against its neighbours
+    after = g[-1] - np.minimum(g[-2], g[0])  # the gap to the previous pixel against its neighbours
+    return np.maximum(before, after)
 
 
 def separate(labels: np.ndarray, pixels: np.ndarray, shape: tuple[int, int], depth: np.ndarray, rgb: np.ndarray,
