@@ -228,29 +228,7 @@ class LogLinearFactor:
             # a read-only static matrix (the SG's, a table of its space) is decomposed once (`_static_entries`):
             # its part is scored on its own, and the groups as with a memoised lexical part
             lexical = self._static_part(lexical_tokens, static, asked)
-        # a group's rows may come as a list of (n, K) blocks of one width (its members, not stacked: the
-        # flattening below copies them once)
-        arrays = [static] if lexical is None else []
-        sizes = [static.size] if lexical is None else []
-        layouts = []  # per group: None, or its `SplitRows` members' (width, heads) (`_split_parts`)
-        for g in groups:
-            if isinstance(g[1], list) and isinstance(g[1][0], SplitRows):
-                # the members' heads, then their bodies: with one width and one body width (the usual case)
-                # the heads are one (m·h, width) matrix and the bodies one (m·r, k), scored at once
-                width = max(g[2]) + 1
-                heads = [b.head if b.head.shape[1] == width else _widened(b.head, width) for b in g[1]]
-                arrays += heads
-                arrays += [b.body for b in g[1]]
-                sizes.append(sum(h.size + b.body.size for h, b in zip(heads, g[1], strict=True)))
-                layouts.append((width, heads))
-            elif isinstance(g[1], list):
-                arrays += g[1]
-                sizes.append(sum(b.size for b in g[1]))
-                layouts.append(None)
-            else:
-                arrays.append(g[1])
-                sizes.append(g[1].size)
-                layouts.append(None)
+        arrays, sizes, layouts = _segments(static if lexical is None else None, groups)
         # (axis=None: every segment flattened, in order, by one call)
         flat = np.concatenate(arrays, axis=None) if len(arrays) > 1 else arrays[0].ravel()
         pos = (flat != PAD).nonzero()[0]  # = np.flatnonzero(flat), 3x faster through the boolean mask
@@ -294,19 +272,9 @@ class LogLinearFactor:
                 seg += 1
                 continue
             k = stacked[0].shape[1] if isinstance(stacked, list) else stacked.shape[1]
-            rows = (b - a) // k
-            vals = values[a:b].reshape(rows, k)
-            if asked.size:
-                count = np.bincount((hit_at[hcuts[seg]:hcuts[seg + 1]] - a) // k, minlength=rows)
-                count += static_count if rows == n else np.tile(static_count, rows // n)
-                # the graded token's weight by the count (`_asked_codes`: the grade of every possible count)
-                weight = table[u_asked + _asked_codes(asked.size, k + static.shape[1] + 1)][count]
-                if len(widths) == 1:
-                    vals[:, widths[0]] = weight
-                else:
-                    col = np.repeat(np.asarray(widths, dtype=np.intp), n)
-                    vals[np.arange(rows), col] = weight
-            out.append(_row_sums(vals).reshape(rows // n, n))
+            hits = hit_at[hcuts[seg]:hcuts[seg + 1]] - a if asked.size else None
+            out.append(_stacked_part(values[a:b].reshape((b - a) // k, k), n, widths, table, u_asked, asked.size,
+                                     hits, static_count, static.shape[1]))
             seg += 1
         return (lexical_part, static_count), out
 
@@ -469,3 +437,51 @@ class LogLinearFactor:
     def _token_weights(self, phrase_tokens: np.ndarray, candidate_tokens: np.ndarray) -> np.ndarray:
         """Per distinct candidate token, the summed weight of its conjunctions with every phrase token."""
         return self.weights(mix(phrase_tokens[:, None], candidate_tokens[None, :])).sum(axis=0)
+
+
+def _segments(static: np.ndarray | None, groups: list[tuple]) -> tuple[list[np.ndarray], list[int], list]:
+    """`LogLinearFactor.phrase_scores`' flat layout: the arrays to flatten in order (the static tokens first
+    unless None), each segment's size (the static tokens', then each group's), and per group None or its
+    `SplitRows` members' (width, heads) (`_split_parts`). A group's rows may come as a list of (n, K) blocks of
+    one width (its members, not stacked: the flattening copies them once)."""
+    arrays = [static] if static is not None else []
+    sizes = [static.size] if static is not None else []
+    layouts = []
+    for g in groups:
+        if isinstance(g[1], list) and isinstance(g[1][0], SplitRows):
+            # the members' heads, then their bodies: with one width and one body width (the usual case)
+            # the heads are one (m·h, width) matrix and the bodies one (m·r, k), scored at once
+            width = max(g[2]) + 1
+            heads = [b.head if b.head.shape[1] == width else _widened(b.head, width) for b in g[1]]
+            arrays += heads
+            arrays += [b.body for b in g[1]]
+            sizes.append(sum(h.size + b.body.size for h, b in zip(heads, g[1], strict=True)))
+            layouts.append((width, heads))
+        elif isinstance(g[1], list):
+            arrays += g[1]
+            sizes.append(sum(b.size for b in g[1]))
+            layouts.append(None)
+        else:
+            arrays.append(g[1])
+            sizes.append(g[1].size)
+            layouts.append(None)
+    return arrays, sizes, layouts
+
+
+def _stacked_part(vals: np.ndarray, n: int, widths: list[int], table: np.ndarray, u_asked: int, n_asked: int,
+                  hits: np.ndarray | None, static_count: np.ndarray, ks: int) -> np.ndarray:
+    """`LogLinearFactor.phrase_scores`' (m, n) structural part of a group of stacked rows, from their token
+    weights `vals` (m·n, k): each row's asked column set from its count of asked tokens (`hits`: their flat
+    positions from the group's start, and the static tokens' `static_count`), then the rows summed."""
+    rows, k = vals.shape
+    if n_asked:
+        count = np.bincount(hits // k, minlength=rows)
+        count += static_count if rows == n else np.tile(static_count, rows // n)
+        # the graded token's weight by the count (`_asked_codes`: the grade of every possible count)
+        weight = table[u_asked + _asked_codes(n_asked, k + ks + 1)][count]
+        if len(widths) == 1:
+            vals[:, widths[0]] = weight
+        else:
+            col = np.repeat(np.asarray(widths, dtype=np.intp), n)
+            vals[np.arange(rows), col] = weight
+    return _row_sums(vals).reshape(rows // n, n)

@@ -330,124 +330,18 @@ class DCG:
         t_start = time.perf_counter()
         space = self.domain.space(context)
         space.begin_inference()
-        beams: dict[str, list[Solution]] = {}
-        per_phrase: dict[str, float] = {}
-        ptok_cache = self.memo.phrase_tokens
-        match_memo: dict = {}
-        # a solution's expressed indices as an index array, once per inference (read-only: combinations, phrases
-        # and the domains' memos share them)
-        index_arrays: dict[tuple[int, ...], np.ndarray] = {}
-
-        def as_indices(expressed: tuple[int, ...]) -> np.ndarray:
-            hit = index_arrays.get(expressed)
-            if hit is None:
-                hit = index_arrays[expressed] = np.asarray(expressed, dtype=np.int64)
-                hit.flags.writeable = False
-            return hit
-
-        uses_grand = self._uses_grandchildren()
         # one block of dynamic tokens per combination, the "asked" placeholder included: built by the domain
         # (`dynamic_tokens`), or its context tokens alone when the space has no match pairs (``context_tail``)
         fused = self._fused_dynamic() or (hook_of(self.domain, "context_tail") and not space.match_pairs)
+        run = _Search(space, width, self._uses_grandchildren(), fused, self.memo.phrase_tokens)
+        beams: dict[str, list[Solution]] = {}
+        per_phrase: dict[str, float] = {}
         for p in phrases.bottom_up():
             t0 = time.perf_counter()
             if self._passes_through(p):
                 beams[p.address] = self._union_of_children(p, beams, width)
-                per_phrase[p.address] = time.perf_counter() - t0
-                continue
-            static, ok = self._static(space, p)
-            child_beams = [beams[c.address] for c in p.children]
-            asked = self.token_lexicon_.expected([w for w, _ in p.words])
-            combos = child_combinations(child_beams, width)
-            rows = []
-            seen: dict[tuple, tuple] = {}  # combinations with the same child groundings
-            phrase_key = grand_labels = None
-            for _, choice in combos:
-                chosen = [b[i] for b, i in zip(child_beams, choice, strict=True)]
-                key = tuple(s.expressed for s in chosen)
-                if uses_grand:
-                    key += tuple(s.children_expressed for s in chosen)
-                hit = seen.get(key)
-                if hit is None:
-                    child_idx = [as_indices(s.expressed) for s in chosen]
-                    if uses_grand:
-                        if grand_labels is None:  # (per phrase: the paths of its grandchildren)
-                            grand_labels = [[f"{c.type}>{g.type}" for g in c.children] for c in p.children]
-                        grand = [(label, as_indices(e))
-                                 for labels, s in zip(grand_labels, chosen, strict=True)
-                                 for label, e in zip(labels, s.children_expressed, strict=True)]
-                    else:
-                        grand = None
-                    if phrase_key is None:
-                        phrase_key = _phrase_key(p)
-                    ptoks, parts = self._combination(space, p, ok, child_idx, grand, ptok_cache, match_memo,
-                                                     tail=int(fused), phrase_key=phrase_key)
-                    # the blocks side by side and a PAD placeholder for the "asked" column, which the scoring
-                    # fills from the count of asked tokens over all the candidate's tokens, as in training
-                    # (`_asked`)
-                    if fused:
-                        dynamic = parts[0]
-                    else:
-                        dynamic = np.concatenate([*parts, _pad_column(len(space))], axis=1)
-                    hit = seen[key] = (ptoks, dynamic, len(seen))
-                rows.append((hit[0][1], hit[1], chosen, hit[2]))
-            # one scoring pass for the phrase: the words × static tokens part once, and every distinct
-            # combination grouped with those sharing its structural phrase tokens (the LPM's always do; the
-            # SG's when the children's summaries agree)
-            n = len(space)
-            distinct_rows = {}
-            for stoks, dynamic, _, d in rows:
-                distinct_rows.setdefault(d, (stoks, dynamic))
-            groups: dict[bytes, list[int]] = {}
-            for d, (stoks, _) in distinct_rows.items():
-                groups.setdefault(stoks.tobytes(), []).append(d)
-            scoring = []
-            for members in groups.values():
-                blocks = [distinct_rows[d][1] for d in members]
-                width_k = max(b.shape[1] for b in blocks)
-                if isinstance(blocks[0], SplitRows):
-                    stacked = blocks  # (the scoring reads each member's head and body: `SplitRows`)
-                elif len(blocks) == 1:
-                    stacked = blocks[0]
-                elif all(b.shape[1] == width_k for b in blocks):
-                    stacked = blocks  # the same rows: the scoring flattens them with the rest (one copy)
-                else:
-                    stacked = np.zeros((len(blocks) * n, width_k), dtype=np.uint64)
-                    for j, block in enumerate(blocks):
-                        stacked[j * n:(j + 1) * n, :block.shape[1]] = block
-                scoring.append((distinct_rows[members[0]][0], stacked, [b.shape[1] - 1 for b in blocks]))
-            lexical_tokens = next(iter(seen.values()))[0][0]
-            memo_key = None
-            lexical = None
-            if hook_of(self.domain, "static_cacheable"):
-                memo = self.memo.lexical
-                memo_key = (lexical_tokens.tobytes(), static.tobytes(), asked.tobytes())
-                lexical = memo.get(memo_key)
-            lexical, parts = self.factor_.phrase_scores(lexical_tokens, static, scoring, asked, _ASKED_TOKENS,
-                                                        lexical)
-            if memo_key is not None and memo_key not in memo:
-                if len(memo) > 4096:
-                    memo.clear()
-                memo[memo_key] = lexical
-            # the log-odds of every distinct combination, in the order `seen` numbered them (a group's rows are
-            # its members' lexical part + structural part, added for the group at once: the same sums)
-            if len(parts) == 1:
-                log_odds = lexical[0] + parts[0]  # (the one group's members are 0, 1, ... in order)
             else:
-                log_odds = np.empty((len(distinct_rows), n))
-                for members, part in zip(groups.values(), parts, strict=True):
-                    log_odds[members] = lexical[0] + part
-            # the k best assignments once per distinct combination (combinations with the same child groundings
-            # have the same log-odds)
-            best = k_best_assignments_batch(log_odds, width)
-            # candidates as plain tuples (score, expressed, choice, children's): only the beam becomes Solutions
-            found = []
-            for (combo_score, choice), (_, _, chosen, d) in zip(combos, rows, strict=True):
-                children_expressed = tuple(s.expressed for s in chosen)
-                for score, expressed in best[d]:
-                    found.append((combo_score + score, expressed, choice, children_expressed))
-            found.sort(key=_solution_order)
-            beams[p.address] = [Solution(*f) for f in found[:width]]
+                beams[p.address] = self._phrase_beam(run, p, beams)
             per_phrase[p.address] = time.perf_counter() - t0
         nodes: dict[str, list[str]] = {}
 
@@ -464,6 +358,142 @@ class DCG:
         return Inference(nodes=ordered, root=ordered[phrases.address], score=best.score,
                          per_phrase_s=per_phrase, space_size={a: len(space) for a in ordered},
                          total_s=time.perf_counter() - t_start)
+
+    def _phrase_beam(self, run: _Search, p: Phrase, beams: dict[str, list[Solution]]) -> list[Solution]:
+        """One phrase's beam: every combination of its children's beams, scored in one pass."""
+        space, width = run.space, run.width
+        static, ok = self._static(space, p)
+        child_beams = [beams[c.address] for c in p.children]
+        asked = self.token_lexicon_.expected([w for w, _ in p.words])
+        combos = child_combinations(child_beams, width)
+        rows, seen = self._distinct_combinations(run, p, ok, child_beams, combos)
+        # one scoring pass for the phrase: the words × static tokens part once, and every distinct
+        # combination grouped with those sharing its structural phrase tokens (the LPM's always do; the
+        # SG's when the children's summaries agree)
+        n = len(space)
+        distinct_rows, groups, scoring = _scoring_groups(rows, n)
+        lexical_tokens = next(iter(seen.values()))[0][0]
+        memo_key = None
+        lexical = None
+        if hook_of(self.domain, "static_cacheable"):
+            memo = self.memo.lexical
+            memo_key = (lexical_tokens.tobytes(), static.tobytes(), asked.tobytes())
+            lexical = memo.get(memo_key)
+        lexical, parts = self.factor_.phrase_scores(lexical_tokens, static, scoring, asked, _ASKED_TOKENS,
+                                                    lexical)
+        if memo_key is not None and memo_key not in memo:
+            if len(memo) > 4096:
+                memo.clear()
+            memo[memo_key] = lexical
+        # the log-odds of every distinct combination, in the order `seen` numbered them (a group's rows are
+        # its members' lexical part + structural part, added for the group at once: the same sums)
+        if len(parts) == 1:
+            log_odds = lexical[0] + parts[0]  # (the one group's members are 0, 1, ... in order)
+        else:
+            log_odds = np.empty((len(distinct_rows), n))
+            for members, part in zip(groups.values(), parts, strict=True):
+                log_odds[members] = lexical[0] + part
+        # the k best assignments once per distinct combination (combinations with the same child groundings
+        # have the same log-odds)
+        best = k_best_assignments_batch(log_odds, width)
+        # candidates as plain tuples (score, expressed, choice, children's): only the beam becomes Solutions
+        found = []
+        for (combo_score, choice), (_, _, chosen, d) in zip(combos, rows, strict=True):
+            children_expressed = tuple(s.expressed for s in chosen)
+            for score, expressed in best[d]:
+                found.append((combo_score + score, expressed, choice, children_expressed))
+        found.sort(key=_solution_order)
+        return [Solution(*f) for f in found[:width]]
+
+    def _distinct_combinations(self, run: _Search, p: Phrase, ok: np.ndarray, child_beams: list[list[Solution]],
+                               combos: list) -> tuple[list[tuple], dict[tuple, tuple]]:
+        """Per combination of child solutions (structural tokens, dynamic token block, the chosen solutions,
+        number of its distinct child groundings); and per distinct child groundings (phrase tokens, dynamic
+        block, number): combinations with the same child groundings share their tokens."""
+        space, uses_grand = run.space, run.uses_grand
+        rows = []
+        seen: dict[tuple, tuple] = {}
+        phrase_key = grand_labels = None
+        for _, choice in combos:
+            chosen = [b[i] for b, i in zip(child_beams, choice, strict=True)]
+            key = tuple(s.expressed for s in chosen)
+            if uses_grand:
+                key += tuple(s.children_expressed for s in chosen)
+            hit = seen.get(key)
+            if hit is None:
+                child_idx = [run.as_indices(s.expressed) for s in chosen]
+                if uses_grand:
+                    if grand_labels is None:  # (per phrase: the paths of its grandchildren)
+                        grand_labels = [[f"{c.type}>{g.type}" for g in c.children] for c in p.children]
+                    grand = [(label, run.as_indices(e))
+                             for labels, s in zip(grand_labels, chosen, strict=True)
+                             for label, e in zip(labels, s.children_expressed, strict=True)]
+                else:
+                    grand = None
+                if phrase_key is None:
+                    phrase_key = _phrase_key(p)
+                ptoks, parts = self._combination(space, p, ok, child_idx, grand, run.ptok_cache, run.match_memo,
+                                                 tail=int(run.fused), phrase_key=phrase_key)
+                # the blocks side by side and a PAD placeholder for the "asked" column, which the scoring
+                # fills from the count of asked tokens over all the candidate's tokens, as in training
+                # (`_asked`)
+                if run.fused:
+                    dynamic = parts[0]
+                else:
+                    dynamic = np.concatenate([*parts, _pad_column(len(space))], axis=1)
+                hit = seen[key] = (ptoks, dynamic, len(seen))
+            rows.append((hit[0][1], hit[1], chosen, hit[2]))
+        return rows, seen
+
+
+@dataclass
+class _Search:
+    """One inference's state: its space and beam width, the domain's choices, and its memos."""
+
+    space: SymbolSpace
+    width: int
+    uses_grand: bool
+    fused: Any  # `_fused_dynamic`, or the space's context tail
+    ptok_cache: dict
+    match_memo: dict = field(default_factory=dict)
+    # a solution's expressed indices as an index array, once per inference (read-only: combinations, phrases
+    # and the domains' memos share them)
+    index_arrays: dict[tuple[int, ...], np.ndarray] = field(default_factory=dict)
+
+    def as_indices(self, expressed: tuple[int, ...]) -> np.ndarray:
+        hit = self.index_arrays.get(expressed)
+        if hit is None:
+            hit = self.index_arrays[expressed] = np.asarray(expressed, dtype=np.int64)
+            hit.flags.writeable = False
+        return hit
+
+
+def _scoring_groups(rows: list[tuple], n: int) -> tuple[dict, dict[bytes, list[int]], list[tuple]]:
+    """The distinct combinations (number -> (structural tokens, dynamic block)), grouped by their structural
+    tokens, and per group what the factor scores: (structural tokens, the members' blocks stacked, each
+    member's last column)."""
+    distinct_rows = {}
+    for stoks, dynamic, _, d in rows:
+        distinct_rows.setdefault(d, (stoks, dynamic))
+    groups: dict[bytes, list[int]] = {}
+    for d, (stoks, _) in distinct_rows.items():
+        groups.setdefault(stoks.tobytes(), []).append(d)
+    scoring = []
+    for members in groups.values():
+        blocks = [distinct_rows[d][1] for d in members]
+        width_k = max(b.shape[1] for b in blocks)
+        if isinstance(blocks[0], SplitRows):
+            stacked = blocks  # (the scoring reads each member's head and body: `SplitRows`)
+        elif len(blocks) == 1:
+            stacked = blocks[0]
+        elif all(b.shape[1] == width_k for b in blocks):
+            stacked = blocks  # the same rows: the scoring flattens them with the rest (one copy)
+        else:
+            stacked = np.zeros((len(blocks) * n, width_k), dtype=np.uint64)
+            for j, block in enumerate(blocks):
+                stacked[j * n:(j + 1) * n, :block.shape[1]] = block
+        scoring.append((distinct_rows[members[0]][0], stacked, [b.shape[1] - 1 for b in blocks]))
+    return distinct_rows, groups, scoring
 
 
 @functools.lru_cache(maxsize=8)
