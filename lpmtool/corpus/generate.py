@@ -330,43 +330,97 @@ def _plural_phrases(scene: _Scene, extended: bool = False) -> list[tuple[tuple[s
     return [(w, r) for w, r in out]
 
 
+class _Drafter:
+    """Draws the words of one scene's candidates: unique and relational NPs of its objects, and one template's
+    text with the groundings it intends (`draft`), all from the one generator `rng` in a fixed order."""
+
+    def __init__(self, scene: _Scene, rng: random.Random) -> None:
+        self.scene, self.rng = scene, rng
+        self.unique = {str(o.id): _unique_nps(o, scene) for o in scene.visible}  # type: ignore[attr-defined]
+        self.movable = [o for o in scene.visible if self.unique[str(o.id)]]  # type: ignore[attr-defined]
+        self.rel_cache: dict[tuple[str, str], list[tuple[str, ...]]] = {}
+        self.plurals: list[tuple[str, ...]] = []
+
+    def rel_nps(self, o: object, kind: str) -> list[tuple[str, ...]]:
+        key = (str(o.id), kind)  # type: ignore[attr-defined]
+        if key not in self.rel_cache:
+            self.rel_cache[key] = _relational_nps(o, self.scene, self.unique, self.rng, kind)
+        return self.rel_cache[key]
+
+    def np_of(self, o: object) -> tuple[str, ...]:
+        """A unique NP for `o`, by style first (plain, coloured, superlative) so superlatives do not crowd out."""
+        styles: dict[str, list[tuple[str, ...]]] = {}
+        for np_ in self.unique[str(o.id)]:  # type: ignore[attr-defined]
+            styles.setdefault(_style(np_), []).append(np_)
+        names = sorted(styles)
+        style = self.rng.choices(names, [NP_STYLE_WEIGHTS[n] for n in names])[0]
+        return self.rng.choice(styles[style])
+
+    def place_relation(self, lm: object) -> str:
+        if lm.kind == "cup" and self.rng.random() < 0.5:  # type: ignore[attr-defined]
+            return "in"
+        if lm.geometry == "cuboid" and lm.label is not None and self.rng.random() < 0.4:  # type: ignore[attr-defined]
+            return "on"
+        return "near"
+
+    def draft(self, t: str, o1: object, o2: object) -> tuple[tuple[str, ...], list[str] | None] | None:
+        """Template `t`'s words about `o1` (and `o2`) with its intended groundings; None when the scene has no
+        phrase the template needs."""
+        rng, np_of, place_relation = self.rng, self.np_of, self.place_relation
+        if t == "pick":
+            return ("pick", "up", *np_of(o1)), [f"constraint:pick({o1.id})"]
+        if t in ("pick_region", "pick_near", "pick_that_near", "pick_that_region", "pick_that_sup"):
+            kind = {"pick_region": "region", "pick_near": "near", "pick_that_near": "that",
+                    "pick_that_region": "that_region", "pick_that_sup": "that_sup"}[t]
+            options = self.rel_nps(o1, kind)
+            if not options:
+                return None
+            return ("pick", "up", *rng.choice(options)), [f"constraint:pick({o1.id})"]
+        if t == "put":
+            rel = place_relation(o2)
+            return ("put", *np_of(o1), rel, *np_of(o2)), [f"constraint:place({o1.id},{rel},{o2.id})"]
+        if t == "pick_put_same":
+            rel, n1 = place_relation(o2), np_of(o1)
+            return (("pick", "up", *n1, "and", "put", *n1, rel, *np_of(o2)),
+                    [f"constraint:pick({o1.id})", f"constraint:place({o1.id},{rel},{o2.id})"])
+        if t == "pick_pick":
+            return (("pick", "up", *np_of(o1), "and", "pick", "up", *np_of(o2)),
+                    [f"constraint:pick({o1.id})", f"constraint:pick({o2.id})"])
+        if t == "pick_all":
+            return (("pick", "up", *rng.choice(self.plurals)), None) if self.plurals else None
+        if t == "pick_rel_put":
+            o3 = rng.choice([o for o in self.movable if o is not o1 and o is not o2])
+            options = self.rel_nps(o1, rng.choice(["that", "that_region"]))
+            if not options:
+                return None
+            rel = place_relation(o3)
+            return (("pick", "up", *rng.choice(options), "and", "put", *np_of(o2), rel, *np_of(o3)),
+                    [f"constraint:pick({o1.id})", f"constraint:place({o2.id},{rel},{o3.id})"])
+        if t in ("pick_put_rel", "put_rel"):
+            o3 = rng.choice([o for o in self.movable if o is not o1 and o is not o2])
+            options = self.rel_nps(o2, rng.choice(["near", "that", "region"]))
+            if not options:
+                return None
+            rel = place_relation(o3)
+            put = ("put", *rng.choice(options), rel, *np_of(o3))
+            place = f"constraint:place({o2.id},{rel},{o3.id})"
+            if t == "put_rel":
+                return put, [place]
+            return ("pick", "up", *np_of(o1), "and", *put), [f"constraint:pick({o1.id})", place]
+        raise AssertionError(t)  # pragma: no cover - TEMPLATE_WEIGHTS and this chain list the same templates
+
+
 def sample_candidates(scene: _Scene, rng: random.Random, seen: set[str], attempts: int = ATTEMPTS_PER_SCENE,
                       limit: int = CANDIDATES_PER_SCENE, extended: bool = False) -> list[Candidate]:
     """Validated candidates for one scene (texts in `seen` are skipped); `extended` adds the constructions of
     `EXTENDED_TEMPLATE_WEIGHTS` (and plurals with a region for every plural noun)."""
-    unique = {str(o.id): _unique_nps(o, scene) for o in scene.visible}  # type: ignore[attr-defined]
-    movable = [o for o in scene.visible if unique[str(o.id)]]  # type: ignore[attr-defined]
-    if len(movable) < 2:
+    drafter = _Drafter(scene, rng)
+    if len(drafter.movable) < 2:
         raise WorkFailed(f"scene {scene.id}: fewer than two objects can be referred to unambiguously")
-    rel_cache: dict[tuple[str, str], list[tuple[str, ...]]] = {}
-
-    def rel_nps(o: object, kind: str) -> list[tuple[str, ...]]:
-        key = (str(o.id), kind)  # type: ignore[attr-defined]
-        if key not in rel_cache:
-            rel_cache[key] = _relational_nps(o, scene, unique, rng, kind)
-        return rel_cache[key]
-
-    def np_of(o: object) -> tuple[str, ...]:
-        """A unique NP for `o`, by style first (plain, coloured, superlative) so superlatives do not crowd out."""
-        styles: dict[str, list[tuple[str, ...]]] = {}
-        for np_ in unique[str(o.id)]:  # type: ignore[attr-defined]
-            styles.setdefault(_style(np_), []).append(np_)
-        names = sorted(styles)
-        style = rng.choices(names, [NP_STYLE_WEIGHTS[n] for n in names])[0]
-        return rng.choice(styles[style])
-
-    def place_relation(lm: object) -> str:
-        if lm.kind == "cup" and rng.random() < 0.5:  # type: ignore[attr-defined]
-            return "in"
-        if lm.geometry == "cuboid" and lm.label is not None and rng.random() < 0.4:  # type: ignore[attr-defined]
-            return "on"
-        return "near"
-
-    plurals = []
     for phrase, _ in _plural_phrases(scene, extended):
         c = validate_candidate(" ".join(("pick", "up", *phrase)), None, scene, "pick_all")
         if c is not None and len(c.annotation.constraints) >= 2:
-            plurals.append(phrase)
+            drafter.plurals.append(phrase)
     table = EXTENDED_TEMPLATE_WEIGHTS if extended else TEMPLATE_WEIGHTS
     templates = list(table)
     weights = [table[t] for t in templates]
@@ -376,59 +430,14 @@ def sample_candidates(scene: _Scene, rng: random.Random, seen: set[str], attempt
         if len(out) >= limit:
             break
         t = rng.choices(templates, weights)[0]
-        o1, o2 = rng.sample(movable, 2)
-        intended: list[str] | None
-        if t == "pick":
-            words, intended = ("pick", "up", *np_of(o1)), [f"constraint:pick({o1.id})"]
-        elif t in ("pick_region", "pick_near", "pick_that_near", "pick_that_region", "pick_that_sup"):
-            kind = {"pick_region": "region", "pick_near": "near", "pick_that_near": "that",
-                    "pick_that_region": "that_region", "pick_that_sup": "that_sup"}[t]
-            options = rel_nps(o1, kind)
-            if not options:
-                continue
-            words, intended = ("pick", "up", *rng.choice(options)), [f"constraint:pick({o1.id})"]
-        elif t == "put":
-            rel = place_relation(o2)
-            words = ("put", *np_of(o1), rel, *np_of(o2))
-            intended = [f"constraint:place({o1.id},{rel},{o2.id})"]
-        elif t == "pick_put_same":
-            rel, n1 = place_relation(o2), np_of(o1)
-            words = ("pick", "up", *n1, "and", "put", *n1, rel, *np_of(o2))
-            intended = [f"constraint:pick({o1.id})", f"constraint:place({o1.id},{rel},{o2.id})"]
-        elif t == "pick_pick":
-            words = ("pick", "up", *np_of(o1), "and", "pick", "up", *np_of(o2))
-            intended = [f"constraint:pick({o1.id})", f"constraint:pick({o2.id})"]
-        elif t == "pick_all":
-            if not plurals:
-                continue
-            phrase = rng.choice(plurals)
-            words, intended = ("pick", "up", *phrase), None
-        elif t == "pick_rel_put":
-            o3 = rng.choice([o for o in movable if o is not o1 and o is not o2])
-            options = rel_nps(o1, rng.choice(["that", "that_region"]))
-            if not options:
-                continue
-            rel = place_relation(o3)
-            words = ("pick", "up", *rng.choice(options), "and", "put", *np_of(o2), rel, *np_of(o3))
-            intended = [f"constraint:pick({o1.id})", f"constraint:place({o2.id},{rel},{o3.id})"]
-        elif t in ("pick_put_rel", "put_rel"):
-            o3 = rng.choice([o for o in movable if o is not o1 and o is not o2])
-            options = rel_nps(o2, rng.choice(["near", "that", "region"]))
-            if not options:
-                continue
-            rel = place_relation(o3)
-            put = ("put", *rng.choice(options), rel, *np_of(o3))
-            place = f"constraint:place({o2.id},{rel},{o3.id})"
-            if t == "put_rel":
-                words, intended = put, [place]
-            else:
-                words, intended = ("pick", "up", *np_of(o1), "and", *put), [f"constraint:pick({o1.id})", place]
-        else:  # pragma: no cover - TEMPLATE_WEIGHTS and this chain list the same templates
-            raise AssertionError(t)
-        text = " ".join(words)
+        o1, o2 = rng.sample(drafter.movable, 2)
+        drafted = drafter.draft(t, o1, o2)
+        if drafted is None:
+            continue
+        text = " ".join(drafted[0])
         if text in seen or text in local:
             continue
-        c = validate_candidate(text, intended, scene, t)
+        c = validate_candidate(text, drafted[1], scene, t)
         if c is None or c.root_count > MAX_ROOT_COUNT:
             continue
         local.add(text)

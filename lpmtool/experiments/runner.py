@@ -193,22 +193,8 @@ def run_eval(toolkit: Toolkit, settings: EvalSettings | None = None, *, jobs: in
         results.held_out = [exp1.LooResult(r.instruction, r.predicted, r.gold) for r in held_out]
         del held_out  # the 100 fitted LPMs are no longer needed
         with stage("exp3_fits"):
-            # Under a noise model the SG still learns from the clean world models: the models are trained once,
-            # on annotated data, and the sensor changes at test time (trained on noisy world models it learns
-            # their errors: Υ 90% against 93% under Kinect, docs/PERCEPTION.md).
-            train_kit, train_complete = toolkit, run.complete
-            if settings.noise != "none":
-                train_kit = toolkit.toolkit
-                train_complete = {s: train_kit.perceive(train_kit.observation(s), "complete") for s in run.complete}
-                results.notes.append(f"noise {settings.noise}: the SG models train on clean world models and are "
-                                     "tested on the noisy ones")
-            examples, skipped = exp3.training_examples(instructions, train_kit, train_complete, run.ground_truths,
-                                                       reporter=reporter)
-            if skipped:
-                results.notes.append(f"SG training: {skipped} (instruction, world model) pairs skipped because "
-                                     "perception did not find every referent")
-            models = exp3.train_scene_models(instructions, examples, sg_factory, seed=settings.seed,
-                                             folds=settings.sg_folds, executor=executor, reporter=reporter)
+            examples, models = _fit_scene_models(toolkit, settings, instructions, run, sg_factory, executor,
+                                                 reporter, results.notes)
         with stage("exp3_timings"):
             results.grounding = exp3.run_grounding(timed_instructions, models, run.adaptive, run.complete,
                                                    run.ground_truths, toolkit, repeats=settings.repeats,
@@ -227,18 +213,48 @@ def run_eval(toolkit: Toolkit, settings: EvalSettings | None = None, *, jobs: in
                     toolkit, instructions, lpm, sg, sizes=settings.scaling_sizes,
                     per_world=settings.scaling_instructions, repeats=settings.scaling_repeats,
                     seed=settings.seed, reporter=reporter)
-        task_runner = exp4.task_runner_for(toolkit) if with_execution else None
-        if with_execution and task_runner is None:
-            results.notes.append("Table 4 not run: this toolkit cannot carry out instructions")
-        if task_runner is not None:
-            with stage("exp4_execution"):  # sequential, in this process: time per instruction is measured
-                results.execution = exp4.run_task_success(timed_instructions, task_runner, reporter=reporter)
-                shown = exp4.frames_instruction(results.execution, timed_instructions)
-                if shown is not None and hasattr(task_runner, "frames"):
-                    results.execution_frames = task_runner.frames(shown.scene, shown.text)
-                    results.notes.append(f"table4_frames.png: {shown.id} ({shown.text!r}), adaptive perception")
+        if with_execution:
+            _run_execution(toolkit, timed_instructions, results, stage, reporter)
     results.wall_time_s = round(time.perf_counter() - start, 2)
     return results
+
+
+def _fit_scene_models(toolkit: Toolkit, settings: EvalSettings, instructions: list[Any], run: Any,
+                      sg_factory: Any, executor: Executor, reporter: Reporter, notes: list[str]
+                      ) -> tuple[dict, Any]:
+    """Experiment 3's SG training: the examples from the complete world models, and the per-scene models."""
+    # Under a noise model the SG still learns from the clean world models: the models are trained once,
+    # on annotated data, and the sensor changes at test time (trained on noisy world models it learns
+    # their errors: Υ 90% against 93% under Kinect, docs/PERCEPTION.md).
+    train_kit, train_complete = toolkit, run.complete
+    if settings.noise != "none":
+        train_kit = toolkit.toolkit
+        train_complete = {s: train_kit.perceive(train_kit.observation(s), "complete") for s in run.complete}
+        notes.append(f"noise {settings.noise}: the SG models train on clean world models and are "
+                     "tested on the noisy ones")
+    examples, skipped = exp3.training_examples(instructions, train_kit, train_complete, run.ground_truths,
+                                               reporter=reporter)
+    if skipped:
+        notes.append(f"SG training: {skipped} (instruction, world model) pairs skipped because "
+                     "perception did not find every referent")
+    models = exp3.train_scene_models(instructions, examples, sg_factory, seed=settings.seed,
+                                     folds=settings.sg_folds, executor=executor, reporter=reporter)
+    return examples, models
+
+
+def _run_execution(toolkit: Toolkit, timed_instructions: list[Any], results: EvalResults, stage: _Stages,
+                   reporter: Reporter) -> None:
+    """Table 4's task success (when the toolkit can carry out instructions), and its frames figure."""
+    task_runner = exp4.task_runner_for(toolkit)
+    if task_runner is None:
+        results.notes.append("Table 4 not run: this toolkit cannot carry out instructions")
+        return
+    with stage("exp4_execution"):  # sequential, in this process: time per instruction is measured
+        results.execution = exp4.run_task_success(timed_instructions, task_runner, reporter=reporter)
+        shown = exp4.frames_instruction(results.execution, timed_instructions)
+        if shown is not None and hasattr(task_runner, "frames"):
+            results.execution_frames = task_runner.frames(shown.scene, shown.text)
+            results.notes.append(f"table4_frames.png: {shown.id} ({shown.text!r}), adaptive perception")
 
 
 def _per_scene(instructions: list[Any], k: int | None) -> list[Any]:
