@@ -202,3 +202,67 @@ def test_unbounded_options_are_one_line_and_exit_2_before_any_training(tmp_path,
     assert out.err.strip().splitlines() == [f"lpmtool: error: {message} (h2sl's default is 4)"
                                             if "beam" in message else f"lpmtool: error: {message}"]
     assert "fold 1/2" not in out.err  # refused before the corpus is read or a fold trained
+
+
+def test_lines_are_the_rows_and_columns_the_blocks_stand_in_with_the_runs_at_their_ends():
+    from lpmtool.h2sl.symbols import WorldGeometry, line_runs, lines
+
+    # a row of four at x = 1.0 (y from -0.4 to 0.2) and a column of three at y = 0.7 (x from 0.6 to 1.0); the
+    # row's left end (1.0, 0.2) and the column's far end (1.0, 0.7) are 0.5 apart: two lines, not one
+    xy = np.array([[1.0, -0.4], [1.02, -0.2], [0.98, 0.0], [1.0, 0.2], [0.6, 0.7], [0.8, 0.72], [1.0, 0.69],
+                   [0.2, 0.9]])
+    geo = WorldGeometry(ids=[f"b{i}" for i in range(7)] + ["hand"], xy=xy, blocks=np.arange(7),
+                        hands=np.array([7]))
+    assert lines(geo) == {(0, 1, 2, 3): "row", (4, 5, 6): "column"}
+    # the column's runs: its two nearest to the robot (smallest x) and its two farthest
+    assert sorted(line_runs(geo, (4, 5, 6), "column")) == [(4, 5), (5, 6)]
+    assert sorted(line_runs(geo, (0, 1, 2, 3), "row")) == [(0, 1), (0, 1, 2), (1, 2, 3), (2, 3)]
+
+
+def test_the_space_holds_a_run_of_a_line_no_extreme_set_gives(tmp_path):
+    """'the two nearest blocks in the column': a column at one side of the world, its two nearest blocks are
+    neither the two nearest of the world nor the two most to one side."""
+    from lpmtool.h2sl.symbols import WorldGeometry, candidate_sets
+
+    xy = np.array([[0.6, -0.8], [0.8, -0.8], [1.0, -0.8], [1.2, -0.8], [0.5, 0.0], [0.55, 0.3], [1.0, 0.5]])
+    geo = WorldGeometry(ids=[f"b{i}" for i in range(7)], xy=xy, blocks=np.arange(7), hands=np.zeros(0, int))
+    sets = candidate_sets(geo)
+    assert (0, 1) in sets and (2, 3) in sets and (0, 1, 2, 3) in sets
+    ex = read_example(FIXTURE)  # b1, b2, b3 at x = 1.0, y = 0.4, 0.1, -0.2: 0.3 apart, at LINE_STEP: no line
+    space = world_space(ex.world, ex.types)
+    line_of = dict(zip(space.names, space.attributes["line"], strict=True))
+    assert line_of["container:row{b1,b2,b3}"] == "line:no,no"
+    closer = tmp_path / "example_0001.xml"
+    closer.write_text(FIXTURE.read_text().replace('position="1.0,0.4,0.74"', 'position="1.0,0.3,0.74"')
+                      .replace('position="1.0,-0.2,0.74"', 'position="1.0,-0.1,0.74"'))
+    ex = read_example(closer)
+    space = world_space(ex.world, ex.types)
+    line_of = dict(zip(space.names, space.attributes["line"], strict=True))
+    assert line_of["container:row{b1,b2,b3}"] == "line:row,yes"
+    assert line_of["container:group{b1,b2,b3}"] == line_of["container:column{b1,b2,b3}"] == "line:row,no"
+    assert line_of["container:row{b1,b2}"] == "line:run-row,yes"
+
+
+def test_a_root_of_several_blocks_names_exactly_one_container_over_them(tmp_path):
+    examples = read_corpus(write_corpus(tmp_path, n_worlds=2, seed=2)[0].parent)
+    model = H2slModel().fit(examples[:6])
+    e = next(x for x in examples[6:] if x.instruction == "two blocks on the right")
+    inf = model.ground(e)
+    space = model._space(e)
+    pair = [n for n in e.root if n.startswith("object:")]
+    ids = ",".join(sorted(n[7:] for n in pair))
+    over = {f"container:{t}{{{ids}}}" for t in ("row", "column", "group")}
+    # objects without their container: one container over exactly them is added, of the root's likeliest type
+    odds = model._root_log_odds(e, inf)
+    likeliest = max(over, key=lambda n: odds[space.names.index(n)])
+    assert sorted(model._one_container(e, inf, pair, None)) == sorted([*pair, likeliest])
+    # two containers over them: the likelier one stays; a container over other blocks is left alone
+    other = next(n for n in space.names if n.startswith("container:group{") and ids not in n)
+    two = [*pair, *sorted(over)[:2], other]
+    kept = model._one_container(e, inf, two, None)
+    assert len(set(kept) & over) == 1 and other in kept and set(pair) <= set(kept)
+    # a single block: unchanged
+    assert model._one_container(e, inf, pair[:1], None) == pair[:1]
+    # switched off (with the non-empty root rule), the root is the DCG's own
+    model.plural_container = model.nonempty_root = False
+    assert model.ground(e).root == model.dcg_.infer(e.tree, (e.world, e.types)).root

@@ -40,6 +40,9 @@ def register(app: typer.Typer) -> None:
                                           "words beside the learned one (lpmtool/h2sl/words.py)."),
         nonempty_root: bool = typer.Option(True, "--nonempty-root/--allow-empty-root",
                                            help="An empty root takes its single most likely candidate."),
+        plural_container: bool = typer.Option(True, "--plural-container/--no-plural-container",
+                                              help="A root of two or more blocks grounds to exactly one container "
+                                              "over them, of its most likely type."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Train on the folds' other worlds, ground each held-out example on its gold tree, and report root
@@ -52,7 +55,7 @@ def register(app: typer.Typer) -> None:
         check_options(beam=beam, seed=seed)
         examples = read_corpus(directory)
         result = cross_validate(examples, folds=folds, seed=seed, beam_width=beam, seed_lexicon=seed_lexicon,
-                                nonempty_root=nonempty_root, progress=lambda m: print(m, file=sys.stderr, flush=True)).summary()
+                                nonempty_root=nonempty_root, plural_container=plural_container, progress=lambda m: print(m, file=sys.stderr, flush=True)).summary()
         if as_json:
             emit_json(result)
             return

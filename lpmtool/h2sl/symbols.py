@@ -5,8 +5,10 @@ as strings):
 
 - ``object:<id>`` for every world object;
 - ``container:<row|column|group>{ids}``: h2sl's DCG enumerates every subset of the blocks (2^n × 3); here the
-  sets are those the world's geometry offers: all the blocks, the robot's hands, and for each direction (left,
-  right, near, far) the k most extreme blocks, k = 1..n (measured: 684 of the corpus's 694 gold containers);
+  sets are those the world's geometry offers: all the blocks, the robot's hands, for each direction (left,
+  right, near, far) the k most extreme blocks, k = 2..n, and the world's lines (`lines`: the rows and columns
+  its blocks stand in) with the runs at either end of each line ("the two nearest blocks in the column");
+  measured: all of the corpus's 694 gold containers (684 without the lines);
 - constants: ``spatial_relation``, ``index``, ``number``, ``object_type``, ``container_type``, ``object_color``,
   ``object_property`` (type + relation + index), ``abstract_container`` (type + number), ``region_abstract_container``
   (relation + type + number), ``region`` (a relation of each table), ``region_container`` (a relation of the
@@ -15,8 +17,10 @@ as strings):
 Attributes (all strings, slot-prefixed so that values of different families never collide): ``kind``, ``rel``,
 ``idx``, ``num``, ``ctype``, ``otype``, ``size`` (``num:k`` of a container: it matches a child's number),
 ``set`` (a container's object set: two containers of different types over the same objects match), ``shape``
-(whether the set's spread is that of a row, a column or neither), ``fits`` (the type agrees with the shape) and
-``scope`` (a container of every block, of the robot's hands, or of some blocks).
+(whether the set's spread is that of a row, a column or neither), ``fits`` (the type agrees with the shape),
+``scope`` (a container of every block, of the robot's hands, or of some blocks) and ``line`` (the set is one of
+the world's lines, a run at one end of one, or neither; with the line's orientation and whether it agrees with
+the container's type).
 
 Frames (h2sl's world frame): x points away from the robot, y to the robot's left (its left hand has the larger y).
 """
@@ -26,6 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse.csgraph import connected_components
 
 from lpmtool.dcg.space import SymbolSpace
 from lpmtool.world_model import WorldModel
@@ -41,8 +46,15 @@ MAX_INDEX = 5
 MAX_NUMBER = 12
 OBJECT_TYPE = "block"
 
-ATTRIBUTES = ("kind", "rel", "idx", "num", "ctype", "otype", "size", "set", "shape", "fits", "scope")
-TOKEN_ATTRIBUTES = ("kind", "rel", "idx", "num", "ctype", "otype", "size", "shape", "fits", "scope")
+#: a line (`lines`): blocks whose perpendicular coordinates differ by less than LINE_WIDTH, chained by steps
+#: shorter than LINE_STEP (metres). h2sl's shape feature uses 0.1 and 0.25; these are the values under which every
+#: gold row or column of the corpus that is a whole line is one (measured over the corpus's 694 gold containers:
+#: 48 of its 48 columns, against 17 with h2sl's), a choice of symbol generation, not a learned weight
+LINE_WIDTH = 0.15
+LINE_STEP = 0.30
+
+ATTRIBUTES = ("kind", "rel", "idx", "num", "ctype", "otype", "size", "set", "shape", "fits", "scope", "line")
+TOKEN_ATTRIBUTES = ("kind", "rel", "idx", "num", "ctype", "otype", "size", "shape", "fits", "scope", "line")
 MATCH_PAIRS = (("name", "name"), ("kind", "kind"), ("set", "set"), ("ctype", "ctype"), ("rel", "rel"),
                ("idx", "idx"), ("num", "num"), ("size", "num"), ("num", "size"))
 VALUE_SLOTS = ("rel", "idx", "num", "ctype")
@@ -94,6 +106,42 @@ def _shape(xy: np.ndarray) -> str:
     return "blob"
 
 
+def lines(geo: WorldGeometry) -> dict[tuple[int, ...], str]:
+    """The world's lines of blocks: object sets (sorted index tuples) -> ``row`` or ``column``.
+
+    A row runs left–right (along y) at one distance from the robot: blocks whose x differ by less than
+    `LINE_WIDTH`, linked when one is within `LINE_STEP` of the other; a line is a connected set of at least two
+    such blocks. A column is the same along x. (h2sl's `Feature_Container_Shape_Abstract_Container` tests
+    membership of a row the same way, per candidate; here the lines are found once, as symbols.)"""
+    out: dict[tuple[int, ...], str] = {}
+    b = geo.blocks
+    if b.size < 2:
+        return out
+    xy = geo.xy[b]
+    close = np.linalg.norm(xy[:, None] - xy[None], axis=2) < LINE_STEP
+    for ctype, perp in (("row", 0), ("column", 1)):
+        linked = close & (np.abs(xy[:, None, perp] - xy[None, :, perp]) < LINE_WIDTH)
+        _, label = connected_components(linked, directed=False)
+        for c in np.unique(label):
+            members = b[label == c]
+            if members.size >= 2:
+                out.setdefault(tuple(sorted(members.tolist())), ctype)
+    return out
+
+
+def line_runs(geo: WorldGeometry, line: tuple[int, ...], ctype: str) -> list[tuple[int, ...]]:
+    """The runs at either end of a line: its k first blocks along the line's axis from one end or the other,
+    k = 2 .. size - 1 ("the two nearest blocks in the column", "the three blocks on the left of the row")."""
+    members = np.array(line, dtype=np.int64)
+    along = geo.xy[members, 1 if ctype == "row" else 0]
+    order = members[np.argsort(along, kind="stable")]
+    runs = []
+    for k in range(2, len(order)):
+        runs.append(tuple(sorted(order[:k].tolist())))
+        runs.append(tuple(sorted(order[-k:].tolist())))
+    return runs
+
+
 def candidate_sets(geo: WorldGeometry) -> list[tuple[int, ...]]:
     """The object sets (index tuples, sorted) containers range over, in a fixed order."""
     out: dict[tuple[int, ...], None] = {}
@@ -105,7 +153,23 @@ def candidate_sets(geo: WorldGeometry) -> list[tuple[int, ...]]:
         order = geo.order(geo.blocks, rel)
         for k in range(2, len(order) + 1):
             out.setdefault(tuple(sorted(order[:k].tolist())), None)
+    for line, ctype in lines(geo).items():
+        out.setdefault(line, None)
+        for run in line_runs(geo, line, ctype):
+            out.setdefault(run, None)
     return list(out)
+
+
+def line_values(geo: WorldGeometry) -> dict[tuple[int, ...], str]:
+    """Each line's set -> ``row``/``column`` and each run's -> ``run-row``/``run-column`` (a line wins over a run
+    of another line with the same blocks)."""
+    found = lines(geo)
+    out: dict[tuple[int, ...], str] = {}
+    for line, ctype in found.items():
+        for run in line_runs(geo, line, ctype):
+            out.setdefault(run, f"run-{ctype}")
+    out.update(found)
+    return out
 
 
 def world_space(world: WorldModel, types: dict[str, str]) -> SymbolSpace:
@@ -124,14 +188,18 @@ def world_space(world: WorldModel, types: dict[str, str]) -> SymbolSpace:
         add(f"object:{oid}", (i,), kind="object", otype=f"otype:{types.get(oid, 'na')}")
     hands = [geo.ids[i] for i in geo.hands]
     every_block, both_hands = tuple(sorted(geo.blocks.tolist())), tuple(sorted(geo.hands.tolist()))
+    in_line = line_values(geo)
     for s in candidate_sets(geo):
         scope = "scope:blocks" if s == every_block else "scope:hands" if s == both_hands else "scope:some"
         ids = [geo.ids[i] for i in s]
         shape = _shape(geo.xy[list(s)])
         key = "set:" + ",".join(sorted(ids))
+        line = in_line.get(s, "no")
         for ctype in CONTAINER_TYPES:
+            agrees = "yes" if line.endswith(ctype) else "no"
             add(container_name(ctype, ids), s, kind="container", ctype=f"ctype:{ctype}", size=f"num:{len(s)}",
-                set=key, shape=f"shape:{shape}", fits="fits:yes" if shape == ctype else "fits:no", scope=scope)
+                set=key, shape=f"shape:{shape}", fits="fits:yes" if shape == ctype else "fits:no", scope=scope,
+                line=f"line:{line},{agrees}")
     for rel in RELATIONS:
         add(f"spatial_relation:{rel}", kind="spatial_relation", rel=f"rel:{rel}")
     for k in range(1, MAX_INDEX + 1):
