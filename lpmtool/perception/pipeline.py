@@ -38,6 +38,7 @@ from lpmtool.perception.geometry import GeometryDetector
 from lpmtool.perception.label import LabelClassifier, load_label_model
 from lpmtool.perception.pose import Pose3Detector, Pose6Detector
 from lpmtool.perception.region import RegionDetector
+from lpmtool.perception.registration import View
 from lpmtool.perception.segmentation import Candidate, Segmentation, segment
 from lpmtool.symbols import PerceptualSymbol, complete_configuration, parse_symbols, selecting
 from lpmtool.symbols.perceptual import Element
@@ -84,6 +85,7 @@ class _Run:
     calls: list[tuple[str, int, float]] = field(default_factory=list)  # (unit, candidates, seconds) per batch
     defer_6dof: bool = False  # pd:6dof answered by pd:3dof now, registered later on demand (`Pipeline.pose_objects`)
     pending: dict[int, list[PerceptualSymbol]] = field(default_factory=dict)  # candidate -> its pd:6dof askers
+    view: View | None = None  # the camera's depth and pose over the table: pd:6dof's free-space test
 
     def unit(self, element: Element) -> str:
         """The unit that answers `element` in this run (pd:6dof's deferred to pd:3dof's)."""
@@ -151,7 +153,7 @@ class Pipeline:
             "obb": lambda cs: self.obb([_oriented(c) for c in cs]),
             "pose3": lambda cs: self.pose3([c.local for c in cs], [_extent(c) for c in cs]),
             "pose6": lambda cs: self.pose6([_oriented(c) for c in cs], [c.local for c in cs],
-                                           self._pose_hints(run, cs)),
+                                           self._pose_hints(run, cs), view=run.view),
         }
         return units[name]
 
@@ -269,7 +271,8 @@ class Pipeline:
         seg_s = 0.0 if reused else time.perf_counter() - started
         defer = defer_6dof and not (isinstance(configuration, str) and configuration == "complete")
         run = _Run(segmentation=seg, rgb=observation.rgb, timings={"segmentation_s": seg_s}, defer_6dof=defer,
-                   results=results)
+                   results=results, view=View.of(observation.camera, seg.table,
+                                                 seg.depth if seg.depth is not None else observation.depth))
         every = range(len(seg.candidates))
         # phase 1: independent elements and the conditions of conditional symbols run on every candidate
         wanted: dict[str, set[int]] = {}

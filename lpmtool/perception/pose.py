@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from lpmtool.perception.bbox import Extent, OrientedBox, point_extent
-from lpmtool.perception.registration import RESTART_RESIDUAL, register_many, warm_up
+from lpmtool.perception.registration import RESTART_RESIDUAL, View, check_flips, register_many, warm_up
 from lpmtool.perception.shape_models import library
 from lpmtool.symbols.vocabulary import OTHER_LABEL
 
@@ -61,7 +61,8 @@ class Pose6Detector:
     """``pd:6dof``: properties ``position`` (model centre), ``orientation`` (quaternion x, y, z, w) and
     ``pose_model`` (the catalogue kind registered).
 
-    `hints`: per candidate ``{"label": ..., "geometry": ...}`` as far as perceived (missing keys: not perceived).
+    `hints`: per candidate ``{"label": ..., "geometry": ...}`` as far as perceived (missing keys: not perceived);
+    `view`: the camera's (`registration.View`), for the free-space test of flipped fits.
     Without the points, the upright box's centre and yaw are returned (``pose_model`` None).
     """
 
@@ -69,7 +70,7 @@ class Pose6Detector:
         warm_up()  # load the model library and build its k-d trees now, not inside the first perceive's timing
 
     def __call__(self, boxes: list[OrientedBox], local_point_sets=None, hints: list[dict] | None = None,
-                 ) -> list[dict]:
+                 view: View | None = None) -> list[dict]:
         if local_point_sets is None:
             return [{"position": b.center.copy(), "orientation": yaw_quaternion(b.yaw), "pose_model": None}
                     for b in boxes]
@@ -77,12 +78,15 @@ class Pose6Detector:
         every = list(library())
         kinds = [model_kinds(hint.get("label"), hint.get("geometry")) for hint in hints]
         # the label's model evidence already registered this kind (`recognition`): a fit that good is what
-        # `register_many` would return bit for bit (no fallback, no restart), so it is reused
+        # `register_many` would reach bit for bit before its flips (no fallback, no restart), so it is reused
+        # and only flipped (`check_flips`)
         known = [hint.get("fits", {}).get(k[0]) if len(k) == 1 else None for hint, k in zip(hints, kinds, strict=True)]
         known = [f if f is not None and f.residual <= RESTART_RESIDUAL else None for f in known]
         todo = [i for i, f in enumerate(known) if f is None]
-        regs = dict(zip(todo, register_many([(local_point_sets[i], boxes[i], kinds[i], every) for i in todo]),
+        regs = dict(zip(todo, register_many([(local_point_sets[i], boxes[i], kinds[i], every) for i in todo],
+                                            view=view), strict=True))
+        reused = [i for i, f in enumerate(known) if f is not None]
+        regs.update(zip(reused, check_flips([(local_point_sets[i], boxes[i], known[i]) for i in reused], view=view),
                         strict=True))
-        regs.update({i: f for i, f in enumerate(known) if f is not None})
         return [{"position": regs[i].translation, "orientation": regs[i].quaternion, "pose_model": regs[i].kind}
                 for i in range(len(boxes))]

@@ -22,6 +22,14 @@ out of view), which is what a one-sided view of an object needs.
    side slides along its axis into a minimum several mm off (its side does not hold it, the rim does), and
    on a synthetic lying cup the shifted restart finds the pose (0.2 mm) that the seeds miss (6.5 mm).
 
+5. flips: the fit is refined again from each half-turn of the placed model about its own axes that its
+   symmetries do not make the same pose (`flip_turns`), once where the fit is and once with the flipped axes'
+   centre at the middle of the points along them, the lowest residual winning. A bottle or a cup lying on its
+   side shows the same box both ways round, and the seeds' search stops at the first fit within `GOOD_ENOUGH`:
+   on the 30 benchmark piles a third of the wrong poses with a good residual were such end-for-end flips (a
+   lying cup 180° off at 0.3 mm, a bleach bottle 75 mm along its axis at 0.2 mm), each with a lower residual
+   the right way round.
+
 No global search: an exhaustive one (every symmetry class of the model in both frames, the best three refined,
 each restarted 8 mm along its axes) was measured on clutter01..05 and left 22 of 80 poses wrong against 21
 with these seeds, at 1.4x the pose time (docs/PERCEPTION.md, "Clutter"): the poses that stay wrong there belong
@@ -60,6 +68,10 @@ GOOD_ENOUGH = 0.001  # m: a coarse residual below this (sensor noise level) is n
 RESTART_RESIDUAL = 0.001  # m: a final residual above this is refined again from shifted copies (step 4)
 RESTART_SHIFT = 0.008  # m
 EXPLAINED_RESIDUAL = 0.002  # m: points whose best registration is within this are explained by that model
+FLIP_MARGIN = 0.00002  # m: a flipped fit replaces the fit only when its score is lower by more than this
+FREE_MARGIN = 0.008  # m: a model point this much nearer the camera than the depth seen there is in free space
+FREE_WEIGHT = 0.004  # m of score per unit share of the placed model's points in free space
+FREE_STRIDE = 3  # every 3rd model point (500) for the free-space test
 
 
 @dataclass(frozen=True)
@@ -89,6 +101,48 @@ class Registration:
     @property
     def quaternion(self) -> np.ndarray:
         return rotation_to_quaternion(self.rotation)
+
+
+@dataclass(frozen=True)
+class View:
+    """What the camera saw, for the free-space test of a placed model: the depth image (z-depth, metres, NaN or
+    non-positive where nothing was seen), the pinhole matrix, and the table frame -> camera frame transform."""
+
+    depth: np.ndarray
+    intrinsics: np.ndarray
+    rotation: np.ndarray
+    translation: np.ndarray
+
+    @classmethod
+    def of(cls, camera, table, depth: np.ndarray) -> View:  # noqa: ANN001 - observation.Camera, table.TablePlane
+        """The view of `camera` over `table` (its table frame: world = table_point @ rotation + origin)."""
+        ext = np.asarray(camera.extrinsics, float)
+        rot = ext[:3, :3] @ np.asarray(table.rotation, float).T
+        return cls(depth=np.asarray(depth), intrinsics=np.asarray(camera.intrinsics, float), rotation=rot,
+                   translation=ext[:3, :3] @ np.asarray(table.origin, float) + ext[:3, 3])
+
+    def free_space(self, model: ShapeModel, rotation: np.ndarray, translation: np.ndarray, scale: float) -> float:
+        """Share of the placed model's points (every `FREE_STRIDE`-th) that lie in space the camera saw through:
+        more than `FREE_MARGIN` nearer than the depth seen at their pixel. Points behind what the camera saw
+        (hidden by the object itself or by another one) and points outside the image are not counted against
+        the pose; a pose that puts surface where the camera saw the table behind is."""
+        placed = scale * (model.points[::FREE_STRIDE] @ rotation.T) + translation
+        cam = placed @ self.rotation.T + self.translation
+        z = cam[:, 2]
+        front = z > 1e-3
+        if not front.any():
+            return 0.0
+        k = self.intrinsics
+        u = np.rint(k[0, 0] * cam[front, 0] / z[front] + k[0, 2]).astype(np.int64)
+        v = np.rint(k[1, 1] * cam[front, 1] / z[front] + k[1, 2]).astype(np.int64)
+        h, w = self.depth.shape
+        inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        if not inside.any():
+            return 0.0
+        seen = self.depth[v[inside], u[inside]].astype(np.float64)
+        with np.errstate(invalid="ignore"):
+            violated = (seen > z[front][inside] + FREE_MARGIN) & np.isfinite(seen)
+        return float(violated.sum() / len(placed))
 
 
 def rotation_to_quaternion(r: np.ndarray) -> np.ndarray:
@@ -532,11 +586,65 @@ def _restart(cands: Sequence[_Candidate], fits: Sequence[tuple], models: dict[st
     return best
 
 
+_HALF_TURNS = (np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0]))
+_FLIP_TURNS: dict[str, list[np.ndarray]] = {}
+
+
+def flip_turns(model: ShapeModel) -> list[np.ndarray]:
+    """The half-turns about the model's x, y and z axes (model frame) that give a pose other than the model's own
+    and each other's under its symmetries: a crackers box has none, a cup or a can one (end for end), a bottle
+    three."""
+    hit = _FLIP_TURNS.get(model.kind)
+    if hit is None:
+        hit = []
+        for turn in _HALF_TURNS:
+            if not any(np.allclose(turn, rep @ sym) for rep in [np.eye(3), *hit] for sym in model.symmetries):
+                hit.append(turn)
+        _FLIP_TURNS[model.kind] = hit
+    return hit
+
+
+def _score(fit: tuple, models: dict[str, ShapeModel], view: View | None) -> float:
+    """What the flips are ranked by: the residual, plus `FREE_WEIGHT` per unit share of the placed model in free
+    space when the camera's view is known."""
+    res, kind, r, t, sc = fit
+    return res if view is None else res + FREE_WEIGHT * view.free_space(models[kind], r, t, sc)
+
+
+def _flip(cands: Sequence[_Candidate], fits: Sequence[tuple], models: dict[str, ShapeModel],
+          view: View | None = None) -> list[tuple[float, str, np.ndarray, np.ndarray, float]]:
+    """Per candidate, its fit (residual, kind, rotation, translation, scale) or the best of its flips refined
+    (step 5 of the module docstring) when that scores (`_score`) lower by more than `FLIP_MARGIN`."""
+    jobs, owner = [], []
+    for i, (c, (_, kind, r, t, sc)) in enumerate(zip(cands, fits, strict=True)):
+        model = models[kind]
+        for turn in flip_turns(model):
+            rot = r @ turn
+            reversed_axes = rot[:, np.diag(turn) < 0]  # (3, 2) table-frame directions the turn reverses
+            along = c.fine @ reversed_axes
+            middle = t + reversed_axes @ (0.5 * (along.min(axis=0) + along.max(axis=0)) - t @ reversed_axes)
+            for centre in (t, middle):
+                jobs.append(_Job(model, c.fine, rot, centre, sc))
+                owner.append(i)
+    best = list(fits)
+    scores = [_score(fit, models, view) for fit in fits]
+    for i, job, (r, t, sc, res) in zip(owner, jobs, _icp_batch(jobs, FINE_ITERATIONS, models), strict=True):
+        c = cands[i]
+        fit = (res + MISSING_WEIGHT * _missing_top(job.model, r, t, sc, c.scene_tree, c.top), job.model.kind, r, t, sc)
+        score = _score(fit, models, view)
+        if score < scores[i] - FLIP_MARGIN:
+            best[i], scores[i] = fit, score
+    return best
+
+
 def register_many(problems: Sequence[tuple[np.ndarray, OrientedBox, Sequence[str], Sequence[str]]],
-                  models: dict[str, ShapeModel] | None = None, restart: bool = True) -> list[Registration]:
+                  models: dict[str, ShapeModel] | None = None, restart: bool = True, flips: bool = True,
+                  view: View | None = None) -> list[Registration]:
     """`register` of each (points, box, kinds, fallback), the ICP of all of them batched: the same result for
     each as `register` alone, at a fraction of the time per candidate when there are many. ``restart=False``
-    leaves out step 4 (the restarts of poor fits): a fit within `RESTART_RESIDUAL` is the same either way."""
+    leaves out step 4 (the restarts of poor fits): a fit within `RESTART_RESIDUAL` is the same either way;
+    ``flips=False`` leaves out step 5 (`check_flips` runs it on such a fit later); `view`, the camera's, lets
+    step 5 rank the flips by free space too (`View.free_space`)."""
     models = models or library()
     cands = [_candidate(points, box) for points, box, _, _ in problems]
     best = _fit_many(cands, [kinds for _, _, kinds, _ in problems], models)
@@ -550,9 +658,26 @@ def register_many(problems: Sequence[tuple[np.ndarray, OrientedBox, Sequence[str
     if poor:
         for i, fit in zip(poor, _restart([cands[i] for i in poor], [best[i] for i in poor], models), strict=True):
             best[i] = fit
-    return [Registration(kind=kind, rotation=r, translation=t, scale=s, residual=res,
-                         extent=s * np.asarray(models[kind].extent, float))
-            for res, kind, r, t, s in best]
+    if flips:
+        best = _flip(cands, best, models, view)
+    return [_registration(fit, models) for fit in best]
+
+
+def _registration(fit: tuple, models: dict[str, ShapeModel]) -> Registration:
+    res, kind, r, t, s = fit
+    return Registration(kind=kind, rotation=r, translation=t, scale=s, residual=res,
+                        extent=s * np.asarray(models[kind].extent, float))
+
+
+def check_flips(problems: Sequence[tuple[np.ndarray, OrientedBox, Registration]],
+                models: dict[str, ShapeModel] | None = None, view: View | None = None) -> list[Registration]:
+    """Step 5 (the flips) of each (points, box, registration) made without it (``register_many(...,
+    flips=False)``): what `register_many` with flips returns for those points, bit for bit, when the registration
+    needed no restart and no fallback."""
+    models = models or library()
+    cands = [_candidate(points, box) for points, box, _ in problems]
+    fits = [(reg.residual, reg.kind, reg.rotation, reg.translation, reg.scale) for _, _, reg in problems]
+    return [_registration(fit, models) for fit in _flip(cands, fits, models, view)]
 
 
 def fit_kinds(point_sets: Sequence[np.ndarray], kinds: Sequence[str] | Sequence[Sequence[str]] | None = None,
@@ -577,7 +702,7 @@ def fit_kinds(point_sets: Sequence[np.ndarray], kinds: Sequence[str] | Sequence[
         problems.extend((pts, box, [k], ()) for k in kind_list)
         owner.extend([i] * len(kind_list))
     out: list[dict[str, Registration]] = [{} for _ in point_sets]
-    for i, reg in zip(owner, register_many(problems, models, restart=restart), strict=True):
+    for i, reg in zip(owner, register_many(problems, models, restart=restart, flips=False), strict=True):
         out[i][reg.kind] = reg
     return out
 
