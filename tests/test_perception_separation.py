@@ -44,8 +44,19 @@ def test_a_colour_change_on_a_flat_face_is_no_boundary():
     assert len(seg.candidates) == 1
 
 
-@pytest.mark.parametrize("scene", [demo_scene(), _touching(RED)])
-def test_objects_apart_or_of_one_colour_segment_as_without_separation(scene):
+def test_a_touching_pair_of_one_colour_is_separated_at_its_deep_crease():
+    # the crease where the low box's top meets the tall box's face is a boundary whatever the colours; the
+    # grown boundary (`seal`) closes the pixels where the crease test fails along the contact
+    obs, mask = render(_touching(RED))
+    assert len(segment(obs, {"seal": 0}).candidates) == 1
+    seg = segment(obs)
+    assert _owners(seg, mask) == [0, 1]
+    for c in seg.candidates:
+        assert np.bincount(mask.ravel()[c.pixels] + 1).max() >= 0.97 * len(c.pixels)
+
+
+@pytest.mark.parametrize("scene", [demo_scene()])
+def test_objects_apart_segment_as_without_separation(scene):
     obs, _ = render(scene)
     before, after = segment(obs, {"separate": 0}), segment(obs)
     assert [c.id for c in before.candidates] == [c.id for c in after.candidates]
@@ -89,9 +100,8 @@ def test_two_objects_alike_behind_one_are_not_joined():
 
 
 def test_a_depth_step_under_the_link_distance_across_a_colour_edge_separates():
-    """Benchmark pile pile90013: two gears lean on a box and a sugar packet a few millimetres off them; depth
-    links join each to its neighbour, the step at the gear's silhouette (`_neighbour_jump`) with the colour edge
-    separates them."""
+    """Benchmark pile pile90018: a yellow gear lies against a white cube a few millimetres off it; depth links
+    join them, the step at the gear's silhouette (`_neighbour_jump`) with the colour edge separates them."""
     from lpmtool import world
     from lpmtool.evaluation.matching import score_segmentation
     from lpmtool.perception.segmentation import segment as seg_of
@@ -100,8 +110,9 @@ def test_a_depth_step_under_the_link_distance_across_a_colour_edge_separates():
         def __init__(self, seg):
             self.objects = seg.candidates
 
-    obs, truth = world.get_observation("pile90013"), world.get_ground_truth("pile90013")
+    obs, truth = world.get_observation("pile90018"), world.get_ground_truth("pile90018")
     merged = {i.split(":")[-1] for i in score_segmentation(_WM(seg_of(obs, {"jump": 1.0})), truth).merged_ids}
-    assert {"o10", "o20"} <= merged
+    assert "o4" in merged
     score = score_segmentation(_WM(seg_of(obs)), truth)
-    assert not {"o10", "o20"} & {i.split(":")[-1] for i in score.merged_ids}
+    assert "o4" not in {i.split(":")[-1] for i in score.merged_ids}
+    assert "pile90018:o4" not in score.missed_ids

@@ -14,22 +14,29 @@ to either side
   object against a coloured one is told by chromaticity, white against grey by brightness), and
 - have 3-D points whose chord passes more than ``concavity`` (m) in front of the pixel's own point (measured
   along its viewing ray), i.e. the surface is concave there, or have a *depth step* at the pixel: the 3-D gap to its next pixel along the row or column exceeds the
-  gaps on either side of it by more than ``jump`` (2 mm; `_neighbour_jump`). An object resting against or in
+  gaps on either side of it by more than ``jump`` (1.5 mm; `_neighbour_jump`). An object resting against or in
   front of another a few millimetres off is linked by depth (the link distance is 12 mm), but the gap at its
-  silhouette stands out against the pixel spacing around it, which a face seen at a grazing angle, whose
-  pixels are all spaced alike, does not. (Settings chosen on 12 training piles, seeds 10100–10111: merged
-  15 -> 8 of 227 objects, split unchanged at 6; the corpus scenes unchanged.)
+  silhouette stands out against the pixel spacing on both sides, which neither a face seen at a grazing angle
+  (its pixels all spaced alike) nor a box's edge between a steep and a flat face (the gap changes once, and
+  stays) does.
 
 A pixel is also a boundary pixel, whatever the colours, when it lies more than ``crease`` (5 mm) behind that
 chord: a deep crease (a gear leaning on a cube of its colour). Objects have such creases inside them only where
 the surface folds inwards by more than that over 3 pixels, which no catalogue object shows standing on a table
 (the open cups' insides stay above it; the corpus scenes are unchanged, test).
 
-The component is relabelled without its boundary pixels (4-connected, within the original component); pieces of
+The boundary is grown by ``seal`` pixel (4-neighbours, within the candidates): the two tests fail here and there
+along a contact (a shaded pixel, a print of the other object's colour), and a one-pixel gap in the boundary is
+enough to join two objects again. The component is then relabelled without its boundary pixels (4-connected,
+within the original component); pieces of
 fewer than ``min_piece`` pixels go back to the biggest piece of their component (a boundary band can chip a
 corner off an object), and the boundary pixels then take the label of a 4-neighbour of the same component
 (a few passes). A component with no boundary pixels, or whose boundary separates nothing bigger than
 ``min_piece``, keeps exactly its pixels: objects standing apart (the tidy scenes) come out unchanged.
+
+Settings chosen on 12 training piles (seeds 10100–10111, 227 objects): merged 15 -> 2 (jump and seal both
+needed: jump alone 10, seal alone 3), split 6 unchanged; the corpus scenes pixel for pixel unchanged (a
+larger seal, or concavity 2 mm, changes them).
 """
 
 from __future__ import annotations
@@ -44,9 +51,10 @@ SEPARATION_PARAMS: dict[str, float] = {
     "dark": 60,             # pixels darker than this (r + g + b) carry no usable colour
     "concavity": 0.0025,   # m: the chord passes at least this far in front of the pixel's point
     "step": 1.0,           # m: a depth step this big between the two sides, with a colour edge, is a boundary
-    "jump": 0.002,         # m: a gap to a neighbour this much wider than the gaps beside it (a depth step
+    "jump": 0.0015,        # m: a gap to a neighbour this much wider than the gaps beside it (a depth step
                            # under the link distance), with a colour edge, is a boundary (1 m: never)
     "crease": 0.005,       # m: so far behind the chord, a crease is a boundary whatever the colours (1 m: never)
+    "seal": 1,              # the boundary grown by this many pixels (4-neighbours) before the pieces are cut
     "min_piece": 150,       # pixels: smaller pieces are chips of a bigger object, not objects
     "attach_passes": 8,     # passes that give the boundary pixels a neighbour's label
 }
@@ -150,8 +158,8 @@ def _neighbour_jump(flat_z: np.ndarray, centre: np.ndarray, width: int, offset: 
         return np.sqrt(dx * dx + dy * dy + (zj - zi) ** 2)
 
     g = {i: gap(i, i + 1) for i in (-2, -1, 0, 1)}  # g[i]: pixels i and i + 1
-    before = g[0] - np.minimum(g[-1], g[1])  # the gap to the next pixel against its neighbours
-    after = g[-1] - np.minimum(g[-2], g[0])  # the gap to the previous pixel against its neighbours
+    before = g[0] - np.maximum(g[-1], g[1])  # the gap to the next pixel against its neighbours
+    after = g[-1] - np.maximum(g[-2], g[0])  # the gap to the previous pixel against its neighbours
     return np.maximum(before, after)
 
 
@@ -172,6 +180,10 @@ def separate(labels: np.ndarray, pixels: np.ndarray, shape: tuple[int, int], dep
     border = boundary_pixels(depth, rgb, camera, (r0, r1, c0, c1), lab >= 0, p)
     if not border.any():
         return labels
+    if p["seal"]:
+        grown = cv2.dilate(border.view(np.uint8), cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3)),
+                           iterations=int(p["seal"]))
+        border = grown.view(bool) & (lab >= 0)
     # pieces never cross components: pixels next to another component's are set aside with the boundary
     inner = (lab >= 0) & ~border
     other = np.zeros(lab.shape, dtype=bool)
