@@ -96,6 +96,12 @@ class GroundResult:
     true_ids: dict[str, str | None] = field(default_factory=dict)
     referents: dict[str, list[str]] = field(default_factory=dict)  # object phrase address -> object ids
 
+    @property
+    def root_constraints(self) -> list[str]:
+        """The SG model's root planning constraints, before the reference semantics kept or refused them
+        (experiment 3 scores these, as the paper scores the SG)."""
+        return [s for s in self.nodes.get(self.phrases.address, []) if s.startswith("constraint:")]
+
     def true_id(self, object_id: str) -> str | None:
         """The ground-truth id of a world-model object (None when unmatched or when no mapper was passed)."""
         return self.true_ids.get(object_id)
@@ -230,14 +236,15 @@ class Grounder:
 
     def ground_world(self, text: str | Phrase, world_model: Any, *, observation: Any = None,
                      complete: bool = False, true_ids: TrueIdMapper | None = None,
-                     truth: str | None = None) -> GroundResult:
+                     truth: str | None = None, pose: bool = True) -> GroundResult:
         """The chain's last step: ground `text` with the SG model in `world_model` and check its references.
 
         With the `observation` the world model was perceived from, an ambiguous answer's candidates get their
         colours perceived for the question where the configuration computed none (`Pipeline.with_colors`);
         without it the question uses what the world model holds. `complete` names the timings T5 (else T3).
         `true_ids(world_model, truth)` fills the true ids when given (`truth`: the scene's ground-truth key).
-        The result has no perceptual symbols and no scene: `ground` fills them.
+        ``pose=False`` leaves a deferred ``pd:6dof`` undone (experiment 3 times it apart, on a freshly perceived
+        Υ*). The result has no perceptual symbols and no scene: `ground` fills them.
         """
         phrases = text if isinstance(text, Phrase) else parse_phrases(text, self.grammar)
         grounding = self.sg.ground(phrases, world_model, beam_width=self.beam_width)
@@ -251,7 +258,7 @@ class Grounder:
                 world_model = self.pipeline.with_colors(observation, world_model, resolution.candidates)
             resolution = self.resolve(phrases, grounding.nodes, grounding.constraints, world_model)
         reference_s = time.perf_counter() - t_ref
-        if resolution.constraints and world_model.deferred is not None:  # referents and landmarks: 6-DOF now
+        if pose and resolution.constraints and world_model.deferred is not None:  # referents, landmarks: 6-DOF
             world_model = self.pipeline.pose_objects(world_model, constraint_objects(resolution.constraints))
 
         per = grounding.timings["per_phrase_s"]

@@ -111,8 +111,12 @@ class FakeLPMFactory:
 
 @dataclass
 class FakeGrounding:
+    """What the SG model's `Grounding` holds: root constraints, groundings per node, timings, space size."""
+
     constraints: list[str]
-    timings: dict[str, float]
+    nodes: dict[str, list[str]]
+    timings: dict[str, Any]
+    space_size: int = 0
 
 
 class FakeSG:
@@ -132,7 +136,7 @@ class FakeSG:
                         self.colors_[w] = color
         return self
 
-    def ground(self, phrases: Any, world_model: WorldModel) -> FakeGrounding:
+    def ground(self, phrases: Any, world_model: WorldModel, *, beam_width: int | None = None) -> FakeGrounding:
         start = time.perf_counter()
         words = phrases.text.split()
         want = next((self.colors_.get(w) for w in words if w in self.colors_), None)
@@ -141,10 +145,14 @@ class FakeSG:
                 if o.get("color") == want and o.get("geometry") in (None, GEOMETRY.get(noun))]
         for _ in world_model.objects:  # cost grows with the world model, like a real SG model
             sum(range(200))
+        constraints = [f"constraint:pick({hits[0]})"] if hits else []
+        # the object phrase grounds to the first hit, the root to the constraint (as the SG model's nodes)
+        nodes = {p.address: [f"object:{h}" for h in hits[:1]] if p.type == "NP" else [] for p in phrases.walk()}
+        nodes[phrases.address] = list(constraints)
         total = time.perf_counter() - start
-        n = len(list(phrases.walk()))
-        return FakeGrounding([f"constraint:pick({hits[0]})"] if hits else [],
-                             {"total_s": total, "per_phrase_s": total / n})
+        order = [p.address for p in phrases.bottom_up()]
+        timings = {"total_s": total, "per_phrase_s": [total / len(order)] * len(order), "phrases": order}
+        return FakeGrounding(constraints, nodes, timings, len(world_model.objects))
 
 
 class FakeSGFactory:

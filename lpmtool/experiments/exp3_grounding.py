@@ -26,7 +26,7 @@ import numpy as np
 
 from lpmtool.experiments.parallel import Executor
 from lpmtool.experiments.progress import Reporter
-from lpmtool.experiments.timing import median, reported_seconds, timed
+from lpmtool.experiments.timing import median
 from lpmtool.experiments.toolkit import Toolkit
 from lpmtool.symbols.task import parse_task_symbol
 
@@ -183,52 +183,58 @@ def train_scene_models(instructions: Sequence[Any], examples: Mapping[str, list[
     return {scene: model for held, model in zip(parts, models, strict=True) for scene in held}
 
 
-def _ground_timed(model: Any, phrases: Any, world_model: Any, repeats: int) -> tuple[Any, float, float]:
+def _ground_timed(grounder: Any, phrases: Any, world_model: Any, repeats: int, complete: bool
+                  ) -> tuple[Any, float, float]:
+    """The grounding (`Grounder.ground_world`) and the median of its SG times, per phrase and in all."""
     per_phrase, total = [], []
-    grounding = None
+    result = None
+    key = "t5_s" if complete else "t3_s"
     for _ in range(repeats):
         # a fresh WorldModel object per call, as a new observation gives: the SG keeps a world model's grounding
-        # space for later inferences on the same object, and the timing must include building it
-        grounding, s = timed(model.ground, phrases, copy.copy(world_model))
-        timings = getattr(grounding, "timings", {}) or {}
-        total.append(reported_seconds(timings, "total_s", s))
+        # space for later inferences on the same object, and the timing must include building it; the deferred
+        # pose is timed apart (`time_deferred_pose`, on a freshly perceived Υ*)
+        result = grounder.ground_world(phrases, copy.copy(world_model), complete=complete, pose=False)
+        total.append(result.timings[key])
         # per phrase: the whole inference over the phrases (the grounding space built from the world model
         # included; the phrases' own `per_phrase_s` leave it out)
         per_phrase.append(total[-1] / max(len(list(phrases.walk())), 1))
-    return grounding, median(per_phrase), median(total)
+    return result, median(per_phrase), median(total)
 
 
 def run_grounding(instructions: Sequence[Any], models: Mapping[str, Any], adaptive: Mapping[str, Any],
                   complete: Mapping[str, Any], ground_truths: Mapping[str, Any], toolkit: Toolkit, *,
                   repeats: int = 3, reporter: Reporter | None = None) -> list[GroundingRecord]:
-    """T3/T5 per phrase and the grounded root constraints on Υ* and Υ, sequentially, after a warm-up."""
+    """T3/T5 per phrase and the grounded root constraints on Υ* and Υ, sequentially, after a warm-up; each
+    instruction grounded through the chain's last step (`Grounder.ground_world`) with its scene's SG model."""
+    from lpmtool.grounder import Grounder, constraint_objects
+
     reporter = reporter or Reporter()
+    grounders = {scene: Grounder.of(None, model) for scene, model in models.items()}
     first = instructions[0]
-    models[first.scene].ground(first.phrases, complete[first.scene])  # warm-up
-    models[first.scene].ground(first.phrases, adaptive[first.id])
+    grounders[first.scene].ground_world(first.phrases, complete[first.scene], complete=True, pose=False)  # warm-up
+    grounders[first.scene].ground_world(first.phrases, adaptive[first.id], pose=False)
     matches_complete = {s: toolkit.match(wm, ground_truths[s]) for s, wm in complete.items()}
     records = []
     with reporter.task("exp 3: SG timings", len(instructions)) as advance:
         for inst in instructions:
-            model = models[inst.scene]
+            grounder = grounders[inst.scene]
             y_star, y = adaptive[inst.id], complete[inst.scene]
-            g_star, t3, t3_total = _ground_timed(model, inst.phrases, y_star, repeats)
-            g, t5, t5_total = _ground_timed(model, inst.phrases, y, repeats)
+            g_star, t3, t3_total = _ground_timed(grounder, inst.phrases, y_star, repeats, complete=False)
+            g, t5, t5_total = _ground_timed(grounder, inst.phrases, y, repeats, complete=True)
             match_star = toolkit.match(y_star, ground_truths[inst.scene])
             pose_s, posed, pose_calls = 0.0, None, []
             if hasattr(toolkit, "pose_objects"):  # demand-driven pose: pd:6dof waits for these constraints' objects
                 from lpmtool.experiments.exp2_perception import time_deferred_pose
-                from lpmtool.grounder import constraint_objects
 
-                named = constraint_objects([str(c) for c in getattr(g_star, "constraints", []) or []])
+                named = constraint_objects(g_star.root_constraints)
                 pose_s, posed, pose_calls = time_deferred_pose(toolkit, toolkit.observation(inst.scene),
                                                                list(y_star.configuration), named, repeats)
             records.append(GroundingRecord(
                 instruction=inst.id, scene=inst.scene, complexity=len(ground_truths[inst.scene].objects),
                 phrases=len(list(inst.phrases.walk())), t3_phrase_s=t3, t5_phrase_s=t5, t3_total_s=t3_total,
                 t5_total_s=t5_total, gold=gold_constraints(inst),
-                adaptive_constraints=true_constraints(g_star, match_star),
-                complete_constraints=true_constraints(g, matches_complete[inst.scene]),
+                adaptive_constraints=mapped_constraints(g_star.root_constraints, match_star),
+                complete_constraints=mapped_constraints(g.root_constraints, matches_complete[inst.scene]),
                 adaptive_objects=len(y_star.objects), complete_objects=len(y.objects), t2_pose_s=pose_s,
                 posed=posed, pose_calls=pose_calls))
             advance(1)
@@ -237,8 +243,13 @@ def run_grounding(instructions: Sequence[Any], models: Mapping[str, Any], adapti
 
 def true_constraints(grounding: Any, match: Mapping[str, str]) -> list[str]:
     """A grounding's root planning constraints with world-model ids mapped to true ids ("?" if unmatched)."""
+    return mapped_constraints(getattr(grounding, "constraints", []) or [], match)
+
+
+def mapped_constraints(constraints: Sequence[str], match: Mapping[str, str]) -> list[str]:
+    """Root planning constraints with world-model ids mapped to true ids ("?" if unmatched), sorted."""
     out = []
-    for c in getattr(grounding, "constraints", []) or []:
+    for c in constraints:
         name = str(c)
         if name.startswith("constraint:"):
             out.append(rename_objects(name, match, missing=UNMATCHED) or name)
