@@ -11,7 +11,8 @@ meanings (the engine's `Lexicon`: "third" means ``idx:3``, "five" ``num:5``, "le
   index: the first, a superlative);
 - an object is among, or a container is exactly, the N most <relation> blocks of a reference set ("four blocks on
   the right", N from a number or abstract container);
-- an object belongs to a container a child expressed; a container is a strict subset of one.
+- an object belongs to a container a child expressed, or a child expressed it (inside or outside such a
+  container); a container is a strict subset of one.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from lpmtool.language import Phrase
 ORDERED = (*DIRECTIONS, "center")
 N_CONTEXT = 8
 _T = {s: np.uint64(token(s)) for s in (
-    "ctx:o_in_child", "ctx:c_subset_child", "ctx:ref=child", "ctx:ref=all",
+    "ctx:o_in_child", "ctx:o_in_child+said", "ctx:o_said", "ctx:o_said_outside", "ctx:c_subset_child", "ctx:ref=child", "ctx:ref=all",
     *(f"ctx:said_{a}@{w}" for a in ("all", "some") for w in ("words", "child")),
     *(f"ctx:{t}@{w}" for t in ("rank", "o_topn", "c_topn") for w in ("child", "all")),
     *(f"ctx:rank:{r}" for r in ORDERED), *(f"ctx:topn:{r}" for r in ORDERED))}
@@ -181,11 +182,16 @@ class H2slDomain:
         where = "child" if facts["sets"] else "all"
         refs = facts["sets"] or [geo.blocks]
         out[:, 5] = _T[f"ctx:ref={where}"]
-        in_child = set(facts["objects"])
+        # an object in a child's container, one a child expressed itself, or both: "the farthest block of the
+        # column" grounds to the column's farthest, not to the world's farthest its first child expressed
+        in_set: set[int] = set()
         for s in facts["sets"]:
-            in_child.update(s.tolist())
-        if in_child:
-            out[obj_rows[sorted(in_child)], 0] = _T["ctx:o_in_child"]
+            in_set.update(s.tolist())
+        said = facts["objects"]
+        for group, name in ((in_set & said, "ctx:o_in_child+said"), (in_set - said, "ctx:o_in_child"),
+                            (said - in_set, "ctx:o_said_outside" if in_set else "ctx:o_said")):
+            if group:
+                out[obj_rows[sorted(group)], 0] = _T[name]
         set_rows = ex["set_rows"]
         for ref in refs:
             if ref.size == 0:
