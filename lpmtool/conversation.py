@@ -37,7 +37,7 @@ from typing import Any
 import nltk
 
 from lpmtool.errors import BadInput
-from lpmtool.language import Phrase, parse_canonical, phrase_tree, position_of, tokenize
+from lpmtool.language import Phrase, parse_canonical, position_of, tokenize
 from lpmtool.language import grammar as named_grammar
 from lpmtool.reference import _commands, _leaf_np, _question, object_phrases, resolve
 
@@ -123,7 +123,7 @@ class Conversation:
     def _instruction(self, scene: Any, text: str, complete: bool, true_ids: Any = None) -> Turn:
         antecedent = self.last_referent[0] if self.last_referent else None
         canonical = parse_canonical(text, self.grounder.grammar, antecedent=antecedent)
-        phrases = phrase_tree(canonical.tree)
+        phrases = canonical.phrases()
         fixed = {copy: list(self.last_referent[1]) for copy, source in canonical.links.items()
                  if source is None and self.last_referent is not None}
         result = self.grounder.ground(scene, phrases, complete=complete, true_ids=true_ids)
@@ -256,7 +256,7 @@ class Conversation:
             canonical = parse_canonical(f"pick up {text}", self.grounder.grammar)
         except BadInput as exc:
             raise BadInput(f"{' '.join(words)!r} does not answer {pending.question.text!r}: {exc}") from None
-        phrases = phrase_tree(canonical.tree)
+        phrases = canonical.phrases()
         ops = object_phrases(phrases)
         if not ops:
             return []

@@ -31,7 +31,15 @@ Within one instruction, and across a conversation (`lpmtool.conversation`):
 - a ``put`` into a region ("put the soccer ball in the middle") is ``constraint:place(<id>,<in|on>,region:<r>)``
   for each of its referents (the target's objects are the SG model's; the region is the phrase's words);
 - ``nothing`` says why: the phrase, and for a relation the nearest miss with its figure ("the red gear is
-  17.5 cm from the bleach cleanser; near means centres within 16 cm").
+  17.5 cm from the bleach cleanser; near means centres within 16 cm");
+- an ordinal or a relational superlative (the root's `selections`, `lpmtool.language.canonical`) picks one of
+  the objects its words ground to, from their perceived positions: "the second cube from the left" is the second
+  of the SG model's cubes by +y (the robot's left) from the largest, "the third gear" counts from the left too;
+  "the cube closest to the cup" is the cube of the inner NP ("the cube") whose centre is nearest the landmark's
+  on the table plane. Fewer objects than the ordinal, or no position, is ``nothing`` saying so. The commands of
+  such an instruction get their constraints from the parse and the referents (a pick per target, a place per
+  target and its one landmark), since the SG model grounded the canonical words ("the cube near the cup"), not
+  the choice.
 """
 
 from __future__ import annotations
@@ -155,8 +163,11 @@ def resolve(phrases: Phrase, nodes: dict[str, list[str]], root_constraints: Sequ
     links, fixed = dict(links or {}), dict(fixed or {})
     referents = {op.address: _objects(nodes.get(op.address, [])) for op in ops}
     referents.update({a: list(ids) for a, ids in fixed.items() if a in referents})
+    selected = _apply_selections(phrases, nodes, referents, fixed, world_model)
+    if isinstance(selected, Resolution):
+        return selected
     _follow_antecedents(phrases, ops, referents, links, fixed)
-    settled = set(fixed) | set(links)
+    settled = set(fixed) | set(links) | selected
     # deepest first: a landmark that matches nothing explains why its head matches nothing too
     for op in sorted(ops, key=lambda o: -o.depth):
         if not referents[op.address]:
@@ -180,6 +191,8 @@ def resolve(phrases: Phrase, nodes: dict[str, list[str]], root_constraints: Sequ
             return res
     allowed = {i for ids in referents.values() for i in ids}
     kept = [c for c in root_constraints if set(parse_task_symbol(c).objects) <= allowed]
+    if phrases.selections:
+        kept = _parse_constraints(phrases, ops, referents)
     region_places = _region_places(phrases, ops, referents)
     if region_places is not None:
         if isinstance(region_places, str):
@@ -194,6 +207,76 @@ def resolve(phrases: Phrase, nodes: dict[str, list[str]], root_constraints: Sequ
             return Resolution("nothing", [], f"the grounding model found no {verb} constraint for {vp.text!r}",
                               phrase=vp.text, referents=referents)
     return Resolution("grounded", kept, referents=referents)
+
+
+def _apply_selections(phrases: Phrase, nodes: dict[str, list[str]], referents: dict[str, list[str]],
+                      fixed: dict[str, list[str]], world_model: WorldModel) -> set[str] | Resolution:
+    """Each selection's object among its words' objects (module docstring), into `referents`; the addresses
+    decided (settled: no question about them), or the ``nothing`` that says why one cannot be chosen."""
+    objs = {o.id: o for o in world_model.objects}
+
+    def xy(i: str) -> tuple[float, float] | None:
+        o = objs.get(i)
+        return None if o is None or not o.has("position") else tuple(float(v) for v in o.get("position")[:2])
+
+    done: set[str] = set()
+    for address, sel in phrases.selections.items():
+        if address not in referents or address in fixed:
+            continue
+        if sel.kind == "ordinal":
+            found = referents[address]
+            noun = " ".join(w for w, t in _leaf_np(phrases.find(address)).words if t in ("NN", "NNS")) or "object"
+        else:
+            found = _objects(nodes.get(sel.inner, []))
+            noun = phrases.find(sel.inner).text
+            landmarks = referents.get(sel.landmark, [])
+            if len(landmarks) != 1:
+                referents[address] = found  # the landmark's own question (or its nothing) comes first
+                continue
+            found = [i for i in found if i != landmarks[0]]
+        if not found and sel.kind == "ordinal":
+            continue  # nothing matches the words: said as for any phrase
+        if not found:
+            return Resolution("nothing", [], f"nothing in the world model is {noun!r} (other than the landmark), "
+                              f"which {sel.text!r} needs", phrase=sel.text, referents=referents)
+        unplaced = [i for i in found if xy(i) is None]
+        if unplaced:
+            return Resolution("nothing", [], f"{sel.text!r} needs the position of {', '.join(unplaced)}, which the "
+                              "world model lacks", phrase=sel.text, referents=referents)
+        if sel.kind == "ordinal":
+            order = sorted(found, key=lambda i: (-xy(i)[1] if sel.side == "left" else xy(i)[1], i))
+            if sel.index > len(order):
+                return Resolution("nothing", [], f"{sel.text!r}: the world model has {len(order)} "
+                                  f"{noun if len(order) == 1 else 'of ' + repr(noun)} ({', '.join(order)}), "
+                                  f"not {sel.index}", phrase=sel.text, referents=referents)
+            referents[address] = [order[sel.index - 1]]
+        else:
+            lx, ly = xy(landmarks[0]) or (float("nan"), float("nan"))
+            dist = {i: ((xy(i)[0] - lx) ** 2 + (xy(i)[1] - ly) ** 2) ** 0.5 for i in found}
+            sign = 1 if sel.kind == "closest" else -1
+            referents[address] = [min(found, key=lambda i: (sign * dist[i], i))]
+        done.add(address)
+    return done
+
+
+def _parse_constraints(phrases: Phrase, ops: list[ObjectPhrase], referents: dict[str, list[str]]) -> list[str]:
+    """The constraints of the commands from the parse and the referents: a pick per target; a place per target
+    and its landmark (one, other than the target), with the preposition said; a put into a region is
+    `_region_places`'."""
+    addresses = {o.address for o in ops}
+    out: list[str] = []
+    for vp, verb, target in _commands(phrases, ops):
+        if verb == "pick":
+            out += [f"constraint:pick({i})" for i in referents.get(target, [])]
+            continue
+        pp = next((c for c in vp.children if c.type == "PP"), None)
+        landmark = next((c.address for c in pp.children if c.address in addresses), None) if pp else None
+        if landmark is None or not pp.words:
+            continue
+        lms = referents.get(landmark, [])
+        out += [f"constraint:place({i},{pp.words[0][0]},{lms[0]})" for i in referents.get(target, [])
+                if len(lms) == 1 and i != lms[0]]
+    return list(dict.fromkeys(out))
 
 
 def _verb(constraint: str) -> str:

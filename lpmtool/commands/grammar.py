@@ -61,14 +61,26 @@ def _parse_command(
 
     Text is lower-cased, punctuation dropped and whitespace collapsed before parsing. With the extended grammar
     the tree printed is the one the models read: synonyms in the paper's words, "the" where it was left out,
-    a pronoun replaced by the phrase it refers to.
+    a pronoun replaced by the phrase it refers to, an ordinal or a relational superlative as the NP it chooses
+    from (its choice listed under "selections").
     """
-    from lpmtool.language import normalize, parse, phrase_tree
+    from dataclasses import asdict
 
-    tree = parse(text, grammar)
+    from lpmtool.language import normalize, parse_canonical
+
+    canonical = parse_canonical(text, grammar)
+    tree = canonical.tree
+    selections = {a: asdict(s) for a, s in canonical.selections.items()}
     if as_json:
         emit_json({"text": normalize(text, grammar), "grammar": grammar, "tree": str(tree).replace("\n", " "),
                    "bracketed": tree.pformat(margin=10**9),
-                   "phrases": phrase_tree(tree).to_dict()})
+                   "phrases": canonical.phrases().to_dict(), "selections": selections})
     else:
         typer.echo(tree.pformat(margin=100))
+        for address, s in canonical.selections.items():
+            how = (f"the {s.index}{_ORDINAL_SUFFIX.get(s.index, 'th')} from the {s.side}" if s.kind == "ordinal"
+                   else f"the one of {s.inner} {s.kind} to {s.landmark}")
+            typer.echo(f"{address}: {s.text!r} is {how}")
+
+
+_ORDINAL_SUFFIX = {1: "st", 2: "nd", 3: "rd"}

@@ -139,6 +139,8 @@ def _own_perceptual(m: Meaning, p: Phrase) -> list[str]:
         out = identification(m) if not p.children else []
         if m.superlative is not None:
             out += [SIZE_BOX] if SUPERLATIVES[m.superlative][0] == "volume" else pose(m, LANDMARK_POSE)
+        if m.ordinal is not None:  # counted by position: every candidate's
+            out += pose(m, LANDMARK_POSE)
         for rel in m.relations[-1:] if p.children else ():
             if not isinstance(rel.landmark, Region):
                 out += pose(m.head, LANDMARK_POSE)

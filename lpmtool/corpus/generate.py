@@ -227,6 +227,14 @@ def robust(actions: Sequence[Pick | Place], scene: _Scene) -> str | None:
                     y = v.position[1]  # type: ignore[index]
                     if min(abs(y - border), abs(y + border)) < MARGIN_REGION_M:
                         return f"{v.id} is at a region border"
+            elif rel.relation in ("closest", "farthest"):  # the chosen one leads the runner-up by the margin
+                lm = referents(rel.landmark, scene.views)[0]
+                sign = 1 if rel.relation == "closest" else -1
+                gaps = sorted(sign * planar_distance(v, lm) for v in head if v.id != lm.id)  # type: ignore[operator]
+                if len(gaps) < 2:
+                    return f"{d.text!r}: a relational superlative over a single candidate"
+                if gaps[1] - gaps[0] < MARGIN_POSITION_M:
+                    return f"{d.text!r}: the {rel.relation} is not clearly so"
             else:
                 for lm in referents(rel.landmark, scene.views):
                     for v in head:
@@ -247,6 +255,15 @@ def robust(actions: Sequence[Pick | Place], scene: _Scene) -> str | None:
                     return f"{d.text!r}: the {d.superlative} is not clearly so"
             elif vals[0] - vals[1] < MARGIN_POSITION_M:
                 return f"{d.text!r}: the {d.superlative} is not clearly so"
+        if d.ordinal is not None:  # the counted one is clear of its neighbours by the margin
+            index, side = d.ordinal
+            ys = sorted((v.position[1] for v in matches(replace(d, ordinal=None), scene.views)),  # type: ignore[index]
+                        reverse=side == "left")
+            if len(ys) < 2 or index > len(ys):
+                return f"{d.text!r}: an ordinal over too few candidates"
+            near = [abs(ys[index - 1] - ys[j]) for j in (index - 2, index) if 0 <= j < len(ys)]
+            if min(near) < MARGIN_POSITION_M:
+                return f"{d.text!r}: the {index}th is not clearly so"
     return None
 
 

@@ -25,7 +25,9 @@ up the bottle" where one bottle stands, "put the red cube near the can"); in the
 variants* of its grounded instructions, said as a person types them (synonyms: "grab", "next to", "onto"; a
 pronoun: "... and put it near ..."; a missing determiner: "pick up red cube"), whose canonical tree
 (`lpmtool.language.canonical`) is the original's, so they keep its gold. Instructions are parsed with the
-``extended`` grammar (a paper sentence gets its paper tree).
+``extended`` grammar (a paper sentence gets its paper tree). The ``bench`` corpus also has *selection cases*
+(`_selection_cases`): ordinals, relational superlatives and "them" for an earlier plural, gold-annotated from the
+scene's ground truth by the annotator (``corpus/GUIDE.md``), with the generator's margins.
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ from lpmtool.corpus.generated_cases import (  # noqa: F401 - re-exported: the co
     _extension_cases,
     _modified_reference_cases,
     _reference_cases,
+    _selection_cases,
     _surface_variants,
     construction_types,
     lenient_task_nodes,
@@ -64,6 +67,11 @@ EXTENSION_CASES = {"train": {"plural": 2, "bare": 1}, "bench": {"plural": 2, "ba
                    "piles": {"plural": 0, "bare": 0}}  # (piles: none, their corpus stays as it was)
 #: Surface variants per bench scene (of its grounded instructions).
 SURFACE_VARIANTS = 3
+#: Selection cases per scene and purpose (`_selection_cases`: ordinals, relational superlatives, "them"); bench
+#: only: the models read their canonical words, and the reference semantics make the choice.
+SELECTION_CASES = {"train": {"ordinal": 0, "relational": 0, "robot": 0, "them": 0},
+                   "bench": {"ordinal": 2, "relational": 2, "robot": 1, "them": 1},
+                   "piles": {"ordinal": 0, "relational": 0, "robot": 0, "them": 0}}
 #: Reference cases per scene and purpose (pick-up ones; a place with such a landmark may come on top).
 #: (More ambiguous ones in training: the SG must learn that "the X" grounds to every X there is, against a
 #: thousand instructions where the X is one object.)
@@ -226,6 +234,13 @@ def _scene_references(purpose: str, attempt: int, grounded: list[GeneratedInstru
             for k, (text, status, perceptual, task) in enumerate(extension)]
     if purpose == "bench":
         out += _surface_variants(grounded, random.Random(SEEDS[purpose] * 13_000_027 + attempt), SURFACE_VARIANTS)
+    seen |= {i.text for i in out}
+    selection = _selection_cases(truth.objects, random.Random(SEEDS[purpose] * 17_000_023 + attempt), seen,
+                                 SELECTION_CASES[purpose])
+    out += [GeneratedInstruction(f"{scene}-o{k + 1}", scene, spec_path, text, perceptual, task, status, "selection",
+                                 tuple(sorted(set(construction_types(parse_phrases(text, "extended")))
+                                              | set(surface_types(text)))))
+            for k, (text, status, perceptual, task) in enumerate(selection)]
     return out
 
 

@@ -16,10 +16,12 @@ from typing import Any
 from lpmtool.corpus.records import RootGroundings
 from lpmtool.language import Phrase, parse_phrases
 
-#: Construction types the benchmark holds out of training (whole types unseen); the last five are the extended
-#: grammar's (the three surface ones are never in training: only the bench corpus says them).
+#: Construction types the benchmark holds out of training (whole types unseen); the last eight are the extended
+#: grammar's (the surface ones and the three that choose among their words' objects -- relational superlatives,
+#: ordinals, "them" -- are never in training: only the bench corpus says them).
 HELD_OUT = ("region_in_relative", "superlative_in_relative", "plural_kind_region", "bare_box",
-            "two_step_relative", "plural_new_noun", "bare_noun", "synonym", "pronoun", "no_determiner")
+            "two_step_relative", "relational_superlative", "ordinal", "plural_pronoun", "plural_new_noun",
+            "bare_noun", "synonym", "pronoun", "no_determiner")
 #: Reference cases whose singular definite has a modifier (a region, "that is" + a region, "near" + a unique
 #: landmark), and the bare "the object" with one ("pick up the object in the middle" with five objects there:
 #: ambiguous; with one: grounded). Made after the cases above, from their own seed, so those stay as they were.
@@ -126,8 +128,14 @@ def surface_types(text: str) -> tuple[str, ...]:
     out: set[str] = set()
     if any(t in rw.pick_verbs or any(t in m for m in rw.words.values()) for t in tokens):
         out.add("synonym")
-    if any(t in rw.pronouns for t in tokens):
+    if any(t in rw.pronouns and t != "them" for t in tokens):
         out.add("pronoun")
+    if "them" in tokens:
+        out.add("plural_pronoun")
+    if any(t in rw.relational for t in tokens):
+        out.add("relational_superlative")
+    if any(t in rw.ordinals for t in tokens):
+        out.add("ordinal")
     if all(t in default_grammar().lexicon for t in tokens):
         try:
             parse_tokens(tokens, "paper")
@@ -324,6 +332,89 @@ def _extension_cases(objects: Sequence[Any], rng: random.Random, seen: set[str],
     return out
 
 
+def _selection_cases(objects: Sequence[Any], rng: random.Random, seen: set[str], wanted: dict[str, int]
+                     ) -> list[tuple[str, str, dict, dict]]:
+    """(text, status, perceptual nodes, task nodes) of grounded instructions that choose one object among those
+    their words fit (bench only: the models read their canonical words, `lpmtool.language.canonical`, and the
+    reference semantics choose): ordinals ("pick up the second cube from the left", "the third gear"),
+    relational superlatives ("pick up the cube closest to the white cup", "put the ball farthest from the can
+    near the crackers box", "the ball closest to you"), and "them" for an earlier plural ("pick up the red cubes
+    and put them near the bleach cleanser"). Each passes the generator's margins (`generate.robust`), so that
+    perception's noise does not change the answer."""
+    from lpmtool.corpus.annotator import annotate
+    from lpmtool.corpus.generate import _Scene, robust
+    from lpmtool.corpus.guide import NOUNS
+    from lpmtool.corpus.meaning import interpret
+    from lpmtool.corpus.resolve import Unresolved, matches, views_of
+    from lpmtool.errors import BadInput
+
+    views = views_of(objects)
+    scene = _Scene("", objects, 0.0)
+    out: list[tuple[str, str, dict, dict]] = []
+    made = dict.fromkeys(wanted, 0)
+
+    def fits(words: tuple[str, ...]) -> list[Any]:
+        try:
+            return matches(interpret(parse_phrases(" ".join(("pick", "up", "the", *words))))["/"][0].target, views)
+        except (BadInput, Unresolved):
+            return []
+
+    def add(kind: str, text: str) -> None:
+        if made[kind] >= wanted[kind] or text in seen:
+            return
+        try:
+            phrases = parse_phrases(text, "extended")
+            ann = annotate(phrases, views)
+            if robust(interpret(phrases)["/"], scene) is not None:
+                return
+        except (BadInput, Unresolved):
+            return
+        seen.add(text)
+        made[kind] += 1
+        out.append((text, "grounded", ann.perceptual, ann.task))
+
+    # (not "box" nor "object": a bare box and an object are types of their own)
+    singular = [n for n, (_, _, plural) in NOUNS.items() if not plural and n not in (("object",), ("box",))]
+    heads = [n for n in singular if len(fits(n)) >= 2]
+    heads += [(c, *n) for n in singular if len(n) == 1 for c in sorted({v.color for v in fits(n) if v.color})
+              if len(fits((c, *n))) >= 2]
+    unique = [n for n in singular if len(fits(n)) == 1]
+    unique += [(c, *n) for n in singular if len(n) == 1 for c in sorted({v.color for v in fits(n) if v.color})
+               if len(fits((c, *n))) == 1]
+    rng.shuffle(heads)
+    rng.shuffle(unique)
+    ordinals = ("first", "second", "third")
+    for head in heads:
+        n = len(fits(head))
+        k = rng.randint(2, min(n, len(ordinals)))
+        side = rng.choice(("", " from the left", " from the right"))
+        color, noun = (head[0], head[1:]) if len(head) > 1 and head[0] in {v.color for v in views} else ((), head)
+        words = " ".join((*((color,) if color else ()), *noun))
+        add("ordinal", f"pick up the {ordinals[k - 1]} {words}{side}")
+    for head in heads:
+        for lm in unique:
+            if set(lm) & set(head):
+                continue
+            word = rng.choice(("closest to", "farthest from"))
+            if rng.random() < 0.5 or len(unique) < 2:
+                add("relational", f"pick up the {' '.join(head)} {word} the {' '.join(lm)}")
+            else:
+                other = rng.choice([u for u in unique if u != lm])
+                add("relational", f"put the {' '.join(head)} {word} the {' '.join(lm)} near the {' '.join(other)}")
+            break
+    for head in heads:  # "the ball closest to you": the paper's nearest
+        add("robot", f"pick up the {' '.join(head)} {rng.choice(('closest to', 'farthest from'))} you")
+    plurals = [n for n, (_, _, plural) in NOUNS.items() if plural and n != ("objects",) and len(fits(n)) >= 2]
+    rng.shuffle(plurals)
+    for noun in plurals:
+        targets = {v.id for v in fits(noun)}
+        lms = [u for u in unique if fits(u)[0].id not in targets]
+        if lms:
+            det = rng.choice(("", "all "))
+            add("them", f"pick up {det}the {' '.join(noun)} and put them near the {' '.join(rng.choice(lms))}")
+    return out
+
+
 #: The surface rewrites of a bench variant (paper words -> what a person types; the canonical tree is the same).
 _SURFACE = (("pick up", ("grab", "take", "lift", "get")), (" near ", (" next to ", " beside ", " close to ")),
             (" on ", (" onto ", " on top of ")), (" in the ", (" into the ", " inside the ")))
@@ -334,6 +425,7 @@ def _surface_variants(grounded: Sequence[GeneratedInstruction], rng: random.Rand
     """Up to `n` of `grounded` said as a person types them, each with the original's gold (its canonical tree
     is the original's: checked)."""
     from lpmtool.language import parse
+    from lpmtool.language.canonical import _is_plural
 
     out: list[GeneratedInstruction] = []
     pool = list(grounded)
@@ -353,7 +445,8 @@ def _surface_variants(grounded: Sequence[GeneratedInstruction], rng: random.Rand
                 first, second = text.split(" and put ", 1)
                 target = first.removeprefix("pick up ")
                 if second.startswith(target + " "):
-                    text = f"{first} and put it {second[len(target) + 1:]}"
+                    plural = _is_plural(parse(f"pick up {target}", "extended")[0][2])
+                    text = f"{first} and put {'them' if plural else 'it'} {second[len(target) + 1:]}"
         else:
             text = text.replace("pick up the ", "pick up ", 1)
         if text == ins.text:

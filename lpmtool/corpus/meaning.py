@@ -33,7 +33,8 @@ class Region:
 
 @dataclass(frozen=True)
 class Relation:
-    """``near|in|on`` + a landmark (objects described by an NP, or a region)."""
+    """``near|in|on`` + a landmark (objects described by an NP, or a region); in a relational superlative's
+    description ("the cube closest to the cup"), ``closest|farthest`` + its landmark."""
 
     relation: str
     landmark: Description | Region
@@ -56,6 +57,7 @@ class Description:
     relations: tuple[Relation, ...] = ()
     text: str = field(default="", compare=False)
     noun: tuple[str, ...] = field(default=(), compare=False)  # the noun words said (cube vs block)
+    ordinal: tuple[int, str] | None = None  # "the second cube from the right": (2, "right")
 
     @property
     def head(self) -> Description:
@@ -87,15 +89,17 @@ def interpret(phrases: Phrase, space: str = "full") -> dict[str, Meaning]:
     """Meaning of every phrase node, by address (root ``/`` holds the tuple of actions), with the nouns of the
     perceptual `space` (``full`` or ``paper``)."""
     out: dict[str, Meaning] = {}
-    root = _meaning(phrases, out, top=True, table=nouns(space))
+    root = _meaning(phrases, out, top=True, table=nouns(space), selections=phrases.selections)
     if not isinstance(root, tuple):
         raise _bad(phrases, "an instruction is a command (pick up ... / put ... near ...)")
     return out
 
 
-def _meaning(p: Phrase, out: dict[str, Meaning], top: bool = False, table: dict | None = None) -> Meaning:
+def _meaning(p: Phrase, out: dict[str, Meaning], top: bool = False, table: dict | None = None,
+             selections: dict | None = None) -> Meaning:
     table = table if table is not None else nouns()
-    kids = [_meaning(c, out, table=table) for c in p.children]
+    selections = selections or {}
+    kids = [_meaning(c, out, table=table, selections=selections) for c in p.children]
     words = [w for w, _ in p.words]
     tags = [t for _, t in p.words]
     m: Meaning
@@ -118,6 +122,15 @@ def _meaning(p: Phrase, out: dict[str, Meaning], top: bool = False, table: dict 
         m = _vp(p, words, kids)
     elif p.type == "NP":
         m = _np(p, words, tags, kids, table)
+        sel = selections.get(p.address)
+        if sel is not None and isinstance(m, Description):
+            # (the canonical words: "the cube" for "the second cube ...", "the cube near the cup" for "... closest
+            # to the cup"; `lpmtool.language.canonical`)
+            if sel.kind == "ordinal":
+                m = replace(m, ordinal=(sel.index, sel.side), text=sel.text)
+            elif m.relations:
+                m = replace(m, relations=m.relations[:-1] + (replace(m.relations[-1], relation=sel.kind),),
+                            text=sel.text)
     else:
         raise _bad(p, f"unknown phrase type {p.type}")
     out[p.address] = m

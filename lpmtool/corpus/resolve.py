@@ -123,6 +123,13 @@ def matches(d: Description, views: Sequence[View]) -> list[View]:
         if len(scored) > 1 and math.isclose(scored[0][0], scored[1][0], rel_tol=1e-9, abs_tol=1e-9):
             raise Unresolved(f"{d.text!r}: {scored[0][1].id} and {scored[1][1].id} tie for {d.superlative}")
         cands = [scored[0][1]]
+    if d.ordinal is not None and cands:
+        index, side = d.ordinal
+        unknown = [v for v in cands if v.position is None]
+        if unknown:
+            raise Unresolved(f"{d.text!r}: an ordinal needs the position of {_ids(unknown)}, not known")
+        order = sorted(cands, key=lambda v: -v.position[1] if side == "left" else v.position[1])  # type: ignore[index]
+        cands = [order[index - 1]] if index <= len(order) else []
     return cands
 
 
@@ -130,6 +137,16 @@ def _filter(cands: list[View], rel: Relation, views: Sequence[View]) -> list[Vie
     if isinstance(rel.landmark, Region):
         return [v for v in cands if v.region == rel.landmark.value]
     landmarks = referents(rel.landmark, views)
+    if rel.relation in ("closest", "farthest"):  # a relational superlative: one of the candidates
+        if len(landmarks) != 1:
+            raise Unresolved(f"{rel.text!r}: a relational superlative needs one landmark, it matches "
+                             f"{_ids(landmarks)}")
+        others = [v for v in cands if v.id != landmarks[0].id]
+        dist = [planar_distance(v, landmarks[0]) for v in others]
+        if any(x is None for x in dist):
+            raise Unresolved(f"{rel.text!r}: the distances to {landmarks[0].id} are not known")
+        sign = 1 if rel.relation == "closest" else -1
+        return [min(zip(dist, others, strict=True), key=lambda t: sign * t[0])[1]] if others else []
     out = []
     for v in cands:
         verdicts = [holds(rel.relation, v, lm) for lm in landmarks]

@@ -10,10 +10,20 @@ is rewritten (`canonical`) so that every construction the paper can say is said 
 - ``VP -> VBT NP`` (grab/take/lift/get the cup) becomes ``VP -> VB PRT NP`` with "pick up";
 - an NP without a determiner ("pick up cup", "red cube") gets "the";
 - a pronoun NP ("it", "them") becomes a copy of its antecedent's NP: within the instruction, the target of the
-  nearest command before it ("pick up the green cube on your right and put it near the soccer ball"); in its
-  first command, the `antecedent` passed in (the conversation's last referent, `lpmtool.conversation`). A
-  pronoun with neither is a `BadInput`. `Canonical.links` maps each copy's address to its antecedent's address
-  (None: the previous instruction's), so that reference semantics can give the copy its antecedent's referents.
+  nearest command before it that agrees in number ("it": a singular target, "them": a plural or "all" one; the
+  nearest target of either number when none agrees) ("pick up the green cube on your right and put it near the
+  soccer ball"); in its first command, the `antecedent` passed in (the conversation's last referent,
+  `lpmtool.conversation`). A pronoun with neither is a `BadInput`. `Canonical.links` maps each copy's address to
+  its antecedent's address (None: the previous instruction's), so that reference semantics can give the copy its
+  antecedent's referents;
+- an ordinal NP ("the second cube from the left", "the third gear": counted from the left unless "from the
+  right" is said) reads as its NP without the ordinal ("the cube": the models ground it to every cube), and a
+  relational superlative ("the cube closest to the cup", "the ball farthest from the can") as the same NP with
+  "near" ("the cube near the cup": the same perception, positions of the cubes and the cup; the inner NP grounds to
+  every cube). `Canonical.selections` records, per such NP address, which of those objects it means
+  (`lpmtool.language.phrase.Selection`); the reference semantics (`lpmtool.reference`) choose it from the
+  perceived positions. "Closest to you" / "farthest from you" are the paper's "nearest" / "farthest" (the robot's
+  point of view): "the ball closest to you" -> "the nearest ball".
 
 Constructions the paper cannot say (plurals of other nouns: "the gears"; a bare "bottle") keep their words.
 A sentence in the paper's words is its own canonical form (tested on the corpus).
@@ -28,7 +38,7 @@ from functools import lru_cache
 import nltk
 
 from lpmtool.errors import BadInput
-from lpmtool.language.phrase import address_of
+from lpmtool.language.phrase import Phrase, Selection, address_of, phrase_tree, position_of
 from lpmtool.paths import DATA_DIR
 
 SYNONYMS_PATH = DATA_DIR / "grammar_extended.json"
@@ -41,21 +51,33 @@ class Rewrites:
     pick_verbs: frozenset[str]
     words: dict[str, dict[str, str]]  # POS tag -> surface word -> paper word
     pronouns: frozenset[str]
+    ordinals: dict[str, int] = field(default_factory=dict)  # "second" -> 2
+    sides: dict[str, str] = field(default_factory=dict)  # "from the right" -> "right"
+    relational: dict[str, str] = field(default_factory=dict)  # "closest to" -> "closest"
+    robot_superlatives: dict[str, str] = field(default_factory=dict)  # closest (to you) -> the JJS "nearest"
+    robot: str = "you"
 
 
 @lru_cache(maxsize=1)
 def rewrites() -> Rewrites:
     data = json.loads(SYNONYMS_PATH.read_text(encoding="utf-8"))
     return Rewrites(frozenset(data["pick_verbs"]), {k: dict(v) for k, v in data["words"].items()},
-                    frozenset(data["pronouns"]))
+                    frozenset(data["pronouns"]), dict(data["ordinals"]), dict(data["sides"]),
+                    dict(data["relational_superlatives"]), dict(data["robot_superlatives"]), data["robot"])
 
 
 @dataclass
 class Canonical:
-    """A canonical tree and, for each pronoun it replaced, the copy's address -> the antecedent's address."""
+    """A canonical tree; for each pronoun it replaced, the copy's address -> the antecedent's address; for each
+    ordinal or relational superlative, its NP's address -> its `Selection`."""
 
     tree: nltk.Tree
     links: dict[str, str | None] = field(default_factory=dict)
+    selections: dict[str, Selection] = field(default_factory=dict)
+
+    def phrases(self) -> Phrase:
+        """The phrase tree, its selections on the root."""
+        return phrase_tree(self.tree, self.selections)
 
 
 def _pre(tag: str, word: str) -> nltk.Tree:
@@ -76,31 +98,60 @@ def canonical(tree: nltk.Tree, antecedent: nltk.Tree | None = None) -> Canonical
     `antecedent`: the NP tree a pronoun of the first command refers to (the last referent of a conversation)."""
     rw = rewrites()
     links: dict[str, str | None] = {}
-    last_target: list[tuple[nltk.Tree, tuple[int, ...]] | None] = [None]
+    selections: dict[str, Selection] = {}
+    targets: list[tuple[nltk.Tree, tuple[int, ...]]] = []  # the command targets said so far, in order
 
     def np_of_command(vp: nltk.Tree) -> int | None:
         """The index of a command VP's target NP among its children."""
         return next((i for i, c in enumerate(vp) if isinstance(c, nltk.Tree) and c.label() == "NP"), None)
 
+    def antecedent_of(pronoun: str) -> tuple[nltk.Tree, tuple[int, ...]] | None:
+        if not targets:
+            return None
+        agreeing = [t for t in reversed(targets) if _is_plural(t[0]) == (pronoun == "them")]
+        return agreeing[0] if agreeing else targets[-1]
+
     def rewrite(t: nltk.Tree, pos: tuple[int, ...]) -> nltk.Tree:
         label = t.label()
         if _is_pre(t):
             word = t[0]
+            if label == "IN" and word in rw.relational:
+                raise BadInput(f"'{word}' compares the objects of a noun phrase: say it after one "
+                               f"('the cube {word} the cup')")
             return _pre(label, rw.words.get(label, {}).get(word, word))
         if label == "NP" and len(t) == 1 and _is_pre(t[0]) and t[0].label() == "PRP":
             pronoun = t[0][0]
+            if pronoun == rw.robot:
+                raise BadInput(f"'{pronoun}' is the robot, not an object: say 'the ball closest to {pronoun}'")
             if pronoun not in rw.pronouns:
                 raise BadInput(f"'{pronoun}' does not name an object by itself (say 'your left', 'your right')")
-            if last_target[0] is not None:
-                source, source_pos = last_target[0]
-                links[address_of(pos)] = address_of(source_pos)
-                return source.copy(deep=True)
+            source = antecedent_of(pronoun)
+            if source is not None:
+                links[address_of(pos)] = address_of(source[1])
+                return source[0].copy(deep=True)
             if antecedent is not None:
                 links[address_of(pos)] = None
                 return antecedent.copy(deep=True)
             raise BadInput(f"'{pronoun}' refers to nothing said before it: name the object "
                            "('pick up the red cube and put it near the ball')")
         kids = list(t)
+        if label == "NP" and any(_is_pre(c) and c.label() == "ORD" for c in kids):
+            ordinal = next(c[0] for c in kids if _is_pre(c) and c.label() == "ORD")
+            side = next((rw.sides[c[0]] for c in kids if _is_pre(c) and c.label() == "SIDE"), "left")
+            selections[address_of(pos)] = Selection("ordinal", " ".join(t.leaves()), rw.ordinals[ordinal], side)
+            kids = [c for c in kids if not (_is_pre(c) and c.label() in ("ORD", "SIDE"))]
+        relational = _relational_pp(t, rw)
+        if relational is not None:
+            pp_i, word, landmark_i = relational
+            head, landmark = kids[0], kids[pp_i][landmark_i]
+            if _is_pronoun(landmark, rw.robot):  # the ball closest to you: the nearest ball
+                return rewrite(_with_superlative(head, rw.robot_superlatives[rw.relational[word]]), pos)
+            selections[address_of(pos)] = Selection(rw.relational[word], " ".join(t.leaves()),
+                                                    inner=address_of(pos + (0,)),
+                                                    landmark=address_of(pos + (pp_i, landmark_i)))
+            pp = kids[pp_i]
+            kids[pp_i] = nltk.Tree(pp.label(), [_pre("IN", "near") if _is_pre(c) and c.label() == "IN" else c
+                                                for c in pp])
         if label == "VP" and _is_pre(kids[0]) and kids[0].label() == "VBT":
             # grab X -> pick up X (the canonical tree's positions: VB, PRT, NP)
             kids = [_pre("VB", "pick"), nltk.Tree("PRT", [_pre("RP", "up")]), *kids[1:]]
@@ -114,8 +165,57 @@ def canonical(tree: nltk.Tree, antecedent: nltk.Tree | None = None) -> Canonical
         if _is_command(new):
             i = np_of_command(new)
             if i is not None:
-                # set after the children, so a pronoun inside this command refers to the previous command's
-                last_target[0] = (new[i], pos + (i,))
+                # after the children, so a pronoun inside this command refers to an earlier command's target
+                targets.append((new[i], pos + (i,)))
         return new
 
-    return Canonical(rewrite(tree, ()), links)
+    out = rewrite(tree, ())
+    for address, sel in selections.items():
+        parent = out[position_of(address)[:-1]] if address != "/" else None
+        if isinstance(parent, nltk.Tree) and parent.label() == "NP":
+            raise BadInput(f"{sel.text!r} picks one object: it cannot take a further modifier "
+                           "(say 'the second cube from the left', 'the cube closest to the cup' alone)")
+    return Canonical(out, links, selections)
+
+
+def _is_plural(np_tree: nltk.Tree) -> bool:
+    """An NP that refers to every match: its noun is plural, or it says "all"."""
+    leaf = np_tree
+    while len(leaf) and isinstance(leaf[0], nltk.Tree) and leaf[0].label() == "NP":
+        leaf = leaf[0]
+    if any(_is_pre(c) and c[0] == "all" for c in np_tree):
+        return True
+    tags = [c.label() for c in leaf if _is_pre(c)]
+    return bool(tags) and tags[-1] == "NNS"
+
+
+def _is_pronoun(t: object, word: str) -> bool:
+    return (isinstance(t, nltk.Tree) and t.label() == "NP" and len(t) == 1 and _is_pre(t[0])
+            and t[0].label() == "PRP" and t[0][0] == word)
+
+
+def _relational_pp(t: nltk.Tree, rw: Rewrites) -> tuple[int, str, int] | None:
+    """For ``NP -> NP PP`` whose preposition is a relational superlative: (the PP's index, the preposition, the
+    landmark NP's index in the PP); None otherwise."""
+    if t.label() != "NP" or len(t) != 2 or not all(isinstance(c, nltk.Tree) for c in t):
+        return None
+    head, pp = t
+    if head.label() != "NP" or pp.label() != "PP" or not _is_pre(pp[0]) or pp[0].label() != "IN":
+        return None
+    word = pp[0][0]
+    if word not in rw.relational:
+        return None
+    landmark_i = next(i for i, c in enumerate(pp) if isinstance(c, nltk.Tree) and c.label() == "NP")
+    return 1, word, landmark_i
+
+
+def _with_superlative(head: nltk.Tree, superlative: str) -> nltk.Tree:
+    """A flat NP with the superlative after its determiner ("the red ball" -> "the nearest red ball")."""
+    kids = list(head)
+    if not all(_is_pre(c) for c in kids) or any(c.label() in ("JJS", "ORD") for c in kids):
+        raise BadInput(f"'{' '.join(head.leaves())}' cannot take a second superlative: say 'the ball closest "
+                       "to you'")
+    if kids[0].label() != "DT":
+        kids = [_pre("DT", "the"), *kids]
+    return nltk.Tree("NP", [kids[0], _pre("JJS", superlative), *kids[1:]])
+

@@ -17,7 +17,8 @@ deterministic and follows what a person means, by three rules:
 3. Among those, a ``put``'s destination is an object, not a region: in "put the white gear in the yellow cup on
    your left" the cup is on your left (``put [the white gear] [in the yellow cup on your left]``), since a
    place constraint needs an object landmark and nothing can be put *in a gear* "on your left". Parses whose
-   ``VP -> VB NP PP`` has a region (``the right``, ``your left``, ``the middle``) as its PP's head lose.
+   ``VP -> VB NP PP`` has a region (``the right``, ``your left``, ``the middle``) as its PP's head lose, and
+   so do those whose destination is a relational superlative's PP ("closest to the cup" modifies an object).
    Remaining ties are broken by the lexicographically smallest bracketed string (on the corpus this rule
    picks what that order picked: the 21 instructions with two parses keep their trees, tested).
 
@@ -35,14 +36,16 @@ from functools import lru_cache
 import nltk
 
 from lpmtool.errors import BadInput
-from lpmtool.language.canonical import Canonical, canonical
+from lpmtool.language.canonical import Canonical, canonical, rewrites
 from lpmtool.language.grammar import Grammar
 from lpmtool.language.grammar import grammar as named_grammar
-from lpmtool.language.phrase import Phrase, phrase_tree
+from lpmtool.language.phrase import Phrase
 from lpmtool.language.tokenize import tokenize
 from lpmtool.language.words import REGIONS
 
 MAX_PARSES = 64
+#: the relational superlatives' prepositions ("closest to"): never a put's destination (rule 3)
+_RELATIONAL = frozenset(rewrites().relational)
 #: Longest instruction (words) and longest single command accepted; the corpus's longest command has 20 words; a
 #: 32-word command of nested PPs parses in ~0.05 s, a 40-word one in ~2 s (the parse forest grows exponentially).
 MAX_WORDS = 200
@@ -98,6 +101,9 @@ def _region_destinations(t: nltk.Tree) -> int:
             pp = vp[-1]
             inner = next((c for c in pp if isinstance(c, nltk.Tree) and c.label() == "NP"), None)
             count += inner is not None and tuple(head(inner).leaves()) in REGIONS
+            # ... or a relational superlative ("put the cube closest to the cup near the ball": the cube is the
+            # one closest to the cup, and the put is near the ball)
+            count += isinstance(pp[0], nltk.Tree) and pp[0].label() == "IN" and pp[0][0] in _RELATIONAL
     return count
 
 
@@ -167,8 +173,8 @@ def parse(text: str, grammar: Grammar | str | None = None, *, antecedent: nltk.T
 
 
 def parse_phrases(text: str, grammar: Grammar | str | None = None, *, antecedent: nltk.Tree | None = None) -> Phrase:
-    """Parse `text` straight to its phrase tree."""
-    return phrase_tree(parse(text, grammar, antecedent=antecedent))
+    """Parse `text` straight to its phrase tree (with its `Selection`s on the root: `Canonical.phrases`)."""
+    return parse_canonical(text, grammar, antecedent=antecedent).phrases()
 
 
 def normalize(text: str, grammar: Grammar | str | None = None) -> str:

@@ -5,6 +5,10 @@ A phrase is a phrase-level constituent of the parse (S, VP, NP, PP, PRT, SBAR, W
 Each phrase has a stable `address`: its NLTK tree position written as ``/`` + positions joined by ``/``
 (root ``/``, the root's first child ``/0``, that child's third child ``/0/2``). Addresses are what annotations
 refer to.
+
+The root of an `extended` parse may carry `selections` (`lpmtool.language.canonical`): for an object phrase said
+with an ordinal ("the second cube from the left") or a relational superlative ("the cube closest to the cup"),
+which of its words' objects it means, decided by the reference semantics (`lpmtool.reference`) after grounding.
 """
 
 from __future__ import annotations
@@ -24,6 +28,22 @@ def position_of(address: str) -> tuple[int, ...]:
     return tuple(int(p) for p in parts)
 
 
+@dataclass(frozen=True)
+class Selection:
+    """How an object phrase picks one of the objects its (canonical) words ground to.
+
+    ``ordinal``: the `index`-th (1 = first) counted from the `side` (``left``: the leftmost first; robot frame,
+    +y); ``closest`` / ``farthest``: the object of the inner NP at `inner` whose centre is closest to (farthest
+    from) the landmark NP at `landmark`, on the table plane."""
+
+    kind: str  # ordinal | closest | farthest
+    text: str  # the phrase as said ("the second cube from the left")
+    index: int = 0
+    side: str = "left"
+    inner: str = ""
+    landmark: str = ""
+
+
 @dataclass
 class Phrase:
     """One phrase node of an instruction."""
@@ -32,6 +52,8 @@ class Phrase:
     address: str
     words: list[tuple[str, str]] = field(default_factory=list)  # (word, POS tag)
     children: list[Phrase] = field(default_factory=list)
+    #: (the root only) object phrase address -> its `Selection`
+    selections: dict[str, Selection] = field(default_factory=dict)
 
     @property
     def text(self) -> str:
@@ -74,8 +96,9 @@ class Phrase:
         }
 
 
-def phrase_tree(tree: nltk.Tree) -> Phrase:
-    """Build the phrase tree of a parse tree (preterminals become words of their parent phrase)."""
+def phrase_tree(tree: nltk.Tree, selections: dict[str, Selection] | None = None) -> Phrase:
+    """Build the phrase tree of a parse tree (preterminals become words of their parent phrase); `selections`
+    go on its root."""
 
     def build(t: nltk.Tree, pos: tuple[int, ...]) -> Phrase:
         ph = Phrase(type=t.label(), address=address_of(pos))
@@ -92,7 +115,10 @@ def phrase_tree(tree: nltk.Tree) -> Phrase:
         ph._span = span  # type: ignore[attr-defined]
         return ph
 
-    return build(tree, ())
+    root = build(tree, ())
+    if selections:
+        root.selections = dict(selections)
+    return root
 
 
 def _is_preterminal(t: nltk.Tree) -> bool:
