@@ -13,6 +13,10 @@ Complete perception of each pile; each posed object is matched to its true objec
 - ``good_fit``: the right kind with a good residual, still wrong (an ambiguous view: a symmetric-looking face).
 
     PYTHONPATH=. .venv/bin/python benchmarks/pose_failures.py [--scenes pile90000,...] [--json]
+        [--without flips,global,free_space]
+
+``--without`` leaves registration steps out (each replaced by "keep the fit"), to measure what each brings on the
+same tree and the same segmentation.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import argparse
 import json
 import math
 import sys
+import time
 from collections import Counter
 from pathlib import Path
 
@@ -46,17 +51,40 @@ def _recorded_residuals():  # noqa: ANN202 - installs a recorder, returns its di
         return regs
 
     pose.register_many = recording
+    original_flips = pose.check_flips
+
+    def recording_flips(problems, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+        regs = original_flips(problems, *args, **kwargs)
+        for r in regs:
+            seen[np.asarray(r.translation, float).tobytes()] = r.residual
+        return regs
+
+    pose.check_flips = recording_flips
     original_call = pose.Pose6Detector.__call__
 
     def call(self, boxes, local_point_sets=None, hints=None, view=None):  # noqa: ANN001, ANN202
-        for hint in hints or []:
-            for f in hint.get("fits", {}).values():
-                seen[np.asarray(f.translation, float).tobytes()] = f.residual
+        started = time.process_time()
         out = original_call(self, boxes, local_point_sets, hints, view)
+        seen[b"cpu"] = seen.get(b"cpu", 0.0) + time.process_time() - started
         return out
 
     pose.Pose6Detector.__call__ = call
     return seen
+
+
+def _leave_out(steps: list[str]) -> None:
+    from lpmtool.perception import registration
+
+    keep = lambda cands, fits, models, view=None: list(fits)  # noqa: E731
+    for step in steps:
+        if step == "flips":
+            registration._flip = keep
+        elif step == "global":
+            registration._global = keep
+        elif step == "free_space":
+            registration.View.free_space = lambda self, *a: 0.0
+        else:
+            raise SystemExit(f"--without: unknown step {step!r} (flips, global, free_space)")
 
 
 def main() -> None:
@@ -65,9 +93,12 @@ def main() -> None:
     ap.add_argument("--mm", type=float, default=5.0)
     ap.add_argument("--deg", type=float, default=5.0)
     ap.add_argument("--json", action="store_true")
+    ap.add_argument("--without", default="", help="registration steps to leave out: flips, global, free_space")
     args = ap.parse_args()
+    _leave_out([w for w in args.without.split(",") if w])
     from lpmtool import world
     from lpmtool.evaluation.matching import match_objects
+    from lpmtool.evaluation.perception import PerceptionScores
     from lpmtool.evaluation.pose import rotation_error_deg
     from lpmtool.perception import Pipeline
     from lpmtool.perception.registration import RESTART_RESIDUAL
@@ -76,11 +107,15 @@ def main() -> None:
     residuals = _recorded_residuals()
     pipeline = Pipeline()
     rows, pose_s, total_s = [], [], []
+    scores = PerceptionScores()  # the figures of `lpmtool perception eval` on the same world models
     for sid in args.scenes.split(","):
         obs, truth = world.get_observation(sid), world.get_ground_truth(sid)
+        residuals[b"cpu"] = 0.0
+        started = time.process_time()
         wm = pipeline.perceive(obs, "complete")
-        pose_s.append(wm.timings.get("pose_s", 0.0))
-        total_s.append(wm.timings["total_s"])
+        total_s.append(time.process_time() - started)
+        pose_s.append(residuals[b"cpu"])
+        scores.add_scene(wm, truth, obs.camera)
         mask = np.asarray(truth.instance_mask).ravel()
         visible = np.bincount(mask + 1, minlength=len(truth.objects) + 1)[1:]
         for cid, tid in sorted(match_objects(wm, truth).items()):
@@ -107,11 +142,17 @@ def main() -> None:
             rows.append(row)
     wrong = [r for r in rows if "cause" in r]
     causes = Counter(r["cause"] for r in wrong)
-    summary = {"posed": len(rows), "wrong": len(wrong), "causes": {c: causes.get(c, 0) for c in CAUSES},
+    table = scores.table()
+    pose_table = table["pose"]
+    summary = {"posed": len(rows), "wrong": len(wrong), "without": args.without,
+               "eval": {"bop": pose_table["bop"], "translation_mm": pose_table["translation_mm"],
+                        "rotation_deg": pose_table["rotation_deg"], "add_s_mm": pose_table["add_s_mm"],
+                        **{k: round(v["accuracy"], 4) for k, v in table["families"].items() if k in ("ld", "gd")}},
+               "residual_over_1mm": sum(1 for r in rows if r["residual_mm"] is not None and r["residual_mm"] > 1), "causes": {c: causes.get(c, 0) for c in CAUSES},
                "wrong_by_kind": dict(Counter(r["kind"] for r in wrong).most_common()),
                "p90_mm": round(float(np.percentile([r["mm"] for r in rows], 90)), 1),
                "p90_deg": round(float(np.percentile([r["deg"] for r in rows if r["deg"] is not None], 90)), 1),
-               "median_pose_s": round(float(np.median(pose_s)), 3), "median_total_s": round(float(np.median(total_s)), 3)}
+               "median_pose_cpu_s": round(float(np.median(pose_s)), 3), "median_perception_cpu_s": round(float(np.median(total_s)), 3)}
     if args.json:
         print(json.dumps({**summary, "wrong_poses": wrong}))
         return

@@ -106,3 +106,21 @@ def test_only_turns_that_the_symmetries_do_not_absorb_are_tried():
     assert flip_turns(models["crackers_box"]) == [] and flip_turns(models["ball"]) == []
     assert flip_turns(models["chips_can"]) == []  # a can is the same either end up
     assert len(flip_turns(models["cup"])) == 1  # open at one end: end for end
+
+
+def test_the_global_registration_finds_a_lying_can_without_a_seed_and_twice_the_same():
+    """FPFH + RANSAC (Open3D, seeded) on a lying can's one-sided points: a rough pose that the ICP refines to the
+    truth, and bit for bit the same poses on a second run."""
+    from lpmtool.perception.registration import FINE_ITERATIONS, _icp_batch, _Job, global_poses
+
+    model = library()["master_chef_can"]
+    lying = _rz(0.3) @ _rodrigues(np.array([0.0, np.pi / 2, 0.0]))
+    centre = np.array([0.1, 0.05, 0.051])
+    points = one_sided_cloud("master_chef_can", lying, centre)
+    first, second = (global_poses(points, model, 1.0, EYE) for _ in range(2))
+    assert first and len(first) == len(second)
+    assert all(np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) for a, b in zip(first, second, strict=True))
+    refined = _icp_batch([_Job(model, points[::10], r, t, 1.0) for r, t in first], FINE_ITERATIONS, library())
+    best = min(refined, key=lambda fit: fit[3])
+    assert np.linalg.norm(best[1] - centre) < 0.003
+    assert rotation_error_deg(rotation_to_quaternion(best[0]), rotation_to_quaternion(lying), "master_chef_can") < 3.0

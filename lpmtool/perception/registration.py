@@ -22,18 +22,24 @@ out of view), which is what a one-sided view of an object needs.
    side slides along its axis into a minimum several mm off (its side does not hold it, the rim does), and
    on a synthetic lying cup the shifted restart finds the pose (0.2 mm) that the seeds miss (6.5 mm).
 
+4b. global registration: a fit still above `GLOBAL_RESIDUAL` after the restarts is searched for without a seed,
+   Open3D's FPFH features matched by RANSAC (`global_poses`, through `lpmtool.o3d`; seeded, so deterministic),
+   and the RANSAC pose refined by the ICP replaces the fit when it scores lower (`_score`: residual and free
+   space). On the 30 benchmark piles 74 of 561 fits go there (median pose CPU per pile +2%, load ~13); it
+   turned 4 of the 12 poor fits of the right kind into good poses (a lying can fitted standing, a pudding box
+   a quarter turn off) and made one wrong-model fit worse. FPFH + RANSAC alone, in place of the box seeds, is
+   no substitute: on flat boxes and cubes it often finds no consensus (ENVIRONMENT.md), and an exhaustive seed
+   search measured earlier on clutter01..05 did not help either (22 vs 21 wrong poses, docs/PERCEPTION.md).
+
 5. flips: the fit is refined again from each half-turn of the placed model about its own axes that its
    symmetries do not make the same pose (`flip_turns`), once where the fit is and once with the flipped axes'
-   centre at the middle of the points along them, the lowest residual winning. A bottle or a cup lying on its
-   side shows the same box both ways round, and the seeds' search stops at the first fit within `GOOD_ENOUGH`:
-   on the 30 benchmark piles a third of the wrong poses with a good residual were such end-for-end flips (a
-   lying cup 180° off at 0.3 mm, a bleach bottle 75 mm along its axis at 0.2 mm), each with a lower residual
-   the right way round.
-
-No global search: an exhaustive one (every symmetry class of the model in both frames, the best three refined,
-each restarted 8 mm along its axes) was measured on clutter01..05 and left 22 of 80 poses wrong against 21
-with these seeds, at 1.4x the pose time (docs/PERCEPTION.md, "Clutter"): the poses that stay wrong there belong
-to candidates that hold part of another object, show a small part of theirs, or got the wrong label.
+   centre at the middle of the points along them, the lowest score winning (`_score`: the residual, plus
+   `FREE_WEIGHT` per unit share of the placed model in space the camera saw through, `View.free_space`). A
+   bottle or a cup lying on its side shows the same box both ways round, and the seeds' search stops at the
+   first fit within `GOOD_ENOUGH`: on the 30 benchmark piles a third of the wrong poses with a good residual
+   were such end-for-end flips (a lying cup 180° off at 0.3 mm, a bleach bottle 75 mm along its axis at
+   0.2 mm). The residual alone tells them apart only above the model's sampling noise (1,500 points a model:
+   0.1-0.2 mm between symmetric copies of one pose); the free space settles most of the rest.
 
 `explain` (and `explain_many`) answer "which catalogue model explains these points, and how well" for callers
 that hold points only (segmentation's hypothesis tests): the upright box is computed from the points, and
@@ -72,6 +78,10 @@ FLIP_MARGIN = 0.00002  # m: a flipped fit replaces the fit only when its score i
 FREE_MARGIN = 0.008  # m: a model point this much nearer the camera than the depth seen there is in free space
 FREE_WEIGHT = 0.004  # m of score per unit share of the placed model's points in free space
 FREE_STRIDE = 3  # every 3rd model point (500) for the free-space test
+GLOBAL_RESIDUAL = RESTART_RESIDUAL  # m: a fit still above this after the restarts gets the global registration
+GLOBAL_VOXELS = (0.010,)  # m: one FPFH + RANSAC run on points thinned to each of these voxel sizes
+GLOBAL_ITERATIONS = 3000  # RANSAC iterations of each run
+GLOBAL_SEED = 0  # Open3D's random seed, set before each RANSAC run: the same points give the same pose
 
 
 @dataclass(frozen=True)
@@ -120,6 +130,11 @@ class View:
         rot = ext[:3, :3] @ np.asarray(table.rotation, float).T
         return cls(depth=np.asarray(depth), intrinsics=np.asarray(camera.intrinsics, float), rotation=rot,
                    translation=ext[:3, :3] @ np.asarray(table.origin, float) + ext[:3, 3])
+
+    @property
+    def camera_position(self) -> np.ndarray:
+        """The camera centre in the table frame."""
+        return -self.rotation.T @ self.translation
 
     def free_space(self, model: ShapeModel, rotation: np.ndarray, translation: np.ndarray, scale: float) -> float:
         """Share of the placed model's points (every `FREE_STRIDE`-th) that lie in space the camera saw through:
@@ -586,6 +601,86 @@ def _restart(cands: Sequence[_Candidate], fits: Sequence[tuple], models: dict[st
     return best
 
 
+_MODEL_FEATURES: dict[tuple[str, float, float], tuple] = {}
+
+
+def _cloud(o3d, points: np.ndarray, normals: np.ndarray | None = None):  # noqa: ANN001, ANN202 - open3d types
+    cloud = o3d.geometry.PointCloud()
+    cloud.points = o3d.utility.Vector3dVector(np.asarray(points, np.float64))
+    if normals is not None:
+        cloud.normals = o3d.utility.Vector3dVector(np.asarray(normals, np.float64))
+    return cloud
+
+
+def _fpfh(o3d, cloud, voxel: float):  # noqa: ANN001, ANN202 - open3d types
+    return o3d.pipelines.registration.compute_fpfh_feature(
+        cloud, o3d.geometry.KDTreeSearchParamHybrid(radius=5 * voxel, max_nn=100))
+
+
+def _model_features(o3d, model: ShapeModel, scale: float, voxel: float) -> tuple:  # noqa: ANN001
+    """The model's points at `scale` thinned to `voxel`, with their FPFH features (kept per kind, scale, voxel)."""
+    key = (model.kind, round(scale, 4), voxel)
+    hit = _MODEL_FEATURES.get(key)
+    if hit is None:
+        cloud = _cloud(o3d, scale * model.points, model.normals).voxel_down_sample(voxel)
+        if len(_MODEL_FEATURES) > 256:  # scaled kinds make a key per scale: keep the cache bounded
+            _MODEL_FEATURES.clear()
+        hit = _MODEL_FEATURES[key] = (cloud, _fpfh(o3d, cloud, voxel))
+    return hit
+
+
+def global_poses(points: np.ndarray, model: ShapeModel, scale: float, camera_position: np.ndarray
+                 ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(rotation, translation) of `model` at `scale` on `points` (table frame) found without any seed: Open3D's
+    FPFH features matched by RANSAC (`open3d.pipelines.registration.registration_ransac_based_on_feature_matching`),
+    one run per voxel size of `GLOBAL_VOXELS`, each after ``o3d.utility.random.seed(GLOBAL_SEED)`` (the same
+    points give the same poses). The scene normals face `camera_position`. Runs that find no consensus are left
+    out; the poses are rough (a voxel or two) and meant to be refined by the ICP."""
+    from lpmtool.o3d import open3d
+
+    o3d = open3d()
+    reg = o3d.pipelines.registration
+    out = []
+    for voxel in GLOBAL_VOXELS:
+        scene = _cloud(o3d, points).voxel_down_sample(voxel)
+        if len(scene.points) < 10:
+            continue
+        scene.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * voxel, max_nn=30))
+        scene.orient_normals_towards_camera_location(np.asarray(camera_position, np.float64))
+        model_cloud, model_features = _model_features(o3d, model, scale, voxel)
+        o3d.utility.random.seed(GLOBAL_SEED)
+        found = reg.registration_ransac_based_on_feature_matching(
+            model_cloud, scene, model_features, _fpfh(o3d, scene, voxel), True, 1.5 * voxel,
+            reg.TransformationEstimationPointToPoint(False), 3,
+            [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9), reg.CorrespondenceCheckerBasedOnDistance(1.5 * voxel)],
+            reg.RANSACConvergenceCriteria(GLOBAL_ITERATIONS, 0.999))
+        if found.fitness > 0:
+            m = np.asarray(found.transformation, np.float64)
+            out.append((m[:3, :3].copy(), m[:3, 3].copy()))
+    return out
+
+
+def _global(cands: Sequence[_Candidate], fits: Sequence[tuple], models: dict[str, ShapeModel],
+            view: View | None = None) -> list[tuple[float, str, np.ndarray, np.ndarray, float]]:
+    """Per candidate, its fit or, when better (`_score`), the best of its `global_poses` refined by the ICP
+    (step 4b of the module docstring)."""
+    camera = view.camera_position if view is not None else np.array([0.0, 0.0, 10.0])
+    jobs, owner = [], []
+    for i, (c, (_, kind, _, _, sc)) in enumerate(zip(cands, fits, strict=True)):
+        for r, t in global_poses(c.points, models[kind], sc, camera):
+            jobs.append(_Job(models[kind], c.fine, r, t, sc))
+            owner.append(i)
+    best = list(fits)
+    scores = [_score(fit, models, view) for fit in fits]
+    for i, job, (r, t, sc, res) in zip(owner, jobs, _icp_batch(jobs, FINE_ITERATIONS, models), strict=True):
+        c = cands[i]
+        fit = (res + MISSING_WEIGHT * _missing_top(job.model, r, t, sc, c.scene_tree, c.top), job.model.kind, r, t, sc)
+        score = _score(fit, models, view)
+        if score < scores[i]:
+            best[i], scores[i] = fit, score
+    return best
+
+
 _HALF_TURNS = (np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0]))
 _FLIP_TURNS: dict[str, list[np.ndarray]] = {}
 
@@ -639,10 +734,11 @@ def _flip(cands: Sequence[_Candidate], fits: Sequence[tuple], models: dict[str, 
 
 def register_many(problems: Sequence[tuple[np.ndarray, OrientedBox, Sequence[str], Sequence[str]]],
                   models: dict[str, ShapeModel] | None = None, restart: bool = True, flips: bool = True,
-                  view: View | None = None) -> list[Registration]:
+                  global_search: bool = True, view: View | None = None) -> list[Registration]:
     """`register` of each (points, box, kinds, fallback), the ICP of all of them batched: the same result for
     each as `register` alone, at a fraction of the time per candidate when there are many. ``restart=False``
-    leaves out step 4 (the restarts of poor fits): a fit within `RESTART_RESIDUAL` is the same either way;
+    leaves out steps 4 and 4b (the restarts and the global registration of poor fits), ``global_search=False``
+    step 4b alone: a fit within `RESTART_RESIDUAL` is the same either way;
     ``flips=False`` leaves out step 5 (`check_flips` runs it on such a fit later); `view`, the camera's, lets
     step 5 rank the flips by free space too (`View.free_space`)."""
     models = models or library()
@@ -657,6 +753,10 @@ def register_many(problems: Sequence[tuple[np.ndarray, OrientedBox, Sequence[str
     poor = [i for i, b in enumerate(best) if b[0] > RESTART_RESIDUAL] if restart else []
     if poor:
         for i, fit in zip(poor, _restart([cands[i] for i in poor], [best[i] for i in poor], models), strict=True):
+            best[i] = fit
+    far = [i for i, b in enumerate(best) if b[0] > GLOBAL_RESIDUAL] if restart and global_search else []
+    if far:
+        for i, fit in zip(far, _global([cands[i] for i in far], [best[i] for i in far], models, view), strict=True):
             best[i] = fit
     if flips:
         best = _flip(cands, best, models, view)
@@ -686,7 +786,8 @@ def fit_kinds(point_sets: Sequence[np.ndarray], kinds: Sequence[str] | Sequence[
     `models`; or one list of kinds per point set) on its own: the seeds of one kind never compete with another
     kind's for the `SEEDS` tried (a lying cup's box is explained better by a cube's seeds than by the cup's, but
     only the cup model fits it). All the fits run as one batch, by default without the restarts of poor fits
-    (what a label needs is how well each kind fits, not the last millimetre of a poor fit's pose); each answer
+    (what a label needs is how well each kind fits, not the last millimetre of a poor fit's pose), never with
+    the global registration or the flips (steps 4b and 5, the pose element's); each answer
     is independent of the others in the call (`register_many`)."""
     from lpmtool.perception.bbox import oriented_box
 
@@ -702,7 +803,7 @@ def fit_kinds(point_sets: Sequence[np.ndarray], kinds: Sequence[str] | Sequence[
         problems.extend((pts, box, [k], ()) for k in kind_list)
         owner.extend([i] * len(kind_list))
     out: list[dict[str, Registration]] = [{} for _ in point_sets]
-    for i, reg in zip(owner, register_many(problems, models, restart=restart, flips=False), strict=True):
+    for i, reg in zip(owner, register_many(problems, models, restart=restart, flips=False, global_search=False), strict=True):
         out[i][reg.kind] = reg
     return out
 
