@@ -97,7 +97,8 @@ def register(app: typer.Typer) -> None:
         run_folder = RunFolder(final)  # everything is written into a staging folder, swapped in at the end
         out = run_folder.stage
         try:
-            with stop_on_signals(f"{final} keeps the previous run"):
+            with stop_on_signals(lambda: f"{final} holds the new run (the signal came as it was swapped in)"
+                                 if run_folder.committed else f"{final} keeps the previous run"):
                 custom = bool(os.environ.get("LPMTOOL_TOOLKIT"))  # env LPMTOOL_TOOLKIT=module:callable: another stack
                 spaces = ["full"] if custom else (["full", "paper"] if space == "both" else [space])
                 runs = {}

@@ -2,7 +2,7 @@
 
 `RunFolder(out)` gives the folder a run writes into: a staging folder beside `out` (``.<name>.partial-<pid>``).
 `commit()` swaps it into place at the end (the old run renamed aside, the new one renamed in, the old one
-removed; SIGINT and SIGTERM held off for those two renames), so an interrupt at any point before leaves `out`
+removed; SIGINT and SIGTERM held off meanwhile and raised again after), so an interrupt at any point before leaves `out`
 exactly as the previous run left it, never a new summary beside old tables. A swap cut short by a power loss (the
 old run aside, the new one not yet in) is put back by the next run. `out` must be empty, new, or a previous run
 (it holds ``results.json``): eval replaces the whole folder, so it refuses one holding other files.
@@ -19,7 +19,7 @@ import contextlib
 import os
 import shutil
 import signal
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from lpmtool.atomic import fsync_dir
@@ -87,9 +87,14 @@ class RunFolder:
                 shutil.rmtree(stage, ignore_errors=True)
 
     def commit(self) -> Path:
-        """Swap the staging folder in as `out`; returns `out`."""
-        blocked = {signal.SIGINT, signal.SIGTERM}
-        previous = signal.pthread_sigmask(signal.SIG_BLOCK, blocked)
+        """Swap the staging folder in as `out`; returns `out`.
+
+        SIGINT and SIGTERM are held off for the swap by Python-level handlers that only note them (blocking them
+        in this thread would not do: CPython runs a handler in the main thread when any other thread, such as
+        joblib's, receives the signal), and the first one noted is raised again once the swap is done."""
+        held: list[int] = []
+        blocked = (signal.SIGINT, signal.SIGTERM)
+        previous = {s: signal.signal(s, lambda signum, frame: held.append(signum)) for s in blocked}
         try:
             fsync_dir(self.stage)
             old = self.parent / f".{self.out.name}.old-{os.getpid()}"
@@ -98,9 +103,12 @@ class RunFolder:
             os.rename(self.stage, self.out)
             fsync_dir(self.parent)
             self.committed = True
+            shutil.rmtree(old, ignore_errors=True)
         finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, previous)
-        shutil.rmtree(old, ignore_errors=True)
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+        if held:
+            signal.raise_signal(held[0])
         return self.out
 
     def discard(self) -> None:
@@ -125,8 +133,10 @@ def stop_workers() -> None:
 
 
 @contextlib.contextmanager
-def stop_on_signals(what: str) -> Iterator[None]:
-    """Within the block SIGTERM raises `Terminated`; SIGINT or SIGTERM stop the workers, then `Interrupted`."""
+def stop_on_signals(what: str | Callable[[], str]) -> Iterator[None]:
+    """Within the block SIGTERM raises `Terminated`; SIGINT or SIGTERM stop the workers, then `Interrupted`
+    whose line ends with `what` (or what it returns when called then: a signal held off during the swap lands
+    after it, when the output folder holds the new run)."""
 
     def terminated(signum: int, frame: object) -> None:
         raise Terminated()
@@ -142,6 +152,7 @@ def stop_on_signals(what: str) -> Iterator[None]:
         finally:
             signal.signal(signal.SIGINT, signal.default_int_handler)
         name, code = ("SIGTERM", 143) if isinstance(exc, Terminated) else ("SIGINT", 130)
-        raise Interrupted(f"stopped by {name}: its worker processes are stopped; {what}", code) from None
+        where = what() if callable(what) else what
+        raise Interrupted(f"stopped by {name}: its worker processes are stopped; {where}", code) from None
     finally:
         signal.signal(signal.SIGTERM, previous)
