@@ -225,7 +225,7 @@ def _apply_selections(phrases: Phrase, nodes: dict[str, list[str]], referents: d
             continue
         if sel.kind == "ordinal":
             found = referents[address]
-            noun = " ".join(w for w, t in _leaf_np(phrases.find(address)).words if t in ("NN", "NNS")) or "object"
+            noun = phrases.find(address).text
         else:
             found = _objects(nodes.get(sel.inner, []))
             noun = phrases.find(sel.inner).text
@@ -246,9 +246,9 @@ def _apply_selections(phrases: Phrase, nodes: dict[str, list[str]], referents: d
         if sel.kind == "ordinal":
             order = sorted(found, key=lambda i: (-xy(i)[1] if sel.side == "left" else xy(i)[1], i))
             if sel.index > len(order):
-                return Resolution("nothing", [], f"{sel.text!r}: the world model has {len(order)} "
-                                  f"{noun if len(order) == 1 else 'of ' + repr(noun)} ({', '.join(order)}), "
-                                  f"not {sel.index}", phrase=sel.text, referents=referents)
+                fit = "object fits" if len(order) == 1 else "objects fit"
+                return Resolution("nothing", [], f"{sel.text!r}: {len(order)} {fit} {phrases.find(address).text!r} "
+                                  f"({', '.join(order)}), not {sel.index}", phrase=sel.text, referents=referents)
             referents[address] = [order[sel.index - 1]]
         else:
             lx, ly = xy(landmarks[0]) or (float("nan"), float("nan"))

@@ -177,3 +177,15 @@ def test_the_app_is_split_into_small_modules():
     assert {name: n for name, n in sizes.items() if n > 400} == {}
     long = {p.name: _long_functions(ast.parse(p.read_text())) for p in APP_DIR.rglob("*.py")}
     assert {name: f for name, f in long.items() if f} == {}
+
+
+def test_the_task_list_offers_places_at_a_region_after_the_sgs_space():
+    from lpmtool.symbols import parse_task_symbol, task_space
+
+    pane = SymbolsPane()
+    assert pane.set_task_space("s", ["o10", "o2"])
+    names = pane.spaces["task"]
+    assert names[:len(task_space(["o2", "o10"]))] == task_space(["o2", "o10"])  # the SG's space unchanged, first
+    extra = names[len(task_space(["o2", "o10"])):]
+    assert "constraint:place(o2,in,region:center)" in extra and "constraint:place(o10,on,region:left)" in extra
+    assert len(extra) == 2 * 2 * 3 and all(parse_task_symbol(n).value == "place" for n in extra)

@@ -100,7 +100,7 @@ def test_an_ordinal_counts_the_cubes_by_perceived_position(text, picked):
 
 def test_an_ordinal_beyond_the_count_is_nothing_saying_how_many():
     r = _resolve("pick up the fourth cube", {"the cube": CUBES})
-    assert r.status == "nothing" and "has 3" in r.message and "not 4" in r.message
+    assert (r.status, r.message) == ("nothing", "'the fourth cube': 3 objects fit 'the cube' (c1, c2, c3), not 4")
 
 
 @pytest.mark.parametrize(("text", "chosen"), [
@@ -176,3 +176,28 @@ def test_the_generator_makes_selection_cases_that_ground_uniquely():
     for text, status, _, task in cases:
         assert status == "grounded" and len(task["/"]) == 1
         assert annotate(parse_phrases(text, "extended"), TRUTH).constraints == task["/"]
+
+
+def test_the_sg_reads_an_unseen_plural_as_the_known_noun_it_borrows_from():
+    from lpmtool.models.sg import _known_words  # (lpmtool.language.known.read_as_known for the SG)
+    from lpmtool.models.sg_features import Semantics
+
+    sem = Semantics()
+    sem.properties_, sem.superlatives_ = {"gear": [("label", 1)], "cube": [("label", 2)]}, {}
+    read = _known_words(parse_phrases("pick up all the gears", "extended"), sem)
+    assert [w for p in read.walk() for w in p.words if w[1] == "NNS"] == [("gear", "NNS")]
+    assert read.addresses() == parse_phrases("pick up all the gears", "extended").addresses()
+    # the paper's words are never rewritten (the paper-protocol runs read what they read)
+    paper = parse_phrases("pick up the cubes", "extended")
+    assert _known_words(paper, sem) is paper
+
+
+def test_stem_partners_and_the_paper_words_kept():
+    from lpmtool.language.known import read_as_known, stem_partner
+
+    assert stem_partner("gears", {"gear", "green"}) == "gear"
+    assert stem_partner("cans", {"can", "cup"}) == "can"
+    assert stem_partner("bottles", {"cup"}) is None
+    said = parse_phrases("pick up the cans and put them near the cubes", "extended")
+    read = read_as_known(said, {"can", "cube"})
+    assert [w for p in read.walk() for w, t in p.words if t == "NNS"] == ["can", "can", "cubes"]

@@ -121,6 +121,20 @@ def phrase_tree(tree: nltk.Tree, selections: dict[str, Selection] | None = None)
     return root
 
 
+def renamed_words(phrases: Phrase, swaps: dict[str, str]) -> Phrase:
+    """A copy of the phrase tree with words renamed (`swaps`: word -> word; POS tags, addresses and the root's
+    selections kept)."""
+
+    def copy(p: Phrase) -> Phrase:
+        out = Phrase(p.type, p.address, [(swaps.get(w, w), t) for w, t in p.words], [copy(c) for c in p.children])
+        out._span = [(swaps.get(w, w), t) for w, t in p.span()]  # type: ignore[attr-defined]
+        return out
+
+    root = copy(phrases)
+    root.selections = dict(phrases.selections)
+    return root
+
+
 def _is_preterminal(t: nltk.Tree) -> bool:
     return len(t) == 1 and not isinstance(t[0], nltk.Tree)
 

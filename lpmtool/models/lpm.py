@@ -19,6 +19,7 @@ from lpmtool.dcg import io as model_io
 from lpmtool.dcg.hashing import PAD, mix, token
 from lpmtool.dcg.lexicon import ExplainingLexicon
 from lpmtool.language import Phrase, is_relative_wrapper
+from lpmtool.language.known import read_as_known
 from lpmtool.symbols import perceptual_space
 
 _ATTRS = ("name", "family", "element", "condition", "element_family", "condition_family", "element_value",
@@ -459,7 +460,11 @@ class LanguagePerceptionModel:
 
     def infer(self, phrases: Phrase, *, beam_width: int | None = None) -> Inference:
         """Groundings of every phrase node, with timing and search-space size per phrase."""
-        return self._check().infer(phrases, None, beam_width=beam_width)
+        dcg = self._check()
+        # a word of the extended grammar never trained on reads as the known word of its stem ("cans" -> "can"):
+        # known are the words the lexicon learned values or tokens for
+        known = dcg.lexicon_.meanings_.keys() | dcg.token_lexicon_.asks_.keys()
+        return dcg.infer(read_as_known(phrases, known), None, beam_width=beam_width)
 
     def predict(self, phrases: Phrase) -> list[str]:
         """The root-level perceptual symbol names (the configuration of the perception pipeline)."""

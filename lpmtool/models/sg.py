@@ -41,6 +41,7 @@ from lpmtool.dcg.hashing import PAD, token
 from lpmtool.dcg.lexicon import Lexicon
 from lpmtool.dcg.space import member
 from lpmtool.language import Phrase, is_relative_wrapper
+from lpmtool.language.known import read_as_known
 from lpmtool.models.sg_features import (
     Semantics,
     object_arrays,
@@ -494,7 +495,7 @@ class SymbolGroundingModel:
     def ground(self, phrases: Phrase, world_model: WorldModel, *, beam_width: int | None = None) -> Grounding:
         if not hasattr(self, "dcg_"):
             raise RuntimeError("SymbolGroundingModel is not fitted; call fit() or load()")
-        inf = self.dcg_.infer(phrases, world_model, beam_width=beam_width)
+        inf = self.dcg_.infer(_known_words(phrases, self.semantics_), world_model, beam_width=beam_width)
         constraints = [s for s in inf.root if s.startswith("constraint:")]
         message = None
         if not constraints:
@@ -516,3 +517,10 @@ class SymbolGroundingModel:
     def load(cls, path: str | Path) -> SymbolGroundingModel:
         """The model saved in `path`; one trained with other features (`FEATURES`) is refused, not misread."""
         return model_io.load(path, cls.KIND, cls, cls.FEATURES, "symbol grounding model")
+
+
+
+def _known_words(phrases: Phrase, semantics: Semantics) -> Phrase:
+    """`phrases` as the factor reads them: each word the model learned no meaning for, outside the paper's
+    lexicon, as the known word it borrows its meaning from (`lpmtool.language.known`, `Semantics.stem_of`)."""
+    return read_as_known(phrases, semantics.properties_, semantics.superlatives_)

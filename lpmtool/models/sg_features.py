@@ -380,13 +380,22 @@ class Semantics:
             if word in self.properties_ or word in self.superlatives_:
                 hit = self.properties_.get(word, [])
             else:
-                stems = [k for k in self.properties_ if min(len(k), len(word)) >= 3
-                         and abs(len(word) - len(k)) <= 2 and (word.startswith(k) or k.startswith(word))]
-                hit = self.properties_[min(stems, key=lambda k: (abs(len(k) - len(word)), k))] if stems else []
+                stem = self.stem_of(word)
+                hit = self.properties_[stem] if stem is not None else []
             if len(memo) > 4096:
                 memo.clear()
             memo[word] = hit
         return hit
+
+    def stem_of(self, word: str) -> str | None:
+        """The known word a word without a learned meaning borrows it from (`meanings`): one with a meaning that
+        shares its stem, one extending the other by at most two letters ("gears" -> "gear"); None if none does
+        (or the word has a meaning of its own)."""
+        from lpmtool.language.known import stem_partner
+
+        if word in self.properties_ or word in self.superlatives_:
+            return None
+        return stem_partner(word, self.properties_)
 
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)

@@ -87,6 +87,14 @@ def task_space(object_ids: Iterable[str]) -> list[str]:
     return out
 
 
+def region_places(object_ids: Iterable[str]) -> list[str]:
+    """The places at a region ("put the ball in the middle"): ``constraint:place(<id>,<in|on>,region:<r>)`` per
+    object. Not part of `task_space` (the SG's symbol space, whose size the paper's timings measure); the
+    reference semantics build them (`lpmtool.reference`), and an annotator may check them (the TUI lists them
+    after `task_space`)."""
+    return [f"constraint:place({i},{r},region:{g})" for i in object_ids for r in ("in", "on") for g in REGIONS]
+
+
 def parse_task_symbol(name: str, object_ids: Iterable[str] | None = None) -> TaskSymbol:
     """Parse a task symbol; with `object_ids`, also check that every referenced object exists."""
     name = name.strip()

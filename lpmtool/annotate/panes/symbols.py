@@ -81,13 +81,15 @@ class SymbolsPane(Pane):
         return self.list
 
     def set_task_space(self, scene: str, ids: Sequence[str] | None) -> bool:
-        """The Γ^S space of `scene`'s objects (None: not known yet); True when it changed."""
-        from lpmtool.symbols import task_space
+        """The Γ^S space of `scene`'s objects (None: not known yet), with the places at a region after it (the
+        extended grammar's "put the ball in the middle"); True when it changed."""
+        from lpmtool.symbols import region_places, task_space
 
         if scene == self.task_scene and (ids is None) == (not self.spaces["task"]):
             return False
         self.task_scene = scene
-        self.spaces["task"] = [] if ids is None else task_space(sorted(ids, key=natural))
+        ordered_ids = sorted(ids or (), key=natural)
+        self.spaces["task"] = [] if ids is None else task_space(ordered_ids) + region_places(ordered_ids)
         return True
 
     def show_node(self, node: tuple[str, str], space: str, checked: Sequence[str]) -> None:
