@@ -13,7 +13,8 @@ Each line is either an instruction (it starts with a command verb: pick, put, gr
 - "both" (two candidates), "all of them", "all", "each of them": every candidate;
 - "the first", "the second", ..., "the last": the alternatives in the order the question listed them;
 - a candidate's id ("c15"), for candidates the question could not describe;
-- a description: "the white one", "the leftmost", "the one near the cup", "the green cup", "on your left".
+- a description: "the white one", "the leftmost", "the one near the cup", "the green cup", "on your left",
+  "the second one from the left" (an ordinal among the candidates, by position), "the one closest to the ball".
   "one" is the question's noun, and a description without a noun gets it ("the leftmost" = "the leftmost
   cup"). It is grounded by the SG model in the world model of the question, restricted to the candidates
   (so "the leftmost" is the leftmost candidate), or, when it names a landmark ("near the cup"), in the whole
@@ -269,6 +270,12 @@ class Conversation:
                             configuration=list(wm.configuration), timings={})
         nodes = self.grounder.sg.ground(phrases, wm, beam_width=self.grounder.beam_width).nodes
         found = [s.split(":", 1)[1] for s in nodes.get(target.address, []) if s.startswith("object:")]
+        if phrases.selections:  # "the second one from the left", "the one closest to the ball": among the candidates
+            nodes = dict(nodes)
+            for address, sel in phrases.selections.items():
+                among = sel.inner or address
+                nodes[among] = [s for s in nodes.get(among, []) if s.split(":", 1)[-1] in cands]
+            found = resolve(phrases, nodes, [], wm).referents.get(target.address, found)
         return [c for c in cands if c in found]
 
 

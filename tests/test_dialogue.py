@@ -61,12 +61,23 @@ def test_the_table_reports_both_kinds():
     assert "| unambiguous | 200 | 90.0% | | 1.0% |" in table
 
 
-def test_the_middle_one_of_three_alike_cups_is_told_apart_by_a_landmark_the_user_can_name():
-    from lpmtool.experiments.dialogue import _gold_fixed
-
+def test_the_middle_one_of_three_alike_cups_is_told_apart_by_its_place_in_the_row():
     row = [_cup("o1", "white", 0.0, region="center"), _cup("o2", "white", 0.25, region="center"),
            _cup("o3", "white", -0.25, region="center")]
-    assert user_answers(_the_cup(), "o1", row, 1.0) == []  # not an extreme, one colour, one region
+    answers = user_answers(_the_cup(), "o1", row, 1.0)  # not an extreme, one colour, one region
+    assert [t for t, _ in answers] == ["the second one from the left"]
+    assert [v.id for v in matches(answers[0][1], row)] == ["o1"]
+    # within perception's noise of a neighbour, no place in the row is said
+    close = [_cup("o1", "white", 0.0), _cup("o2", "white", 0.03), _cup("o3", "white", -0.25)]
+    assert all("from the" not in t for t, _ in user_answers(_the_cup(), "o1", close, 1.0))
+
+
+def test_a_cup_with_no_clear_place_is_told_apart_by_a_landmark_the_user_can_name():
+    from lpmtool.experiments.dialogue import _gold_fixed
+
+    row = [_cup("o1", "white", 0.0, region="center"), _cup("o2", "white", 0.03, x=0.45, region="center"),
+           _cup("o3", "white", -0.25, region="center")]
+    assert user_answers(_the_cup(), "o1", row, 1.0) == []
     ball = View("o5", color="white", geometry="sphere", label="soccer_ball", region="center",
                 position=(0.2, 0.0, 0.1), volume=1e-3)
     answers = user_answers(_the_cup(), "o1", [*row, ball], 1.0)

@@ -201,3 +201,30 @@ def test_stem_partners_and_the_paper_words_kept():
     said = parse_phrases("pick up the cans and put them near the cubes", "extended")
     read = read_as_known(said, {"can", "cube"})
     assert [w for p in read.walk() for w, t in p.words if t == "NNS"] == ["can", "can", "cubes"]
+
+
+class _LabelSG:
+    """A stand-in SG: each NP grounds to the objects whose label its noun says."""
+
+    def ground(self, phrases, world_model, beam_width=None):
+        from lpmtool.reference import _leaf_np
+
+        nodes = {}
+        for p in phrases.walk():
+            if p.type == "NP":
+                words = {w for w, _ in _leaf_np(p).words}
+                nodes[p.address] = [f"object:{o.id}" for o in world_model.objects if o.get("label") in words]
+        return SimpleNamespace(nodes=nodes)
+
+
+@pytest.mark.parametrize(("answer", "chosen"), [
+    ("the second one from the left", ["c2"]), ("the first one from the right", ["c3"]),
+    ("the one closest to the cup", ["c3"]), ("the one farthest from the cup", ["c1"]),
+])
+def test_an_answer_may_be_an_ordinal_or_a_relational_superlative_among_the_candidates(answer, chosen):
+    from lpmtool.conversation import Conversation, Question, _Pending
+
+    grounder = SimpleNamespace(grammar="extended", sg=_LabelSG(), beam_width=None)
+    result = SimpleNamespace(phrases=parse_phrases("pick up the cube", "extended"), world_model=WM)
+    q = Question(1, "which cube: ...?", "the cube", ["c1", "c2", "c3"], ["c1", "c2", "c3"])
+    assert Conversation(grounder).choose(answer, _Pending(q, result, None, {}, {}, "/0/2")) == chosen

@@ -6,7 +6,8 @@ Instructions come from the generated ``bench`` corpus (`lpmtool.corpus.generated
   ("pick up the cup" with two cups, "put the red cube near the ball" with three balls). For each, the simulated
   user means one of them (seeded), and answers every question the tool asks with the shortest description the
   extended grammar allows that fits that object alone among the objects the phrase fits in the ground truth
-  ("the leftmost", "the white one", "the one on your left", "the leftmost white one"), with the generator's
+  ("the leftmost", "the white one", "the one on your left", "the leftmost white one", "the second one from the
+  left"), with the generator's
   safety margins (a superlative's winner leads by 5 cm or 1.3x the volume; a region's centre lies 4 cm inside
   its third), so that the description survives perception's noise. A question about another phrase is answered
   for that phrase's true referent the same way. At most `MAX_QUESTIONS` questions.
@@ -43,6 +44,7 @@ MAX_QUESTIONS = 3
 #: The superlatives a user answers with, and the words the extended grammar has for regions.
 _USER_SUPERLATIVES = ("leftmost", "rightmost", "nearest", "farthest", "biggest", "smallest")
 _REGION_WORDS = {"left": "on your left", "right": "on your right", "center": "in the middle"}
+_ORDINAL_WORDS = ("first", "second", "third", "fourth", "fifth")
 
 
 @dataclass
@@ -121,6 +123,16 @@ def user_answers(description: Any, intended: str, views: Sequence[Any], table_wi
         words = _REGION_WORDS[me.region]
         rel = Relation(words.split()[0], Region(me.region, " ".join(words.split()[1:])), words)
         out.append((5, 0, f"the one {words}", replace(description, relations=description.relations + (rel,))))
+    # its place in the row, counted from the nearer side ("the second one from the left"), clear of its
+    # neighbours by the margin (the first from either side is the leftmost / rightmost, said above)
+    if description.superlative is None and description.ordinal is None and all(v.position for v in cands):
+        row = sorted(cands, key=lambda v: -v.position[1])
+        k = row.index(me)
+        gaps = [abs(me.position[1] - row[j].position[1]) for j in (k - 1, k + 1) if 0 <= j < len(row)]
+        index, side = min((k + 1, "left"), (len(row) - k, "right"))
+        if 2 <= index <= len(_ORDINAL_WORDS) and gaps and min(gaps) >= MARGIN_POSITION_M:
+            out.append((6, 0, f"the {_ORDINAL_WORDS[index - 1]} one from the {side}",
+                        replace(description, ordinal=(index, side))))
     # colour and superlative, for two of one colour among others
     if description.color is None and description.superlative is None and me.color:
         same = [v for v in others if v.color == me.color]
