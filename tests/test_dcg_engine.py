@@ -290,13 +290,15 @@ def test_token_lexicon_expected_is_memoised_read_only_and_refit():
     obs = [(["pick", "the"], np.array([5, 7], dtype=np.uint64)), (["pick", "a"], np.array([5, 9], dtype=np.uint64)),
            (["put"], np.array([8], dtype=np.uint64)), (["put", "it"], np.array([8, 3], dtype=np.uint64))]
     lex = TokenLexicon().fit(obs)
-    got = lex.expected(["pick", "put"])
+    memo: dict = {}
+    got = lex.expected(["pick", "put"], memo)
     assert got.tolist() == [5, 8] and not got.flags.writeable
-    assert lex.expected(("pick", "put")) is got
-    assert lex.expected(["the"]).size == 0
-    assert "_expected_memo" not in pickle.loads(pickle.dumps(lex)).__dict__
+    assert lex.expected(("pick", "put"), memo) is got  # kept in the caller's memo, not on the lexicon
+    assert lex.expected(("pick", "put")) is not got and lex.expected(("pick", "put")).tolist() == [5, 8]
+    assert lex.expected(["the"], memo).size == 0
+    assert pickle.loads(pickle.dumps(lex)).__dict__.keys() == lex.__dict__.keys()  # no memo of its own
     lex.fit(obs[2:] + [(["the"], np.array([1], dtype=np.uint64)), (["a"], np.array([2], dtype=np.uint64))])
-    assert lex.expected(["pick", "put"]).tolist() == [8]  # the refit's, not the memo's
+    assert lex.expected(["pick", "put"], {}).tolist() == [8]  # the refit's (the DCG's fit makes a new memo)
 
 
 def _sg_space(seed: int, n: int):
@@ -462,25 +464,27 @@ def test_phrase_scores_with_a_read_only_static_matrix_score_as_a_writeable_one()
 def test_memoised_token_weights_equal_the_table_sums():
     """The per-group token weights memoised for the process (`_memo_tables` for a handful of tokens,
     `_group_weights` for many) are the column sums of a fresh table, bit for bit, whatever tokens were weighed
-    before; they are not pickled (and `fit` drops them with the weights they came from)."""
+    before; they live in the DCG's `InferenceMemo`, never on the factor (so never pickled with it)."""
     import pickle
 
+    from lpmtool.dcg.domain import InferenceMemo
 
     rng = np.random.default_rng(8)
     factor = _dense_factor(rng, 0.0)
+    memo = InferenceMemo()
     groups = [np.unique(rng.integers(1, 2**62, size, dtype=np.uint64)) for size in (1, 3, 9, 12)]
     pool = rng.integers(1, 2**62, 400, dtype=np.uint64)
     for _ in range(12):
         for u in (2, 3, 10, 40, 300):
             distinct = rng.choice(pool, size=u, replace=False)
             fresh = [factor.weights(mix(p[:, None], distinct[None, :])).sum(axis=0) for p in groups]
-            small = factor._memo_tables(groups, distinct)
-            large = [factor._group_weights(p, distinct) for p in groups]
+            small = factor._memo_tables(groups, distinct, memo.weights)
+            large = [factor._group_weights(p, distinct, memo.sorted_weights) for p in groups]
             for f, a, b in zip(fresh, small, large, strict=True):
                 assert f.tobytes() == a.tobytes() == b.tobytes()
-    state = pickle.loads(pickle.dumps(factor)).__dict__
-    assert "_weight_memo" not in state and "_sorted_weight_memo" not in state
-    assert factor.__dict__.get("_sorted_weight_memo")
+    assert memo.weights and memo.sorted_weights
+    before = set(factor.__dict__)
+    assert set(pickle.loads(pickle.dumps(factor)).__dict__) <= before and not any("memo" in k for k in before)
 
 
 def test_virtual_row_sums_equal_the_dense_sums_bit_for_bit():

@@ -76,10 +76,16 @@ class InferenceMemo:
 
     - ``static``: (space, words, leaf) -> the phrase's static tokens (cacheable domains);
     - ``lexical``: (phrase tokens, static tokens[, asked]) -> the factor's lexical part;
-    - ``phrase_tokens``: (phrase, child summaries) -> the phrase's tokens.
+    - ``phrase_tokens``: (phrase, child summaries) -> the phrase's tokens;
+    - ``expected``: words -> the tokens they ask for (`TokenLexicon.expected`);
+    - ``weights`` and ``sorted_weights``: phrase-token group -> its summed weight per candidate token (the
+      factor's `_memo_tables` and `_group_weights`; functions of the fitted weights).
     """
 
     def __init__(self) -> None:
         self.static: dict = {}
         self.lexical: dict = {}
         self.phrase_tokens: dict = {}
+        self.expected: dict = {}
+        self.weights: dict = {}
+        self.sorted_weights: dict = {}

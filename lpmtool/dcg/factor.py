@@ -13,6 +13,7 @@ from __future__ import annotations
 import itertools
 import weakref
 from collections import deque
+from typing import Any
 
 import numpy as np
 
@@ -78,8 +79,6 @@ class LogLinearFactor:
         solver's result is the same.
         """
         self.__dict__.pop("_bucket_table", None)  # the weights change
-        self.__dict__.pop("_weight_memo", None)
-        self.__dict__.pop("_sorted_weight_memo", None)
         acc = _FitRows()
         for i, group in enumerate(rows):
             acc.add(*group)
@@ -143,8 +142,6 @@ class LogLinearFactor:
     def __getstate__(self) -> dict:
         state = dict(self.__dict__)
         state.pop("_bucket_table", None)
-        state.pop("_weight_memo", None)
-        state.pop("_sorted_weight_memo", None)
         return state
 
     def log_odds(self, phrase_tokens: tuple[np.ndarray, np.ndarray], candidate_tokens: np.ndarray,
@@ -205,8 +202,8 @@ class LogLinearFactor:
 
     def phrase_scores(self, lexical_tokens: np.ndarray, static: np.ndarray,
                       groups: list[tuple[np.ndarray, np.ndarray, list[int]]], asked: np.ndarray,
-                      asked_tokens: np.ndarray, lexical: tuple[np.ndarray, np.ndarray] | None = None
-                      ) -> tuple[tuple[np.ndarray, np.ndarray], list[np.ndarray]]:
+                      asked_tokens: np.ndarray, lexical: tuple[np.ndarray, np.ndarray] | None = None,
+                      memo: Any = None) -> tuple[tuple[np.ndarray, np.ndarray], list[np.ndarray]]:
         """Every score of one phrase in one pass: what `lexical_part`, `structural_part` and the engine's
         "asked" column gave, call by call, with the distinct tokens found once for the static tokens and every
         group of combinations.
@@ -215,7 +212,9 @@ class LogLinearFactor:
         placeholder for the "asked" column, or the list of the m (n, K) blocks to stack, each member's
         placeholder column). `asked`: the tokens the words ask for (sorted, distinct: `TokenLexicon.expected`);
         `asked_tokens`: the (all, most, missing) column tokens. `lexical`: a memoised
-        (lexical part, per-candidate asked count of the static tokens), or None to compute it here.
+        (lexical part, per-candidate asked count of the static tokens), or None to compute it here. `memo`: where
+        the tokens' summed weights per phrase-token group are kept between calls (the DCG's `InferenceMemo`:
+        ``weights`` and ``sorted_weights``); None keeps them for this call only.
 
         The asked column of a row takes its token from the count of asked tokens among the row's tokens and
         the static ones (graded as `model._asked_column`), and its weight from the same table as the row's
@@ -227,7 +226,7 @@ class LogLinearFactor:
         if lexical is None and groups and not static.flags.writeable:
             # a read-only static matrix (the SG's, a table of its space) is decomposed once (`_static_entries`):
             # its part is scored on its own, and the groups as with a memoised lexical part
-            lexical = self._static_part(lexical_tokens, static, asked)
+            lexical = self._static_part(lexical_tokens, static, asked, memo)
         arrays, sizes, layouts = _segments(static if lexical is None else None, groups)
         # (axis=None: every segment flattened, in order, by one call)
         flat = np.concatenate(arrays, axis=None) if len(arrays) > 1 else arrays[0].ravel()
@@ -238,7 +237,7 @@ class LogLinearFactor:
         ptoks = ([lexical_tokens] if lexical is None else []) + [g[0] for g in groups]
         starts = [0, *itertools.accumulate(sizes)]
         cuts = pos.searchsorted(starts).tolist()
-        tables = self._tables(ptoks, distinct, idx, cuts[1] if lexical is None else None, asked_tokens.size)
+        tables = self._tables(ptoks, distinct, idx, cuts[1] if lexical is None else None, asked_tokens.size, memo)
         values = np.zeros(flat.size)
         if len(tables) == 1:
             values[pos] = tables[0][idx]
@@ -327,7 +326,7 @@ class LogLinearFactor:
             at_body += body.size
         return np.stack(out)
 
-    def _static_part(self, lexical_tokens: np.ndarray, static: np.ndarray, asked: np.ndarray
+    def _static_part(self, lexical_tokens: np.ndarray, static: np.ndarray, asked: np.ndarray, memo: Any = None
                      ) -> tuple[np.ndarray, np.ndarray]:
         """(intercept + the lexical part, each row's count of asked tokens) of a static token matrix: what
         `phrase_scores` gives for its static segment, from the matrix's entries found once (`_static_entries`).
@@ -337,7 +336,7 @@ class LogLinearFactor:
         pos, idx, distinct = _static_entries(static)
         if ks == 0:
             return self.intercept_ + np.zeros(n), np.zeros(n, np.int64)
-        table = self._group_weights(lexical_tokens, distinct)
+        table = self._group_weights(lexical_tokens, distinct, {} if memo is None else memo.sorted_weights)
         values = np.zeros(static.size)
         values[pos] = table[idx]
         part = np.add.reduce(values.reshape(n, ks), axis=1)
@@ -348,7 +347,7 @@ class LogLinearFactor:
         return self.intercept_ + part, count
 
     def _tables(self, ptoks: list[np.ndarray], distinct: np.ndarray, idx: np.ndarray, static_end: int | None,
-                n_tail: int) -> list[np.ndarray]:
+                n_tail: int, memo: Any = None) -> list[np.ndarray]:
         """Per phrase-token group, each distinct token's summed weight with the group's tokens (`phrase_scores`).
 
         With the static tokens' entries first (`static_end`: their number; the first group is the lexical
@@ -377,17 +376,17 @@ class LogLinearFactor:
                         at += p.size
                 return tables
         if distinct.size <= _MEMO_DISTINCT:
-            return self._memo_tables(ptoks, distinct)
-        return [self._group_weights(p, distinct) for p in ptoks]
+            return self._memo_tables(ptoks, distinct, {} if memo is None else memo.weights)
+        sorted_memo = {} if memo is None else memo.sorted_weights
+        return [self._group_weights(p, distinct, sorted_memo) for p in ptoks]
 
-    def _group_weights(self, ptoks: np.ndarray, distinct: np.ndarray) -> np.ndarray:
+    def _group_weights(self, ptoks: np.ndarray, distinct: np.ndarray, memo: dict) -> np.ndarray:
         """Each distinct token's summed weight with the phrase tokens `ptoks` (distinct: at least two), from a
         memo per phrase-token group of the tokens weighed so far (sorted, with their weights: one binary search
         for all), the rest computed (a table of at least two columns: the same column sums as any other such
-        table) and merged in. A function of the weights, kept for the process (`_MEMO_GROUPS` groups)."""
-        memo = self.__dict__.get("_sorted_weight_memo")
-        if memo is None or len(memo) > _MEMO_GROUPS:
-            memo = self._sorted_weight_memo = {}
+        table) and merged in. A function of the weights, kept in `memo` (at most `_MEMO_GROUPS` groups)."""
+        if len(memo) > _MEMO_GROUPS:
+            memo.clear()
         key = ptoks.tobytes()
         known = memo.get(key)
         if known is not None:
@@ -411,14 +410,14 @@ class LogLinearFactor:
         at = keys.searchsorted(distinct)
         return vals[at]
 
-    def _memo_tables(self, ptoks: list[np.ndarray], distinct: np.ndarray) -> list[np.ndarray]:
+    def _memo_tables(self, ptoks: list[np.ndarray], distinct: np.ndarray, memo: dict) -> list[np.ndarray]:
         """`_tables` (the single-table case) for a handful of distinct tokens (the LPM's ~10): each phrase-token
         group's summed weight per token, memoised per group and token for the process (a function of the
         weights; the LPM's phrase tokens and symbols recur). A weight not memoised yet is the column sum of a
-        table of at least two columns, the same float as in any other such table."""
-        memo = self.__dict__.get("_weight_memo")
-        if memo is None or len(memo) > _MEMO_GROUPS:
-            memo = self._weight_memo = {}
+        table of at least two columns, the same float as in any other such table. Kept in `memo` (at most
+        `_MEMO_GROUPS` groups)."""
+        if len(memo) > _MEMO_GROUPS:
+            memo.clear()
         tokens = distinct.tolist()
         tables = []
         for p in ptoks:

@@ -19,7 +19,10 @@ _MUL = np.uint64(0x9E3779B97F4A7C15)
 _ADD = np.uint64(0x632BE59BD9B4E019)
 _SHIFT = np.uint64(29)
 _ONE = np.uint64(1)
+#: token string -> its hash: a pure function of an immutable string, so a module global; bounded (emptied when
+#: it reaches `_CACHE_KEPT` strings: a long session's typed words cannot grow it without end)
 _cache: dict[str, int] = {}
+_CACHE_KEPT = 1 << 18
 
 
 def token(s: str) -> int:
@@ -28,6 +31,8 @@ def token(s: str) -> int:
     if h is None:
         h = int.from_bytes(hashlib.blake2b(s.encode(), digest_size=8).digest(), "little") & ((1 << 63) - 1)
         h = h or 1
+        if len(_cache) >= _CACHE_KEPT:
+            _cache.clear()
         _cache[s] = h
     return h
 

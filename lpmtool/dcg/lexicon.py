@@ -116,7 +116,6 @@ class TokenLexicon:
 
     def fit(self, observations: Iterable[tuple[Iterable[str], np.ndarray]]) -> TokenLexicon:
         """`observations`: (the phrase's own words, the tokens every gold grounding of the phrase carries)."""
-        self.__dict__.pop("_expected_memo", None)
         n_phrases = 0
         base: dict[int, int] = defaultdict(int)
         seen: dict[str, int] = defaultdict(int)
@@ -138,25 +137,21 @@ class TokenLexicon:
         self.asks_ = {w: np.array(sorted(ts), dtype=np.uint64) for w, ts in asks.items()}
         return self
 
-    def expected(self, words: Iterable[str]) -> np.ndarray:
+    def expected(self, words: Iterable[str], memo: dict | None = None) -> np.ndarray:
         """The tokens the words ask for (sorted, distinct; read-only): a function of the fitted lexicon and the
-        words, memoised per distinct words for the process (phrases recur across instructions)."""
+        words, kept in `memo` per distinct words when given (the DCG's `InferenceMemo.expected`: phrases recur
+        across instructions)."""
         words = tuple(words)
-        memo = self.__dict__.setdefault("_expected_memo", {})
-        hit = memo.get(words)
+        hit = memo.get(words) if memo is not None else None
         if hit is None:
             parts = [self.asks_[w] for w in words if w in self.asks_]
             hit = np.unique(np.concatenate(parts)) if parts else np.zeros(0, dtype=np.uint64)
             hit.flags.writeable = False
-            if len(memo) > 4096:
-                memo.clear()
-            memo[words] = hit
+            if memo is not None:
+                if len(memo) > 4096:
+                    memo.clear()
+                memo[words] = hit
         return hit
-
-    def __getstate__(self) -> dict:
-        state = dict(self.__dict__)
-        state.pop("_expected_memo", None)  # a per-process memo (`expected`)
-        return state
 
 
 class ExplainingLexicon(Lexicon):

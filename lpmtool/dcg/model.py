@@ -160,7 +160,7 @@ class DCG:
 
     def _asked(self, ctoks: np.ndarray, words: Sequence[str]) -> np.ndarray:
         """Append the "carries every token the words ask for" column (see `TokenLexicon`)."""
-        asked = self.token_lexicon_.expected(words)
+        asked = self.token_lexicon_.expected(words, self.memo.expected)
         return np.concatenate([ctoks, _asked_column(_asked_count(ctoks, asked), asked)], axis=1)
 
     def _static(self, space: SymbolSpace, phrase: Phrase) -> tuple[np.ndarray, np.ndarray]:
@@ -364,7 +364,7 @@ class DCG:
         space, width = run.space, run.width
         static, ok = self._static(space, p)
         child_beams = [beams[c.address] for c in p.children]
-        asked = self.token_lexicon_.expected([w for w, _ in p.words])
+        asked = self.token_lexicon_.expected([w for w, _ in p.words], self.memo.expected)
         combos = child_combinations(child_beams, width)
         rows, seen = self._distinct_combinations(run, p, ok, child_beams, combos)
         # one scoring pass for the phrase: the words × static tokens part once, and every distinct
@@ -380,7 +380,7 @@ class DCG:
             memo_key = (lexical_tokens.tobytes(), static.tobytes(), asked.tobytes())
             lexical = memo.get(memo_key)
         lexical, parts = self.factor_.phrase_scores(lexical_tokens, static, scoring, asked, _ASKED_TOKENS,
-                                                    lexical)
+                                                    lexical, memo=self.memo)
         if memo_key is not None and memo_key not in memo:
             if len(memo) > 4096:
                 memo.clear()
