@@ -415,18 +415,22 @@ class Pipeline:
 
 def observation_key(observation: Observation) -> str:
     """A digest of the observation's content (colour, depth, camera): what a session's memory is keyed by, so
-    that a different frame of the same scene id is a new observation."""
-    import hashlib
+    that a different frame of the same scene id is a new observation.
+
+    One CRC-32 per array (64 bits in all, with the shapes, dtypes and the camera): a shell instruction pays it
+    on every call, and it takes 0.45 ms on a 640×480 frame where BLAKE2b took 2.2 (CPU, 2026-12-25). The key
+    only tells consecutive frames of one session apart, so an accidental collision (about 2⁻⁶⁴) is not a risk
+    worth the 1.8 ms; nothing here defends against crafted frames."""
+    import zlib
 
     import numpy as np
 
-    h = hashlib.blake2b(digest_size=16)
+    parts = []
     for array in (observation.rgb, observation.depth):
         a = np.ascontiguousarray(array)
-        h.update(str((a.shape, a.dtype.str)).encode())
-        h.update(memoryview(a).cast("B"))
-    h.update(repr(observation.camera).encode())
-    return h.hexdigest()
+        parts.append(f"{a.shape}{a.dtype.str}{zlib.crc32(memoryview(a).cast('B')):08x}")
+    parts.append(f"{zlib.crc32(repr(observation.camera).encode()):08x}")
+    return "|".join(parts)
 
 
 def _extent(c: Candidate):
