@@ -86,6 +86,8 @@ class _Run:
     defer_6dof: bool = False  # pd:6dof answered by pd:3dof now, registered later on demand (`Pipeline.pose_objects`)
     pending: dict[int, list[PerceptualSymbol]] = field(default_factory=dict)  # candidate -> its pd:6dof askers
     view: View | None = None  # the camera's depth and pose over the table: pd:6dof's free-space test
+    #: element name -> the candidates positive for it, on the results so far (dropped whenever a unit adds some)
+    positives: dict[str, frozenset[int]] = field(default_factory=dict)
 
     def unit(self, element: Element) -> str:
         """The unit that answers `element` in this run (pd:6dof's deferred to pd:3dof's)."""
@@ -240,15 +242,25 @@ class Pipeline:
             out = self._unit(unit, run)(batch) if todo else []
             self._time(run, TIMING_KEY[unit], unit, time.perf_counter() - started, len(todo))
             run.results.setdefault(unit, {}).update(zip(todo, out, strict=True))
+            if todo:
+                run.positives.clear()
 
     # -- positives -------------------------------------------------------------------------------------
     @staticmethod
-    def _positive(run: _Run, element: Element, i: int) -> bool:
-        props = run.results.get(run.unit(element), {}).get(i)
-        if props is None:
-            return False
-        key = DISCRETE_PROPERTY.get(element.family)
-        return key is None or props.get(key) == element.value
+    def _positives(run: _Run, element: Element) -> frozenset[int]:
+        """The candidates positive for `element` on the run's results so far (computed once per element until a
+        unit adds results: the world model's assembly asks it for every candidate and property)."""
+        got = run.positives.get(element.name)
+        if got is None:
+            key = DISCRETE_PROPERTY.get(element.family)
+            got = run.positives[element.name] = frozenset(
+                i for i, props in run.results.get(run.unit(element), {}).items()
+                if key is None or props.get(key) == element.value)
+        return got
+
+    @classmethod
+    def _positive(cls, run: _Run, element: Element, i: int) -> bool:
+        return i in cls._positives(run, element)
 
     # -- the public call ---------------------------------------------------------------------------------
     def perceive(self, observation: Observation, configuration: str | Sequence[PerceptualSymbol | str], *,
@@ -286,7 +298,7 @@ class Pipeline:
         for s in symbols:
             if s.condition is None:
                 continue
-            pos = [i for i in every if self._positive(run, s.condition, i)]
+            pos = sorted(self._positives(run, s.condition))
             wanted.setdefault(run.unit(s.element), set()).update(pos)
             run.ask(run.unit(s.element), pos, s)
         self._execute(run, wanted)
@@ -379,17 +391,12 @@ class Pipeline:
 
     def _world_objects(self, run: _Run, symbols: list[PerceptualSymbol]) -> list[PerceivedObject]:
         objects = []
-        members = selecting(symbols)
+        kept: set[int] = set()
+        for s in selecting(symbols):
+            pos = self._positives(run, s.element)
+            kept |= pos if s.condition is None else pos & self._positives(run, s.condition)
         for i, cand in enumerate(run.segmentation.candidates):
-            keep = False
-            for s in members:
-                ok = self._positive(run, s.element, i)
-                if s.condition is not None:
-                    ok = ok and self._positive(run, s.condition, i)
-                if ok:
-                    keep = True
-                    break
-            if not keep:
+            if i not in kept:
                 continue
             obj = PerceivedObject(id=cand.id, pixels=cand.pixels, points=cand.points)
             for unit in UNIT_ORDER:
