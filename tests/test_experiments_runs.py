@@ -235,3 +235,24 @@ def test_progress_in_a_log_file_prints_one_line_per_task():
         with reporter.task("exp 1: sweep", 4) as advance:
             advance(4)
     assert buf.getvalue().startswith("exp 1: sweep: 4 done in ")
+
+
+def test_the_parallel_workers_stop_with_their_executor():
+    import psutil
+
+    from lpmtool.experiments.parallel import Executor
+
+    def workers() -> list[psutil.Process]:  # (loky's resource trackers, a few MB each, may stay)
+        out = []
+        for p in psutil.Process().children(recursive=True):
+            try:
+                if p.status() != psutil.STATUS_ZOMBIE and "resource_tracker" not in " ".join(p.cmdline()):
+                    out.append(p)
+            except psutil.NoSuchProcess:
+                continue
+        return out
+
+    with Executor(2) as executor:
+        assert executor.map(abs, [(-1,), (-2,), (3,)]) == [1, 2, 3]
+        assert workers()  # alive while the executor is
+    assert not workers()

@@ -56,6 +56,13 @@ class Executor:
         if self._client is not None:
             self._client.close()
             self._client = None
+        elif self.jobs != 1:
+            # loky keeps idle workers for 300 s, each holding what its last fits grew it to (about 0.4 GB after
+            # the SG fits): stopped here, so that the sequential work after the parallel stages (eval's
+            # generalization benchmark, whose SG training is the main process's peak) does not sum with them
+            from lpmtool.experiments.run_folder import stop_workers
+
+            stop_workers()
 
     @property
     def backend(self) -> str:
