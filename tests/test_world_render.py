@@ -127,3 +127,38 @@ def test_every_object_of_the_committed_scenes_is_visible():
         for o, placed in zip(truth.objects, spec.objects, strict=True):
             assert o.occluded == placed.occluded
             assert o.visible_pixels >= MIN_VISIBLE_PIXELS or placed.occluded, f"{scene}: {o.id} hidden"
+
+
+def test_a_table_past_the_100_object_one_gets_more_pixels_not_a_wider_view():
+    from lpmtool.world.cache import render_key
+    from lpmtool.world.generate import table_for
+    from lpmtool.world.render import camera_for, camera_pose
+    from lpmtool.world.spec import SceneSpec
+
+    for n in (5, 20, 100):  # every committed scene and the paper's sizes: the 640×480 frame, the same cache key
+        pose = camera_pose(table_for(n))
+        assert (pose.width, pose.height) == (640, 480)
+    small, big = camera_pose(table_for(100)), camera_pose(table_for(400))
+    assert (big.width, big.height) == (1280, 960)
+    assert (camera_pose(table_for(200)).width, camera_pose(table_for(200)).height) == (906, 680)
+    # the same angle per pixel: the 400-object table (twice the side) is seen from twice as far with twice the
+    # pixels across, so an object covers what it covers on the 100-object table
+    k_small, k_big = camera_for(small).intrinsics, camera_for(big).intrinsics
+    assert big.fov_deg == pytest.approx(small.fov_deg, abs=0.5)
+    assert k_big[0, 0] == pytest.approx(2 * k_small[0, 0], rel=0.02)
+    assert (k_big[0, 2], k_big[1, 2]) == (640.0, 479.0)
+    # a cached render of a large world made with the 640×480 frame is not taken for the larger one's (the key
+    # holds the frame's size past the 100-object table; below it the key, hence every cached render, is as before)
+    import hashlib
+
+    from lpmtool.world.catalogue import catalogue
+    from lpmtool.world.render import RENDER_VERSION
+    from lpmtool.world.textures import TEXTURE_VERSION
+
+    def old_key(spec: SceneSpec) -> str:
+        text = f"{spec.digest}/{catalogue().digest}/{RENDER_VERSION}/{TEXTURE_VERSION}"
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    for n in (20, 100, 400):
+        spec = SceneSpec(id="t", table_size=table_for(n), objects=())
+        assert (render_key(spec) == old_key(spec)) == (n <= 100)

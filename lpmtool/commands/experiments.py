@@ -22,7 +22,7 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(Path("results"), "--out", "-o", help="Folder for tables, figures, summary: new, empty or a previous run's (replaced as a whole at the "
                           "end; an interrupted run leaves it as it was)."),
         with_scaling: bool = typer.Option(False, "--scaling", help="Also run complete vs adaptive perception and "
-                                          "SG on generated worlds of 5 to 100 objects (scaling.csv, scaling.png)."),
+                                          "SG on generated worlds of 5 to 400 objects (scaling.csv, scaling.png)."),
         dask: str = typer.Option(None, "--dask", metavar="SCHEDULER_ADDRESS", help="Run the sweeps on a Dask "
                                  "cluster (joblib's dask backend), e.g. tcp://10.0.0.5:8786."),
         seed: int = typer.Option(0, "--seed", help="Every random draw derives from it."),

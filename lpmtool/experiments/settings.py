@@ -7,7 +7,7 @@ from typing import Any
 
 from lpmtool.experiments.exp1_lpm_accuracy import PAPER_FRACTIONS
 
-SCALING_SIZES = (5, 10, 20, 40, 70, 100)
+SCALING_SIZES = (5, 10, 20, 40, 70, 100, 200, 400)  # past 100 objects the frame grows with the table
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ from lpmtool.observation import Camera, Observation
 from lpmtool.paths import cache_dir
 from lpmtool.world.catalogue import catalogue
 from lpmtool.world.ground_truth import GroundTruth, TrueObject
-from lpmtool.world.render import RENDER_VERSION, render
+from lpmtool.world.render import HEIGHT, RENDER_VERSION, WIDTH, camera_pose, render
 from lpmtool.world.spec import SceneSpec
 from lpmtool.world.textures import TEXTURE_VERSION
 
@@ -38,6 +38,9 @@ class DamagedRender(Exception):
 
 def render_key(spec: SceneSpec) -> str:
     text = f"{spec.digest}/{catalogue().digest}/{RENDER_VERSION}/{TEXTURE_VERSION}"
+    pose = camera_pose(spec.table_size)
+    if (pose.width, pose.height) != (WIDTH, HEIGHT):  # a table past the 100-object one: its frame's pixels
+        text += f"/{pose.width}x{pose.height}"
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 

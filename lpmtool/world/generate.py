@@ -1,4 +1,4 @@
-"""Generate cluttered scene specs: any size from 5 to 100 objects, deterministic per seed.
+"""Generate cluttered scene specs: any size from 5 to 400 objects, deterministic per seed.
 
 A scene mixes YCB objects (35–50 %, distinct classes while there are enough) with gears, blocks, balls and
 cups, and always holds distractors that make spatial words necessary: two objects of the same kind and colour
@@ -26,7 +26,7 @@ from lpmtool.world.spec import ObjectSpec, SceneSpec, parse_spec, polygons_overl
 DEFAULT_SEED = 2017
 #: World complexities of the 10 committed scenes: Table 1's 15, 16, 17, 18 and 20, twice each.
 SCENE_COMPLEXITIES = (15, 16, 17, 18, 20, 15, 16, 17, 18, 20)
-MIN_OBJECTS, MAX_OBJECTS = 5, 100
+MIN_OBJECTS, MAX_OBJECTS = 5, 400  # past 100 objects the camera's frame grows with the table (`render`)
 GAP = 0.015  # m between footprints
 EDGE_MARGIN = 0.02  # m between a footprint and the table edge
 AREA_PER_OBJECT = 0.028  # m² of table per object beyond the reference table (0.7 m² holds 25)
@@ -143,7 +143,7 @@ class _Placer:
 
 def generate_spec(n_objects: int, seed: int, scene_id: str | None = None, check_visibility: bool = True,
                   ) -> SceneSpec:
-    """A cluttered scene of `n_objects` (5–100), the same for the same seed.
+    """A cluttered scene of `n_objects` (5–400), the same for the same seed.
 
     With `check_visibility` (default) the scene is rendered and objects that are hidden or settle badly are
     placed again, so the result depends on the renderer too; it is still bit-for-bit reproducible.

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-#: An object with fewer visible pixels than this (in the 640×480 render) counts as occluded.
+#: An object with fewer visible pixels than this (in its render: 640×480 up to the 100-object table) counts as occluded.
 MIN_VISIBLE_PIXELS = 150
 
 

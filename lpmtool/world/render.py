@@ -5,7 +5,11 @@ physics client, a fixed time step, solver and step count, so the same spec gives
 
 Camera: head-mounted on the robot's side of the table, `CAMERA_BACK` behind the near edge and `CAMERA_HEIGHT`
 above the table top (both scaled with the table for large scenes), looking at the table centre; its vertical
-field of view is chosen so the whole table fits in the 640×480 frame. Image axes: right = robot's right
+field of view is chosen so the whole table fits in the frame. The frame is 640×480 up to the 100-object table
+(every committed scene, every world of the paper's sizes); a larger table gets more pixels, not a wider view (the
+view already holds the whole table): the resolution grows with the table's side beyond the 100-object table
+(`LARGE_TABLE_SCALE`), so an object covers as many pixels as on that table — 906×680 at 200 objects, 1280×960 at
+400 (`camera_pose`). Image axes: right = robot's right
 (−y), down = towards the robot (−x). Depth is metric z-depth, z = far·near / (far − (far − near)·d), NaN where
 a ray hits nothing.
 """
@@ -32,6 +36,9 @@ CAMERA_BACK = 0.2  # m behind the table's near edge
 CAMERA_HEIGHT = 0.7  # m above the table top
 REFERENCE_TABLE = (0.7, 1.0)  # the camera distances above are for this table; bigger tables scale them
 FOV_MARGIN = 1.06
+#: table scale (its side over the reference table's) of the 100-object world (`generate.table_for`): beyond it
+#: the frame grows by the same factor as the table's side, so objects keep their pixels
+LARGE_TABLE_SCALE = 2.0
 DROP = 0.004  # objects are released this far above the table
 TIME_STEP = 1.0 / 240.0
 SETTLE_STEPS = 240
@@ -62,11 +69,17 @@ class CameraPose:
     eye: tuple[float, float, float]
     target: tuple[float, float, float]
     fov_deg: float  # vertical
+    width: int = WIDTH  # pixels of the frame
+    height: int = HEIGHT
 
 
 def camera_pose(table_size: tuple[float, float]) -> CameraPose:
-    """Head camera for a table of `table_size` (x, y): behind the near edge, looking at the centre."""
+    """Head camera for a table of `table_size` (x, y): behind the near edge, looking at the centre, with a
+    640×480 frame up to the 100-object table and more pixels (same aspect) in proportion to a larger table's
+    side."""
     scale = max(1.0, table_size[0] / REFERENCE_TABLE[0], table_size[1] / REFERENCE_TABLE[1])
+    grow = max(1.0, scale / LARGE_TABLE_SCALE)
+    width, height = (int(2 * round(v * grow / 2)) for v in (WIDTH, HEIGHT))  # (even sizes)
     eye = np.array([-table_size[0] / 2 - CAMERA_BACK * scale, 0.0, CAMERA_HEIGHT * scale])
     target = np.zeros(3)
     view = _look_at(eye, target)
@@ -76,7 +89,7 @@ def camera_pose(table_size: tuple[float, float]) -> CameraPose:
     aspect = WIDTH / HEIGHT
     need = max(np.max(np.abs(cam[:, 1] / cam[:, 2])), np.max(np.abs(cam[:, 0] / cam[:, 2])) / aspect)
     fov = math.degrees(2 * math.atan(need * FOV_MARGIN))
-    return CameraPose(eye=tuple(eye), target=tuple(target), fov_deg=fov)
+    return CameraPose(eye=tuple(eye), target=tuple(target), fov_deg=fov, width=width, height=height)
 
 
 def _look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -97,9 +110,10 @@ def camera_for(pose: CameraPose) -> Camera:
     """The pinhole camera of `pose`. Principal point measured on TinyRenderer (PyBullet 3.2.7): it samples pixel
     column u at NDC x = 2u/W - 1 and flips rows, so cx = W/2 and cy = H/2 - 1 (back-projected table points then
     lie at z = 0 to about 1 µm; the textbook W/2 - 0.5 leaves a 0.8 mm tilt)."""
-    fy = HEIGHT / (2 * math.tan(math.radians(pose.fov_deg) / 2))
-    k = np.array([[fy, 0.0, WIDTH / 2], [0.0, fy, HEIGHT / 2 - 1.0], [0.0, 0.0, 1.0]])
-    return Camera(width=WIDTH, height=HEIGHT, intrinsics=k,
+    w, h = pose.width, pose.height
+    fy = h / (2 * math.tan(math.radians(pose.fov_deg) / 2))
+    k = np.array([[fy, 0.0, w / 2], [0.0, fy, h / 2 - 1.0], [0.0, 0.0, 1.0]])
+    return Camera(width=w, height=h, intrinsics=k,
                   extrinsics=_look_at(np.asarray(pose.eye), np.asarray(pose.target)), near=NEAR, far=FAR)
 
 
@@ -283,12 +297,13 @@ class _Scene:
         """RGB (H, W, 3) uint8, metric depth (H, W) float32 with NaN for no hit, body ids (H, W) int32."""
         pb = self.pb
         view = pb.computeViewMatrix(pose.eye, pose.target, [0, 0, 1], physicsClientId=self.client)
-        proj = pb.computeProjectionMatrixFOV(pose.fov_deg, WIDTH / HEIGHT, NEAR, FAR, physicsClientId=self.client)
+        w, h = pose.width, pose.height
+        proj = pb.computeProjectionMatrixFOV(pose.fov_deg, w / h, NEAR, FAR, physicsClientId=self.client)
         _, _, rgba, depth_buffer, seg = pb.getCameraImage(
-            WIDTH, HEIGHT, view, proj, renderer=pb.ER_TINY_RENDERER, physicsClientId=self.client, **LIGHT)
-        rgb = np.ascontiguousarray(np.asarray(rgba, np.uint8).reshape(HEIGHT, WIDTH, 4)[:, :, :3])
-        d = np.asarray(depth_buffer, np.float64).reshape(HEIGHT, WIDTH)
-        seg = np.asarray(seg, np.int64).reshape(HEIGHT, WIDTH)
+            w, h, view, proj, renderer=pb.ER_TINY_RENDERER, physicsClientId=self.client, **LIGHT)
+        rgb = np.ascontiguousarray(np.asarray(rgba, np.uint8).reshape(h, w, 4)[:, :, :3])
+        d = np.asarray(depth_buffer, np.float64).reshape(h, w)
+        seg = np.asarray(seg, np.int64).reshape(h, w)
         depth = (FAR * NEAR / (FAR - (FAR - NEAR) * d)).astype(np.float32)
         depth[seg < 0] = np.nan
         body = np.where(seg < 0, -1, seg & ((1 << 24) - 1)).astype(np.int32)
