@@ -70,7 +70,7 @@ def test_the_tidy_corpus_scenes_segment_as_without_separation():
 
     for sid in world.list_scenes():
         obs = world.get_observation(sid)
-        before, after = segment(obs, {"separate": 0}), segment(obs)
+        before, after = segment(obs, {"separate": 0, "join_fragments": 0}), segment(obs)
         assert len(before.candidates) == len(after.candidates), sid
         assert all(np.array_equal(a.pixels, b.pixels) for a, b in zip(before.candidates, after.candidates,
                                                                        strict=True)), sid
@@ -116,3 +116,45 @@ def test_a_depth_step_under_the_link_distance_across_a_colour_edge_separates():
     score = score_segmentation(_WM(seg_of(obs)), truth)
     assert "o4" not in {i.split(":")[-1] for i in score.merged_ids}
     assert "pile90018:o4" not in score.missed_ids
+
+
+def test_a_bottle_cap_cut_off_by_a_depth_step_joins_its_bottle():
+    """Benchmark pile pile90005: the mustard bottle's red cap is a depth component of its own; the mustard
+    model that explains the body explains body and cap together (`occlusion.explains_fragment`), so the
+    bottle is one candidate, yellow, and no red candidate is left on it."""
+    from lpmtool import world
+    from lpmtool.perception.color import ColorDetector
+
+    obs, truth = world.get_observation("pile90005"), world.get_ground_truth("pile90005")
+    index = [o.id for o in truth.objects].index("o3")
+    assert truth.objects[index].kind == "mustard_sauce_bottle"
+    flat = truth.instance_mask.ravel()
+
+    def on_bottle(seg):
+        return [c for c in seg.candidates if np.bincount(flat[c.pixels] + 1).argmax() - 1 == index]
+
+    apart = on_bottle(segment(obs, {"join_fragments": 0}))
+    assert len(apart) == 2
+    assert "red" in [r["color"] for r in ColorDetector()(obs.rgb, [c.pixels for c in apart])]
+    whole = on_bottle(segment(obs))
+    assert len(whole) == 1
+    assert np.array_equal(whole[0].pixels, np.sort(np.concatenate([c.pixels for c in apart])))
+    assert ColorDetector()(obs.rgb, [whole[0].pixels])[0]["color"] == "yellow"
+
+
+def test_a_small_object_touching_a_bigger_one_is_not_joined_to_it():
+    """pile90007: a yellow gear (218 pixels seen) leans on a yellow cube; it is small enough to be tried as a
+    fragment, but no model long enough for both explains them together, so it stays its own candidate."""
+    from lpmtool import world
+    from lpmtool.perception.occlusion import touching_fragments
+
+    obs, truth = world.get_observation("pile90007"), world.get_ground_truth("pile90007")
+    ids = [o.id for o in truth.objects]
+    gear, cube = ids.index("o11"), ids.index("o6")
+    flat = truth.instance_mask.ravel()
+    apart = segment(obs, {"join_fragments": 0})
+    owner = [np.bincount(flat[c.pixels] + 1).argmax() - 1 for c in apart.candidates]
+    tried = {(owner[k], owner[j]) for k, j in touching_fragments(apart.candidates, apart.shape)}
+    assert (gear, cube) in tried
+    owners = [np.bincount(flat[c.pixels] + 1).argmax() - 1 for c in segment(obs).candidates]
+    assert gear in owners and cube in owners

@@ -1,5 +1,18 @@
-"""Keep an occluded object whole: two candidates that are the visible parts of one object behind another become one.
+"""Keep an object whole: a fragment cut off an object, and the visible parts of an object behind another, join it.
 
+*Fragments* (on by default, ``join_fragments``). A bottle's cap, its neck or a strip of print is cut off its
+body by a depth step or by separation's boundary (a colour edge on a crease): a small candidate (fewer than
+`OCCLUSION_PARAMS["fragment_pixels"]` pixels) touching a bigger one (within ``touch_px`` pixels in the image
+and ``touch_gap`` in 3-D). It is joined to the bigger one when, among the catalogue kinds as long as the two together,
+the one that explains the bigger one best (`registration.fit_kinds`) explains both about as well: within
+``fragment_residual`` (2 mm: the model explains them) on the bigger alone and on the union, and the union's
+residual at most ``fragment_worse`` times the bigger's, or ``fragment_plus`` above it. A small object touching a bigger one (a gear
+against a can, a cube against a ball) fails: the can's model placed over both misses the gear's points, a ball
+is never as long as ball and cube. On 12 training piles (seeds 10100–10111) it joined 6 fragments, all right
+(colour over the matched candidates 0.939 -> 0.958), and no two objects.
+
+*Occluded objects* (off by default, ``join_occluded``). An object partly hidden behind a nearer one shows as
+two depth components on either side of it.
 An object partly hidden behind a nearer one shows as two depth components on either side of it. A pair of
 candidates is joined when all of these hold:
 
@@ -28,6 +41,12 @@ from __future__ import annotations
 import numpy as np
 
 OCCLUSION_PARAMS: dict[str, float] = {
+    "fragment_pixels": 270,  # candidates smaller than this may be fragments of a touching bigger one
+    "touch_px": 2,           # pixels: a fragment touches a candidate within this many pixels in the image
+    "touch_gap": 0.02,       # m: and within this in 3-D (a bottle's cap is often a depth step off its body)
+    "fragment_worse": 1.3,   # the union's residual at most this times the bigger one's alone
+    "fragment_plus": 0.0001,  # m: or at most this above it
+    "fragment_residual": 0.002,  # m: and at most this (`registration.EXPLAINED_RESIDUAL`)
     "chroma": 0.05,
     "brightness": 1.5,
     "max_gap_px": 80,
@@ -121,9 +140,7 @@ def explained_together(local_a: np.ndarray, local_b: np.ndarray, models=None,
     models = models or library()
     union = np.vstack([local_a, local_b])
     box = oriented_box(union)
-    longest = float(np.max(box.extent))
-    # only kinds that can be as long as the two parts together
-    kinds = sorted(k for k, m in models.items() if float(np.max(m.extent)) * m.scale_range[1] >= 0.9 * longest)
+    kinds = _kinds_as_long_as(union, models)  # only kinds that can be as long as the two parts together
     if not kinds:
         return False
     together = register(union, box, kinds, models).residual
@@ -133,14 +150,112 @@ def explained_together(local_a: np.ndarray, local_b: np.ndarray, models=None,
     return together <= p["worse"] * max(alone, 1e-4)
 
 
-def join_occluded(candidates: list, shape: tuple[int, int], rgb: np.ndarray, depth: np.ndarray,
-                  params: dict[str, float] | None = None) -> list:
-    """`candidates` with each occluded object's parts joined (tests 1–3), as ``(pixels, members)`` groups in
-    the order of their first pixel; a candidate joined with none is its own group. ``None`` when nothing joins."""
-    pairs = occluded_pairs(candidates, shape, rgb, depth, params)
-    if not pairs:
-        return None
+def touching_fragments(candidates, shape: tuple[int, int], params: dict[str, float] | None = None
+                       ) -> list[tuple[int, int]]:
+    """``(fragment, bigger)`` index pairs: a candidate under ``fragment_pixels`` and a bigger candidate that it
+    touches (within ``touch_px`` in the image, ``touch_gap`` in 3-D); smallest fragment first, and for each
+    fragment the biggest candidate first."""
+    import cv2
+    from scipy.spatial import cKDTree
+
+    p = {**OCCLUSION_PARAMS, **(params or {})}
+    h, w = shape
+    owner = np.full(h * w, -1, dtype=np.int32)
+    for k, c in enumerate(candidates):
+        owner[c.pixels] = k
+    reach = 2 * int(p["touch_px"]) + 1
+    kernel = np.ones((reach, reach), np.uint8)
+    pairs = []
+    for k in sorted(range(len(candidates)), key=lambda i: len(candidates[i].pixels)):
+        small = candidates[k]
+        if len(small.pixels) >= p["fragment_pixels"]:
+            break
+        rows, cols = np.divmod(small.pixels, w)
+        r0, r1 = max(int(rows.min()) - reach, 0), min(int(rows.max()) + reach + 1, h)
+        c0, c1 = max(int(cols.min()) - reach, 0), min(int(cols.max()) + reach + 1, w)
+        patch = np.zeros((r1 - r0, c1 - c0), np.uint8)
+        patch[rows - r0, cols - c0] = 1
+        ring = cv2.dilate(patch, kernel).astype(bool)
+        near = owner.reshape(h, w)[r0:r1, c0:c1][ring]
+        sample = small.local[:: max(1, len(small.pixels) // 100)]
+        around = [int(j) for j in np.unique(near[(near >= 0) & (near != k)])
+                  if len(candidates[j].pixels) > len(small.pixels)]
+        for j in sorted(around, key=lambda i: -len(candidates[i].pixels)):
+            if cKDTree(candidates[j].local).query(sample)[0].min() <= p["touch_gap"]:
+                pairs.append((k, j))
+    return pairs
+
+
+def explains_fragment(bigger: np.ndarray, fragment: np.ndarray, models=None,
+                      params: dict[str, float] | None = None) -> bool:
+    """Does a catalogue model that explains the `bigger` points explain them with the `fragment` too (module
+    docstring)? Table-frame points: the union registered over the kinds as long as it, then the bigger alone
+    with the union's kind."""
+    from lpmtool.perception.bbox import oriented_box
+    from lpmtool.perception.registration import fit_kinds, register
+    from lpmtool.perception.shape_models import library
+
+    p = {**OCCLUSION_PARAMS, **(params or {})}
+    models = models or library()
+    union = np.vstack([bigger, fragment])
+    kinds = _kinds_as_long_as(union, models)
+    if not kinds:
+        return False
+    together = register(union, oriented_box(union), kinds, models)  # the best seeds of all the kinds
+    if together.residual > p["fragment_residual"]:
+        return False
+    alone = fit_kinds([bigger], [together.kind], models)[0][together.kind].residual
+    r = together.residual
+    return r <= max(p["fragment_worse"] * alone, alone + p["fragment_plus"])
+
+
+def _kinds_as_long_as(points: np.ndarray, models) -> list[str]:
+    """The catalogue kinds that can be as long as the points' upright box (90% of its longest side)."""
+    from lpmtool.perception.bbox import oriented_box
+
+    longest = float(np.max(oriented_box(points).extent))
+    return sorted(k for k, m in models.items() if float(np.max(m.extent)) * m.scale_range[1] >= 0.9 * longest)
+
+
+def join_parts(candidates: list, shape: tuple[int, int], rgb: np.ndarray, depth: np.ndarray,
+               params: dict[str, float] | None = None, *, fragments: bool = True, occluded: bool = False
+               ) -> list | None:
+    """The pixels of `candidates` with fragments joined to the candidate they belong to (`fragments`) and the
+    parts of occluded objects joined (`occluded`: tests 1–3), one sorted pixel array per group, in the order of
+    their first pixel; a candidate joined with none is its own group. ``None`` when nothing joins."""
     group = list(range(len(candidates)))
+
+    def root(k: int) -> int:
+        while group[k] != k:
+            k = group[k]
+        return k
+
+    joined = False
+    if fragments:
+        placed: set[int] = set()  # a fragment joins one candidate, the biggest that explains it
+        for k, j in touching_fragments(candidates, shape, params):
+            rk, rj = root(k), root(j)
+            if k in placed or rk == rj:
+                continue
+            if explains_fragment(candidates[j].local, candidates[k].local, params=params):
+                group[max(rk, rj)] = min(rk, rj)
+                placed.add(k)
+                joined = True
+    if occluded:
+        joined |= _join_occluded(candidates, shape, rgb, depth, params, group, root)
+    if not joined:
+        return None
+    members: dict[int, list[int]] = {}
+    for k in range(len(candidates)):
+        members.setdefault(root(k), []).append(k)
+    out = [np.sort(np.concatenate([candidates[k].pixels for k in ks])) for ks in members.values()]
+    return sorted(out, key=lambda px: int(px[0]))
+
+
+def _join_occluded(candidates: list, shape: tuple[int, int], rgb: np.ndarray, depth: np.ndarray,
+                   params: dict[str, float] | None, group: list[int], root) -> bool:
+    """In place in `group` (a union-find over the candidates): join the occluded pairs that pass tests 1–3."""
+    pairs = occluded_pairs(candidates, shape, rgb, depth, params)
 
     def root(k: int) -> int:
         while group[k] != k:
@@ -155,10 +270,4 @@ def join_occluded(candidates: list, shape: tuple[int, int], rgb: np.ndarray, dep
         if explained_together(candidates[i].local, candidates[j].local, params=params):
             group[max(ri, rj)] = min(ri, rj)
             joined = True
-    if not joined:
-        return None
-    members: dict[int, list[int]] = {}
-    for k in range(len(candidates)):
-        members.setdefault(root(k), []).append(k)
-    out = [np.sort(np.concatenate([candidates[k].pixels for k in ks])) for ks in members.values()]
-    return sorted(out, key=lambda px: int(px[0]))
+    return joined

@@ -44,7 +44,7 @@ from lpmtool.perception.cloud import (
 )
 from lpmtool.perception.clustering import _components, _drop_table_coloured_rim, _group
 from lpmtool.perception.depth_conditioning import condition_depth
-from lpmtool.perception.occlusion import OCCLUSION_PARAMS, join_occluded
+from lpmtool.perception.occlusion import OCCLUSION_PARAMS, join_parts
 from lpmtool.perception.segmentation_params import SEGMENTATION_PARAMS
 from lpmtool.perception.separation import SEPARATION_PARAMS, separate
 from lpmtool.perception.table import (
@@ -178,10 +178,11 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
                 candidates.append(Candidate(f"c{k}", by_label[0][a:b], points_of=points_of))
             else:
                 candidates.append(Candidate(f"c{k}", by_label[0][a:b], by_label[1][a:b], by_label[2][a:b]))
-    if p["join_occluded"] and len(candidates) > 1:
+    if (p["join_fragments"] or p["join_occluded"]) and len(candidates) > 1:
         started = time.perf_counter()
-        groups = join_occluded(candidates, (h, w), observation.rgb, depth,
-                               {k: v for k, v in (params or {}).items() if k in OCCLUSION_PARAMS})
+        groups = join_parts(candidates, (h, w), observation.rgb, depth,
+                            {k: v for k, v in (params or {}).items() if k in OCCLUSION_PARAMS},
+                            fragments=bool(p["join_fragments"]), occluded=bool(p["join_occluded"]))
         if groups is not None:
             candidates = [Candidate(f"c{k}", px, points_of=points_of) for k, px in enumerate(groups, start=1)]
         filter_timings["occlusion_s"] = time.perf_counter() - started

@@ -35,6 +35,8 @@ SEGMENTATION_PARAMS: dict[str, float] = {
                                   # (this many passes: the lateral jitter reaches about 2 px)
     "noise_heights": 5.0,         # object points are at least this many table-noise sigmas above the plane
     "separate": 1,                # separate touching objects (colour edges on concave creases, `separation`)
+    "join_fragments": 1,          # 1: join a small fragment (a cap, a neck) to the touching candidate whose
+                                  # catalogue model explains both (`occlusion`)
     "join_occluded": 0,           # 1: join the parts of an occluded object (`occlusion`: alike, hidden between,
                                   # one catalogue model explains both); off: on the benchmark piles it joined
                                   # two orange gears (a flat box model explains two coplanar discs) and
