@@ -39,8 +39,9 @@ from lpmtool.language import Phrase
 
 #: relations with an order over objects (the ones a rank or a top-N can use)
 ORDERED = (*DIRECTIONS, "center")
-N_CONTEXT = 8
+N_CONTEXT = 9
 _T = {s: np.uint64(token(s)) for s in (
+    "ctx:line", "ctx:line_fits", "ctx:line_misfits", "ctx:o_in_fitting_line",
     "ctx:o_in_child", "ctx:o_in_child+said", "ctx:o_said", "ctx:o_said_outside", "ctx:c_subset_child", "ctx:ref=child", "ctx:ref=all",
     *(f"ctx:said_{a}@{w}" for a in ("all", "some") for w in ("words", "child")),
     *(f"ctx:{t}@{w}" for t in ("rank", "o_topn", "c_topn") for w in ("child", "all")),
@@ -137,6 +138,7 @@ class H2slDomain:
         said = ({f"rel:{r}" for r in rels} | {f"idx:{k}" for k in idxs} | {f"num:{n}" for n in nums}
                 | {f"ctype:{t}" for t in ctypes})
         child_said: set[str] = set()
+        shapes = set(ctypes)  # the container types the words or a child's container type said
         sets: list[np.ndarray] = []
         objects: set[int] = set()
         attrs = space.attributes
@@ -146,6 +148,8 @@ class H2slDomain:
                 rel, k, n, t = attrs["rel"][i], attrs["idx"][i], attrs["num"][i], attrs["ctype"][i]
                 if t is not None:
                     child_said.add(t)
+                    if kind == "container_type":
+                        shapes.add(t[6:])
                 if rel is not None and kind != "region_container" and kind != "region":
                     rels.add(rel[4:])
                     child_said.add(rel)
@@ -160,7 +164,7 @@ class H2slDomain:
                 elif kind == "object":
                     objects.add(ex["members"][i][0])
         return {"rels": [r for r in ORDERED if r in rels], "idxs": sorted(idxs) or [1], "nums": sorted(nums),
-                "sets": sets, "objects": objects,
+                "sets": sets, "objects": objects, "shapes": shapes,
                 "said": said, "child_said": child_said}
 
     # ---- context tokens -----------------------------------------------------------------------------------
@@ -226,6 +230,24 @@ class H2slDomain:
                 hits += has & np.isin(column, list(values))
             out[(wanted > 0) & (hits == wanted), col] = _T[f"ctx:said_all@{label}"]
             out[(hits > 0) & (hits < wanted), col] = _T[f"ctx:said_some@{label}"]
+        # h2sl's container shape feature: a container of the type said that is one of the world's lines of that
+        # type and holds the blocks said, by their number ("the column of four blocks") or as a child's container
+        # ("the row of [seven blocks]"): `line_fits`; a line of another size: `line_misfits`
+        if facts["shapes"]:
+            child_sets = {tuple(sorted(c.tolist())) for c in facts["sets"]}
+            for ctype in facts["shapes"]:
+                rows = ex["line_rows"].get(ctype)
+                if rows is None:
+                    continue
+                if not facts["nums"] and not child_sets:
+                    out[rows, 8] = _T["ctx:line"]
+                    continue
+                fits = np.isin(ex["sizes"][rows], facts["nums"])
+                fits |= np.array([ex["members"][r] in child_sets for r in rows.tolist()])
+                out[rows, 8] = np.where(fits, _T["ctx:line_fits"], _T["ctx:line_misfits"])
+                # (and the blocks of a line that fits: the DCG decides them apart from their container)
+                for r in rows[fits].tolist():
+                    out[obj_rows[list(ex["members"][r])], 8] = _T["ctx:o_in_fitting_line"]
         if facts["sets"]:
             membership = ex["membership"]
             sizes = membership.sum(axis=1)

@@ -238,7 +238,13 @@ def world_space(world: WorldModel, types: dict[str, str]) -> SymbolSpace:
     for j, row in enumerate(container_rows.tolist()):
         membership[j, list(members[row])] = True
         set_rows.setdefault(members[row], []).append(row)
-    extra = {"geometry": geo, "members": members, "kinds": kinds, "object_rows": np.flatnonzero(kinds == "object"),
+    line_rows: dict[str, list[int]] = {}
+    for row in container_rows.tolist():  # a container whose type is that of the line its blocks form
+        ctype = rows[row]["ctype"][6:]
+        if in_line.get(members[row]) == ctype:
+            line_rows.setdefault(ctype, []).append(row)
+    extra = {"geometry": geo, "members": members, "sizes": np.array([len(m) for m in members]),
+             "line_rows": {t: np.array(r, dtype=np.int64) for t, r in line_rows.items()}, "kinds": kinds, "object_rows": np.flatnonzero(kinds == "object"),
              "container_rows": container_rows, "membership": membership, "set_rows": set_rows,
              "slot_values": {slot: np.array([r.get(slot) or "" for r in rows]) for slot in ("rel", "idx", "num", "ctype")}}
     return SymbolSpace(names=names, attributes=attributes, token_attributes=TOKEN_ATTRIBUTES,
