@@ -266,3 +266,32 @@ def test_a_root_of_several_blocks_names_exactly_one_container_over_them(tmp_path
     # switched off (with the non-empty root rule), the root is the DCG's own
     model.plural_container = model.nonempty_root = False
     assert model.ground(e).root == model.dcg_.infer(e.tree, (e.world, e.types)).root
+
+
+def test_context_tokens_say_a_line_of_the_type_and_number_said_and_where_a_childs_object_stands(tmp_path):
+    from lpmtool.dcg.hashing import token
+    from lpmtool.h2sl.domain import H2slDomain
+
+    closer = tmp_path / "example_0001.xml"  # b1, b2, b3 in a row (x = 1.0, 0.2 apart)
+    closer.write_text(FIXTURE.read_text().replace('position="1.0,0.4,0.74"', 'position="1.0,0.3,0.74"')
+                      .replace('position="1.0,-0.2,0.74"', 'position="1.0,-0.1,0.74"'))
+    ex = read_example(closer)
+    domain = H2slDomain()
+    space = domain.space((ex.world, ex.types))
+
+    def tokens(column, *groundings):
+        out = domain.context_tokens(space, ex.tree, [(ex.tree.children[i], space.indices(g))
+                                                     for i, g in enumerate(groundings)], None)
+        return {space.names[i]: int(out[i, column]) for i in np.flatnonzero(out[:, column])}
+
+    fits, misfits = token("ctx:line_fits"), token("ctx:line_misfits")
+    member = token("ctx:o_in_fitting_line")
+    three = tokens(8, ["container_type:row"], ["number:3"])
+    assert three["container:row{b1,b2,b3}"] == fits and three["object:b1"] == member
+    assert "container:group{b1,b2,b3}" not in three  # a group is no line, whatever its blocks
+    assert tokens(8, ["container_type:row"], ["number:2"])["container:row{b1,b2,b3}"] == misfits
+    assert tokens(8, ["container_type:column"], ["number:3"]) == {}  # the blocks stand in no column
+    # the first child says b1 (the world's leftmost), the second a container of b2 and b3
+    where = tokens(0, ["object:b1"], ["container:group{b2,b3}", "object:b2", "object:b3"])
+    assert where["object:b1"] == token("ctx:o_said_outside")
+    assert where["object:b2"] == where["object:b3"] == token("ctx:o_in_child+said")
