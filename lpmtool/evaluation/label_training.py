@@ -218,24 +218,63 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
     `clutter` settled piles (`clutter_training_spec`; the training seeds ``TRAIN_SEEDS[clutter * seed:]``) follow
     the tidy scenes, through the same extraction; their impure candidates give no crop (`MIN_PURITY`)."""
     from lpmtool import world
-    from lpmtool.world.noise import apply_noise, check_noise_model
+    from lpmtool.world.noise import check_noise_model
 
     for name in noise:
         check_noise_model(name)
     rng = np.random.default_rng(seed)
     avoid = _corpus_arrangements()
-    all_crops, all_shapes, all_heights, labels, groups, visible, scene_of, hidden = [], [], [], [], [], [], [], []
-    per_condition: dict[str, int] = {}
-    started = time.perf_counter()
+    collector = _CropCollector(seed, seed_base, noise, occluded, progress)
     used = 0
     k = 0
-    object_index: dict[tuple[int, str], int] = {}
-    def extract(spec, index: int) -> None:
+    while used < n_scenes:
+        n_obj = int(rng.integers(OBJECTS_RANGE[0], OBJECTS_RANGE[1] + 1))
+        spec = world.generate_spec(n_obj, seed=seed_base + 1000 * seed + k)
+        k += 1
+        if tuple((o.kind, round(o.x, 3), round(o.y, 3)) for o in spec.objects) in avoid:
+            continue
+        collector.extract(spec, used)
+        used += 1
+        collector.note(used, n_scenes, "training scenes")
+    pile_seeds = clutter_training_seeds(clutter, seed)
+    for j, pile_seed in enumerate(pile_seeds):
+        collector.extract(clutter_training_spec(pile_seed), used + j)
+        collector.note(j + 1, clutter, "training piles")
+    if progress and sys.stderr.isatty():
+        print(file=sys.stderr)
+    info = {"scenes": n_scenes, "clutter_piles": clutter,
+            "clutter_seeds": [pile_seeds[0], pile_seeds[-1]] if clutter else [], "seed": seed, "seed_base": seed_base}
+    return collector.finish(info)
+
+
+class _CropCollector:
+    """`training_crops`' extraction: each scene's frames (clean and through each noise model) segmented, their
+    matched candidates' crops, size features, height maps and labels gathered (with the occluded copies), and
+    the `TrainingSet` they make (`finish`)."""
+
+    def __init__(self, seed: int, seed_base: int, noise: tuple[str, ...], occluded: float, progress: bool) -> None:
+        self.seed, self.seed_base, self.noise, self.occluded, self.progress = seed, seed_base, noise, occluded, progress
+        self.all_crops: list[np.ndarray] = []
+        self.all_shapes: list[np.ndarray] = []
+        self.all_heights: list[np.ndarray] = []
+        self.labels: list[str] = []
+        self.groups: list[int] = []
+        self.visible: list[int] = []
+        self.scene_of: list[int] = []
+        self.hidden: list[bool] = []
+        self.per_condition: dict[str, int] = {}
+        self.object_index: dict[tuple[int, str], int] = {}
+        self.started = time.perf_counter()
+
+    def extract(self, spec, index: int) -> None:
+        from lpmtool.world.noise import apply_noise
+
+        seed = self.seed
         rendered, gt = _render(spec)
         truth = {t.id: t for t in gt.objects}
         frames = [("none", rendered)] + [(name, apply_noise(rendered, name, NOISE_SEED_BASE + 1000 * seed + index))
-                                         for name in noise]
-        occlusion_rng = np.random.default_rng((seed_base, seed, index))
+                                         for name in self.noise]
+        occlusion_rng = np.random.default_rng((self.seed_base, seed, index))
         for condition, obs in frames:
             wm, local = _candidates_world_model(obs)
             matches = match_objects(wm, gt)
@@ -244,59 +283,45 @@ def training_crops(n_scenes: int = DEFAULT_SCENES, seed: int = 0, progress: bool
                     and truth[matches[o.id]].visible_pixels >= MIN_VISIBLE and pure.get(o.id, 1.0) >= MIN_PURITY]
             width = obs.rgb.shape[1]
             for pixels, pts, t, _ in list(keep):
-                if occluded and occlusion_rng.random() < occluded:
+                if self.occluded and occlusion_rng.random() < self.occluded:
                     rows = occluded_view(pixels, width, occlusion_rng)
                     if len(rows) >= OCCLUDED_MIN_PIXELS:
                         keep.append((pixels[rows], pts[rows], t, True))
             if keep:
-                all_crops.append(crops(obs.rgb, [k[0] for k in keep]))
-                all_shapes.append(shape_features([k[1] for k in keep]))
-                all_heights.append(height_maps(width, [k[0] for k in keep], [k[1] for k in keep]))
-                labels.extend(label_of(t.label, t.kind) for _, _, t, _ in keep)
-                visible.extend(t.visible_pixels for _, _, t, _ in keep)
-                hidden.extend(k[3] for k in keep)
-                scene_of.extend([index] * len(keep))
-                groups.extend(object_index.setdefault((index, t.id), len(object_index)) for _, _, t, _ in keep)
+                self.all_crops.append(crops(obs.rgb, [k[0] for k in keep]))
+                self.all_shapes.append(shape_features([k[1] for k in keep]))
+                self.all_heights.append(height_maps(width, [k[0] for k in keep], [k[1] for k in keep]))
+                self.labels.extend(label_of(t.label, t.kind) for _, _, t, _ in keep)
+                self.visible.extend(t.visible_pixels for _, _, t, _ in keep)
+                self.hidden.extend(k[3] for k in keep)
+                self.scene_of.extend([index] * len(keep))
+                self.groups.extend(self.object_index.setdefault((index, t.id), len(self.object_index))
+                                   for _, _, t, _ in keep)
             key = f"clutter:{condition}" if spec_is_clutter(spec) else condition
-            per_condition[key] = per_condition.get(key, 0) + len(keep)
+            self.per_condition[key] = self.per_condition.get(key, 0) + len(keep)
 
-    def note(done: int, total: int, what: str) -> None:
-        if not progress:  # one line rewritten on a terminal; off one (a log), a line every 10 scenes
+    def note(self, done: int, total: int, what: str) -> None:
+        if not self.progress:  # one line rewritten on a terminal; off one (a log), a line every 10 scenes
             return
-        line = f"rendered {done}/{total} {what}, {len(labels)} crops"
+        line = f"rendered {done}/{total} {what}, {len(self.labels)} crops"
         if sys.stderr.isatty():
             print(f"\r{line}", end="", file=sys.stderr)
         elif done % 10 == 0 or done == total:
             print(f"lpmtool: {line}", file=sys.stderr, flush=True)
 
-    while used < n_scenes:
-        n_obj = int(rng.integers(OBJECTS_RANGE[0], OBJECTS_RANGE[1] + 1))
-        spec = world.generate_spec(n_obj, seed=seed_base + 1000 * seed + k)
-        k += 1
-        if tuple((o.kind, round(o.x, 3), round(o.y, 3)) for o in spec.objects) in avoid:
-            continue
-        extract(spec, used)
-        used += 1
-        note(used, n_scenes, "training scenes")
-    pile_seeds = clutter_training_seeds(clutter, seed)
-    for j, pile_seed in enumerate(pile_seeds):
-        extract(clutter_training_spec(pile_seed), used + j)
-        note(j + 1, clutter, "training piles")
-    if progress and sys.stderr.isatty():
-        print(file=sys.stderr)
-    x = np.concatenate(all_crops) if all_crops else np.zeros((0, 32, 32, 3), np.uint8)
-    shapes = np.concatenate(all_shapes) if all_shapes else np.zeros((0, SHAPE_FEATURES), np.float32)
-    heights = (np.concatenate(all_heights) if all_heights
-               else np.zeros((0, HEIGHT_SIZE, HEIGHT_SIZE), np.float32))
-    info = {"scenes": n_scenes, "clutter_piles": clutter,
-            "clutter_seeds": [pile_seeds[0], pile_seeds[-1]] if clutter else [], "seed": seed, "seed_base": seed_base, "crops": len(labels),
-            "noise_augment": list(noise), "crops_per_condition": per_condition,
-            "occluded_fraction": occluded, "occluded_crops": int(sum(hidden)),
-            "render_s": time.perf_counter() - started,
-            "class_counts": {c: labels.count(c) for c in sorted(set(labels))}}
-    return TrainingSet(x, shapes, heights, labels, np.asarray(groups, dtype=np.int64),
-                       np.asarray(visible, dtype=np.int64), np.asarray(scene_of, dtype=np.int64),
-                       np.asarray(hidden, dtype=bool), info)
+    def finish(self, info: dict) -> TrainingSet:
+        labels, hidden = self.labels, self.hidden
+        x = np.concatenate(self.all_crops) if self.all_crops else np.zeros((0, 32, 32, 3), np.uint8)
+        shapes = np.concatenate(self.all_shapes) if self.all_shapes else np.zeros((0, SHAPE_FEATURES), np.float32)
+        heights = (np.concatenate(self.all_heights) if self.all_heights
+                   else np.zeros((0, HEIGHT_SIZE, HEIGHT_SIZE), np.float32))
+        info = {**info, "crops": len(labels), "noise_augment": list(self.noise),
+                "crops_per_condition": self.per_condition, "occluded_fraction": self.occluded,
+                "occluded_crops": int(sum(hidden)), "render_s": time.perf_counter() - self.started,
+                "class_counts": {c: labels.count(c) for c in sorted(set(labels))}}
+        return TrainingSet(x, shapes, heights, labels, np.asarray(self.groups, dtype=np.int64),
+                           np.asarray(self.visible, dtype=np.int64), np.asarray(self.scene_of, dtype=np.int64),
+                           np.asarray(hidden, dtype=bool), info)
 
 
 def train_label_model(path: Path | None = None, seed: int = 0, n_scenes: int = DEFAULT_SCENES,
