@@ -52,7 +52,7 @@ DATA_FILES = ("instructions.jsonl", "gold.jsonl")  # in the corpus folder
 CONSTANTS = (("model_files.py", "VERSION"), ("corpus/generated.py", "VERSION"), ("world/render.py", "RENDER_VERSION"),
              ("world/textures.py", "TEXTURE_VERSION"), ("perception/shape_models.py", "LIBRARY_VERSION"),
              ("training.py", "GENERATED_SCENES"), ("training.py", "SG_NEGATIVE_BUDGET"),
-             ("evaluation/label_training.py", "DEFAULT_SCENES"))
+             ("evaluation/label_training.py", "DEFAULT_SCENES"), ("evaluation/label_training.py", "DEFAULT_CLUTTER"))
 #: The code that turns words, objects and pixels into features: a change means different inputs to the weights.
 FEATURE_SOURCES = ("dcg/features.py", "dcg/hashing.py", "models/sg_features.py", "models/lpm.py",
                    "perception/label.py")

@@ -7,7 +7,8 @@ computed each property. Positions and boxes are in the world/robot frame of `lpm
 Property keys (the only ones): ``color``, ``geometry``, ``label`` (str values from `lpmtool.symbols.vocabulary`;
 ``label`` may be ``"other"``), ``region`` (``left|right|center``), ``position`` (3-vector, from ``pd:3dof`` or
 ``pd:6dof``), ``orientation`` (quaternion x,y,z,w, from ``pd:6dof``), ``aabb`` (min, max corners, from
-``bd:non_oriented``), ``obb`` (center, extent, 3×3 rotation, from ``bd:oriented``); and the scores behind the
+``bd:non_oriented``), ``obb`` (center, extent, 3×3 rotation, from ``bd:oriented``), ``pose_model`` and
+``model_extent`` (the registered catalogue kind and its box's extent, from ``pd:6dof``); and the scores behind the
 discrete ones: ``color_scores``, ``geometry_scores``, ``label_scores`` (dict value -> score in [0, 1]).
 """
 
@@ -18,8 +19,8 @@ from typing import Any
 
 import numpy as np
 
-PROPERTY_KEYS = ("color", "geometry", "label", "region", "position", "orientation", "aabb", "obb",
-                 "color_scores", "geometry_scores", "label_scores")
+PROPERTY_KEYS = ("color", "geometry", "label", "region", "position", "orientation", "aabb", "obb", "pose_model",
+                 "model_extent", "color_scores", "geometry_scores", "label_scores")
 
 
 @dataclass
@@ -39,7 +40,11 @@ class PerceivedObject:
 
     @property
     def size(self) -> float | None:
-        """Box volume in m³ from ``aabb`` or ``obb`` (whichever was computed), else None."""
+        """Volume in m³: the registered model's box (``model_extent``, from a good ``pd:6dof`` registration: the
+        full object, hidden parts included), else the box of the visible points, ``obb`` or ``aabb`` (whichever
+        was computed), else None."""
+        if "model_extent" in self.properties:
+            return float(np.prod(np.asarray(self.properties["model_extent"])))
         if "obb" in self.properties:
             return float(np.prod(np.asarray(self.properties["obb"][1])))
         if "aabb" in self.properties:

@@ -124,3 +124,28 @@ def test_the_global_registration_finds_a_lying_can_without_a_seed_and_twice_the_
     best = min(refined, key=lambda fit: fit[3])
     assert np.linalg.norm(best[1] - centre) < 0.003
     assert rotation_error_deg(rotation_to_quaternion(best[0]), rotation_to_quaternion(lying), "master_chef_can") < 3.0
+
+
+def test_a_half_hidden_can_gets_its_full_size_from_its_registration():
+    """Issue 25: the registered model gives an occluded object's full size (``model_extent``), which the SG's
+    size superlatives read (`PerceivedObject.size`) instead of the visible points' box."""
+    from lpmtool.models.sg_features import object_arrays
+    from lpmtool.perception.pose import Pose6Detector
+    from lpmtool.world_model import PerceivedObject, WorldModel
+
+    lying = _rz(0.3) @ _rodrigues(np.array([0.0, np.pi / 2, 0.0]))
+    centre = np.array([0.1, 0.05, 0.051])
+    points = one_sided_cloud("master_chef_can", lying, centre)
+    axis = lying[:, 2]
+    seen = points[(points - centre) @ axis < 0.01]  # the far end of the can hidden behind something
+    box = oriented_box(seen)
+    props = Pose6Detector()([box], [seen], [{"label": "master_chef_can"}])[0]
+    full = np.sort(props["model_extent"])
+    assert np.allclose(full, np.sort(library()["master_chef_can"].extent), atol=0.004)
+    assert np.prod(box.extent) < 0.75 * np.prod(full)  # the visible box misses a good part of the can
+    hidden = PerceivedObject("c1", {"obb": (box.center, box.extent, box.rotation), "model_extent": full})
+    other = PerceivedObject("c2", {"obb": (centre, 0.9 * full, np.eye(3))})  # a box 0.9 the can's size each way
+    sizes = object_arrays(WorldModel("s", [hidden, other], ["complete"]))["size"]
+    assert sizes[0] > sizes[1]
+    del hidden.properties["model_extent"]  # without the registration the hidden can would be the smaller one
+    assert object_arrays(WorldModel("s", [hidden, other], ["complete"]))["size"][0] < sizes[1]

@@ -165,3 +165,18 @@ def test_atomic_write_files_changes_nothing_unless_every_file_is_written(tmp_pat
     monkeypatch.setattr(atomic.os, "fsync", real_fsync)
     atomic.atomic_write_files({tmp_path / "a": b"new a", tmp_path / "b": b"new b"})
     assert (tmp_path / "a").read_bytes() == b"new a" and (tmp_path / "b").read_bytes() == b"new b"
+
+
+def test_the_label_networks_pile_count_is_in_the_fingerprint(tmp_path, corpus_copy):
+    """Issue 25: the label network learns from `DEFAULT_CLUTTER` training piles; models trained from another
+    count are stale, and the shipped record names the count its network was trained on (60)."""
+    from lpmtool.evaluation.label_training import DEFAULT_CLUTTER
+
+    key = "evaluation/label_training.py:DEFAULT_CLUTTER"
+    assert shipped.fingerprint()["constants"][key] == str(DEFAULT_CLUTTER)
+    assert json.loads((shipped.SHIPPED_DIR / shipped.FINGERPRINT_FILE).read_text())["constants"][key] == "60"
+    shipped.write_fingerprint(tmp_path)
+    record = json.loads((tmp_path / shipped.FINGERPRINT_FILE).read_text())
+    record["constants"][key] = "5"
+    (tmp_path / shipped.FINGERPRINT_FILE).write_text(json.dumps(record))
+    assert any(r.startswith(f"{key} (5 -> {DEFAULT_CLUTTER})") for r in shipped.stale_reasons(tmp_path))

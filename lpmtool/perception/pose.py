@@ -26,6 +26,10 @@ from lpmtool.perception.registration import RESTART_RESIDUAL, View, check_flips,
 from lpmtool.perception.shape_models import library
 from lpmtool.symbols.vocabulary import OTHER_LABEL
 
+#: m: a registration within this residual gives the object's full size (``model_extent``): the registered model's
+#: box, hidden parts included (`lpmtool.world_model.PerceivedObject.size`)
+FULL_SIZE_RESIDUAL = RESTART_RESIDUAL
+
 
 def footprint_centre(local_points: np.ndarray, extent: Extent | None = None) -> np.ndarray:
     """Middle of the points' x and y extent, at half their top height (table frame)."""
@@ -58,8 +62,10 @@ def model_kinds(label: str | None, geometry: str | None) -> list[str]:
 
 
 class Pose6Detector:
-    """``pd:6dof``: properties ``position`` (model centre), ``orientation`` (quaternion x, y, z, w) and
-    ``pose_model`` (the catalogue kind registered).
+    """``pd:6dof``: properties ``position`` (model centre), ``orientation`` (quaternion x, y, z, w),
+    ``pose_model`` (the catalogue kind registered) and, when the registration is good (`FULL_SIZE_RESIDUAL`),
+    ``model_extent``: the registered model's box in its own frame (m), the object's full size however much of it
+    is hidden.
 
     `hints`: per candidate ``{"label": ..., "geometry": ...}`` as far as perceived (missing keys: not perceived);
     `view`: the camera's (`registration.View`), for the free-space test of flipped fits.
@@ -88,5 +94,10 @@ class Pose6Detector:
         reused = [i for i, f in enumerate(known) if f is not None]
         regs.update(zip(reused, check_flips([(local_point_sets[i], boxes[i], known[i]) for i in reused], view=view),
                         strict=True))
-        return [{"position": regs[i].translation, "orientation": regs[i].quaternion, "pose_model": regs[i].kind}
-                for i in range(len(boxes))]
+        out = []
+        for i in range(len(boxes)):
+            props = {"position": regs[i].translation, "orientation": regs[i].quaternion, "pose_model": regs[i].kind}
+            if regs[i].residual <= FULL_SIZE_RESIDUAL:
+                props["model_extent"] = regs[i].extent
+            out.append(props)
+        return out

@@ -732,6 +732,22 @@ def _flip(cands: Sequence[_Candidate], fits: Sequence[tuple], models: dict[str, 
     return best
 
 
+def _polish(cands: Sequence[_Candidate], fits: list[tuple], models: dict[str, ShapeModel], restart: bool,
+            global_search: bool, view: View | None) -> list[tuple]:
+    """Steps 4 and 4b on the fits above `RESTART_RESIDUAL` (`GLOBAL_RESIDUAL`): the restarts, then the global
+    registration, each for the fit's own kind (before any fallback kind is tried: a half-hidden can fitted
+    poorly at first is still a can, and a cup explained its points better than the can's first fit did)."""
+    best = list(fits)
+    steps = ([(RESTART_RESIDUAL, lambda c, f: _restart(c, f, models))] if restart else []) + \
+        ([(GLOBAL_RESIDUAL, lambda c, f: _global(c, f, models, view))] if restart and global_search else [])
+    for threshold, step in steps:
+        poor = [i for i, b in enumerate(best) if b[0] > threshold]
+        if poor:
+            for i, fit in zip(poor, step([cands[i] for i in poor], [best[i] for i in poor]), strict=True):
+                best[i] = fit
+    return best
+
+
 def register_many(problems: Sequence[tuple[np.ndarray, OrientedBox, Sequence[str], Sequence[str]]],
                   models: dict[str, ShapeModel] | None = None, restart: bool = True, flips: bool = True,
                   global_search: bool = True, view: View | None = None) -> list[Registration]:
@@ -743,21 +759,16 @@ def register_many(problems: Sequence[tuple[np.ndarray, OrientedBox, Sequence[str
     step 5 rank the flips by free space too (`View.free_space`)."""
     models = models or library()
     cands = [_candidate(points, box) for points, box, _, _ in problems]
-    best = _fit_many(cands, [kinds for _, _, kinds, _ in problems], models)
+    best = _polish(cands, _fit_many(cands, [kinds for _, _, kinds, _ in problems], models), models,
+                   restart, global_search, view)
     retry = [i for i, (b, (_, _, kinds, fallback)) in enumerate(zip(best, problems, strict=True))
              if b[0] > REFIT_RESIDUAL and any(k not in kinds for k in fallback)]
     if retry:
         others = [[k for k in problems[i][3] if k not in problems[i][2]] for i in retry]
-        for i, alt in zip(retry, _fit_many([cands[i] for i in retry], others, models), strict=True):
+        alts = _polish([cands[i] for i in retry], _fit_many([cands[i] for i in retry], others, models), models,
+                       restart, global_search, view)
+        for i, alt in zip(retry, alts, strict=True):
             best[i] = min(best[i], alt, key=lambda b: b[0])
-    poor = [i for i, b in enumerate(best) if b[0] > RESTART_RESIDUAL] if restart else []
-    if poor:
-        for i, fit in zip(poor, _restart([cands[i] for i in poor], [best[i] for i in poor], models), strict=True):
-            best[i] = fit
-    far = [i for i, b in enumerate(best) if b[0] > GLOBAL_RESIDUAL] if restart and global_search else []
-    if far:
-        for i, fit in zip(far, _global([cands[i] for i in far], [best[i] for i in far], models, view), strict=True):
-            best[i] = fit
     if flips:
         best = _flip(cands, best, models, view)
     return [_registration(fit, models) for fit in best]
