@@ -295,3 +295,19 @@ def test_context_tokens_say_a_line_of_the_type_and_number_said_and_where_a_child
     where = tokens(0, ["object:b1"], ["container:group{b2,b3}", "object:b2", "object:b3"])
     assert where["object:b1"] == token("ctx:o_said_outside")
     assert where["object:b2"] == where["object:b3"] == token("ctx:o_in_child+said")
+
+
+def test_each_example_has_one_family_and_the_wrong_roots_are_listed(tmp_path):
+    from lpmtool.h2sl.evaluate import example_family
+
+    examples = read_corpus(write_corpus(tmp_path, n_worlds=3, seed=1)[0].parent)
+    by_text = {e.instruction: example_family(e) for e in examples}
+    assert by_text["the second block from the left"] == "index"  # an ordinal above 1
+    assert by_text["the first block from the left"] == "spatial relation"  # index 1: the leftmost
+    assert by_text["two blocks on the right"] == by_text["the row of blocks"] == "container"
+    summary = cross_validate(examples, folds=3).summary()
+    assert sum(n for _, n in summary["root_by_family"].values()) == summary["n"] == len(examples)
+    right = sum(r for r, _ in summary["root_by_family"].values())
+    assert right == round(summary["root_accuracy"] * summary["n"])
+    assert len(summary["wrong_roots"]) == summary["n"] - right
+    assert all(w["not_generated"] == [] for w in summary["wrong_roots"])  # every gold root is a candidate

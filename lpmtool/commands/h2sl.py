@@ -65,6 +65,8 @@ def register(app: typer.Typer) -> None:
         typer.echo(f"per phrase         {result['per_phrase_ms']:.2f} ms median "
                    f"({result['per_phrase_ms_mean']:.2f} ms mean; CPU {result['per_phrase_cpu_ms']:.2f} ms median)")
         typer.echo(f"training           {result['training_s_per_fold']:.1f} s per fold")
+        typer.echo("root by example family: " + ", ".join(f"{k} {r}/{n}" for k, (r, n) in
+                                                           result["root_by_family"].items()))
         typer.echo("wrong roots by family: " + ", ".join(f"{k} {v}" for k, v in
                                                           result["root_errors_by_family"].items()))
 

@@ -47,6 +47,56 @@ def family(symbol: str) -> str:
     return symbol.split(":", 1)[0]
 
 
+#: the example families of `example_family`, in the order it tries them (the first that applies)
+EXAMPLE_FAMILIES = ("constraint", "nested container", "container", "index", "number", "spatial relation",
+                    "region/abstract container", "object")
+
+
+def _block_set(symbol: str) -> frozenset[str] | None:
+    """A container's objects, if `symbol` is a container."""
+    if not symbol.startswith("container:"):
+        return None
+    return frozenset(symbol[symbol.index("{") + 1:-1].split(","))
+
+
+def example_family(example: H2slExample) -> str:
+    """The family of an example, from its gold tree: the first of `EXAMPLE_FAMILIES` that applies.
+
+    - *constraint*: its root grounds to a constraint ("pick up ...");
+    - *nested container*: its root grounds to a container of blocks that is a strict subset of a container a
+      phrase below grounds to ("the two nearest blocks in the column of four blocks");
+    - *container*: its root grounds to a container of blocks ("the row of seven blocks");
+    - *index*: a phrase grounds to an index above 1: an ordinal picks one block ("the third block from the
+      left");
+    - *number*: a phrase grounds to a number ("two blocks" inside a longer reference);
+    - *spatial relation*: a phrase grounds to a spatial relation other than ``na``: a superlative or a relation
+      picks one block ("the farthest block", "the block on the left");
+    - *region/abstract container*: a phrase grounds to a region, region container or (region) abstract
+      container; *object*: anything else."""
+    root = example.root
+    every = [s for g in example.gold.values() for s in g]
+    hands = {o.id for o in example.world.objects if example.types.get(o.id) == "robot"}
+    root_sets = [b for b in map(_block_set, root) if b is not None and not b & hands]
+    lower = [b for a, g in example.gold.items() if a != example.tree.address
+             for b in map(_block_set, g) if b is not None]
+    kinds = {family(s) for s in every}
+    if "constraint" in {family(s) for s in root}:
+        return "constraint"
+    if any(r < b for r in root_sets for b in lower):
+        return "nested container"
+    if root_sets:
+        return "container"
+    if any(s.startswith("index:") and s != "index:1" for s in every):
+        return "index"
+    if "number" in kinds:
+        return "number"
+    if any(s.startswith("spatial_relation:") and s != "spatial_relation:na" for s in every):
+        return "spatial relation"
+    if kinds & {"region", "region_container", "abstract_container", "region_abstract_container"}:
+        return "region/abstract container"
+    return "object"
+
+
 @dataclass
 class Evaluation:
     n: int
@@ -58,6 +108,10 @@ class Evaluation:
     training_s: list[float]  # per fold
     family_errors: dict[str, int] = field(default_factory=dict)  # symbols wrong (missed or extra) over all nodes
     root_family_errors: dict[str, int] = field(default_factory=dict)  # roots wrong, by the families involved
+    #: per example family (`example_family`): [roots right, examples]
+    root_by_family: dict[str, list[int]] = field(default_factory=dict)
+    #: the wrong roots: file name, instruction, family and the gold root symbols not in the space (not generated)
+    wrong_roots: list[dict] = field(default_factory=list)
 
     def summary(self) -> dict:
         ms = [1000 * s for s in self.per_phrase_s]
@@ -72,6 +126,8 @@ class Evaluation:
             "training_s_per_fold": statistics.fmean(self.training_s),
             "family_errors": dict(sorted(self.family_errors.items(), key=lambda kv: -kv[1])),
             "root_errors_by_family": dict(sorted(self.root_family_errors.items(), key=lambda kv: -kv[1])),
+            "root_by_family": {f: self.root_by_family.get(f, [0, 0]) for f in EXAMPLE_FAMILIES},
+            "wrong_roots": self.wrong_roots,
         }
 
 
@@ -84,6 +140,8 @@ def cross_validate(examples: Sequence[H2slExample], *, folds: int = 5, seed: int
     training: list[float] = []
     errors: dict[str, int] = defaultdict(int)
     root_errors: dict[str, int] = defaultdict(int)
+    by_family: dict[str, list[int]] = {f: [0, 0] for f in EXAMPLE_FAMILIES}
+    wrong_roots: list[dict] = []
     for f in range(folds):
         train = [e for e, g in zip(examples, fold_of, strict=True) if g != f]
         test = [e for e, g in zip(examples, fold_of, strict=True) if g == f]
@@ -98,9 +156,15 @@ def cross_validate(examples: Sequence[H2slExample], *, folds: int = 5, seed: int
             per_phrase.append(inf.total_s / len(e.gold))
             ok_root = set(inf.root) == set(e.root)
             root += ok_root
+            kind = example_family(e)
+            by_family[kind][0] += ok_root
+            by_family[kind][1] += 1
             if not ok_root:
                 for fam in sorted({family(s) for s in set(inf.root) ^ set(e.root)}):
                     root_errors[fam] += 1
+                names = set(model.dcg_.domain.space((e.world, e.types)).names)
+                wrong_roots.append({"file": e.path.name, "instruction": e.instruction, "family": kind,
+                                    "not_generated": sorted(set(e.root) - names)})
             wrong = [a for a in e.gold if set(inf.nodes[a]) != set(e.gold[a])]
             complete += not wrong
             for a in wrong:
@@ -111,4 +175,4 @@ def cross_validate(examples: Sequence[H2slExample], *, folds: int = 5, seed: int
                      f"root so far {root}/{len(per_phrase)}")
     return Evaluation(n=len(per_phrase), folds=folds, root_correct=root, complete_correct=complete,
                       per_phrase_s=per_phrase, per_phrase_cpu_s=per_phrase_cpu, training_s=training, family_errors=dict(errors),
-                      root_family_errors=dict(root_errors))
+                      root_family_errors=dict(root_errors), root_by_family=by_family, wrong_roots=wrong_roots)
