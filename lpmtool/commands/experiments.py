@@ -51,7 +51,8 @@ def register(app: typer.Typer) -> None:
         clutter_piles: int = typer.Option(3, "--clutter-piles", min=0, max=30,
                                           help="Also score complete perception on the first N clutter benchmark "
                                           "piles (clutter.md: found/merged/split, accuracies, pose, BOP AR, "
-                                          "time; a few seconds a pile; 0: none)."),
+                                          "time) and Tables 1-4 on their generated instructions (pile_tables.md; "
+                                          "Table 4 unless --no-execution); 0: none."),
         as_json: bool = typer.Option(False, "--json", help=JSON_HELP),
     ) -> None:
         """Run the paper's three experiments on the shipped corpus and write results/ beside the paper's numbers.
@@ -156,7 +157,7 @@ def register(app: typer.Typer) -> None:
                 clutter = None
                 if clutter_piles and not custom:
                     part_started = time.perf_counter()
-                    clutter = _clutter_piles(out, clutter_piles)
+                    clutter = _clutter_piles(out, clutter_piles, execution=execution)
                     paths += clutter[1]
                     part_seconds["clutter piles"] = time.perf_counter() - part_started
                 command = {"wall_s": round(time.perf_counter() - started, 2),
@@ -243,27 +244,36 @@ def _finish_summary(out: Path, command: dict) -> None:
         atomic_write_text(results, json.dumps(doc, indent=1) + "\n")
 
 
-def _clutter_piles(out: Path, count: int, repeats: int = 1) -> tuple[dict, list[Path]]:
+def _clutter_piles(out: Path, count: int, repeats: int = 1, *, execution: bool = True,
+                   table_limit: int | None = None) -> tuple[dict, list[Path]]:
     """Complete perception scored on the first `count` clutter benchmark piles: clutter.md / clutter.json and a
-    section of summary.md (`lpmtool.evaluation.clutter`; benchmarks/clutter.py runs all 30)."""
+    section of summary.md (`lpmtool.evaluation.clutter`; benchmarks/clutter.py runs all 30); then Tables 1-4 on
+    the piles' generated instructions (`lpmtool.experiments.pile_tables`: pile_tables.md / .json and a section
+    of summary.md; Table 4 when `execution`; `table_limit`: only that many instructions)."""
     import json
 
     from lpmtool.atomic import atomic_write_text
     from lpmtool.evaluation.clutter import evaluate_piles, markdown
+    from lpmtool.experiments import pile_tables
     from lpmtool.world.clutter_sets import bench_ids
 
     ids = bench_ids()[:count]
     result = evaluate_piles(ids, repeats)
+    tables = pile_tables.run_pile_tables(count, execution=execution, limit=table_limit)
+    tables_md = pile_tables.markdown(tables)
+    result["tables"] = {"summary": tables["summary"], "table4": tables.get("table4")}
     table = markdown(result)
     text = (f"# Clutter piles\n\nComplete perception on the benchmark piles {ids[0]}..{ids[-1]} (objects lying, "
             "leaning, touching; never trained on), scored against the simulator's ground truth; "
             "`benchmarks/clutter.py` runs all 30 and prints every pile.\n\n" + table + "\n")
     written = [atomic_write_text(out / "clutter.md", text),
-               atomic_write_text(out / "clutter.json", json.dumps(result, indent=1) + "\n")]
+               atomic_write_text(out / "clutter.json", json.dumps(result, indent=1, default=str) + "\n"),
+               atomic_write_text(out / "pile_tables.md", "# Tables 1-4 on the clutter piles\n\n" + tables_md + "\n"),
+               atomic_write_text(out / "pile_tables.json", json.dumps(tables, indent=1, default=str) + "\n")]
     summary = out / "summary.md"
     if summary.exists():
         written.append(atomic_write_text(summary, summary.read_text(encoding="utf-8") + "\n## Clutter piles\n\n"
-                                         + table + "\n"))
+                                         + table + "\n\n" + tables_md + "\n"))
     return result, written
 
 
