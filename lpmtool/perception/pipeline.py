@@ -424,19 +424,20 @@ def observation_key(observation: Observation) -> str:
     """A digest of the observation's content (colour, depth, camera): what a session's memory is keyed by, so
     that a different frame of the same scene id is a new observation.
 
-    One CRC-32 per array (64 bits in all, with the shapes, dtypes and the camera): a shell instruction pays it
-    on every call, and it takes 0.45 ms on a 640×480 frame where BLAKE2b took 2.2 (CPU, 2026-12-25). The key
-    only tells consecutive frames of one session apart, so an accidental collision (about 2⁻⁶⁴) is not a risk
-    worth the 1.8 ms; nothing here defends against crafted frames."""
+    One CRC-32 per array (colour, depth and the camera's two matrices, with their shapes and dtypes): a shell
+    instruction pays it on every call; 0.44 ms CPU on a 640×480 frame, where BLAKE2b over the arrays plus the
+    camera's repr (numpy's printing) took 2.4 (2026-12-25). The key only tells consecutive frames of one
+    session apart, so an accidental collision of both 32-bit image checksums is not a risk worth 2 ms; nothing
+    here defends against crafted frames."""
     import zlib
 
     import numpy as np
 
-    parts = []
-    for array in (observation.rgb, observation.depth):
+    camera = observation.camera
+    parts = [f"{camera.width}x{camera.height}:{camera.near!r}:{camera.far!r}"]
+    for array in (observation.rgb, observation.depth, camera.intrinsics, camera.extrinsics):
         a = np.ascontiguousarray(array)
         parts.append(f"{a.shape}{a.dtype.str}{zlib.crc32(memoryview(a).cast('B')):08x}")
-    parts.append(f"{zlib.crc32(repr(observation.camera).encode()):08x}")
     return "|".join(parts)
 
 
