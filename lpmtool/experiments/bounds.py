@@ -156,14 +156,13 @@ class Cost:
 
 
 def fit_cost(samples: Sequence[tuple[float, ...]], *, places: bool = False) -> Cost:
-    """Non-negative least squares of seconds on (1, items[, places]) over `samples` of (items[, places], s), in
-    relative terms (each sample's residual divided by its measured seconds).
+    """Non-negative least squares of seconds on (1, items[, places]) over `samples` of (items[, places], s).
 
-    Relative, because a bound is only as good as the model's prediction of the small batches an adaptive run
-    makes: an absolute fit lets the few large batches of complete runs set the line, and one small batch can be
-    over-priced by more than its own cost. One refit without the samples far above the first fit (relative
-    residual over 5 median absolute deviations: a call the shared machine preempted) keeps a single stall from
-    setting a unit's fixed cost."""
+    One refit without the samples far above the first fit (residual over 5 median absolute deviations: a call
+    the shared machine preempted) keeps a single stall from setting a unit's fixed cost. (A fit of relative
+    residuals was tried: under load, where a batch's time has a long right tail, it sat low and predicted the
+    adaptive runs' T2 at 0.62 of their measured time against 0.88 for this one, `benchmarks/bounds.py --scene
+    scene05` at load 14.)"""
     from scipy.optimize import nnls
 
     rows = [(1.0, float(x[0]), float(x[1]) if places else 0.0, float(x[-1])) for x in samples]
@@ -171,18 +170,18 @@ def fit_cost(samples: Sequence[tuple[float, ...]], *, places: bool = False) -> C
         return Cost(math.nan, math.nan, math.nan if places else 0.0, 0)
     a = np.array([r[:3] for r in rows]) if places else np.array([r[:2] for r in rows])
     y = np.array([r[3] for r in rows])
-    w = 1.0 / np.maximum(y, 1e-9)  # (a zero-second sample, a unit on nobody, weighs like a nanosecond)
-    coef, _ = nnls(a * w[:, None], y * w)
-    resid = (y - a @ coef) * w
+    coef, _ = nnls(a, y)
+    resid = y - a @ coef
     mad = float(np.median(np.abs(resid - np.median(resid))))
     keep = resid <= np.median(resid) + 5 * max(mad, 1e-9)
     if keep.sum() >= a.shape[1] and not keep.all():
-        coef, _ = nnls(a[keep] * w[keep, None], y[keep] * w[keep])
+        coef, _ = nnls(a[keep], y[keep])
     else:
         keep = np.ones(len(y), dtype=bool)
     resid = (y - a @ coef)[keep]
     return Cost(float(coef[0]), float(coef[1]), float(coef[2]) if places else 0.0, len(rows),
-                rms_s=float(np.sqrt(np.mean(resid ** 2))), median_error=float(np.median(np.abs(resid * w[keep]))),
+                rms_s=float(np.sqrt(np.mean(resid ** 2))),
+                median_error=float(np.median(np.abs(resid) / np.maximum(y[keep], 1e-12))),
                 stalls=int(len(y) - keep.sum()))
 
 
