@@ -94,3 +94,21 @@ def test_ground_world_is_the_chains_last_step(folders):
     for key in ("status", "constraints", "candidates", "clarification", "alternatives", "nodes"):
         assert getattr(last, key) == getattr(full, key), key
     assert full.status == "ambiguous" and last.perceptual_symbols == [] and "t5_s" in last.timings
+
+
+@pytest.mark.slow
+def test_ground_world_without_pose_leaves_the_deferred_pose_and_gives_the_sg_root():
+    """Exp 3's call (`pose=False`): the deferred pd:6dof stays undone (exp 3 times it apart), while the chain
+    poses the referent; `root_constraints` are the SG's own root constraints."""
+    from chain_support import small_grounder
+
+    g = small_grounder()
+    r = g.ground("scene01", "pick up the white cup")
+    assert "pd:6dof|cd:white" in r.perceptual_symbols and r.status == "grounded"
+    posed_by_chain = [o.id for o in r.world_model.objects if o.has("orientation")]
+    assert posed_by_chain == [r.constraints[0][len("constraint:pick("):-1]]
+    wm = g.pipeline.perceive(g.observation("scene01"), r.perceptual_symbols, defer_6dof=True)
+    assert wm.deferred is not None
+    last = g.ground_world(r.phrases, wm, pose=False)
+    assert [o.id for o in last.world_model.objects if o.has("orientation")] == []
+    assert last.root_constraints == g.sg.ground(r.phrases, wm).constraints == r.constraints
