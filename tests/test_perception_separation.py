@@ -158,3 +158,18 @@ def test_a_small_object_touching_a_bigger_one_is_not_joined_to_it():
     assert (gear, cube) in tried
     owners = [np.bincount(flat[c.pixels] + 1).argmax() - 1 for c in segment(obs).candidates]
     assert gear in owners and cube in owners
+
+
+def test_on_a_sensor_frame_the_seal_and_the_depth_step_are_off():
+    """scene02 under the RealSense model: noise fakes depth steps and scatters boundary pixels (with them on, a
+    split piece of an object changes pixels); the segmentation is the one without them."""
+    from lpmtool import world
+    from lpmtool.world.noise import apply_noise
+
+    obs = apply_noise(world.get_observation("scene02"), "realsense", 0)
+    got, without = segment(obs), segment(obs, {"seal": 0, "jump": 1.0})
+    assert len(got.candidates) == len(without.candidates)
+    assert all(np.array_equal(a.pixels, b.pixels) for a, b in zip(got.candidates, without.candidates, strict=True))
+    from lpmtool.perception.separation import SEPARATION_PARAMS
+
+    assert SEPARATION_PARAMS["seal"] == 1 and SEPARATION_PARAMS["jump"] < 1.0  # on for exact renders

@@ -163,8 +163,10 @@ def segment(observation: Observation, params: dict[str, float] | None = None) ->
             filter_timings["rim_colour_s"] = time.perf_counter() - started
         if p["separate"]:
             started = time.perf_counter()
-            labels = separate(labels, idx, (h, w), depth, observation.rgb, observation.camera,
-                              {k: v for k, v in (params or {}).items() if k in SEPARATION_PARAMS})
+            sep = {k: v for k, v in (params or {}).items() if k in SEPARATION_PARAMS}
+            if "smoothing_s" in filter_timings:  # a sensor's frame: noise scatters boundary pixels over single
+                sep.update(seal=0, jump=1.0)     # objects (growing them closes cuts) and fakes 2 mm depth steps
+            labels = separate(labels, idx, (h, w), depth, observation.rgb, observation.camera, sep)
             filter_timings["separation_s"] = time.perf_counter() - started
         min_pixels = p["min_pixels"] if "smoothing_s" not in filter_timings else p["noisy_min_pixels"]
         spans, order = _group(labels, min_pixels)

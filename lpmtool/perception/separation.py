@@ -27,7 +27,10 @@ the surface folds inwards by more than that over 3 pixels, which no catalogue ob
 
 The boundary is grown by ``seal`` pixel (4-neighbours, within the candidates): the two tests fail here and there
 along a contact (a shaded pixel, a print of the other object's colour), and a one-pixel gap in the boundary is
-enough to join two objects again. The component is then relabelled without its boundary pixels (4-connected,
+enough to join two objects again. (The seal and the depth step are for exact renders: on a sensor's frame, where
+`segment` smooths the depth, it turns both off. Noise scatters boundary pixels over single objects, and growing
+them closed cuts through them: on the 10 corpus scenes under the RealSense model 2 -> 7 split; and the noise fakes
+steps of a few millimetres. Thresholds scaled to the measured noise would be the next step.) The component is then relabelled without its boundary pixels (4-connected,
 within the original component); pieces of
 fewer than ``min_piece`` pixels go back to the biggest piece of their component (a boundary band can chip a
 corner off an object), and the boundary pixels then take the label of a 4-neighbour of the same component
