@@ -3,17 +3,18 @@
 *Fragments* (on by default, ``join_fragments``). A bottle's cap, its neck or a strip of print is cut off its
 body by a depth step or by separation's boundary (a colour edge on a crease): a small candidate (fewer than
 `OCCLUSION_PARAMS["fragment_pixels"]` pixels) touching a bigger one (within ``touch_px`` pixels in the image
-and ``touch_gap`` in 3-D). It is joined to the bigger one when, among the catalogue kinds as long as the two together,
-the one that explains the bigger one best (`registration.fit_kinds`) explains both about as well: within
-``fragment_residual`` (2 mm: the model explains them) on the bigger alone and on the union, and the union's
-residual at most ``fragment_worse`` times the bigger's, or ``fragment_plus`` above it. A small object touching a bigger one (a gear
-against a can, a cube against a ball) fails: the can's model placed over both misses the gear's points, a ball
-is never as long as ball and cube. On 12 training piles (seeds 10100–10111) it joined 6 fragments, all right
-(colour over the matched candidates 0.939 -> 0.958), and no two objects.
+and ``touch_gap`` in 3-D: a cap is often a depth step off its body). It is joined to the bigger one when one
+catalogue model explains both (`registration.register` on the union, over the kinds as long as it: residual
+within ``fragment_residual``) and explains the bigger one alone about as well (`registration.fit_kinds` with
+that kind: the union's residual at most ``fragment_worse`` times the bigger's, or ``fragment_plus`` above it).
+A small object touching a bigger one mostly fails: the bigger one's model placed over both misses the small
+one's points. Chosen on 12 training piles (seeds 10100–10111): 7 joins, 5 right (caps and necks to their
+bottles; colour over the matched candidates 0.939 -> 0.958), 2 wrong (a 231-pixel third of a sugar packet cut in
+two, and a 79-pixel piece, joined to a neighbour); at 400 pixels gears and cubes were joined to cans and balls.
+On the 30 benchmark piles: 19 joins, 17 right, 2 wrong (pieces of 35 and 47 pixels).
 
 *Occluded objects* (off by default, ``join_occluded``). An object partly hidden behind a nearer one shows as
-two depth components on either side of it.
-An object partly hidden behind a nearer one shows as two depth components on either side of it. A pair of
+two depth components on either side of it. A pair of
 candidates is joined when all of these hold:
 
 1. they look alike: mean chromaticity within `OCCLUSION_PARAMS["chroma"]`, brightness within a factor
