@@ -18,7 +18,6 @@ PENDING: dict[str, str] = {
     "lpmtool/perception/registration.py": "clutterpose (issue 25): grew past 600 lines with global registration",
     "lpmtool/corpus/generated_cases.py _selection_cases": "language (issue 26)",
     "lpmtool/language/canonical.py canonical": "language (issue 26)",
-    "lpmtool/h2sl/domain.py context_tokens": "h2sl (issue 29): grew past 80 lines with the context tokens",
 }
 
 Function = ast.FunctionDef | ast.AsyncFunctionDef

@@ -219,6 +219,14 @@ def test_lines_are_the_rows_and_columns_the_blocks_stand_in_with_the_runs_at_the
     assert sorted(line_runs(geo, (0, 1, 2, 3), "row")) == [(0, 1), (0, 1, 2), (1, 2, 3), (2, 3)]
 
 
+def _fixture_in_a_row(directory: Path):
+    """The fixture with its blocks moved 0.2 m apart (b1, b2, b3 at x = 1.0, y = 0.3, 0.1, -0.1): one row."""
+    closer = directory / "example_0001.xml"
+    closer.write_text(FIXTURE.read_text().replace('position="1.0,0.4,0.74"', 'position="1.0,0.3,0.74"')
+                      .replace('position="1.0,-0.2,0.74"', 'position="1.0,-0.1,0.74"'))
+    return read_example(closer)
+
+
 def test_the_space_holds_a_run_of_a_line_no_extreme_set_gives(tmp_path):
     """'the two nearest blocks in the column': a column at one side of the world, its two nearest blocks are
     neither the two nearest of the world nor the two most to one side."""
@@ -232,10 +240,7 @@ def test_the_space_holds_a_run_of_a_line_no_extreme_set_gives(tmp_path):
     space = world_space(ex.world, ex.types)
     line_of = dict(zip(space.names, space.attributes["line"], strict=True))
     assert line_of["container:row{b1,b2,b3}"] == "line:no,no"
-    closer = tmp_path / "example_0001.xml"
-    closer.write_text(FIXTURE.read_text().replace('position="1.0,0.4,0.74"', 'position="1.0,0.3,0.74"')
-                      .replace('position="1.0,-0.2,0.74"', 'position="1.0,-0.1,0.74"'))
-    ex = read_example(closer)
+    ex = _fixture_in_a_row(tmp_path)
     space = world_space(ex.world, ex.types)
     line_of = dict(zip(space.names, space.attributes["line"], strict=True))
     assert line_of["container:row{b1,b2,b3}"] == "line:row,yes"
@@ -272,10 +277,7 @@ def test_context_tokens_say_a_line_of_the_type_and_number_said_and_where_a_child
     from lpmtool.dcg.hashing import token
     from lpmtool.h2sl.domain import H2slDomain
 
-    closer = tmp_path / "example_0001.xml"  # b1, b2, b3 in a row (x = 1.0, 0.2 apart)
-    closer.write_text(FIXTURE.read_text().replace('position="1.0,0.4,0.74"', 'position="1.0,0.3,0.74"')
-                      .replace('position="1.0,-0.2,0.74"', 'position="1.0,-0.1,0.74"'))
-    ex = read_example(closer)
+    ex = _fixture_in_a_row(tmp_path)
     domain = H2slDomain()
     space = domain.space((ex.world, ex.types))
 

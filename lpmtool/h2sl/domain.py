@@ -179,86 +179,111 @@ class H2slDomain:
         hit = memo.get(key)
         if hit is not None:
             return hit
-        geo: WorldGeometry = ex["geometry"]
         facts = self._facts(space, phrase, children)
         out = np.zeros((len(space), N_CONTEXT), dtype=np.uint64)
-        obj_rows = ex["object_rows"]  # object row i is world object i (`world_space` adds them first)
         where = "child" if facts["sets"] else "all"
-        refs = facts["sets"] or [geo.blocks]
         out[:, 5] = _T[f"ctx:ref={where}"]
-        # an object in a child's container, one a child expressed itself, or both: "the farthest block of the
-        # column" grounds to the column's farthest, not to the world's farthest its first child expressed
-        in_set: set[int] = set()
-        for s in facts["sets"]:
-            in_set.update(s.tolist())
-        said = facts["objects"]
-        for group, name in ((in_set & said, "ctx:o_in_child+said"), (in_set - said, "ctx:o_in_child"),
-                            (said - in_set, "ctx:o_said_outside" if in_set else "ctx:o_said")):
-            if group:
-                out[obj_rows[sorted(group)], 0] = _T[name]
-        set_rows = ex["set_rows"]
-        for ref in refs:
-            if ref.size == 0:
-                continue
-            for rel in facts["rels"]:
-                order = geo.order(ref, rel)
-                for k in facts["idxs"]:
-                    if k <= len(order):
-                        row = obj_rows[order[k - 1]]
-                        out[row, 1] = _T[f"ctx:rank@{where}"]
-                        out[row, 2] = _T[f"ctx:rank:{rel}"]
-                for n in facts["nums"]:
-                    if n <= len(order):
-                        chosen = order[:n]
-                        out[obj_rows[chosen], 3] = _T[f"ctx:o_topn@{where}"]
-                        out[obj_rows[chosen], 4] = _T[f"ctx:topn:{rel}"]
-                        # the containers of exactly those objects
-                        for row in set_rows.get(tuple(sorted(chosen.tolist())), ()):
-                            if out[row, 3] == 0:
-                                out[row, 3] = _T[f"ctx:c_topn@{where}"]
-                                out[row, 4] = _T[f"ctx:topn:{rel}"]
-        # a constant (relation, index, number, their compounds) whose values the words or the children said
-        for col, values, label in ((6, facts["said"], "words"), (7, facts["child_said"], "child")):
-            if not values:
-                continue
-            hits = np.zeros(len(space), dtype=np.int64)
-            wanted = np.zeros(len(space), dtype=np.int64)
-            for slot in ("rel", "idx", "num", "ctype"):
-                column = ex["slot_values"][slot]
-                has = column != ""
-                wanted += has
-                hits += has & np.isin(column, list(values))
-            out[(wanted > 0) & (hits == wanted), col] = _T[f"ctx:said_all@{label}"]
-            out[(hits > 0) & (hits < wanted), col] = _T[f"ctx:said_some@{label}"]
-        # h2sl's container shape feature: a container of the type said that is one of the world's lines of that
-        # type and holds the blocks said, by their number ("the column of four blocks") or as a child's container
-        # ("the row of [seven blocks]"): `line_fits`; a line of another size: `line_misfits`
-        if facts["shapes"]:
-            child_sets = {tuple(sorted(c.tolist())) for c in facts["sets"]}
-            for ctype in facts["shapes"]:
-                rows = ex["line_rows"].get(ctype)
-                if rows is None:
-                    continue
-                if not facts["nums"] and not child_sets:
-                    out[rows, 8] = _T["ctx:line"]
-                    continue
-                fits = np.isin(ex["sizes"][rows], facts["nums"])
-                fits |= np.array([ex["members"][r] in child_sets for r in rows.tolist()])
-                out[rows, 8] = np.where(fits, _T["ctx:line_fits"], _T["ctx:line_misfits"])
-                # (and the blocks of a line that fits: the DCG decides them apart from their container)
-                for r in rows[fits].tolist():
-                    out[obj_rows[list(ex["members"][r])], 8] = _T["ctx:o_in_fitting_line"]
+        _membership_tokens(ex, facts, out)
+        _order_tokens(ex, facts, where, out)
+        _said_tokens(ex, facts, out)
+        _line_tokens(ex, facts, out)
         if facts["sets"]:
-            membership = ex["membership"]
-            sizes = membership.sum(axis=1)
-            subset = np.zeros(len(membership), dtype=bool)
-            for s in facts["sets"]:
-                inside = np.zeros(membership.shape[1], dtype=bool)
-                inside[s] = True
-                subset |= ~(membership & ~inside).any(axis=1) & (sizes < s.size)
-            out[ex["container_rows"][subset], 0] = _T["ctx:c_subset_child"]
+            _subset_tokens(ex, facts["sets"], out)
         out.flags.writeable = False
         if len(memo) > 4096:
             memo.clear()
         memo[key] = out
         return out
+
+
+# ---- the context token columns (each writes its own columns of `out`, in this order) ------------------------
+def _membership_tokens(ex: dict, facts: dict, out: np.ndarray) -> None:
+    """Column 0 of the objects: in a child's container, one a child expressed itself, or both ("the farthest
+    block of the column" grounds to the column's farthest, not to the world's farthest its first child
+    expressed)."""
+    in_set: set[int] = set()
+    for s in facts["sets"]:
+        in_set.update(s.tolist())
+    said = facts["objects"]
+    for group, name in ((in_set & said, "ctx:o_in_child+said"), (in_set - said, "ctx:o_in_child"),
+                        (said - in_set, "ctx:o_said_outside" if in_set else "ctx:o_said")):
+        if group:
+            out[ex["object_rows"][sorted(group)], 0] = _T[name]
+
+
+def _order_tokens(ex: dict, facts: dict, where: str, out: np.ndarray) -> None:
+    """Columns 1–4: the i-th most <relation> object of each reference set (the children's containers, or every
+    block), and the N most <relation> objects and the containers of exactly them."""
+    geo: WorldGeometry = ex["geometry"]
+    obj_rows = ex["object_rows"]  # object row i is world object i (`world_space` adds them first)
+    set_rows = ex["set_rows"]
+    for ref in facts["sets"] or [geo.blocks]:
+        if ref.size == 0:
+            continue
+        for rel in facts["rels"]:
+            order = geo.order(ref, rel)
+            for k in facts["idxs"]:
+                if k <= len(order):
+                    row = obj_rows[order[k - 1]]
+                    out[row, 1] = _T[f"ctx:rank@{where}"]
+                    out[row, 2] = _T[f"ctx:rank:{rel}"]
+            for n in facts["nums"]:
+                if n <= len(order):
+                    chosen = order[:n]
+                    out[obj_rows[chosen], 3] = _T[f"ctx:o_topn@{where}"]
+                    out[obj_rows[chosen], 4] = _T[f"ctx:topn:{rel}"]
+                    for row in set_rows.get(tuple(sorted(chosen.tolist())), ()):
+                        if out[row, 3] == 0:
+                            out[row, 3] = _T[f"ctx:c_topn@{where}"]
+                            out[row, 4] = _T[f"ctx:topn:{rel}"]
+
+
+def _said_tokens(ex: dict, facts: dict, out: np.ndarray) -> None:
+    """Columns 6 and 7: a constant (relation, index, number, their compounds) whose values the words (6) or the
+    children (7) said, all of them or some."""
+    for col, values, label in ((6, facts["said"], "words"), (7, facts["child_said"], "child")):
+        if not values:
+            continue
+        hits = np.zeros(len(out), dtype=np.int64)
+        wanted = np.zeros(len(out), dtype=np.int64)
+        for slot in ("rel", "idx", "num", "ctype"):
+            column = ex["slot_values"][slot]
+            has = column != ""
+            wanted += has
+            hits += has & np.isin(column, list(values))
+        out[(wanted > 0) & (hits == wanted), col] = _T[f"ctx:said_all@{label}"]
+        out[(hits > 0) & (hits < wanted), col] = _T[f"ctx:said_some@{label}"]
+
+
+def _line_tokens(ex: dict, facts: dict, out: np.ndarray) -> None:
+    """Column 8, h2sl's container shape feature: a container of the type said that is one of the world's lines of
+    that type and holds the blocks said, by their number ("the column of four blocks") or as a child's container
+    ("the row of [seven blocks]"): `line_fits`; a line of another size: `line_misfits`; and the blocks of a line
+    that fits (the DCG decides them apart from their container)."""
+    if not facts["shapes"]:
+        return
+    child_sets = {tuple(sorted(c.tolist())) for c in facts["sets"]}
+    for ctype in facts["shapes"]:
+        rows = ex["line_rows"].get(ctype)
+        if rows is None:
+            continue
+        if not facts["nums"] and not child_sets:
+            out[rows, 8] = _T["ctx:line"]
+            continue
+        fits = np.isin(ex["sizes"][rows], facts["nums"])
+        fits |= np.array([ex["members"][r] in child_sets for r in rows.tolist()])
+        out[rows, 8] = np.where(fits, _T["ctx:line_fits"], _T["ctx:line_misfits"])
+        for r in rows[fits].tolist():
+            out[ex["object_rows"][list(ex["members"][r])], 8] = _T["ctx:o_in_fitting_line"]
+
+
+def _subset_tokens(ex: dict, sets: list[np.ndarray], out: np.ndarray) -> None:
+    """Column 0 of the containers: a strict subset of a container a child expressed."""
+    membership = ex["membership"]
+    sizes = membership.sum(axis=1)
+    subset = np.zeros(len(membership), dtype=bool)
+    for s in sets:
+        inside = np.zeros(membership.shape[1], dtype=bool)
+        inside[s] = True
+        subset |= ~(membership & ~inside).any(axis=1) & (sizes < s.size)
+    out[ex["container_rows"][subset], 0] = _T["ctx:c_subset_child"]
