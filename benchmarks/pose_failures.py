@@ -13,10 +13,10 @@ Complete perception of each pile; each posed object is matched to its true objec
 - ``good_fit``: the right kind with a good residual, still wrong (an ambiguous view: a symmetric-looking face).
 
     PYTHONPATH=. .venv/bin/python benchmarks/pose_failures.py [--scenes pile90000,...] [--json]
-        [--without flips,global,free_space]
+        [--without flips,global,free_space,override]
 
-``--without`` leaves registration steps out (each replaced by "keep the fit"), to measure what each brings on the
-same tree and the same segmentation.
+``--without`` leaves registration steps out (each replaced by "keep the fit"; ``override``: recognition's
+`override_shape`), to measure what each brings on the same tree and the same segmentation.
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def _recorded_residuals():  # noqa: ANN202 - installs a recorder, returns its di
 
 
 def _leave_out(steps: list[str]) -> None:
-    from lpmtool.perception import registration
+    from lpmtool.perception import recognition, registration
 
     keep = lambda cands, fits, models, view=None: list(fits)  # noqa: E731
     for step in steps:
@@ -83,8 +83,10 @@ def _leave_out(steps: list[str]) -> None:
             registration._global = keep
         elif step == "free_space":
             registration.View.free_space = lambda self, *a: 0.0
+        elif step == "override":
+            recognition.override_shape = lambda answers, *a: answers
         else:
-            raise SystemExit(f"--without: unknown step {step!r} (flips, global, free_space)")
+            raise SystemExit(f"--without: unknown step {step!r} (flips, global, free_space, override)")
 
 
 def main() -> None:
@@ -93,7 +95,7 @@ def main() -> None:
     ap.add_argument("--mm", type=float, default=5.0)
     ap.add_argument("--deg", type=float, default=5.0)
     ap.add_argument("--json", action="store_true")
-    ap.add_argument("--without", default="", help="registration steps to leave out: flips, global, free_space")
+    ap.add_argument("--without", default="", help="steps to leave out: flips, global, free_space, override")
     args = ap.parse_args()
     _leave_out([w for w in args.without.split(",") if w])
     from lpmtool import world

@@ -62,3 +62,20 @@ def test_a_lying_cup_is_labelled_a_cup_and_posed_within_the_targets(yaw):
     assert cup.get("label") == "cup" and cup.get("geometry") == "cylinder" and cup.get("pose_model") == "cup"
     assert np.linalg.norm(np.asarray(cup.get("position")) - t.position) < 0.005
     assert rotation_error_deg(cup.get("orientation"), t.orientation, "cup") < 5.0
+
+
+def test_a_lying_cup_the_network_is_sure_is_a_cube_is_labelled_cup_by_its_model():
+    """`override_shape`: a confident shape label whose model fits poorly gives way to a shape that fits clearly
+    better (the network's two probabilities swapped); a right one keeps its label and its scores."""
+    from lpmtool.perception.recognition import recognise
+    from lpmtool.perception.registration import _rodrigues, _rz
+    from tests.test_perception_registration import one_sided_cloud
+
+    cup = one_sided_cloud("cup", _rz(0.5) @ _rodrigues(np.array([np.pi / 2, 0.0, 0.0])), (0.0, 0.0, 0.035))
+    cube = one_sided_cloud("cube", _rz(0.3), (0.1, 0.1, 0.025), 1.0, seed=3)
+    sure = {"cube": 0.999, "cup": 0.0005, "ball": 0.0005}
+    out = recognise([{"label": "cube", "label_scores": dict(sure)}] * 2, [cup, cube])
+    assert out[0]["label"] == "cup" and out[0]["label_scores"]["cup"] == 0.999
+    assert out[0]["label_scores"]["cube"] == 0.0005 and out[0]["label_fit"] < 0.002  # explained (no restarts here)
+    assert out[1]["label"] == "cube" and out[1]["label_scores"] == sure
+    assert out[1]["label_fits"]["cube"].residual == out[1]["label_fit"]
