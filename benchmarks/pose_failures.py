@@ -42,24 +42,18 @@ def _recorded_residuals():  # noqa: ANN202 - installs a recorder, returns its di
     from lpmtool.perception import pose
 
     seen: dict[bytes, float] = {}
-    original = pose.register_many
 
-    def recording(problems, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
-        regs = original(problems, *args, **kwargs)
-        for r in regs:
-            seen[np.asarray(r.translation, float).tobytes()] = r.residual
-        return regs
+    def recording(register):  # noqa: ANN001, ANN202
+        def wrapped(problems, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
+            regs = register(problems, *args, **kwargs)
+            for r in regs:
+                seen[np.asarray(r.translation, float).tobytes()] = r.residual
+            return regs
 
-    pose.register_many = recording
-    original_flips = pose.check_flips
+        return wrapped
 
-    def recording_flips(problems, *args, **kwargs):  # noqa: ANN001, ANN002, ANN003, ANN202
-        regs = original_flips(problems, *args, **kwargs)
-        for r in regs:
-            seen[np.asarray(r.translation, float).tobytes()] = r.residual
-        return regs
-
-    pose.check_flips = recording_flips
+    pose.register_many = recording(pose.register_many)
+    pose.check_flips = recording(pose.check_flips)
     original_call = pose.Pose6Detector.__call__
 
     def call(self, boxes, local_point_sets=None, hints=None, view=None):  # noqa: ANN001, ANN202

@@ -670,13 +670,20 @@ def _global(cands: Sequence[_Candidate], fits: Sequence[tuple], models: dict[str
         for r, t in global_poses(c.points, models[kind], sc, camera):
             jobs.append(_Job(models[kind], c.fine, r, t, sc))
             owner.append(i)
+    return _keep_better(cands, fits, jobs, owner, models, view)
+
+
+def _keep_better(cands: Sequence[_Candidate], fits: Sequence[tuple], jobs: list[_Job], owner: list[int],
+                 models: dict[str, ShapeModel], view: View | None, margin: float = 0.0) -> list[tuple]:
+    """Per candidate, its fit or the best of its alternative `jobs` (``owner[j]``: job j's candidate) refined by
+    the fine ICP, when that scores (`_score`) lower by more than `margin`."""
     best = list(fits)
     scores = [_score(fit, models, view) for fit in fits]
     for i, job, (r, t, sc, res) in zip(owner, jobs, _icp_batch(jobs, FINE_ITERATIONS, models), strict=True):
         c = cands[i]
         fit = (res + MISSING_WEIGHT * _missing_top(job.model, r, t, sc, c.scene_tree, c.top), job.model.kind, r, t, sc)
         score = _score(fit, models, view)
-        if score < scores[i]:
+        if score < scores[i] - margin:
             best[i], scores[i] = fit, score
     return best
 
@@ -687,8 +694,8 @@ _FLIP_TURNS: dict[str, list[np.ndarray]] = {}
 
 def flip_turns(model: ShapeModel) -> list[np.ndarray]:
     """The half-turns about the model's x, y and z axes (model frame) that give a pose other than the model's own
-    and each other's under its symmetries: a crackers box has none, a cup or a can one (end for end), a bottle
-    three."""
+    and each other's under its symmetries: boxes, cans and balls have none, a cup or a bottle one (end for
+    end)."""
     hit = _FLIP_TURNS.get(model.kind)
     if hit is None:
         hit = []
@@ -721,15 +728,7 @@ def _flip(cands: Sequence[_Candidate], fits: Sequence[tuple], models: dict[str, 
             for centre in (t, middle):
                 jobs.append(_Job(model, c.fine, rot, centre, sc))
                 owner.append(i)
-    best = list(fits)
-    scores = [_score(fit, models, view) for fit in fits]
-    for i, job, (r, t, sc, res) in zip(owner, jobs, _icp_batch(jobs, FINE_ITERATIONS, models), strict=True):
-        c = cands[i]
-        fit = (res + MISSING_WEIGHT * _missing_top(job.model, r, t, sc, c.scene_tree, c.top), job.model.kind, r, t, sc)
-        score = _score(fit, models, view)
-        if score < scores[i] - FLIP_MARGIN:
-            best[i], scores[i] = fit, score
-    return best
+    return _keep_better(cands, fits, jobs, owner, models, view, FLIP_MARGIN)
 
 
 def _polish(cands: Sequence[_Candidate], fits: list[tuple], models: dict[str, ShapeModel], restart: bool,
