@@ -205,7 +205,7 @@ def test_unbounded_options_are_one_line_and_exit_2_before_any_training(tmp_path,
 
 
 def test_lines_are_the_rows_and_columns_the_blocks_stand_in_with_the_runs_at_their_ends():
-    from lpmtool.h2sl.symbols import WorldGeometry, line_runs, lines
+    from lpmtool.h2sl.symbols import WorldGeometry, clusters, line_runs, lines
 
     # a row of four at x = 1.0 (y from -0.4 to 0.2) and a column of three at y = 0.7 (x from 0.6 to 1.0); the
     # row's left end (1.0, 0.2) and the column's far end (1.0, 0.7) are 0.5 apart: two lines, not one
@@ -214,6 +214,8 @@ def test_lines_are_the_rows_and_columns_the_blocks_stand_in_with_the_runs_at_the
     geo = WorldGeometry(ids=[f"b{i}" for i in range(7)] + ["hand"], xy=xy, blocks=np.arange(7),
                         hands=np.array([7]))
     assert lines(geo) == {(0, 1, 2, 3): "row", (4, 5, 6): "column"}
+    # its groups: the row and the column, and the hand is no block
+    assert clusters(geo) == [(0, 1, 2, 3), (4, 5, 6)]
     # the column's runs: its two nearest to the robot (smallest x) and its two farthest
     assert sorted(line_runs(geo, (4, 5, 6), "column")) == [(4, 5), (5, 6)]
     assert sorted(line_runs(geo, (0, 1, 2, 3), "row")) == [(0, 1), (0, 1, 2), (1, 2, 3), (2, 3)]
@@ -293,6 +295,7 @@ def test_context_tokens_say_a_line_of_the_type_and_number_said_and_where_a_child
     assert "container:group{b1,b2,b3}" not in three  # a group is no line, whatever its blocks
     assert tokens(8, ["container_type:row"], ["number:2"])["container:row{b1,b2,b3}"] == misfits
     assert tokens(8, ["container_type:column"], ["number:3"]) == {}  # the blocks stand in no column
+    assert tokens(8, ["container_type:group"], ["number:3"])["container:group{b1,b2,b3}"] == fits  # one group
     # the first child says b1 (the world's leftmost), the second a container of b2 and b3
     where = tokens(0, ["object:b1"], ["container:group{b2,b3}", "object:b2", "object:b3"])
     assert where["object:b1"] == token("ctx:o_said_outside")

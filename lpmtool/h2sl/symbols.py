@@ -129,6 +129,17 @@ def lines(geo: WorldGeometry) -> dict[tuple[int, ...], str]:
     return out
 
 
+def clusters(geo: WorldGeometry) -> list[tuple[int, ...]]:
+    """The world's groups of blocks: the connected sets of at least two blocks, each within `LINE_STEP` of
+    another ("the group of eight blocks": eight blocks together, two apart)."""
+    b = geo.blocks
+    if b.size < 2:
+        return []
+    xy = geo.xy[b]
+    _, label = connected_components(np.linalg.norm(xy[:, None] - xy[None], axis=2) < LINE_STEP, directed=False)
+    return [tuple(sorted(b[label == c].tolist())) for c in np.unique(label) if (label == c).sum() >= 2]
+
+
 def line_runs(geo: WorldGeometry, line: tuple[int, ...], ctype: str) -> list[tuple[int, ...]]:
     """The runs at either end of a line: its k first blocks along the line's axis from one end or the other,
     k = 2 .. size - 1 ("the two nearest blocks in the column", "the three blocks on the left of the row")."""
@@ -157,6 +168,8 @@ def candidate_sets(geo: WorldGeometry) -> list[tuple[int, ...]]:
         out.setdefault(line, None)
         for run in line_runs(geo, line, ctype):
             out.setdefault(run, None)
+    for group in clusters(geo):
+        out.setdefault(group, None)
     return list(out)
 
 
@@ -239,9 +252,10 @@ def world_space(world: WorldModel, types: dict[str, str]) -> SymbolSpace:
         membership[j, list(members[row])] = True
         set_rows.setdefault(members[row], []).append(row)
     line_rows: dict[str, list[int]] = {}
-    for row in container_rows.tolist():  # a container whose type is that of the line its blocks form
+    groups = set(clusters(geo))
+    for row in container_rows.tolist():  # a container whose type is the shape its blocks form: line or group
         ctype = rows[row]["ctype"][6:]
-        if in_line.get(members[row]) == ctype:
+        if in_line.get(members[row]) == ctype or (ctype == "group" and members[row] in groups):
             line_rows.setdefault(ctype, []).append(row)
     extra = {"geometry": geo, "members": members, "sizes": np.array([len(m) for m in members]),
              "line_rows": {t: np.array(r, dtype=np.int64) for t, r in line_rows.items()}, "kinds": kinds, "object_rows": np.flatnonzero(kinds == "object"),
