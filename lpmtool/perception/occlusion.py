@@ -4,9 +4,9 @@
 body by a depth step or by separation's boundary (a colour edge on a crease): a small candidate (fewer than
 `OCCLUSION_PARAMS["fragment_pixels"]` pixels) touching a bigger one (within ``touch_px`` pixels in the image
 and ``touch_gap`` in 3-D: a cap is often a depth step off its body). It is joined to the bigger one when one
-catalogue model explains both (`registration.register` on the union, over the kinds as long as it: residual
-within ``fragment_residual``) and explains the bigger one alone about as well (`registration.fit_kinds` with
-that kind: the union's residual at most ``fragment_worse`` times the bigger's, or ``fragment_plus`` above it).
+catalogue model explains both (`registration.register_many` on the union, over the kinds as long as it, with
+the restarts but neither the global search nor the flips: residual within ``fragment_residual``) and explains
+the bigger one alone about as well (that kind, seeds and ICP only: the union's residual at most ``fragment_worse`` times the bigger's, or ``fragment_plus`` above it).
 A small object touching a bigger one mostly fails: the bigger one's model placed over both misses the small
 one's points. Chosen on 12 training piles (seeds 10100–10111): 7 joins, 5 right (caps and necks to their
 bottles; colour over the matched candidates 0.939 -> 0.958), 2 wrong (a 231-pixel third of a sugar packet cut in
@@ -193,7 +193,7 @@ def explains_fragment(bigger: np.ndarray, fragment: np.ndarray, models=None,
     docstring)? Table-frame points: the union registered over the kinds as long as it, then the bigger alone
     with the union's kind."""
     from lpmtool.perception.bbox import oriented_box
-    from lpmtool.perception.registration import fit_kinds, register
+    from lpmtool.perception.registration import register_many
     from lpmtool.perception.shape_models import library
 
     p = {**OCCLUSION_PARAMS, **(params or {})}
@@ -202,10 +202,13 @@ def explains_fragment(bigger: np.ndarray, fragment: np.ndarray, models=None,
     kinds = _kinds_as_long_as(union, models)
     if not kinds:
         return False
-    together = register(union, oriented_box(union), kinds, models)  # the best seeds of all the kinds
+    # seeds, ICP and the restarts of poor fits: no global search nor flips (a residual is all the test reads)
+    steps = {"restart": True, "global_search": False, "flips": False}
+    together = register_many([(union, oriented_box(union), kinds, ())], models, **steps)[0]
     if together.residual > p["fragment_residual"]:
         return False
-    alone = fit_kinds([bigger], [together.kind], models)[0][together.kind].residual
+    alone = register_many([(bigger, oriented_box(bigger), [together.kind], ())], models,
+                          **{**steps, "restart": False})[0].residual
     r = together.residual
     return r <= max(p["fragment_worse"] * alone, alone + p["fragment_plus"])
 
