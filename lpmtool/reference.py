@@ -198,15 +198,29 @@ def resolve(phrases: Phrase, nodes: dict[str, list[str]], root_constraints: Sequ
         if isinstance(region_places, str):
             return Resolution("nothing", [], region_places, referents=referents)
         kept = list(dict.fromkeys(kept + region_places))
+    commands = _commands(phrases, ops)
+    for command in commands:
+        if command[2] in settled and not _of_command(kept, command, referents):
+            # a referent decided here (an answer, a pronoun, an earlier command's object), not by the SG, whose
+            # root has no constraint for it: the command's constraints from the parse
+            kept = list(dict.fromkeys(kept + _parse_constraints(phrases, ops, referents, [command])))
     if not kept:
         return Resolution("nothing", [], "the grounding model found no planning constraint for these referents",
                           referents=referents)
-    for vp, verb, target in _commands(phrases, ops):
-        mine = [c for c in kept if _verb(c) == verb and parse_task_symbol(c).args[0] in referents.get(target, [])]
-        if not mine:  # a command without its constraint: say so rather than answer half of the instruction
+    for command in commands:
+        if not _of_command(kept, command, referents):
+            # a command without its constraint: say so rather than answer half of the instruction
+            vp, verb, _ = command
             return Resolution("nothing", [], f"the grounding model found no {verb} constraint for {vp.text!r}",
                               phrase=vp.text, referents=referents)
     return Resolution("grounded", kept, referents=referents)
+
+
+def _of_command(constraints: list[str], command: tuple[Phrase, str, str], referents: dict[str, list[str]]
+                ) -> list[str]:
+    """The constraints of one command: its verb's, on one of its target's referents."""
+    _, verb, target = command
+    return [c for c in constraints if _verb(c) == verb and parse_task_symbol(c).args[0] in referents.get(target, [])]
 
 
 def _apply_selections(phrases: Phrase, nodes: dict[str, list[str]], referents: dict[str, list[str]],
@@ -259,13 +273,14 @@ def _apply_selections(phrases: Phrase, nodes: dict[str, list[str]], referents: d
     return done
 
 
-def _parse_constraints(phrases: Phrase, ops: list[ObjectPhrase], referents: dict[str, list[str]]) -> list[str]:
-    """The constraints of the commands from the parse and the referents: a pick per target; a place per target
-    and its landmark (one, other than the target), with the preposition said; a put into a region is
-    `_region_places`'."""
+def _parse_constraints(phrases: Phrase, ops: list[ObjectPhrase], referents: dict[str, list[str]],
+                       commands: list[tuple[Phrase, str, str]] | None = None) -> list[str]:
+    """The constraints of the commands (default: every command) from the parse and the referents: a pick per
+    target; a place per target and its landmark (one, other than the target), with the preposition said; a put
+    into a region is `_region_places`'."""
     addresses = {o.address for o in ops}
     out: list[str] = []
-    for vp, verb, target in _commands(phrases, ops):
+    for vp, verb, target in commands if commands is not None else _commands(phrases, ops):
         if verb == "pick":
             out += [f"constraint:pick({i})" for i in referents.get(target, [])]
             continue

@@ -228,3 +228,16 @@ def test_an_answer_may_be_an_ordinal_or_a_relational_superlative_among_the_candi
     result = SimpleNamespace(phrases=parse_phrases("pick up the cube", "extended"), world_model=WM)
     q = Question(1, "which cube: ...?", "the cube", ["c1", "c2", "c3"], ["c1", "c2", "c3"])
     assert Conversation(grounder).choose(answer, _Pending(q, result, None, {}, {}, "/0/2")) == chosen
+
+
+def test_a_referent_the_conversation_fixed_gets_its_constraint_from_the_parse_when_the_sg_has_none():
+    # "put it near the ball" after "pick up the cube closest to the cup": "it" is c3, which the SG's grounding of
+    # the copied words ("the cube near the cup") does not cover
+    phrases = parse_phrases("put the cube near the cup near the ball", "extended")
+    target = min(object_phrases(phrases), key=lambda o: o.depth).address
+    ball, cup = (next(o.address for o in object_phrases(phrases) if o.text == t) for t in ("the ball", "the cup"))
+    nodes = {target: [], ball: ["object:c5"], cup: ["object:c4"]}
+    r = resolve(phrases, nodes, [], WM, fixed={target: ["c3"]})
+    assert (r.status, r.constraints) == ("grounded", ["constraint:place(c3,near,c5)"])
+    # not fixed: the SG's (empty) root stands, and says so
+    assert resolve(phrases, nodes, [], WM).status == "nothing"
