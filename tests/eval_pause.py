@@ -2,7 +2,8 @@
 ``python -c "import eval_pause; eval_pause.main()" eval ...`` with ``LPMTOOL_TEST_PAUSE=<point>:<marker file>``.
 
 At the point the process writes the marker file, then sleeps (a signal ends the sleep as it would end the work
-there; in the swap, where eval holds SIGINT and SIGTERM off, the sleep is short and the signal lands after it):
+there; in the swap, where eval holds SIGINT and SIGTERM off, it waits for ``<marker>.sent``, which the test writes
+once it has sent the signal, and the signal lands after the swap):
 
 - ``main``: experiment 2's timings, in the main process, after the sweep's workers have run;
 - ``writing``: the main results written into the staging folder, the summary not yet finished;
@@ -47,7 +48,10 @@ def install(spec: str) -> None:
         def fsync_dir(path):  # commit's second call (the parent folder): both renames done, signals held off
             if sys._getframe(1).f_code.co_name == "commit" and ".partial-" not in Path(path).name:
                 Path(marker).write_text(str(os.getpid()))
-                time.sleep(2.0)
+                sent = Path(f"{marker}.sent")  # the test writes it once it has sent the signal
+                deadline = time.monotonic() + 60
+                while not sent.exists() and time.monotonic() < deadline:
+                    time.sleep(0.02)
             return real(path)
 
         run_folder.fsync_dir = fsync_dir

@@ -127,7 +127,7 @@ def _check(signum: int, point: str, base: Path, proc: subprocess.Popen, before: 
     else:
         assert "keeps the previous run" in lines[-1]
         assert after == before  # intact and unmixed
-    assert sorted(p.name for p in base.iterdir() if p.name != "marker") == ["results"]  # no staging, no old run
+    assert sorted(p.name for p in base.iterdir() if not p.name.startswith("marker")) == ["results"]  # no staging/old
 
 
 @pytest.mark.parametrize("point", POINTS)
@@ -145,6 +145,7 @@ def test_an_interrupted_eval_leaves_the_previous_run_and_no_process(tmp_path, po
         for signum, base, proc, _ in runs:
             _reach(point, base, proc)
             proc.send_signal(signum)
+            (base / "marker.sent").write_text("")  # (the swap's pause waits for it: the signal is on its way)
     except BaseException:  # a run that never reached its point is not left running
         for _, _, proc, _ in runs:
             with contextlib.suppress(ProcessLookupError):

@@ -88,18 +88,23 @@ def register(app: typer.Typer) -> None:
 
             check_noise_model(noise)
             settings = dataclasses.replace(settings, noise=noise)
-        from lpmtool.experiments.run_folder import RunFolder, stop_on_signals
+        import shutil
+
+        from lpmtool.experiments.run_folder import RunFolder, stage_path, stop_on_signals
 
         if execution and not os.environ.get("LPMTOOL_TOOLKIT"):  # Table 4 runs the production models: checked
             from lpmtool.shipped import models_folder  # now (one line, exit 2), never trained behind the user
 
             models_folder(None)
         final = out
-        run_folder = RunFolder(final)  # everything is written into a staging folder, swapped in at the end
-        out = run_folder.stage
+        run_folder = None
         try:
             with stop_on_signals(lambda: f"{final} holds the new run (the signal came as it was swapped in)"
-                                 if run_folder.committed else f"{final} keeps the previous run"):
+                                 if run_folder is not None and run_folder.committed else f"{final} keeps the previous run"):
+                # everything is written into a staging folder, swapped in at the end (made inside the block, so
+                # a signal as soon as it exists is handled like any other)
+                run_folder = RunFolder(final)
+                out = run_folder.stage
                 custom = bool(os.environ.get("LPMTOOL_TOOLKIT"))  # env LPMTOOL_TOOLKIT=module:callable: another stack
                 spaces = ["full"] if custom else (["full", "paper"] if space == "both" else [space])
                 runs = {}
@@ -168,7 +173,10 @@ def register(app: typer.Typer) -> None:
                 files = [str(p.relative_to(out)) for p in paths]
                 run_folder.commit()
         finally:
-            run_folder.discard()
+            if run_folder is not None:
+                run_folder.discard()
+            else:  # a signal while the staging folder was being made
+                shutil.rmtree(stage_path(final), ignore_errors=True)
         out = final
         if as_json:
             emit_json({"out": str(out), "files": files,

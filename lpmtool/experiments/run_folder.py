@@ -39,6 +39,12 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def stage_path(out: Path) -> Path:
+    """This process's staging folder for `out` (``.<name>.partial-<pid>`` beside it)."""
+    out = Path(out)
+    return out.parent / f".{out.name}.partial-{os.getpid()}"
+
+
 class RunFolder:
     """The staging folder of a run that becomes `out` on `commit` (see the module docstring)."""
 
@@ -56,7 +62,7 @@ class RunFolder:
                            "replaces its --out folder as a whole: give it an empty or new folder")
         try:
             self.parent.mkdir(parents=True, exist_ok=True)
-            self.stage = self.parent / f".{self.out.name}.partial-{os.getpid()}"
+            self.stage = stage_path(self.out)
             if self.stage.exists():
                 shutil.rmtree(self.stage)
             self.stage.mkdir()

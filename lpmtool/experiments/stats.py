@@ -12,7 +12,6 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats as _stats
 
 
 @dataclass(frozen=True)
@@ -62,7 +61,10 @@ def mean_ci(values: Iterable[float], confidence: float = 0.95) -> MeanCI:
     if n == 1:
         return MeanCI(mean, math.nan, 1)
     sem = float(x.std(ddof=1)) / math.sqrt(n)
-    t = float(_stats.t.ppf(0.5 + confidence / 2.0, df=n - 1))
+    # imported here: scipy.stats costs about 0.6 s CPU to import, and every eval worker imports this module
+    from scipy import stats
+
+    t = float(stats.t.ppf(0.5 + confidence / 2.0, df=n - 1))
     return MeanCI(mean, t * sem, n)
 
 
