@@ -241,3 +241,15 @@ def test_a_referent_the_conversation_fixed_gets_its_constraint_from_the_parse_wh
     assert (r.status, r.constraints) == ("grounded", ["constraint:place(c3,near,c5)"])
     # not fixed: the SG's (empty) root stands, and says so
     assert resolve(phrases, nodes, [], WM).status == "nothing"
+
+
+def test_a_sentence_without_an_ordinal_is_parsed_without_the_ordinal_rules():
+    from lpmtool.language import grammar
+
+    g = grammar("extended")
+    small = g.for_tags(frozenset({"VB", "RP", "DT", "NN"}))
+    assert len(small.phrase_rules) == len(g.phrase_rules) - 8 and small.lexicon == g.lexicon
+    assert g.for_tags(frozenset({"ORD", "SIDE", "DT", "NN"})) is g
+    assert g.for_tags(frozenset({"VB"})) is small  # one grammar per set of missing tags, cached
+    assert " ".join(parse_canonical("pick up the second cube from the left", "extended").tree.leaves()) == \
+        "pick up the cube"

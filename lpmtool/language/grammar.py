@@ -91,6 +91,20 @@ class Grammar:
             return self
         return Grammar(nltk.CFG(self.cfg.start(), kept), self.name)
 
+    def for_tags(self, tags: frozenset[str]) -> Grammar:
+        """This grammar without the phrase rules that need a preterminal outside `tags` (the POS tags a
+        sentence's tokens can take): no parse of that sentence can use them, and NLTK's chart parser pays for
+        every rule it holds. Only the rules of the `extended` grammar's own preterminals are dropped (ORD, SIDE:
+        `_OPTIONAL_TAGS`), so the grammars a sentence is parsed with are few and cached."""
+        missing = frozenset(t for t in _OPTIONAL_TAGS if t not in tags and t in self.preterminals)
+        return self._without(missing) if missing else self
+
+    @lru_cache(maxsize=8)  # noqa: B019 - a handful of grammars, each alive for the process
+    def _without(self, missing: frozenset[str]) -> Grammar:
+        kept = [p for p in self.cfg.productions()
+                if p.is_lexical() or not any(str(s) in missing for s in p.rhs() if isinstance(s, nltk.Nonterminal))]
+        return Grammar(nltk.CFG(self.cfg.start(), kept), self.name)
+
     def stats(self) -> dict[str, object]:
         return {
             "rules": len(self.phrase_rules),
@@ -134,6 +148,11 @@ class Grammar:
             attempts += 1
             seen.setdefault(" ".join(expand(self.cfg.start(), 0)), None)
         return list(seen)
+
+
+#: Preterminals whose phrase rules `Grammar.for_tags` leaves out of a sentence that has no such word (the
+#: extended grammar's ordinals: "the second cube from the left").
+_OPTIONAL_TAGS = ("ORD", "SIDE")
 
 
 def _determinerless(p: nltk.grammar.Production) -> bool:

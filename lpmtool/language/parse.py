@@ -74,7 +74,7 @@ def all_parses(tokens: list[str], grammar: Grammar | str | None = None) -> list[
     return out
 
 
-@lru_cache(maxsize=8)
+@lru_cache(maxsize=16)
 def _parser(g: Grammar) -> nltk.ChartParser:
     # no wall-clock limit (NLTK 3.10's default is 5 s): on a loaded machine it made the same sentence parse or
     # fail by the load; the word bounds above keep every parse short instead
@@ -135,6 +135,8 @@ def parse_tokens(tokens: list[str], grammar: Grammar | str | None = None) -> nlt
     if len(longest) > MAX_COMMAND_WORDS:
         raise BadInput(f"one command is too long: {len(longest)} words (at most {MAX_COMMAND_WORDS}): "
                        f"{_shown(longest)!r}; split it into commands joined by 'and'")
+    if g.name != "paper":  # (the paper grammar is parsed exactly as it is)
+        g = g.for_tags(frozenset(tag for tok in tokens for tag in g.lexicon.get(tok, ())))
     tree = None
     if len(spans) > 1 and all(spans):
         parts = [_best(span, g) for span in spans]
