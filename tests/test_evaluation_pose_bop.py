@@ -13,7 +13,8 @@ from lpmtool.evaluation.pose import (
     mspd_px,
     mssd_mm,
 )
-from lpmtool.perception.registration import _rodrigues, _rz, rotation_to_quaternion
+from lpmtool.perception.icp import _rodrigues
+from lpmtool.perception.registration import _rz, rotation_to_quaternion
 from lpmtool.perception.shape_models import library
 
 

@@ -8,10 +8,10 @@ import pytest
 
 from lpmtool.evaluation.pose import rotation_error_deg
 from lpmtool.perception.bbox import oriented_box
+from lpmtool.perception.icp import _rodrigues
 from lpmtool.perception.registration import (
     Registration,
     View,
-    _rodrigues,
     _rz,
     check_flips,
     flip_turns,
@@ -111,7 +111,9 @@ def test_only_turns_that_the_symmetries_do_not_absorb_are_tried():
 def test_the_global_registration_finds_a_lying_can_without_a_seed_and_twice_the_same():
     """FPFH + RANSAC (Open3D, seeded) on a lying can's one-sided points: a rough pose that the ICP refines to the
     truth, and bit for bit the same poses on a second run."""
-    from lpmtool.perception.registration import FINE_ITERATIONS, _icp_batch, _Job, global_poses
+    from lpmtool.perception.global_registration import global_poses
+    from lpmtool.perception.icp import _icp_batch, _Job
+    from lpmtool.perception.registration import FINE_ITERATIONS
 
     model = library()["master_chef_can"]
     lying = _rz(0.3) @ _rodrigues(np.array([0.0, np.pi / 2, 0.0]))

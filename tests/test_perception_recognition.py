@@ -67,8 +67,9 @@ def test_a_lying_cup_is_labelled_a_cup_and_posed_within_the_targets(yaw):
 def test_a_lying_cup_the_network_is_sure_is_a_cube_is_labelled_cup_by_its_model():
     """`override_shape`: a confident shape label whose model fits poorly gives way to a shape that fits clearly
     better (the network's two probabilities swapped); a right one keeps its label and its scores."""
+    from lpmtool.perception.icp import _rodrigues
     from lpmtool.perception.recognition import recognise
-    from lpmtool.perception.registration import _rodrigues, _rz
+    from lpmtool.perception.registration import _rz
     from tests.test_perception_registration import one_sided_cloud
 
     cup = one_sided_cloud("cup", _rz(0.5) @ _rodrigues(np.array([np.pi / 2, 0.0, 0.0])), (0.0, 0.0, 0.035))

@@ -8,8 +8,9 @@ import pytest
 
 from lpmtool.evaluation.pose import rotation_error_deg
 from lpmtool.perception.bbox import oriented_box
+from lpmtool.perception.icp import _rodrigues
 from lpmtool.perception.pose import Pose6Detector, model_kinds
-from lpmtool.perception.registration import _rodrigues, _rz, register, register_many, rotation_to_quaternion
+from lpmtool.perception.registration import _rz, register, register_many, rotation_to_quaternion
 from lpmtool.perception.shape_models import library
 from lpmtool.shape_library import current, sample_surface
 from lpmtool.world.catalogue import catalogue
