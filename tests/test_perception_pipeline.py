@@ -93,7 +93,9 @@ def test_adaptive_single_referent_keeps_only_the_positives(observation, label_mo
     wm = Pipeline(label_model=label_model).perceive(observation, ["pd:6dof|gd:sphere"])
     assert len(wm.objects) == 2
     for o in wm.objects:
-        assert set(o.properties) == {"geometry", "geometry_scores", "position", "orientation", "pose_model"}
+        # model_extent: the registered model's full box, reported only where its fit is within 1 mm
+        assert set(o.properties) - {"model_extent"} == {"geometry", "geometry_scores", "position", "orientation",
+                                                        "pose_model"}
         assert o.provenance["position"] == "pd:6dof|gd:sphere"
     # pd:6dof's model choice reads the label, timed as the label unit; points and oriented boxes are each
     # prepared once and timed on their own (what `lpmtool.experiments.bounds` costs a configuration from)
@@ -103,8 +105,9 @@ def test_adaptive_single_referent_keeps_only_the_positives(observation, label_mo
     assert wm.timings["segmentation_s"] > 0
     # every batch is logged with its candidates (the samples the bounds' cost model is fitted on): the geometry
     # on the five, with the label it takes a recognised kind's class from (`recognition`), then oriented boxes
-    # and registration on the two spheres alone (pd:6dof's label is the one already computed)
-    assert [(u, n) for u, n, _ in wm.unit_calls] == [("prep:points", 5), ("label", 5), ("geometry", 5),
+    # and registration on the two spheres alone (pd:6dof's label is the one already computed); two candidates'
+    # points were prepared, and timed, by segmentation's fragment-join test (perception/occlusion.py)
+    assert [(u, n) for u, n, _ in wm.unit_calls] == [("prep:points", 3), ("label", 5), ("geometry", 5),
                                                      ("prep:obb", 2), ("pose6", 2)]
     logged = dict(zip(("points_s", "label_s", "geometry_s", "obb_s", "pose_s"),
                       (s for _, _, s in wm.unit_calls), strict=True))
@@ -256,8 +259,9 @@ def test_a_session_reuses_its_observation_and_drops_it_when_the_frame_changes(ob
     # the next instruction on the same observation: no segmentation, colour not recomputed, only what is new
     second = session.perceive(observation, ["gd:sphere", "pd:6dof|cd:red"])
     assert second.timings["session_reused"] == 1.0 and second.timings["segmentation_s"] == 0.0
-    # (the two red ones have their points, and the label pd:6dof chose their model by, from the first)
-    assert [(u, n) for u, n, _ in second.unit_calls] == [("prep:points", 3), ("label", 3), ("geometry", 5)]
+    # (the two red ones have their points, and the label pd:6dof chose their model by, from the first; one more
+    # candidate's points were prepared by segmentation's fragment-join test, perception/occlusion.py)
+    assert [(u, n) for u, n, _ in second.unit_calls] == [("prep:points", 2), ("label", 3), ("geometry", 5)]
     # ... and the world model is the one a fresh run gives: nothing computed for the first leaks in
     for wm, config in ((second, ["gd:sphere", "pd:6dof|cd:red"]), (session.perceive(observation, ["cd:blue"]),
                                                                      ["cd:blue"])):
