@@ -15,8 +15,6 @@ MAX_FUNCTION_LINES = 80
 
 #: over the limit today, each with who is bringing it under; an entry no longer over it fails the test (delete it)
 PENDING: dict[str, str] = {
-    "lpmtool/corpus/generated_cases.py _selection_cases": "language (issue 26)",
-    "lpmtool/language/canonical.py canonical": "language (issue 26)",
 }
 
 Function = ast.FunctionDef | ast.AsyncFunctionDef

@@ -8,7 +8,7 @@ these names).
 from __future__ import annotations
 
 import random
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -373,16 +373,7 @@ def _selection_cases(objects: Sequence[Any], rng: random.Random, seen: set[str],
         made[kind] += 1
         out.append((text, "grounded", ann.perceptual, ann.task))
 
-    # (not "box" nor "object": a bare box and an object are types of their own)
-    singular = [n for n, (_, _, plural) in NOUNS.items() if not plural and n not in (("object",), ("box",))]
-    heads = [n for n in singular if len(fits(n)) >= 2]
-    heads += [(c, *n) for n in singular if len(n) == 1 for c in sorted({v.color for v in fits(n) if v.color})
-              if len(fits((c, *n))) >= 2]
-    unique = [n for n in singular if len(fits(n)) == 1]
-    unique += [(c, *n) for n in singular if len(n) == 1 for c in sorted({v.color for v in fits(n) if v.color})
-               if len(fits((c, *n))) == 1]
-    rng.shuffle(heads)
-    rng.shuffle(unique)
+    heads, unique = _selection_heads(fits, rng)
     ordinals = ("first", "second", "third")
     for head in heads:
         n = len(fits(head))
@@ -413,6 +404,25 @@ def _selection_cases(objects: Sequence[Any], rng: random.Random, seen: set[str],
             det = rng.choice(("", "all "))
             add("them", f"pick up {det}the {' '.join(noun)} and put them near the {' '.join(rng.choice(lms))}")
     return out
+
+
+def _selection_heads(fits: Callable[[tuple[str, ...]], list[Any]], rng: random.Random
+                     ) -> tuple[list[tuple[str, ...]], list[tuple[str, ...]]]:
+    """The singular heads (a noun, or a colour and a noun) that fit two objects or more, and those that fit
+    exactly one, each list shuffled by `rng` (heads first)."""
+    from lpmtool.corpus.guide import NOUNS
+
+    # (not "box" nor "object": a bare box and an object are types of their own)
+    singular = [n for n, (_, _, plural) in NOUNS.items() if not plural and n not in (("object",), ("box",))]
+    heads = [n for n in singular if len(fits(n)) >= 2]
+    heads += [(c, *n) for n in singular if len(n) == 1 for c in sorted({v.color for v in fits(n) if v.color})
+              if len(fits((c, *n))) >= 2]
+    unique = [n for n in singular if len(fits(n)) == 1]
+    unique += [(c, *n) for n in singular if len(n) == 1 for c in sorted({v.color for v in fits(n) if v.color})
+               if len(fits((c, *n))) == 1]
+    rng.shuffle(heads)
+    rng.shuffle(unique)
+    return heads, unique
 
 
 #: The surface rewrites of a bench variant (paper words -> what a person types; the canonical tree is the same).

@@ -96,22 +96,56 @@ def canonical(tree: nltk.Tree, antecedent: nltk.Tree | None = None) -> Canonical
     """Rewrite an `extended` parse into the paper's words (see the module docstring).
 
     `antecedent`: the NP tree a pronoun of the first command refers to (the last referent of a conversation)."""
-    rw = rewrites()
-    links: dict[str, str | None] = {}
-    selections: dict[str, Selection] = {}
-    targets: list[tuple[nltk.Tree, tuple[int, ...]]] = []  # the command targets said so far, in order
+    r = _Rewriter(rewrites(), antecedent)
+    out = r.rewrite(tree, ())
+    for address, sel in r.selections.items():
+        parent = out[position_of(address)[:-1]] if address != "/" else None
+        if isinstance(parent, nltk.Tree) and parent.label() == "NP":
+            raise BadInput(f"{sel.text!r} picks one object: it cannot take a further modifier "
+                           "(say 'the second cube from the left', 'the cube closest to the cup' alone)")
+    return Canonical(out, r.links, r.selections)
 
+
+class _Rewriter:
+    """One rewrite of a tree: the pronoun links, the selections and the command targets said so far."""
+
+    def __init__(self, rw, antecedent: nltk.Tree | None) -> None:  # noqa: ANN001 - the rewrites() record
+        self.rw = rw
+        self.antecedent = antecedent
+        self.links: dict[str, str | None] = {}
+        self.selections: dict[str, Selection] = {}
+        self.targets: list[tuple[nltk.Tree, tuple[int, ...]]] = []  # the command targets said so far, in order
+
+    @staticmethod
     def np_of_command(vp: nltk.Tree) -> int | None:
         """The index of a command VP's target NP among its children."""
         return next((i for i, c in enumerate(vp) if isinstance(c, nltk.Tree) and c.label() == "NP"), None)
 
-    def antecedent_of(pronoun: str) -> tuple[nltk.Tree, tuple[int, ...]] | None:
-        if not targets:
+    def antecedent_of(self, pronoun: str) -> tuple[nltk.Tree, tuple[int, ...]] | None:
+        if not self.targets:
             return None
-        agreeing = [t for t in reversed(targets) if _is_plural(t[0]) == (pronoun == "them")]
-        return agreeing[0] if agreeing else targets[-1]
+        agreeing = [t for t in reversed(self.targets) if _is_plural(t[0]) == (pronoun == "them")]
+        return agreeing[0] if agreeing else self.targets[-1]
 
-    def rewrite(t: nltk.Tree, pos: tuple[int, ...]) -> nltk.Tree:
+    def pronoun(self, pronoun: str, pos: tuple[int, ...]) -> nltk.Tree:
+        """The NP a pronoun stands for: an earlier command's target, else the conversation's antecedent."""
+        rw = self.rw
+        if pronoun == rw.robot:
+            raise BadInput(f"'{pronoun}' is the robot, not an object: say 'the ball closest to {pronoun}'")
+        if pronoun not in rw.pronouns:
+            raise BadInput(f"'{pronoun}' does not name an object by itself (say 'your left', 'your right')")
+        source = self.antecedent_of(pronoun)
+        if source is not None:
+            self.links[address_of(pos)] = address_of(source[1])
+            return source[0].copy(deep=True)
+        if self.antecedent is not None:
+            self.links[address_of(pos)] = None
+            return self.antecedent.copy(deep=True)
+        raise BadInput(f"'{pronoun}' refers to nothing said before it: name the object "
+                       "('pick up the red cube and put it near the ball')")
+
+    def rewrite(self, t: nltk.Tree, pos: tuple[int, ...]) -> nltk.Tree:
+        rw, selections = self.rw, self.selections
         label = t.label()
         if _is_pre(t):
             word = t[0]
@@ -120,20 +154,7 @@ def canonical(tree: nltk.Tree, antecedent: nltk.Tree | None = None) -> Canonical
                                f"('the cube {word} the cup')")
             return _pre(label, rw.words.get(label, {}).get(word, word))
         if label == "NP" and len(t) == 1 and _is_pre(t[0]) and t[0].label() == "PRP":
-            pronoun = t[0][0]
-            if pronoun == rw.robot:
-                raise BadInput(f"'{pronoun}' is the robot, not an object: say 'the ball closest to {pronoun}'")
-            if pronoun not in rw.pronouns:
-                raise BadInput(f"'{pronoun}' does not name an object by itself (say 'your left', 'your right')")
-            source = antecedent_of(pronoun)
-            if source is not None:
-                links[address_of(pos)] = address_of(source[1])
-                return source[0].copy(deep=True)
-            if antecedent is not None:
-                links[address_of(pos)] = None
-                return antecedent.copy(deep=True)
-            raise BadInput(f"'{pronoun}' refers to nothing said before it: name the object "
-                           "('pick up the red cube and put it near the ball')")
+            return self.pronoun(t[0][0], pos)
         kids = list(t)
         if label == "NP" and any(_is_pre(c) and c.label() == "ORD" for c in kids):
             ordinal = next(c[0] for c in kids if _is_pre(c) and c.label() == "ORD")
@@ -145,7 +166,7 @@ def canonical(tree: nltk.Tree, antecedent: nltk.Tree | None = None) -> Canonical
             pp_i, word, landmark_i = relational
             head, landmark = kids[0], kids[pp_i][landmark_i]
             if _is_pronoun(landmark, rw.robot):  # the ball closest to you: the nearest ball
-                return rewrite(_with_superlative(head, rw.robot_superlatives[rw.relational[word]]), pos)
+                return self.rewrite(_with_superlative(head, rw.robot_superlatives[rw.relational[word]]), pos)
             selections[address_of(pos)] = Selection(rw.relational[word], " ".join(t.leaves()),
                                                     inner=address_of(pos + (0,)),
                                                     landmark=address_of(pos + (pp_i, landmark_i)))
@@ -160,22 +181,14 @@ def canonical(tree: nltk.Tree, antecedent: nltk.Tree | None = None) -> Canonical
             kids = [_pre("DT", "the"), *kids]
         out: list[object] = []
         for i, c in enumerate(kids):
-            out.append(rewrite(c, pos + (i,)) if isinstance(c, nltk.Tree) else c)
+            out.append(self.rewrite(c, pos + (i,)) if isinstance(c, nltk.Tree) else c)
         new = nltk.Tree(label, out)
         if _is_command(new):
-            i = np_of_command(new)
+            i = self.np_of_command(new)
             if i is not None:
                 # after the children, so a pronoun inside this command refers to an earlier command's target
-                targets.append((new[i], pos + (i,)))
+                self.targets.append((new[i], pos + (i,)))
         return new
-
-    out = rewrite(tree, ())
-    for address, sel in selections.items():
-        parent = out[position_of(address)[:-1]] if address != "/" else None
-        if isinstance(parent, nltk.Tree) and parent.label() == "NP":
-            raise BadInput(f"{sel.text!r} picks one object: it cannot take a further modifier "
-                           "(say 'the second cube from the left', 'the cube closest to the cup' alone)")
-    return Canonical(out, links, selections)
 
 
 def _is_plural(np_tree: nltk.Tree) -> bool:
