@@ -103,9 +103,12 @@ def test_generator_is_deterministic_and_valid_for_any_size():
     big = generate_spec(100, seed=1, check_visibility=False)
     assert big.complexity == 100 and big.table_size == table_for(100)
     assert big.table_size[0] > 0.7  # a larger table for larger scenes
-    for n in (5, 100):
-        with pytest.raises(BadInput):
-            generate_spec(n - 1 if n == 5 else n + 1, seed=0)
+    from lpmtool.world.generate import MAX_OBJECTS, MIN_OBJECTS
+
+    assert (MIN_OBJECTS, MAX_OBJECTS) == (5, 400)  # past 100 the camera's frame grows with the table
+    for n in (MIN_OBJECTS - 1, MAX_OBJECTS + 1):
+        with pytest.raises(BadInput, match=f"not {n}"):
+            generate_spec(n, seed=0)
 
 
 def test_composition_never_pairs_a_gear_and_a_cup_of_one_colour():
