@@ -10,6 +10,7 @@ object (ground truth, median and 10th percentile) and occluded count are printed
 
     .venv/bin/python benchmarks/scaling.py                           # 5, 20, 100, 200, 400 objects, 5 each
     .venv/bin/python benchmarks/scaling.py --sizes 5,100 --instructions 5 --repeats 3 --json out.json
+    .venv/bin/python benchmarks/scaling.py --sizes 5,10,20,40,70,100 -r 2 --png docs/figures/scaling.png
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ def main() -> None:
     parser.add_argument("-r", "--repeats", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--json", default=None, help="write the records and the table here")
+    parser.add_argument("--png", default=None, help="draw the run-times against the world size here (scaling.png)")
     args = parser.parse_args()
 
     import numpy as np
@@ -76,6 +78,11 @@ def main() -> None:
                     f"{v['occluded']}" for v in visible))
     print(f"adaptive growth {sizes[0]} -> {sizes[-1]} objects (T1+T2): {scaling.growth(df, 'T1T2_s'):.2f}x; "
           f"{cpu:.0f} s CPU, {wall:.0f} s wall, load average {load:.1f} -> {os.getloadavg()[0]:.1f}")
+    if args.png:
+        from lpmtool.experiments import figures
+
+        with open(args.png, "wb") as f:
+            f.write(figures.png_bytes(figures.scaling_figure(df)))
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"records": [r.to_dict() for r in records], "table": df.to_dict(orient="records"),

@@ -80,3 +80,27 @@ def test_a_lying_cup_the_network_is_sure_is_a_cube_is_labelled_cup_by_its_model(
     assert out[0]["label_scores"]["cube"] == 0.0005 and out[0]["label_fit"] < 0.002  # explained (no restarts here)
     assert out[1]["label"] == "cube" and out[1]["label_scores"] == sure
     assert out[1]["label_fits"]["cube"].residual == out[1]["label_fit"]
+
+
+def test_a_partly_seen_candidate_keeps_the_networks_shape_label():
+    """A candidate half hidden behind a nearer object, or cut by the image's border, is only part of its object:
+    `override_shape` does not weigh its own model's fit against the network there (a green cube hidden behind a
+    can, its visible face explained better by a gear on its edge, was called a gear)."""
+    from lpmtool.perception.icp import _rodrigues
+    from lpmtool.perception.pipeline import partly_seen
+    from lpmtool.perception.recognition import recognise
+    from lpmtool.perception.registration import _rz
+    from tests.test_perception_registration import one_sided_cloud
+
+    cup = one_sided_cloud("cup", _rz(0.5) @ _rodrigues(np.array([np.pi / 2, 0.0, 0.0])), (0.0, 0.0, 0.035))
+    sure = {"cube": 0.999, "cup": 0.0005, "ball": 0.0005}
+    out = recognise([{"label": "cube", "label_scores": dict(sure)}], [cup], truncated=[True])
+    assert out[0]["label"] == "cube" and out[0]["label_scores"] == sure
+
+    depth = np.full((40, 60), 1.0)
+    block = np.arange(40 * 60).reshape(40, 60)[10:30, 20:36].ravel()  # a 20 x 16 candidate at 1 m
+    assert not partly_seen(block, depth)  # the table around it is as far: seen whole
+    depth[:, 36:44] = 0.8  # an object 20 cm nearer stands against its right side
+    assert partly_seen(block, depth)
+    left = np.arange(40 * 60).reshape(40, 60)[0:30, 0:20].ravel()  # cut by the image's left and top borders
+    assert partly_seen(left, np.full((40, 60), 1.0))

@@ -114,6 +114,10 @@ def _task_success(grounder: Any, instructions: list[Any], true_ids: Any) -> dict
                                         "reason": r.reason} for r in records if not r.success]}
 
 
+def _share(x: float | None) -> str:
+    return "—" if x is None else f"{x:.2f}"
+
+
 def _pct(x: float | None) -> str:
     return "—" if x is None else f"{100 * x:.1f}%"
 
@@ -149,8 +153,8 @@ def markdown(result: dict[str, Any]) -> str:
             r = by_mode.get(m)
             cells.append("—" if r is None else f"{100 * r['success_rate']:.0f}% of {r['instructions']}")
         lines.append(f"| Table 4: task success (grounded instructions) | {cells[0]} | {cells[1]} |")
-    lines += ["", f"Perception ratio T2/T4, median over instructions: {s['perception_ratio']} (wall); whole chain "
-              f"CPU adaptive/complete {s['chain_cpu_ratio']}."]
+    lines += ["", f"Per instruction, median: adaptive perception takes {_share(s['perception_ratio'])} of complete "
+              f"perception's wall time (T2/T4), the whole chain {_share(s['chain_cpu_ratio'])} of its CPU time."]
     if t4 is not None and t4["failures"]:  # every failure with its reason is in pile_tables.json
         from collections import Counter
 

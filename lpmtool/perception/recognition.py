@@ -11,7 +11,8 @@ cup or a box to it. The catalogue's models say what the points *are*: each kind'
   labelled ``other``, its scores unchanged: a low confidence (the network's own probability of ``other``),
   which the grounder reports instead of guessing (`lpmtool.reference`).
 - **Shapes.** A confident cup, cube, gear or ball is checked against its model (`override_shape`): where
-  another of the four fits clearly better, it takes the label.
+  another of the four fits clearly better, it takes the label. A candidate cut by the image's border is not: its
+  points are part of the object, so its own model, seeded from their box, is no evidence against the label.
 - **Geometry.** A label that names a catalogue kind fixes the geometry class (a bottle is a cylinder however it
   lies; the geometry element's fits assume an upright object, so a lying bottle's flat side looks like a box).
   When the label is confident, or its registration explains the points (residual within
@@ -74,11 +75,12 @@ def weigh_labels(scores: dict[str, float], fits: dict[str, Registration]) -> tup
 
 
 def recognise(labels: list[dict], local_points: Sequence[np.ndarray],
-              models: dict[str, ShapeModel] | None = None) -> list[dict]:
+              models: dict[str, ShapeModel] | None = None, truncated: Sequence[bool] | None = None) -> list[dict]:
     """The label element's answers (``label``, ``label_scores`` per candidate) with model evidence where the
     network is unsure; each answer also carries ``label_fit``, the residual (m) of its label's kind, or None
     when no registration ran for it, and ``label_fits`` (kind -> `Registration`, what ran; `pd:6dof` reuses
-    them): both kept out of the world model by the pipeline."""
+    them): both kept out of the world model by the pipeline. `truncated` (per candidate: its pixels reach the
+    image's border) keeps a candidate's confident label from `override_shape`."""
     models = models or library()
     unsure, asks = [], []
     for i, ans in enumerate(labels):
@@ -91,7 +93,8 @@ def recognise(labels: list[dict], local_points: Sequence[np.ndarray],
             unsure.append(i)
             asks.append(ranked)
     out = [{**ans, "label_fit": None, "label_fits": {}} for ans in labels]
-    out = override_shape(out, local_points, [i for i in range(len(labels)) if i not in set(unsure)], models)
+    cut = set() if truncated is None else {i for i, t in enumerate(truncated) if t}
+    out = override_shape(out, local_points, [i for i in range(len(labels)) if i not in set(unsure) | cut], models)
     if not unsure:
         return out
     # one batch for every unsure candidate and its labels' kinds; each fit depends on its own points only
