@@ -45,7 +45,7 @@ def small_grounder():
     from lpmtool.training import SG_NEGATIVE_BUDGET, production_instructions, sg_examples
 
     label = LabelClassifier.load(PACKAGE_DIR / "data" / "models" / MODEL_FILE)  # the shipped network
-    pipeline = Pipeline(label_model=label)
+    pipeline = Pipeline(label_model=label, remember=True)  # as the library's default (training.sg_examples)
     train = production_instructions(generated_scenes=GENERATED_SCENES)
     lpm = LanguagePerceptionModel().fit(train)
     sg = SymbolGroundingModel(negative_budget=SG_NEGATIVE_BUDGET).fit(
