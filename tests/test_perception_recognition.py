@@ -94,7 +94,7 @@ def test_a_partly_seen_candidate_keeps_the_networks_shape_label():
 
     cup = one_sided_cloud("cup", _rz(0.5) @ _rodrigues(np.array([np.pi / 2, 0.0, 0.0])), (0.0, 0.0, 0.035))
     sure = {"cube": 0.999, "cup": 0.0005, "ball": 0.0005}
-    out = recognise([{"label": "cube", "label_scores": dict(sure)}], [cup], truncated=[True])
+    out = recognise([{"label": "cube", "label_scores": dict(sure)}], [cup], partly_seen=lambda i: True)
     assert out[0]["label"] == "cube" and out[0]["label_scores"] == sure
 
     depth = np.full((40, 60), 1.0)

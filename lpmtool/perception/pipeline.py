@@ -166,7 +166,8 @@ class Pipeline:
         The residual of the label's model (``label_fit``) stays in the candidate's cache for the geometry."""
         out = recognition.recognise(
             self.label_model(run.rgb, [c.pixels for c in cands], space=self.space, local_points=[c.local for c in cands]),
-            [c.local for c in cands], truncated=None if run.view is None else [partly_seen(c.pixels, run.view.depth) for c in cands])
+            [c.local for c in cands],
+            partly_seen=None if run.view is None else lambda i: partly_seen(cands[i].pixels, run.view.depth))
         for c, ans in zip(cands, out, strict=True):
             c.cache["label_fit"] = ans.pop("label_fit")
             c.cache["label_fits"] = ans.pop("label_fits")

@@ -11,8 +11,9 @@ cup or a box to it. The catalogue's models say what the points *are*: each kind'
   labelled ``other``, its scores unchanged: a low confidence (the network's own probability of ``other``),
   which the grounder reports instead of guessing (`lpmtool.reference`).
 - **Shapes.** A confident cup, cube, gear or ball is checked against its model (`override_shape`): where
-  another of the four fits clearly better, it takes the label. A candidate cut by the image's border is not: its
-  points are part of the object, so its own model, seeded from their box, is no evidence against the label.
+  another of the four fits clearly better, it takes the label. A candidate seen only in part (behind a nearer
+  object, or cut by the image's border) is not: its points are one face of the object, which another shape (a
+  thin gear on its edge) can explain better than the object's own model.
 - **Geometry.** A label that names a catalogue kind fixes the geometry class (a bottle is a cylinder however it
   lies; the geometry element's fits assume an upright object, so a lying bottle's flat side looks like a box).
   When the label is confident, or its registration explains the points (residual within
@@ -25,7 +26,7 @@ candidate gets the same label and geometry in every configuration.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -75,12 +76,13 @@ def weigh_labels(scores: dict[str, float], fits: dict[str, Registration]) -> tup
 
 
 def recognise(labels: list[dict], local_points: Sequence[np.ndarray],
-              models: dict[str, ShapeModel] | None = None, truncated: Sequence[bool] | None = None) -> list[dict]:
+              models: dict[str, ShapeModel] | None = None,
+              partly_seen: Callable[[int], bool] | None = None) -> list[dict]:
     """The label element's answers (``label``, ``label_scores`` per candidate) with model evidence where the
     network is unsure; each answer also carries ``label_fit``, the residual (m) of its label's kind, or None
     when no registration ran for it, and ``label_fits`` (kind -> `Registration`, what ran; `pd:6dof` reuses
-    them): both kept out of the world model by the pipeline. `truncated` (per candidate: its pixels reach the
-    image's border) keeps a candidate's confident label from `override_shape`."""
+    them): both kept out of the world model by the pipeline. `partly_seen(i)` (whether the camera saw only part
+    of candidate i; asked only of the candidates `override_shape` would check) keeps a confident label."""
     models = models or library()
     unsure, asks = [], []
     for i, ans in enumerate(labels):
@@ -93,8 +95,8 @@ def recognise(labels: list[dict], local_points: Sequence[np.ndarray],
             unsure.append(i)
             asks.append(ranked)
     out = [{**ans, "label_fit": None, "label_fits": {}} for ans in labels]
-    cut = set() if truncated is None else {i for i, t in enumerate(truncated) if t}
-    out = override_shape(out, local_points, [i for i in range(len(labels)) if i not in set(unsure) | cut], models)
+    out = override_shape(out, local_points, [i for i in range(len(labels)) if i not in set(unsure)], models,
+                         partly_seen)
     if not unsure:
         return out
     # one batch for every unsure candidate and its labels' kinds; each fit depends on its own points only
@@ -124,16 +126,17 @@ def geometry_from_label(geometry: dict, label: dict, models: dict[str, ShapeMode
 
 
 def override_shape(answers: list[dict], local_points: Sequence[np.ndarray], confident: Sequence[int],
-                   models: dict[str, ShapeModel]) -> list[dict]:
+                   models: dict[str, ShapeModel], partly_seen: Callable[[int], bool] | None = None) -> list[dict]:
     """The answers of `confident` candidates labelled with a shape kind (cup, cube, gear, ball: the catalogue kinds
     without a YCB label), checked against their models: each one's own kind is registered (`fit_kinds`; `pd:6dof`
     reuses the fit), and where it fits worse than `OVERRIDE_RESIDUAL` the other shapes are fitted too; one that
     fits at least `OVERRIDE_GAIN` better takes the label, the two labels' probabilities swapped (the network was
     sure of the shape, the model says which). The network confuses these four in piles with near certainty (a
     lying cup seen as a cube at 0.999, a gear on its edge as a cup): on the 30 benchmark piles, 35 of 309
-    such labels were wrong; this rule measured 17 more right, 4 of them lost (2026-12-25)."""
+    such labels were wrong; this rule measured 17 more right, 4 of them lost (2026-12-25). A candidate for which
+    `partly_seen(i)` holds keeps its label."""
     shapes = [k for k, m in models.items() if m.label is None]
-    todo = [i for i in confident if answers[i]["label"] in shapes]
+    todo = [i for i in confident if answers[i]["label"] in shapes and not (partly_seen and partly_seen(i))]
     if not todo:
         return answers
     out = list(answers)
