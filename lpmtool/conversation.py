@@ -18,7 +18,9 @@ Each line is either an instruction (it starts with a command verb: pick, put, gr
   "one" is the question's noun, and a description without a noun gets it ("the leftmost" = "the leftmost
   cup"). It is grounded by the SG model in the world model of the question, restricted to the candidates
   (so "the leftmost" is the leftmost candidate), or, when it names a landmark ("near the cup"), in the whole
-  world model, keeping the candidates it grounds to.
+  world model, keeping the candidates it grounds to. An adaptive world model holds only what the instruction
+  needed ("pick up the cup": the cups), so for a landmark the LPM's configuration of the answer is perceived
+  too, on the question's observation (one segmentation: the candidates keep their ids).
 
 The answer fixes the ambiguous phrase's referent; the instruction is resolved again (`lpmtool.reference`,
 ``fixed``) and either grounds, or asks its next question (another phrase), or, when the answer fits none or
@@ -26,7 +28,7 @@ several of the candidates, asks again among those it fits. After a grounded inst
 command is the conversation's last referent: "it" / "them" in the first command of the next instruction refers
 to it (`lpmtool.language.canonical`). A new instruction while a question is open drops the question.
 
-Nothing here reads a scene's ground truth: answers are grounded by the same SG model in the same world model.
+Nothing here reads a scene's ground truth: answers are grounded by the same SG model on the same observation.
 """
 
 from __future__ import annotations
@@ -93,6 +95,7 @@ class _Pending:
     links: dict[str, str | None]
     fixed: dict[str, list[str]]
     address: str  # the ambiguous object phrase
+    scene: Any = None  # what the instruction was grounded in (`Grounder.source` reads it again for an answer)
 
 
 class Conversation:
@@ -132,10 +135,11 @@ class Conversation:
             t0 = time.perf_counter()
             self._resolve_again(result, canonical.links, fixed)
             result.timings["conversation_s"] = time.perf_counter() - t0
-        return self._turn(text, "instruction", result, canonical.tree, canonical.links, fixed)
+        return self._turn(text, "instruction", result, canonical.tree, canonical.links, fixed, scene=scene)
 
     def _turn(self, said: str, kind: str, result: Any, tree: nltk.Tree, links: dict[str, str | None],
-              fixed: dict[str, list[str]], answered: Question | None = None, chosen: list[str] | None = None) -> Turn:
+              fixed: dict[str, list[str]], answered: Question | None = None, chosen: list[str] | None = None,
+              scene: Any = None) -> Turn:
         turn = Turn(said, kind, result, answered=answered, chosen=list(chosen or []))
         if result.status == "ambiguous":
             address = self._ambiguous_address(result, links, fixed)
@@ -144,7 +148,7 @@ class Conversation:
             turn.asked = Question(self.questions, result.clarification or "",
                                   result.phrases.find(address).text if address else "",
                                   list(result.candidates), listed)
-            self.pending = _Pending(turn.asked, result, tree, dict(links), dict(fixed), address)
+            self.pending = _Pending(turn.asked, result, tree, dict(links), dict(fixed), address, scene)
         else:
             self.pending = None
             if result.status == "grounded":
@@ -195,7 +199,8 @@ class Conversation:
             if len(chosen) == 1 and chosen[0] in pending.result.alternatives:  # "it" is then "the white cup"
                 tree = _with_phrase(tree, pending.address, pending.result.alternatives[chosen[0]],
                                     self.grounder.grammar)
-            return self._turn(text, "answer", result, tree, pending.links, fixed, answered=q, chosen=chosen)
+            return self._turn(text, "answer", result, tree, pending.links, fixed, answered=q, chosen=chosen,
+                              scene=pending.scene)
         # none, or several of the candidates: ask again among those it fits
         among = chosen or q.candidates
         op = next(o for o in object_phrases(result.phrases) if o.address == pending.address)
@@ -207,7 +212,7 @@ class Conversation:
                           else f"{text!r} fits {len(chosen)} of the candidates ({', '.join(chosen)})")
         _timed_answer(result, time.perf_counter() - t0)
         return self._turn(text, "answer", result, pending.tree, pending.links, pending.fixed, answered=q,
-                          chosen=chosen)
+                          chosen=chosen, scene=pending.scene)
 
     def choose(self, text: str, pending: _Pending | None = None) -> list[str]:
         """The candidates an answer means (see the module docstring); [] when it fits none."""
@@ -268,6 +273,8 @@ class Conversation:
         if not has_landmark:  # among the candidates only: "the leftmost" is the leftmost candidate
             wm = WorldModel(scene_id=wm.scene_id, objects=[o for o in wm.objects if o.id in cands],
                             configuration=list(wm.configuration), timings={})
+        else:
+            wm = self._with_landmarks(phrases, wm, pending)
         nodes = self.grounder.sg.ground(phrases, wm, beam_width=self.grounder.beam_width).nodes
         found = [s.split(":", 1)[1] for s in nodes.get(target.address, []) if s.startswith("object:")]
         if phrases.selections:  # "the second one from the left", "the one closest to the ball": among the candidates
@@ -277,6 +284,20 @@ class Conversation:
                 nodes[among] = [s for s in nodes.get(among, []) if s.split(":", 1)[-1] in cands]
             found = resolve(phrases, nodes, [], wm).referents.get(target.address, found)
         return [c for c in cands if c in found]
+
+
+    def _with_landmarks(self, phrases: Phrase, wm: Any, pending: _Pending) -> Any:
+        """The question's world model with what the answer needs besides: the LPM's configuration of the answer
+        added to the question's, perceived on the same observation (its segmentation, so the candidates keep
+        their ids; a remembering pipeline reuses it); the question's world model itself when nothing is
+        missing (a complete one) or its observation is unknown."""
+        if pending.scene is None:
+            return wm
+        extra = set(self.grounder.lpm.infer(phrases, beam_width=self.grounder.beam_width).root)
+        if extra <= set(wm.configuration):
+            return wm
+        observation = self.grounder.source(pending.scene).observation
+        return self.grounder.pipeline.perceive(observation, sorted(set(wm.configuration) | extra), defer_6dof=True)
 
 
 def _answer_timings(result: Any) -> dict[str, Any]:

@@ -187,6 +187,15 @@ class Grounder:
         from the render cache)."""
         return self.observations.load(scene, noise, seed).observation
 
+    def source(self, scene: str | Path | Source | Any, noise: str = "none", seed: int = 0) -> Source:
+        """What `ground` reads `scene` as: a scene id, spec path or observation folder (read once per grounder),
+        a `Source`, or an `Observation` in memory (no scene, no ground truth)."""
+        if isinstance(scene, str | Path):
+            return self.observations.load(scene, noise, seed)
+        if isinstance(scene, Source):
+            return scene
+        return Source(observation=scene)
+
     def ground(self, scene: str | Path | Source | Any, text: str | Phrase, *, complete: bool = False,
                noise: str = "none", seed: int = 0, true_ids: TrueIdMapper | None = None) -> GroundResult:
         """Ground `text` in the observation of `scene`: a scene id, spec path or observation folder (with the
@@ -197,12 +206,7 @@ class Grounder:
         """
         phrases = text if isinstance(text, Phrase) else parse_phrases(text, self.grammar)
         t0 = time.perf_counter()
-        if isinstance(scene, str | Path):
-            source = self.observations.load(scene, noise, seed)
-        elif isinstance(scene, Source):
-            source = scene
-        else:  # an Observation in memory: no scene, no ground truth
-            source = Source(observation=scene)
+        source = self.source(scene, noise, seed)
         observation = source.observation
         observation_s = time.perf_counter() - t0
 

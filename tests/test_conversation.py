@@ -62,6 +62,20 @@ def test_ordinal_and_positional_answers_follow_the_question(grounder):
     assert len(turn.chosen) == 1 and turn.chosen[0] in asked.asked.candidates
 
 
+@pytest.mark.parametrize("answer, right", [("the one near the master chef can", "o3"),
+                                           ("the one near the bleach cleanser", "o4")])
+def test_an_answer_naming_a_landmark_perceives_it(grounder, answer, right):
+    """The adaptive world model of "pick up the cup" holds the cups only; the answer's landmark (10 cm from one
+    cup, 39 cm or more from the other) is perceived for the answer, on the same frame, and picks that cup."""
+    talk = Conversation(grounder, true_ids=TRUE_IDS)
+    asked = _asked(talk)
+    assert not any(o.get("label") in ("master_chef_can", "bleach_cleanser") for o in asked.result.world_model.objects)
+    turn = talk.say("scene01", answer)
+    assert turn.result.status == "grounded", turn.result.message
+    assert [turn.result.true_id(c) for c in turn.chosen] == [right]
+    assert _true(turn.result) == [f"constraint:pick({right})"]
+
+
 def test_an_answer_that_fits_no_candidate_asks_again(grounder):
     talk = Conversation(grounder, true_ids=TRUE_IDS)
     asked = _asked(talk)
