@@ -52,6 +52,23 @@ def test_units_run_as_the_execution_semantics_say():
     assert "pose6" not in bounds.unit_runs(["pd:6dof|cd:red"], wm, posed=[])  # nothing named: no registration
 
 
+def test_the_label_shape_check_runs_where_the_label_value_matters():
+    wm = _complete(["red", "blue", "red", "green"], {})
+    for o in wm.objects:  # the network sure of a cube: the shape check (`pipeline.SHAPE_UNIT`) would look again
+        o.properties["label_scores"] = {"cube": 0.97, "gear": 0.03}
+    wm.objects[3].properties["label"] = "chips_can"  # a YCB label: no shape check
+    # a query for a YCB label on every candidate keeps none of them here: no check
+    assert "shape" not in bounds.unit_runs(["ld:chips_can"], wm)
+    # ... and checks the ones the world model keeps with their label (the red ones, kept by cd:red)
+    assert bounds.unit_runs(["pd:3dof|ld:chips_can", "cd:red"], wm)["shape"] == 2
+    # a query for a shape checks every shape label it reads (three cubes; the can is not checked)
+    assert bounds.unit_runs(["ld:gear"], wm)["shape"] == 3
+    assert bounds.unit_runs(["ld:gear|cd:red"], wm)["shape"] == 2
+    # an unsure label is settled by its fits in the label unit itself
+    wm.objects[0].properties["label_scores"] = {"cube": 0.6, "gear": 0.4}
+    assert bounds.unit_runs(["ld:gear|cd:red"], wm)["shape"] == 1
+
+
 def test_needed_share_costs_units_per_candidate_on_the_complete_run():
     t = {"total_s": 1.0, "segmentation_s": 0.2, "color_s": 0.1, "pose_s": 0.5, "unit_pose3_s": 0.1, "unit_pose6_s": 0.4}
     wm = _complete(["red", "blue", "red", "green"], t)

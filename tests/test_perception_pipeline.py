@@ -259,9 +259,9 @@ def test_a_session_reuses_its_observation_and_drops_it_when_the_frame_changes(ob
     # the next instruction on the same observation: no segmentation, colour not recomputed, only what is new
     second = session.perceive(observation, ["gd:sphere", "pd:6dof|cd:red"])
     assert second.timings["session_reused"] == 1.0 and second.timings["segmentation_s"] == 0.0
-    # (the two red ones have their points, and the label pd:6dof chose their model by, from the first; one more
-    # candidate's points were prepared by segmentation's fragment-join test, perception/occlusion.py)
-    assert [(u, n) for u, n, _ in second.unit_calls] == [("prep:points", 2), ("label", 3), ("geometry", 5)]
+    # (the two red ones have their points, and the label and geometry pd:6dof chose their model by, from the
+    # first; one more candidate's points were prepared by segmentation's fragment-join test, perception/occlusion.py)
+    assert [(u, n) for u, n, _ in second.unit_calls] == [("prep:points", 2), ("label", 3), ("geometry", 3)]
     # ... and the world model is the one a fresh run gives: nothing computed for the first leaks in
     for wm, config in ((second, ["gd:sphere", "pd:6dof|cd:red"]), (session.perceive(observation, ["cd:blue"]),
                                                                      ["cd:blue"])):

@@ -38,8 +38,9 @@ from typing import Any
 
 import numpy as np
 
-from lpmtool.perception.pipeline import NEEDS, PREPARATION_TIMING_KEY, PREPARATIONS, TIMING_KEY
-from lpmtool.symbols import constant_symbols, parse_symbols
+from lpmtool.perception.pipeline import NEEDS, PREPARATION_TIMING_KEY, PREPARATIONS, SHAPE_UNIT, TIMING_KEY
+from lpmtool.perception.recognition import CONFIDENT, shape_kinds
+from lpmtool.symbols import constant_symbols, parse_symbols, selecting
 from lpmtool.symbols.task import PLACE_RELATIONS
 
 #: element family -> the pipeline's unit and the property whose value decides a positive (None: every run)
@@ -108,11 +109,38 @@ def unit_runs(configuration: Sequence[str], complete: Any, posed: Sequence[str] 
         for need in needs:
             if unit in runs:
                 runs.setdefault(need, set()).update(runs[unit])
+    checked = _shape_checked(symbols, complete, runs) if runs.get("label") else set()
+    if checked:
+        runs[SHAPE_UNIT] = checked
     preps: dict[str, set[int]] = {}
     for unit, cands in runs.items():
         for prep in PREPARATIONS[unit]:
             preps.setdefault(f"prep:{prep}", set()).update(cands)
     return {u: len(c) for u, c in {**runs, **preps}.items()}
+
+
+def _shape_checked(symbols: Sequence[Any], complete: Any, runs: Mapping[str, set[int]]) -> set[int]:
+    """The candidates the label's shape check (`pipeline.SHAPE_UNIT`) runs on: of those the label runs on, the
+    ones Υ labels with a shape kind at the network's confidence (`recognition.CONFIDENT`; an unsure candidate
+    is settled by its model fits in the label unit), where the value matters: a symbol asks for a shape label
+    there, the geometry or the 6-DOF pose reads it, or Υ* keeps the candidate."""
+    shapes = set(shape_kinds())
+    objects = complete.objects
+
+    def asks_shape(element: Any) -> bool:
+        return element is not None and element.family == "ld" and element.value in shapes
+
+    matters = set(runs.get("geometry", set())) | set(runs.get("pose6", set()))
+    for s in symbols:
+        if asks_shape(s.condition) or (asks_shape(s.element) and s.condition is None):
+            matters |= runs["label"]
+        elif asks_shape(s.element):
+            matters |= {i for i, o in enumerate(objects) if _positive(s.condition, o)}
+    for s in selecting(symbols):  # Υ*: the candidates positive for a selecting symbol
+        matters |= {i for i, o in enumerate(objects) if _positive(s.element, o)
+                    and (s.condition is None or _positive(s.condition, o))}
+    return {i for i in runs["label"] & matters if objects[i].get("label") in shapes
+            and max((objects[i].get("label_scores") or {"": 0.0}).values()) >= CONFIDENT}
 
 
 def needed_share(configuration: Sequence[str], complete: Any) -> float:

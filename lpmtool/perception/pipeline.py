@@ -42,6 +42,7 @@ from lpmtool.perception.pose import Pose3Detector, Pose6Detector
 from lpmtool.perception.region import RegionDetector
 from lpmtool.perception.registration import View
 from lpmtool.perception.segmentation import Candidate, Segmentation, segment
+from lpmtool.perception.shape_models import library
 from lpmtool.symbols import PerceptualSymbol, complete_configuration, parse_symbols, selecting
 from lpmtool.symbols.perceptual import Element
 from lpmtool.world_model import PerceivedObject, WorldModel
@@ -51,7 +52,7 @@ UNIT_OF_FAMILY = {"cd": "color", "gd": "geometry", "ld": "label", "rd": "region"
 UNIT_OF_ELEMENT = {"bd:non_oriented": "aabb", "bd:oriented": "obb", "pd:3dof": "pose3", "pd:6dof": "pose6"}
 #: unit -> the timing key of its family in WorldModel.timings
 TIMING_KEY = {"color": "color_s", "geometry": "geometry_s", "label": "label_s", "region": "region_s",
-              "aabb": "bbox_s", "obb": "bbox_s", "pose3": "pose_s", "pose6": "pose_s"}
+              "aabb": "bbox_s", "obb": "bbox_s", "pose3": "pose_s", "pose6": "pose_s", "shape": "label_s"}
 #: the order units run in (conditions - colour, geometry, label - come first)
 UNIT_ORDER = ("color", "label", "geometry", "region", "aabb", "obb", "pose3", "pose6")
 #: the property whose value decides a discrete element's positives
@@ -62,11 +63,18 @@ DISCRETE_PROPERTY = {"cd": "color", "gd": "geometry", "ld": "label", "rd": "regi
 PREPARATIONS: dict[str, tuple[str, ...]] = {
     "color": (), "geometry": ("points",), "label": ("points",), "region": ("points", "extent"),
     "aabb": ("points", "extent"), "obb": ("points", "obb"), "pose3": ("points", "extent"),
-    "pose6": ("points", "obb")}
+    "pose6": ("points", "obb"), "shape": ("points",)}
 #: unit -> the units whose answers it needs on the same candidates (pd:6dof chooses its model by label and
 #: geometry, the geometry takes the class of a recognised kind (`recognition`): computed for it when the
 #: configuration did not, timed as those units)
 NEEDS: dict[str, tuple[str, ...]] = {"pose6": ("label", "geometry"), "geometry": ("label",)}
+#: The label element's shape check (`recognition.override_shape`: a confident cup, cube, gear or ball checked
+#: against the models) is its own unit, ``shape``, timed in ``label_s``: it runs on a candidate only where the
+#: label's value matters, when a symbol asks for a shape label there (``ld:gear``), the geometry or the 6-DOF pose
+#: reads the label, or the world model keeps the candidate with its label. An answer to ``ld:chips_can`` is the
+#: same before the check as after it (the check trades one shape for another), so a configuration that asks only
+#: for YCB labels checks only the candidates it keeps; every label the world model holds is checked.
+SHAPE_UNIT = "shape"
 PREPARATION_TIMING_KEY = {"points": "points_s", "extent": "extent_s", "obb": "obb_s"}
 
 
@@ -166,19 +174,52 @@ class Pipeline:
         The residual of the label's model (``label_fit``) stays in the candidate's cache for the geometry."""
         out = recognition.recognise(
             self.label_model(run.rgb, [c.pixels for c in cands], space=self.space, local_points=[c.local for c in cands]),
-            [c.local for c in cands],
-            partly_seen=None if run.view is None else lambda i: partly_seen(cands[i].pixels, run.view.depth))
+            [c.local for c in cands], check_shapes=False)
         for c, ans in zip(cands, out, strict=True):
             c.cache["label_fit"] = ans.pop("label_fit")
             c.cache["label_fits"] = ans.pop("label_fits")
+            c.cache["shape_pending"] = ans.pop("shape_pending", False)
         return out
+
+    def _check_shapes(self, run: _Run, cands: list[Candidate]) -> None:
+        """The label element's shape check (`SHAPE_UNIT`) on those of `cands` that wait for it, one batch: their
+        answers (this run's results, or the ones `_needs` kept in the candidate's cache) replaced in place."""
+        todo = [c for c in cands if c.cache.get("shape_pending")]
+        if not todo:
+            return
+        index = {id(x): i for i, x in enumerate(run.segmentation.candidates)}
+        results = run.results.setdefault("label", {})
+        answers = [{**(results.get(index[id(c)]) or c.cache["pose_label"]), "label_fit": c.cache["label_fit"],
+                    "label_fits": c.cache["label_fits"]} for c in todo]
+        started = time.perf_counter()
+        out = recognition.override_shape(
+            answers, [c.local for c in todo], range(len(todo)), library(),
+            None if run.view is None else lambda i: partly_seen(todo[i].pixels, run.view.depth))
+        self._time(run, TIMING_KEY[SHAPE_UNIT], SHAPE_UNIT, time.perf_counter() - started, len(todo))
+        for c, ans in zip(todo, out, strict=True):
+            c.cache["label_fit"], c.cache["label_fits"] = ans.pop("label_fit"), ans.pop("label_fits")
+            c.cache["shape_pending"] = False
+            if index[id(c)] in results:
+                results[index[id(c)]] = ans
+            if "pose_label" in c.cache:
+                c.cache["pose_label"] = dict(ans)
+        run.positives.clear()
+
+    @staticmethod
+    def _wants_shape(run: _Run, i: int) -> bool:
+        """Does a symbol that asked for candidate i's label ask for a shape (``ld:gear``, ``cd:red|ld:cup``)?"""
+        shapes = set(recognition.shape_kinds())
+        return any(e is not None and e.family == "ld" and e.value in shapes
+                   for s in run.askers.get(("label", i), ()) for e in (s.element, s.condition))
 
     def _label_answer(self, run: _Run, c: Candidate) -> dict:
         """The label element's answer on `c` (this run's, or the one `_needs` computed), with its ``label_fit``."""
         index = {id(x): i for i, x in enumerate(run.segmentation.candidates)}
         props = run.results.get("label", {}).get(index[id(c)]) or c.cache.get("pose_label")
         if props is None:  # a caller of the geometry unit alone
-            props = c.cache["pose_label"] = self._unit("label", run)([c])[0]
+            c.cache["pose_label"] = self._unit("label", run)([c])[0]
+        self._check_shapes(run, [c])
+        props = run.results.get("label", {}).get(index[id(c)]) or c.cache.get("pose_label")
         return {**props, "label_fit": c.cache.get("label_fit")}
 
     def _pose_hints(self, run: _Run, cands: list[Candidate]) -> list[dict]:
@@ -194,6 +235,9 @@ class Pipeline:
                 props = run.results.get(unit, {}).get(index[id(c)]) or c.cache.get(f"pose_{unit}")
                 if props is None:  # not computed by `_needs` (a caller of the unit alone): compute it here
                     props = c.cache[f"pose_{unit}"] = self._unit(unit, run)([c])[0]
+                if unit == "label" and c.cache.get("shape_pending"):
+                    self._check_shapes(run, [c])
+                    props = run.results.get(unit, {}).get(index[id(c)]) or c.cache.get(f"pose_{unit}")
                 hint[unit] = props[unit]
             hint["fits"] = c.cache.get("label_fits", {})
             hints.append(hint)
@@ -238,15 +282,25 @@ class Pipeline:
             todo = sorted(wanted.get(unit, set()) - set(run.results.get(unit, {})))
             if unit not in wanted:
                 continue
+            # answers `_needs` computed for another unit are this unit's too: no computation twice on a candidate
+            done = [i for i in todo if f"pose_{unit}" in cands[i].cache]
+            run.results.setdefault(unit, {}).update((i, dict(cands[i].cache[f"pose_{unit}"])) for i in done)
+            if done:
+                todo = [i for i in todo if f"pose_{unit}" not in cands[i].cache]
+                run.positives.clear()
             batch = [cands[i] for i in todo]
             self._needs(run, unit, todo)
             self._prepare(run, unit, batch)
+            if unit in NEEDS:  # the geometry and the 6-DOF pose read the label's checked value
+                self._check_shapes(run, batch)
             started = time.perf_counter()
             out = self._unit(unit, run)(batch) if todo else []
             self._time(run, TIMING_KEY[unit], unit, time.perf_counter() - started, len(todo))
             run.results.setdefault(unit, {}).update(zip(todo, out, strict=True))
             if todo:
                 run.positives.clear()
+            if unit == "label":  # (on every asked candidate: a session's memory may hold unchecked answers)
+                self._check_shapes(run, [cands[i] for i in sorted(wanted[unit]) if self._wants_shape(run, i)])
 
     # -- positives -------------------------------------------------------------------------------------
     @staticmethod
@@ -310,7 +364,7 @@ class Pipeline:
         # bbox_s and pose_s each time two units; where both ran (complete perception) the split is kept too,
         # as unit_<unit>_s (`lpmtool.experiments.bounds` costs a configuration's units from it)
         for key in set(TIMING_KEY.values()):
-            ran = [u for u in UNIT_ORDER if TIMING_KEY[u] == key and u in run.unit_timings]
+            ran = [u for u in (*UNIT_ORDER, SHAPE_UNIT) if TIMING_KEY[u] == key and u in run.unit_timings]
             if len(ran) > 1:
                 run.timings.update({f"unit_{u}_s": run.unit_timings[u] for u in ran})
         names = ["complete"] if isinstance(configuration, str) and configuration == "complete" else \
@@ -392,12 +446,19 @@ class Pipeline:
                           timings=timings, candidates=world_model.candidates, unit_calls=list(world_model.unit_calls),
                           deferred=world_model.deferred)
 
-    def _world_objects(self, run: _Run, symbols: list[PerceptualSymbol]) -> list[PerceivedObject]:
-        objects = []
+    def _kept(self, run: _Run, symbols: list[PerceptualSymbol]) -> set[int]:
         kept: set[int] = set()
         for s in selecting(symbols):
             pos = self._positives(run, s.element)
             kept |= pos if s.condition is None else pos & self._positives(run, s.condition)
+        return kept
+
+    def _world_objects(self, run: _Run, symbols: list[PerceptualSymbol]) -> list[PerceivedObject]:
+        objects = []
+        cands = run.segmentation.candidates
+        # the labels the world model holds are checked (`SHAPE_UNIT`); no positive changes with the check
+        self._check_shapes(run, [cands[i] for i in sorted(self._kept(run, symbols)) if ("label", i) in run.askers])
+        kept = self._kept(run, symbols)
         for i, cand in enumerate(run.segmentation.candidates):
             if i not in kept:
                 continue

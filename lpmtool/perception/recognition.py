@@ -77,12 +77,18 @@ def weigh_labels(scores: dict[str, float], fits: dict[str, Registration]) -> tup
 
 def recognise(labels: list[dict], local_points: Sequence[np.ndarray],
               models: dict[str, ShapeModel] | None = None,
-              partly_seen: Callable[[int], bool] | None = None) -> list[dict]:
+              partly_seen: Callable[[int], bool] | None = None, *, check_shapes: bool = True) -> list[dict]:
     """The label element's answers (``label``, ``label_scores`` per candidate) with model evidence where the
     network is unsure; each answer also carries ``label_fit``, the residual (m) of its label's kind, or None
     when no registration ran for it, and ``label_fits`` (kind -> `Registration`, what ran; `pd:6dof` reuses
     them): both kept out of the world model by the pipeline. `partly_seen(i)` (whether the camera saw only part
-    of candidate i; asked only of the candidates `override_shape` would check) keeps a confident label."""
+    of candidate i; asked only of the candidates `override_shape` would check) keeps a confident label.
+
+    `check_shapes=False` leaves `override_shape` for later: the confident shape labels it would check keep the
+    network's answer and carry ``shape_pending`` (True), for the caller to pass to `override_shape` when the
+    label's value matters (`lpmtool.perception.pipeline`: a query for a shape, the geometry and the pose read it,
+    the world model keeps it). The check only trades one shape for another, so an answer to "is it a chips
+    can?" is the same before it as after."""
     models = models or library()
     unsure, asks = [], []
     for i, ans in enumerate(labels):
@@ -95,8 +101,12 @@ def recognise(labels: list[dict], local_points: Sequence[np.ndarray],
             unsure.append(i)
             asks.append(ranked)
     out = [{**ans, "label_fit": None, "label_fits": {}} for ans in labels]
-    out = override_shape(out, local_points, [i for i in range(len(labels)) if i not in set(unsure)], models,
-                         partly_seen)
+    confident = [i for i in range(len(labels)) if i not in set(unsure)]
+    if check_shapes:
+        out = override_shape(out, local_points, confident, models, partly_seen)
+    else:
+        for i in shape_checked(out, confident, models):
+            out[i]["shape_pending"] = True
     if not unsure:
         return out
     # one batch for every unsure candidate and its labels' kinds; each fit depends on its own points only
@@ -125,6 +135,18 @@ def geometry_from_label(geometry: dict, label: dict, models: dict[str, ShapeMode
     return geometry
 
 
+def shape_kinds(models: dict[str, ShapeModel] | None = None) -> list[str]:
+    """The catalogue kinds without a YCB label (cup, cube, gear, ball): the labels `override_shape` trades."""
+    return [k for k, m in (models or library()).items() if m.label is None]
+
+
+def shape_checked(answers: list[dict], confident: Sequence[int], models: dict[str, ShapeModel] | None = None
+                  ) -> list[int]:
+    """The candidates of `confident` whose label `override_shape` checks: those labelled with a shape kind."""
+    shapes = set(shape_kinds(models))
+    return [i for i in confident if answers[i]["label"] in shapes]
+
+
 def override_shape(answers: list[dict], local_points: Sequence[np.ndarray], confident: Sequence[int],
                    models: dict[str, ShapeModel], partly_seen: Callable[[int], bool] | None = None) -> list[dict]:
     """The answers of `confident` candidates labelled with a shape kind (cup, cube, gear, ball: the catalogue kinds
@@ -135,8 +157,8 @@ def override_shape(answers: list[dict], local_points: Sequence[np.ndarray], conf
     lying cup seen as a cube at 0.999, a gear on its edge as a cup): on the 30 benchmark piles, 35 of 309
     such labels were wrong; this rule measured 17 more right, 4 of them lost (2026-12-25). A candidate for which
     `partly_seen(i)` holds keeps its label."""
-    shapes = [k for k, m in models.items() if m.label is None]
-    todo = [i for i in confident if answers[i]["label"] in shapes and not (partly_seen and partly_seen(i))]
+    shapes = shape_kinds(models)
+    todo = [i for i in shape_checked(answers, confident, models) if not (partly_seen and partly_seen(i))]
     if not todo:
         return answers
     out = list(answers)
