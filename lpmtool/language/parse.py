@@ -76,9 +76,13 @@ def all_parses(tokens: list[str], grammar: Grammar | str | None = None) -> list[
 
 @lru_cache(maxsize=16)
 def _parser(g: Grammar) -> nltk.ChartParser:
-    # no wall-clock limit (NLTK 3.10's default is 5 s): on a loaded machine it made the same sentence parse or
-    # fail by the load; the word bounds above keep every parse short instead
-    return nltk.ChartParser(g.cfg, max_time=None)
+    # NLTK's left-corner chart parser: the bottom-up predictions filtered by the grammar's left corners, so
+    # the same parses as `nltk.ChartParser`'s default strategy with fewer edges (the grammars have no empty
+    # productions, which the filter would need to see through): 0.89 ms per corpus instruction against 1.95
+    # (2026-12-25), every tree the same (`tests/test_parse_strategy.py`). No wall-clock limit (NLTK 3.10's
+    # default is 5 s): on a loaded machine it made the same sentence parse or fail by the load; the word bounds
+    # above keep every parse short instead
+    return nltk.parse.chart.LeftCornerChartParser(g.cfg, max_time=None)
 
 
 def _best(tokens: list[str], grammar: Grammar) -> nltk.Tree | None:
