@@ -79,3 +79,14 @@ def test_no_unit_runs_twice_on_a_candidate(frame):
     for unit in ("label", "shape"):
         assert sum(n for u, n, _ in wm.unit_calls if u == unit) <= wm.candidates
     assert sum(n for u, n, _ in wm.unit_calls if u == "label") == wm.candidates
+
+
+def test_the_checks_a_configuration_needs_run_in_one_batch(frame):
+    pipeline, observation, complete = frame
+    # ld:cube on the green ones waits for the check; the yellow ones are kept (pd:3dof|cd:yellow) with the
+    # label ld:sugar_packet computed for them: one batch for both, at the world model's assembly
+    config = ["rd:right", "ld:sugar_packet|cd:yellow", "ld:cube|cd:green", "pd:3dof|cd:yellow", "pd:6dof|cd:green"]
+    wm = pipeline.perceive(observation, config, defer_6dof=True)
+    assert [u for u, n, _ in wm.unit_calls if n and u in ("label", "shape")] == ["label", "shape"]
+    for oid, got in _labels(wm).items():
+        assert got == (complete[oid].get("label"), complete[oid].get("label_scores")), oid

@@ -75,6 +75,7 @@ NEEDS: dict[str, tuple[str, ...]] = {"pose6": ("label", "geometry"), "geometry":
 #: same before the check as after it (the check trades one shape for another), so a configuration that asks only
 #: for YCB labels checks only the candidates it keeps; every label the world model holds is checked.
 SHAPE_UNIT = "shape"
+_SHAPES = frozenset(recognition.shape_kinds())
 PREPARATION_TIMING_KEY = {"points": "points_s", "extent": "extent_s", "obb": "obb_s"}
 
 
@@ -278,6 +279,10 @@ class Pipeline:
 
     def _execute(self, run: _Run, wanted: dict[str, set[int]]) -> None:
         cands = run.segmentation.candidates
+        wanted = dict(wanted)  # the units a unit needs run with the configuration's own, one batch each
+        for unit, needs in NEEDS.items():
+            for need in needs if unit in wanted else ():
+                wanted[need] = wanted.get(need, set()) | wanted[unit]
         for unit in UNIT_ORDER:
             todo = sorted(wanted.get(unit, set()) - set(run.results.get(unit, {})))
             if unit not in wanted:
@@ -288,36 +293,50 @@ class Pipeline:
             if done:
                 todo = [i for i in todo if f"pose_{unit}" not in cands[i].cache]
                 run.positives.clear()
+            if not todo:
+                continue
             batch = [cands[i] for i in todo]
             self._needs(run, unit, todo)
             self._prepare(run, unit, batch)
             if unit in NEEDS:  # the geometry and the 6-DOF pose read the label's checked value
-                self._check_shapes(run, batch)
+                self._settle(run, batch)
             started = time.perf_counter()
             out = self._unit(unit, run)(batch) if todo else []
             self._time(run, TIMING_KEY[unit], unit, time.perf_counter() - started, len(todo))
             run.results.setdefault(unit, {}).update(zip(todo, out, strict=True))
             if todo:
                 run.positives.clear()
-            if unit == "label":  # (on every asked candidate: a session's memory may hold unchecked answers)
-                self._check_shapes(run, [cands[i] for i in sorted(wanted[unit]) if self._wants_shape(run, i)])
 
     # -- positives -------------------------------------------------------------------------------------
-    @staticmethod
-    def _positives(run: _Run, element: Element) -> frozenset[int]:
+    def _positives(self, run: _Run, element: Element, *, settled: bool = True) -> frozenset[int]:
         """The candidates positive for `element` on the run's results so far (computed once per element until a
-        unit adds results: the world model's assembly asks it for every candidate and property)."""
-        got = run.positives.get(element.name)
+        unit adds results: the world model's assembly asks it for every candidate and property). For a shape
+        label (``ld:gear``) the shape checks it waits for run first; ``settled=False`` does not run them and
+        counts every unchecked shape label as positive instead (a superset: the check trades shapes only)."""
+        shape = element.family == "ld" and element.value in _SHAPES
+        name = element.name if settled or not shape else f"unchecked:{element.name}"
+        got = run.positives.get(name)
         if got is None:
+            if shape and settled:
+                self._settle(run)
             key = DISCRETE_PROPERTY.get(element.family)
-            got = run.positives[element.name] = frozenset(
+            cands = run.segmentation.candidates
+            got = run.positives[name] = frozenset(
                 i for i, props in run.results.get(run.unit(element), {}).items()
-                if key is None or props.get(key) == element.value)
+                if key is None or props.get(key) == element.value
+                or (shape and not settled and props.get(key) in _SHAPES and cands[i].cache.get("shape_pending")))
         return got
 
-    @classmethod
-    def _positive(cls, run: _Run, element: Element, i: int) -> bool:
-        return i in cls._positives(run, element)
+    def _positive(self, run: _Run, element: Element, i: int) -> bool:
+        return i in self._positives(run, element)
+
+    def _settle(self, run: _Run, extra: Sequence[Candidate] = ()) -> None:
+        """One batch of shape checks: the unchecked labels a shape query asked for, and those of `extra`."""
+        cands = run.segmentation.candidates
+        todo = [cands[i] for i in sorted(run.results.get("label", {}))
+                if cands[i].cache.get("shape_pending") and self._wants_shape(run, i)]
+        mine = {id(c) for c in todo}
+        self._check_shapes(run, todo + [c for c in extra if id(c) not in mine])
 
     # -- the public call ---------------------------------------------------------------------------------
     def perceive(self, observation: Observation, configuration: str | Sequence[PerceptualSymbol | str], *,
@@ -446,18 +465,21 @@ class Pipeline:
                           timings=timings, candidates=world_model.candidates, unit_calls=list(world_model.unit_calls),
                           deferred=world_model.deferred)
 
-    def _kept(self, run: _Run, symbols: list[PerceptualSymbol]) -> set[int]:
+    def _kept(self, run: _Run, symbols: list[PerceptualSymbol], *, settled: bool = True) -> set[int]:
         kept: set[int] = set()
         for s in selecting(symbols):
-            pos = self._positives(run, s.element)
-            kept |= pos if s.condition is None else pos & self._positives(run, s.condition)
+            pos = self._positives(run, s.element, settled=settled)
+            kept |= pos if s.condition is None else pos & self._positives(run, s.condition, settled=settled)
         return kept
 
     def _world_objects(self, run: _Run, symbols: list[PerceptualSymbol]) -> list[PerceivedObject]:
         objects = []
         cands = run.segmentation.candidates
-        # the labels the world model holds are checked (`SHAPE_UNIT`); no positive changes with the check
-        self._check_shapes(run, [cands[i] for i in sorted(self._kept(run, symbols)) if ("label", i) in run.askers])
+        # the labels the world model holds are checked (`SHAPE_UNIT`), with those a shape query waits for, in one
+        # batch: the candidates it may keep (counting an unchecked shape label positive for every shape), then
+        # the ones it keeps
+        maybe = self._kept(run, symbols, settled=False)
+        self._settle(run, [cands[i] for i in sorted(maybe) if ("label", i) in run.askers])
         kept = self._kept(run, symbols)
         for i, cand in enumerate(run.segmentation.candidates):
             if i not in kept:
