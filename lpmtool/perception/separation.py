@@ -116,8 +116,9 @@ def boundary_pixels(depth: np.ndarray, rgb: np.ndarray, camera, region: tuple[in
         stepped = np.abs(flat_z[centre + (offset[1] * width + offset[0])] - flat_z[centre - (offset[1] * width
                                                                                           + offset[0])])
         cue = (behind > p["concavity"]) | (stepped > p["step"])
-        if p["jump"] < 1.0:
-            cue |= _neighbour_jump(flat_z, centre, width, offset, (r0, c0), k) > p["jump"]
+        if p["jump"] < 1.0:  # (only a colour edge reads the cue: the depth step is measured there alone)
+            ask = np.flatnonzero(colour_edge & ~cue)
+            cue[ask] = _neighbour_jump(flat_z, centre[ask], width, offset, (r0, c0), k) > p["jump"]
         hit = centre[(cue & colour_edge) | (behind > p["crease"])]
         out.ravel()[hit] = True
     return out
