@@ -229,6 +229,30 @@ def _fixture_in_a_row(directory: Path):
     return read_example(closer)
 
 
+def _fixture_spread(directory: Path):
+    """The fixture with its blocks 0.45 m apart (b1, b2, b3 at x = 1.0, y = 0.55, 0.1, -0.35): beyond LINE_STEP."""
+    spread = directory / "spread" / "example_0001.xml"
+    spread.parent.mkdir()
+    spread.write_text(FIXTURE.read_text().replace('position="1.0,0.4,0.74"', 'position="1.0,0.55,0.74"')
+                      .replace('position="1.0,-0.2,0.74"', 'position="1.0,-0.35,0.74"'))
+    return read_example(spread)
+
+
+def test_a_row_of_spaced_blocks_is_a_line():
+    """Blocks 0.3 m apart at one distance from the robot (the fixture's b1, b2, b3) are a row: a row of seven
+    blocks spread across the table leaves gaps of 0.2 to 0.4 m between neighbours; a group needs them closer."""
+    from lpmtool.h2sl.symbols import clusters, geometry, lines
+
+    ex = read_example(FIXTURE)
+    geo = geometry(ex.world, ex.types)
+    b = tuple(sorted(geo.ids.index(i) for i in ("b1", "b2", "b3")))
+    assert lines(geo) == {b: "row"}
+    assert clusters(geo) == []
+    space = world_space(ex.world, ex.types)
+    line_of = dict(zip(space.names, space.attributes["line"], strict=True))
+    assert line_of["container:row{b1,b2,b3}"] == "line:row,yes"
+
+
 def test_the_space_holds_a_run_of_a_line_no_extreme_set_gives(tmp_path):
     """'the two nearest blocks in the column': a column at one side of the world, its two nearest blocks are
     neither the two nearest of the world nor the two most to one side."""
@@ -238,7 +262,7 @@ def test_the_space_holds_a_run_of_a_line_no_extreme_set_gives(tmp_path):
     geo = WorldGeometry(ids=[f"b{i}" for i in range(7)], xy=xy, blocks=np.arange(7), hands=np.zeros(0, int))
     sets = candidate_sets(geo)
     assert (0, 1) in sets and (2, 3) in sets and (0, 1, 2, 3) in sets
-    ex = read_example(FIXTURE)  # b1, b2, b3 at x = 1.0, y = 0.4, 0.1, -0.2: 0.3 apart, at LINE_STEP: no line
+    ex = _fixture_spread(tmp_path)  # b1, b2, b3 at x = 1.0, y = 0.55, 0.1, -0.35: 0.45 apart, no line
     space = world_space(ex.world, ex.types)
     line_of = dict(zip(space.names, space.attributes["line"], strict=True))
     assert line_of["container:row{b1,b2,b3}"] == "line:no,no"

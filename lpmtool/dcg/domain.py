@@ -37,7 +37,10 @@ class Domain(Protocol):
     - ``lexicon_factory() -> Lexicon`` [`Lexicon`]: the word-to-value lexicon the engine fits;
     - ``training_weights(space, children, targets, rng) -> weights`` [none]: per-candidate training weights (0
       drops a row);
-    - ``release_space(space)`` [none]: free a training space's domain-side memos once its rows are built.
+    - ``release_space(space)`` [none]: free a training space's domain-side memos once its rows are built;
+    - ``constrain_assignments(space, phrase, log_odds, best) -> best`` [none]: at inference, a phrase's k best
+      assignments `best` ((log-probability, expressed indices), best first) under one child combination, whose
+      candidates have `log_odds`, rewritten to those the domain admits (rescored, best first).
     """
 
     phrase_templates: tuple[str, ...]
@@ -62,6 +65,7 @@ OPTIONAL_HOOKS: dict[str, Any] = {
     "lexicon_factory": Lexicon,
     "training_weights": None,
     "release_space": None,
+    "constrain_assignments": None,
 }
 
 

@@ -396,6 +396,9 @@ class DCG:
         # the k best assignments once per distinct combination (combinations with the same child groundings
         # have the same log-odds)
         best = k_best_assignments_batch(log_odds, width)
+        constrain = hook_of(self.domain, "constrain_assignments")
+        if constrain is not None:  # (the domain's admissible assignments: `Domain`)
+            best = [constrain(space, p, log_odds[d], b) for d, b in enumerate(best)]
         # candidates as plain tuples (score, expressed, choice, children's): only the beam becomes Solutions
         found = []
         for (combo_score, choice), (_, _, chosen, d) in zip(combos, rows, strict=True):

@@ -25,6 +25,7 @@ import numpy as np
 from lpmtool.dcg.hashing import token
 from lpmtool.dcg.lexicon import Lexicon
 from lpmtool.dcg.space import SymbolSpace
+from lpmtool.h2sl.conventions import constrained
 from lpmtool.h2sl.symbols import (
     CONTAINER_TYPES,
     DIRECTIONS,
@@ -76,8 +77,10 @@ class H2slDomain:
     phrase_templates = ("type", "words", "pos", "rule", "child_types", "child_groundings")
     summary_attributes = ("kind", "rel")
 
-    def __init__(self, *, seed_lexicon: bool = True, positive_weight: float = 1.0) -> None:
+    def __init__(self, *, seed_lexicon: bool = True, positive_weight: float = 1.0,
+                 plural_container: bool = True) -> None:
         self.engine: Any = None
+        self.plural_container = plural_container
         self._serial = next(_SERIALS)  # (what the context memo of a space shared by several models keys on)
         self.seed_lexicon = seed_lexicon
         self.positive_weight = positive_weight
@@ -101,6 +104,12 @@ class H2slDomain:
             cached = world_space(world, types)
             object.__setattr__(world, key, cached)
         return cached
+
+    def constrain_assignments(self, space: SymbolSpace, phrase: Phrase, log_odds: np.ndarray,
+                              best: list[tuple[float, tuple[int, ...]]]) -> list[tuple[float, tuple[int, ...]]]:
+        """Each phrase's assignments keep h2sl's container convention (`lpmtool.h2sl.conventions`), unless
+        `plural_container` is off."""
+        return constrained(space, log_odds, best) if self.plural_container else best
 
     @staticmethod
     def release_space(space: SymbolSpace) -> None:
@@ -142,6 +151,7 @@ class H2slDomain:
         sets: list[np.ndarray] = []
         objects: set[int] = set()
         attrs = space.attributes
+        ordinal = False  # a child's object property said an ordinal ("[the first block] in front of the robot")
         for _, idx in children:
             for i in idx.tolist():
                 kind = ex["kinds"][i]
@@ -156,6 +166,7 @@ class H2slDomain:
                 if k is not None:
                     idxs.add(int(k[4:]))
                     child_said.add(k)
+                    ordinal |= kind == "object_property"
                 if n is not None:
                     nums.add(int(n[4:]))
                     child_said.add(n)
@@ -163,7 +174,10 @@ class H2slDomain:
                     sets.append(np.array(ex["members"][i], dtype=np.int64))
                 elif kind == "object":
                     objects.add(ex["members"][i][0])
-        return {"rels": [r for r in ORDERED if r in rels], "idxs": sorted(idxs) or [1], "nums": sorted(nums),
+        ordered = [r for r in ORDERED if r in rels]
+        if not ordered and ordinal:
+            ordered = ["near"]  # an ordinal without a direction counts outward from the robot
+        return {"rels": ordered, "idxs": sorted(idxs) or [1], "nums": sorted(nums),
                 "sets": sets, "objects": objects, "shapes": shapes,
                 "said": said, "child_said": child_said}
 

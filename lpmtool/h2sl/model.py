@@ -29,7 +29,8 @@ class H2slModel:
 
     def fit(self, examples: Sequence[H2slExample]) -> H2slModel:
         t0 = time.perf_counter()
-        domain = H2slDomain(seed_lexicon=self.seed_lexicon, positive_weight=self.positive_weight)
+        domain = H2slDomain(seed_lexicon=self.seed_lexicon, positive_weight=self.positive_weight,
+                             plural_container=self.plural_container)
         self.dcg_ = DCG(domain, beam_width=self.beam_width, C=self.C, random_state=self.random_state,
                         max_iter=self.max_iter)
         domain.engine = self.dcg_

@@ -33,6 +33,7 @@ import numpy as np
 from scipy.sparse.csgraph import connected_components
 
 from lpmtool.dcg.space import SymbolSpace
+from lpmtool.h2sl.conventions import joint_tables
 from lpmtool.world_model import WorldModel
 
 RELATIONS = ("left", "right", "front", "back", "near", "far", "center", "side", "na")
@@ -51,7 +52,8 @@ OBJECT_TYPE = "block"
 #: gold row or column of the corpus that is a whole line is one (measured over the corpus's 694 gold containers:
 #: 48 of its 48 columns, against 17 with h2sl's), a choice of symbol generation, not a learned weight
 LINE_WIDTH = 0.15
-LINE_STEP = 0.30
+LINE_STEP = 0.40
+GROUP_STEP = 0.30
 
 ATTRIBUTES = ("kind", "rel", "idx", "num", "ctype", "otype", "size", "set", "shape", "fits", "scope", "line")
 TOKEN_ATTRIBUTES = ("kind", "rel", "idx", "num", "ctype", "otype", "size", "shape", "fits", "scope", "line")
@@ -130,13 +132,13 @@ def lines(geo: WorldGeometry) -> dict[tuple[int, ...], str]:
 
 
 def clusters(geo: WorldGeometry) -> list[tuple[int, ...]]:
-    """The world's groups of blocks: the connected sets of at least two blocks, each within `LINE_STEP` of
+    """The world's groups of blocks: the connected sets of at least two blocks, each within `GROUP_STEP` of
     another ("the group of eight blocks": eight blocks together, two apart)."""
     b = geo.blocks
     if b.size < 2:
         return []
     xy = geo.xy[b]
-    _, label = connected_components(np.linalg.norm(xy[:, None] - xy[None], axis=2) < LINE_STEP, directed=False)
+    _, label = connected_components(np.linalg.norm(xy[:, None] - xy[None], axis=2) < GROUP_STEP, directed=False)
     return [tuple(sorted(b[label == c].tolist())) for c in np.unique(label) if (label == c).sum() >= 2]
 
 
@@ -257,7 +259,7 @@ def world_space(world: WorldModel, types: dict[str, str]) -> SymbolSpace:
         ctype = rows[row]["ctype"][6:]
         if in_line.get(members[row]) == ctype or (ctype == "group" and members[row] in groups):
             line_rows.setdefault(ctype, []).append(row)
-    extra = {"geometry": geo, "members": members, "sizes": np.array([len(m) for m in members]),
+    extra = {"geometry": geo, "members": members, "joint": joint_tables(kinds, members, frozenset(geo.blocks.tolist())), "sizes": np.array([len(m) for m in members]),
              "line_rows": {t: np.array(r, dtype=np.int64) for t, r in line_rows.items()}, "kinds": kinds, "object_rows": np.flatnonzero(kinds == "object"),
              "container_rows": container_rows, "membership": membership, "set_rows": set_rows,
              "slot_values": {slot: np.array([r.get(slot) or "" for r in rows]) for slot in ("rel", "idx", "num", "ctype")}}
