@@ -25,7 +25,7 @@ import numpy as np
 from lpmtool.dcg.hashing import token
 from lpmtool.dcg.lexicon import Lexicon
 from lpmtool.dcg.space import SymbolSpace
-from lpmtool.h2sl.conventions import constrained
+from lpmtool.h2sl.conventions import constrained, head_number
 from lpmtool.h2sl.symbols import (
     CONTAINER_TYPES,
     DIRECTIONS,
@@ -40,8 +40,9 @@ from lpmtool.language import Phrase
 
 #: relations with an order over objects (the ones a rank or a top-N can use)
 ORDERED = (*DIRECTIONS, "center")
-N_CONTEXT = 9
+N_CONTEXT = 10
 _T = {s: np.uint64(token(s)) for s in (
+    "ctx:size_said", "ctx:size_other", "ctx:all_count_said", "ctx:all_count_other",
     "ctx:line", "ctx:line_fits", "ctx:line_misfits", "ctx:o_in_fitting_line",
     "ctx:o_in_child", "ctx:o_in_child+said", "ctx:o_said", "ctx:o_said_outside", "ctx:c_subset_child", "ctx:ref=child", "ctx:ref=all",
     *(f"ctx:said_{a}@{w}" for a in ("all", "some") for w in ("words", "child")),
@@ -78,9 +79,10 @@ class H2slDomain:
     summary_attributes = ("kind", "rel")
 
     def __init__(self, *, seed_lexicon: bool = True, positive_weight: float = 1.0,
-                 plural_container: bool = True) -> None:
+                 plural_container: bool = True, number_agreement: bool = True) -> None:
         self.engine: Any = None
         self.plural_container = plural_container
+        self.number_agreement = number_agreement
         self._serial = next(_SERIALS)  # (what the context memo of a space shared by several models keys on)
         self.seed_lexicon = seed_lexicon
         self.positive_weight = positive_weight
@@ -109,7 +111,18 @@ class H2slDomain:
                               best: list[tuple[float, tuple[int, ...]]]) -> list[tuple[float, tuple[int, ...]]]:
         """Each phrase's assignments keep h2sl's container convention (`lpmtool.h2sl.conventions`), unless
         `plural_container` is off."""
-        return constrained(space, log_odds, best) if self.plural_container else best
+        if not self.plural_container:
+            return best
+        number = head_number(phrase, self._collective) if self.number_agreement else None
+        return constrained(space, log_odds, best, number)
+
+    def _collective(self, word: str) -> bool:
+        """Does the word name a set ("row", "column", "group": a container type in the seed or the learned
+        lexicon)?"""
+        if self.seed_lexicon and any(slot == "ctype" for slot, _ in SEED_MEANINGS.get(word, ())):
+            return True
+        lexicon = getattr(self.engine, "lexicon_", None)
+        return lexicon is not None and "ctype" in lexicon.expected([word])
 
     @staticmethod
     def release_space(space: SymbolSpace) -> None:
@@ -144,6 +157,7 @@ class H2slDomain:
     def _facts(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]]) -> dict:
         ex = space.extra
         rels, idxs, nums, ctypes = self._word_facts(phrase)
+        word_nums = set(nums)
         said = ({f"rel:{r}" for r in rels} | {f"idx:{k}" for k in idxs} | {f"num:{n}" for n in nums}
                 | {f"ctype:{t}" for t in ctypes})
         child_said: set[str] = set()
@@ -179,7 +193,7 @@ class H2slDomain:
             ordered = ["near"]  # an ordinal without a direction counts outward from the robot
         return {"rels": ordered, "idxs": sorted(idxs) or [1], "nums": sorted(nums),
                 "sets": sets, "objects": objects, "shapes": shapes,
-                "said": said, "child_said": child_said}
+                "said": said, "child_said": child_said, "word_nums": sorted(word_nums)}
 
     # ---- context tokens -----------------------------------------------------------------------------------
     def context_tokens(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
@@ -201,6 +215,7 @@ class H2slDomain:
         _order_tokens(ex, facts, where, out)
         _said_tokens(ex, facts, out)
         _line_tokens(ex, facts, out)
+        _count_tokens(ex, facts, out)
         if facts["sets"]:
             _subset_tokens(ex, facts["sets"], out)
         out.flags.writeable = False
@@ -301,3 +316,17 @@ def _subset_tokens(ex: dict, sets: list[np.ndarray], out: np.ndarray) -> None:
         inside[s] = True
         subset |= ~(membership & ~inside).any(axis=1) & (sizes < s.size)
     out[ex["container_rows"][subset], 0] = _T["ctx:c_subset_child"]
+
+
+def _count_tokens(ex: dict, facts: dict, out: np.ndarray) -> None:
+    """Column 9, when the phrase's own words say a number ("five blocks"): a container holds that many blocks or
+    another number (`size_said` / `size_other`), and the world's blocks are, in all, that many or another
+    number (`all_count_said` / `all_count_other`: "seven blocks" in a world of seven blocks can be all of them,
+    "five blocks" in a world of ten is an abstract container)."""
+    nums = facts["word_nums"]
+    if not nums:
+        return
+    rows = ex["container_rows"]
+    out[rows, 9] = np.where(np.isin(ex["sizes"][rows], nums), _T["ctx:size_said"], _T["ctx:size_other"])
+    blocks = ex["geometry"].blocks
+    out[ex["object_rows"][blocks], 9] = _T["ctx:all_count_said" if blocks.size in nums else "ctx:all_count_other"]
