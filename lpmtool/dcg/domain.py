@@ -38,9 +38,10 @@ class Domain(Protocol):
     - ``training_weights(space, children, targets, rng) -> weights`` [none]: per-candidate training weights (0
       drops a row);
     - ``release_space(space)`` [none]: free a training space's domain-side memos once its rows are built;
-    - ``constrain_assignments(space, phrase, log_odds, best) -> best`` [none]: at inference, a phrase's k best
-      assignments `best` ((log-probability, expressed indices), best first) under one child combination, whose
-      candidates have `log_odds`, rewritten to those the domain admits (rescored, best first).
+    - ``constrain_assignments(space, phrase, children, log_odds, best) -> best`` [none]: at inference, a
+      phrase's k best assignments per distinct child combination (`best[d]`: (log-probability, expressed
+      indices), best first; `children[d]`: (child phrase, its expressed indices); `log_odds[d]`: its
+      candidates' log-odds) rewritten to those the domain admits (rescored, best first).
     """
 
     phrase_templates: tuple[str, ...]

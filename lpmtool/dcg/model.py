@@ -398,7 +398,10 @@ class DCG:
         best = k_best_assignments_batch(log_odds, width)
         constrain = hook_of(self.domain, "constrain_assignments")
         if constrain is not None:  # (the domain's admissible assignments: `Domain`)
-            best = [constrain(space, p, log_odds[d], b) for d, b in enumerate(best)]
+            chosen_of = {d: chosen for _, _, chosen, d in rows}
+            children = [[(c, run.as_indices(s.expressed)) for c, s in zip(p.children, chosen_of[d], strict=True)]
+                        for d in range(len(best))]
+            best = constrain(space, p, children, np.atleast_2d(log_odds), best)
         # candidates as plain tuples (score, expressed, choice, children's): only the beam becomes Solutions
         found = []
         for (combo_score, choice), (_, _, chosen, d) in zip(combos, rows, strict=True):

@@ -9,7 +9,7 @@ trained on), keep two containers of different types over them, or keep a contain
 blocks. Under the constraint the blocks and the containers of blocks are decided jointly: one of the options
 "no block", "one block", "a container and exactly its blocks"; every other candidate stays independent. The
 k best assignments under the constraint are exact: the k best joint options (each scored by its log-odds sum)
-combined with the k best assignments of the independent candidates (`k_best_assignments`).
+combined with the k best assignments of the independent candidates (`k_best_assignments_batch`).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from lpmtool.dcg.search import k_best_assignments
+from lpmtool.dcg.search import k_best_assignments_batch
 from lpmtool.dcg.space import SymbolSpace
 from lpmtool.language import Phrase
 
@@ -39,14 +39,15 @@ def joint_tables(kinds: np.ndarray, members: list[tuple[int, ...]], blocks: froz
     rest[block_rows] = False
     rest[container_rows] = False
     return {"block_rows": block_rows, "container_rows": container_rows, "holds": holds,
-            "rest_rows": np.flatnonzero(rest)}
+            "joint_rows": np.concatenate([block_rows, container_rows]), "rest_rows": np.flatnonzero(rest)}
 
 
-def _joint_options(tables: dict, z: np.ndarray, k: int, number: str | None = None
-                   ) -> list[tuple[float, tuple[int, ...]]]:
+def _joint_options(tables: dict, z: np.ndarray, k: int, number: str | None = None,
+                   within: np.ndarray | None = None) -> list[tuple[float, tuple[int, ...]]]:
     """The k best options for the blocks and the containers of blocks, as (log-odds sum, rows): none, one
     block, or a container with exactly its blocks (ties: in that order, then by row); `number` ``one`` leaves
-    out the containers, ``many`` the single blocks (`head_number`)."""
+    out the containers, ``many`` the single blocks (`head_number`); `within` (per block) leaves out every option
+    holding a block outside it (`partitive_domain`)."""
     blocks, containers, holds = tables["block_rows"], tables["container_rows"], tables["holds"]
     zb = z[blocks]
     values = np.concatenate([[0.0], zb, z[containers] + holds @ zb])
@@ -54,6 +55,9 @@ def _joint_options(tables: dict, z: np.ndarray, k: int, number: str | None = Non
         values[1 + blocks.size:] = -np.inf
     elif number == "many":
         values[1:1 + blocks.size] = -np.inf
+    if within is not None:  # (a block outside the partitive domain: no option holds it)
+        values[1:1 + blocks.size][~within] = -np.inf
+        values[1 + blocks.size:][(holds[:, ~within] > 0).any(axis=1)] = -np.inf
     order = np.argsort(-values, kind="stable")[:k]
     out = []
     for o in order.tolist():
@@ -70,17 +74,21 @@ def _joint_options(tables: dict, z: np.ndarray, k: int, number: str | None = Non
     return out
 
 
-def constrained_k_best(tables: dict, z: np.ndarray, k: int, number: str | None = None
+def constrained_k_best(tables: dict, z: np.ndarray, k: int, number: str | None = None,
+                       within: np.ndarray | None = None, rest_best: list | None = None
                        ) -> list[tuple[float, tuple[int, ...]]]:
     """The k most probable assignments (log-probability, expressed rows sorted) of independent binary variables
-    with log-odds `z`, among those that keep the container convention (and the head noun's `number`)."""
-    joint = np.concatenate([tables["block_rows"], tables["container_rows"]])
+    with log-odds `z`, among those that keep the container convention (and the head noun's `number`, and the
+    partitive domain `within`). `rest_best`: the k best assignments of the other candidates (`rest_rows`
+    positions), if the caller has them."""
     rest = tables["rest_rows"]
     # log P = Σ_j log σ(−z_j) + Σ_{j expressed} z_j: the joint part's base plus its option's log-odds sum
-    joint_base = float(-np.logaddexp(0.0, z[joint]).sum())
-    options = _joint_options(tables, z, k, number)
-    rest_best = [(s, tuple(rest[list(e)].tolist())) for s, e in k_best_assignments(z[rest], k)]
-    pairs = [(rs + joint_base + js, tuple(sorted(re + je))) for rs, re in rest_best for js, je in options]
+    joint_base = float(-np.logaddexp(0.0, z[tables["joint_rows"]]).sum())
+    options = _joint_options(tables, z, k, number, within)
+    if rest_best is None:
+        rest_best = k_best_assignments_batch(z[rest][None], k)[0]
+    pairs = [(rs + joint_base + js, tuple(sorted(rest[list(re)].tolist() + list(je))))
+             for rs, re in rest_best for js, je in options]
     return heapq.nsmallest(k, pairs, key=lambda p: (-p[0], p[1]))
 
 
@@ -101,11 +109,31 @@ def head_number(phrase: Phrase, collective: Callable[[str], bool]) -> str | None
     return None
 
 
-def constrained(space: SymbolSpace, log_odds: np.ndarray, best: list[tuple[float, tuple[int, ...]]],
-                number: str | None = None) -> list[tuple[float, tuple[int, ...]]]:
-    """The engine's k best assignments `best` replaced by the k best that keep the convention and agree with
-    the head noun's `number`."""
+def partitive_domain(space: SymbolSpace, children: list[tuple[Phrase, np.ndarray]]) -> np.ndarray | None:
+    """Per block (`joint_tables` order), is it in a container of blocks a prepositional child expressed ("the
+    farthest block [of the column]", "the two nearest blocks [in the column of four blocks]")? None when no such
+    child expressed one. What a phrase picks out of a set its preposition names is in that set (167 of 167
+    such phrases of the corpus)."""
+    tables = space.extra["joint"]
+    containers = set(tables["container_rows"].tolist())
+    rows = [i for child, idx in children if child.type == "PP" for i in idx.tolist() if i in containers]
+    if not rows:
+        return None
+    members = {m for r in rows for m in space.extra["members"][r]}
+    return np.array([space.extra["members"][b][0] in members for b in tables["block_rows"].tolist()])
+
+
+def constrained(space: SymbolSpace, log_odds: np.ndarray, best: list[list[tuple[float, tuple[int, ...]]]],
+                number: str | None = None, within: list[np.ndarray | None] | None = None
+                ) -> list[list[tuple[float, tuple[int, ...]]]]:
+    """The engine's k best assignments per child combination (`best[d]`, under the log-odds `log_odds[d]`)
+    replaced by the k best that keep the convention, agree with the head noun's `number` and stay within each
+    combination's partitive domain (`within[d]`)."""
     tables = space.extra["joint"]
     if tables["block_rows"].size < 2:
         return best
-    return constrained_k_best(tables, np.asarray(log_odds, dtype=float), len(best), number)
+    z = np.asarray(log_odds, dtype=float)
+    k = max(len(b) for b in best)
+    rest = k_best_assignments_batch(np.ascontiguousarray(z[:, tables["rest_rows"]]), k)
+    within = within or [None] * len(best)
+    return [constrained_k_best(tables, z[d], len(best[d]), number, within[d], rest[d]) for d in range(len(best))]

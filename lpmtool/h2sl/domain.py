@@ -25,7 +25,7 @@ import numpy as np
 from lpmtool.dcg.hashing import token
 from lpmtool.dcg.lexicon import Lexicon
 from lpmtool.dcg.space import SymbolSpace
-from lpmtool.h2sl.conventions import constrained, head_number
+from lpmtool.h2sl.conventions import constrained, head_number, partitive_domain
 from lpmtool.h2sl.symbols import (
     CONTAINER_TYPES,
     DIRECTIONS,
@@ -79,10 +79,11 @@ class H2slDomain:
     summary_attributes = ("kind", "rel")
 
     def __init__(self, *, seed_lexicon: bool = True, positive_weight: float = 1.0,
-                 plural_container: bool = True, number_agreement: bool = True) -> None:
+                 plural_container: bool = True, number_agreement: bool = True, partitive: bool = True) -> None:
         self.engine: Any = None
         self.plural_container = plural_container
         self.number_agreement = number_agreement
+        self.partitive = partitive
         self._serial = next(_SERIALS)  # (what the context memo of a space shared by several models keys on)
         self.seed_lexicon = seed_lexicon
         self.positive_weight = positive_weight
@@ -107,14 +108,16 @@ class H2slDomain:
             object.__setattr__(world, key, cached)
         return cached
 
-    def constrain_assignments(self, space: SymbolSpace, phrase: Phrase, log_odds: np.ndarray,
-                              best: list[tuple[float, tuple[int, ...]]]) -> list[tuple[float, tuple[int, ...]]]:
-        """Each phrase's assignments keep h2sl's container convention (`lpmtool.h2sl.conventions`), unless
-        `plural_container` is off."""
+    def constrain_assignments(self, space: SymbolSpace, phrase: Phrase,
+                              children: list[list[tuple[Phrase, np.ndarray]]], log_odds: np.ndarray,
+                              best: list[list[tuple[float, tuple[int, ...]]]]) -> list[list[tuple[float, tuple[int, ...]]]]:
+        """Each phrase's assignments keep h2sl's container convention, the head noun's number and the partitive
+        domain (`lpmtool.h2sl.conventions`), each unless switched off (`plural_container` turns off all three)."""
         if not self.plural_container:
             return best
         number = head_number(phrase, self._collective) if self.number_agreement else None
-        return constrained(space, log_odds, best, number)
+        within = [partitive_domain(space, c) for c in children] if self.partitive else None
+        return constrained(space, log_odds, best, number, within)
 
     def _collective(self, word: str) -> bool:
         """Does the word name a set ("row", "column", "group": a container type in the seed or the learned

@@ -28,11 +28,13 @@ class H2slModel:
     positive_weight: float = 1.0  # the training weight of an expressed candidate (`H2slDomain.training_weights`)
     plural_container: bool = True  # a phrase of several blocks names their one container (`conventions`)
     number_agreement: bool = True  # a singular head noun grounds to one block at most, a plural to no single one
+    partitive: bool = True  # the blocks of a phrase with a prepositional child's container are among its blocks
 
     def fit(self, examples: Sequence[H2slExample]) -> H2slModel:
         t0 = time.perf_counter()
         domain = H2slDomain(seed_lexicon=self.seed_lexicon, positive_weight=self.positive_weight,
-                             plural_container=self.plural_container, number_agreement=self.number_agreement)
+                             plural_container=self.plural_container, number_agreement=self.number_agreement,
+                             partitive=self.partitive)
         self.dcg_ = DCG(domain, beam_width=self.beam_width, C=self.C, random_state=self.random_state,
                         max_iter=self.max_iter)
         domain.engine = self.dcg_
@@ -49,7 +51,7 @@ class H2slModel:
         log_odds = None
         if self.nonempty_root and not root:
             log_odds = self._root_log_odds(example, inference)
-            root = self._best_nonempty(example, log_odds)
+            root = self._best_nonempty(example, inference, log_odds)
         if self.plural_container:
             root = self._one_container(example, inference, root, log_odds)
         if root != inference.root:
@@ -58,12 +60,14 @@ class H2slModel:
         inference.total_s += time.perf_counter() - t0
         return inference
 
-    def _best_nonempty(self, example: H2slExample, log_odds: np.ndarray) -> list[str]:
+    def _best_nonempty(self, example: H2slExample, inference: Inference, log_odds: np.ndarray) -> list[str]:
         """The root's most likely non-empty assignment under the children's solution, among those the domain
         admits (`H2slDomain.constrain_assignments`): the best assignment is empty, so the second best is the
         best non-empty one (without a constraint: the single most likely candidate)."""
         space = self._space(example)
-        two = self.dcg_.domain.constrain_assignments(space, example.tree, log_odds, k_best_assignments(log_odds, 2))
+        children = [(c, np.unique(space.indices(inference.nodes[c.address]))) for c in example.tree.children]
+        two = self.dcg_.domain.constrain_assignments(space, example.tree, [children], log_odds[None],
+                                                     [k_best_assignments(log_odds, 2)])[0]
         expressed = next((e for _, e in two if e), (int(np.argmax(log_odds)),))
         return [space.names[i] for i in expressed]
 
