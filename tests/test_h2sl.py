@@ -274,29 +274,14 @@ def test_the_space_holds_a_run_of_a_line_no_extreme_set_gives(tmp_path):
     assert line_of["container:row{b1,b2}"] == "line:run-row,yes"
 
 
-def test_a_root_of_several_blocks_names_exactly_one_container_over_them(tmp_path):
+def test_the_container_convention_switched_off_leaves_the_dcgs_own_root(tmp_path):
+    """(Kept by every phrase when on: tests/test_h2sl_conventions.py.)"""
     examples = read_corpus(write_corpus(tmp_path, n_worlds=2, seed=2)[0].parent)
-    model = H2slModel().fit(examples[:6])
+    model = H2slModel(plural_container=False, nonempty_root=False).fit(examples[:6])
     e = next(x for x in examples[6:] if x.instruction == "two blocks on the right")
-    inf = model.ground(e)
-    space = model._space(e)
-    pair = [n for n in e.root if n.startswith("object:")]
-    ids = ",".join(sorted(n[7:] for n in pair))
-    over = {f"container:{t}{{{ids}}}" for t in ("row", "column", "group")}
-    # objects without their container: one container over exactly them is added, of the root's likeliest type
-    odds = model._root_log_odds(e, inf)
-    likeliest = max(over, key=lambda n: odds[space.names.index(n)])
-    assert sorted(model._one_container(e, inf, pair, None)) == sorted([*pair, likeliest])
-    # two containers over them: the likelier one stays; a container over other blocks is left alone
-    other = next(n for n in space.names if n.startswith("container:group{") and ids not in n)
-    two = [*pair, *sorted(over)[:2], other]
-    kept = model._one_container(e, inf, two, None)
-    assert len(set(kept) & over) == 1 and other in kept and set(pair) <= set(kept)
-    # a single block: unchanged
-    assert model._one_container(e, inf, pair[:1], None) == pair[:1]
-    # switched off (with the non-empty root rule), the root is the DCG's own
-    model.plural_container = model.nonempty_root = False
     assert model.ground(e).root == model.dcg_.infer(e.tree, (e.world, e.types)).root
+    assert model.dcg_.domain.constrain_assignments(None, e.tree, [], np.zeros((1, 3)), [[(0.0, (1,))]]) == [
+        [(0.0, (1,))]]
 
 
 def test_context_tokens_say_a_line_of_the_type_and_number_said_and_where_a_childs_object_stands(tmp_path):

@@ -1,15 +1,25 @@
-"""h2sl's container convention as a constraint on every phrase's assignments (the engine's
-``constrain_assignments`` hook, `lpmtool.dcg.domain`).
+"""h2sl's annotation conventions as constraints on every phrase's assignments (the engine's
+``constrain_assignments`` hook, `lpmtool.dcg.domain`). Each holds without exception over the corpus's 1,595
+phrases; the DCG decides each candidate on its own given the children, so its best assignment can break them.
 
-The annotation of h2sl's corpus never breaks this rule: a phrase that grounds to two or more blocks also grounds
-to exactly one container, the one of exactly those blocks (449 of 449 phrases), and a phrase of one block or
-none grounds to no container of blocks (1,146 of 1,146). The DCG decides each candidate on its own given the
-children, so its best assignment can keep the blocks and drop their container (a plural in a world never
-trained on), keep two containers of different types over them, or keep a container and all but one of its
-blocks. Under the constraint the blocks and the containers of blocks are decided jointly: one of the options
-"no block", "one block", "a container and exactly its blocks"; every other candidate stays independent. The
-k best assignments under the constraint are exact: the k best joint options (each scored by its log-odds sum)
-combined with the k best assignments of the independent candidates (`k_best_assignments_batch`).
+- *One container for several blocks*: a phrase that grounds to two or more blocks also grounds to exactly one
+  container, the one of exactly those blocks (449 of 449 phrases); a phrase of one block or none grounds to no
+  container of blocks (1,146 of 1,146). Unconstrained, the DCG keeps the blocks and drops their container (a
+  plural in a world never trained on), keeps two containers of different types over them, or keeps a
+  container and all but one of its blocks.
+- *Number agreement* (`head_number`): a phrase whose head noun is a singular count noun ("the farthest block",
+  "[the farthest right block] in the row") grounds to one block or none (none of the 1,029 such phrases to
+  more); one whose head is a plural ("blocks") or a collective noun ("row", "group") to none or several, never
+  to one block (none of 561).
+- *The partitive domain* (`partitive_domain`): when a prepositional child names a set of blocks ("the farthest
+  block [of the column]", "the two nearest blocks [in the column of four blocks]"), the phrase's blocks are in
+  that set (167 of 167 phrases).
+
+Under the constraints the blocks and the containers of blocks are decided jointly, as one of the options "no
+block", "one block", "a container and exactly its blocks" (those the head noun's number and the partitive
+domain admit); every other candidate stays independent. The k best assignments under the constraints are
+exact: the k best joint options (each scored by its log-odds sum) combined with the k best assignments of the
+independent candidates (`k_best_assignments_batch`).
 """
 
 from __future__ import annotations

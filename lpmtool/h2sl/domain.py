@@ -12,7 +12,15 @@ meanings (the engine's `Lexicon`: "third" means ``idx:3``, "five" ``num:5``, "le
 - an object is among, or a container is exactly, the N most <relation> blocks of a reference set ("four blocks on
   the right", N from a number or abstract container);
 - an object belongs to a container a child expressed, or a child expressed it (inside or outside such a
-  container); a container is a strict subset of one.
+  container); a container is a strict subset of one;
+- an ordinal without a direction ("[the first block] in front of the robot") counts outward from the robot
+  (the nearest first);
+- a container holds as many blocks as the phrase's words say, and the world's blocks are that many in all, or
+  not ("five blocks" in a world of ten is an abstract container, "seven blocks" in a world of seven every
+  block).
+
+Every phrase's assignments then keep h2sl's annotation conventions (`constrain_assignments`,
+`lpmtool.h2sl.conventions`).
 """
 
 from __future__ import annotations

@@ -23,7 +23,7 @@ class H2slModel:
     C: float = 1.0
     random_state: int = 0
     max_iter: int = 100  # the factor's solver iterations
-    nonempty_root: bool = True  # an empty root takes its single most likely candidate (`ground`)
+    nonempty_root: bool = True  # an empty root takes its best non-empty assignment (`ground`)
     seed_lexicon: bool = True  # numerals, ordinals, relation words (`lpmtool.h2sl.words`)
     positive_weight: float = 1.0  # the training weight of an expressed candidate (`H2slDomain.training_weights`)
     plural_container: bool = True  # a phrase of several blocks names their one container (`conventions`)
@@ -48,12 +48,8 @@ class H2slModel:
         inference = self.dcg_.infer(example.tree, (example.world, example.types))
         t0 = time.perf_counter()
         root = list(inference.root)
-        log_odds = None
         if self.nonempty_root and not root:
-            log_odds = self._root_log_odds(example, inference)
-            root = self._best_nonempty(example, inference, log_odds)
-        if self.plural_container:
-            root = self._one_container(example, inference, root, log_odds)
+            root = self._best_nonempty(example, inference, self._root_log_odds(example, inference))
         if root != inference.root:
             inference.root[:] = root
             inference.nodes[example.tree.address] = inference.root
@@ -75,16 +71,10 @@ class H2slModel:
         return self.dcg_.domain.space((example.world, example.types))
 
     def _root_log_odds(self, example: H2slExample, inference: Inference) -> np.ndarray:
-        """Every root candidate's log-odds given the children's inferred groundings.
-
-        Used by two rules the per-candidate decisions of the DCG cannot express (each candidate is decided on its
-        own, not knowing which others are expressed):
-
-        - a non-empty root (`nonempty_root`): every instruction of h2sl's corpus refers to something (no gold
-          root set is empty), but when every candidate's odds are below even, as for an ordinal over a container
-          in a world never trained on, the best assignment is the empty set; the root then takes its most likely
-          candidate;
-        - one container for several blocks (`plural_container`, `_one_container`)."""
+        """Every root candidate's log-odds given the children's inferred groundings, for the non-empty root
+        (`nonempty_root`): every instruction of h2sl's corpus refers to something (no gold root set is empty), but
+        when every candidate's odds are below even, as for an ordinal over a container in a world never trained
+        on, the best assignment is the empty set; the root then takes its best non-empty one (`_best_nonempty`)."""
         dcg = self.dcg_
         tree = example.tree
         space = self._space(example)
@@ -93,32 +83,3 @@ class H2slModel:
         ptoks, ctoks = dcg._rows(space, tree, static, ok, children)
         ctoks = dcg._asked(ctoks, [w for w, _ in tree.words])
         return dcg.factor_.log_odds(ptoks, ctoks, static.shape[1])
-
-    def _one_container(self, example: H2slExample, inference: Inference, root: list[str],
-                       log_odds: np.ndarray | None) -> list[str]:
-        """A root that grounds to two or more blocks also grounds to exactly one container over exactly those
-        blocks, of its most likely type (row, column or group, by the root's log-odds).
-
-        h2sl's annotation convention, without exception in its corpus (449 of 449 phrases of two or more blocks
-        carry the container of exactly those blocks, 23 of them roots); the DCG decides the container and its
-        objects apart, so it can keep the objects and drop their container (a plural in a world never trained
-        on), or keep two containers of different types over them."""
-        space = self._space(example)
-        kinds = space.extra["kinds"]
-        members = space.extra["members"]
-        blocks = set(space.extra["geometry"].blocks.tolist())
-        chosen = space.indices(root)
-        objects = tuple(sorted(members[i][0] for i in chosen if kinds[i] == "object" and members[i][0] in blocks))
-        if len(objects) < 2:
-            return root
-        over = space.extra["set_rows"].get(objects, [])
-        if not over:
-            return root  # (a set the space has no container for: nothing to choose from)
-        if log_odds is None:
-            log_odds = self._root_log_odds(example, inference)
-        best = max(over, key=lambda i: (log_odds[i], -i))
-        others = {space.names[i] for i in over if i != best}
-        kept = [n for n in root if n not in others]
-        if space.names[best] not in kept:
-            kept.append(space.names[best])
-        return kept
