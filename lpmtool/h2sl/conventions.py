@@ -36,20 +36,24 @@ from lpmtool.language import Phrase
 
 def joint_tables(kinds: np.ndarray, members: list[tuple[int, ...]], blocks: frozenset[int]) -> dict:
     """What the constraint reads of a space: the rows of the block objects, of the containers of blocks, and
-    which blocks each container holds (a (containers, blocks) 0/1 matrix)."""
-    block_rows = np.array([i for i, k in enumerate(kinds) if k == "object" and members[i][0] in blocks],
-                          dtype=np.int64)
+    which blocks each container holds (a (containers, blocks) 0/1 matrix, and per container row the rows of its
+    blocks)."""
+    row_of = {members[i][0]: i for i in np.flatnonzero(kinds == "object").tolist() if members[i][0] in blocks}
+    block_rows = np.array(sorted(row_of.values()), dtype=np.int64)
     position = {members[r][0]: j for j, r in enumerate(block_rows.tolist())}
-    container_rows = np.array([i for i, k in enumerate(kinds) if k == "container" and members[i]
-                               and all(m in blocks for m in members[i])], dtype=np.int64)
-    holds = np.zeros((container_rows.size, block_rows.size))
-    for j, r in enumerate(container_rows.tolist()):
-        holds[j, [position[m] for m in members[r]]] = 1.0
+    container_rows = [i for i in np.flatnonzero(kinds == "container").tolist()
+                      if members[i] and blocks.issuperset(members[i])]
+    holds = np.zeros((len(container_rows), block_rows.size))
+    sizes = [len(members[r]) for r in container_rows]
+    holds[np.repeat(np.arange(len(container_rows)), sizes),
+          [position[m] for r in container_rows for m in members[r]]] = 1.0
     rest = np.ones(len(kinds), dtype=bool)
     rest[block_rows] = False
     rest[container_rows] = False
-    return {"block_rows": block_rows, "container_rows": container_rows, "holds": holds,
-            "joint_rows": np.concatenate([block_rows, container_rows]), "rest_rows": np.flatnonzero(rest)}
+    return {"block_rows": block_rows, "container_rows": np.array(container_rows, dtype=np.int64), "holds": holds,
+            "joint_rows": np.concatenate([block_rows, np.array(container_rows, dtype=np.int64)]),
+            "rest_rows": np.flatnonzero(rest), "block_position": {r: j for j, r in enumerate(block_rows.tolist())},
+            "container_blocks": {r: frozenset(row_of[m] for m in members[r]) for r in container_rows}}
 
 
 def _joint_options(tables: dict, z: np.ndarray, k: int, number: str | None = None,
@@ -133,17 +137,37 @@ def partitive_domain(space: SymbolSpace, children: list[tuple[Phrase, np.ndarray
     return np.array([space.extra["members"][b][0] in members for b in tables["block_rows"].tolist()])
 
 
+def admissible(tables: dict, expressed: tuple[int, ...], number: str | None = None,
+               within: np.ndarray | None = None) -> bool:
+    """Does the assignment keep the conventions (the container, the head noun's `number`, the domain `within`)?"""
+    position, holds = tables["block_position"], tables["container_blocks"]
+    blocks = [i for i in expressed if i in position]
+    containers = [i for i in expressed if i in holds]
+    if len(blocks) < 2:
+        if containers or (number == "many" and blocks):
+            return False
+    elif number == "one" or len(containers) != 1 or holds[containers[0]] != frozenset(blocks):
+        return False
+    return within is None or all(within[position[b]] for b in blocks)
+
+
 def constrained(space: SymbolSpace, log_odds: np.ndarray, best: list[list[tuple[float, tuple[int, ...]]]],
                 number: str | None = None, within: list[np.ndarray | None] | None = None
                 ) -> list[list[tuple[float, tuple[int, ...]]]]:
     """The engine's k best assignments per child combination (`best[d]`, under the log-odds `log_odds[d]`)
     replaced by the k best that keep the convention, agree with the head noun's `number` and stay within each
-    combination's partitive domain (`within[d]`)."""
+    combination's partitive domain (`within[d]`). A combination whose k best all keep them keeps them as they
+    are: they are the k best admissible ones too."""
     tables = space.extra["joint"]
     if tables["block_rows"].size < 2:
         return best
-    z = np.asarray(log_odds, dtype=float)
-    k = max(len(b) for b in best)
-    rest = k_best_assignments_batch(np.ascontiguousarray(z[:, tables["rest_rows"]]), k)
     within = within or [None] * len(best)
-    return [constrained_k_best(tables, z[d], len(best[d]), number, within[d], rest[d]) for d in range(len(best))]
+    redo = [d for d, b in enumerate(best) if not all(admissible(tables, e, number, within[d]) for _, e in b)]
+    if not redo:
+        return best
+    z = np.asarray(log_odds, dtype=float)[redo]
+    rest = k_best_assignments_batch(np.ascontiguousarray(z[:, tables["rest_rows"]]), max(len(b) for b in best))
+    out = list(best)
+    for j, d in enumerate(redo):
+        out[d] = constrained_k_best(tables, z[j], len(best[d]), number, within[d], rest[j])
+    return out

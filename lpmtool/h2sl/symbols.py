@@ -158,7 +158,8 @@ def line_runs(geo: WorldGeometry, line: tuple[int, ...], ctype: str) -> list[tup
     return runs
 
 
-def candidate_sets(geo: WorldGeometry) -> list[tuple[int, ...]]:
+def candidate_sets(geo: WorldGeometry, found: dict[tuple[int, ...], str] | None = None,
+                   groups: list[tuple[int, ...]] | None = None) -> list[tuple[int, ...]]:
     """The object sets (index tuples, sorted) containers range over, in a fixed order."""
     out: dict[tuple[int, ...], None] = {}
     if geo.blocks.size:
@@ -169,19 +170,19 @@ def candidate_sets(geo: WorldGeometry) -> list[tuple[int, ...]]:
         order = geo.order(geo.blocks, rel)
         for k in range(2, len(order) + 1):
             out.setdefault(tuple(sorted(order[:k].tolist())), None)
-    for line, ctype in lines(geo).items():
+    for line, ctype in (lines(geo) if found is None else found).items():
         out.setdefault(line, None)
         for run in line_runs(geo, line, ctype):
             out.setdefault(run, None)
-    for group in clusters(geo):
+    for group in clusters(geo) if groups is None else groups:
         out.setdefault(group, None)
     return list(out)
 
 
-def line_values(geo: WorldGeometry) -> dict[tuple[int, ...], str]:
+def line_values(geo: WorldGeometry, found: dict[tuple[int, ...], str] | None = None) -> dict[tuple[int, ...], str]:
     """Each line's set -> ``row``/``column`` and each run's -> ``run-row``/``run-column`` (a line wins over a run
     of another line with the same blocks)."""
-    found = lines(geo)
+    found = lines(geo) if found is None else found
     out: dict[tuple[int, ...], str] = {}
     for line, ctype in found.items():
         for run in line_runs(geo, line, ctype):
@@ -206,8 +207,9 @@ def world_space(world: WorldModel, types: dict[str, str]) -> SymbolSpace:
         add(f"object:{oid}", (i,), kind="object", otype=f"otype:{types.get(oid, 'na')}")
     hands = [geo.ids[i] for i in geo.hands]
     every_block, both_hands = tuple(sorted(geo.blocks.tolist())), tuple(sorted(geo.hands.tolist()))
-    in_line = line_values(geo)
-    for s in candidate_sets(geo):
+    found, groups = lines(geo), clusters(geo)  # (once: the sets and the line tokens read them)
+    in_line = line_values(geo, found)
+    for s in candidate_sets(geo, found, groups):
         scope = "scope:blocks" if s == every_block else "scope:hands" if s == both_hands else "scope:some"
         ids = [geo.ids[i] for i in s]
         shape = _shape(geo.xy[list(s)])
@@ -257,10 +259,10 @@ def world_space(world: WorldModel, types: dict[str, str]) -> SymbolSpace:
         membership[j, list(members[row])] = True
         set_rows.setdefault(members[row], []).append(row)
     line_rows: dict[str, list[int]] = {}
-    groups = set(clusters(geo))
+    group_set = set(groups)
     for row in container_rows.tolist():  # a container whose type is the shape its blocks form: line or group
         ctype = rows[row]["ctype"][6:]
-        if in_line.get(members[row]) == ctype or (ctype == "group" and members[row] in groups):
+        if in_line.get(members[row]) == ctype or (ctype == "group" and members[row] in group_set):
             line_rows.setdefault(ctype, []).append(row)
     extra = {"geometry": geo, "members": members, "joint": joint_tables(kinds, members, frozenset(geo.blocks.tolist())), "sizes": np.array([len(m) for m in members]),
              "line_rows": {t: np.array(r, dtype=np.int64) for t, r in line_rows.items()}, "kinds": kinds, "object_rows": np.flatnonzero(kinds == "object"),
