@@ -139,3 +139,22 @@ def test_a_number_the_words_say_against_the_containers_sizes_and_the_worlds_bloc
     assert three["container:group{b2,b3}"] == token("ctx:size_other")
     assert "object:table" not in three  # (the blocks only)
     assert column("the") == {}  # no number said
+
+
+def test_a_combination_whose_k_best_keep_the_conventions_keeps_them_and_the_others_are_searched():
+    from types import SimpleNamespace
+
+    from lpmtool.h2sl.conventions import admissible, constrained
+
+    tables = joint_tables(KINDS, MEMBERS, BLOCKS)
+    space = SimpleNamespace(extra={"joint": tables})
+    assert admissible(tables, (0, 1, 4, 8)) and admissible(tables, (2, 3, 9)) and admissible(tables, ())
+    assert not admissible(tables, (0, 1)) and not admissible(tables, (0, 1, 2, 4)) and not admissible(tables, (0, 5))
+    assert not admissible(tables, (0, 1, 4), "one") and not admissible(tables, (0,), "many")
+    assert not admissible(tables, (0, 1, 4), within=np.array([False, True, True]))
+    z = np.array([[4.0, 3.0, -2.0, 1.0, -1.0, -5.0, -6.0, 2.0, 0.5, -3.0]] * 2)
+    kept = [(0.0, (3, 7, 8)), (-0.5, (3, 7))]  # (any scores: kept as given)
+    broken = [(0.0, (0, 1, 3, 7, 8))]  # two blocks without their container
+    out = constrained(space, z, [kept, broken])
+    assert out[0] is kept
+    assert out[1] == constrained_k_best(tables, z[1], 1) and out[1][0][1] == (0, 1, 3, 4, 7, 8)
