@@ -239,8 +239,8 @@ def _fixture_spread(directory: Path):
 
 
 def test_a_row_of_spaced_blocks_is_a_line():
-    """Blocks 0.3 m apart at one distance from the robot (the fixture's b1, b2, b3) are a row: a row of seven
-    blocks spread across the table leaves gaps of 0.2 to 0.4 m between neighbours; a group needs them closer."""
+    """Blocks 0.3 m apart at one distance from the robot (the fixture's b1, b2, b3) are a row: a long row spread
+    across a table leaves wide gaps between neighbours; a group needs them closer."""
     from lpmtool.h2sl.symbols import clusters, geometry, lines
 
     ex = read_example(FIXTURE)

@@ -7,13 +7,13 @@ phrases; the DCG decides each candidate on its own given the children, so its be
   container of blocks (1,146 of 1,146). Unconstrained, the DCG keeps the blocks and drops their container (a
   plural in a world never trained on), keeps two containers of different types over them, or keeps a
   container and all but one of its blocks.
-- *Number agreement* (`head_number`): a phrase whose head noun is a singular count noun ("the farthest block",
-  "[the farthest right block] in the row") grounds to one block or none (none of the 1,029 such phrases to
+- *Number agreement* (`head_number`): a phrase whose head noun is a singular count noun ("the second block",
+  "[the leftmost block] [of the row]") grounds to one block or none (none of the 1,029 such phrases to
   more); one whose head is a plural ("blocks") or a collective noun ("row", "group") to none or several, never
   to one block (none of 561).
-- *The partitive domain* (`partitive_domain`): when a prepositional child names a set of blocks ("the farthest
-  block [of the column]", "the two nearest blocks [in the column of four blocks]"), the phrase's blocks are in
-  that set (167 of 167 phrases).
+- *The partitive domain* (`partitive_domain`): when a prepositional child names a set of blocks ("the leftmost
+  block [of the row]", "two blocks [in the group] on the right"), the phrase's blocks are in that set (167 of
+  167 phrases).
 
 Under the constraints the blocks and the containers of blocks are decided jointly, as one of the options "no
 block", "one block", "a container and exactly its blocks" (those the head noun's number and the partitive
@@ -108,7 +108,7 @@ def constrained_k_best(tables: dict, z: np.ndarray, k: int, number: str | None =
 
 def head_number(phrase: Phrase, collective: Callable[[str], bool]) -> str | None:
     """The grammatical number of the phrase's head noun: its last noun, or for a phrase without one the head
-    of its first noun-phrase child ("[the farthest block] [in the row]"). ``one`` for a singular count noun
+    of its first noun-phrase child ("[the leftmost block] [of the row]"). ``one`` for a singular count noun
     ("block"), ``many`` for a plural ("blocks") or a collective noun ("row", "group": `collective`), None
     without a noun."""
     nouns = [(w, t) for w, t in phrase.words if t.startswith("NN")]
@@ -125,8 +125,7 @@ def head_number(phrase: Phrase, collective: Callable[[str], bool]) -> str | None
 
 def partitive_domain(space: SymbolSpace, children: list[tuple[Phrase, np.ndarray]]) -> np.ndarray | None:
     """Per block (`joint_tables` order), is it in a container of blocks a prepositional child expressed ("the
-    farthest block [of the column]", "the two nearest blocks [in the column of four blocks]")? None when no such
-    child expressed one. What a phrase picks out of a set its preposition names is in that set (167 of 167
+    leftmost block [of the row]")? None when no such child expressed one. What a phrase picks out of a set its preposition names is in that set (167 of 167
     such phrases of the corpus)."""
     tables = space.extra["joint"]
     containers = set(tables["container_rows"].tolist())

@@ -13,11 +13,10 @@ meanings (the engine's `Lexicon`: "third" means ``idx:3``, "five" ``num:5``, "le
   the right", N from a number or abstract container);
 - an object belongs to a container a child expressed, or a child expressed it (inside or outside such a
   container); a container is a strict subset of one;
-- an ordinal without a direction ("[the first block] in front of the robot") counts outward from the robot
-  (the nearest first);
+- an ordinal without a direction (a child's object property with an index and no ordered relation, "the
+  second block" beside a region of the robot) counts outward from the robot (the nearest first);
 - a container holds as many blocks as the phrase's words say, and the world's blocks are that many in all, or
-  not ("five blocks" in a world of ten is an abstract container, "seven blocks" in a world of seven every
-  block).
+  not ("three blocks" in a world of six blocks is an abstract container, in a world of three every block).
 
 Every phrase's assignments then keep h2sl's annotation conventions (`constrain_assignments`,
 `lpmtool.h2sl.conventions`).
@@ -176,7 +175,7 @@ class H2slDomain:
         sets: list[np.ndarray] = []
         objects: set[int] = set()
         attrs = space.attributes
-        ordinal = False  # a child's object property said an ordinal ("[the first block] in front of the robot")
+        ordinal = False  # a child's object property said an ordinal ("[the second block] [beside the robot]")
         for _, idx in children:
             for i in idx.tolist():
                 kind = ex["kinds"][i]
@@ -330,10 +329,10 @@ def _subset_tokens(ex: dict, sets: list[np.ndarray], out: np.ndarray) -> None:
 
 
 def _count_tokens(ex: dict, facts: dict, out: np.ndarray) -> None:
-    """Column 9, when the phrase's own words say a number ("five blocks"): a container holds that many blocks or
+    """Column 9, when the phrase's own words say a number ("three blocks"): a container holds that many blocks or
     another number (`size_said` / `size_other`), and the world's blocks are, in all, that many or another
-    number (`all_count_said` / `all_count_other`: "seven blocks" in a world of seven blocks can be all of them,
-    "five blocks" in a world of ten is an abstract container)."""
+    number (`all_count_said` / `all_count_other`: "three blocks" in a world of three blocks can be all of them,
+    in a world of six they are an abstract container)."""
     nums = facts["word_nums"]
     if not nums:
         return

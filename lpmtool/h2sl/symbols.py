@@ -51,8 +51,8 @@ OBJECT_TYPE = "block"
 #: shorter than LINE_STEP (metres); a group (`clusters`): blocks chained by steps shorter than GROUP_STEP. h2sl's
 #: shape feature uses 0.1 and 0.25. These are the values under which every gold row of the corpus is a row line
 #: and every gold column a column line or a run of one (over the corpus's 694 gold containers: 111 of 111 rows,
-#: 59 with LINE_STEP 0.30, which left the rows of five and seven blocks spread across the table, 0.2 to 0.37 m
-#: apart, no line; 48 + 5 of 53 columns, 17 with h2sl's values), a choice of symbol generation, not a learned
+#: 59 with LINE_STEP 0.30, which left the rows whose neighbours stand more than 0.30 m apart, spread across the
+#: table, no line; 48 + 5 of 53 columns, 17 with h2sl's values), a choice of symbol generation, not a learned
 #: weight. A group keeps the shorter step: blocks that stand together, not a row's spaced blocks.
 LINE_WIDTH = 0.15
 LINE_STEP = 0.40
