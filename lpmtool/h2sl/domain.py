@@ -12,7 +12,14 @@ meanings (the engine's `Lexicon`: "third" means ``idx:3``, "five" ``num:5``, "le
 - an object is among, or a container is exactly, the N most <relation> blocks of a reference set ("four blocks on
   the right", N from a number or abstract container);
 - an object belongs to a container a child expressed, or a child expressed it (inside or outside such a
-  container); a container is a strict subset of one.
+  container); a container is a strict subset of one;
+- an ordinal without a direction (a child's object property with an index and no ordered relation, "the
+  second block" beside a region of the robot) counts outward from the robot (the nearest first);
+- a container holds as many blocks as the phrase's words say, and the world's blocks are that many in all, or
+  not ("three blocks" in a world of six blocks is an abstract container, in a world of three every block).
+
+Every phrase's assignments then keep h2sl's annotation conventions (`constrain_assignments`,
+`lpmtool.h2sl.conventions`).
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ import numpy as np
 from lpmtool.dcg.hashing import token
 from lpmtool.dcg.lexicon import Lexicon
 from lpmtool.dcg.space import SymbolSpace
+from lpmtool.h2sl.conventions import constrained, head_number, partitive_domain
 from lpmtool.h2sl.symbols import (
     CONTAINER_TYPES,
     DIRECTIONS,
@@ -39,8 +47,9 @@ from lpmtool.language import Phrase
 
 #: relations with an order over objects (the ones a rank or a top-N can use)
 ORDERED = (*DIRECTIONS, "center")
-N_CONTEXT = 9
+N_CONTEXT = 10
 _T = {s: np.uint64(token(s)) for s in (
+    "ctx:size_said", "ctx:size_other", "ctx:all_count_said", "ctx:all_count_other",
     "ctx:line", "ctx:line_fits", "ctx:line_misfits", "ctx:o_in_fitting_line",
     "ctx:o_in_child", "ctx:o_in_child+said", "ctx:o_said", "ctx:o_said_outside", "ctx:c_subset_child", "ctx:ref=child", "ctx:ref=all",
     *(f"ctx:said_{a}@{w}" for a in ("all", "some") for w in ("words", "child")),
@@ -76,8 +85,12 @@ class H2slDomain:
     phrase_templates = ("type", "words", "pos", "rule", "child_types", "child_groundings")
     summary_attributes = ("kind", "rel")
 
-    def __init__(self, *, seed_lexicon: bool = True, positive_weight: float = 1.0) -> None:
+    def __init__(self, *, seed_lexicon: bool = True, positive_weight: float = 1.0,
+                 plural_container: bool = True, number_agreement: bool = True, partitive: bool = True) -> None:
         self.engine: Any = None
+        self.plural_container = plural_container
+        self.number_agreement = number_agreement
+        self.partitive = partitive
         self._serial = next(_SERIALS)  # (what the context memo of a space shared by several models keys on)
         self.seed_lexicon = seed_lexicon
         self.positive_weight = positive_weight
@@ -101,6 +114,25 @@ class H2slDomain:
             cached = world_space(world, types)
             object.__setattr__(world, key, cached)
         return cached
+
+    def constrain_assignments(self, space: SymbolSpace, phrase: Phrase,
+                              children: list[list[tuple[Phrase, np.ndarray]]], log_odds: np.ndarray,
+                              best: list[list[tuple[float, tuple[int, ...]]]]) -> list[list[tuple[float, tuple[int, ...]]]]:
+        """Each phrase's assignments keep h2sl's container convention, the head noun's number and the partitive
+        domain (`lpmtool.h2sl.conventions`), each unless switched off (`plural_container` turns off all three)."""
+        if not self.plural_container:
+            return best
+        number = head_number(phrase, self._collective) if self.number_agreement else None
+        within = [partitive_domain(space, c) for c in children] if self.partitive else None
+        return constrained(space, log_odds, best, number, within)
+
+    def _collective(self, word: str) -> bool:
+        """Does the word name a set ("row", "column", "group": a container type in the seed or the learned
+        lexicon)?"""
+        if self.seed_lexicon and any(slot == "ctype" for slot, _ in SEED_MEANINGS.get(word, ())):
+            return True
+        lexicon = getattr(self.engine, "lexicon_", None)
+        return lexicon is not None and "ctype" in lexicon.expected([word])
 
     @staticmethod
     def release_space(space: SymbolSpace) -> None:
@@ -135,6 +167,7 @@ class H2slDomain:
     def _facts(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]]) -> dict:
         ex = space.extra
         rels, idxs, nums, ctypes = self._word_facts(phrase)
+        word_nums = set(nums)
         said = ({f"rel:{r}" for r in rels} | {f"idx:{k}" for k in idxs} | {f"num:{n}" for n in nums}
                 | {f"ctype:{t}" for t in ctypes})
         child_said: set[str] = set()
@@ -142,6 +175,7 @@ class H2slDomain:
         sets: list[np.ndarray] = []
         objects: set[int] = set()
         attrs = space.attributes
+        ordinal = False  # a child's object property said an ordinal ("[the second block] [beside the robot]")
         for _, idx in children:
             for i in idx.tolist():
                 kind = ex["kinds"][i]
@@ -156,6 +190,7 @@ class H2slDomain:
                 if k is not None:
                     idxs.add(int(k[4:]))
                     child_said.add(k)
+                    ordinal |= kind == "object_property"
                 if n is not None:
                     nums.add(int(n[4:]))
                     child_said.add(n)
@@ -163,9 +198,12 @@ class H2slDomain:
                     sets.append(np.array(ex["members"][i], dtype=np.int64))
                 elif kind == "object":
                     objects.add(ex["members"][i][0])
-        return {"rels": [r for r in ORDERED if r in rels], "idxs": sorted(idxs) or [1], "nums": sorted(nums),
+        ordered = [r for r in ORDERED if r in rels]
+        if not ordered and ordinal:
+            ordered = ["near"]  # an ordinal without a direction counts outward from the robot
+        return {"rels": ordered, "idxs": sorted(idxs) or [1], "nums": sorted(nums),
                 "sets": sets, "objects": objects, "shapes": shapes,
-                "said": said, "child_said": child_said}
+                "said": said, "child_said": child_said, "word_nums": sorted(word_nums)}
 
     # ---- context tokens -----------------------------------------------------------------------------------
     def context_tokens(self, space: SymbolSpace, phrase: Phrase, children: list[tuple[Phrase, np.ndarray]],
@@ -187,6 +225,7 @@ class H2slDomain:
         _order_tokens(ex, facts, where, out)
         _said_tokens(ex, facts, out)
         _line_tokens(ex, facts, out)
+        _count_tokens(ex, facts, out)
         if facts["sets"]:
             _subset_tokens(ex, facts["sets"], out)
         out.flags.writeable = False
@@ -287,3 +326,17 @@ def _subset_tokens(ex: dict, sets: list[np.ndarray], out: np.ndarray) -> None:
         inside[s] = True
         subset |= ~(membership & ~inside).any(axis=1) & (sizes < s.size)
     out[ex["container_rows"][subset], 0] = _T["ctx:c_subset_child"]
+
+
+def _count_tokens(ex: dict, facts: dict, out: np.ndarray) -> None:
+    """Column 9, when the phrase's own words say a number ("three blocks"): a container holds that many blocks or
+    another number (`size_said` / `size_other`), and the world's blocks are, in all, that many or another
+    number (`all_count_said` / `all_count_other`: "three blocks" in a world of three blocks can be all of them,
+    in a world of six they are an abstract container)."""
+    nums = facts["word_nums"]
+    if not nums:
+        return
+    rows = ex["container_rows"]
+    out[rows, 9] = np.where(np.isin(ex["sizes"][rows], nums), _T["ctx:size_said"], _T["ctx:size_other"])
+    blocks = ex["geometry"].blocks
+    out[ex["object_rows"][blocks], 9] = _T["ctx:all_count_said" if blocks.size in nums else "ctx:all_count_other"]

@@ -33,6 +33,7 @@ import numpy as np
 from scipy.sparse.csgraph import connected_components
 
 from lpmtool.dcg.space import SymbolSpace
+from lpmtool.h2sl.conventions import joint_tables
 from lpmtool.world_model import WorldModel
 
 RELATIONS = ("left", "right", "front", "back", "near", "far", "center", "side", "na")
@@ -47,11 +48,15 @@ MAX_NUMBER = 12
 OBJECT_TYPE = "block"
 
 #: a line (`lines`): blocks whose perpendicular coordinates differ by less than LINE_WIDTH, chained by steps
-#: shorter than LINE_STEP (metres). h2sl's shape feature uses 0.1 and 0.25; these are the values under which every
-#: gold row or column of the corpus that is a whole line is one (measured over the corpus's 694 gold containers:
-#: 48 of its 48 columns, against 17 with h2sl's), a choice of symbol generation, not a learned weight
+#: shorter than LINE_STEP (metres); a group (`clusters`): blocks chained by steps shorter than GROUP_STEP. h2sl's
+#: shape feature uses 0.1 and 0.25. These are the values under which every gold row of the corpus is a row line
+#: and every gold column a column line or a run of one (over the corpus's 694 gold containers: 111 of 111 rows,
+#: 59 with LINE_STEP 0.30, which left the rows whose neighbours stand more than 0.30 m apart, spread across the
+#: table, no line; 48 + 5 of 53 columns, 17 with h2sl's values), a choice of symbol generation, not a learned
+#: weight. A group keeps the shorter step: blocks that stand together, not a row's spaced blocks.
 LINE_WIDTH = 0.15
-LINE_STEP = 0.30
+LINE_STEP = 0.40
+GROUP_STEP = 0.30
 
 ATTRIBUTES = ("kind", "rel", "idx", "num", "ctype", "otype", "size", "set", "shape", "fits", "scope", "line")
 TOKEN_ATTRIBUTES = ("kind", "rel", "idx", "num", "ctype", "otype", "size", "shape", "fits", "scope", "line")
@@ -130,13 +135,13 @@ def lines(geo: WorldGeometry) -> dict[tuple[int, ...], str]:
 
 
 def clusters(geo: WorldGeometry) -> list[tuple[int, ...]]:
-    """The world's groups of blocks: the connected sets of at least two blocks, each within `LINE_STEP` of
+    """The world's groups of blocks: the connected sets of at least two blocks, each within `GROUP_STEP` of
     another ("the group of eight blocks": eight blocks together, two apart)."""
     b = geo.blocks
     if b.size < 2:
         return []
     xy = geo.xy[b]
-    _, label = connected_components(np.linalg.norm(xy[:, None] - xy[None], axis=2) < LINE_STEP, directed=False)
+    _, label = connected_components(np.linalg.norm(xy[:, None] - xy[None], axis=2) < GROUP_STEP, directed=False)
     return [tuple(sorted(b[label == c].tolist())) for c in np.unique(label) if (label == c).sum() >= 2]
 
 
@@ -153,7 +158,8 @@ def line_runs(geo: WorldGeometry, line: tuple[int, ...], ctype: str) -> list[tup
     return runs
 
 
-def candidate_sets(geo: WorldGeometry) -> list[tuple[int, ...]]:
+def candidate_sets(geo: WorldGeometry, found: dict[tuple[int, ...], str] | None = None,
+                   groups: list[tuple[int, ...]] | None = None) -> list[tuple[int, ...]]:
     """The object sets (index tuples, sorted) containers range over, in a fixed order."""
     out: dict[tuple[int, ...], None] = {}
     if geo.blocks.size:
@@ -164,19 +170,19 @@ def candidate_sets(geo: WorldGeometry) -> list[tuple[int, ...]]:
         order = geo.order(geo.blocks, rel)
         for k in range(2, len(order) + 1):
             out.setdefault(tuple(sorted(order[:k].tolist())), None)
-    for line, ctype in lines(geo).items():
+    for line, ctype in (lines(geo) if found is None else found).items():
         out.setdefault(line, None)
         for run in line_runs(geo, line, ctype):
             out.setdefault(run, None)
-    for group in clusters(geo):
+    for group in clusters(geo) if groups is None else groups:
         out.setdefault(group, None)
     return list(out)
 
 
-def line_values(geo: WorldGeometry) -> dict[tuple[int, ...], str]:
+def line_values(geo: WorldGeometry, found: dict[tuple[int, ...], str] | None = None) -> dict[tuple[int, ...], str]:
     """Each line's set -> ``row``/``column`` and each run's -> ``run-row``/``run-column`` (a line wins over a run
     of another line with the same blocks)."""
-    found = lines(geo)
+    found = lines(geo) if found is None else found
     out: dict[tuple[int, ...], str] = {}
     for line, ctype in found.items():
         for run in line_runs(geo, line, ctype):
@@ -201,8 +207,9 @@ def world_space(world: WorldModel, types: dict[str, str]) -> SymbolSpace:
         add(f"object:{oid}", (i,), kind="object", otype=f"otype:{types.get(oid, 'na')}")
     hands = [geo.ids[i] for i in geo.hands]
     every_block, both_hands = tuple(sorted(geo.blocks.tolist())), tuple(sorted(geo.hands.tolist()))
-    in_line = line_values(geo)
-    for s in candidate_sets(geo):
+    found, groups = lines(geo), clusters(geo)  # (once: the sets and the line tokens read them)
+    in_line = line_values(geo, found)
+    for s in candidate_sets(geo, found, groups):
         scope = "scope:blocks" if s == every_block else "scope:hands" if s == both_hands else "scope:some"
         ids = [geo.ids[i] for i in s]
         shape = _shape(geo.xy[list(s)])
@@ -252,12 +259,12 @@ def world_space(world: WorldModel, types: dict[str, str]) -> SymbolSpace:
         membership[j, list(members[row])] = True
         set_rows.setdefault(members[row], []).append(row)
     line_rows: dict[str, list[int]] = {}
-    groups = set(clusters(geo))
+    group_set = set(groups)
     for row in container_rows.tolist():  # a container whose type is the shape its blocks form: line or group
         ctype = rows[row]["ctype"][6:]
-        if in_line.get(members[row]) == ctype or (ctype == "group" and members[row] in groups):
+        if in_line.get(members[row]) == ctype or (ctype == "group" and members[row] in group_set):
             line_rows.setdefault(ctype, []).append(row)
-    extra = {"geometry": geo, "members": members, "sizes": np.array([len(m) for m in members]),
+    extra = {"geometry": geo, "members": members, "joint": joint_tables(kinds, members, frozenset(geo.blocks.tolist())), "sizes": np.array([len(m) for m in members]),
              "line_rows": {t: np.array(r, dtype=np.int64) for t, r in line_rows.items()}, "kinds": kinds, "object_rows": np.flatnonzero(kinds == "object"),
              "container_rows": container_rows, "membership": membership, "set_rows": set_rows,
              "slot_values": {slot: np.array([r.get(slot) or "" for r in rows]) for slot in ("rel", "idx", "num", "ctype")}}
