@@ -241,13 +241,18 @@ def _fixture_spread(directory: Path):
 def test_a_row_of_spaced_blocks_is_a_line():
     """Blocks 0.3 m apart at one distance from the robot (the fixture's b1, b2, b3) are a row: a long row spread
     across a table leaves wide gaps between neighbours; a group needs them closer."""
-    from lpmtool.h2sl.symbols import clusters, geometry, lines
+    from lpmtool.h2sl.symbols import GROUP_STEP, LINE_STEP, WorldGeometry, clusters, geometry, lines
 
     ex = read_example(FIXTURE)
     geo = geometry(ex.world, ex.types)
     b = tuple(sorted(geo.ids.index(i) for i in ("b1", "b2", "b3")))
     assert lines(geo) == {b: "row"}
-    assert clusters(geo) == []
+    # spacings clear of both thresholds (the fixture's 0.3 m sits on GROUP_STEP, where rounding decides)
+    for step, grouped in (((GROUP_STEP + LINE_STEP) / 2, False), (GROUP_STEP - 0.05, True)):
+        xy = np.array([[1.0, step], [1.0, 0.0], [1.0, -step]])
+        spaced = WorldGeometry(ids=["b1", "b2", "b3"], xy=xy, blocks=np.arange(3), hands=np.zeros(0, int))
+        assert lines(spaced) == {(0, 1, 2): "row"}
+        assert clusters(spaced) == ([(0, 1, 2)] if grouped else []), step
     space = world_space(ex.world, ex.types)
     line_of = dict(zip(space.names, space.attributes["line"], strict=True))
     assert line_of["container:row{b1,b2,b3}"] == "line:row,yes"
