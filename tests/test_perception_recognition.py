@@ -87,7 +87,7 @@ def test_a_partly_seen_candidate_keeps_the_networks_shape_label():
     `override_shape` does not weigh its own model's fit against the network there (a green cube hidden behind a
     can, its visible face explained better by a gear on its edge, was called a gear)."""
     from lpmtool.perception.icp import _rodrigues
-    from lpmtool.perception.pipeline import partly_seen
+    from lpmtool.perception.occlusion import partly_seen
     from lpmtool.perception.recognition import recognise
     from lpmtool.perception.registration import _rz
     from tests.test_perception_registration import one_sided_cloud

@@ -29,8 +29,6 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-import numpy as np
-
 from lpmtool.errors import BadInput
 from lpmtool.observation import Observation
 from lpmtool.perception import recognition
@@ -38,6 +36,7 @@ from lpmtool.perception.bbox import AxisAlignedBoxDetector, OrientedBoxDetector,
 from lpmtool.perception.color import ColorDetector
 from lpmtool.perception.geometry import GeometryDetector
 from lpmtool.perception.label import LabelClassifier, load_label_model
+from lpmtool.perception.occlusion import partly_seen
 from lpmtool.perception.pose import Pose3Detector, Pose6Detector
 from lpmtool.perception.region import RegionDetector
 from lpmtool.perception.registration import View
@@ -525,41 +524,6 @@ def observation_key(observation: Observation) -> str:
         a = np.ascontiguousarray(array)
         parts.append(f"{a.shape}{a.dtype.str}{zlib.crc32(memoryview(a).cast('B')):08x}")
     return "|".join(parts)
-
-
-#: m: a pixel next to a candidate's edge this much nearer the camera than the candidate there hides it
-HIDING_STEP = 0.01
-#: share of a candidate's edge that hides it (or the image border cuts) above which it counts as partly seen
-PARTLY_SEEN = 0.2
-
-
-def partly_seen(pixels: np.ndarray, depth: np.ndarray) -> bool:
-    """Whether the camera saw only part of a candidate (flat pixel indices into `depth`, z-depth in metres): more
-    than `PARTLY_SEEN` of its edge (pairs of 4-neighbours, one inside, one outside) is the image's border or a
-    surface `HIDING_STEP` nearer than the candidate beside it, an object in front. Computed on the candidate's
-    box and a one-pixel margin, so it costs what the candidate's size does."""
-    h, w = depth.shape[:2]
-    rows, cols = np.divmod(np.asarray(pixels), w)
-    if not len(rows):
-        return False
-    r0, c0 = rows.min() - 1, cols.min() - 1
-    inside = np.zeros((rows.max() - r0 + 2, cols.max() - c0 + 2), bool)  # the box, a pixel of margin round it
-    inside[rows - r0, cols - c0] = True
-    window = np.full(inside.shape, np.nan)  # outside the image: NaN, the border
-    rr, cc = slice(max(r0, 0), min(r0 + inside.shape[0], h)), slice(max(c0, 0), min(c0 + inside.shape[1], w))
-    window[rr.start - r0:rr.stop - r0, cc.start - c0:cc.stop - c0] = depth[rr, cc]
-    z = np.where(np.isfinite(window) & (window > 0), window, np.inf)
-    border = np.zeros(inside.shape, bool)
-    border[rr.start - r0:rr.stop - r0, cc.start - c0:cc.stop - c0] = True
-    border = ~border
-    edges = hiding = 0
-    for here, there in (((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
-                        ((slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
-        for a_, b_ in ((here, there), (there, here)):  # the candidate's pixel at a_, its neighbour at b_
-            edge = inside[a_] & ~inside[b_]
-            edges += int(edge.sum())
-            hiding += int((edge & (border[b_] | (z[b_] < z[a_] - HIDING_STEP))).sum())
-    return edges > 0 and hiding / edges > PARTLY_SEEN
 
 
 def _extent(c: Candidate):
