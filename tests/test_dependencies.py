@@ -8,6 +8,7 @@ import importlib.metadata as metadata
 import re
 import sys
 import tomllib
+from functools import cache
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,7 +33,8 @@ def extras() -> set[str]:
     return _names([d for deps in groups.values() for d in deps])
 
 
-def imported_top_level() -> set[str]:
+@cache  # (the source tree does not change during a run)
+def imported_top_level() -> frozenset[str]:
     names = set()
     for path in (ROOT / "lpmtool").rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
@@ -40,11 +42,17 @@ def imported_top_level() -> set[str]:
                 names.update(n.name.split(".")[0] for n in node.names)
             elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
                 names.add(node.module.split(".")[0])
-    return names - set(sys.stdlib_module_names) - {"lpmtool", "__future__"}
+    return frozenset(names - set(sys.stdlib_module_names) - {"lpmtool", "__future__"})
+
+
+@cache
+def _packages_distributions() -> dict[str, list[str]]:
+    """The installed distributions by top-level module (a scan of every installed package's metadata: once)."""
+    return metadata.packages_distributions()
 
 
 def distribution_of(module: str) -> str:
-    dists = metadata.packages_distributions().get(module, [])
+    dists = _packages_distributions().get(module, [])
     assert dists, f"lpmtool imports {module!r}, which no installed distribution provides"
     return dists[0].lower()
 
