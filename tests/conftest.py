@@ -1,5 +1,21 @@
 from __future__ import annotations
 
+import gc
 import os
 
+import pytest
+
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+@pytest.fixture
+def gc_sees_only_new_objects():
+    """`gc.freeze()` for the test: what was alive before it (the whole suite's caches when it runs in one
+    process: a full collection of them took 1.5-2 s) moves out of the cyclic collector's sight, so the test's
+    `gc.collect()` calls traverse only the objects made since (what such a test checks: that those are freed, or
+    hold no cycle); unfrozen after. Reference counting frees as before."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()

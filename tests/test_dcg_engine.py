@@ -240,7 +240,7 @@ def test_batched_k_best_equals_row_by_row_on_many_ties():
             assert k_best_assignments_batch(z, k) == [k_best_assignments(row, k) for row in z]
 
 
-def test_inference_leaves_no_reference_cycle(tiny, lpm):
+def test_inference_leaves_no_reference_cycle(tiny, lpm, gc_sees_only_new_objects):
     """An inference's beams and memos are freed when it returns (no reference cycle for the garbage collector
     to find: a nested recursive trace function held them until a collection, and collections were most of the
     garbage collector's share of inference)."""
@@ -425,7 +425,7 @@ def test_row_sums_equal_numpy_sums_bit_for_bit():
         assert _row_sums(v).tobytes() == v.sum(axis=1).tobytes()
 
 
-def test_phrase_scores_with_a_read_only_static_matrix_score_as_a_writeable_one():
+def test_phrase_scores_with_a_read_only_static_matrix_score_as_a_writeable_one(gc_sees_only_new_objects):
     """A read-only static matrix (the SG's tables) is decomposed once and scored on its own
     (`_static_entries`): the scores are those of scoring it with the groups, also for a matrix of a single
     distinct token or none, and after the matrix is collected."""

@@ -240,7 +240,7 @@ def test_small_extremes_equal_the_vectorised_definition():
             assert (got != PAD).any() or (want == PAD).all()
 
 
-def test_a_kept_space_is_dropped_with_its_world_model(sg):
+def test_a_kept_space_is_dropped_with_its_world_model(sg, gc_sees_only_new_objects):
     """The spaces kept per world model do not outlive it: memory follows the live world models."""
     import gc
 
