@@ -10,7 +10,10 @@ from functools import lru_cache
 from lpmtool.world import get_ground_truth
 
 SCENES = ("scene01", "scene02", "scene03", "scene08")
-GENERATED_SCENES = 20
+#: The first generated training scenes (`lpmtool.corpus.generated`, built on a fresh clone: ~2.5 s each). Ten
+#: since every chain test passes with five, the issue examples of test_grounding_semantics all right with 5, 10
+#: or 20 (20 was half the suite's first chain test on a fresh clone).
+GENERATED_SCENES = 10
 
 
 def _small_label_model():

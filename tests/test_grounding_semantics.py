@@ -53,12 +53,12 @@ EXAMPLES = [
 ]
 
 
-#: Answers this test's small models (20 generated scenes, a label network fitted on the corpus scenes' crops)
+#: Answers this test's small models (`chain_support.GENERATED_SCENES` generated scenes, the shipped label network)
 #: get wrong while the production models (`lpmtool train`) get them right: asserted on the shipped models in
-#: test_shipped_accuracy.py, left out here (a case that may fail is no test).
-SMALL_MODEL_MISSES = {("scene03", "pick up the cube that is on your left", True),
-                      ("scene01", "pick up the cube that is on your right", False),
-                      ("scene01", "pick up the cube that is on your right", True)}
+#: test_shipped_accuracy.py, left out here (a case that may fail is no test). None now: the three left out
+#: before (the cube on your left in scene03, complete; on your right in scene01, both modes) are right with 5,
+#: 10 and 20 generated scenes.
+SMALL_MODEL_MISSES: set[tuple[str, str, bool]] = set()
 
 
 @pytest.mark.parametrize("scene, text, complete", [
