@@ -19,3 +19,14 @@ def gc_sees_only_new_objects():
         yield
     finally:
         gc.unfreeze()
+
+
+#: The test modules that ground through `chain_support.small_grounder` (trained once per process): with
+#: pytest-xdist they run in one worker (``--dist loadgroup``), so the chain is trained once.
+_CHAIN_MODULES = {"test_chain", "test_conversation", "test_grounding_semantics", "test_noise", "test_shell"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.module.__name__ in _CHAIN_MODULES:
+            item.add_marker(pytest.mark.xdist_group("chain"))
