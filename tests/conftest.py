@@ -21,12 +21,15 @@ def gc_sees_only_new_objects():
         gc.unfreeze()
 
 
-#: The test modules that ground through `chain_support.small_grounder` (trained once per process): with
-#: pytest-xdist they run in one worker (``--dist loadgroup``), so the chain is trained once.
+#: The test modules that ground through `chain_support.small_grounder` (trained once per process).
 _CHAIN_MODULES = {"test_chain", "test_conversation", "test_grounding_semantics", "test_noise", "test_shell"}
 
 
+@pytest.hookimpl(tryfirst=True)  # (before xdist's own hook reads the groups into the test ids)
 def pytest_collection_modifyitems(config, items):
+    """With pytest-xdist's ``--dist loadgroup`` (pyproject's addopts) a module's tests run in one worker, so its
+    module-scoped fixtures are built once; and the modules of the trained chain share one worker, so it is
+    trained once."""
     for item in items:
-        if item.module.__name__ in _CHAIN_MODULES:
-            item.add_marker(pytest.mark.xdist_group("chain"))
+        module = item.module.__name__
+        item.add_marker(pytest.mark.xdist_group("chain" if module in _CHAIN_MODULES else module))
