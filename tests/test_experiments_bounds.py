@@ -14,7 +14,8 @@ from lpmtool.world_model import PerceivedObject, WorldModel
 
 
 def _complete(colors: list[str], timings: dict[str, float]) -> WorldModel:
-    objects = [PerceivedObject(id=f"c{i + 1}", properties={"color": c, "geometry": "cuboid", "label": "cube",
+    # (labels that name no catalogue kind: pd:6dof's model is chosen by the geometry too)
+    objects = [PerceivedObject(id=f"c{i + 1}", properties={"color": c, "geometry": "cuboid", "label": "other",
                                                            "region": "left"}) for i, c in enumerate(colors)]
     return WorldModel(scene_id="s", objects=objects, configuration=["complete"], timings=timings,
                       candidates=len(objects))
@@ -50,12 +51,15 @@ def test_units_run_as_the_execution_semantics_say():
         "color": 4, "pose3": 2, "pose6": 1, "label": 1, "geometry": 1, "prep:points": 2, "prep:extent": 2,
         "prep:obb": 1}
     assert "pose6" not in bounds.unit_runs(["pd:6dof|cd:red"], wm, posed=[])  # nothing named: no registration
+    # a label that names a kind chooses the model alone: no geometry for it (`pose.model_kinds`)
+    wm.objects[0].properties["label"] = "chips_can"
+    assert bounds.unit_runs(["pd:6dof|cd:red"], wm)["geometry"] == 1
 
 
 def test_the_label_shape_check_runs_where_the_label_value_matters():
     wm = _complete(["red", "blue", "red", "green"], {})
     for o in wm.objects:  # the network sure of a cube: the shape check (`pipeline.SHAPE_UNIT`) would look again
-        o.properties["label_scores"] = {"cube": 0.97, "gear": 0.03}
+        o.properties["label"], o.properties["label_scores"] = "cube", {"cube": 0.97, "gear": 0.03}
     wm.objects[3].properties["label"] = "chips_can"  # a YCB label: no shape check
     # a query for a YCB label on every candidate keeps none of them here: no check
     assert "shape" not in bounds.unit_runs(["ld:chips_can"], wm)

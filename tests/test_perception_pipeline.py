@@ -15,6 +15,7 @@ from lpmtool.errors import BadInput
 from lpmtool.observation import Observation
 from lpmtool.perception import Pipeline
 from lpmtool.perception.label import CLASSES, LabelClassifier
+from lpmtool.perception.recognition import kind_of_label
 from lpmtool.symbols import perceptual_space
 from lpmtool.world_model import PerceivedObject
 
@@ -241,8 +242,11 @@ def test_deferred_6dof_poses_only_the_objects_asked_for_after_the_fact(observati
     assert not posed.object(blue).has("orientation")
     for key in ("position", "orientation", "pose_model"):  # registered alone: the pose of the whole run
         assert np.array_equal(np.asarray(posed.object(red[1]).get(key)), np.asarray(full[red[1]].get(key)))
-    assert [(u, n) for u, n, _ in posed.unit_calls[4:]] == [("label", 1), ("geometry", 1), ("prep:obb", 1),
-                                                            ("pose6", 1)]
+    # the label its model is chosen by, and the geometry only when that label names no catalogue kind
+    label = p.perceive(observation, "complete").object(red[1]).get("label")  # (what pd:6dof read, not kept here)
+    named = kind_of_label(label) is not None
+    assert [(u, n) for u, n, _ in posed.unit_calls[4:]] == [("label", 1), *([] if named else [("geometry", 1)]),
+                                                            ("prep:obb", 1), ("pose6", 1)]
     t = posed.timings
     assert t["total_s"] == pytest.approx(wm.timings["total_s"] + t["deferred_pose_s"])
     assert t["pose_s"] > wm.timings["pose_s"] and "label_s" in t and "label_s" not in wm.timings
@@ -259,9 +263,10 @@ def test_a_session_reuses_its_observation_and_drops_it_when_the_frame_changes(ob
     # the next instruction on the same observation: no segmentation, colour not recomputed, only what is new
     second = session.perceive(observation, ["gd:sphere", "pd:6dof|cd:red"])
     assert second.timings["session_reused"] == 1.0 and second.timings["segmentation_s"] == 0.0
-    # (the two red ones have their points, and the label and geometry pd:6dof chose their model by, from the
-    # first; one more candidate's points were prepared by segmentation's fragment-join test, perception/occlusion.py)
-    assert [(u, n) for u, n, _ in second.unit_calls] == [("prep:points", 2), ("label", 3), ("geometry", 3)]
+    # (the two red ones have their points, and the label pd:6dof chose their model by, from the first: a label
+    # that names a kind chooses it alone, so no geometry ran for them; one more candidate's points were prepared
+    # by segmentation's fragment-join test, perception/occlusion.py)
+    assert [(u, n) for u, n, _ in second.unit_calls] == [("prep:points", 2), ("label", 3), ("geometry", 5)]
     # ... and the world model is the one a fresh run gives: nothing computed for the first leaks in
     for wm, config in ((second, ["gd:sphere", "pd:6dof|cd:red"]), (session.perceive(observation, ["cd:blue"]),
                                                                      ["cd:blue"])):

@@ -233,6 +233,8 @@ class Pipeline:
             hint = {}
             for unit in NEEDS["pose6"]:
                 props = run.results.get(unit, {}).get(index[id(c)]) or c.cache.get(f"pose_{unit}")
+                if props is None and unit == "geometry" and _names_kind(hint["label"]):
+                    continue  # (a label that names a kind chooses the model alone: `pose.model_kinds`)
                 if props is None:  # not computed by `_needs` (a caller of the unit alone): compute it here
                     props = c.cache[f"pose_{unit}"] = self._unit(unit, run)([c])[0]
                 if unit == "label" and c.cache.get("shape_pending"):
@@ -266,7 +268,8 @@ class Pipeline:
         cands = run.segmentation.candidates
         for need in NEEDS.get(unit, ()):
             have = run.results.get(need, {})
-            missing = [cands[i] for i in todo if i not in have and f"pose_{need}" not in cands[i].cache]
+            asked = self._unnamed(run, todo) if (unit, need) == ("pose6", "geometry") else todo
+            missing = [cands[i] for i in asked if i not in have and f"pose_{need}" not in cands[i].cache]
             if not missing:
                 continue
             self._prepare(run, need, missing)
@@ -276,13 +279,30 @@ class Pipeline:
             for c, props in zip(missing, out, strict=True):
                 c.cache[f"pose_{need}"] = props
 
+    @staticmethod
+    def _unnamed(run: _Run, indices) -> list[int]:
+        """Those of `indices` whose label names no catalogue kind: the candidates whose 6-DOF model the geometry
+        chooses (`pose.model_kinds`; a named kind chooses it alone, and the shape check keeps it a kind)."""
+        cands, results = run.segmentation.candidates, run.results.get("label", {})
+        out = []
+        for i in indices:
+            props = results.get(i) or cands[i].cache.get("pose_label")
+            if props is None or not _names_kind(props["label"]):
+                out.append(i)
+        return out
+
     def _execute(self, run: _Run, wanted: dict[str, set[int]]) -> None:
         cands = run.segmentation.candidates
         wanted = dict(wanted)  # the units a unit needs run with the configuration's own, one batch each
         for unit, needs in NEEDS.items():
             for need in needs if unit in wanted else ():
-                wanted[need] = wanted.get(need, set()) | wanted[unit]
+                if (unit, need) != ("pose6", "geometry"):  # (that one waits for the label: `_unnamed`)
+                    wanted[need] = wanted.get(need, set()) | wanted[unit]
         for unit in UNIT_ORDER:
+            if unit == "geometry" and "pose6" in wanted:
+                extra = self._unnamed(run, sorted(wanted["pose6"]))
+                if extra:
+                    wanted["geometry"] = wanted.get("geometry", set()) | set(extra)
             todo = sorted(wanted.get(unit, set()) - set(run.results.get(unit, {})))
             if unit not in wanted:
                 continue
@@ -524,6 +544,10 @@ def observation_key(observation: Observation) -> str:
         a = np.ascontiguousarray(array)
         parts.append(f"{a.shape}{a.dtype.str}{zlib.crc32(memoryview(a).cast('B')):08x}")
     return "|".join(parts)
+
+
+def _names_kind(label: str | None) -> bool:
+    return label is not None and recognition.kind_of_label(label) is not None
 
 
 def _extent(c: Candidate):
