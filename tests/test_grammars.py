@@ -65,6 +65,13 @@ REWRITES = {
     "pick up the green thing": "pick up the green object",
     "pick up all the items": "pick up all the objects",
     "pick up the gears": "pick up the gears",
+    # a name a person gives an object, read as the catalogue's; the catalogue's own name stays
+    "pick up the bleach bottle": "pick up the bleach cleanser",
+    "grab the white bleach bottle": "pick up the white bleach cleanser",
+    "put the mustard bottle near the chef can": "put the mustard sauce bottle near the master chef can",
+    "pick up the mustard sauce bottle": "pick up the mustard sauce bottle",
+    "pick up the cracker box": "pick up the crackers box",
+    "pick up the sugar box on your left": "pick up the sugar packet on your left",
 }
 
 

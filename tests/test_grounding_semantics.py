@@ -50,6 +50,8 @@ EXAMPLES = [
     ("scene01", "pick up the orange box"),
     ("scene01", "pick up the cup"),                         # two cups: ambiguous
     ("scene01", "pick up the box"),                         # two boxes: ambiguous
+    ("scene03", "pick up the bleach bottle"),               # a person's name for it: was both bottles
+    ("scene03", "put the mustard bottle near the chef can"),
 ]
 
 

@@ -7,6 +7,9 @@ is rewritten (`canonical`) so that every construction the paper can say is said 
 - a word with a paper synonym (``grammar_extended.json``) becomes that word: place/move/set/drop -> put; next
   to/beside/by/close to -> near; on top of/onto -> on; into/inside -> in; one/thing/item -> object (and their
   plurals);
+- a name a person gives an object that the paper names otherwise (``names``: the bleach bottle, the mustard
+  bottle, the chef can, the cracker box, the sugar box) becomes the catalogue's name (the bleach cleanser, the
+  mustard sauce bottle, ...): the run of nouns at the end of a flat NP, when the table knows it whole;
 - ``VP -> VBT NP`` (grab/take/lift/get the cup) becomes ``VP -> VB PRT NP`` with "pick up";
 - an NP without a determiner ("pick up cup", "red cube") gets "the";
 - a pronoun NP ("it", "them") becomes a copy of its antecedent's NP: within the instruction, the target of the
@@ -56,6 +59,7 @@ class Rewrites:
     relational: dict[str, str] = field(default_factory=dict)  # "closest to" -> "closest"
     robot_superlatives: dict[str, str] = field(default_factory=dict)  # closest (to you) -> the JJS "nearest"
     robot: str = "you"
+    names: dict[tuple[str, ...], tuple[str, ...]] = field(default_factory=dict)  # ("bleach", "bottle") -> ...
 
 
 @lru_cache(maxsize=1)
@@ -63,7 +67,8 @@ def rewrites() -> Rewrites:
     data = json.loads(SYNONYMS_PATH.read_text(encoding="utf-8"))
     return Rewrites(frozenset(data["pick_verbs"]), {k: dict(v) for k, v in data["words"].items()},
                     frozenset(data["pronouns"]), dict(data["ordinals"]), dict(data["sides"]),
-                    dict(data["relational_superlatives"]), dict(data["robot_superlatives"]), data["robot"])
+                    dict(data["relational_superlatives"]), dict(data["robot_superlatives"]), data["robot"],
+                    {tuple(k.split()): tuple(v.split()) for k, v in data["names"].items()})
 
 
 @dataclass
@@ -179,6 +184,8 @@ class _Rewriter:
             t = nltk.Tree("VP", kids)
         if label == "NP" and all(_is_pre(c) for c in kids) and kids[0].label() not in ("DT", "PRP"):
             kids = [_pre("DT", "the"), *kids]
+        if label == "NP" and all(_is_pre(c) for c in kids):
+            kids = _renamed(kids, rw.names)
         out: list[object] = []
         for i, c in enumerate(kids):
             out.append(self.rewrite(c, pos + (i,)) if isinstance(c, nltk.Tree) else c)
@@ -189,6 +196,16 @@ class _Rewriter:
                 # after the children, so a pronoun inside this command refers to an earlier command's target
                 self.targets.append((new[i], pos + (i,)))
         return new
+
+
+def _renamed(kids: list[nltk.Tree], names: dict[tuple[str, ...], tuple[str, ...]]) -> list[nltk.Tree]:
+    """A flat NP's preterminals with the nouns at its end renamed (NN) where `names` knows them all together
+    ("the white mustard bottle"; "the mustard sauce bottle" is already the catalogue's name and stays)."""
+    start = len(kids)
+    while start > 0 and kids[start - 1].label() == "NN":
+        start -= 1
+    words = tuple(c[0] for c in kids[start:])
+    return [*kids[:start], *(_pre("NN", w) for w in names[words])] if words in names else kids
 
 
 def _is_plural(np_tree: nltk.Tree) -> bool:
