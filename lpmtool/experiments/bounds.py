@@ -38,8 +38,15 @@ from typing import Any
 
 import numpy as np
 
-from lpmtool.perception.pipeline import NEEDS, PREPARATION_TIMING_KEY, PREPARATIONS, SHAPE_UNIT, TIMING_KEY
-from lpmtool.perception.recognition import CONFIDENT, kind_of_label, shape_kinds
+from lpmtool.perception.pipeline import (
+    NEEDS,
+    PREPARATION_TIMING_KEY,
+    PREPARATIONS,
+    SHAPE_UNIT,
+    TIMING_KEY,
+    needed,
+)
+from lpmtool.perception.recognition import CONFIDENT, shape_kinds
 from lpmtool.symbols import constant_symbols, parse_symbols, selecting
 from lpmtool.symbols.task import PLACE_RELATIONS
 
@@ -108,8 +115,7 @@ def unit_runs(configuration: Sequence[str], complete: Any, posed: Sequence[str] 
     for unit, needs in NEEDS.items():
         for need in needs:
             if unit in runs:  # (pd:6dof's model: the geometry chooses it only where the label names no kind)
-                on = runs[unit] if (unit, need) != ("pose6", "geometry") else {
-                    i for i in runs[unit] if kind_of_label(str(complete.objects[i].get("label"))) is None}
+                on = {i for i in runs[unit] if needed(unit, need, complete.objects[i].get("label"))}
                 if on:
                     runs.setdefault(need, set()).update(on)
     checked = _shape_checked(symbols, complete, runs) if runs.get("label") else set()

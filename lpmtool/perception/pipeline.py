@@ -67,6 +67,15 @@ PREPARATIONS: dict[str, tuple[str, ...]] = {
 #: geometry, the geometry takes the class of a recognised kind (`recognition`): computed for it when the
 #: configuration did not, timed as those units)
 NEEDS: dict[str, tuple[str, ...]] = {"pose6": ("label", "geometry"), "geometry": ("label",)}
+#: The needs a candidate's label can make unnecessary: pd:6dof's geometry, which chooses the model only where the
+#: label names no catalogue kind (`pose.model_kinds`; a named kind chooses it alone, and the shape check keeps it
+#: a kind). Such a need runs after the label, on the candidates `needed` keeps.
+LABEL_DECIDES: frozenset[tuple[str, str]] = frozenset({("pose6", "geometry")})
+
+
+def needed(unit: str, need: str, label: str | None) -> bool:
+    """Whether `unit` needs `need`'s answer on a candidate labelled `label` (None: not known yet)."""
+    return (unit, need) not in LABEL_DECIDES or label is None or recognition.kind_of_label(label) is None
 #: The label element's shape check (`recognition.override_shape`: a confident cup, cube, gear or ball checked
 #: against the models) is its own unit, ``shape``, timed in ``label_s``: it runs on a candidate only where the
 #: label's value matters, when a symbol asks for a shape label there (``ld:gear``), the geometry or the 6-DOF pose
@@ -233,8 +242,8 @@ class Pipeline:
             hint = {}
             for unit in NEEDS["pose6"]:
                 props = run.results.get(unit, {}).get(index[id(c)]) or c.cache.get(f"pose_{unit}")
-                if props is None and unit == "geometry" and _names_kind(hint["label"]):
-                    continue  # (a label that names a kind chooses the model alone: `pose.model_kinds`)
+                if props is None and not needed("pose6", unit, hint.get("label")):
+                    continue
                 if props is None:  # not computed by `_needs` (a caller of the unit alone): compute it here
                     props = c.cache[f"pose_{unit}"] = self._unit(unit, run)([c])[0]
                 if unit == "label" and c.cache.get("shape_pending"):
@@ -268,7 +277,7 @@ class Pipeline:
         cands = run.segmentation.candidates
         for need in NEEDS.get(unit, ()):
             have = run.results.get(need, {})
-            asked = self._unnamed(run, todo) if (unit, need) == ("pose6", "geometry") else todo
+            asked = [i for i in todo if needed(unit, need, self._label(run, i))]
             missing = [cands[i] for i in asked if i not in have and f"pose_{need}" not in cands[i].cache]
             if not missing:
                 continue
@@ -280,29 +289,24 @@ class Pipeline:
                 c.cache[f"pose_{need}"] = props
 
     @staticmethod
-    def _unnamed(run: _Run, indices) -> list[int]:
-        """Those of `indices` whose label names no catalogue kind: the candidates whose 6-DOF model the geometry
-        chooses (`pose.model_kinds`; a named kind chooses it alone, and the shape check keeps it a kind)."""
-        cands, results = run.segmentation.candidates, run.results.get("label", {})
-        out = []
-        for i in indices:
-            props = results.get(i) or cands[i].cache.get("pose_label")
-            if props is None or not _names_kind(props["label"]):
-                out.append(i)
-        return out
+    def _label(run: _Run, i: int) -> str | None:
+        """Candidate `i`'s label as this run knows it (its result, or the one `_needs` computed), else None."""
+        props = run.results.get("label", {}).get(i) or run.segmentation.candidates[i].cache.get("pose_label")
+        return None if props is None else props["label"]
 
     def _execute(self, run: _Run, wanted: dict[str, set[int]]) -> None:
         cands = run.segmentation.candidates
         wanted = dict(wanted)  # the units a unit needs run with the configuration's own, one batch each
         for unit, needs in NEEDS.items():
             for need in needs if unit in wanted else ():
-                if (unit, need) != ("pose6", "geometry"):  # (that one waits for the label: `_unnamed`)
+                if (unit, need) not in LABEL_DECIDES:  # (those wait for the label: below)
                     wanted[need] = wanted.get(need, set()) | wanted[unit]
         for unit in UNIT_ORDER:
-            if unit == "geometry" and "pose6" in wanted:
-                extra = self._unnamed(run, sorted(wanted["pose6"]))
-                if extra:
-                    wanted["geometry"] = wanted.get("geometry", set()) | set(extra)
+            for asker, need in LABEL_DECIDES:
+                if need == unit and asker in wanted:
+                    extra = {i for i in wanted[asker] if needed(asker, need, self._label(run, i))}
+                    if extra:
+                        wanted[unit] = wanted.get(unit, set()) | extra
             todo = sorted(wanted.get(unit, set()) - set(run.results.get(unit, {})))
             if unit not in wanted:
                 continue
@@ -544,10 +548,6 @@ def observation_key(observation: Observation) -> str:
         a = np.ascontiguousarray(array)
         parts.append(f"{a.shape}{a.dtype.str}{zlib.crc32(memoryview(a).cast('B')):08x}")
     return "|".join(parts)
-
-
-def _names_kind(label: str | None) -> bool:
-    return label is not None and recognition.kind_of_label(label) is not None
 
 
 def _extent(c: Candidate):
