@@ -5,7 +5,7 @@ never trained on) is perceived in complete mode once (scored), then `--repeats` 
 `WorldModel.timings["total_s"]`, segmentation included, is the pile's complete-perception time). One process,
 sequential, label model loaded first. Reported per pile and in total:
 
-- segmentation: found / merged / split / spurious (`lpmtool.evaluation.matching`);
+- segmentation: found / merged / split / spurious / fragments (`lpmtool.evaluation.matching`);
 - colour, geometry, label accuracy over the matched candidates;
 - pose: translation (mm) and rotation (deg, symmetry-aware) median and p90, ADD-S p90 (`evaluation.pose`);
 - BOP average recall over MSSD and MSPD at BOP's thresholds (`evaluation.bop`; every visible true object counts,
@@ -41,7 +41,8 @@ def print_report(out: dict) -> None:
     p = s["pose"]
     print(f"total: {s['piles']} piles, {s['objects']} objects; found {s['found']}/{s['visible']} "
           f"({rates['found']:.1%}), merged {s['merged']} ({rates['merged']:.1%}), split {s['split']} "
-          f"({rates['split']:.1%}), spurious {s['spurious']}/{s['candidates']} candidates")
+          f"({rates['split']:.1%}), spurious {s['spurious']}/{s['candidates']} candidates, fragments {s['fragments']} "
+          "(candidates beyond the first matched to one object)")
     print(f"colour {_fmt(s['color'])}  geometry {_fmt(s['geometry'])}  label {_fmt(s['label'])}")
     print(f"pose: translation median {_fmt(p['translation_mm']['median'], '.2f')} mm p90 "
           f"{_fmt(p['translation_mm']['p90'], '.1f')} mm; rotation median {_fmt(p['rotation_deg']['median'], '.2f')}"

@@ -48,7 +48,7 @@ def test_candidates_match_the_object_owning_most_of_their_pixels(scene):
     matches = match_objects(wm, truth)
     assert len(matches) == 4 and sorted(matches.values()) == ["o1", "o2", "o3", "o4"]
     s = score_segmentation(wm, truth)
-    assert (s.visible, s.found, s.merged, s.split, s.spurious) == (4, 4, 0, 0, 0)
+    assert (s.visible, s.found, s.merged, s.split, s.spurious, s.fragments) == (4, 4, 0, 0, 0, 0)
 
 
 def test_merged_split_and_spurious_candidates_are_counted(scene):
@@ -62,6 +62,17 @@ def test_merged_split_and_spurious_candidates_are_counted(scene):
     assert s.split == 1 and s.split_ids == ["o3"]
     assert s.merged == 1 and s.spurious == 1
     assert s.found == 3  # o1 or o2 is lost in the merge; the split o3 is still found
+    assert s.fragments == 1  # the second half of o3
+
+
+def test_a_small_piece_cut_off_an_object_is_a_fragment_not_a_split(scene):
+    seg, truth = scene
+    mask = truth.instance_mask.ravel()
+    a, b, c, d = (np.flatnonzero(mask == i) for i in range(4))
+    cap = len(c) // 20  # 5% of the object: below the split share, but a second object in the world model
+    s = score_segmentation(world_model([a, b, c[cap:], c[:cap], d]), truth)
+    assert (s.found, s.split, s.merged, s.spurious) == (4, 0, 0, 0)
+    assert s.fragments == 1
 
 
 def test_element_scores_on_a_perfect_world_model(scene):

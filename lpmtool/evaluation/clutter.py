@@ -3,7 +3,7 @@
 
 Each pile is perceived in complete mode once (scored), then `repeats` more times (timed; the median of
 `WorldModel.timings["total_s"]`, segmentation included). Per pile and in total: found / merged / split /
-spurious (`matching`), colour / geometry / label accuracy, pose median and p90 (`pose`), ADD-S p90, BOP's average
+spurious / fragments (`matching`), colour / geometry / label accuracy, pose median and p90 (`pose`), ADD-S p90, BOP's average
 recall over MSSD and MSPD (`bop`: every visible true object counts, a missed one as wrong), complete-perception
 time, and segmentation alone without and with the separation of touching objects, alternating.
 """
@@ -101,7 +101,7 @@ def evaluate_piles(scene_ids: list[str], repeats: int = 1, *, progress=None) -> 
         pose = table["pose"]
         rows.append({
             "scene": sid, "objects": len(gt.objects), "visible": seg["visible"], "found": seg["found"],
-            "merged": seg["merged"], "split": seg["split"], "spurious": seg["spurious"],
+            "merged": seg["merged"], "split": seg["split"], "spurious": seg["spurious"], "fragments": seg["fragments"],
             "candidates": seg["candidates"], "color": _family(table, "cd"), "geometry": _family(table, "gd"),
             "label": _family(table, "ld"),
             "translation_mm": pose["translation_mm"], "rotation_deg": pose["rotation_deg"],
@@ -116,7 +116,7 @@ def evaluate_piles(scene_ids: list[str], repeats: int = 1, *, progress=None) -> 
     summary = {
         "piles": len(rows), "objects": sum(r["objects"] for r in rows), "visible": seg["visible"],
         "found": seg["found"], "merged": seg["merged"], "split": seg["split"], "spurious": seg["spurious"],
-        "candidates": seg["candidates"], "rates": seg["rates"],
+        "fragments": seg["fragments"], "candidates": seg["candidates"], "rates": seg["rates"],
         "color": _family(table, "cd"), "geometry": _family(table, "gd"), "label": _family(table, "ld"),
         "pose": {k: table["pose"][k] for k in ("translation_mm", "rotation_deg", "add_s_mm")},
         "bop": total_bop.summary(),
@@ -143,8 +143,8 @@ def markdown(out: dict) -> str:
 
     rows = [("piles / objects", f"{s['piles']} / {s['objects']}"),
             ("found", f"{s['found']}/{s['visible']} ({r['found']:.1%})"),
-            ("merged / split / spurious", f"{s['merged']} ({r['merged']:.1%}) / {s['split']} ({r['split']:.1%}) / "
-                                          f"{s['spurious']}"),
+            ("merged / split / spurious / fragments", f"{s['merged']} ({r['merged']:.1%}) / {s['split']} "
+                                                      f"({r['split']:.1%}) / {s['spurious']} / {s['fragments']}"),
             ("colour / geometry / label", f"{f(s['color'])} / {f(s['geometry'])} / {f(s['label'])}"),
             ("translation median / p90 (mm)", f"{f(p['translation_mm']['median'], '.2f')} / "
                                               f"{f(p['translation_mm']['p90'], '.1f')}"),

@@ -9,7 +9,10 @@ figures over the *visible* true objects (at least `MIN_VISIBLE` pixels in the re
 - **split**: two or more candidates, each owning at least `SPLIT_SHARE` of the object's visible pixels, are
   matched to it;
 - **merged**: the object has at least `MERGE_SHARE` of its visible pixels inside a candidate matched to
-  another object.
+  another object;
+- **fragments**: the candidates beyond the first matched to one object, whatever their share (a bottle's cap
+  cut off its body is not a split, too small a share, but is a second object in the world model, and a
+  question then asks which of the two is meant).
 """
 
 from __future__ import annotations
@@ -56,13 +59,14 @@ class SegmentationScore:
     merged: int = 0
     split: int = 0
     spurious: int = 0
+    fragments: int = 0
     candidates: int = 0
     missed_ids: list[str] = field(default_factory=list)
     merged_ids: list[str] = field(default_factory=list)
     split_ids: list[str] = field(default_factory=list)
 
     def __iadd__(self, other: SegmentationScore) -> SegmentationScore:
-        for k in ("visible", "found", "merged", "split", "spurious", "candidates"):
+        for k in ("visible", "found", "merged", "split", "spurious", "fragments", "candidates"):
             setattr(self, k, getattr(self, k) + getattr(other, k))
         for k in ("missed_ids", "merged_ids", "split_ids"):
             getattr(self, k).extend(getattr(other, k))
@@ -84,6 +88,7 @@ def score_segmentation(world_model, ground_truth, scene: str = "") -> Segmentati
     index = {o.id: i for i, o in enumerate(ground_truth.objects)}
     score = SegmentationScore(candidates=len(per_candidate))
     score.spurious = sum(1 for cid in per_candidate if cid not in matches)
+    score.fragments = len(matches) - len(set(matches.values()))
     prefix = f"{scene}:" if scene else ""
     for i, t in enumerate(ground_truth.objects):
         if visible[i] < MIN_VISIBLE:
