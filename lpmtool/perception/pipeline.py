@@ -76,6 +76,8 @@ LABEL_DECIDES: frozenset[tuple[str, str]] = frozenset({("pose6", "geometry")})
 def needed(unit: str, need: str, label: str | None) -> bool:
     """Whether `unit` needs `need`'s answer on a candidate labelled `label` (None: not known yet)."""
     return (unit, need) not in LABEL_DECIDES or label is None or recognition.kind_of_label(label) is None
+
+
 #: The label element's shape check (`recognition.override_shape`: a confident cup, cube, gear or ball checked
 #: against the models) is its own unit, ``shape``, timed in ``label_s``: it runs on a candidate only where the
 #: label's value matters, when a symbol asks for a shape label there (``ld:gear``), the geometry or the 6-DOF pose
