@@ -13,14 +13,15 @@ Each line is either an instruction (it starts with a command verb: pick, put, gr
 - "both" (two candidates), "all of them", "all", "each of them": every candidate;
 - "the first", "the second", ..., "the last": the alternatives in the order the question listed them;
 - a candidate's id ("c15"), for candidates the question could not describe;
-- a description: "the white one", "the leftmost", "the one near the cup", "the green cup", "on your left",
-  "the second one from the left" (an ordinal among the candidates, by position), "the one closest to the ball".
+- a description: "the white one", "the leftmost", "the left one" or "the one on the left" (the leftmost
+  candidate), "the one near the cup", "the green cup", "the second one from the left" (an ordinal among the candidates, by position), "the one closest to the ball".
   "one" is the question's noun, and a description without a noun gets it ("the leftmost" = "the leftmost
   cup"). It is grounded by the SG model in the world model of the question, restricted to the candidates
   (so "the leftmost" is the leftmost candidate), or, when it names a landmark ("near the cup"), in the whole
   world model, keeping the candidates it grounds to. An adaptive world model holds only what the instruction
-  needed ("pick up the cup": the cups), so for a landmark the LPM's configuration of the answer is perceived
-  too, on the question's observation (one segmentation: the candidates keep their ids).
+  needed ("pick up the cup": the cups, and not their regions), so the LPM's configuration of the answer is
+  perceived too, on the question's observation (one segmentation: the candidates keep their ids), when it asks
+  for more: a landmark, or a property ("on the right": the regions).
 
 The answer fixes the ambiguous phrase's referent; the instruction is resolved again (`lpmtool.reference`,
 ``fixed``) and either grounds, or asks its next question (another phrase), or, when the answer fits none or
@@ -42,6 +43,7 @@ import nltk
 from lpmtool.errors import BadInput
 from lpmtool.language import Phrase, parse_canonical, position_of, tokenize
 from lpmtool.language import grammar as named_grammar
+from lpmtool.language.canonical import rewrites
 from lpmtool.reference import _commands, _leaf_np, _question, object_phrases, resolve
 
 #: Answers that take every candidate ("both" only when there are two).
@@ -257,6 +259,11 @@ class Conversation:
         if not any(_tags(g, w) & {"NN", "NNS"} for w in out[:_head_end(g, out)]):
             end = _head_end(g, out)
             out = [*out[:end], *noun, *out[end:]]
+        sides = rewrites().side_adjectives
+        if len(out) > 3 and out[-3:-1] in (["on", "the"], ["on", "your"]) and out[-1] in sides and out[0] == "the":
+            # among the candidates, "the one on the left" is the one furthest left, as "the left one" is (in an
+            # instruction, "on the left" is the table's region)
+            out = ["the", sides[out[-1]], *out[1:-3]]
         text = " ".join(out)
         try:
             canonical = parse_canonical(f"pick up {text}", self.grounder.grammar)
@@ -269,12 +276,12 @@ class Conversation:
         target = min(ops, key=lambda o: o.depth)
         wm = pending.result.world_model
         cands = pending.question.candidates
-        has_landmark = len(ops) > 1
-        if not has_landmark:  # among the candidates only: "the leftmost" is the leftmost candidate
+        # what the answer needs perceived besides the question's world model: a landmark ("near the cup"), or a
+        # property the instruction did not ask for ("on the right": the candidates' regions)
+        wm = self._with_answer_needs(phrases, wm, pending)
+        if len(ops) == 1:  # no landmark: among the candidates only ("the leftmost" is the leftmost candidate)
             wm = WorldModel(scene_id=wm.scene_id, objects=[o for o in wm.objects if o.id in cands],
                             configuration=list(wm.configuration), timings={})
-        else:
-            wm = self._with_landmarks(phrases, wm, pending)
         nodes = self.grounder.sg.ground(phrases, wm, beam_width=self.grounder.beam_width).nodes
         found = [s.split(":", 1)[1] for s in nodes.get(target.address, []) if s.startswith("object:")]
         if phrases.selections:  # "the second one from the left", "the one closest to the ball": among the candidates
@@ -286,9 +293,9 @@ class Conversation:
         return [c for c in cands if c in found]
 
 
-    def _with_landmarks(self, phrases: Phrase, wm: Any, pending: _Pending) -> Any:
-        """The question's world model with what the answer needs besides: the LPM's configuration of the answer
-        added to the question's, perceived on the same observation (its segmentation, so the candidates keep
+    def _with_answer_needs(self, phrases: Phrase, wm: Any, pending: _Pending) -> Any:
+        """The question's world model with what the answer needs besides (its landmarks, the candidates'
+        properties the instruction did not ask for): the LPM's configuration of the answer added to the question's, perceived on the same observation (its segmentation, so the candidates keep
         their ids; a remembering pipeline reuses it); the question's world model itself when nothing is
         missing (a complete one) or its observation is unknown."""
         if pending.scene is None:

@@ -62,6 +62,34 @@ def test_ordinal_and_positional_answers_follow_the_question(grounder):
     assert len(turn.chosen) == 1 and turn.chosen[0] in asked.asked.candidates
 
 
+def test_a_side_answer_picks_the_candidate_furthest_that_way(grounder):
+    """"The left one", "the one on the left" and "on your left" are the leftmost of the candidates, as a person
+    means them (not the table's left region, where neither cup of scene01 stands); the right ones the other."""
+    chosen = {}
+    for answer in ("the leftmost", "the left one", "the one on the left", "on your left", "the rightmost",
+                   "the right one", "the one on the right", "on your right"):
+        talk = Conversation(grounder, true_ids=TRUE_IDS)
+        _asked(talk)
+        turn = talk.say("scene01", answer)
+        assert turn.result.status == "grounded", (answer, turn.result.message)
+        chosen[answer] = turn.result.true_id(turn.chosen[0])
+    assert {chosen[a] for a in ("the leftmost", "the left one", "the one on the left", "on your left")} == {"o3"}
+    assert {chosen[a] for a in ("the rightmost", "the right one", "the one on the right", "on your right")} == {"o4"}
+
+
+def test_an_answer_naming_a_region_perceives_the_regions(grounder):
+    """"Pick up the cup" perceives no regions; "the one in the middle" needs them (perceived for the answer, on
+    the same frame) and picks the cup that "pick up the cup in the middle" picks."""
+    talk = Conversation(grounder, true_ids=TRUE_IDS)
+    asked = _asked(talk)
+    assert not any(s.startswith("rd:") for s in asked.result.world_model.configuration)
+    turn = talk.say("scene01", "the one in the middle")
+    assert turn.result.status == "grounded", turn.result.message
+    direct = grounder.ground("scene01", "pick up the cup in the middle", true_ids=TRUE_IDS)
+    assert direct.status == "grounded"
+    assert _true(turn.result) == _true(direct)
+
+
 @pytest.mark.parametrize("answer, right", [("the one near the master chef can", "o3"),
                                            ("the one near the bleach cleanser", "o4")])
 def test_an_answer_naming_a_landmark_perceives_it(grounder, answer, right):

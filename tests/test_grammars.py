@@ -72,6 +72,12 @@ REWRITES = {
     "pick up the mustard sauce bottle": "pick up the mustard sauce bottle",
     "pick up the cracker box": "pick up the crackers box",
     "pick up the sugar box on your left": "pick up the sugar packet on your left",
+    # a side before a singular noun picks the one furthest that way; "on the left" and "the left" stay regions
+    "pick up the left cup": "pick up the leftmost cup",
+    "put the right one near the left cup": "put the rightmost object near the leftmost cup",
+    "pick up the left bleach bottle": "pick up the left bleach bottle",
+    "pick up the cube on the left": "pick up the cube on the left",
+    "put the cube in the left": "put the cube in the left",
 }
 
 

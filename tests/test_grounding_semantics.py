@@ -52,6 +52,8 @@ EXAMPLES = [
     ("scene01", "pick up the box"),                         # two boxes: ambiguous
     ("scene03", "pick up the bleach bottle"),               # a person's name for it: was both bottles
     ("scene03", "put the mustard bottle near the chef can"),
+    ("scene01", "pick up the left cup"),                     # of the two cups, the one furthest left
+    ("scene01", "pick up the right cup"),
 ]
 
 

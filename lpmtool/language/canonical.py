@@ -7,6 +7,9 @@ is rewritten (`canonical`) so that every construction the paper can say is said 
 - a word with a paper synonym (``grammar_extended.json``) becomes that word: place/move/set/drop -> put; next
   to/beside/by/close to -> near; on top of/onto -> on; into/inside -> in; one/thing/item -> object (and their
   plurals);
+- a side said before a singular noun ("the left cup", "the right one") becomes the paper's superlative ("the
+  leftmost cup", "the rightmost object"; ``side_adjectives``): of the cups, the one furthest left.
+  "The cup on the left" stays the paper's region of the table;
 - a name a person gives an object that the paper names otherwise (``names``: the bleach bottle, the mustard
   bottle, the chef can, the cracker box, the sugar box) becomes the catalogue's name (the bleach cleanser, the
   mustard sauce bottle, ...): the run of nouns at the end of a flat NP, when the table knows it whole;
@@ -60,6 +63,7 @@ class Rewrites:
     robot_superlatives: dict[str, str] = field(default_factory=dict)  # closest (to you) -> the JJS "nearest"
     robot: str = "you"
     names: dict[tuple[str, ...], tuple[str, ...]] = field(default_factory=dict)  # ("bleach", "bottle") -> ...
+    side_adjectives: dict[str, str] = field(default_factory=dict)  # "left" -> "leftmost": the left cup
 
 
 @lru_cache(maxsize=1)
@@ -68,7 +72,7 @@ def rewrites() -> Rewrites:
     return Rewrites(frozenset(data["pick_verbs"]), {k: dict(v) for k, v in data["words"].items()},
                     frozenset(data["pronouns"]), dict(data["ordinals"]), dict(data["sides"]),
                     dict(data["relational_superlatives"]), dict(data["robot_superlatives"]), data["robot"],
-                    {tuple(k.split()): tuple(v.split()) for k, v in data["names"].items()})
+                    {tuple(k.split()): tuple(v.split()) for k, v in data["names"].items()}, dict(data["side_adjectives"]))
 
 
 @dataclass
@@ -185,7 +189,7 @@ class _Rewriter:
         if label == "NP" and all(_is_pre(c) for c in kids) and kids[0].label() not in ("DT", "PRP"):
             kids = [_pre("DT", "the"), *kids]
         if label == "NP" and all(_is_pre(c) for c in kids):
-            kids = _renamed(kids, rw.names)
+            kids = _renamed(_sided(kids, rw.side_adjectives), rw.names)
         out: list[object] = []
         for i, c in enumerate(kids):
             out.append(self.rewrite(c, pos + (i,)) if isinstance(c, nltk.Tree) else c)
@@ -196,6 +200,19 @@ class _Rewriter:
                 # after the children, so a pronoun inside this command refers to an earlier command's target
                 self.targets.append((new[i], pos + (i,)))
         return new
+
+
+def _sided(kids: list[nltk.Tree], side_adjectives: dict[str, str]) -> list[nltk.Tree]:
+    """A flat NP of a side and one singular noun ("the left cup"; the extended grammar has no "the left green
+    cup") with the side as the paper's superlative after the determiner ("the leftmost cup"); any other NP as it
+    is ("the left", "the left bleach bottle": the paper has no superlative of a two-word name)."""
+    start = len(kids)
+    while start > 0 and kids[start - 1].label() == "NN":
+        start -= 1
+    if (start != len(kids) - 2 or kids[start][0] not in side_adjectives or kids[0].label() != "DT"
+            or [c.label() for c in kids[1:start]] not in ([], ["JJ"])):
+        return kids  # (the superlative NPs the paper can say: DT JJS NN, DT JJS JJ NN)
+    return [kids[0], _pre("JJS", side_adjectives[kids[start][0]]), *kids[1:start], *kids[start + 1:]]
 
 
 def _renamed(kids: list[nltk.Tree], names: dict[tuple[str, ...], tuple[str, ...]]) -> list[nltk.Tree]:
